@@ -1,0 +1,43 @@
+cmake_minimum_required(VERSION 3.18)
+project(damperlab C)
+
+set(CMAKE_C_STANDARD 99)
+set(CMAKE_C_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+set(DL_CORE_SOURCES core/src/model.c core/src/params.c core/src/solver.c)
+
+# The core as an object library: the Python binding and every FMU link the
+# same objects, so an equation exists exactly once.
+add_library(dl_core OBJECT ${DL_CORE_SOURCES})
+target_include_directories(dl_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/core/include)
+if(NOT MSVC)
+  target_compile_options(dl_core PRIVATE -Wall -Wextra -O2)
+endif()
+
+# Shared library loaded by the Python package through ctypes.
+add_library(damperlab_core SHARED $<TARGET_OBJECTS:dl_core>)
+target_include_directories(damperlab_core PUBLIC core/include)
+if(UNIX)
+  target_link_libraries(damperlab_core m)
+endif()
+
+# C tests (diffed against committed answers).
+option(DL_BUILD_TESTS "build the C tests" ON)
+if(DL_BUILD_TESTS AND NOT SKBUILD)
+  enable_testing()
+  add_executable(test_core core/tests/test_core.c $<TARGET_OBJECTS:dl_core>)
+  target_include_directories(test_core PRIVATE core/include)
+  target_link_libraries(test_core m)
+  add_test(NAME core COMMAND test_core)
+endif()
+
+if(SKBUILD)
+  install(TARGETS damperlab_core LIBRARY DESTINATION damperlab RUNTIME DESTINATION damperlab)
+endif()
+if(SKBUILD)
+  install(DIRECTORY dampers/ DESTINATION damperlab/dampers FILES_MATCHING PATTERN "*.toml")
+endif()

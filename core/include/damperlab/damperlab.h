@@ -1,0 +1,226 @@
+/*
+ * damperlab core: the equations of motion of one hydraulic damper and the
+ * stiff integrator that advances them.  C99, no globals, no allocation and no
+ * I/O in the step.  The Python extension and the FMUs link this same code.
+ *
+ * Life cycle (SUNDIALS style):
+ *   dl_params_init -> dl_params_set / dl_params_add_node / dl_params_add_valve /
+ *   dl_params_add_gap -> dl_params_finalize
+ *   dl_solver_init -> dl_solver_advance ... -> dl_solver_output
+ * or, for a whole input series in one call, dl_simulate.
+ *
+ * Conventions (PHYSICS.md): SI units; x is rod extension from mid-stroke
+ * (positive = longer, rebound); F is the force on the moving end, positive in
+ * tension; pressures are absolute.
+ *
+ * Return codes are named; negative means failure.
+ */
+#ifndef DAMPERLAB_H
+#define DAMPERLAB_H
+
+#include <stddef.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#if defined(_WIN32) && defined(DL_BUILD_SHARED)
+#define DL_API __declspec(dllexport)
+#else
+#define DL_API
+#endif
+
+#define DL_VERSION "0.1.0"
+
+/* Capacity of one parameter block.  Fixed sizes keep the block a flat,
+ * copyable value (FMU get/set state is a memcpy). */
+#define DL_MAX_NODES 4
+#define DL_MAX_ELEMS 8
+#define DL_MAX_TABLE 64
+#define DL_MAX_STATES (DL_MAX_NODES + 1)
+
+/* Return codes. */
+#define DL_SUCCESS 0
+#define DL_ERR_ARG (-1)       /* bad argument (index, NULL, size)            */
+#define DL_ERR_PARAM (-2)     /* impossible parameter value                  */
+#define DL_ERR_INPUT (-3)     /* NaN/inf input or stroke beyond the stops    */
+#define DL_ERR_STEP (-4)      /* step size underflow / too many steps        */
+#define DL_ERR_SINGULAR (-5)  /* singular iteration matrix                   */
+#define DL_ERR_STATE (-6)     /* call out of order                           */
+#define DL_ERR_PARSE (-7)     /* bad serialized parameter text               */
+
+/* Scalar parameters: one X-macro list is the single source of their names,
+ * units and descriptions (the Python binding and the FMU model description
+ * read this list).  DL_SCALAR(NAME, unit, default, description) */
+#define DL_SCALAR_LIST(X) \
+  X(p_atm, "Pa", 101325.0, "ambient (atmospheric) pressure") \
+  X(p_vap, "Pa", 2000.0, "vapour / gas-release pressure floor of the oil") \
+  X(rho_ref, "kg/m3", 870.0, "oil density at p_atm and T_ref") \
+  X(T_ref, "K", 288.15, "reference temperature of rho_ref and beta_ref") \
+  X(thermal_expansion, "1/K", 7.0e-4, "volumetric thermal expansion coefficient of the oil") \
+  X(beta_ref, "Pa", 1.5e9, "bulk modulus of gas-free oil at T_ref") \
+  X(beta_dT, "Pa/K", -8.0e6, "change of the liquid bulk modulus per kelvin") \
+  X(alpha0, "1", 0.001, "entrained gas volume fraction at p_atm") \
+  X(nu1, "m2/s", 32e-6, "kinematic viscosity at T1 (Walther / ASTM D341 point 1)") \
+  X(T1, "K", 313.15, "temperature of viscosity point 1") \
+  X(nu2, "m2/s", 6.0e-6, "kinematic viscosity at T2 (Walther / ASTM D341 point 2)") \
+  X(T2, "K", 373.15, "temperature of viscosity point 2") \
+  X(T_oil, "K", 293.15, "oil temperature of the run") \
+  X(T_gas_fill, "K", 293.15, "temperature at which the gas preload is stated") \
+  X(gas_n, "1", 1.0, "polytropic exponent of the reservoir gas") \
+  X(F_coulomb, "N", 30.0, "seal Coulomb friction level") \
+  X(k_presliding, "N/m", 2.0e5, "seal presliding (elastic) stiffness") \
+  X(c_presliding, "N.s/m", 0.0, "seal presliding damping") \
+  X(c_viscous, "N.s/m", 0.0, "seal viscous friction coefficient") \
+  X(v_eps, "m/s", 1.0e-4, "velocity regularisation of |v| in the friction law") \
+  X(m_moving, "kg", 0.0, "moving mass seen by the measured force (rod, piston)") \
+  X(x_min, "m", -0.1, "end stop: shortest extension") \
+  X(x_max, "m", 0.1, "end stop: longest extension") \
+  X(p_cavitation, "Pa", 20000.0, "absolute pressure below which a chamber is flagged cavitating") \
+  X(re_transition, "1", 50.0, "Reynolds number of the laminar-turbulent orifice blend")
+
+#define DL_SCALAR_ENUM(name, unit, def, desc) DL_##name,
+typedef enum { DL_SCALAR_LIST(DL_SCALAR_ENUM) DL_NSCALAR } dl_scalar;
+#undef DL_SCALAR_ENUM
+
+/* Element kinds of the hydraulic network. */
+#define DL_ELEM_VALVE 1 /* orifice with lift table, bleed, channel, gains   */
+#define DL_ELEM_GAP 2   /* annular leakage gap (Poiseuille + Couette)       */
+
+typedef struct {
+  double V0;        /* m3   geometric volume at x = 0                        */
+  double dVdx;      /* m2   dV/dx (rod extension)                            */
+  double c_wall;    /* 1/Pa relative wall compliance dV/V per Pa             */
+  int has_gas;      /*      1: node holds a free gas volume (reservoir)      */
+  double gas_V0;    /* m3   gas volume at x = 0, equilibrium                 */
+  double gas_p0;    /* Pa   absolute gas pressure at x = 0 at T_gas_fill     */
+} dl_node;
+
+typedef struct {
+  int kind, from, to;
+  /* valve */
+  double Cd, A_bleed, D_seat, A_channel, K, scale_channel, y_max, d_h;
+  int n_table;
+  double dp_table[DL_MAX_TABLE]; /* Pa, increasing, starting at 0 */
+  double y_table[DL_MAX_TABLE];  /* m                              */
+  /* gap */
+  double D, b, l, wall_sign;
+  /* derived at finalize */
+  double dp_tr;
+} dl_elem;
+
+typedef struct {
+  double s[DL_NSCALAR];
+  int n_nodes, n_elems;
+  dl_node nodes[DL_MAX_NODES];
+  dl_elem elems[DL_MAX_ELEMS];
+  /* derived by dl_params_finalize (do not set) */
+  int finalized;
+  double rho0, beta, mu, nu;     /* oil at T_oil */
+  double va, vb, vc;             /* specific volume law v(p) = va - vb p + vc/(p - p_vap) */
+  double gas_C[DL_MAX_NODES];    /* p * V^n constant of each gas node at T_oil */
+  double m_ref[DL_MAX_NODES];    /* oil mass of each node at x = 0, equilibrium */
+  double m_total;
+} dl_params;
+
+/* Everything the model reports at one instant. */
+typedef struct {
+  double F;                     /* N    force on the moving end, + tension      */
+  double p[DL_MAX_NODES];       /* Pa   absolute node pressures                 */
+  double lift[DL_MAX_ELEMS];    /* m    valve lift (0 for gaps)                 */
+  double flow[DL_MAX_ELEMS];    /* m3/s volume flow from -> to                  */
+  double V_gas;                 /* m3   total free gas volume                   */
+  double z;                     /* m    friction presliding state               */
+  double F_friction;            /* N                                            */
+  double P_diss;                /* W    dissipated power                        */
+  double oil_mass;              /* kg   sum of node oil masses                  */
+  double p_min;                 /* Pa   lowest node pressure                    */
+  int cavitation;               /*      1 when p_min < p_cavitation             */
+} dl_point;
+
+/* Solver: a plain value (no pointers besides the parameter block) so that
+ * a host may copy it to save and restore state. */
+typedef struct {
+  const dl_params *P;
+  int n;                        /* number of states = n_nodes + 1 */
+  double t, y[DL_MAX_STATES], f[DL_MAX_STATES];
+  double h;                     /* next step size */
+  double rtol, atol_p, h_max;
+  double x, v, a;               /* inputs at t */
+  double E_diss;                /* J   dissipated energy since init (trapezoid per step) */
+  double P_last;                /* W   dissipated power at t */
+  double p_min;
+  int cavitated;
+  dl_point last;                /* outputs at t */
+  long n_steps, n_rejected, n_rhs, n_jac;
+  int initialized;
+} dl_solver;
+
+/* Outputs of a bulk run: caller-owned arrays of n samples (any may be NULL). */
+typedef struct {
+  double *F, *p, *lift, *flow;  /* p: n x DL_MAX_NODES, lift/flow: n x DL_MAX_ELEMS */
+  double *V_gas, *z, *F_friction, *P_diss, *E_diss, *oil_mass;
+  int *cavitation;
+  double p_min;
+  long n_steps, n_rejected, n_rhs, n_jac;
+  int failed_index;             /* sample index where a failure occurred, else -1 */
+} dl_outputs;
+
+/* ---- parameter block ---- */
+DL_API const char *dl_version(void);
+DL_API int dl_params_init(dl_params *P);
+DL_API int dl_scalar_count(void);
+DL_API const char *dl_scalar_name(int i);
+DL_API const char *dl_scalar_unit(int i);
+DL_API const char *dl_scalar_description(int i);
+DL_API double dl_scalar_default(int i);
+DL_API int dl_scalar_index(const char *name);
+DL_API int dl_params_set(dl_params *P, int i, double value);
+DL_API double dl_params_get(const dl_params *P, int i);
+DL_API int dl_params_add_node(dl_params *P, double V0, double dVdx, double c_wall,
+                              int has_gas, double gas_V0, double gas_p0);
+DL_API int dl_params_add_valve(dl_params *P, int from, int to, double Cd, double A_bleed,
+                               double D_seat, double A_channel, double K,
+                               double scale_channel, double y_max, double d_h,
+                               int n_table, const double *dp, const double *y);
+DL_API int dl_params_add_gap(dl_params *P, int from, int to, double D, double b,
+                             double l, double wall_sign);
+DL_API int dl_params_finalize(dl_params *P, char *msg, size_t msg_len);
+DL_API size_t dl_params_sizeof(void);
+DL_API size_t dl_solver_sizeof(void);
+DL_API size_t dl_point_sizeof(void);
+DL_API size_t dl_outputs_sizeof(void);
+/* Text serialization (used to embed a parameter block in an FMU). */
+DL_API int dl_params_to_text(const dl_params *P, char *buf, size_t len);
+DL_API int dl_params_from_text(dl_params *P, const char *text, char *msg, size_t msg_len);
+
+/* ---- model (for model exchange and independent integrators) ---- */
+DL_API int dl_state_count(const dl_params *P);
+DL_API int dl_model_rhs(const dl_params *P, double x, double v, double a,
+                        const double *y, double *ydot, dl_point *out);
+DL_API int dl_model_jacobian(const dl_params *P, double x, double v, double a,
+                             const double *y, double *J /* n x n row-major */);
+DL_API int dl_model_equilibrium(const dl_params *P, double x0, double *y);
+/* Oil mass (kg) node i holds at pressure p (Pa) and extension x (m). */
+DL_API double dl_node_mass(const dl_params *P, int i, double p, double x);
+/* Volume flow (m3/s) through element k at the given pressures and velocity. */
+DL_API int dl_element_flow(const dl_params *P, int k, double p_from, double p_to, double v,
+                           double *Q, double *lift);
+
+/* ---- integrator ---- */
+DL_API int dl_solver_init(dl_solver *S, const dl_params *P, double t0, double x0,
+                          double v0, double rtol, double atol_p);
+/* Advance to t1 with inputs x(t) = sum xc[k] (t - S->t)^k, v(t) likewise. */
+DL_API int dl_solver_advance(dl_solver *S, double t1, const double xc[4],
+                             const double vc[4], double a);
+DL_API int dl_solver_output(const dl_solver *S, dl_point *out);
+
+/* ---- bulk run: n samples, cubic Hermite input between samples ---- */
+DL_API int dl_simulate(const dl_params *P, int n, const double *t, const double *x,
+                       const double *v, const double *a, double rtol, double atol_p,
+                       dl_outputs *out);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

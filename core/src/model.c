@@ -1,0 +1,395 @@
+/*
+ * model.c: the equations of motion of one hydraulic damper network.
+ * Equations only; the derivation is in docs/theory.md.  Every force or flow
+ * law is a small function with its formula in the comment above it.
+ *
+ * States y = [m_0 .. m_{N-1}, z]: the oil mass of each node (kg) and the
+ * presliding deflection of the seal friction (m).  Masses move only through
+ * flow elements whose mass flow leaves one node and enters another, so the
+ * total oil mass is conserved exactly by the formulation (and by any
+ * Runge-Kutta/Rosenbrock step, which preserves linear invariants).
+ */
+#include "damperlab/damperlab.h"
+#include "internal.h"
+
+#include <math.h>
+#include <string.h>
+
+/* Specific volume of aerated oil (m3/kg):
+ *   v(p) = va - vb p + vc / (p - p_vap)
+ * liquid part (1/rho0)(1 - (p - p_atm)/beta), entrained gas isothermal and
+ * referenced to p_vap so that v -> infinity as p -> p_vap: the pressure can
+ * never fall below the vapour pressure (gas release / cavitation). */
+double dl_spec_volume(const dl_params *P, double p) {
+  return P->va - P->vb * p + P->vc / (p - P->s[DL_p_vap]);
+}
+
+/* dv/dp = -vb - vc / (p - p_vap)^2 */
+double dl_spec_volume_dp(const dl_params *P, double p) {
+  double q = p - P->s[DL_p_vap];
+  return -P->vb - P->vc / (q * q);
+}
+
+/* Pressure potential (J/kg), G(p) = integral of v dp from p_atm to p:
+ *   G = va (p - pa) - vb/2 (p^2 - pa^2) + vc ln((p - pv)/(pa - pv)).
+ * The power dissipated by a mass flow mdot from node i to node j is
+ * mdot (G(p_i) - G(p_j)) (docs/theory.md, energy balance). */
+double dl_potential(const dl_params *P, double p) {
+  double pa = P->s[DL_p_atm], pv = P->s[DL_p_vap];
+  return P->va * (p - pa) - 0.5 * P->vb * (p * p - pa * pa) +
+         P->vc * log((p - pv) / (pa - pv));
+}
+
+/* Pressure of a liquid node from its oil mass m and geometric volume Vg,
+ * with wall compliance Vw (m3/Pa):  m v(p) = Vg + Vw (p - p_atm).
+ * With q = p - p_vap this is the quadratic  B q^2 - S q - vc = 0,
+ *   B = vb + Vw/m,  S = va - vb pv - Vg/m + (Vw/m)(pa - pv),
+ * whose positive root is taken in the cancellation-free form.
+ * Returns p; *dp_dm and *dp_dV are the partial derivatives. */
+static double liquid_pressure(const dl_params *P, double m, double Vg, double Vw,
+                              double *dp_dm, double *dp_dV) {
+  double pa = P->s[DL_p_atm], pv = P->s[DL_p_vap];
+  double w = Vg / m, u = Vw / m;
+  double B = P->vb + u;
+  double S = P->va - P->vb * pv - w + u * (pa - pv);
+  double c = P->vc;
+  double disc = sqrt(S * S + 4.0 * B * c);
+  double q = (S >= 0.0) ? (S + disc) / (2.0 * B) : (2.0 * c) / (disc - S);
+  double den = B * q + c / q;
+  double p = pv + q;
+  if (dp_dm) *dp_dm = q * dl_spec_volume(P, p) / (m * den);
+  if (dp_dV) *dp_dV = -(q / m) / den;
+  return p;
+}
+
+/* Pressure of a node holding free gas (polytropic, p Vgas^n = C) and oil:
+ *   h(p) = m v(p) + (C/p)^(1/n) - V = 0,
+ * solved by a safeguarded Newton iteration (h is strictly decreasing). */
+static double gas_pressure(const dl_params *P, int node, double m, double V,
+                           double *dp_dm, double *dp_dV, double *Vgas) {
+  double C = P->gas_C[node], n = P->s[DL_gas_n], pv = P->s[DL_p_vap];
+  double inv_n = 1.0 / n;
+  /* start: oil at the reference specific volume */
+  double vg0 = V - m * (P->va - P->vb * P->nodes[node].gas_p0);
+  double p = (vg0 > 1e-3 * V) ? C / pow(vg0, n) : C / pow(1e-3 * V, n);
+  double hp = -1.0, vgas = 0.0;
+  int it;
+  for (it = 0; it < 60; ++it) {
+    double vs = dl_spec_volume(P, p);
+    vgas = pow(C / p, inv_n);
+    double h = m * vs + vgas - V;
+    hp = m * dl_spec_volume_dp(P, p) - inv_n * vgas / p;
+    double dp = -h / hp;
+    double pn = p + dp;
+    if (pn <= pv) pn = 0.5 * (p + pv);
+    if (fabs(pn - p) <= 1e-14 * p) { p = pn; break; }
+    p = pn;
+  }
+  vgas = pow(C / p, inv_n);
+  hp = m * dl_spec_volume_dp(P, p) - inv_n * vgas / p;
+  if (dp_dm) *dp_dm = -dl_spec_volume(P, p) / hp;
+  if (dp_dV) *dp_dV = 1.0 / hp;
+  if (Vgas) *Vgas = vgas;
+  return p;
+}
+
+/* Node pressure from (m, x); gas volume of the node in *Vgas. */
+double dl_node_pressure(const dl_params *P, int i, double m, double x,
+                        double *dp_dm, double *dp_dx, double *Vgas) {
+  const dl_node *nd = &P->nodes[i];
+  double V = nd->V0 + nd->dVdx * x, dpdV = 0.0, p;
+  if (nd->has_gas) {
+    p = gas_pressure(P, i, m, V, dp_dm, &dpdV, Vgas);
+  } else {
+    p = liquid_pressure(P, m, V, nd->V0 * nd->c_wall, dp_dm, &dpdV);
+    if (Vgas) *Vgas = 0.0;
+  }
+  if (dp_dx) *dp_dx = dpdV * nd->dVdx;
+  return p;
+}
+
+/* Regularised signed square root used by the orifice law:
+ *   s(dp) = sign(dp) sqrt(|dp|)                  for |dp| >= dp_tr
+ *   s(dp) = sqrt(dp_tr) (5u/4 - u^3/4), u = dp/dp_tr  otherwise,
+ * C1-continuous at |dp| = dp_tr and linear (laminar) at dp = 0. */
+static double signed_sqrt(double dp, double dp_tr, double *ds) {
+  double a = fabs(dp);
+  if (a >= dp_tr) {
+    double r = sqrt(a);
+    *ds = 0.5 / r;
+    return dp >= 0.0 ? r : -r;
+  } else {
+    double st = sqrt(dp_tr), u = dp / dp_tr;
+    *ds = (1.25 - 0.75 * u * u) / st;
+    return st * (1.25 * u - 0.25 * u * u * u);
+  }
+}
+
+/* Valve lift y(dp) from the piecewise-linear table (0 for dp <= 0),
+ * clipped at the stop y_max. */
+static double valve_lift(const dl_elem *e, double dp, double *dy) {
+  *dy = 0.0;
+  if (dp <= 0.0 || e->n_table < 2) return 0.0;
+  int n = e->n_table;
+  double y;
+  if (dp >= e->dp_table[n - 1]) {
+    y = e->y_table[n - 1];
+  } else {
+    int lo = 0, hi = n - 1;
+    while (hi - lo > 1) {
+      int mid = (lo + hi) >> 1;
+      if (e->dp_table[mid] <= dp) lo = mid; else hi = mid;
+    }
+    double s = (e->y_table[hi] - e->y_table[lo]) / (e->dp_table[hi] - e->dp_table[lo]);
+    y = e->y_table[lo] + s * (dp - e->dp_table[lo]);
+    *dy = s;
+  }
+  if (e->y_max > 0.0 && y >= e->y_max) { y = e->y_max; *dy = 0.0; }
+  return y;
+}
+
+/* Effective valve area (m2) and its derivative with respect to dp:
+ *   A_open = A_bleed + pi D_seat y(dp)
+ *   1/A^2  = 1/A_open^2 + 1/(ScaleAch A_ch)^2      (channel in series)
+ *   A_eff  = K A */
+static double valve_area(const dl_elem *e, double dp, double *dA, double *lift) {
+  double dy, y = valve_lift(e, dp, &dy);
+  double Ao = e->A_bleed + M_PI * e->D_seat * y, dAo = M_PI * e->D_seat * dy;
+  double A = Ao, dAdAo = 1.0;
+  *lift = y;
+  if (Ao <= 0.0) { *dA = 0.0; return 0.0; }
+  if (e->A_channel > 0.0) {
+    double Ach = e->scale_channel * e->A_channel;
+    double r = sqrt(Ao * Ao + Ach * Ach);
+    A = Ao * Ach / r;
+    dAdAo = Ach * Ach * Ach / (r * r * r);
+  }
+  *dA = e->K * dAdAo * dAo;
+  return e->K * A;
+}
+
+/* Mass flow (kg/s) of one element from its pressure drop dp = p_from - p_to,
+ * mean density rb and rod velocity v, with its partial derivatives, the valve
+ * lift and the shear force the element puts on the rod (gaps only).
+ *  valve: mdot = Cd A_eff(dp) sqrt(2 rb) s(dp)
+ *  gap (thesis eq. 5): Q = pi D (b^3 dp / (12 mu l) + wall_sign v b / 2),
+ *       mdot = rb Q, and the shear force on the piston
+ *       F_gap = pi D (-wall_sign dp b / 2 + mu l v / b). */
+double dl_elem_flow(const dl_params *P, const dl_elem *e, double dp, double rb, double v,
+                    double *dm_ddp, double *dm_drho, double *dm_dv, double *lift,
+                    double *F_gap) {
+  double mdot;
+  *dm_dv = 0.0; *lift = 0.0; *F_gap = 0.0;
+  if (e->kind == DL_ELEM_VALVE) {
+    double dA, ds;
+    double A = valve_area(e, dp, &dA, lift);
+    double s = signed_sqrt(dp, e->dp_tr, &ds);
+    double sr = sqrt(2.0 * rb);
+    mdot = e->Cd * A * sr * s;
+    *dm_ddp = e->Cd * sr * (dA * s + A * ds);
+    *dm_drho = (sr > 0.0) ? e->Cd * A * s / sr : 0.0;
+  } else {
+    double cp = M_PI * e->D * e->b * e->b * e->b / (12.0 * P->mu * e->l);
+    double cv = M_PI * e->D * e->wall_sign * e->b * 0.5;
+    double Q = cp * dp + cv * v;
+    *F_gap = M_PI * e->D * (-e->wall_sign * dp * e->b * 0.5 + P->mu * e->l * v / e->b);
+    mdot = rb * Q;
+    *dm_ddp = rb * cp;
+    *dm_drho = Q;
+    *dm_dv = rb * cv;
+  }
+  return mdot;
+}
+
+double dl_node_mass(const dl_params *P, int i, double p, double x) {
+  if (!P || !P->finalized || i < 0 || i >= P->n_nodes || !(p > P->s[DL_p_vap])) return NAN;
+  return dl_node_mass_at(P, i, p, x);
+}
+
+int dl_element_flow(const dl_params *P, int k, double p_from, double p_to, double v,
+                    double *Q, double *lift) {
+  double dmp, dmr, dmv, l, Fg, rb, m;
+  if (!P || !P->finalized || k < 0 || k >= P->n_elems || !Q) return DL_ERR_ARG;
+  if (!(p_from > P->s[DL_p_vap] && p_to > P->s[DL_p_vap])) return DL_ERR_INPUT;
+  rb = 0.5 * (1.0 / dl_spec_volume(P, p_from) + 1.0 / dl_spec_volume(P, p_to));
+  m = dl_elem_flow(P, &P->elems[k], p_from - p_to, rb, v, &dmp, &dmr, &dmv, &l, &Fg);
+  *Q = m / rb;
+  if (lift) *lift = l;
+  return DL_SUCCESS;
+}
+
+/* One model evaluation.  Fills ydot, the outputs, and when requested the
+ * Jacobian J = df/dy (row-major n x n) and the input sensitivities
+ * fx = df/dx, fv = df/dv.  Returns DL_SUCCESS or DL_ERR_INPUT. */
+int dl_model_eval(const dl_params *P, double x, double v, double a, const double *y,
+                  double *ydot, dl_point *out, double *J, double *fx, double *fv,
+                  double *dpdm_out) {
+  const int N = P->n_nodes, n = N + 1;
+  double p[DL_MAX_NODES], dpdm[DL_MAX_NODES], dpdx[DL_MAX_NODES], rho[DL_MAX_NODES],
+      drho[DL_MAX_NODES], G[DL_MAX_NODES];
+  double pa = P->s[DL_p_atm];
+  double F = 0.0, Pd = 0.0, Vgas_tot = 0.0, mass = 0.0, pmin = 1e300;
+  int i, k;
+
+  if (!(isfinite(x) && isfinite(v) && isfinite(a))) return DL_ERR_INPUT;
+  for (i = 0; i < n; ++i) {
+    if (!isfinite(y[i])) return DL_ERR_INPUT;
+    ydot[i] = 0.0;
+  }
+  if (J) memset(J, 0, sizeof(double) * n * n);
+  if (fx) memset(fx, 0, sizeof(double) * n);
+  if (fv) memset(fv, 0, sizeof(double) * n);
+
+  for (i = 0; i < N; ++i) {
+    double vg;
+    if (y[i] <= 0.0) return DL_ERR_INPUT;
+    p[i] = dl_node_pressure(P, i, y[i], x, &dpdm[i], &dpdx[i], &vg);
+    if (!isfinite(p[i])) return DL_ERR_INPUT;
+    if (dpdm_out) dpdm_out[i] = dpdm[i];
+    double vs = dl_spec_volume(P, p[i]);
+    rho[i] = 1.0 / vs;
+    drho[i] = -dl_spec_volume_dp(P, p[i]) / (vs * vs);
+    G[i] = dl_potential(P, p[i]);
+    Vgas_tot += vg;
+    mass += y[i];
+    if (p[i] < pmin) pmin = p[i];
+    /* rod force from pressure:  F = -sum (p_i - p_atm) dV_i/dx */
+    F -= (p[i] - pa) * P->nodes[i].dVdx;
+  }
+
+  for (k = 0; k < P->n_elems; ++k) {
+    const dl_elem *e = &P->elems[k];
+    int fi = e->from, ti = e->to;
+    double mdot, dm_ddp, dm_drho, dm_dv, lift, Fg;
+    double rb = 0.5 * (rho[fi] + rho[ti]);
+    mdot = dl_elem_flow(P, e, p[fi] - p[ti], rb, v, &dm_ddp, &dm_drho, &dm_dv, &lift, &Fg);
+    F += Fg;
+    Pd += mdot * (G[fi] - G[ti]) + Fg * v;
+    ydot[fi] -= mdot;
+    ydot[ti] += mdot;
+    if (out) {
+      out->lift[k] = lift;
+      out->flow[k] = mdot / rb;
+    }
+    if (J || fx) {
+      /* d mdot / d p_from and d p_to, then chain through p(m, x) */
+      double dmf = dm_ddp + dm_drho * 0.5 * drho[fi];
+      double dmt = -dm_ddp + dm_drho * 0.5 * drho[ti];
+      if (J) {
+        J[fi * n + fi] -= dmf * dpdm[fi];
+        J[fi * n + ti] -= dmt * dpdm[ti];
+        J[ti * n + fi] += dmf * dpdm[fi];
+        J[ti * n + ti] += dmt * dpdm[ti];
+      }
+      if (fx) {
+        double dmx = dmf * dpdx[fi] + dmt * dpdx[ti];
+        fx[fi] -= dmx;
+        fx[ti] += dmx;
+      }
+    }
+    if (fv) {
+      fv[fi] -= dm_dv;
+      fv[ti] += dm_dv;
+    }
+  }
+
+  /* Seal friction, elastic presliding (Dahl/LuGre form without Stribeck):
+   *   dz/dt = v - |v|_e z / z_c,   z_c = F_c / k,   |v|_e = sqrt(v^2 + eps^2)
+   *   F_f   = k z + c dz/dt + c_v v
+   * Dissipated power F_f v - k z dz/dt (the elastic energy k z^2/2 is stored). */
+  {
+    double Fc = P->s[DL_F_coulomb], kz = P->s[DL_k_presliding];
+    double cz = P->s[DL_c_presliding], cvis = P->s[DL_c_viscous];
+    double z = y[N], zd = 0.0, Ff;
+    if (Fc > 0.0 && kz > 0.0) {
+      double zc = Fc / kz, ve = P->s[DL_v_eps];
+      double av = sqrt(v * v + ve * ve);
+      zd = v - av * z / zc;
+      if (J) J[N * n + N] = -av / zc;
+      if (fv) fv[N] = 1.0 - (v / av) * z / zc;
+      Ff = kz * z + cz * zd + cvis * v;
+      Pd += Ff * v - kz * z * zd;
+    } else {
+      Ff = cvis * v;
+      Pd += Ff * v;
+    }
+    ydot[N] = zd;
+    F += Ff;
+    if (out) { out->z = z; out->F_friction = Ff; }
+  }
+
+  /* inertia of the moving parts seen by the load cell */
+  F += P->s[DL_m_moving] * a;
+
+  if (out) {
+    out->F = F;
+    for (i = 0; i < DL_MAX_NODES; ++i) out->p[i] = (i < N) ? p[i] : 0.0;
+    for (k = P->n_elems; k < DL_MAX_ELEMS; ++k) { out->lift[k] = 0.0; out->flow[k] = 0.0; }
+    out->V_gas = Vgas_tot;
+    out->P_diss = Pd;
+    out->oil_mass = mass;
+    out->p_min = pmin;
+    out->cavitation = pmin < P->s[DL_p_cavitation];
+  }
+  if (!isfinite(F)) return DL_ERR_INPUT;
+  return DL_SUCCESS;
+}
+
+int dl_state_count(const dl_params *P) { return P ? P->n_nodes + 1 : 0; }
+
+int dl_model_rhs(const dl_params *P, double x, double v, double a, const double *y,
+                 double *ydot, dl_point *out) {
+  if (!P || !P->finalized || !y || !ydot) return DL_ERR_ARG;
+  return dl_model_eval(P, x, v, a, y, ydot, out, NULL, NULL, NULL, NULL);
+}
+
+int dl_model_jacobian(const dl_params *P, double x, double v, double a, const double *y,
+                      double *J) {
+  double f[DL_MAX_STATES];
+  if (!P || !P->finalized || !y || !J) return DL_ERR_ARG;
+  return dl_model_eval(P, x, v, a, y, f, NULL, J, NULL, NULL, NULL);
+}
+
+/* Static equilibrium at extension x0: all nodes at one pressure p with the
+ * total oil mass of the reference state,  sum_i m_i(p, x0) = m_total.
+ * Each m_i(p) is increasing in p, so bisection on p is safe. */
+int dl_model_equilibrium(const dl_params *P, double x0, double *y) {
+  int i, it;
+  double lo, hi;
+  if (!P || !P->finalized || !y) return DL_ERR_ARG;
+  if (!isfinite(x0) || x0 < P->s[DL_x_min] || x0 > P->s[DL_x_max]) return DL_ERR_INPUT;
+  lo = P->s[DL_p_vap] * (1.0 + 1e-9) + 1e-6;
+  hi = 1e9;
+  for (it = 0; it < 200; ++it) {
+    double pm = sqrt(lo * hi), tot = 0.0;
+    for (i = 0; i < P->n_nodes; ++i) tot += dl_node_mass_at(P, i, pm, x0);
+    if (tot > P->m_total) hi = pm; else lo = pm;
+    if (hi - lo < 1e-13 * hi) break;
+  }
+  {
+    double pm = 0.5 * (lo + hi);
+    for (i = 0; i < P->n_nodes; ++i) y[i] = dl_node_mass_at(P, i, pm, x0);
+  }
+  /* restore the total exactly (bisection leaves a tiny residual) */
+  {
+    double tot = 0.0;
+    for (i = 0; i < P->n_nodes; ++i) tot += y[i];
+    for (i = 0; i < P->n_nodes; ++i) y[i] *= P->m_total / tot;
+  }
+  y[P->n_nodes] = 0.0;
+  return DL_SUCCESS;
+}
+
+/* Oil mass a node holds at pressure p and extension x:
+ *   liquid node: (Vg + Vw (p - pa)) / v(p);  gas node: (V - (C/p)^(1/n)) / v(p). */
+double dl_node_mass_at(const dl_params *P, int i, double p, double x) {
+  const dl_node *nd = &P->nodes[i];
+  double V = nd->V0 + nd->dVdx * x;
+  double vs = dl_spec_volume(P, p);
+  if (nd->has_gas) {
+    double vg = pow(P->gas_C[i] / p, 1.0 / P->s[DL_gas_n]);
+    double vo = V - vg;
+    return vo > 0.0 ? vo / vs : 0.0;
+  }
+  return (V + nd->V0 * nd->c_wall * (p - P->s[DL_p_atm])) / vs;
+}

@@ -1,0 +1,263 @@
+/*
+ * solver.c: the stiff, adaptive, error-controlled integrator.
+ *
+ * Method: the L-stable Rosenbrock pair of order 2(3) of Shampine & Reichelt
+ * ("The MATLAB ODE suite", SIAM J. Sci. Comput. 18, 1997), with the exact
+ * Jacobian from the model, the time derivative from the input polynomials,
+ * and an embedded third-order error estimate:
+ *   W  = I - h d J,  d = 1/(2 + sqrt 2),  e32 = 6 + sqrt 2
+ *   k1 = W^-1 (F0 + h d T)
+ *   F1 = f(t + h/2, y + h k1/2),      k2 = W^-1 (F1 - k1) + k1
+ *   y1 = y + h k2,  F2 = f(t + h, y1)
+ *   k3 = W^-1 (F2 - e32 (k2 - F1) - 2 (k1 - F0) + h d T)
+ *   err = h/6 (k1 - 2 k2 + k3)
+ * The error of the mass states is measured as the pressure error it causes
+ * (dp/dm e_m), against atol_p + rtol |p|.  Steps land exactly on t1.
+ * No allocation, no I/O.
+ */
+#include "damperlab/damperlab.h"
+#include "internal.h"
+
+#include <math.h>
+#include <string.h>
+
+#define RB_D 0.29289321881345248  /* 1/(2+sqrt(2)) */
+#define RB_E32 7.4142135623730950 /* 6+sqrt(2) */
+
+/* LU factorisation with partial pivoting of the n x n row-major matrix A. */
+static int lu_factor(int n, double *A, int *piv) {
+  int i, j, k;
+  for (k = 0; k < n; ++k) {
+    int p = k;
+    double amax = fabs(A[k * n + k]);
+    for (i = k + 1; i < n; ++i)
+      if (fabs(A[i * n + k]) > amax) { amax = fabs(A[i * n + k]); p = i; }
+    if (!(amax > 0.0) || !isfinite(amax)) return DL_ERR_SINGULAR;
+    piv[k] = p;
+    if (p != k)
+      for (j = 0; j < n; ++j) { double t = A[k * n + j]; A[k * n + j] = A[p * n + j]; A[p * n + j] = t; }
+    for (i = k + 1; i < n; ++i) {
+      double l = A[i * n + k] / A[k * n + k];
+      A[i * n + k] = l;
+      for (j = k + 1; j < n; ++j) A[i * n + j] -= l * A[k * n + j];
+    }
+  }
+  return DL_SUCCESS;
+}
+
+static void lu_solve(int n, const double *A, const int *piv, double *b) {
+  int i, j;
+  for (i = 0; i < n; ++i) {
+    int p = piv[i];
+    if (p != i) { double t = b[i]; b[i] = b[p]; b[p] = t; }
+    for (j = 0; j < i; ++j) b[i] -= A[i * n + j] * b[j];
+  }
+  for (i = n - 1; i >= 0; --i) {
+    for (j = i + 1; j < n; ++j) b[i] -= A[i * n + j] * b[j];
+    b[i] /= A[i * n + i];
+  }
+}
+
+/* Input polynomial p(tau) = c0 + c1 tau + c2 tau^2 + c3 tau^3 and p'(tau). */
+static double poly(const double c[4], double tau) { return c[0] + tau * (c[1] + tau * (c[2] + tau * c[3])); }
+static double dpoly(const double c[4], double tau) { return c[1] + tau * (2.0 * c[2] + 3.0 * tau * c[3]); }
+
+int dl_solver_init(dl_solver *S, const dl_params *P, double t0, double x0, double v0,
+                   double rtol, double atol_p) {
+  int rc;
+  if (!S || !P) return DL_ERR_ARG;
+  memset(S, 0, sizeof(*S));
+  if (!P->finalized) return DL_ERR_STATE;
+  if (!(isfinite(t0) && isfinite(x0) && isfinite(v0))) return DL_ERR_INPUT;
+  if (!(rtol > 0 && rtol < 1 && atol_p > 0)) return DL_ERR_ARG;
+  S->P = P;
+  S->n = P->n_nodes + 1;
+  S->t = t0;
+  S->x = x0; S->v = v0; S->a = 0.0;
+  S->rtol = rtol; S->atol_p = atol_p;
+  S->h = 1e-5;
+  rc = dl_model_equilibrium(P, x0, S->y);
+  if (rc) return rc;
+  rc = dl_model_eval(P, x0, v0, 0.0, S->y, S->f, &S->last, NULL, NULL, NULL, NULL);
+  if (rc) return rc;
+  S->P_last = S->last.P_diss;
+  S->p_min = S->last.p_min;
+  S->cavitated = S->last.cavitation;
+  S->initialized = 1;
+  return DL_SUCCESS;
+}
+
+int dl_solver_output(const dl_solver *S, dl_point *out) {
+  if (!S || !out) return DL_ERR_ARG;
+  if (!S->initialized) return DL_ERR_STATE;
+  *out = S->last;
+  return DL_SUCCESS;
+}
+
+int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double vc[4],
+                      double a) {
+  const dl_params *P;
+  int n, N, i, j, rc;
+  double t0seg, J[DL_MAX_STATES * DL_MAX_STATES], W[DL_MAX_STATES * DL_MAX_STATES];
+  double fx[DL_MAX_STATES], fv[DL_MAX_STATES], T[DL_MAX_STATES], dpdm[DL_MAX_NODES];
+  double F0[DL_MAX_STATES], F1[DL_MAX_STATES], F2[DL_MAX_STATES];
+  double k1[DL_MAX_STATES], k2[DL_MAX_STATES], k3[DL_MAX_STATES];
+  double ys[DL_MAX_STATES], yn[DL_MAX_STATES];
+  int piv[DL_MAX_STATES];
+  double zscale, Aref = 0.0;
+  long guard = 0;
+  dl_point o0, o2;
+
+  if (!S || !xc || !vc) return DL_ERR_ARG;
+  if (!S->initialized) return DL_ERR_STATE;
+  P = S->P; n = S->n; N = P->n_nodes;
+  for (i = 0; i < 4; ++i)
+    if (!isfinite(xc[i]) || !isfinite(vc[i])) return DL_ERR_INPUT;
+  if (!isfinite(t1) || !isfinite(a)) return DL_ERR_INPUT;
+  if (t1 < S->t) return DL_ERR_ARG;
+  t0seg = S->t;
+  {
+    double xe = poly(xc, t1 - t0seg);
+    if (xc[0] < P->s[DL_x_min] || xc[0] > P->s[DL_x_max] || xe < P->s[DL_x_min] || xe > P->s[DL_x_max])
+      return DL_ERR_INPUT;
+  }
+  for (i = 0; i < N; ++i) if (fabs(P->nodes[i].dVdx) > Aref) Aref = fabs(P->nodes[i].dVdx);
+  zscale = (P->s[DL_k_presliding] > 0) ? S->atol_p * Aref / P->s[DL_k_presliding] : 1.0;
+
+  while (S->t < t1) {
+    double t = S->t, h = S->h, rem = t1 - t, tau = t - t0seg;
+    double x0 = poly(xc, tau), v0 = poly(vc, tau), xd = dpoly(xc, tau), vd = dpoly(vc, tau);
+    double errn = 0.0;
+    int last = 0, bad = 0;
+    if (++guard > 5000000L) return DL_ERR_STEP;
+    if (h >= rem || t + 1.05 * h >= t1) { h = rem; last = 1; }
+    if (h <= 1e-15 * (fabs(t) + 1.0)) return DL_ERR_STEP;
+
+    rc = dl_model_eval(P, x0, v0, a, S->y, F0, &o0, J, fx, fv, dpdm);
+    S->n_rhs++; S->n_jac++;
+    if (rc) return rc;
+    for (i = 0; i < n; ++i) T[i] = fx[i] * xd + fv[i] * vd;
+    for (i = 0; i < n; ++i)
+      for (j = 0; j < n; ++j) W[i * n + j] = (i == j ? 1.0 : 0.0) - h * RB_D * J[i * n + j];
+    if (lu_factor(n, W, piv)) { S->h = 0.25 * h; S->n_rejected++; continue; }
+
+    for (i = 0; i < n; ++i) k1[i] = F0[i] + h * RB_D * T[i];
+    lu_solve(n, W, piv, k1);
+    for (i = 0; i < n; ++i) ys[i] = S->y[i] + 0.5 * h * k1[i];
+    for (i = 0; i < N; ++i) if (!(ys[i] > 0.0)) bad = 1;
+    if (!bad) {
+      double th = tau + 0.5 * h;
+      rc = dl_model_eval(P, poly(xc, th), poly(vc, th), a, ys, F1, NULL, NULL, NULL, NULL, NULL);
+      S->n_rhs++;
+      if (rc) bad = 1;
+    }
+    if (!bad) {
+      for (i = 0; i < n; ++i) k2[i] = F1[i] - k1[i];
+      lu_solve(n, W, piv, k2);
+      for (i = 0; i < n; ++i) { k2[i] += k1[i]; yn[i] = S->y[i] + h * k2[i]; }
+      for (i = 0; i < N; ++i) if (!(yn[i] > 0.0)) bad = 1;
+    }
+    if (!bad) {
+      double th = last ? (t1 - t0seg) : tau + h;
+      rc = dl_model_eval(P, poly(xc, th), poly(vc, th), a, yn, F2, &o2, NULL, NULL, NULL, NULL);
+      S->n_rhs++;
+      if (rc) bad = 1;
+    }
+    if (bad) { S->h = 0.25 * h; S->n_rejected++; continue; }
+    for (i = 0; i < n; ++i)
+      k3[i] = F2[i] - RB_E32 * (k2[i] - F1[i]) - 2.0 * (k1[i] - F0[i]) + h * RB_D * T[i];
+    lu_solve(n, W, piv, k3);
+    for (i = 0; i < n; ++i) {
+      double e = h / 6.0 * (k1[i] - 2.0 * k2[i] + k3[i]), sc, r;
+      if (i < N) {
+        e *= dpdm[i];
+        sc = S->atol_p + S->rtol * fmax(fabs(o0.p[i]), fabs(o2.p[i]));
+      } else {
+        sc = zscale + S->rtol * fmax(fabs(S->y[i]), fabs(yn[i]));
+      }
+      r = fabs(e) / sc;
+      if (!(r <= errn)) errn = r; /* also catches NaN */
+    }
+    if (!isfinite(errn)) { S->h = 0.25 * h; S->n_rejected++; continue; }
+    {
+      double fac = (errn > 0.0) ? 0.9 * pow(errn, -1.0 / 3.0) : 5.0;
+      if (errn <= 1.0) {
+        double Pd0 = o0.P_diss;
+        S->t = last ? t1 : t + h;
+        memcpy(S->y, yn, sizeof(double) * n);
+        memcpy(S->f, F2, sizeof(double) * n);
+        S->E_diss += 0.5 * h * (Pd0 + o2.P_diss);
+        S->P_last = o2.P_diss;
+        S->last = o2;
+        if (o2.p_min < S->p_min) S->p_min = o2.p_min;
+        if (o2.cavitation) S->cavitated = 1;
+        S->n_steps++;
+        if (fac > 5.0) fac = 5.0;
+        if (fac < 0.2) fac = 0.2;
+        /* a step cut short to land on t1 must not shrink the next one */
+        S->h = last ? fmax(S->h, h * fac) : h * fac;
+      } else {
+        if (fac < 0.2) fac = 0.2;
+        if (fac > 0.9) fac = 0.9;
+        S->h = h * fac;
+        S->n_rejected++;
+      }
+    }
+  }
+  S->x = poly(xc, t1 - t0seg);
+  S->v = poly(vc, t1 - t0seg);
+  S->a = a;
+  return DL_SUCCESS;
+}
+
+int dl_simulate(const dl_params *P, int n, const double *t, const double *x, const double *v,
+                const double *a, double rtol, double atol_p, dl_outputs *out) {
+  dl_solver S;
+  int k, i, rc;
+  if (!P || !t || !x || !v || !out || n < 1) return DL_ERR_ARG;
+  out->failed_index = -1;
+  for (k = 1; k < n; ++k)
+    if (!(t[k] > t[k - 1])) { out->failed_index = k; return DL_ERR_INPUT; }
+  rc = dl_solver_init(&S, P, t[0], x[0], v[0], rtol, atol_p);
+  if (rc) { out->failed_index = 0; return rc; }
+  for (k = 0; k < n; ++k) {
+    dl_point o;
+    if (k > 0) {
+      double dt = t[k] - t[k - 1];
+      double x0 = x[k - 1], x1 = x[k], v0 = v[k - 1], v1 = v[k];
+      /* cubic Hermite through (x, v) at both ends; v(t) is its derivative */
+      double xc[4], vc[4];
+      xc[0] = x0;
+      xc[1] = v0;
+      xc[2] = (3.0 * (x1 - x0) / dt - 2.0 * v0 - v1) / dt;
+      xc[3] = (2.0 * (x0 - x1) / dt + v0 + v1) / (dt * dt);
+      vc[0] = xc[1]; vc[1] = 2.0 * xc[2]; vc[2] = 3.0 * xc[3]; vc[3] = 0.0;
+      rc = dl_solver_advance(&S, t[k], xc, vc, a ? a[k] : 0.0);
+      if (rc) { out->failed_index = k; break; }
+    } else if (a) {
+      /* first sample: include the inertia term of the given acceleration */
+      dl_point o0;
+      double fd[DL_MAX_STATES];
+      dl_model_eval(P, x[0], v[0], a[0], S.y, fd, &o0, NULL, NULL, NULL, NULL);
+      S.last = o0;
+    }
+    o = S.last;
+    if (out->F) out->F[k] = o.F;
+    if (out->p) for (i = 0; i < DL_MAX_NODES; ++i) out->p[(size_t)k * DL_MAX_NODES + i] = o.p[i];
+    if (out->lift) for (i = 0; i < DL_MAX_ELEMS; ++i) out->lift[(size_t)k * DL_MAX_ELEMS + i] = o.lift[i];
+    if (out->flow) for (i = 0; i < DL_MAX_ELEMS; ++i) out->flow[(size_t)k * DL_MAX_ELEMS + i] = o.flow[i];
+    if (out->V_gas) out->V_gas[k] = o.V_gas;
+    if (out->z) out->z[k] = o.z;
+    if (out->F_friction) out->F_friction[k] = o.F_friction;
+    if (out->P_diss) out->P_diss[k] = o.P_diss;
+    if (out->E_diss) out->E_diss[k] = S.E_diss;
+    if (out->oil_mass) out->oil_mass[k] = o.oil_mass;
+    if (out->cavitation) out->cavitation[k] = o.cavitation;
+  }
+  out->p_min = S.p_min;
+  out->n_steps = S.n_steps;
+  out->n_rejected = S.n_rejected;
+  out->n_rhs = S.n_rhs;
+  out->n_jac = S.n_jac;
+  return rc;
+}
