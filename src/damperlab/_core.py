@@ -1,0 +1,344 @@
+"""ctypes binding to the C core (``libdamperlab_core``).
+
+The core owns the equations of motion; this module only moves numbers in and
+out.  The parameter block is opaque to Python: it is allocated with the size
+the library reports and filled through the core's setter functions, so no C
+layout is duplicated here except the two small output records
+(:class:`Point`, :class:`Outputs`), whose sizes are checked against the
+library at load time.
+"""
+
+from __future__ import annotations
+
+import ctypes as C
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+MAX_NODES = 4
+MAX_ELEMS = 8
+MAX_TABLE = 64
+MAX_STATES = MAX_NODES + 1
+
+RC_NAMES = {
+    0: "DL_SUCCESS",
+    -1: "DL_ERR_ARG (bad argument)",
+    -2: "DL_ERR_PARAM (impossible parameter)",
+    -3: "DL_ERR_INPUT (NaN/inf input or stroke beyond the end stops)",
+    -4: "DL_ERR_STEP (step size underflow)",
+    -5: "DL_ERR_SINGULAR (singular iteration matrix)",
+    -6: "DL_ERR_STATE (call out of order)",
+    -7: "DL_ERR_PARSE (bad parameter text)",
+}
+
+
+class CoreError(RuntimeError):
+    """A failure reported by the C core, with its named return code."""
+
+    def __init__(self, rc: int, what: str):
+        self.rc = rc
+        super().__init__(f"{what}: {RC_NAMES.get(rc, rc)}")
+
+
+class Point(C.Structure):
+    """Mirror of ``dl_point``: everything the model reports at one instant."""
+
+    _fields_ = [
+        ("F", C.c_double),
+        ("p", C.c_double * MAX_NODES),
+        ("lift", C.c_double * MAX_ELEMS),
+        ("flow", C.c_double * MAX_ELEMS),
+        ("V_gas", C.c_double),
+        ("z", C.c_double),
+        ("F_friction", C.c_double),
+        ("P_diss", C.c_double),
+        ("oil_mass", C.c_double),
+        ("p_min", C.c_double),
+        ("cavitation", C.c_int),
+    ]
+
+
+_dp = C.POINTER(C.c_double)
+_ip = C.POINTER(C.c_int)
+
+
+class Outputs(C.Structure):
+    """Mirror of ``dl_outputs``: caller-owned arrays of a bulk run."""
+
+    _fields_ = [
+        ("F", _dp), ("p", _dp), ("lift", _dp), ("flow", _dp),
+        ("V_gas", _dp), ("z", _dp), ("F_friction", _dp), ("P_diss", _dp),
+        ("E_diss", _dp), ("oil_mass", _dp), ("cavitation", _ip),
+        ("p_min", C.c_double),
+        ("n_steps", C.c_long), ("n_rejected", C.c_long), ("n_rhs", C.c_long), ("n_jac", C.c_long),
+        ("failed_index", C.c_int),
+    ]
+
+
+def _candidates():
+    env = os.environ.get("DAMPERLAB_CORE_LIB")
+    if env:
+        yield Path(env)
+    here = Path(__file__).resolve().parent
+    names = ["libdamperlab_core.so", "libdamperlab_core.dylib", "damperlab_core.dll",
+             "libdamperlab_core.dll"]
+    for n in names:
+        yield here / n
+    # a development tree: <repo>/src/damperlab -> <repo>/build
+    for n in names:
+        yield here.parent.parent / "build" / n
+
+
+def _load():
+    for path in _candidates():
+        if path.is_file():
+            return C.CDLL(str(path)), path
+    raise ImportError(
+        "damperlab's C core (libdamperlab_core) was not found; install the package with "
+        "`pip install .` (it builds the core), or set DAMPERLAB_CORE_LIB to the library path"
+    )
+
+
+lib, library_path = _load()
+
+lib.dl_version.restype = C.c_char_p
+for _name in ("dl_params_sizeof", "dl_solver_sizeof", "dl_point_sizeof", "dl_outputs_sizeof"):
+    getattr(lib, _name).restype = C.c_size_t
+lib.dl_scalar_count.restype = C.c_int
+for _name in ("dl_scalar_name", "dl_scalar_unit", "dl_scalar_description"):
+    getattr(lib, _name).restype = C.c_char_p
+    getattr(lib, _name).argtypes = [C.c_int]
+lib.dl_scalar_default.restype = C.c_double
+lib.dl_scalar_default.argtypes = [C.c_int]
+lib.dl_params_init.argtypes = [C.c_void_p]
+lib.dl_params_set.argtypes = [C.c_void_p, C.c_int, C.c_double]
+lib.dl_params_get.argtypes = [C.c_void_p, C.c_int]
+lib.dl_params_get.restype = C.c_double
+lib.dl_params_add_node.argtypes = [C.c_void_p, C.c_double, C.c_double, C.c_double, C.c_int,
+                                   C.c_double, C.c_double]
+lib.dl_params_add_valve.argtypes = [C.c_void_p, C.c_int, C.c_int] + [C.c_double] * 8 + [
+    C.c_int, _dp, _dp]
+lib.dl_params_add_gap.argtypes = [C.c_void_p, C.c_int, C.c_int] + [C.c_double] * 4
+lib.dl_params_finalize.argtypes = [C.c_void_p, C.c_char_p, C.c_size_t]
+lib.dl_params_to_text.argtypes = [C.c_void_p, C.c_char_p, C.c_size_t]
+lib.dl_params_from_text.argtypes = [C.c_void_p, C.c_char_p, C.c_char_p, C.c_size_t]
+lib.dl_state_count.argtypes = [C.c_void_p]
+lib.dl_model_rhs.argtypes = [C.c_void_p, C.c_double, C.c_double, C.c_double, _dp, _dp,
+                             C.POINTER(Point)]
+lib.dl_model_jacobian.argtypes = [C.c_void_p, C.c_double, C.c_double, C.c_double, _dp, _dp]
+lib.dl_model_equilibrium.argtypes = [C.c_void_p, C.c_double, _dp]
+lib.dl_node_mass.argtypes = [C.c_void_p, C.c_int, C.c_double, C.c_double]
+lib.dl_node_mass.restype = C.c_double
+lib.dl_element_flow.argtypes = [C.c_void_p, C.c_int, C.c_double, C.c_double, C.c_double, _dp, _dp]
+lib.dl_simulate.argtypes = [C.c_void_p, C.c_int, _dp, _dp, _dp, _dp, C.c_double, C.c_double,
+                            C.POINTER(Outputs)]
+
+if lib.dl_point_sizeof() != C.sizeof(Point) or lib.dl_outputs_sizeof() != C.sizeof(Outputs):
+    raise ImportError(f"{library_path}: dl_point/dl_outputs layout differs from damperlab._core")
+
+version = lib.dl_version().decode()
+
+
+def scalar_table():
+    """Names, units, defaults and descriptions of the core's scalar parameters.
+
+    Returns
+    -------
+    list of dict
+        One entry per ``DL_SCALAR_LIST`` item, in enum order.
+    """
+    return [
+        {
+            "index": i,
+            "name": lib.dl_scalar_name(i).decode(),
+            "unit": lib.dl_scalar_unit(i).decode(),
+            "default": lib.dl_scalar_default(i),
+            "description": lib.dl_scalar_description(i).decode(),
+        }
+        for i in range(lib.dl_scalar_count())
+    ]
+
+
+SCALARS = {s["name"]: s for s in scalar_table()}
+
+
+def _ptr(a):
+    return a.ctypes.data_as(_dp) if a is not None else None
+
+
+class Params:
+    """An owned, finalized core parameter block.
+
+    Build it with :meth:`set`, :meth:`add_node`, :meth:`add_valve`,
+    :meth:`add_gap`, then call :meth:`finalize`.
+    """
+
+    def __init__(self):
+        self._buf = C.create_string_buffer(lib.dl_params_sizeof())
+        lib.dl_params_init(self._buf)
+        self.n_nodes = 0
+        self.n_elems = 0
+
+    @property
+    def handle(self):
+        return self._buf
+
+    def set(self, name: str, value: float):
+        if name not in SCALARS:
+            raise KeyError(f"unknown core scalar {name!r}")
+        rc = lib.dl_params_set(self._buf, SCALARS[name]["index"], float(value))
+        if rc:
+            raise CoreError(rc, f"dl_params_set({name}={value!r})")
+
+    def get(self, name: str) -> float:
+        return lib.dl_params_get(self._buf, SCALARS[name]["index"])
+
+    def add_node(self, V0, dVdx, c_wall=0.0, has_gas=False, gas_V0=0.0, gas_p0=0.0) -> int:
+        i = lib.dl_params_add_node(self._buf, V0, dVdx, c_wall, int(bool(has_gas)), gas_V0, gas_p0)
+        if i < 0:
+            raise CoreError(i, "dl_params_add_node")
+        self.n_nodes += 1
+        return i
+
+    def add_valve(self, frm, to, Cd, A_bleed, D_seat, A_channel, K, scale_channel, y_max, d_h,
+                  dp_table, y_table) -> int:
+        dp = np.ascontiguousarray(dp_table, dtype=float)
+        yy = np.ascontiguousarray(y_table, dtype=float)
+        if dp.shape != yy.shape or dp.ndim != 1 or len(dp) > MAX_TABLE:
+            raise ValueError(f"valve lift table must be 1-D, equal length, at most {MAX_TABLE} rows")
+        i = lib.dl_params_add_valve(self._buf, frm, to, Cd, A_bleed, D_seat, A_channel, K,
+                                    scale_channel, y_max, d_h, len(dp), _ptr(dp), _ptr(yy))
+        if i < 0:
+            raise CoreError(i, "dl_params_add_valve")
+        self.n_elems += 1
+        return i
+
+    def add_gap(self, frm, to, D, b, l, wall_sign) -> int:
+        i = lib.dl_params_add_gap(self._buf, frm, to, D, b, l, wall_sign)
+        if i < 0:
+            raise CoreError(i, "dl_params_add_gap")
+        self.n_elems += 1
+        return i
+
+    def finalize(self):
+        msg = C.create_string_buffer(512)
+        rc = lib.dl_params_finalize(self._buf, msg, 512)
+        if rc:
+            raise CoreError(rc, "dl_params_finalize: " + msg.value.decode())
+        return self
+
+    @property
+    def n_states(self) -> int:
+        return lib.dl_state_count(self._buf)
+
+    def to_text(self) -> str:
+        n = lib.dl_params_to_text(self._buf, None, 0)
+        buf = C.create_string_buffer(n + 1)
+        lib.dl_params_to_text(self._buf, buf, n + 1)
+        return buf.value.decode()
+
+    @classmethod
+    def from_text(cls, text: str) -> "Params":
+        self = cls.__new__(cls)
+        self._buf = C.create_string_buffer(lib.dl_params_sizeof())
+        msg = C.create_string_buffer(512)
+        rc = lib.dl_params_from_text(self._buf, text.encode(), msg, 512)
+        if rc:
+            raise CoreError(rc, "dl_params_from_text: " + msg.value.decode())
+        self.n_nodes = text.count("\nnode ")
+        self.n_elems = text.count("\nvalve ") + text.count("\ngap ")
+        return self
+
+    # ---- model access for independent integrators -------------------------
+    def rhs(self, x, v, y, a=0.0):
+        """Right-hand side dy/dt of the core at inputs (x, v, a).
+
+        Returns
+        -------
+        ydot : ndarray
+        point : Point
+        """
+        y = np.ascontiguousarray(y, dtype=float)
+        yd = np.empty_like(y)
+        pt = Point()
+        rc = lib.dl_model_rhs(self._buf, x, v, a, _ptr(y), _ptr(yd), C.byref(pt))
+        if rc:
+            raise CoreError(rc, "dl_model_rhs")
+        return yd, pt
+
+    def jacobian(self, x, v, y, a=0.0):
+        y = np.ascontiguousarray(y, dtype=float)
+        n = len(y)
+        J = np.empty((n, n))
+        rc = lib.dl_model_jacobian(self._buf, x, v, a, _ptr(y), _ptr(J))
+        if rc:
+            raise CoreError(rc, "dl_model_jacobian")
+        return J
+
+    def element_flow(self, k, p_from, p_to, v=0.0):
+        """Volume flow (m3/s) and lift (m) of element ``k`` at the given pressures (Pa)."""
+        q, lift = C.c_double(), C.c_double()
+        rc = lib.dl_element_flow(self._buf, k, p_from, p_to, v, C.byref(q), C.byref(lift))
+        if rc:
+            raise CoreError(rc, "dl_element_flow")
+        return q.value, lift.value
+
+    def node_mass(self, i, p, x):
+        """Oil mass (kg) node ``i`` holds at pressure ``p`` (Pa) and extension ``x`` (m)."""
+        return lib.dl_node_mass(self._buf, i, p, x)
+
+    def equilibrium(self, x0):
+        y = np.empty(self.n_states)
+        rc = lib.dl_model_equilibrium(self._buf, x0, _ptr(y))
+        if rc:
+            raise CoreError(rc, "dl_model_equilibrium")
+        return y
+
+
+def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0):
+    """Run the core's bulk call over a whole input series.
+
+    Parameters
+    ----------
+    params : Params
+        Finalized parameter block.
+    t, x, v : array_like
+        Sample times (s, strictly increasing), extension (m), velocity (m/s).
+    a : array_like, optional
+        Acceleration (m/s^2) for the inertia of the moving mass.
+    rtol, atol_p : float
+        Relative tolerance and absolute pressure tolerance (Pa).
+
+    Returns
+    -------
+    dict of ndarray, and a stats dict.
+    """
+    t = np.ascontiguousarray(t, dtype=float)
+    x = np.ascontiguousarray(x, dtype=float)
+    v = np.ascontiguousarray(v, dtype=float)
+    a = None if a is None else np.ascontiguousarray(a, dtype=float)
+    n = len(t)
+    arrays = {
+        "F": np.empty(n), "p": np.empty((n, MAX_NODES)), "lift": np.empty((n, MAX_ELEMS)),
+        "flow": np.empty((n, MAX_ELEMS)), "V_gas": np.empty(n), "z": np.empty(n),
+        "F_friction": np.empty(n), "P_diss": np.empty(n), "E_diss": np.empty(n),
+        "oil_mass": np.empty(n),
+    }
+    cav = np.zeros(n, dtype=np.intc)
+    out = Outputs()
+    for k, arr in arrays.items():
+        setattr(out, k, _ptr(arr))
+    out.cavitation = cav.ctypes.data_as(_ip)
+    rc = lib.dl_simulate(params.handle, n, _ptr(t), _ptr(x), _ptr(v), _ptr(a), rtol, atol_p,
+                         C.byref(out))
+    arrays["cavitation"] = cav.astype(bool)
+    stats = {"p_min": out.p_min, "n_steps": out.n_steps, "n_rejected": out.n_rejected,
+             "n_rhs": out.n_rhs, "n_jac": out.n_jac, "rc": rc, "failed_index": out.failed_index}
+    return arrays, stats
+
+
+__all__ = ["lib", "Params", "Point", "Outputs", "simulate", "scalar_table", "SCALARS",
+           "CoreError", "version", "library_path", "MAX_NODES", "MAX_ELEMS"]
+_ = sys

@@ -1,0 +1,432 @@
+"""The damper: load a definition, compile it into the core's parameter block,
+simulate an input series.
+
+Design-time work happens here (geometry to areas and volumes, shim stacks to
+lift tables, the network template); the equations of motion live in the C
+core (``core/src/model.c``).  Python never loops over time steps.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import _core
+from . import shimstack
+from .definition import VALVES, Definition, resolve_path
+from .errors import DefinitionError
+
+P_ATM = 101325.0
+NODE_NAMES = ("rebound", "compression", "reservoir")
+
+
+def _kelvin(deg_c: float) -> float:
+    return deg_c + 273.15
+
+
+@dataclass
+class Geometry:
+    """Areas (m2) and volumes (m3) of the twin-tube template, derived from the definition.
+
+    ``A_piston = pi D^2/4``, ``A_rod = pi d^2/4``, ``A_annulus = A_piston - A_rod``;
+    chamber volumes at mid-stroke are area times length plus dead volume.
+    """
+
+    A_piston: float
+    A_rod: float
+    A_annulus: float
+    V_rebound0: float
+    V_compression0: float
+    V_reservoir: float
+    V_gas0: float
+    x_min: float
+    x_max: float
+    c_wall: float
+    bore: float
+
+
+def twin_tube_geometry(d: Definition) -> Geometry:
+    """Geometry of the twin-tube template.
+
+    Wall compliance of a thin closed tube (thesis eq. 7 with hoop and axial
+    strain): ``dV/V = (D / (t E)) (5/4 - nu) dp``.
+    """
+    g = d.data["geometry"]
+    mm, cm3 = 1e-3, 1e-6
+    D, dr = g["bore_diameter_mm"] * mm, g["rod_diameter_mm"] * mm
+    Ap = math.pi / 4 * D * D
+    Ar = math.pi / 4 * dr * dr
+    Aa = Ap - Ar
+    Vr = Aa * g["rebound_chamber_length_mm"] * mm + g["dead_volume_rebound_cm3"] * cm3
+    Vc = Ap * g["compression_chamber_length_mm"] * mm + g["dead_volume_compression_cm3"] * cm3
+    Do, Di = g["reservoir_outer_diameter_mm"] * mm, g["inner_tube_outer_diameter_mm"] * mm
+    Vo = math.pi / 4 * (Do * Do - Di * Di) * g["reservoir_length_mm"] * mm + g["dead_volume_reservoir_cm3"] * cm3
+    s_rel = d.data["gas"]["oil_level_rel"]
+    t = g["inner_tube_wall_mm"] * mm
+    E = g["wall_young_modulus_GPa"] * 1e9
+    c_wall = D / (t * E) * (1.25 - g["wall_poisson_ratio"])
+    half = g["stroke_mm"] * mm / 2
+    return Geometry(Ap, Ar, Aa, Vr, Vc, Vo, (1 - s_rel) * Vo, -half, half, c_wall, D)
+
+
+@dataclass
+class ValveTable:
+    """A compiled valve: lift table, bleed, seat and channel, with its name."""
+
+    name: str
+    number: int
+    frm: str
+    to: str
+    dp_Pa: np.ndarray
+    lift_m: np.ndarray
+    bleed_area_m2: float
+    seat_diameter_m: float
+    max_lift_m: float
+    channel_area_m2: float
+    area_gain: float
+    channel_scale: float
+    Cd: float
+    d_h: float
+    stack: object = None
+    breakpoints_Pa: np.ndarray | None = None
+
+
+def _table_for_core(dp, y, max_rows=_core.MAX_TABLE):
+    """Keep an exact piecewise-linear table within the core's capacity.
+
+    Collinear interior points are dropped first (exactly); a table that still
+    has too many rows is an error rather than a silent approximation.
+    """
+    dp = np.asarray(dp, float)
+    y = np.asarray(y, float)
+    keep = [0]
+    for i in range(1, len(dp) - 1):
+        a, b, c = keep[-1], i, i + 1
+        s1 = (y[b] - y[a]) / (dp[b] - dp[a])
+        s2 = (y[c] - y[b]) / (dp[c] - dp[b])
+        if abs(s1 - s2) > 1e-12 * max(abs(s1), abs(s2), 1e-30):
+            keep.append(i)
+    keep.append(len(dp) - 1)
+    dp, y = dp[keep], y[keep]
+    if len(dp) > max_rows:
+        raise ValueError(f"lift table has {len(dp)} breakpoints; the core holds {max_rows}")
+    return dp, y
+
+
+class Result:
+    """Named arrays of one simulated run (SI units).
+
+    Attributes
+    ----------
+    t, x, v, F : ndarray
+        Time (s), extension (m), velocity (m/s), force (N, + tension).
+    p_rebound, p_compression, p_reservoir : ndarray
+        Absolute chamber pressures (Pa).
+    lift, flow : dict of ndarray
+        Valve lift (m) and volume flow (m3/s, from -> to) by valve name; ``flow``
+        also holds ``"leakage"``.
+    V_gas, z, F_friction, P_diss, E_diss, oil_mass : ndarray
+        Gas volume (m3), friction state (m), friction force (N), dissipated
+        power (W) and energy (J), total oil mass (kg).
+    cavitation : ndarray of bool
+    p_min : float
+        Lowest chamber pressure over the run (Pa, internal steps included).
+    stats : dict
+        Integrator statistics and ``wall_time_s``.
+    """
+
+    def __init__(self, t, x, v, arrays, stats, elem_names, name=""):
+        self.name = name
+        self.t, self.x, self.v = t, x, v
+        self.F = arrays["F"]
+        self.p_rebound = arrays["p"][:, 0]
+        self.p_compression = arrays["p"][:, 1]
+        self.p_reservoir = arrays["p"][:, 2]
+        self.lift = {n: arrays["lift"][:, k] for k, n in enumerate(elem_names) if n != "leakage"}
+        self.flow = {n: arrays["flow"][:, k] for k, n in enumerate(elem_names)}
+        for key in ("V_gas", "z", "F_friction", "P_diss", "E_diss", "oil_mass", "cavitation"):
+            setattr(self, key, arrays[key])
+        self.p_min = stats["p_min"]
+        self.stats = stats
+
+    @property
+    def oil_mass_drift_rel(self) -> float:
+        """``(max m - min m) / m(0)`` of the total oil mass over the run."""
+        m = self.oil_mass
+        return float((m.max() - m.min()) / m[0])
+
+    def to_pandas(self):
+        """A DataFrame with one column per quantity (units in the names)."""
+        import pandas as pd
+
+        cols = {
+            "time_s": self.t, "displacement_mm": self.x * 1e3, "velocity_m_s": self.v, "force_N": self.F,
+            "p_rebound_bar": self.p_rebound / 1e5, "p_compression_bar": self.p_compression / 1e5,
+            "p_reservoir_bar": self.p_reservoir / 1e5, "V_gas_cm3": self.V_gas * 1e6,
+            "F_friction_N": self.F_friction, "P_diss_W": self.P_diss, "E_diss_J": self.E_diss,
+            "cavitation": self.cavitation,
+        }
+        for n, a in self.lift.items():
+            cols[f"lift_{n}_mm"] = a * 1e3
+        for n, a in self.flow.items():
+            cols[f"flow_{n}_l_min"] = a * 6e4
+        return pd.DataFrame(cols)
+
+    def columns(self) -> dict:
+        """The same columns as :meth:`to_pandas`, as a dict of arrays."""
+        return {k: np.asarray(v) for k, v in self.to_pandas().items()}
+
+
+class Damper:
+    """A damper built from a definition file.
+
+    Examples
+    --------
+    >>> from damperlab import Damper, signals
+    >>> d = Damper.load("damper_a")
+    >>> s = signals.sine(15, 6, cycles=3)
+    >>> r = d.simulate(s.t, s.x, s.v)
+    >>> bool(r.F.max() > 0 > r.F.min())
+    True
+    """
+
+    def __init__(self, definition: Definition):
+        self.definition = definition
+        self._params = None
+        self._valves = None
+
+    @classmethod
+    def load(cls, path, overrides=None) -> "Damper":
+        """Read a definition (a path, or a built-in name such as ``"damper_a"``)."""
+        return cls(Definition.load(resolve_path(path), overrides))
+
+    @property
+    def name(self) -> str:
+        return self.definition.name
+
+    @property
+    def file(self) -> str:
+        return self.definition.file
+
+    def with_overrides(self, overrides) -> "Damper":
+        d = self.definition.copy()
+        d.apply(overrides)
+        return Damper(d)
+
+    # ---- design time --------------------------------------------------------
+    @property
+    def geometry(self) -> Geometry:
+        return twin_tube_geometry(self.definition)
+
+    def valves(self) -> list[ValveTable]:
+        """Solve each valve's shim stack into its lift table."""
+        if self._valves is not None:
+            return self._valves
+        out = []
+        for name, (num, frm, to, _desc) in VALVES.items():
+            vdef = self.definition.data["valves"][name]
+            key = f"valves.{name}.stack"
+            try:
+                stack = shimstack.parse_stack(vdef["stack"], file=self.definition.file, key=key)
+            except DefinitionError as exc:
+                raise self.definition.error(exc.key, exc.value, exc.reason) from None
+            tab = shimstack.lift_table(stack)
+            dp, y = _table_for_core(tab.dp_Pa, tab.lift_m)
+            A_ch = vdef["channel_area_mm2"] * 1e-6
+            bleed = float(stack.bleed_area_m2)
+            d_h = math.sqrt(4 * bleed / math.pi) if bleed > 0 else (
+                math.sqrt(4 * A_ch / math.pi) if A_ch > 0 else 1e-3)
+            out.append(ValveTable(
+                name=name, number=num, frm=frm, to=to, dp_Pa=dp, lift_m=y, bleed_area_m2=bleed,
+                seat_diameter_m=float(stack.seat_diameter_m),
+                max_lift_m=float(stack.max_lift_m) if stack.max_lift_m else 0.0,
+                channel_area_m2=A_ch, area_gain=vdef["area_gain"], channel_scale=vdef["channel_scale"],
+                Cd=vdef["discharge_coefficient"], d_h=d_h, stack=stack,
+                breakpoints_Pa=np.asarray(getattr(tab, "breakpoints_Pa", []), float)))
+        self._valves = out
+        return out
+
+    def compile(self) -> _core.Params:
+        """Compile the definition into the core's flat parameter block."""
+        if self._params is not None:
+            return self._params
+        d = self.definition.data
+        g = self.geometry
+        P = _core.Params()
+        oil, gas, fr, lk = d["oil"], d["gas"], d["friction"], d["leakage"]
+        P.set("p_atm", P_ATM)
+        P.set("p_vap", oil["vapour_pressure_bar"] * 1e5)
+        P.set("rho_ref", oil["density_kg_m3"])
+        P.set("T_ref", _kelvin(15.0))
+        P.set("thermal_expansion", oil["thermal_expansion_per_K"])
+        P.set("beta_ref", oil["bulk_modulus_bar"] * 1e5)
+        P.set("beta_dT", oil["bulk_modulus_temperature_bar_per_K"] * 1e5)
+        P.set("alpha0", oil["entrained_gas_fraction"])
+        P.set("nu1", oil["viscosity_40degC_cSt"] * 1e-6)
+        P.set("T1", _kelvin(40.0))
+        P.set("nu2", oil["viscosity_100degC_cSt"] * 1e-6)
+        P.set("T2", _kelvin(100.0))
+        P.set("T_oil", _kelvin(oil["temperature_degC"]))
+        P.set("T_gas_fill", _kelvin(gas["fill_temperature_degC"]))
+        P.set("gas_n", gas["polytropic_exponent"])
+        P.set("re_transition", oil["transition_reynolds"])
+        P.set("F_coulomb", fr["coulomb_N"])
+        P.set("k_presliding", fr["presliding_stiffness_N_per_mm"] * 1e3)
+        P.set("c_presliding", fr["presliding_damping_Ns_per_m"])
+        P.set("c_viscous", fr["viscous_Ns_per_m"])
+        P.set("m_moving", fr["moving_mass_kg"])
+        P.set("x_min", g.x_min)
+        P.set("x_max", g.x_max)
+        nodes = {
+            "rebound": P.add_node(g.V_rebound0, -g.A_annulus, g.c_wall),
+            "compression": P.add_node(g.V_compression0, g.A_piston, g.c_wall),
+            "reservoir": P.add_node(g.V_reservoir, 0.0, 0.0, True, g.V_gas0,
+                                    gas["preload_bar_gauge"] * 1e5 + P_ATM),
+        }
+        names, enodes = [], []
+        for vt in self.valves():
+            P.add_valve(nodes[vt.frm], nodes[vt.to], vt.Cd, vt.bleed_area_m2, vt.seat_diameter_m,
+                        vt.channel_area_m2, vt.area_gain, vt.channel_scale, vt.max_lift_m, vt.d_h,
+                        vt.dp_Pa, vt.lift_m)
+            names.append(vt.name)
+            enodes.append((nodes[vt.frm], nodes[vt.to]))
+        # leakage past the piston (thesis eq. 5); the piston wall moves toward R when v > 0
+        P.add_gap(nodes["rebound"], nodes["compression"], g.bore, lk["gap_mm"] * 1e-3,
+                  lk["land_length_mm"] * 1e-3, -1.0)
+        names.append("leakage")
+        enodes.append((nodes["rebound"], nodes["compression"]))
+        try:
+            P.finalize()
+        except _core.CoreError as exc:
+            raise DefinitionError(self.definition.file, "<compiled block>", None, str(exc)) from None
+        self._params = P
+        self.element_names = names
+        self.element_nodes = enodes
+        return P
+
+    # ---- run time -----------------------------------------------------------
+    def tolerances(self, rtol=None, atol_bar=None):
+        s = self.definition.data["solver"]
+        return (s["rtol"] if rtol is None else rtol), (s["atol_bar"] if atol_bar is None else atol_bar)
+
+    def simulate(self, t, x, v, a=None, rtol=None, atol_bar=None, name="") -> Result:
+        """Simulate the damper over an input series in one core call.
+
+        Parameters
+        ----------
+        t : array_like
+            Sample times (s), strictly increasing; the integrator lands on each.
+        x, v : array_like
+            Rod extension from mid-stroke (m) and its rate (m/s). Between samples the
+            input is the cubic Hermite through (x, v).
+        a : array_like, optional
+            Acceleration (m/s^2), only for the moving-mass inertia term.
+        rtol, atol_bar : float, optional
+            Integrator tolerances; default from the definition's ``[solver]``.
+
+        Returns
+        -------
+        Result
+        """
+        P = self.compile()
+        t = np.asarray(t, float)
+        x = np.asarray(x, float)
+        v = np.asarray(v, float)
+        g = self.geometry
+        bad = np.flatnonzero((x < g.x_min) | (x > g.x_max) | ~np.isfinite(x))
+        if bad.size:
+            i = bad[0]
+            raise ValueError(f"{self.name}: input sample {i} (t = {t[i]:.6g} s) has x = {x[i] * 1e3:.3f} mm, "
+                             f"outside the stroke [{g.x_min * 1e3:.1f}, {g.x_max * 1e3:.1f}] mm")
+        rt, at = self.tolerances(rtol, atol_bar)
+        t0 = time.perf_counter()
+        arrays, stats = _core.simulate(P, t, x, v, a, rtol=rt, atol_p=at * 1e5)
+        stats["wall_time_s"] = time.perf_counter() - t0
+        if stats["rc"]:
+            k = stats["failed_index"]
+            raise _core.CoreError(stats["rc"], f"{self.name}: simulation failed at sample {k} "
+                                               f"(t = {t[max(k, 0)]:.6g} s)")
+        return Result(t, x, v, arrays, stats, self.element_names, name=name)
+
+    def simulate_signal(self, sig, **kw) -> Result:
+        """Simulate a :class:`damperlab.signals.Signal`."""
+        return self.simulate(sig.t, sig.x, sig.v, getattr(sig, "a", None), name=sig.name, **kw)
+
+    # ---- closed forms ---------------------------------------------------------
+    def gas_force(self, x0: float = 0.0) -> float:
+        """Force at rest at extension ``x0`` (N): ``-(p_gas - p_atm) A_rod`` from the core's equilibrium."""
+        P = self.compile()
+        y = P.equilibrium(x0)
+        _, pt = P.rhs(x0, 0.0, y)
+        return pt.F
+
+    def static_pressure(self, x0: float = 0.0) -> float:
+        P = self.compile()
+        _, pt = P.rhs(x0, 0.0, P.equilibrium(x0))
+        return pt.p[2]
+
+    def quasi_static_force(self, v, x: float = 0.0) -> np.ndarray:
+        """Force in the incompressible, quasi-static limit, from the valve laws alone.
+
+        In that limit the flows are fixed by the kinematics: the net flow from R
+        to C is ``A_annulus v`` and from O to C ``A_rod v``.  Each net flow is a
+        monotone function of one unknown pressure, so ``p_C`` follows from the
+        gas pressure and ``p_R`` from ``p_C`` with a bracketing root finder (never
+        below the vapour pressure).  The force is then the core's own force law
+        evaluated at those pressures, with the friction in its sliding state
+        ``z = sign(v) F_c / k``.  Every flow law used is the core's
+        (``dl_element_flow``); nothing is re-implemented here.
+
+        Parameters
+        ----------
+        v : array_like
+            Velocities (m/s).
+        x : float
+            Extension (m), which sets the gas pressure.
+
+        Returns
+        -------
+        ndarray
+            Force (N) at each velocity.
+        """
+        from scipy.optimize import brentq
+
+        P = self.compile()
+        g = self.geometry
+        R, C_, O = 0, 1, 2
+        p_gas = self.static_pressure(x)
+        lo = P.get("p_vap") * (1 + 1e-6) + 1.0
+
+        def net(a, b, pa, pb, vr):
+            q = 0.0
+            for k, (f, t) in enumerate(self.element_nodes):
+                if (f, t) == (a, b):
+                    q += P.element_flow(k, pa, pb, vr)[0]
+                elif (f, t) == (b, a):
+                    q -= P.element_flow(k, pb, pa, vr)[0]
+            return q
+
+        def solve(fun, increasing):
+            if (fun(lo) > 0) if increasing else (fun(lo) < 0):
+                return lo
+            hi = 2e5
+            while (fun(hi) < 0) if increasing else (fun(hi) > 0):
+                hi *= 2
+                if hi > 1e10:
+                    raise RuntimeError("no pressure balances the quasi-static flow")
+            return brentq(fun, lo, hi, xtol=1e-7, rtol=1e-13)
+
+        Fc, kz = P.get("F_coulomb"), P.get("k_presliding")
+        out = []
+        for vi in np.atleast_1d(np.asarray(v, float)):
+            p_c = solve(lambda pc: net(O, C_, p_gas, pc, vi) - g.A_rod * vi, increasing=False)
+            p_r = solve(lambda pr: net(R, C_, pr, p_c, vi) - g.A_annulus * vi, increasing=True)
+            y = np.array([P.node_mass(R, p_r, x), P.node_mass(C_, p_c, x), P.node_mass(O, p_gas, x),
+                          (np.sign(vi) * Fc / kz) if (Fc > 0 and kz > 0) else 0.0])
+            _, pt = P.rhs(x, vi, y)
+            out.append(pt.F)
+        return np.asarray(out)
