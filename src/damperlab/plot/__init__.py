@@ -1,0 +1,1 @@
+"""Figures, kept apart from computation. Each module draws one kind of picture."""

@@ -1,0 +1,1060 @@
+"""Shim-stack solver: stacks of annular Kirchhoff plates with unilateral contact.
+
+Every shim is an axisymmetric Kirchhoff annular plate, clamped at the clamp
+radius ``b`` (``w = w' = 0``) and free at its own outer radius ``a_i``
+(``M_r = V = 0``), with flexural rigidity ``D = E t^3 / (12 (1 - nu^2))``.
+The plates are discretised with cubic Hermite elements in ``r`` on one radial
+grid shared by all shims, so that neighbouring shims have coincident nodes.
+
+Loads:
+
+* the pressure drop ``dp`` on the seat-side shim over the port band
+  ``[port_inner, port_outer]``;
+* the seat, a rigid ring at the seat radius that the first shim cannot pass
+  (raised by ``preload_mm`` for a dished seat);
+* an optional preloaded coil spring, a ring load with stiffness at its radius
+  on the rearmost shim that reaches it;
+* an optional rigid stop that limits the lift at the seat to ``max_lift_mm``;
+* frictionless unilateral node-to-node contact between shims that are
+  neighbours at a radius, with the initial gap equal to the thickness of any
+  (crossover) shims between them that do not reach that radius.
+
+The contact problem is a linear complementarity problem (LCP) in the contact
+forces, affine in ``dp``.  Between changes of the active set the solution is
+exactly linear in ``dp``, so :func:`lift_table` follows ``dp`` from 0 and finds
+the next ``dp`` at which a contact force vanishes or a gap closes (parametric
+principal pivoting).  The lift at the seat radius is then an exact
+piecewise-linear function of ``dp`` for the discretised model.
+
+All quantities inside are SI (m, Pa, N).  See ``docs/shimstack.md``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+import warnings
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+from scipy.linalg import cholesky, solve_triangular
+from scipy import sparse
+from scipy.optimize import nnls
+
+from .errors import DefinitionError
+
+__all__ = [
+    "Shim",
+    "Spring",
+    "Stack",
+    "LiftTable",
+    "parse_stack",
+    "load_stack_file",
+    "lift_table",
+    "deflected_shapes",
+    "bending_stresses",
+    "max_stress",
+    "evaluate",
+    "flexural_rigidity",
+    "closed_form_annular_plate",
+]
+
+DEFAULT_ELEMENTS = 24
+"""Default number of elements between the clamp and the largest shim OD."""
+
+# ---------------------------------------------------------------------------
+# Definitions
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Shim:
+    """One shim (or orifice disc, crossover, backing washer) in SI units.
+
+    Parameters
+    ----------
+    od_m : float
+        Outer diameter, m.
+    thickness_m : float
+        Thickness ``t``, m.
+    bleed_area_m2 : float
+        Always-open notch area if the shim is an orifice disc, m^2.
+    source : str
+        Dotted key of the definition entry it came from.
+    """
+
+    od_m: float
+    thickness_m: float
+    bleed_area_m2: float = 0.0
+    source: str = field(default="", compare=False)
+
+    @property
+    def radius_m(self) -> float:
+        """Outer radius ``a = od / 2``, m."""
+        return 0.5 * self.od_m
+
+
+@dataclass(frozen=True)
+class Spring:
+    """Preloaded coil spring acting as a ring load on the back of the stack.
+
+    The force on the stack, towards the seat, is ``F = preload + rate * w``
+    where ``w`` is the deflection of the loaded shim at ``radius_m``.
+    """
+
+    rate_N_per_m: float
+    preload_N: float
+    radius_m: float
+
+
+@dataclass(frozen=True)
+class Stack:
+    """A validated shim stack, SI units.  Build it with :func:`parse_stack`.
+
+    ``shims`` are listed from the seat outward, with ``count`` expanded.
+    """
+
+    clamp_radius_m: float
+    seat_radius_m: float
+    port_inner_radius_m: float
+    port_outer_radius_m: float
+    young_modulus_Pa: float
+    poisson_ratio: float
+    shims: tuple
+    yield_stress_Pa: float | None = None
+    max_lift_m: float | None = None
+    seat_preload_m: float = 0.0
+    spring: Spring | None = None
+    file: str = field(default="<dict>", compare=False)
+    key: str = field(default="stack", compare=False)
+
+    @property
+    def seat_diameter_m(self) -> float:
+        """Seat diameter, m."""
+        return 2.0 * self.seat_radius_m
+
+    @property
+    def clamp_diameter_m(self) -> float:
+        """Clamp diameter, m."""
+        return 2.0 * self.clamp_radius_m
+
+    @property
+    def bleed_area_m2(self) -> float:
+        """Always-open bleed area, the sum of the orifice-disc notch areas, m^2."""
+        return float(sum(s.bleed_area_m2 for s in self.shims))
+
+    def flow_area_m2(self, lift_m):
+        """Flow area ``A = A_bleed + pi * D_seat * y`` for lift ``y`` (m), m^2."""
+        return self.bleed_area_m2 + math.pi * self.seat_diameter_m * np.asarray(lift_m)
+
+
+_TOP_KEYS = {
+    "clamp_diameter_mm", "seat_diameter_mm", "port_inner_diameter_mm",
+    "port_outer_diameter_mm", "young_modulus_GPa", "poisson_ratio",
+    "yield_stress_MPa", "max_lift_mm", "preload_mm", "spring", "shims",
+    "description",
+}
+_SHIM_KEYS = {"od_mm", "thickness_mm", "count", "bleed_area_mm2", "description"}
+_SPRING_KEYS = {"rate_N_per_mm", "preload_N", "diameter_mm"}
+
+
+def _check_keys(table, allowed, file, key):
+    for k in table:
+        if k not in allowed:
+            close = difflib.get_close_matches(str(k), sorted(allowed), n=1, cutoff=0.5)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise DefinitionError(file, f"{key}.{k}", table[k],
+                                  f"unknown key{hint} (allowed: {', '.join(sorted(allowed))})")
+
+
+def _num(table, name, file, key, required=False, default=None):
+    full = f"{key}.{name}"
+    if name not in table:
+        if required:
+            raise DefinitionError(file, full, None, "required key is missing")
+        return default
+    v = table[name]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise DefinitionError(file, full, v, "must be a finite number")
+    return float(v)
+
+
+def _table(v, file, key):
+    if not isinstance(v, dict):
+        raise DefinitionError(file, key, v, "must be a table")
+    return v
+
+
+def parse_stack(table: dict, file: str = "<dict>", key: str = "stack") -> Stack:
+    """Validate a ``[stack]`` table and convert it to SI once.
+
+    Parameters
+    ----------
+    table : dict
+        The stack table as read by :mod:`tomllib` (keys carry their units).
+    file : str
+        File name used in error messages.
+    key : str
+        Dotted key prefix of the table, e.g. ``"valves.piston_rebound.stack"``.
+
+    Returns
+    -------
+    Stack
+
+    Raises
+    ------
+    DefinitionError
+        For unknown keys (with a "did you mean" hint) and impossible stacks:
+        shim OD inside the clamp, seat outside every shim, non-positive
+        thickness, stop below zero lift, spring preload without a rate, etc.
+    """
+    _table(table, file, key)
+    _check_keys(table, _TOP_KEYS, file, key)
+    mm = 1e-3
+    clamp_d = _num(table, "clamp_diameter_mm", file, key, required=True)
+    if clamp_d <= 0:
+        raise DefinitionError(file, f"{key}.clamp_diameter_mm", clamp_d, "must be > 0")
+    seat_d = _num(table, "seat_diameter_mm", file, key, required=True)
+    if seat_d <= clamp_d:
+        raise DefinitionError(file, f"{key}.seat_diameter_mm", seat_d,
+                              f"the seat must lie outside the clamp (clamp_diameter_mm = {clamp_d})")
+    pin = _num(table, "port_inner_diameter_mm", file, key, default=clamp_d)
+    pout = _num(table, "port_outer_diameter_mm", file, key, default=seat_d)
+    if pin < clamp_d:
+        raise DefinitionError(file, f"{key}.port_inner_diameter_mm", pin,
+                              f"the port cannot reach inside the clamp (clamp_diameter_mm = {clamp_d})")
+    if pout > seat_d:
+        raise DefinitionError(file, f"{key}.port_outer_diameter_mm", pout,
+                              f"pressure acts only inside the seat (seat_diameter_mm = {seat_d})")
+    if pout <= pin:
+        raise DefinitionError(file, f"{key}.port_outer_diameter_mm", pout,
+                              f"must be larger than port_inner_diameter_mm = {pin}")
+    E = _num(table, "young_modulus_GPa", file, key, required=True)
+    if E <= 0:
+        raise DefinitionError(file, f"{key}.young_modulus_GPa", E, "must be > 0")
+    nu = _num(table, "poisson_ratio", file, key, required=True)
+    if not (0.0 <= nu < 0.5):
+        raise DefinitionError(file, f"{key}.poisson_ratio", nu, "must be in [0, 0.5)")
+    ys = _num(table, "yield_stress_MPa", file, key)
+    if ys is not None and ys <= 0:
+        raise DefinitionError(file, f"{key}.yield_stress_MPa", ys, "must be > 0")
+    stop = _num(table, "max_lift_mm", file, key)
+    if stop is not None and stop < 0:
+        raise DefinitionError(file, f"{key}.max_lift_mm", stop,
+                              "stop below zero lift: the stop disc would push the stack into the seat")
+    if stop is not None and stop == 0:
+        raise DefinitionError(file, f"{key}.max_lift_mm", stop,
+                              "stop at zero lift: the stack could never open (leave the key out for no stop)")
+    pre = _num(table, "preload_mm", file, key, default=0.0)
+    if pre < 0:
+        raise DefinitionError(file, f"{key}.preload_mm", pre,
+                              "dished-seat preload must be >= 0 (the seat is raised towards the stack)")
+
+    # shims
+    if "shims" not in table:
+        raise DefinitionError(file, f"{key}.shims", None, "required: at least one [[shims]] entry")
+    raw = table["shims"]
+    if not isinstance(raw, list) or not raw:
+        raise DefinitionError(file, f"{key}.shims", raw, "must be a non-empty array of tables [[shims]]")
+    shims = []
+    for i, s in enumerate(raw):
+        sk = f"{key}.shims[{i}]"
+        _table(s, file, sk)
+        _check_keys(s, _SHIM_KEYS, file, sk)
+        od = _num(s, "od_mm", file, sk, required=True)
+        if od <= clamp_d:
+            raise DefinitionError(file, f"{sk}.od_mm", od,
+                                  f"shim OD inside the clamp (clamp_diameter_mm = {clamp_d}): "
+                                  "it has no free annulus")
+        t = _num(s, "thickness_mm", file, sk, required=True)
+        if t <= 0:
+            raise DefinitionError(file, f"{sk}.thickness_mm", t, "thickness must be > 0")
+        cnt = s.get("count", 1)
+        if isinstance(cnt, bool) or not isinstance(cnt, int) or cnt < 1:
+            raise DefinitionError(file, f"{sk}.count", cnt, "must be a positive integer")
+        bleed = _num(s, "bleed_area_mm2", file, sk, default=0.0)
+        if bleed < 0:
+            raise DefinitionError(file, f"{sk}.bleed_area_mm2", bleed, "must be >= 0")
+        for _ in range(cnt):
+            shims.append(Shim(od * mm, t * mm, bleed * mm * mm, source=sk))
+    max_od = max(s.od_m for s in shims) / mm
+    if seat_d > max_od:
+        raise DefinitionError(file, f"{key}.seat_diameter_mm", seat_d,
+                              f"seat outside every shim (largest od_mm = {max_od:g}): nothing can seal on it")
+    if seat_d > shims[0].od_m / mm:
+        raise DefinitionError(file, f"{key}.shims[0].od_mm", shims[0].od_m / mm,
+                              f"the first shim rests on the seat and must reach it (seat_diameter_mm = {seat_d})")
+
+    spring = None
+    if "spring" in table:
+        spk = f"{key}.spring"
+        sp = _table(table["spring"], file, spk)
+        _check_keys(sp, _SPRING_KEYS, file, spk)
+        rate = _num(sp, "rate_N_per_mm", file, spk)
+        F0 = _num(sp, "preload_N", file, spk, default=0.0)
+        if rate is None:
+            if F0 != 0.0:
+                raise DefinitionError(file, f"{spk}.rate_N_per_mm", None,
+                                      f"spring preload with no spring rate (preload_N = {F0}); "
+                                      "give rate_N_per_mm")
+            raise DefinitionError(file, f"{spk}.rate_N_per_mm", None, "required key is missing")
+        if rate < 0:
+            raise DefinitionError(file, f"{spk}.rate_N_per_mm", rate, "must be >= 0")
+        if F0 < 0:
+            raise DefinitionError(file, f"{spk}.preload_N", F0, "must be >= 0 (the spring pushes the stack onto the seat)")
+        dsp = _num(sp, "diameter_mm", file, spk, required=True)
+        if dsp <= clamp_d:
+            raise DefinitionError(file, f"{spk}.diameter_mm", dsp,
+                                  f"the spring must act outside the clamp (clamp_diameter_mm = {clamp_d})")
+        if dsp > max_od:
+            raise DefinitionError(file, f"{spk}.diameter_mm", dsp,
+                                  f"the spring acts outside every shim (largest od_mm = {max_od:g})")
+        spring = Spring(rate / mm, F0, 0.5 * dsp * mm)
+
+    return Stack(
+        clamp_radius_m=0.5 * clamp_d * mm,
+        seat_radius_m=0.5 * seat_d * mm,
+        port_inner_radius_m=0.5 * pin * mm,
+        port_outer_radius_m=0.5 * pout * mm,
+        young_modulus_Pa=E * 1e9,
+        poisson_ratio=nu,
+        shims=tuple(shims),
+        yield_stress_Pa=None if ys is None else ys * 1e6,
+        max_lift_m=None if stop is None else stop * mm,
+        seat_preload_m=pre * mm,
+        spring=spring,
+        file=str(file),
+        key=key,
+    )
+
+
+def _read_toml(path):
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise DefinitionError(str(path), "<toml>", None, f"not valid TOML: {exc}") from None
+
+
+def load_stack_file(path) -> Stack:
+    """Read a standalone stack file (a top-level ``[stack]`` table).
+
+    Parameters
+    ----------
+    path : str or Path
+
+    Returns
+    -------
+    Stack
+    """
+    data = _read_toml(path)
+    if "stack" not in data:
+        hint = " (a damper definition: use evaluate(path, valve=...))" if "valves" in data else ""
+        raise DefinitionError(str(path), "stack", None, f"no [stack] table in the file{hint}")
+    _check_keys(data, {"stack"}, str(path), "<top level>")
+    return parse_stack(data["stack"], file=str(path), key="stack")
+
+
+# ---------------------------------------------------------------------------
+# Plate formulas
+# ---------------------------------------------------------------------------
+
+
+def flexural_rigidity(E, t, nu):
+    """Plate flexural rigidity ``D = E t^3 / (12 (1 - nu^2))`` (thesis eq. 10 has ``1 - nu``: wrong)."""
+    return E * t**3 / (12.0 * (1.0 - nu**2))
+
+
+def closed_form_annular_plate(a, b, t, E, nu, q=0.0, P=0.0, r=None):
+    """Exact Kirchhoff solution, annular plate clamped at ``b``, free at ``a``.
+
+    ``w = A + B rho^2 + C ln rho + E' rho^2 ln rho + q a^4 rho^4 / (64 D)``
+    with ``rho = r/a`` and the constants from ``w(b) = w'(b) = 0``,
+    ``M_r(a) = 0`` and ``D d/dr(nabla^2 w)(a) = -P / (2 pi a)`` (free edge
+    with the total ring load ``P`` on it; ``P = 0`` gives ``V = 0``).
+    Loads: uniform pressure ``q`` on the whole annulus (Timoshenko Table 3
+    case 7) and total line load ``P`` along the outer edge (case 8).
+
+    Parameters
+    ----------
+    a, b, t, E, nu : float
+        Outer and inner radius, thickness, Young's modulus, Poisson ratio.
+    q, P : float
+        Pressure (Pa) and total edge load (N), positive in ``+w``.
+    r : array_like, optional
+        Radii for the deflection; default ``a``.
+
+    Returns
+    -------
+    w : ndarray or float
+        Deflection at ``r``.
+    sigma_b : float
+        Radial bending stress magnitude at the clamp,
+        ``6 |M_r(b)| / t^2 = 6 D |w''(b)| / t^2``.
+    """
+    D = flexural_rigidity(E, t, nu)
+    beta = b / a
+    Q = q * a**4 / (64.0 * D)
+    lb = math.log(beta)
+    M = np.array([
+        [1.0, beta**2, lb, beta**2 * lb],
+        [0.0, 2 * beta, 1 / beta, 2 * beta * lb + beta],
+        [0.0, 2 + 2 * nu, -1 + nu, 3 + nu],
+        [0.0, 0.0, 0.0, 4.0],
+    ])
+    rhs = np.array([
+        -Q * beta**4,
+        -4 * Q * beta**3,
+        -(12 * Q + 4 * nu * Q),
+        -32 * Q - P * a**2 / (2 * math.pi * D),
+    ])
+    A, B, C, Ee = np.linalg.solve(M, rhs)
+    rr = np.asarray(a if r is None else r, dtype=float) / a
+    with np.errstate(divide="ignore"):
+        lr = np.log(rr)
+    w = A + B * rr**2 + C * lr + Ee * rr**2 * lr + Q * rr**4
+    wrr_b = 2 * B - C / beta**2 + Ee * (2 * lb + 3) + 12 * Q * beta**2
+    sigma_b = 6.0 * D * abs(wrr_b) / (a**2 * t**2)
+    return (float(w) if np.ndim(w) == 0 else w), sigma_b
+
+
+# ---------------------------------------------------------------------------
+# Finite-element model
+# ---------------------------------------------------------------------------
+
+_GX, _GW = np.polynomial.legendre.leggauss(8)
+_GX = 0.5 * (_GX + 1.0)
+_GW = 0.5 * _GW
+
+
+def _hermite(xi, h):
+    """Cubic Hermite shape functions on an element of length ``h``.
+
+    ``N = [1 - 3x^2 + 2x^3, h(x - 2x^2 + x^3), 3x^2 - 2x^3, h(-x^2 + x^3)]``
+    with ``x = (r - r1)/h``; returns ``N, dN/dr, d2N/dr2`` with shape
+    ``broadcast(xi, h) + (4,)``.
+    """
+    x = np.asarray(xi, float)
+    h = np.asarray(h, float)
+    x, h = np.broadcast_arrays(x, h)
+    N = np.stack([1 - 3 * x**2 + 2 * x**3, h * (x - 2 * x**2 + x**3),
+                  3 * x**2 - 2 * x**3, h * (-x**2 + x**3)], axis=-1)
+    dN = np.stack([-6 * x + 6 * x**2, h * (1 - 4 * x + 3 * x**2),
+                   6 * x - 6 * x**2, h * (-2 * x + 3 * x**2)], axis=-1) / h[..., None]
+    d2N = np.stack([-6 + 12 * x, h * (-4 + 6 * x), 6 - 12 * x, h * (-2 + 6 * x)],
+                   axis=-1) / (h[..., None] ** 2)
+    return N, dN, d2N
+
+
+@dataclass
+class _Model:
+    stack: Stack
+    nodes: np.ndarray          # common radial grid, nodes[0] = clamp radius
+    n_nodes: np.ndarray        # per shim: index of its outer node
+    offset: np.ndarray         # per shim: first global DOF
+    ndof: int
+    Y: np.ndarray              # Kinv C^T, (ndof, m)
+    u0: np.ndarray             # Kinv f0 (preload)
+    u1: np.ndarray             # Kinv f1 (unit dp)
+    g: np.ndarray              # initial gaps
+    kind: np.ndarray           # 0 contact, 1 seat, 2 stop
+    pair: np.ndarray           # (m, 2) shim indices of contacts (-1 for seat/stop)
+    cnode: np.ndarray          # element index of a contact, node index of seat/stop
+    G: np.ndarray              # C Kinv C^T
+    q0: np.ndarray             # C u0 - g
+    q1: np.ndarray             # C u1
+    seat_dof: int
+    hseat: np.ndarray          # (Kinv C^T)[seat_dof, :]
+
+
+def _node_of(nodes, r):
+    j = int(np.argmin(np.abs(nodes - r)))
+    return j
+
+
+def _grid(stack: Stack, n_elements: int) -> np.ndarray:
+    b = stack.clamp_radius_m
+    radii = [b] + [s.radius_m for s in stack.shims] + [
+        stack.seat_radius_m, stack.port_inner_radius_m, stack.port_outer_radius_m]
+    if stack.spring is not None:
+        radii.append(stack.spring.radius_m)
+    a_max = max(s.radius_m for s in stack.shims)
+    radii = np.unique(np.round(np.asarray(radii) / a_max, 12)) * a_max
+    h = (a_max - b) / n_elements
+    pts = [radii[:1]]
+    for r0, r1 in zip(radii[:-1], radii[1:]):
+        m = max(1, int(math.ceil((r1 - r0) / h - 1e-9)))
+        pts.append(np.linspace(r0, r1, m + 1)[1:])
+    return np.concatenate(pts)
+
+
+@lru_cache(maxsize=64)
+def _model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> _Model:
+    nu = stack.poisson_ratio
+    E = stack.young_modulus_Pa
+    nodes = _grid(stack, n_elements)
+    ne = len(nodes) - 1
+    h = np.diff(nodes)
+    # element matrices for D = 1, all elements at once: (ne, 4, 4)
+    _, dN, d2N = _hermite(_GX[None, :], h[:, None])          # (ne, nq, 4)
+    r = nodes[:-1, None] + h[:, None] * _GX[None, :]          # (ne, nq)
+    wq = 2 * math.pi * _GW[None, :] * h[:, None] * r          # 2 pi r dr
+    Bt = dN / r[..., None]                                    # w'/r
+    Ke = (np.einsum("eq,eqi,eqj->eij", wq, d2N, d2N)
+          + nu * (np.einsum("eq,eqi,eqj->eij", wq, d2N, Bt)
+                  + np.einsum("eq,eqi,eqj->eij", wq, Bt, d2N))
+          + np.einsum("eq,eqi,eqj->eij", wq, Bt, Bt))
+    N, _, _ = _hermite(_GX[None, :], h[:, None])
+    fe = np.einsum("eq,eqi->ei", wq, N)                       # unit pressure
+
+    nsh = len(stack.shims)
+    n_nodes = np.array([_node_of(nodes, s.radius_m) for s in stack.shims])
+    ndofs = 2 * n_nodes
+    offset = np.concatenate([[0], np.cumsum(ndofs)[:-1]])
+    ndof = int(ndofs.sum())
+
+    j_seat = _node_of(nodes, stack.seat_radius_m)
+    j_pin = _node_of(nodes, stack.port_inner_radius_m)
+    j_pout = _node_of(nodes, stack.port_outer_radius_m)
+
+    def wdof(i, j):
+        return int(offset[i] + 2 * (j - 1))
+
+    Kblocks = []
+    f0 = np.zeros(ndof)
+    f1 = np.zeros(ndof)
+    spring_shim = -1
+    if stack.spring is not None:
+        j_sp = _node_of(nodes, stack.spring.radius_m)
+        spring_shim = max(i for i in range(nsh) if n_nodes[i] >= j_sp)
+    eidx = np.arange(ne)
+    L = np.stack([2 * eidx, 2 * eidx + 1, 2 * eidx + 2, 2 * eidx + 3], axis=1)  # +2 shifted
+    for i, s in enumerate(stack.shims):
+        n = int(n_nodes[i])
+        D = flexural_rigidity(E, s.thickness_m, nu)
+        Kx = np.zeros((2 * n + 2, 2 * n + 2))
+        Li = L[:n]
+        np.add.at(Kx, (Li[:, :, None], Li[:, None, :]), D * Ke[:n])
+        K = Kx[2:, 2:]
+        if i == spring_shim:
+            K[2 * (j_sp - 1), 2 * (j_sp - 1)] += stack.spring.rate_N_per_m
+            f0[wdof(i, j_sp)] -= stack.spring.preload_N
+        if i == 0:
+            fx = np.zeros(2 * n + 2)
+            np.add.at(fx, L[j_pin:j_pout], fe[j_pin:j_pout])
+            f1[offset[0]:offset[0] + 2 * n] = fx[2:]
+        Kblocks.append(np.linalg.inv(K))
+
+    # constraints  C w <= g, reactions lam >= 0 enter as K w = f - C^T lam
+    rows, kind, pair, cnode, g = [], [], [], [], []
+
+    def ring(sign, dof):
+        c = np.zeros(ndof)
+        c[dof] = sign
+        return c
+
+    seat_dof = wdof(0, j_seat)
+    rows.append(ring(-1.0, seat_dof)); g.append(-stack.seat_preload_m)
+    kind.append(1); pair.append((-1, -1)); cnode.append(j_seat)
+    if stack.max_lift_m is not None:
+        rows.append(ring(1.0, seat_dof)); g.append(stack.seat_preload_m + stack.max_lift_m)
+        kind.append(2); pair.append((-1, -1)); cnode.append(j_seat)
+    # contact: uniform contact pressure per element between the two shims that
+    # are neighbours on it; the row is the area-weighted mean gap
+    # (f_e / A_e) . (u_p - u_q) <= g, with f_e = int N 2 pi r dr, A_e = int 2 pi r dr
+    thick = np.array([s.thickness_m for s in stack.shims])
+    area = math.pi * (nodes[1:] ** 2 - nodes[:-1] ** 2)
+    for e in range(ne):
+        present = [i for i in range(nsh) if n_nodes[i] >= e + 1]
+        for p, qq in zip(present[:-1], present[1:]):
+            c = np.zeros(ndof)
+            for i, sgn in ((p, 1.0), (qq, -1.0)):
+                loc = offset[i] + np.arange(2 * e - 2, 2 * e + 2)
+                ok = loc >= offset[i]
+                c[loc[ok]] += sgn * fe[e][ok] / area[e]
+            rows.append(c); g.append(float(thick[p + 1:qq].sum()))
+            kind.append(0); pair.append((p, qq)); cnode.append(e)
+    C = np.array(rows)
+    g = np.array(g)
+    Y = np.zeros((ndof, len(rows)))                           # Kinv C^T, block by block
+    for i in range(nsh):
+        o, n2 = int(offset[i]), int(2 * n_nodes[i])
+        Y[o:o + n2] = Kblocks[i] @ C[:, o:o + n2].T
+    G = sparse.csr_matrix(C) @ Y
+    G = 0.5 * (G + G.T)
+    u0 = np.concatenate([Kb @ f0[int(o):int(o) + Kb.shape[0]] for Kb, o in zip(Kblocks, offset)])
+    u1 = np.concatenate([Kb @ f1[int(o):int(o) + Kb.shape[0]] for Kb, o in zip(Kblocks, offset)])
+    q0 = C @ u0 - g
+    q1 = C @ u1
+    return _Model(stack, nodes, n_nodes, offset, ndof, Y, u0, u1, g,
+                  np.array(kind), np.array(pair), np.array(cnode), G, q0, q1, seat_dof, Y[seat_dof].copy())
+
+
+def _lcp(G, q):
+    """Solve ``s = G lam - q >= 0, lam >= 0, lam.s = 0`` for SPD ``G``.
+
+    Equivalent to ``min 1/2 lam^T G lam - q^T lam, lam >= 0``; with
+    ``G = L L^T`` this is the non-negative least-squares problem
+    ``min ||L^T lam - L^{-1} q||``, solved exactly by Lawson-Hanson NNLS.
+    """
+    if len(q) == 0:
+        return np.zeros(0)
+    # the seat and stop rows are +-the same DOF, so G is only semi-definite
+    # when a stop exists; a relative 1e-13 shift keeps the factor regular
+    eps = 1e-13 * float(np.max(np.diag(G)))
+    Lc = cholesky(G + eps * np.eye(len(q)), lower=True)
+    y = solve_triangular(Lc, q, lower=True)
+    lam, _ = nnls(Lc.T, y, maxiter=50 * len(q))
+    return lam
+
+
+def _solve_state(M: _Model, dp):
+    """Static solution at one ``dp``: returns the extended DOF vector and forces."""
+    lam = _lcp(M.G, M.q0 + dp * M.q1)
+    w = M.u0 + dp * M.u1 - M.Y @ lam
+    return w, lam
+
+
+# ---------------------------------------------------------------------------
+# Lift table
+# ---------------------------------------------------------------------------
+
+
+@dataclass
+class LiftTable:
+    """Exact piecewise-linear lift ``y(dp)`` at the seat radius.
+
+    Attributes
+    ----------
+    dp_Pa : ndarray
+        Increasing pressure drops, starting at 0 and ending at ``dp_max``.
+    lift_m : ndarray
+        Lift at the seat radius at ``dp_Pa`` (linear in between).
+    breakpoints_Pa : ndarray
+        Interior points of ``dp_Pa``: contact-set changes, crack pressure,
+        stop reached.
+    contact_sets : list of tuple
+        Per segment ``[dp_Pa[k], dp_Pa[k+1]]``: sorted pairs ``(i, j)`` of
+        shim indices (0 = on the seat, ``count`` expanded) that touch.
+    seat_closed, on_stop : ndarray of bool
+        Per segment: the stack rests on the seat / on the stop.
+    contact_radii_m : list of dict
+        Per segment: ``{(i, j): mid radii of the elements in contact}``.
+    events_Pa : ndarray
+        Every change of the active set, including those while the stack
+        rests on the seat (merged out of ``dp_Pa``: the lift is 0 there).
+    """
+
+    dp_Pa: np.ndarray
+    lift_m: np.ndarray
+    breakpoints_Pa: np.ndarray
+    contact_sets: list
+    seat_closed: np.ndarray
+    on_stop: np.ndarray
+    contact_radii_m: list
+    events_Pa: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+    def lift(self, dp):
+        """Lift at ``dp`` (Pa) by ``np.interp``; 0 for ``dp <= 0``.
+
+        Above the last table point the last segment is extended linearly
+        (exact until the next event, which the table does not know).
+        """
+        dp = np.asarray(dp, float)
+        y = np.interp(dp, self.dp_Pa, self.lift_m)
+        hi = dp > self.dp_Pa[-1]
+        if np.any(hi):
+            slope = (self.lift_m[-1] - self.lift_m[-2]) / (self.dp_Pa[-1] - self.dp_Pa[-2])
+            y = np.where(hi, self.lift_m[-1] + slope * (dp - self.dp_Pa[-1]), y)
+        return np.where(dp <= 0, 0.0, y)
+
+
+def _rate_active_set(G, q1, lam, s, tol_l, tol_s, scale_rate):
+    """Active set for the next segment from the rate problem at a state.
+
+    Strongly active ``P`` (``lam > 0``) stay active; for the degenerate set
+    ``Z`` (``lam = s = 0``) solve the rate LCP with the Schur complement
+    ``S = G_ZZ - G_ZP G_PP^-1 G_PZ``, ``r = q1_Z - G_ZP G_PP^-1 q1_P``:
+    ``S x - r >= 0, x >= 0``; those with ``x > 0`` become active.
+    """
+    P = lam > tol_l
+    Z = (~P) & (s <= tol_s)
+    if not Z.any():
+        return P
+    iz = np.flatnonzero(Z)
+    ip = np.flatnonzero(P)
+    GZZ = G[np.ix_(iz, iz)]
+    r = q1[iz]
+    if ip.size:
+        GPP = G[np.ix_(ip, ip)]
+        GPZ = G[np.ix_(ip, iz)]
+        X = np.linalg.solve(GPP, np.column_stack([GPZ, q1[ip]]))
+        S = GZZ - GPZ.T @ X[:, :-1]
+        r = r - GPZ.T @ X[:, -1]
+    else:
+        S = GZZ
+    S = 0.5 * (S + S.T)
+    x = _lcp(S, r)
+    A = P.copy()
+    A[iz[x * scale_rate > tol_l]] = True
+    return A
+
+
+def _trace(M: _Model, dp_max: float):
+    G, q0, q1 = M.G, M.q0, M.q1
+    m = len(q0)
+    # tolerances: a force scale (total port load + spring preload), and per
+    # constraint the gap that this force opens, G_kk * f_ref
+    st = M.stack
+    f_ref = dp_max * math.pi * (st.port_outer_radius_m**2 - st.port_inner_radius_m**2)
+    if st.spring is not None:
+        f_ref += st.spring.preload_N
+    tol_l = 1e-10 * f_ref
+    tol_s = 1e-10 * f_ref * np.diag(G)
+    delta = M.stack.seat_preload_m
+    stop = M.stack.max_lift_m
+
+    lam = _lcp(G, q0)
+    s = G @ lam - q0
+    dp = 0.0
+    A = _rate_active_set(G, q1, lam, s, tol_l, tol_s, dp_max)
+
+    def lift_at(dp_, lam_):
+        return M.u0[M.seat_dof] + dp_ * M.u1[M.seat_dof] - M.hseat @ lam_ - delta
+
+    def solve_set(A, dp):
+        """Forces and their rates for active set ``A`` at ``dp``, and the gaps."""
+        ia = np.flatnonzero(A)
+        lam = np.zeros(m)
+        dlam = np.zeros(m)
+        if ia.size:
+            sol = np.linalg.solve(G[np.ix_(ia, ia)],
+                                  np.column_stack([q0[ia] + dp * q1[ia], q1[ia]]))
+            lam[ia] = sol[:, 0]
+            dlam[ia] = sol[:, 1]
+        s = G @ lam - (q0 + dp * q1)
+        ds = G @ dlam - q1
+        s[A] = 0.0
+        ds[A] = 0.0
+        return lam, dlam, s, ds
+
+    dps = [0.0]
+    ys = [lift_at(0.0, lam)]
+    sets = []
+    state = solve_set(A, dp)
+    n_zero = 0
+    for _ in range(20 * m + 50):
+        lam, dlam, s, ds = state
+        t = dp_max - dp
+        k_ev = -1
+        leave = A & (dlam * dp_max < -tol_l)
+        if leave.any():
+            tl = np.where(leave, np.maximum(lam, 0.0) / np.where(leave, -dlam, 1.0), np.inf)
+            k = int(np.argmin(tl))
+            if tl[k] < t:
+                t, k_ev = float(tl[k]), k
+        enter = (~A) & (ds * dp_max < -tol_s)
+        if enter.any():
+            ts = np.where(enter, np.maximum(s, 0.0) / np.where(enter, -ds, 1.0), np.inf)
+            k = int(np.argmin(ts))
+            if ts[k] < t:
+                t, k_ev = float(ts[k]), k
+        lam = lam + t * dlam
+        s = s + t * ds
+        # anti-cycling: repeated zero-length steps come from round-off in
+        # degenerate contacts (zero force and zero gap); coarsen the
+        # tolerances by 10 after every 4 such steps in a row
+        n_zero = n_zero + 1 if t <= 1e-12 * dp_max else 0
+        if n_zero and n_zero % 4 == 0:
+            tol_l = tol_l * 10.0
+            tol_s = tol_s * 10.0
+        if t > 1e-12 * dp_max:
+            dp = dp + t
+            dps.append(dp)
+            ys.append(lift_at(dp, lam))
+            sets.append(A.copy())
+        if k_ev < 0 or dp >= dp_max * (1 - 1e-14):
+            break
+        # next active set: try the single pivot of the event index; accept it
+        # if the rates are consistent (a leaving force's gap opens, an
+        # entering force grows), else solve the rate LCP (degenerate event)
+        # after a zero-length step use the rate LCP at once (no cycling)
+        ok = t > 1e-12 * dp_max
+        if ok:
+            A_try = A.copy()
+            A_try[k_ev] = not A[k_ev]
+            st = solve_set(A_try, dp)
+            lam_t, dlam_t, s_t, ds_t = st
+        ok = ok and (np.all(lam_t[A_try] >= -tol_l) and np.all(s_t[~A_try] >= -tol_s[~A_try])
+              and (dlam_t[k_ev] * dp_max > tol_l if A_try[k_ev] else ds_t[k_ev] * dp_max >= -tol_s[k_ev]))
+        if ok:
+            A, state = A_try, st
+        else:
+            A = _rate_active_set(G, q1, lam, s, tol_l, tol_s, dp_max)
+            state = solve_set(A, dp)
+        if A[M.kind == 2].any():
+            # on the stop: the lift stays at max_lift for all larger dp, so
+            # the table ends with one flat segment (contact changes behind
+            # the stop do not move the seat radius)
+            dps.append(dp_max)
+            ys.append(stop)
+            sets.append(A.copy())
+            dp = dp_max
+            break
+    else:  # pragma: no cover - guard
+        raise RuntimeError("shim stack: active-set tracing did not terminate")
+
+    dps = np.array(dps)
+    dps[-1] = dp_max
+    ys = np.array(ys)
+    seat_closed = np.array([bool(a[M.kind == 1].any()) for a in sets])
+    on_stop = np.array([bool(a[M.kind == 2].any()) for a in sets])
+    # snap exactly: on the seat the lift is 0, on the stop it is max_lift
+    for k in range(len(sets)):
+        if seat_closed[k]:
+            ys[k] = ys[k + 1] = 0.0
+        if on_stop[k]:
+            ys[k] = ys[k + 1] = stop
+    ys = np.maximum(ys, 0.0)
+    events = dps[1:-1].copy()
+    # merge consecutive segments on the seat: contact changes there do not
+    # move the lift (it is 0), so they are not breakpoints of y(dp)
+    keep = [0]
+    for k in range(1, len(sets)):
+        if seat_closed[k] and seat_closed[k - 1]:
+            continue
+        keep.append(k)
+    dps = np.append(dps[keep], dps[-1])
+    ys = np.append(ys[keep], ys[-1])
+    merged = [sets[k2 - 1] for k2 in keep[1:]] + [sets[-1]]
+    sets = merged
+    seat_closed = seat_closed[keep]
+    on_stop = on_stop[keep]
+    contact_sets, radii = [], []
+    for a in sets:
+        sel = a & (M.kind == 0)
+        d = {}
+        for (i, j), node in zip(M.pair[sel], M.cnode[sel]):
+            d.setdefault((int(i), int(j)), []).append(float(0.5 * (M.nodes[node] + M.nodes[node + 1])))
+        contact_sets.append(tuple(sorted(d)))
+        radii.append({k: tuple(v) for k, v in sorted(d.items())})
+    return LiftTable(dps, ys, dps[1:-1].copy(), contact_sets, seat_closed, on_stop, radii, events)
+
+
+def lift_table(stack: Stack, dp_max_Pa: float = 200e5, n_elements: int = DEFAULT_ELEMENTS) -> LiftTable:
+    """Exact piecewise-linear lift table ``y(dp)`` at the seat radius.
+
+    Parameters
+    ----------
+    stack : Stack
+    dp_max_Pa : float
+        Last pressure drop of the table, Pa.
+    n_elements : int
+        Elements between the clamp and the largest OD (nodes are added at
+        every OD, the seat, port and spring radii).
+
+    Returns
+    -------
+    LiftTable
+
+    Notes
+    -----
+    With the active set ``A`` fixed, the contact forces
+    ``lam_A = G_AA^-1 (q0_A + dp q1_A)`` and the lift are affine in ``dp``;
+    the segment ends at the smallest ``dp`` where an active force reaches 0 or
+    an inactive gap closes.  Degenerate events are resolved by the rate LCP.
+    """
+    if not (dp_max_Pa > 0):
+        raise ValueError("dp_max_Pa must be > 0")
+    return _trace(_model(stack, n_elements), float(dp_max_Pa))
+
+
+# ---------------------------------------------------------------------------
+# Shapes and stresses
+# ---------------------------------------------------------------------------
+
+
+def _shim_dofs(M: _Model, i, w):
+    """Nodal (w, w') of shim ``i`` including the clamped node, shape (n+1, 2)."""
+    n = int(M.n_nodes[i])
+    o = int(M.offset[i])
+    v = np.zeros((n + 1, 2))
+    v[1:] = w[o:o + 2 * n].reshape(n, 2)
+    return v
+
+
+def deflected_shapes(stack: Stack, dp_Pa: float, n_r: int = 8, n_elements: int = DEFAULT_ELEMENTS):
+    """Deflected shape of every shim at one ``dp``.
+
+    Parameters
+    ----------
+    stack : Stack
+    dp_Pa : float
+    n_r : int
+        Points per element (Hermite interpolation
+        ``w(r) = N(r) . [w1, w1', w2, w2']``).
+
+    Returns
+    -------
+    list of (r_m, w_m)
+        One pair of arrays per shim, from the clamp to its OD; ``w`` is the
+        mid-surface deflection away from the seat.
+    """
+    M = _model(stack, n_elements)
+    w, _ = _solve_state(M, float(dp_Pa))
+    x = np.linspace(0.0, 1.0, n_r + 1)[:-1]
+    out = []
+    for i in range(len(stack.shims)):
+        n = int(M.n_nodes[i])
+        v = _shim_dofs(M, i, w)
+        h = np.diff(M.nodes[:n + 1])
+        N, _, _ = _hermite(x[None, :], h[:, None])
+        ue = np.concatenate([v[:-1], v[1:]], axis=1)          # (n, 4)
+        we = np.einsum("eqi,ei->eq", N, ue).ravel()
+        re = (M.nodes[:n, None] + h[:, None] * x[None, :]).ravel()
+        out.append((np.append(re, M.nodes[n]), np.append(we, v[-1, 0])))
+    return out
+
+
+def bending_stresses(stack: Stack, dp_Pa: float, n_elements: int = DEFAULT_ELEMENTS):
+    """Surface bending stresses of every shim at one ``dp``.
+
+    ``sigma_r = E t/(2(1-nu^2)) (w'' + nu w'/r)``,
+    ``sigma_t = E t/(2(1-nu^2)) (nu w'' + w'/r)`` (magnitudes at the
+    surfaces ``z = +-t/2``; ``sigma = 6 M / t^2``), evaluated at both ends
+    and three interior points of every element.
+
+    Returns
+    -------
+    list of (r_m, sigma_r_Pa, sigma_t_Pa)
+    """
+    M = _model(stack, n_elements)
+    w, _ = _solve_state(M, float(dp_Pa))
+    nu = stack.poisson_ratio
+    x = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
+    out = []
+    for i, s in enumerate(stack.shims):
+        n = int(M.n_nodes[i])
+        v = _shim_dofs(M, i, w)
+        h = np.diff(M.nodes[:n + 1])
+        _, dN, d2N = _hermite(x[None, :], h[:, None])
+        ue = np.concatenate([v[:-1], v[1:]], axis=1)
+        w1 = np.einsum("eqi,ei->eq", dN, ue)
+        w2 = np.einsum("eqi,ei->eq", d2N, ue)
+        r = M.nodes[:n, None] + h[:, None] * x[None, :]
+        c = stack.young_modulus_Pa * s.thickness_m / (2 * (1 - nu**2))
+        out.append((r.ravel(), (c * (w2 + nu * w1 / r)).ravel(), (c * (nu * w2 + w1 / r)).ravel()))
+    return out
+
+
+def max_stress(stack: Stack, dp_Pa: float, n_elements: int = DEFAULT_ELEMENTS, return_warnings=False):
+    """Peak bending stress in each shim at one ``dp``.
+
+    The peak is the von Mises stress of the biaxial surface state,
+    ``sigma_v = sqrt(sigma_r^2 - sigma_r sigma_t + sigma_t^2)``, maximised
+    over the radius (see :func:`bending_stresses`).  Where it exceeds the
+    stack's ``yield_stress`` a :class:`UserWarning` is issued: the shim
+    would take a set.
+
+    Returns
+    -------
+    ndarray
+        Peak stress per shim, Pa.  With ``return_warnings=True`` a tuple
+        ``(stresses, list_of_warning_strings)``.
+    """
+    peaks = []
+    for r, sr, st in bending_stresses(stack, dp_Pa, n_elements):
+        peaks.append(float(np.max(np.sqrt(sr**2 - sr * st + st**2))))
+    peaks = np.array(peaks)
+    msgs = []
+    if stack.yield_stress_Pa is not None:
+        for i in np.flatnonzero(peaks > stack.yield_stress_Pa):
+            msg = (f"{stack.file}: {stack.shims[i].source} (shim {i}) at dp = {dp_Pa / 1e5:g} bar: "
+                   f"peak bending stress {peaks[i] / 1e6:.0f} MPa exceeds yield_stress_MPa = "
+                   f"{stack.yield_stress_Pa / 1e6:g}: the stack would take a set")
+            warnings.warn(msg, UserWarning, stacklevel=2)
+            msgs.append(msg)
+    return (peaks, msgs) if return_warnings else peaks
+
+
+# ---------------------------------------------------------------------------
+# Command-line helper
+# ---------------------------------------------------------------------------
+
+
+def _select_stack(path, valve=None) -> Stack:
+    data = _read_toml(path)
+    file = str(path)
+    if "stack" in data:
+        if valve is not None:
+            raise DefinitionError(file, "stack", valve,
+                                  "a standalone stack file has no valves; drop --valve")
+        return load_stack_file(path)
+    valves = data.get("valves")
+    if not isinstance(valves, dict):
+        raise DefinitionError(file, "stack", None,
+                              "neither a [stack] table nor [valves.<name>.stack] tables in the file")
+    names = [n for n, v in valves.items() if isinstance(v, dict) and "stack" in v]
+    if not names:
+        raise DefinitionError(file, "valves", None, "no valve has a [valves.<name>.stack] table")
+    if valve is None:
+        if len(names) > 1:
+            raise DefinitionError(file, "valves", None,
+                                  f"several valves have a stack, choose one with --valve: {', '.join(names)}")
+        valve = names[0]
+    if valve not in names:
+        close = difflib.get_close_matches(valve, names, n=1, cutoff=0.5)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise DefinitionError(file, f"valves.{valve}.stack", None,
+                              f"no such valve with a stack{hint} (valves with a stack: {', '.join(names)})")
+    k = f"valves.{valve}.stack"
+    return parse_stack(valves[valve]["stack"], file=file, key=k)
+
+
+def evaluate(path, valve=None, dp_bar=(0.5, 1, 2, 5, 10)) -> dict:
+    """Lift, flow area and stresses of a stack at given pressure drops.
+
+    Parameters
+    ----------
+    path : str or Path
+        A standalone stack file (``[stack]``) or a damper definition with
+        ``[valves.<name>.stack]`` tables.
+    valve : str, optional
+        Which valve of a damper definition; needed when several have a stack.
+    dp_bar : sequence of float
+        Pressure drops, bar.
+
+    Returns
+    -------
+    dict
+        ``dp_bar``, ``lift_mm``, ``flow_area_mm2`` (``A_bleed + pi D_seat y``,
+        ``y`` clipped at the stop), ``breakpoints_bar``, ``max_stress_MPa``
+        (peak over the stack, per dp), ``max_stress_per_shim_MPa`` (per dp,
+        per shim), ``warnings`` (list of str).
+    """
+    stack = _select_stack(path, valve)
+    dp = np.asarray([float(x) for x in dp_bar]) * 1e5
+    dp_max = max(200e5, float(dp.max(initial=0.0)))
+    table = lift_table(stack, dp_max)
+    lift = table.lift(dp)
+    area = stack.flow_area_m2(lift)
+    warns, per_shim = [], []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        for p in dp:
+            sig, msgs = max_stress(stack, max(float(p), 0.0), return_warnings=True)
+            per_shim.append([float(x) / 1e6 for x in sig])
+            warns.extend(msgs)
+    return {
+        "dp_bar": [float(x) for x in dp / 1e5],
+        "lift_mm": [float(x) * 1e3 for x in lift],
+        "flow_area_mm2": [float(x) * 1e6 for x in area],
+        "breakpoints_bar": [float(x) / 1e5 for x in table.breakpoints_Pa],
+        "max_stress_MPa": [max(s) for s in per_shim],
+        "max_stress_per_shim_MPa": per_shim,
+        "warnings": warns,
+    }
