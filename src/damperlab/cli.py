@@ -1,0 +1,319 @@
+"""The ``damperlab`` command line: thin, parses arguments, calls the API, prints.
+
+Flags map one-to-one onto keyword arguments of the function each subcommand
+calls (``--cycles`` -> ``cycles``).  ``--json`` prints one JSON object on
+stdout; human-readable tables and progress go to stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+
+from .errors import DamperlabError
+
+
+def _eprint(*a):
+    print(*a, file=sys.stderr)
+
+
+def _json(obj):
+    def conv(o):
+        if isinstance(o, (np.floating, np.integer)):
+            return o.item()
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        if isinstance(o, Path):
+            return str(o)
+        if isinstance(o, float) and not math.isfinite(o):
+            return None
+        raise TypeError(f"not JSON serialisable: {type(o)}")
+    print(json.dumps(obj, default=conv, allow_nan=False))
+
+
+def _floats(text):
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of numbers, got {text!r}") from None
+
+
+def _sine(text):
+    try:
+        a, f = text.split("@")
+        return float(a), float(f)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--sine takes AMP_MM@FREQ_HZ, e.g. 15@6, got {text!r}") from None
+
+
+def _load(args):
+    from .model import Damper
+    return Damper.load(args.file, getattr(args, "set", None) or None)
+
+
+# ---------------------------------------------------------------- commands
+def cmd_simulate(args):
+    from . import dyno
+    from .plot import loops
+    d = _load(args)
+    amp, freq = args.sine
+    spec = dyno.RunSpec(0, amp, freq, "mid", offset_override_mm=args.offset_mm)
+    run = dyno.run_sine(d, spec, settle_cycles=args.settle_cycles, cycles=args.cycles,
+                        samples_per_cycle=args.samples_per_cycle, rtol=args.rtol, atol_bar=args.atol_bar)
+    s = dict(run.summary)
+    s["damper"] = d.name
+    if args.out:
+        from .measured import write_run_csv
+        write_run_csv(args.out, run.t, run.x, run.v, run.F, extra={
+            "p_rebound_bar": run.result.p_rebound[run.rec] / 1e5,
+            "p_compression_bar": run.result.p_compression[run.rec] / 1e5,
+            "p_reservoir_bar": run.result.p_reservoir[run.rec] / 1e5})
+        s["csv"] = args.out
+    if args.plot:
+        loops.loop_pair(run.x, run.F, run.v, args.plot, title=f"{d.name}: {amp:g} mm @ {freq:g} Hz")
+        s["plot"] = args.plot
+    if args.json:
+        _json(s)
+    else:
+        for k, v in s.items():
+            _eprint(f"{k:28s} {v}")
+    return 0
+
+
+def cmd_dyno(args):
+    from . import dyno
+    d = _load(args)
+    res = dyno.run(d, args.program, out_dir=args.out, settle_cycles=args.settle_cycles, cycles=args.cycles,
+                   samples_per_cycle=args.samples_per_cycle, plots=not args.no_plots, progress=True,
+                   rtol=args.rtol, atol_bar=args.atol_bar)
+    keys = ["name", "amplitude_mm", "frequency_hz", "offset_mm", "peak_force_rebound_N",
+            "peak_force_compression_N", "peak_velocity_m_s", "csv"]
+    out = {"damper": d.name, "runs": [{k: r.summary.get(k) for k in keys} | {
+        "energy_balance_rel_error": r.summary["energy_balance_rel_error"],
+        "oil_mass_drift_rel": r.summary["oil_mass_drift_rel"],
+        "min_pressure_bar": r.summary["min_pressure_bar"], "cavitation": r.summary["cavitation"],
+        "fvc_vs_model": r.summary["fvc_vs_model"]} for r in res.runs],
+        "report": str(res.report) if res.report else None, "wall_time_s": res.wall_time_s}
+    _eprint(f"{'run':28s} {'v_pk m/s':>9s} {'F_reb N':>8s} {'F_comp N':>9s} {'FVC rSD':>8s}")
+    for r in res.runs:
+        s = r.summary
+        _eprint(f"{s['name']:28s} {s['peak_velocity_m_s']:9.3f} {s['peak_force_rebound_N']:8.0f} "
+                f"{s['peak_force_compression_N']:9.0f} {s['fvc_vs_model']['radial_sd']:8.4f}")
+    _eprint(f"{len(res.runs)} runs in {res.wall_time_s:.2f} s; report: {res.report}")
+    if args.json:
+        _json(out)
+    return 0
+
+
+def cmd_stack(args):
+    from . import shimstack
+    res = shimstack.evaluate(args.file, valve=args.valve, dp_bar=args.dp_bar)
+    if args.plot:
+        from .plot import stack as pstack
+        st = shimstack._select_stack(args.file, args.valve)
+        pstack.plot_stack(st, shimstack.lift_table(st), args.plot, args.dp_bar)
+        res["plot"] = args.plot
+    if args.json:
+        _json(res)
+    else:
+        _eprint(f"{'dp (bar)':>9s} {'lift (mm)':>10s} {'area (mm2)':>11s} {'max stress (MPa)':>17s}")
+        for i, dp in enumerate(res["dp_bar"]):
+            _eprint(f"{dp:9.3g} {res['lift_mm'][i]:10.4f} {res['flow_area_mm2'][i]:11.3f} "
+                    f"{res['max_stress_MPa'][i]:17.0f}")
+        _eprint("breakpoints (bar): " + ", ".join(f"{b:.3g}" for b in res["breakpoints_bar"]))
+        for w in res["warnings"]:
+            _eprint("warning: " + w)
+    return 0
+
+
+def cmd_fvc_build(args):
+    from .fvc import FVC
+    from .measured import read_measurement, parse_columns
+    cols = parse_columns(args.columns) if args.columns else None
+    if args.from_dyno:
+        runs = []
+        for csv in sorted(Path(args.from_dyno).glob("run*.csv")):
+            m = read_measurement(csv)
+            if "high" in csv.stem or "low" in csv.stem:
+                continue
+            runs.append({"name": csv.stem, "t": m.t, "x": m.x, "v": m.v, "F": m.F})
+        if not runs:
+            raise DamperlabError(f"{args.from_dyno}: no run*.csv files from `damperlab dyno`")
+        fv = FVC.from_peak_velocity(runs, gas_force_N=args.gas_force_N)
+    elif args.measured and len(args.measured) == 1:
+        m = read_measurement(args.measured[0], columns=cols)
+        for w in m.warnings:
+            _eprint("warning: " + w)
+        fv = FVC.from_continuous(m.t, m.x, m.v, m.F, gas_force_N=args.gas_force_N)
+    elif args.measured:
+        runs = []
+        for p in args.measured:
+            m = read_measurement(p, columns=cols)
+            runs.append({"name": Path(p).stem, "t": m.t, "x": m.x, "v": m.v, "F": m.F})
+        fv = FVC.from_peak_velocity(runs, gas_force_N=args.gas_force_N)
+    else:
+        raise DamperlabError("give --measured RUN.csv ... or --from-dyno DIR")
+    fv.to_csv(args.out)
+    res = {"fvc": args.out, "velocity_mm_s": fv.velocity_mm_s, "force_N": fv.force_N,
+           "gas_force_N": fv.gas_force_N}
+    if args.json:
+        _json(res)
+    else:
+        _eprint(f"FVC with {len(fv.velocity_mm_s)} points written to {args.out}")
+    return 0
+
+
+def cmd_compare(args):
+    from . import compare
+    res = compare.compare(args.file, args.measured, overrides=args.set, fvc_path=args.fvc, out_dir=args.out,
+                          columns=args.columns)
+    for w in res.pop("warnings", []):
+        _eprint("warning: " + w)
+    if args.json:
+        _json(res)
+    else:
+        for k in ("physical", "fvc"):
+            if res.get(k):
+                _eprint(f"{k:9s} MAE {res[k]['mae_N']:8.1f} N  RMSE {res[k]['rmse_N']:8.1f} N  "
+                        f"radial SD {res[k]['radial_sd']:.4f}")
+    return 0
+
+
+def cmd_road(args):
+    from . import compare
+    res = compare.road(args.file, args.input, overrides=args.set, out_dir=args.out, columns=args.columns,
+                       cutoff_hz=args.cutoff_hz)
+    if args.json:
+        _json(res)
+    else:
+        for k, v in res.items():
+            _eprint(f"{k:28s} {v}")
+    return 0
+
+
+# ---------------------------------------------------------------- parser
+EXAMPLES = {
+    "simulate": "damperlab simulate damper_a --sine 15@6 --cycles 5 --plot loop.png --json",
+    "dyno": "damperlab dyno damper_b --program table1 --out dyno_b --json",
+    "stack": "damperlab stack dampers/damper_a.toml --valve piston_rebound --dp-bar 0.5,1,2,5,10 --json",
+    "fvc": "damperlab fvc build --from-dyno dyno_b --out fvc_b.csv",
+    "compare": "damperlab compare dampers/ttx25_generic.toml --measured RUN.csv --fvc fvc.csv --out cmp --json",
+    "road": "damperlab road damper_b --input road.csv --out road_b --json",
+}
+
+
+def _sub(sp, name, help_, func):
+    p = sp.add_parser(name, help=help_, description=help_,
+                      epilog="example:\n  " + EXAMPLES[name], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.set_defaults(func=func)
+    return p
+
+
+def _common_damper(p):
+    p.add_argument("file", help="damper definition (TOML) or a built-in name: damper_a, damper_b")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a definition value by dotted key path (repeatable), e.g. "
+                        "gas.preload_bar_gauge=6.9 or K1=1.1")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+
+
+def _solver(p):
+    p.add_argument("--rtol", type=float, default=None, help="relative tolerance (default: the definition's)")
+    p.add_argument("--atol-bar", type=float, default=None, help="absolute pressure tolerance, bar")
+
+
+def build_parser():
+    ap = argparse.ArgumentParser(
+        prog="damperlab",
+        description="Physical, fast damper models: shim stacks, twin-tube hydraulics, virtual dyno.",
+        epilog=textwrap.dedent("""\
+            examples:
+              damperlab dyno damper_a --out dyno_a          # thesis table-1 program, report.html
+              damperlab simulate damper_b --sine 8@30 --json
+              damperlab stack dampers/damper_a.toml --valve piston_rebound --dp-bar 1,5,20 --json
+            """),
+        formatter_class=argparse.RawDescriptionHelpFormatter)
+    sp = ap.add_subparsers(dest="command", required=True)
+
+    p = _sub(sp, "simulate", "simulate one sine run and print its figures of merit", cmd_simulate)
+    _common_damper(p)
+    p.add_argument("--sine", type=_sine, required=True, metavar="AMP_MM@FREQ_HZ")
+    p.add_argument("--offset-mm", type=float, default=0.0, help="mean position, mm (+ extended)")
+    p.add_argument("--cycles", type=int, default=5, help="recorded cycles")
+    p.add_argument("--settle-cycles", type=int, default=3, help="cycles run before recording")
+    p.add_argument("--samples-per-cycle", type=int, default=200)
+    p.add_argument("--out", help="CSV of the recorded cycles")
+    p.add_argument("--plot", help="PNG of the force-displacement and force-velocity loops")
+    _solver(p)
+
+    p = _sub(sp, "dyno", "run a dyno test program: CSV per run, loop plots, summary.json, report.html",
+             cmd_dyno)
+    _common_damper(p)
+    p.add_argument("--program", default="table1", help="test program (table1: thesis table 1, 16 runs)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--cycles", type=int, default=5)
+    p.add_argument("--settle-cycles", type=int, default=3)
+    p.add_argument("--samples-per-cycle", type=int, default=200)
+    p.add_argument("--no-plots", action="store_true")
+    _solver(p)
+
+    p = _sub(sp, "stack", "solve a shim stack: lift, flow area and stress at each pressure difference",
+             cmd_stack)
+    p.add_argument("file", help="stack file ([stack]) or damper definition ([valves.<name>.stack])")
+    p.add_argument("--valve", help="valve name in a damper definition, e.g. piston_rebound")
+    p.add_argument("--dp-bar", type=_floats, default=[0.5, 1, 2, 5, 10], help="comma-separated list, bar")
+    p.add_argument("--plot", help="PNG of the lift curve and deflected shapes")
+    p.add_argument("--json", action="store_true")
+
+    p = _sub(sp, "fvc", "force-velocity curve (FVC) tables: build from runs", lambda a: a.fvc_func(a))
+    fsp = p.add_subparsers(dest="fvc_command", required=True)
+    b = fsp.add_parser("build", help="build an FVC by the peak-velocity method (several runs) or from the "
+                                     "continuous velocity curve (one run)",
+                       epilog="example:\n  " + EXAMPLES["fvc"], formatter_class=argparse.RawDescriptionHelpFormatter)
+    b.set_defaults(fvc_func=cmd_fvc_build)
+    b.add_argument("--measured", nargs="+", help="measured or simulated run CSVs")
+    b.add_argument("--from-dyno", help="output folder of `damperlab dyno`")
+    b.add_argument("--gas-force-N", type=float, default=0.0,
+                   help="gas force of the rig removed from the table (N, negative: pushes out)")
+    b.add_argument("--columns", help="column mapping, e.g. time=Timestamp,displacement_mm=Pos,force_N=-Load")
+    b.add_argument("--out", required=True, help="FVC CSV to write")
+    b.add_argument("--json", action="store_true")
+
+    p = _sub(sp, "compare", "drive the model with a measured run; metrics for the model and an FVC",
+             cmd_compare)
+    _common_damper(p)
+    p.add_argument("--measured", required=True, help="measured run CSV")
+    p.add_argument("--fvc", help="FVC CSV (gets the definition's static gas force)")
+    p.add_argument("--columns", help="column mapping, e.g. time=Timestamp,displacement_mm=Pos,force_N=-Load")
+    p.add_argument("--out", help="folder for overlay plots")
+
+    p = _sub(sp, "road", "drive the model with a measured displacement (CSV or MAT)", cmd_road)
+    _common_damper(p)
+    p.add_argument("--input", required=True, help="displacement CSV or MAT")
+    p.add_argument("--columns", help="column mapping")
+    p.add_argument("--cutoff-hz", type=float, default=30.0, help="cut-off of the zero-phase velocity filter")
+    p.add_argument("--out", required=True, help="output folder")
+    return ap
+
+
+def main(argv=None):
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    try:
+        return args.func(args)
+    except DamperlabError as exc:
+        _eprint(f"damperlab: error: {exc}")
+        return 2
+    except (ValueError, RuntimeError) as exc:
+        _eprint(f"damperlab: error: {exc}")
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,149 @@
+"""Drive a model with a measured run and compare it, with the FVC baseline.
+
+The measured displacement is centred on the model's mid-stroke (the sensor's
+zero is arbitrary): ``x_model = x_meas - x_mid``, with ``x_mid`` the middle of
+the measured stroke.  The model starts at rest; one whole measured cycle is
+run first as a pre-roll (time-shifted copy), so the compared record starts in
+the periodic state.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from . import metrics
+from .fvc import FVC
+from .measured import Measurement, parse_columns, read_measurement, whole_cycles
+
+
+def model_input(meas: Measurement, centre: bool = True):
+    """Model extension (m) for a measurement: centred on mid-stroke when ``centre``."""
+    x_mid = meas.meta.get("x_mid_m", 0.5 * (meas.x.max() + meas.x.min())) if centre else 0.0
+    return meas.x - x_mid
+
+
+def drive(damper, meas: Measurement, preroll=True, rtol=None, atol_bar=None):
+    """Simulate ``damper`` with the measured displacement and velocity.
+
+    Parameters
+    ----------
+    damper : damperlab.Damper
+    meas : Measurement
+    preroll : bool
+        Run the first whole cycle once before the record (a copy shifted by one period).
+
+    Returns
+    -------
+    F : ndarray
+        Model force at the measured samples (N).
+    result : damperlab.Result
+        The full run, pre-roll included.
+    """
+    t, x, v = meas.t, model_input(meas), meas.v
+    n0 = 0
+    if preroll:
+        cyc = whole_cycles(x)
+        # the reader trims to whole cycles, so the record starts on a crossing (cyc[0] == 0);
+        # the first cycle, shifted back by one period, then joins the record continuously
+        if len(cyc) >= 2 and cyc[0] == 0:
+            i1 = int(cyc[1])
+            T = t[i1] - t[0]
+            t = np.concatenate([t[:i1] - T, t])
+            x = np.concatenate([x[:i1], x])
+            v = np.concatenate([v[:i1], v])
+            n0 = i1
+    res = damper.simulate(t, x, v, rtol=rtol, atol_bar=atol_bar, name=Path(meas.file).stem)
+    return res.F[n0:], res
+
+
+def compare(file, measured, overrides=None, fvc_path=None, out_dir=None, columns=None):
+    """Metrics of the physical model (and an FVC) against a measured run.
+
+    Parameters
+    ----------
+    file : str or Path
+        Damper definition (or built-in name).
+    measured : str or Path
+        Measured run CSV.
+    overrides : list of str, optional
+        ``KEY=VALUE`` definition overrides.
+    fvc_path : str, optional
+        FVC CSV.  It gets the definition's static gas force added, so both
+        models know the same gas pressure.
+    out_dir : str, optional
+        Folder for overlay plots (force-displacement, force-velocity, time).
+    columns : str or dict, optional
+        Column mapping for the measured file.
+
+    Returns
+    -------
+    dict
+        ``{"physical": {"mae_N", "rmse_N", "radial_sd"}, "fvc": {...} or None, ...}``
+    """
+    from .model import Damper
+
+    d = Damper.load(file, overrides)
+    cols = parse_columns(columns) if isinstance(columns, str) else columns
+    m = read_measurement(measured, columns=cols)
+    F, _ = drive(d, m)
+    x = model_input(m)
+    out = {"damper": d.name, "measured": str(measured),
+           "physical": metrics.compare(x, F, x, m.F), "fvc": None, "warnings": list(m.warnings)}
+    F_fvc = None
+    if fvc_path:
+        fv = FVC.from_csv(fvc_path)
+        gas = d.gas_force(0.0)
+        fv = FVC(fv.velocity_mm_s, fv.force_N, gas_force_N=gas)
+        F_fvc = fv.force(m.v)
+        out["fvc"] = metrics.compare(x, F_fvc, x, m.F)
+        out["fvc_gas_force_N"] = gas
+        if out["fvc"]["radial_sd"] > 0:
+            out["radial_sd_ratio_physical_to_fvc"] = out["physical"]["radial_sd"] / out["fvc"]["radial_sd"]
+    if out_dir:
+        from .plot import loops
+        o = Path(out_dir)
+        o.mkdir(parents=True, exist_ok=True)
+        overlays = [("measured", x, m.F, m.v, "k-")]
+        if F_fvc is not None:
+            overlays.append(("FVC + gas", x, F_fvc, m.v, "C3--"))
+        loops.loop_pair(x, F, m.v, o / "loops.png", title=f"{d.name} vs {Path(measured).name}",
+                        overlays=overlays)
+        series = [("measured", m.F, "k-"), ("model", F, "C0-")]
+        if F_fvc is not None:
+            series.append(("FVC + gas", F_fvc, "C3--"))
+        loops.time_overlay(m.t, series, o / "time.png", title=f"{d.name} vs {Path(measured).name}")
+        (o / "compare.json").write_text(json.dumps({k: v for k, v in out.items() if k != "warnings"},
+                                                   indent=2))
+        out["figures"] = [str(o / "loops.png"), str(o / "time.png")]
+    return out
+
+
+def road(file, input_path, overrides=None, out_dir=None, columns=None, cutoff_hz=30.0):
+    """Drive the model with a measured displacement (CSV or MAT) and write the result.
+
+    Velocity and acceleration come from the zero-phase Savitzky-Golay filter of
+    :func:`damperlab.signals.from_displacement` with the given cut-off.
+    """
+    from . import signals
+    from .model import Damper
+    from .measured import write_run_csv
+
+    d = Damper.load(file, overrides)
+    sig = signals.read_displacement(input_path, columns=parse_columns(columns) if isinstance(columns, str)
+                                    else columns, cutoff_hz=cutoff_hz)
+    res = d.simulate_signal(sig)
+    o = Path(out_dir)
+    o.mkdir(parents=True, exist_ok=True)
+    csv = write_run_csv(o / "road.csv", res.t, res.x, res.v, res.F,
+                        extra={"p_rebound_bar": res.p_rebound / 1e5, "p_compression_bar": res.p_compression / 1e5,
+                               "p_reservoir_bar": res.p_reservoir / 1e5})
+    from .plot import loops
+    loops.time_overlay(res.t, [("model", res.F, "C0-")], o / "force.png", title=f"{d.name}: road input")
+    return {"damper": d.name, "input": str(input_path), "csv": str(csv),
+            "peak_force_rebound_N": float(res.F.max()), "peak_force_compression_N": float(res.F.min()),
+            "rms_force_N": float(np.sqrt(np.mean(res.F ** 2))), "min_pressure_bar": res.p_min / 1e5,
+            "cavitation": bool(res.cavitation.any()), "wall_time_s": res.stats["wall_time_s"],
+            "simulated_s": float(res.t[-1] - res.t[0])}

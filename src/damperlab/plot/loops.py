@@ -1,0 +1,99 @@
+"""Loop figures: force-displacement and force-velocity loops, peak-force curves.
+
+Force-displacement is the view the thesis found clearest (ch. 5); force-velocity
+loops show the hysteresis.  Drawing only: every number comes from the caller.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def _save(fig, path):
+    path = Path(path)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def loop_pair(x, F, v, path, title="", overlays=()):
+    """Force-displacement and force-velocity loops side by side.
+
+    Parameters
+    ----------
+    x, F, v : array_like
+        Extension (m), force (N), velocity (m/s) of the recorded cycles.
+    path : path-like
+        PNG to write.
+    overlays : sequence of (label, x, F, v, style)
+        Further curves (a measurement, an FVC) on the same axes.
+    """
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    a1.plot(np.asarray(x) * 1e3, F, "C0", lw=1.4, label="model")
+    a2.plot(v, F, "C0", lw=1.4, label="model")
+    for label, xo, Fo, vo, style in overlays:
+        a1.plot(np.asarray(xo) * 1e3, Fo, style, lw=1.1, label=label)
+        a2.plot(vo, Fo, style, lw=1.1, label=label)
+    a1.set_xlabel("displacement (mm, + extension)")
+    a2.set_xlabel("velocity (m/s, + rebound)")
+    for a in (a1, a2):
+        a.set_ylabel("force (N, + tension)")
+        a.grid(alpha=0.3)
+        a.axhline(0, color="k", lw=0.5)
+    a1.legend(fontsize=8)
+    fig.suptitle(title)
+    return _save(fig, path)
+
+
+def peak_curve(runs, fvc, path, title="peak force vs peak velocity"):
+    """Peak force against peak velocity of every run, with the FVC table."""
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for r in runs:
+        s = r.summary
+        mark = {"mid": "o", "high": "^", "low": "v"}[r.spec.position]
+        ax.plot([s["peak_velocity_m_s"], -s["peak_velocity_m_s"]],
+                [s["peak_force_rebound_N"], s["peak_force_compression_N"]], mark,
+                color=plt.cm.viridis(min(r.spec.frequency_hz / 30, 1)), ms=6)
+    vv = np.linspace(fvc.velocity_mm_s.min(), fvc.velocity_mm_s.max(), 200) * 1e-3
+    ax.plot(vv, fvc.force(vv), "k-", lw=1, label="FVC (peak-velocity method) + gas")
+    sm = plt.cm.ScalarMappable(cmap="viridis", norm=plt.Normalize(0, 30))
+    fig.colorbar(sm, ax=ax, label="frequency (Hz)")
+    ax.set_xlabel("peak velocity (m/s)")
+    ax.set_ylabel("peak force (N)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    return _save(fig, path)
+
+
+def dyno_figures(res, out: Path) -> dict:
+    """All dyno figures: one loop pair per run (model and its FVC) and the peak curve."""
+    figs = {}
+    for r in res.runs:
+        Ff = res.fvc.force(r.v)
+        figs[r.name] = loop_pair(r.x, r.F, r.v, out / f"{r.name}.png",
+                                 title=f"{res.damper_name}: {r.name}",
+                                 overlays=[("FVC + gas", r.x, Ff, r.v, "C3--")])
+    figs["peak_curve"] = peak_curve(res.runs, res.fvc, out / "peak_curve.png",
+                                    title=f"{res.damper_name}: peak force vs peak velocity")
+    return figs
+
+
+def time_overlay(t, series, path, title=""):
+    """Force against time for several models: ``series`` is ``[(label, F, style), ...]``."""
+    fig, ax = plt.subplots(figsize=(10, 3.5))
+    for label, F, style in series:
+        ax.plot(t, F, style, lw=1.0, label=label)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("force (N)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title)
+    return _save(fig, path)
