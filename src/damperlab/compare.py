@@ -46,15 +46,15 @@ def drive(damper, meas: Measurement, preroll=True, rtol=None, atol_bar=None):
     n0 = 0
     if preroll:
         cyc = whole_cycles(x)
-        # the reader trims to whole cycles, so the record starts on a crossing (cyc[0] == 0);
-        # the first cycle, shifted back by one period, then joins the record continuously
-        if len(cyc) >= 2 and cyc[0] == 0:
-            i1 = int(cyc[1])
-            T = t[i1] - t[0]
-            t = np.concatenate([t[:i1] - T, t])
-            x = np.concatenate([x[:i1], x])
-            v = np.concatenate([v[:i1], v])
-            n0 = i1
+        # one period P (in samples) from the crossings; the record's first P samples,
+        # shifted back by one period, join the record continuously for periodic input
+        if len(cyc) >= 2 and int(cyc[1] - cyc[0]) < len(t):
+            P = int(cyc[1] - cyc[0])
+            T = t[P] - t[0]
+            t = np.concatenate([t[:P] - T, t])
+            x = np.concatenate([x[:P], x])
+            v = np.concatenate([v[:P], v])
+            n0 = P
     res = damper.simulate(t, x, v, rtol=rtol, atol_bar=atol_bar, name=Path(meas.file).stem)
     return res.F[n0:], res
 

@@ -117,6 +117,34 @@ def _table_for_core(dp, y, max_rows=_core.MAX_TABLE):
     return dp, y
 
 
+_STACK_CACHE: dict = {}
+
+
+def _solve_stack(table: dict, file: str, key: str):
+    """Parse and solve a stack table, memoised on its content.
+
+    Calibration changes gains and gaps, not shims, so the same stacks are
+    solved once per process instead of once per model evaluation.
+    """
+    sig = (repr(sorted(_freeze(table))), key)
+    hit = _STACK_CACHE.get(sig)
+    if hit is None:
+        stack = shimstack.parse_stack(table, file=file, key=key)
+        hit = (stack, shimstack.lift_table(stack))
+        if len(_STACK_CACHE) > 256:
+            _STACK_CACHE.clear()
+        _STACK_CACHE[sig] = hit
+    return hit
+
+
+def _freeze(obj):
+    if isinstance(obj, dict):
+        return tuple(sorted((k, _freeze(v)) for k, v in obj.items()))
+    if isinstance(obj, list):
+        return tuple(_freeze(v) for v in obj)
+    return obj
+
+
 class Result:
     """Named arrays of one simulated run (SI units).
 
@@ -166,7 +194,7 @@ class Result:
         cols = {
             "time_s": self.t, "displacement_mm": self.x * 1e3, "velocity_m_s": self.v, "force_N": self.F,
             "p_rebound_bar": self.p_rebound / 1e5, "p_compression_bar": self.p_compression / 1e5,
-            "p_reservoir_bar": self.p_reservoir / 1e5, "V_gas_cm3": self.V_gas * 1e6,
+            "p_reservoir_bar": self.p_reservoir / 1e5, "gas_volume_cm3": self.V_gas * 1e6,
             "F_friction_N": self.F_friction, "P_diss_W": self.P_diss, "E_diss_J": self.E_diss,
             "cavitation": self.cavitation,
         }
@@ -231,10 +259,9 @@ class Damper:
             vdef = self.definition.data["valves"][name]
             key = f"valves.{name}.stack"
             try:
-                stack = shimstack.parse_stack(vdef["stack"], file=self.definition.file, key=key)
+                stack, tab = _solve_stack(vdef["stack"], self.definition.file, key)
             except DefinitionError as exc:
                 raise self.definition.error(exc.key, exc.value, exc.reason) from None
-            tab = shimstack.lift_table(stack)
             dp, y = _table_for_core(tab.dp_Pa, tab.lift_m)
             A_ch = vdef["channel_area_mm2"] * 1e-6
             bleed = float(stack.bleed_area_m2)
