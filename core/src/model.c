@@ -62,6 +62,11 @@ static double liquid_pressure(const dl_params *P, double m, double Vg, double Vw
   return p;
 }
 
+/* Gas volume of a polytropic charge, V = (C/p)^(1/n); n = 1 without pow(). */
+static double gas_volume(double C, double p, double n) {
+  return (n == 1.0) ? C / p : pow(C / p, 1.0 / n);
+}
+
 /* Pressure of a node holding free gas (polytropic, p Vgas^n = C) and oil:
  *   h(p) = m v(p) + (C/p)^(1/n) - V = 0,
  * solved by a safeguarded Newton iteration (h is strictly decreasing). */
@@ -71,12 +76,13 @@ static double gas_pressure(const dl_params *P, int node, double m, double V,
   double inv_n = 1.0 / n;
   /* start: oil at the reference specific volume */
   double vg0 = V - m * (P->va - P->vb * P->nodes[node].gas_p0);
-  double p = (vg0 > 1e-3 * V) ? C / pow(vg0, n) : C / pow(1e-3 * V, n);
+  double vstart = (vg0 > 1e-3 * V) ? vg0 : 1e-3 * V;
+  double p = (n == 1.0) ? C / vstart : C / pow(vstart, n);
   double hp = -1.0, vgas = 0.0;
   int it;
   for (it = 0; it < 60; ++it) {
     double vs = dl_spec_volume(P, p);
-    vgas = pow(C / p, inv_n);
+    vgas = gas_volume(C, p, n);
     double h = m * vs + vgas - V;
     hp = m * dl_spec_volume_dp(P, p) - inv_n * vgas / p;
     double dp = -h / hp;
@@ -85,7 +91,7 @@ static double gas_pressure(const dl_params *P, int node, double m, double V,
     if (fabs(pn - p) <= 1e-14 * p) { p = pn; break; }
     p = pn;
   }
-  vgas = pow(C / p, inv_n);
+  vgas = gas_volume(C, p, n);
   hp = m * dl_spec_volume_dp(P, p) - inv_n * vgas / p;
   if (dp_dm) *dp_dm = -dl_spec_volume(P, p) / hp;
   if (dp_dV) *dp_dV = 1.0 / hp;
@@ -249,7 +255,7 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
     double vs = dl_spec_volume(P, p[i]);
     rho[i] = 1.0 / vs;
     drho[i] = -dl_spec_volume_dp(P, p[i]) / (vs * vs);
-    G[i] = dl_potential(P, p[i]);
+    G[i] = out ? dl_potential(P, p[i]) : 0.0; /* only the dissipated power needs it */
     Vgas_tot += vg;
     mass += y[i];
     if (p[i] < pmin) pmin = p[i];
@@ -387,7 +393,7 @@ double dl_node_mass_at(const dl_params *P, int i, double p, double x) {
   double V = nd->V0 + nd->dVdx * x;
   double vs = dl_spec_volume(P, p);
   if (nd->has_gas) {
-    double vg = pow(P->gas_C[i] / p, 1.0 / P->s[DL_gas_n]);
+    double vg = gas_volume(P->gas_C[i], p, P->s[DL_gas_n]);
     double vo = V - vg;
     return vo > 0.0 ? vo / vs : 0.0;
   }

@@ -106,7 +106,7 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
   int piv[DL_MAX_STATES];
   double zscale, Aref = 0.0;
   long guard = 0;
-  dl_point o0, o2;
+  dl_point o2;
 
   if (!S || !xc || !vc) return DL_ERR_ARG;
   if (!S->initialized) return DL_ERR_STATE;
@@ -133,7 +133,7 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
     if (h >= rem || t + 1.05 * h >= t1) { h = rem; last = 1; }
     if (h <= 1e-15 * (fabs(t) + 1.0)) return DL_ERR_STEP;
 
-    rc = dl_model_eval(P, x0, v0, a, S->y, F0, &o0, J, fx, fv, dpdm);
+    rc = dl_model_eval(P, x0, v0, a, S->y, F0, NULL, J, fx, fv, dpdm);
     S->n_rhs++; S->n_jac++;
     if (rc) return rc;
     for (i = 0; i < n; ++i) T[i] = fx[i] * xd + fv[i] * vd;
@@ -171,7 +171,7 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
       double e = h / 6.0 * (k1[i] - 2.0 * k2[i] + k3[i]), sc, r;
       if (i < N) {
         e *= dpdm[i];
-        sc = S->atol_p + S->rtol * fmax(fabs(o0.p[i]), fabs(o2.p[i]));
+        sc = S->atol_p + S->rtol * fmax(fabs(S->last.p[i]), fabs(o2.p[i]));
       } else {
         sc = zscale + S->rtol * fmax(fabs(S->y[i]), fabs(yn[i]));
       }
@@ -182,7 +182,7 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
     {
       double fac = (errn > 0.0) ? 0.9 * pow(errn, -1.0 / 3.0) : 5.0;
       if (errn <= 1.0) {
-        double Pd0 = o0.P_diss;
+        double Pd0 = S->P_last; /* FSAL: the power at the previous accepted point */
         S->t = last ? t1 : t + h;
         memcpy(S->y, yn, sizeof(double) * n);
         memcpy(S->f, F2, sizeof(double) * n);
