@@ -12,7 +12,8 @@
  *   k3 = W^-1 (F2 - e32 (k2 - F1) - 2 (k1 - F0) + h d T)
  *   err = h/6 (k1 - 2 k2 + k3)
  * The error of the mass states is measured as the pressure error it causes
- * (dp/dm e_m), against atol_p + rtol |p|.  Steps land exactly on t1.
+ * (dp/dm e_m), against atol_p + rtol |p|, in the RMS norm over the states
+ * (as CVODE and RADAU5 do).  Steps land exactly on t1.
  * No allocation, no I/O.
  */
 #include "damperlab/damperlab.h"
@@ -176,8 +177,9 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
         sc = zscale + S->rtol * fmax(fabs(S->y[i]), fabs(yn[i]));
       }
       r = fabs(e) / sc;
-      if (!(r <= errn)) errn = r; /* also catches NaN */
+      errn += r * r; /* RMS norm, as in CVODE and RADAU5 */
     }
+    errn = sqrt(errn / n);
     if (!isfinite(errn)) { S->h = 0.25 * h; S->n_rejected++; continue; }
     {
       double fac = (errn > 0.0) ? 0.9 * pow(errn, -1.0 / 3.0) : 5.0;
