@@ -1,0 +1,119 @@
+"""Benchmark: the thesis table-1 dyno program on one core.
+
+Prints (never asserts):
+- wall time and real-time factor of the whole 16-run program (3 settle + 5
+  recorded cycles per run), and of the hardest run alone (8 mm @ 30 Hz);
+- the ratio against the FVC table model on the same inputs (the cost floor);
+- the ratio against scipy ``solve_ivp(method="BDF")`` integrating the same
+  equations (the core's right-hand side and Jacobian through the binding) at
+  the same accuracy, measured on runs 3 (8 mm @ 30 Hz) and 7 (15 mm @ 6 Hz).
+
+"Same accuracy": both integrators are scored by the RMS force error over the
+recorded cycles against a reference from the core at rtol 1e-8; scipy gets the
+loosest of rtol 1e-3 ... 1e-7 that reaches the core's error.
+
+Run: ``python benchmarks/bench_dyno.py [damper]`` (default damper_b).
+Targets (issue "Twin-tube damper model and virtual dyno"): >= 500x real time for
+the program, >= 100x for 8 mm @ 30 Hz alone, >= 50x faster than scipy BDF.
+"""
+
+import math
+import sys
+import time
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from damperlab import Damper, dyno, signals
+
+
+def best_of(fn, n=5):
+    best = float("inf")
+    out = None
+    for _ in range(n):
+        t0 = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t0)
+    return best, out
+
+
+def scipy_bdf(P, sig, rtol):
+    """The same equations integrated by scipy BDF with the core's Jacobian."""
+    A = sig.meta["amplitude_mm"] * 1e-3
+    w = 2 * math.pi * sig.meta["frequency_hz"]
+    y0 = P.equilibrium(0.0)
+    sc = np.abs(y0) + 1e-12
+    sc[-1] = 1e-4  # friction state scale, m
+
+    def xin(t):
+        return A * math.sin(w * t), A * w * math.cos(w * t)
+
+    def f(t, z):
+        return P.rhs(*xin(t), z * sc)[0] / sc
+
+    def jac(t, z):
+        return P.jacobian(*xin(t), z * sc) * sc[None, :] / sc[:, None]
+
+    sol = solve_ivp(f, (sig.t[0], sig.t[-1]), y0 / sc, method="BDF", t_eval=sig.t, rtol=rtol,
+                    atol=rtol * 1e-3, jac=jac)
+    F = np.array([P.rhs(*xin(t), sol.y[:, k] * sc)[1].F for k, t in enumerate(sig.t)])
+    return F, sol.nfev
+
+
+def main(name="damper_b"):
+    d = Damper.load(name)
+    d.compile()
+    specs = dyno.program("table1")
+    sim_s = 0.0
+    wall, res = best_of(lambda: dyno.run(d, progress=False), n=5)
+    sim_s = sum(r.summary["simulated_s"] for r in res.runs)
+    core_s = sum(r.summary["wall_time_s"] for r in res.runs)
+    print(f"damper: {d.name}")
+    print(f"table-1 program: {len(specs)} runs, {sim_s:.1f} s simulated, wall {wall * 1e3:.1f} ms "
+          f"(core {core_s * 1e3:.1f} ms) -> {sim_s / wall:.0f}x real time  [target >= 500x]")
+
+    hard = dyno.RunSpec(3, 8, 30)
+    wh, rh = best_of(lambda: dyno.run_sine(d, hard), n=7)
+    print(f"hardest run alone (8 mm @ 30 Hz, 8 cycles): wall {wh * 1e3:.2f} ms, "
+          f"{rh.summary['simulated_s'] / wh:.0f}x real time, {rh.summary['steps']} steps  [target >= 100x]")
+
+    # FVC on the same inputs: the cost floor of any model
+    fv = res.fvc
+    sigs = []
+    for s in specs:
+        off = s.offset_mm(d.definition.data["geometry"]["stroke_mm"], 5.0)
+        sigs.append(signals.sine(s.amplitude_mm, s.frequency_hz, 8, offset_mm=off, samples_per_cycle=200))
+    wf, _ = best_of(lambda: [fv.force(sg.v) for sg in sigs], n=7)
+    print(f"FVC table on the same inputs: {wf * 1e3:.2f} ms -> physical model costs {wall / wf:.0f}x the FVC")
+
+    # scipy BDF on the same equations at the same accuracy
+    P = d.compile()
+    tot_ours = tot_scipy = 0.0
+    for spec in (dyno.RunSpec(3, 8, 30), dyno.RunSpec(7, 15, 6)):
+        sig = signals.sine(spec.amplitude_mm, spec.frequency_hz, 8, samples_per_cycle=200)
+        rec = slice(3 * 200, None)
+        ref = d.simulate(sig.t, sig.x, sig.v, rtol=1e-8, atol_bar=1e-6).F
+        peak = np.abs(ref[rec]).max()
+        wo, ours = best_of(lambda: d.simulate(sig.t, sig.x, sig.v), n=5)
+        e_ours = np.sqrt(np.mean((ours.F[rec] - ref[rec]) ** 2)) / peak
+        chosen = None
+        for rt in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7):
+            t0 = time.perf_counter()
+            Fs, nfev = scipy_bdf(P, sig, rt)
+            ws = time.perf_counter() - t0
+            e_s = np.sqrt(np.mean((Fs[rec] - ref[rec]) ** 2)) / peak
+            if e_s <= e_ours:
+                chosen = (rt, ws, e_s, nfev)
+                break
+        if chosen is None:
+            chosen = (rt, ws, e_s, nfev)
+        rt, ws, e_s, nfev = chosen
+        tot_ours += wo
+        tot_scipy += ws
+        print(f"  {spec.name}: core {wo * 1e3:.1f} ms (RMS error {e_ours:.2e} of peak); scipy BDF rtol {rt:g} "
+              f"{ws * 1e3:.0f} ms ({e_s:.2e}, {nfev} RHS calls) -> {ws / wo:.0f}x")
+    print(f"ratio against scipy BDF at equal accuracy (runs 3 and 7): {tot_scipy / tot_ours:.0f}x  [target >= 50x]")
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:])
