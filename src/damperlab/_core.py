@@ -135,6 +135,11 @@ lib.dl_element_flow.argtypes = [C.c_void_p, C.c_int, C.c_double, C.c_double, C.c
 lib.dl_simulate.argtypes = [C.c_void_p, C.c_int, _dp, _dp, _dp, _dp, C.c_double, C.c_double,
                             C.POINTER(Outputs)]
 
+lib.dl_solver_init.argtypes = [C.c_void_p, C.c_void_p, C.c_double, C.c_double, C.c_double, C.c_double,
+                               C.c_double]
+lib.dl_solver_advance.argtypes = [C.c_void_p, C.c_double, _dp, _dp, C.c_double]
+lib.dl_solver_output.argtypes = [C.c_void_p, C.POINTER(Point)]
+
 if lib.dl_point_sizeof() != C.sizeof(Point) or lib.dl_outputs_sizeof() != C.sizeof(Outputs):
     raise ImportError(f"{library_path}: dl_point/dl_outputs layout differs from damperlab._core")
 
@@ -297,6 +302,41 @@ class Params:
         return y
 
 
+class Solver:
+    """The core's integrator as a stepping object, for co-simulation masters (rigs).
+
+    Each :meth:`advance` integrates from the current time to ``t1`` with inputs
+    given as polynomials in ``(t - t_now)``: ``x(t) = x0 + xd*tau + ...``.
+    """
+
+    def __init__(self, params: Params, t0=0.0, x0=0.0, v0=0.0, rtol=1e-3, atol_p=1e3):
+        self.params = params  # keep the block alive: the solver points into it
+        self._buf = C.create_string_buffer(lib.dl_solver_sizeof())
+        rc = lib.dl_solver_init(self._buf, params.handle, t0, x0, v0, rtol, atol_p)
+        if rc:
+            raise CoreError(rc, "dl_solver_init")
+        self._xc = (C.c_double * 4)()
+        self._vc = (C.c_double * 4)()
+        self._pt = Point()
+
+    def advance(self, t1, x, xd=0.0, v=0.0, vd=0.0, a=0.0):
+        """Integrate to ``t1`` with linear inputs ``x + xd tau`` and ``v + vd tau``; return the force (N)."""
+        xc, vc = self._xc, self._vc
+        xc[0], xc[1] = x, xd
+        vc[0], vc[1] = v, vd
+        rc = lib.dl_solver_advance(self._buf, t1, xc, vc, a)
+        if rc:
+            raise CoreError(rc, f"dl_solver_advance(t1={t1})")
+        lib.dl_solver_output(self._buf, C.byref(self._pt))
+        return self._pt.F
+
+    @property
+    def point(self) -> Point:
+        """All outputs at the current time (pressures, lifts, flows, ...)."""
+        lib.dl_solver_output(self._buf, C.byref(self._pt))
+        return self._pt
+
+
 def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0):
     """Run the core's bulk call over a whole input series.
 
@@ -339,6 +379,6 @@ def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0):
     return arrays, stats
 
 
-__all__ = ["lib", "Params", "Point", "Outputs", "simulate", "scalar_table", "SCALARS",
+__all__ = ["lib", "Params", "Solver", "Point", "Outputs", "simulate", "scalar_table", "SCALARS",
            "CoreError", "version", "library_path", "MAX_NODES", "MAX_ELEMS"]
 _ = sys
