@@ -203,3 +203,20 @@ def test_result_to_pandas_has_units(damper_b):
     for col in ("time_s", "displacement_mm", "force_N", "p_rebound_bar", "lift_piston_rebound_mm"):
         assert col in df.columns
     assert len(df) == len(r.result.t)
+
+
+def test_long_lift_table_is_simplified_with_a_stated_error():
+    # a lift table longer than the core holds (DL_MAX_TABLE) is simplified by Douglas-Peucker;
+    # the warning states the largest lift error, which the test recomputes (closed form: the
+    # interpolation error of the kept rows against the full table)
+    from damperlab.model import _table_for_core
+    from damperlab import _core
+    dp = np.linspace(0, 100e5, 1001)
+    y = 1e-3 * np.sqrt(dp / 100e5)
+    with pytest.warns(UserWarning, match="simplified") as w:
+        dps, ys = _table_for_core(dp, y, name="test")
+    assert len(dps) <= _core.MAX_TABLE and dps[0] == 0 and dps[-1] == dp[-1]
+    err = np.max(np.abs(np.interp(dp, dps, ys) - y))
+    stated = float(str(w[0].message).split("largest lift error ")[1].split(" um")[0]) * 1e-6
+    assert err == pytest.approx(stated, abs=1e-9)
+    assert err < 1e-3 * 1e-3  # under 1 um on a 1 mm lift

@@ -19,7 +19,7 @@ import numpy as np
 
 MAX_NODES = 4
 MAX_ELEMS = 8
-MAX_TABLE = 64
+MAX_TABLE = 256
 MAX_STATES = MAX_NODES + 1
 
 RC_NAMES = {

@@ -95,12 +95,16 @@ class ValveTable:
     breakpoints_Pa: np.ndarray | None = None
 
 
-def _table_for_core(dp, y, max_rows=_core.MAX_TABLE):
-    """Keep an exact piecewise-linear table within the core's capacity.
+def _table_for_core(dp, y, max_rows=_core.MAX_TABLE, name=""):
+    """Fit an exact piecewise-linear table into the core's capacity.
 
-    Collinear interior points are dropped first (exactly); a table that still
-    has too many rows is an error rather than a silent approximation.
+    Collinear interior points are dropped first, which is exact. A table that
+    still has more rows than the core holds is simplified by Douglas-Peucker
+    with the smallest lift tolerance that fits. The largest lift error this
+    causes is reported in a warning, never hidden.
     """
+    import warnings
+
     dp = np.asarray(dp, float)
     y = np.asarray(y, float)
     keep = [0]
@@ -112,9 +116,37 @@ def _table_for_core(dp, y, max_rows=_core.MAX_TABLE):
             keep.append(i)
     keep.append(len(dp) - 1)
     dp, y = dp[keep], y[keep]
-    if len(dp) > max_rows:
-        raise ValueError(f"lift table has {len(dp)} breakpoints; the core holds {max_rows}")
-    return dp, y
+    if len(dp) <= max_rows:
+        return dp, y
+    tol = 1e-9 * max(float(np.ptp(y)), 1e-12)
+    while True:
+        idx = _douglas_peucker(dp, y, tol)
+        if len(idx) <= max_rows:
+            break
+        tol *= 1.5
+    err = float(np.max(np.abs(np.interp(dp, dp[idx], y[idx]) - y)))
+    warnings.warn(f"{name}: lift table of {len(dp)} breakpoints simplified to {len(idx)} rows for the core "
+                  f"(largest lift error {err * 1e6:.3f} um)")
+    return dp[idx], y[idx]
+
+
+def _douglas_peucker(x, y, tol):
+    """Indices of a Douglas-Peucker simplification with vertical tolerance ``tol``."""
+    keep = np.zeros(len(x), bool)
+    keep[0] = keep[-1] = True
+    stack = [(0, len(x) - 1)]
+    while stack:
+        a, b = stack.pop()
+        if b - a < 2:
+            continue
+        seg = y[a] + (y[b] - y[a]) * (x[a + 1:b] - x[a]) / (x[b] - x[a])
+        d = np.abs(y[a + 1:b] - seg)
+        k = int(np.argmax(d))
+        if d[k] > tol:
+            m = a + 1 + k
+            keep[m] = True
+            stack += [(a, m), (m, b)]
+    return np.flatnonzero(keep)
 
 
 _STACK_CACHE: dict = {}
@@ -262,7 +294,7 @@ class Damper:
                 stack, tab = _solve_stack(vdef["stack"], self.definition.file, key)
             except DefinitionError as exc:
                 raise self.definition.error(exc.key, exc.value, exc.reason) from None
-            dp, y = _table_for_core(tab.dp_Pa, tab.lift_m)
+            dp, y = _table_for_core(tab.dp_Pa, tab.lift_m, name=f"{self.definition.file}: {key}")
             A_ch = vdef["channel_area_mm2"] * 1e-6
             bleed = float(stack.bleed_area_m2)
             d_h = math.sqrt(4 * bleed / math.pi) if bleed > 0 else (

@@ -36,7 +36,7 @@ extern "C" {
  * copyable value (FMU get/set state is a memcpy). */
 #define DL_MAX_NODES 4
 #define DL_MAX_ELEMS 8
-#define DL_MAX_TABLE 64
+#define DL_MAX_TABLE 256
 #define DL_MAX_STATES (DL_MAX_NODES + 1)
 
 /* Return codes. */
@@ -219,6 +219,21 @@ DL_API int dl_solver_output(const dl_solver *S, dl_point *out);
 DL_API int dl_simulate(const dl_params *P, int n, const double *t, const double *x,
                        const double *v, const double *a, double rtol, double atol_p,
                        dl_outputs *out);
+
+
+/* ---- FMU accessors ---- (core/src/access.c) */
+/* Named get/set: DL_SCALAR_LIST names, K<k>, ScaleAch<k> (k-th valve, 1-based),
+ * leakageGap (first gap), s_rel and gas_preload (gauge Pa; first gas node).
+ * A set un-finalizes the block; call dl_params_finalize before the next step. */
+DL_API int dl_access_get(const dl_params *P, const char *name, double *value);
+DL_API int dl_access_set(dl_params *P, const char *name, double value);
+DL_API int dl_access_exists(const dl_params *P, const char *name);
+/* rhs with analytic df/dy (n x n row-major) and input sensitivities df/dx, df/dv. */
+DL_API int dl_model_sensitivities(const dl_params *P, double x, double v, double a,
+                                  const double *y, double *ydot, dl_point *out, double *J,
+                                  double *fx, double *fv);
+DL_API double dl_node_reference_mass(const dl_params *P, int i);
+/* ---- end FMU accessors ---- */
 
 #ifdef __cplusplus
 }
