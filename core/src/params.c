@@ -235,6 +235,7 @@ int dl_params_finalize(dl_params *P, char *msg, size_t len) {
     }
   }
   P->finalized = 1;
+  P->serial++;
   if (msg && len) msg[0] = 0;
   return DL_SUCCESS;
 }

@@ -13,7 +13,9 @@
  *   err = h/6 (k1 - 2 k2 + k3)
  * The error of the mass states is measured as the pressure error it causes
  * (dp/dm e_m), against atol_p + rtol |p|, in the RMS norm over the states
- * (as CVODE and RADAU5 do).  Steps land exactly on t1.
+ * (as CVODE and RADAU5 do).  Steps land exactly on t1.  The end point of a
+ * step is evaluated with its Jacobian, which the next step reuses (two model
+ * evaluations per step).
  * No allocation, no I/O.
  */
 #include "damperlab/damperlab.h"
@@ -99,9 +101,10 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
                       double a) {
   const dl_params *P;
   int n, N, i, j, rc;
-  double t0seg, J[DL_MAX_STATES * DL_MAX_STATES], W[DL_MAX_STATES * DL_MAX_STATES];
-  double fx[DL_MAX_STATES], fv[DL_MAX_STATES], T[DL_MAX_STATES], dpdm[DL_MAX_NODES];
-  double F0[DL_MAX_STATES], F1[DL_MAX_STATES], F2[DL_MAX_STATES];
+  double t0seg, W[DL_MAX_STATES * DL_MAX_STATES], T[DL_MAX_STATES];
+  double J2[DL_MAX_STATES * DL_MAX_STATES], fx2[DL_MAX_STATES], fv2[DL_MAX_STATES], dpdm2[DL_MAX_NODES];
+  double F1[DL_MAX_STATES], F2[DL_MAX_STATES];
+  const double *F0 = S->Fc, *J = S->Jc, *fx = S->fxc, *fv = S->fvc, *dpdm = S->dpdmc;
   double k1[DL_MAX_STATES], k2[DL_MAX_STATES], k3[DL_MAX_STATES];
   double ys[DL_MAX_STATES], yn[DL_MAX_STATES];
   int piv[DL_MAX_STATES];
@@ -128,15 +131,21 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
   while (S->t < t1) {
     double t = S->t, h = S->h, rem = t1 - t, tau = t - t0seg;
     double x0 = poly(xc, tau), v0 = poly(vc, tau), xd = dpoly(xc, tau), vd = dpoly(vc, tau);
-    double errn = 0.0;
+    double errn = 0.0, x2 = 0.0, v2 = 0.0;
     int last = 0, bad = 0;
     if (++guard > 5000000L) return DL_ERR_STEP;
     if (h >= rem || t + 1.05 * h >= t1) { h = rem; last = 1; }
     if (h <= 1e-15 * (fabs(t) + 1.0)) return DL_ERR_STEP;
 
-    rc = dl_model_eval(P, x0, v0, a, S->y, F0, NULL, J, fx, fv, dpdm);
-    S->n_rhs++; S->n_jac++;
-    if (rc) return rc;
+    /* the model and Jacobian at (t, y) are those of the last accepted step's end
+     * point unless the inputs jumped there or the parameters changed */
+    if (!(S->cvalid && S->cserial == P->serial && fabs(S->cx - x0) <= 1e-13 &&
+          fabs(S->cv - v0) <= 1e-12)) {
+      rc = dl_model_eval(P, x0, v0, a, S->y, S->Fc, NULL, S->Jc, S->fxc, S->fvc, S->dpdmc);
+      S->n_rhs++; S->n_jac++;
+      if (rc) return rc;
+      S->cvalid = 1; S->cserial = P->serial; S->cx = x0; S->cv = v0;
+    }
     for (i = 0; i < n; ++i) T[i] = fx[i] * xd + fv[i] * vd;
     for (i = 0; i < n; ++i)
       for (j = 0; j < n; ++j) W[i * n + j] = (i == j ? 1.0 : 0.0) - h * RB_D * J[i * n + j];
@@ -160,8 +169,9 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
     }
     if (!bad) {
       double th = last ? (t1 - t0seg) : tau + h;
-      rc = dl_model_eval(P, poly(xc, th), poly(vc, th), a, yn, F2, &o2, NULL, NULL, NULL, NULL);
-      S->n_rhs++;
+      x2 = poly(xc, th); v2 = poly(vc, th);
+      rc = dl_model_eval(P, x2, v2, a, yn, F2, &o2, J2, fx2, fv2, dpdm2);
+      S->n_rhs++; S->n_jac++;
       if (rc) bad = 1;
     }
     if (bad) { S->h = 0.25 * h; S->n_rejected++; continue; }
@@ -188,6 +198,12 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
         S->t = last ? t1 : t + h;
         memcpy(S->y, yn, sizeof(double) * n);
         memcpy(S->f, F2, sizeof(double) * n);
+        memcpy(S->Fc, F2, sizeof(double) * n);
+        memcpy(S->Jc, J2, sizeof(double) * n * n);
+        memcpy(S->fxc, fx2, sizeof(double) * n);
+        memcpy(S->fvc, fv2, sizeof(double) * n);
+        memcpy(S->dpdmc, dpdm2, sizeof(double) * N);
+        S->cvalid = 1; S->cserial = P->serial; S->cx = x2; S->cv = v2;
         S->E_diss += 0.5 * h * (Pd0 + o2.P_diss);
         S->P_last = o2.P_diss;
         S->last = o2;

@@ -116,6 +116,7 @@ typedef struct {
   dl_elem elems[DL_MAX_ELEMS];
   /* derived by dl_params_finalize (do not set) */
   int finalized;
+  unsigned long serial;          /* bumped by each finalize: solvers drop cached Jacobians */
   double rho0, beta, mu, nu;     /* oil at T_oil */
   double va, vb, vc;             /* specific volume law v(p) = va - vb p + vc/(p - p_vap) */
   double gas_C[DL_MAX_NODES];    /* p * V^n constant of each gas node at T_oil */
@@ -152,6 +153,12 @@ typedef struct {
   double p_min;
   int cavitated;
   dl_point last;                /* outputs at t */
+  /* model and Jacobian at (t, y, cx, cv), reused by the next step */
+  int cvalid;
+  unsigned long cserial;
+  double cx, cv;
+  double Fc[DL_MAX_STATES], Jc[DL_MAX_STATES * DL_MAX_STATES], fxc[DL_MAX_STATES],
+      fvc[DL_MAX_STATES], dpdmc[DL_MAX_NODES];
   long n_steps, n_rejected, n_rhs, n_jac;
   int initialized;
 } dl_solver;
