@@ -8,7 +8,7 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
-set(DL_CORE_SOURCES core/src/model.c core/src/params.c core/src/solver.c)
+set(DL_CORE_SOURCES core/src/model.c core/src/params.c core/src/solver.c core/src/access.c)
 
 # The core as an object library: the Python binding and every FMU link the
 # same objects, so an equation exists exactly once.
@@ -40,4 +40,18 @@ if(SKBUILD)
 endif()
 if(SKBUILD)
   install(DIRECTORY dampers/ DESTINATION damperlab/dampers FILES_MATCHING PATTERN "*.toml")
+endif()
+
+# FMU wrappers (fmu/): the FMUs themselves are compiled by damperlab.fmu.export;
+# CMake builds only the C test host (fmu/tests/host.c) when FMPy's FMI headers
+# are found.  The Python build (SKBUILD) does not need it.
+option(DL_BUILD_FMU "build the FMU wrappers and the C test host" ON)
+if(DL_BUILD_FMU AND NOT SKBUILD AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/fmu/CMakeLists.txt)
+  add_subdirectory(fmu)
+endif()
+# The core and wrapper sources go into the package so that
+# damperlab.fmu.export can compile FMUs (and source FMUs) after installation.
+if(SKBUILD)
+  install(DIRECTORY core/ DESTINATION damperlab/_csrc/core FILES_MATCHING PATTERN "*.c" PATTERN "*.h")
+  install(DIRECTORY fmu/ DESTINATION damperlab/_csrc/fmu FILES_MATCHING PATTERN "*.c" PATTERN "*.h")
 endif()

@@ -1,0 +1,88 @@
+"""Benchmark of the damper FMU (issue 3): prints figures and ratios, never asserts time.
+
+- mean cost of one fmi2DoStep (µs) at a 1 ms communication step on an 8 mm @ 30 Hz sine,
+  from the C host fmu/tests/host.c (four instances stepped alternately, input derivatives
+  set), and the real-time factor it implies;
+- the ratio against FMPy integrating the Model Exchange FMU with CVODE at equal accuracy
+  (the loosest CVODE rtol whose RMS force error against the in-process reference is no
+  larger than the co-simulation's).
+
+Run: PYTHONPATH=src python benchmarks/bench_fmu.py
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tests"))
+
+from fmu_drivers import CSRun, Opened, me_cvode, sine  # noqa: E402
+
+import fmpy  # noqa: E402
+from damperlab import fmu  # noqa: E402
+from damperlab.model import Damper  # noqa: E402
+
+
+def main():
+    d = Damper.load(ROOT / "dampers" / "damper_a.toml")
+    A, f, T, settle = 8.0, 30.0, 10 / 30.0, 3 / 30.0
+    with tempfile.TemporaryDirectory() as td:
+        td = Path(td)
+        path = fmu.export(d, td / "a.fmu", fmi_version=2)
+        with zipfile.ZipFile(path) as z:
+            z.extractall(td / "u")
+        guid = fmpy.read_model_description(str(path)).guid
+        exe = td / "host"
+        subprocess.run(["cc", "-O2", "-std=gnu99", "-I", str(fmu.fmi_headers()), str(ROOT / "fmu/tests/host.c"),
+                        "-o", str(exe), "-ldl", "-lm"], check=True)
+        out = subprocess.run([str(exe), str(td / "u/binaries/linux64/damper_a.so"), "file://" + str(td / "u/resources"),
+                              guid, "3000", "--bench"], capture_output=True, text=True,
+                             env=dict(os.environ, HOST_QUIET="1")).stdout
+        us = float(out.split("doStep_us")[1].split()[0])
+        print(f"C host: mean fmi2DoStep {us:.2f} us at h = 1 ms -> {1e3 / us:.0f}x real time per damper")
+
+        tr = np.arange(0, T + 1e-9, 1e-4)
+        xf, vf, af = sine(A * 1e-3, f)
+        Fr = d.simulate(tr, xf(tr), vf(tr), rtol=1e-7, atol_bar=1e-4).F
+
+        def err(t, F):
+            Fi = np.interp(t, tr, Fr)
+            m = t >= settle
+            return np.sqrt(np.mean((F[m] - Fi[m]) ** 2)) / np.abs(Fi[m]).max()
+
+        op = Opened(path)
+        tc, Fc = CSRun(op, xf, vf, af).run(T)
+        e_cs = err(tc, Fc)
+        cs_wall_per_s = us * 1e-6 / 1e-3  # host seconds per simulated second
+        print(f"CS 1 ms with input derivatives: RMS error {100 * e_cs:.3f} % of peak")
+        chosen = None
+        for rtol in (1e-3, 1e-4, 1e-5, 1e-6):
+            t0 = time.perf_counter()
+            try:
+                tm, Fm = me_cvode(op, xf, vf, T, rtol=rtol, dt_out=1e-3)
+            except RuntimeError as exc:
+                print(f"  CVODE rtol {rtol:g}: failed ({str(exc)[:60]})")
+                continue
+            wall = time.perf_counter() - t0
+            e = err(tm, Fm)
+            print(f"  FMPy ME + CVODE rtol {rtol:g}: RMS error {100 * e:.3f} %, {wall / T:.3f} s per simulated s")
+            if e <= e_cs and chosen is None:
+                chosen = (rtol, wall / T)
+        if chosen:
+            print(f"ratio FMPy/CVODE (rtol {chosen[0]:g}) to CS doStep in the C host: "
+                  f"{chosen[1] / cs_wall_per_s:.0f}x (target >= 50x)")
+        else:
+            print("no CVODE tolerance reached the co-simulation's accuracy")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,688 @@
+/*
+ * dl_fmu.c: FMI-version-independent instance logic of the damperlab FMUs
+ * (see dl_fmu.h for the value references).  No globals; every instance owns
+ * its parameter block and integrator.  File I/O happens only in dlf_new.
+ */
+#include "dl_fmu_config.h"
+#include "dl_fmu.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#ifndef DL_FMU_RTOL
+#define DL_FMU_RTOL 1e-4
+#endif
+#ifndef DL_FMU_ATOL
+#define DL_FMU_ATOL 100.0
+#endif
+
+#define STATE_MAGIC 0x444c4653u /* "DLFS" */
+
+static const char *const CAT_ERROR = "logStatusError";
+static const char *const CAT_INFO = "logInfo";
+
+void dlf_logf(dlf *F, int status, const char *category, const char *fmt, ...) {
+  char msg[512];
+  va_list ap;
+  if (!F || !F->log) return;
+  if (status < DLF_WARNING && !F->logging_on) return;
+  va_start(ap, fmt);
+  vsnprintf(msg, sizeof msg, fmt, ap);
+  va_end(ap);
+  F->log(F->log_ctx, F->name, status, category ? category : CAT_INFO, msg);
+}
+
+static int err(dlf *F, const char *fmt, ...) {
+  char msg[512];
+  va_list ap;
+  va_start(ap, fmt);
+  vsnprintf(msg, sizeof msg, fmt, ap);
+  va_end(ap);
+  dlf_logf(F, DLF_ERROR, CAT_ERROR, "%s", msg);
+  return DLF_ERROR;
+}
+
+static const char *rc_text(int rc) {
+  switch (rc) {
+    case DL_ERR_ARG: return "bad argument";
+    case DL_ERR_PARAM: return "impossible parameter value";
+    case DL_ERR_INPUT: return "NaN/inf input or stroke beyond the end stops";
+    case DL_ERR_STEP: return "step size underflow";
+    case DL_ERR_SINGULAR: return "singular iteration matrix";
+    case DL_ERR_STATE: return "call out of order";
+    case DL_ERR_PARSE: return "bad parameter text";
+    default: return "failure";
+  }
+}
+
+static int hexval(int c) {
+  if (c >= '0' && c <= '9') return c - '0';
+  if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+  if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+  return -1;
+}
+
+int dlf_uri_to_path(const char *uri, char *path, size_t len) {
+  const char *p = uri;
+  size_t o = 0;
+  if (!uri || !path || len < 2) return -1;
+  if (strncmp(p, "file:", 5) == 0) {
+    p += 5;
+    if (strncmp(p, "//", 2) == 0) {
+      p += 2;                                     /* authority */
+      if (strncmp(p, "localhost/", 10) == 0) p += 9;
+      else if (*p != '/') return -1;              /* remote host: not supported */
+    }
+#ifdef _WIN32
+    if (p[0] == '/' && p[1] && p[2] == ':') ++p;  /* /C:/dir -> C:/dir */
+#endif
+  }
+  while (*p) {
+    int c = *p;
+    if (c == '%' && hexval(p[1]) >= 0 && hexval(p[2]) >= 0) {
+      c = hexval(p[1]) * 16 + hexval(p[2]);
+      p += 3;
+    } else {
+      ++p;
+    }
+    if (o + 2 >= len) return -1;
+    path[o++] = (char)c;
+  }
+  if (o == 0 || (path[o - 1] != '/' && path[o - 1] != '\\')) path[o++] = '/';
+  path[o] = 0;
+  return 0;
+}
+
+static void defaults(dlf *F) {
+  dlf_data *d = &F->d;
+  memset(d, 0, sizeof(*d));
+  d->P = F->P0;
+  d->rtol = DL_FMU_RTOL;
+  d->atol_p = DL_FMU_ATOL;
+  d->mode = DLF_INSTANTIATED;
+  d->dirty = !d->P.finalized;
+}
+
+dlf *dlf_new(const char *instance_name, int kind, const char *resource_dir, dlf_log_fn log,
+             void *log_ctx, int logging_on, void *(*calloc_fn)(size_t, size_t),
+             void (*free_fn)(void *)) {
+  dlf *F;
+  char path[4096], msg[256];
+  FILE *fp;
+  long n;
+  char *text;
+  int rc;
+  if (!calloc_fn) calloc_fn = calloc;
+  if (!free_fn) free_fn = free;
+  F = (dlf *)calloc_fn(1, sizeof(dlf));
+  if (!F) return NULL;
+  F->kind = kind;
+  F->log = log; F->log_ctx = log_ctx; F->logging_on = logging_on;
+  F->calloc_fn = calloc_fn; F->free_fn = free_fn;
+  snprintf(F->name, sizeof F->name, "%s", instance_name ? instance_name : "damper");
+  if (!resource_dir) { err(F, "no resource location given"); free_fn(F); return NULL; }
+  if (strlen(resource_dir) + 32 > sizeof path) { err(F, "resource path too long"); free_fn(F); return NULL; }
+  snprintf(path, sizeof path, "%sdamper.params", resource_dir);
+  fp = fopen(path, "rb");
+  if (!fp) { err(F, "cannot open %s", path); free_fn(F); return NULL; }
+  fseek(fp, 0, SEEK_END);
+  n = ftell(fp);
+  fseek(fp, 0, SEEK_SET);
+  if (n <= 0 || n > 16L * 1024 * 1024) { fclose(fp); err(F, "%s: bad size", path); free_fn(F); return NULL; }
+  text = (char *)calloc_fn((size_t)n + 1, 1);
+  if (!text) { fclose(fp); free_fn(F); return NULL; }
+  if (fread(text, 1, (size_t)n, fp) != (size_t)n) {
+    fclose(fp); free_fn(text); err(F, "%s: read error", path); free_fn(F); return NULL;
+  }
+  fclose(fp);
+  rc = dl_params_from_text(&F->P0, text, msg, sizeof msg);
+  free_fn(text);
+  if (rc) { err(F, "%s: %s (%s)", path, msg, rc_text(rc)); free_fn(F); return NULL; }
+  defaults(F);
+  dlf_logf(F, DLF_OK, CAT_INFO, "loaded %s (%d nodes, %d elements)", path, F->P0.n_nodes, F->P0.n_elems);
+  return F;
+}
+
+void dlf_free(dlf *F) {
+  if (F) F->free_fn(F);
+}
+
+int dlf_mode_check(dlf *F, const char *fn, int allowed) {
+  if (!F) return DLF_ERROR;
+  if (!(allowed & DLF_M(F->d.mode))) return err(F, "%s: not allowed in the current state (%d)", fn, F->d.mode);
+  return DLF_OK;
+}
+
+static int finalize(dlf *F) {
+  char msg[256];
+  if (!F->d.dirty && F->d.P.finalized) return DLF_OK;
+  if (dl_params_finalize(&F->d.P, msg, sizeof msg)) return err(F, "parameters rejected: %s", msg);
+  F->d.dirty = 0;
+  return DLF_OK;
+}
+
+static const double *cur_y(dlf *F) { return F->kind == DLF_CS ? F->d.S.y : F->d.y; }
+
+static int ensure_outputs(dlf *F) {
+  dlf_data *d = &F->d;
+  int rc;
+  if (d->out_valid) return DLF_OK;
+  if (finalize(F)) return DLF_ERROR;
+  if (d->mode == DLF_INSTANTIATED || d->mode == DLF_INIT) {
+    rc = dl_model_equilibrium(&d->P, d->x, d->y);
+    if (rc) return err(F, "equilibrium at x = %g m: %s", d->x, rc_text(rc));
+    if (F->kind == DLF_CS) memcpy(d->S.y, d->y, sizeof d->y);
+    {
+      int i;
+      for (i = 0; i < d->P.n_nodes; ++i) d->mref[i] = d->P.m_ref[i];
+    }
+  }
+  rc = dl_model_rhs(&d->P, d->x, d->v, d->a, (d->mode == DLF_INSTANTIATED || d->mode == DLF_INIT) ? d->y : cur_y(F),
+                    d->ydot, &d->out);
+  if (rc) return err(F, "model evaluation at x = %g m, v = %g m/s: %s", d->x, d->v, rc_text(rc));
+  d->out_valid = 1;
+  return DLF_OK;
+}
+
+/* Parameter name of a value reference, or NULL. */
+static const char *param_name(unsigned vr, char *buf, size_t len) {
+  if (vr >= VR_SCALAR0 && vr < VR_SCALAR0 + (unsigned)DL_NSCALAR) return dl_scalar_name((int)(vr - VR_SCALAR0));
+  if (vr >= VR_K0 && vr < VR_K0 + DL_MAX_ELEMS) { snprintf(buf, len, "K%u", vr - VR_K0 + 1); return buf; }
+  if (vr >= VR_SCALE0 && vr < VR_SCALE0 + DL_MAX_ELEMS) { snprintf(buf, len, "ScaleAch%u", vr - VR_SCALE0 + 1); return buf; }
+  if (vr == VR_GAP) return "leakageGap";
+  if (vr == VR_SREL) return "s_rel";
+  if (vr == VR_PRELOAD) return "gas_preload";
+  return NULL;
+}
+
+/* Parameters that only change before initialization (variability fixed). */
+static int param_fixed(unsigned vr) {
+  return vr == VR_SREL || vr == VR_PRELOAD || vr == VR_SCALAR0 + DL_x_min || vr == VR_SCALAR0 + DL_x_max ||
+         vr == VR_SCALAR0 + DL_T_gas_fill;
+}
+
+static int point_value(dlf *F, const dl_point *o, const double *ydot, unsigned vr, double *v) {
+  const dl_params *P = &F->d.P;
+  if (vr == VR_F) *v = o->F;
+  else if (vr >= VR_P0 && vr < VR_P0 + (unsigned)P->n_nodes) *v = o->p[vr - VR_P0];
+  else if (vr >= VR_LIFT0 && vr < VR_LIFT0 + (unsigned)P->n_elems) *v = o->lift[vr - VR_LIFT0];
+  else if (vr >= VR_FLOW0 && vr < VR_FLOW0 + (unsigned)P->n_elems) *v = o->flow[vr - VR_FLOW0];
+  else if (vr == VR_VGAS) *v = o->V_gas;
+  else if (vr == VR_PDISS) *v = o->P_diss;
+  else if (vr == VR_FFRIC) *v = o->F_friction;
+  else if (vr == VR_Z) *v = o->z;
+  else if (vr == VR_PMIN) *v = o->p_min;
+  else if (vr >= VR_DER0 && vr < VR_DER0 + (unsigned)(P->n_nodes + 1)) *v = ydot[vr - VR_DER0];
+  else return -1;
+  return 0;
+}
+
+static int is_output_vr(dlf *F, unsigned vr) {
+  double v;
+  dl_point o;
+  double yd[DL_MAX_STATES] = {0};
+  memset(&o, 0, sizeof o);
+  return point_value(F, &o, yd, vr, &v) == 0;
+}
+
+int dlf_get_real(dlf *F, const unsigned *vr, size_t n, double *value) {
+  dlf_data *d;
+  size_t k;
+  char buf[32];
+  if (!F) return DLF_ERROR;
+  if (n == 0) return DLF_OK;
+  if (!vr || !value) return err(F, "getReal: NULL argument");
+  d = &F->d;
+  for (k = 0; k < n; ++k) {
+    unsigned r = vr[k];
+    const char *pn;
+    if (r == 0) value[k] = (F->kind == DLF_CS && d->mode == DLF_STEP) ? d->S.t : d->t;
+    else if (r == VR_X) value[k] = d->x;
+    else if (r == VR_V) value[k] = d->v;
+    else if (r == VR_A) value[k] = d->a;
+    else if (r == VR_RTOL) value[k] = d->rtol;
+    else if (r == VR_ATOL) value[k] = d->atol_p;
+    else if ((pn = param_name(r, buf, sizeof buf)) != NULL) {
+      if (dl_access_get(&d->P, pn, &value[k])) return err(F, "getReal: no parameter %s in this damper", pn);
+    } else if (r >= VR_STATE0 && r < VR_STATE0 + (unsigned)(d->P.n_nodes + 1)) {
+      int i = (int)(r - VR_STATE0);
+      const double *y;
+      if (d->mode == DLF_INSTANTIATED || d->mode == DLF_INIT) {
+        if (ensure_outputs(F)) return DLF_ERROR;
+        y = d->y;
+      } else {
+        y = cur_y(F);
+      }
+      value[k] = i < d->P.n_nodes ? y[i] - d->mref[i] : y[i];
+    } else {
+      if (d->mode == DLF_INSTANTIATED) return err(F, "getReal: outputs are not available before initialization mode");
+      if (ensure_outputs(F)) return DLF_ERROR;
+      if (point_value(F, &d->out, d->ydot, r, &value[k])) return err(F, "getReal: unknown value reference %u", r);
+    }
+    if (!isfinite(value[k])) return err(F, "getReal: value reference %u is not finite", r);
+  }
+  return DLF_OK;
+}
+
+int dlf_get_bool(dlf *F, const unsigned *vr, size_t n, int *value) {
+  size_t k;
+  if (!F) return DLF_ERROR;
+  if (n == 0) return DLF_OK;
+  if (!vr || !value) return err(F, "getBoolean: NULL argument");
+  for (k = 0; k < n; ++k) {
+    if (vr[k] != VR_CAV) return err(F, "getBoolean: unknown value reference %u", vr[k]);
+    if (F->d.mode == DLF_INSTANTIATED) return err(F, "getBoolean: not available before initialization mode");
+    if (ensure_outputs(F)) return DLF_ERROR;
+    value[k] = F->d.out.cavitation ? 1 : 0;
+  }
+  return DLF_OK;
+}
+
+int dlf_set_real(dlf *F, const unsigned *vr, size_t n, const double *value) {
+  dlf_data *d;
+  size_t k;
+  char buf[32];
+  if (!F) return DLF_ERROR;
+  if (n == 0) return DLF_OK;
+  if (!vr || !value) return err(F, "setReal: NULL argument");
+  d = &F->d;
+  if (d->mode == DLF_TERMINATED) return err(F, "setReal: the instance is terminated");
+  for (k = 0; k < n; ++k) {
+    unsigned r = vr[k];
+    double v = value[k];
+    const char *pn;
+    if (!isfinite(v)) return err(F, "setReal: value reference %u: value is not finite", r);
+    if (r == VR_X || r == VR_V || r == VR_A) {
+      if (r == VR_X) {
+        double lo = d->P.s[DL_x_min], hi = d->P.s[DL_x_max];
+        if (v < lo || v > hi)
+          return err(F, "setReal: x = %g m is beyond the end stops [%g, %g] m", v, lo, hi);
+        d->x = v;
+      } else if (r == VR_V) {
+        d->v = v;
+      } else {
+        d->a = v;
+      }
+      d->out_valid = 0;
+    } else if (r == VR_RTOL || r == VR_ATOL) {
+      if (r == VR_RTOL && !(v > 0 && v < 1)) return err(F, "setReal: rtol must be in (0, 1)");
+      if (r == VR_ATOL && !(v > 0)) return err(F, "setReal: atol_p must be positive");
+      if (d->mode == DLF_CONT) return err(F, "setReal: parameters cannot change in continuous-time mode");
+      if (r == VR_RTOL) d->rtol = v; else d->atol_p = v;
+      if (d->mode == DLF_STEP) { d->S.rtol = d->rtol; d->S.atol_p = d->atol_p; }
+    } else if ((pn = param_name(r, buf, sizeof buf)) != NULL) {
+      int rc;
+      if (d->mode != DLF_INSTANTIATED && d->mode != DLF_INIT) {
+        if (param_fixed(r)) return err(F, "setReal: %s is a fixed parameter; set it before initialization", pn);
+        if (d->mode != DLF_STEP && d->mode != DLF_EVENT)
+          return err(F, "setReal: tunable parameter %s can change only between steps or in event mode", pn);
+      }
+      rc = dl_access_set(&d->P, pn, v);
+      if (rc) return err(F, "setReal: %s = %g rejected (%s)", pn, v, rc_text(rc));
+      d->dirty = 1;
+      d->out_valid = 0;
+    } else if (is_output_vr(F, r) || (r >= VR_STATE0 && r < VR_STATE0 + DL_MAX_STATES)) {
+      return err(F, "setReal: value reference %u is not an input or parameter", r);
+    } else {
+      return err(F, "setReal: unknown value reference %u", r);
+    }
+  }
+  return DLF_OK;
+}
+
+int dlf_set_input_derivatives(dlf *F, const unsigned *vr, size_t n, const int *order,
+                              const double *value) {
+  size_t k;
+  if (!F) return DLF_ERROR;
+  if (n == 0) return DLF_OK;
+  if (!vr || !order || !value) return err(F, "setRealInputDerivatives: NULL argument");
+  if (F->kind != DLF_CS) return err(F, "setRealInputDerivatives: co-simulation only");
+  if (dlf_mode_check(F, "setRealInputDerivatives", DLF_M(DLF_INIT) | DLF_M(DLF_STEP))) return DLF_ERROR;
+  for (k = 0; k < n; ++k) {
+    int o = order[k];
+    double v = value[k], f = 1.0;
+    if (o < 1 || o > 3) return err(F, "setRealInputDerivatives: order %d not supported (1..3)", o);
+    if (!isfinite(v)) return err(F, "setRealInputDerivatives: value is not finite");
+    /* the polynomial coefficient of the Taylor series: d^o u / dt^o / o! */
+    if (o == 2) f = 0.5;
+    if (o == 3) f = 1.0 / 6.0;
+    if (vr[k] == VR_X) { F->d.dx[o - 1] = v * f; F->d.dx_set[o - 1] = 1; }
+    else if (vr[k] == VR_V) { F->d.dv[o - 1] = v * f; F->d.dv_set[o - 1] = 1; }
+    else if (vr[k] == VR_A) { /* held constant over the step: accepted, ignored */ }
+    else return err(F, "setRealInputDerivatives: value reference %u is not a continuous input", vr[k]);
+  }
+  return DLF_OK;
+}
+
+/* Central difference of an output along the trajectory: inputs at the rates of
+ * the end of the last step, states along their derivative. */
+int dlf_get_output_derivatives(dlf *F, const unsigned *vr, size_t n, const int *order,
+                               double *value) {
+  dlf_data *d;
+  size_t k;
+  double yp[DL_MAX_STATES], ym[DL_MAX_STATES], fp[DL_MAX_STATES], fm[DL_MAX_STATES];
+  dl_point op, om;
+  int i, ns, rc;
+  const double eps = 1e-7;
+  if (!F) return DLF_ERROR;
+  if (n == 0) return DLF_OK;
+  if (!vr || !order || !value) return err(F, "getRealOutputDerivatives: NULL argument");
+  if (dlf_mode_check(F, "getRealOutputDerivatives", DLF_M(DLF_STEP) | DLF_M(DLF_TERMINATED))) return DLF_ERROR;
+  if (ensure_outputs(F)) return DLF_ERROR;
+  d = &F->d;
+  ns = d->P.n_nodes + 1;
+  for (i = 0; i < ns; ++i) {
+    yp[i] = d->S.y[i] + eps * d->ydot[i];
+    ym[i] = d->S.y[i] - eps * d->ydot[i];
+  }
+  rc = dl_model_rhs(&d->P, d->x + eps * d->xd_end, d->v + eps * d->vd_end, d->a, yp, fp, &op);
+  if (!rc) rc = dl_model_rhs(&d->P, d->x - eps * d->xd_end, d->v - eps * d->vd_end, d->a, ym, fm, &om);
+  if (rc) return err(F, "getRealOutputDerivatives: %s", rc_text(rc));
+  for (k = 0; k < n; ++k) {
+    double a, b;
+    if (order[k] != 1) return err(F, "getRealOutputDerivatives: order %d not provided (maxOutputDerivativeOrder = 1)", order[k]);
+    if (point_value(F, &op, fp, vr[k], &a) || point_value(F, &om, fm, vr[k], &b))
+      return err(F, "getRealOutputDerivatives: value reference %u is not an output", vr[k]);
+    value[k] = (a - b) / (2.0 * eps);
+    if (!isfinite(value[k])) return err(F, "getRealOutputDerivatives: not finite");
+  }
+  return DLF_OK;
+}
+
+int dlf_setup(dlf *F, double t_start) {
+  if (!F) return DLF_ERROR;
+  if (!isfinite(t_start)) return err(F, "setup: start time is not finite");
+  F->d.t_start = t_start;
+  F->d.t = t_start;
+  return DLF_OK;
+}
+
+int dlf_enter_init(dlf *F) {
+  if (dlf_mode_check(F, "enterInitializationMode", DLF_M(DLF_INSTANTIATED))) return DLF_ERROR;
+  F->d.mode = DLF_INIT;
+  F->d.out_valid = 0;
+  return DLF_OK;
+}
+
+int dlf_exit_init(dlf *F) {
+  dlf_data *d;
+  int rc, i;
+  if (dlf_mode_check(F, "exitInitializationMode", DLF_M(DLF_INIT))) return DLF_ERROR;
+  d = &F->d;
+  if (finalize(F)) return DLF_ERROR;
+  for (i = 0; i < d->P.n_nodes; ++i) d->mref[i] = d->P.m_ref[i];
+  if (F->kind == DLF_CS) {
+    rc = dl_solver_init(&d->S, &d->P, d->t_start, d->x, d->v, d->rtol, d->atol_p);
+    if (rc) return err(F, "exitInitializationMode: solver init at x = %g m: %s", d->x, rc_text(rc));
+    d->ydot[0] = 0;
+    memcpy(d->ydot, d->S.f, sizeof d->ydot);
+    d->mode = DLF_STEP;
+  } else {
+    rc = dl_model_equilibrium(&d->P, d->x, d->y);
+    if (rc) return err(F, "exitInitializationMode: equilibrium at x = %g m: %s", d->x, rc_text(rc));
+    d->mode = DLF_EVENT;
+  }
+  d->t = d->t_start;
+  d->out_valid = 0;
+  return DLF_OK;
+}
+
+int dlf_terminate(dlf *F) {
+  if (dlf_mode_check(F, "terminate", DLF_M(DLF_STEP) | DLF_M(DLF_EVENT) | DLF_M(DLF_CONT))) return DLF_ERROR;
+  F->d.mode = DLF_TERMINATED;
+  return DLF_OK;
+}
+
+int dlf_reset(dlf *F) {
+  if (!F) return DLF_ERROR;
+  defaults(F);
+  return DLF_OK;
+}
+
+static double dpoly(const double c0, const double *c, double tau) {
+  (void)c0;
+  return c[0] + tau * (2.0 * c[1] + 3.0 * tau * c[2]);
+}
+
+int dlf_do_step(dlf *F, double t, double h) {
+  dlf_data *d;
+  double xc[4], vc[4], t1;
+  dl_solver backup;
+  int rc;
+  if (dlf_mode_check(F, "doStep", DLF_M(DLF_STEP))) return DLF_ERROR;
+  d = &F->d;
+  if (!isfinite(t) || !isfinite(h)) return err(F, "doStep: non-finite time or step");
+  if (h < 0) return err(F, "doStep: negative communication step %g s", h);
+  if (fabs(t - d->S.t) > 1e-9 * (1.0 + fabs(t)) + 1e-6 * h)
+    return err(F, "doStep: communication point %.17g s differs from the FMU time %.17g s", t, d->S.t);
+  if (h == 0.0) return DLF_OK;
+  if (finalize(F)) return DLF_ERROR;
+  t1 = t + h; /* the host's grid: no drift from summing steps inside the FMU */
+  if (!(t1 > d->S.t)) return err(F, "doStep: step %g s too small at t = %g s", h, t);
+  /* Input polynomials over the step.  v is the rate of x, so a Taylor
+   * coefficient of x the host did not give is the integral of v's:
+   * x = x0 + v0 tau + (dv/dt) tau^2/2 + ...; without any input derivatives
+   * x still moves at v0 over the step (v itself is held). */
+  vc[0] = d->v; vc[1] = d->dv[0]; vc[2] = d->dv[1]; vc[3] = d->dv[2];
+  /* jerk from the last two given accelerations (the host gave order 1 only) */
+  if (d->dv_set[0] && !d->dv_set[1] && d->have_dv_prev && d->h_prev > 0)
+    vc[2] = 0.5 * (d->dv[0] - d->dv_prev) / d->h_prev;
+  xc[0] = d->x;
+  xc[1] = d->dx_set[0] ? d->dx[0] : vc[0];
+  xc[2] = d->dx_set[1] ? d->dx[1] : vc[1] / 2.0;
+  xc[3] = d->dx_set[2] ? d->dx[2] : vc[2] / 3.0;
+  /* keep x continuous: the mismatch between the host's x and the FMU's own
+   * x at the end of the last step is spread over this step as a rate, so
+   * the chamber volumes never jump (a jump would be a pressure spike) */
+  if (d->have_step) {
+    double e = xc[0] - d->x_end;
+    xc[0] = d->x_end;
+    xc[1] += e / h;
+  }
+  backup = d->S;
+  d->S.rtol = d->rtol; d->S.atol_p = d->atol_p;
+  rc = dl_solver_advance(&d->S, t1, xc, vc, d->a);
+  if (rc) {
+    d->S = backup;
+    return err(F, "doStep from t = %g s, h = %g s (x = %g m, dx/dt = %g m/s): %s", t, h, d->x, d->dx[0], rc_text(rc));
+  }
+  d->xd_end = dpoly(xc[0], xc + 1, t1 - backup.t);
+  d->vd_end = dpoly(vc[0], vc + 1, t1 - backup.t);
+  d->have_dv_prev = d->dv_set[0];
+  d->dv_prev = d->dv[0];
+  d->h_prev = h;
+  d->x = d->S.x;
+  d->x_end = d->S.x;
+  d->v = d->S.v;
+  memset(d->dx, 0, sizeof d->dx);
+  memset(d->dx_set, 0, sizeof d->dx_set);
+  memset(d->dv_set, 0, sizeof d->dv_set);
+  memset(d->dv, 0, sizeof d->dv);
+  d->out = d->S.last;
+  memcpy(d->ydot, d->S.f, sizeof d->ydot);
+  d->out_valid = 1;
+  d->have_step = 1;
+  d->t = d->S.t;
+  return DLF_OK;
+}
+
+/* ---- model exchange ---- */
+int dlf_n_states(const dlf *F) { return F ? F->d.P.n_nodes + 1 : 0; }
+
+int dlf_set_time(dlf *F, double t) {
+  if (dlf_mode_check(F, "setTime", DLF_M(DLF_INIT) | DLF_M(DLF_EVENT) | DLF_M(DLF_CONT))) return DLF_ERROR;
+  if (!isfinite(t)) return err(F, "setTime: not finite");
+  F->d.t = t;
+  return DLF_OK;
+}
+
+int dlf_set_states(dlf *F, const double *x, size_t n) {
+  size_t i;
+  int N;
+  if (dlf_mode_check(F, "setContinuousStates", DLF_M(DLF_EVENT) | DLF_M(DLF_CONT))) return DLF_ERROR;
+  N = F->d.P.n_nodes;
+  if (!x || n != (size_t)(N + 1)) return err(F, "setContinuousStates: expected %d states", N + 1);
+  for (i = 0; i < n; ++i) if (!isfinite(x[i])) return err(F, "setContinuousStates: state %d is not finite", (int)i);
+  for (i = 0; i < n; ++i) F->d.y[i] = ((int)i < N ? F->d.mref[i] : 0.0) + x[i];
+  F->d.out_valid = 0;
+  return DLF_OK;
+}
+
+int dlf_get_states(dlf *F, double *x, size_t n) {
+  size_t i;
+  int N;
+  if (dlf_mode_check(F, "getContinuousStates", DLF_M(DLF_INIT) | DLF_M(DLF_EVENT) | DLF_M(DLF_CONT) | DLF_M(DLF_TERMINATED))) return DLF_ERROR;
+  N = F->d.P.n_nodes;
+  if (!x || n != (size_t)(N + 1)) return err(F, "getContinuousStates: expected %d states", N + 1);
+  if (F->d.mode == DLF_INIT && ensure_outputs(F)) return DLF_ERROR;
+  for (i = 0; i < n; ++i) x[i] = F->d.y[i] - ((int)i < N ? F->d.mref[i] : 0.0);
+  return DLF_OK;
+}
+
+int dlf_get_derivatives(dlf *F, double *dx, size_t n) {
+  if (dlf_mode_check(F, "getDerivatives", DLF_M(DLF_INIT) | DLF_M(DLF_EVENT) | DLF_M(DLF_CONT) | DLF_M(DLF_TERMINATED))) return DLF_ERROR;
+  if (!dx || n != (size_t)(F->d.P.n_nodes + 1)) return err(F, "getDerivatives: expected %d states", F->d.P.n_nodes + 1);
+  if (ensure_outputs(F)) return DLF_ERROR;
+  memcpy(dx, F->d.ydot, n * sizeof(double));
+  return DLF_OK;
+}
+
+/* Nominal state sizes: the oil mass that changes a node's pressure by 1 bar
+ * (m dp / beta), and the presliding deflection F_c / k of the friction. */
+int dlf_get_nominals(dlf *F, double *x, size_t n) {
+  const dl_params *P;
+  size_t i;
+  int N;
+  if (!F) return DLF_ERROR;
+  if (finalize(F)) return DLF_ERROR;
+  P = &F->d.P;
+  N = P->n_nodes;
+  if (!x || n != (size_t)(N + 1)) return err(F, "getNominalsOfContinuousStates: expected %d states", N + 1);
+  for (i = 0; i < (size_t)N; ++i) {
+    double nom = P->m_ref[i] * 1e5 / P->beta;
+    x[i] = nom > 0 ? nom : 1e-6;
+  }
+  x[N] = (P->s[DL_F_coulomb] > 0 && P->s[DL_k_presliding] > 0) ? P->s[DL_F_coulomb] / P->s[DL_k_presliding] : 1e-4;
+  return DLF_OK;
+}
+
+/* Directional derivative: unknowns are state derivatives (analytic, from the
+ * core's Jacobian and input sensitivities) or outputs (central difference
+ * along the seed direction); knowns are inputs x, v, a and ME states. */
+int dlf_directional(dlf *F, const unsigned *unknown, size_t nu, const unsigned *known, size_t nk,
+                    const double *dknown, double *dunknown) {
+  dlf_data *d;
+  double dy[DL_MAX_STATES] = {0}, dxi = 0, dvi = 0, dai = 0;
+  double J[DL_MAX_STATES * DL_MAX_STATES], fx[DL_MAX_STATES], fv[DL_MAX_STATES], f0[DL_MAX_STATES];
+  double y[DL_MAX_STATES];
+  dl_point o0;
+  size_t k;
+  int i, j, n, rc, need_fd = 0;
+  if (!F) return DLF_ERROR;
+  if (nu == 0) return DLF_OK;
+  if (!unknown || !dunknown || (nk && (!known || !dknown))) return err(F, "getDirectionalDerivative: NULL argument");
+  if (dlf_mode_check(F, "getDirectionalDerivative", DLF_M(DLF_INIT) | DLF_M(DLF_STEP) | DLF_M(DLF_EVENT) | DLF_M(DLF_CONT))) return DLF_ERROR;
+  if (ensure_outputs(F)) return DLF_ERROR;
+  d = &F->d;
+  n = d->P.n_nodes + 1;
+  memcpy(y, (d->mode == DLF_INIT) ? d->y : cur_y(F), sizeof y);
+  for (k = 0; k < nk; ++k) {
+    unsigned r = known[k];
+    if (!isfinite(dknown[k])) return err(F, "getDirectionalDerivative: seed not finite");
+    if (r == VR_X) dxi += dknown[k];
+    else if (r == VR_V) dvi += dknown[k];
+    else if (r == VR_A) dai += dknown[k];
+    else if (r >= VR_STATE0 && r < VR_STATE0 + (unsigned)n && F->kind == DLF_ME) dy[r - VR_STATE0] += dknown[k];
+    else return err(F, "getDirectionalDerivative: value reference %u is not a known (input or state)", r);
+  }
+  rc = dl_model_sensitivities(&d->P, d->x, d->v, d->a, y, f0, &o0, J, fx, fv);
+  if (rc) return err(F, "getDirectionalDerivative: %s", rc_text(rc));
+  for (k = 0; k < nu; ++k) {
+    unsigned r = unknown[k];
+    if (r >= VR_DER0 && r < VR_DER0 + (unsigned)n && F->kind == DLF_ME) {
+      double s = fx[r - VR_DER0] * dxi + fv[r - VR_DER0] * dvi;
+      i = (int)(r - VR_DER0);
+      for (j = 0; j < n; ++j) s += J[i * n + j] * dy[j];
+      dunknown[k] = s;
+    } else if (is_output_vr(F, r)) {
+      need_fd = 1;
+    } else {
+      return err(F, "getDirectionalDerivative: value reference %u is not an unknown (output or derivative)", r);
+    }
+  }
+  if (need_fd) {
+    double nom[DL_MAX_STATES], sc = 0, eps, yp[DL_MAX_STATES], ym[DL_MAX_STATES], fp[DL_MAX_STATES], fm[DL_MAX_STATES];
+    dl_point op, om;
+    dlf_get_nominals(F, nom, (size_t)n);
+    sc = fmax(fabs(dxi) / 1e-3, fmax(fabs(dvi) / 1e-2, fabs(dai)));
+    for (j = 0; j < n; ++j) sc = fmax(sc, fabs(dy[j]) / nom[j]);
+    eps = sc > 0 ? 1e-4 / sc : 0.0;
+    for (j = 0; j < n; ++j) { yp[j] = y[j] + eps * dy[j]; ym[j] = y[j] - eps * dy[j]; }
+    if (eps > 0) {
+      rc = dl_model_rhs(&d->P, d->x + eps * dxi, d->v + eps * dvi, d->a + eps * dai, yp, fp, &op);
+      if (!rc) rc = dl_model_rhs(&d->P, d->x - eps * dxi, d->v - eps * dvi, d->a - eps * dai, ym, fm, &om);
+      if (rc) return err(F, "getDirectionalDerivative: %s", rc_text(rc));
+    }
+    for (k = 0; k < nu; ++k) {
+      double a = 0, b = 0;
+      unsigned r = unknown[k];
+      if (!is_output_vr(F, r) || (r >= VR_DER0 && r < VR_DER0 + (unsigned)n && F->kind == DLF_ME)) continue;
+      if (eps == 0) { dunknown[k] = 0; continue; }
+      point_value(F, &op, fp, r, &a);
+      point_value(F, &om, fm, r, &b);
+      dunknown[k] = (a - b) / (2 * eps);
+    }
+  }
+  for (k = 0; k < nu; ++k) if (!isfinite(dunknown[k])) return err(F, "getDirectionalDerivative: not finite");
+  return DLF_OK;
+}
+
+/* ---- FMU state ---- */
+dlf_data *dlf_state_get(dlf *F, dlf_data *reuse) {
+  dlf_data *s;
+  if (!F) return NULL;
+  s = reuse ? reuse : (dlf_data *)F->calloc_fn(1, sizeof(dlf_data));
+  if (!s) { err(F, "getFMUstate: out of memory"); return NULL; }
+  memcpy(s, &F->d, sizeof(dlf_data));
+  s->S.P = NULL; /* a snapshot does not point anywhere */
+  return s;
+}
+
+int dlf_state_set(dlf *F, const dlf_data *s) {
+  if (!F || !s) return err(F, "setFMUstate: NULL state");
+  memcpy(&F->d, s, sizeof(dlf_data));
+  F->d.S.P = &F->d.P;
+  return DLF_OK;
+}
+
+void dlf_state_free(dlf *F, dlf_data *s) {
+  if (F && s) F->free_fn(s);
+}
+
+size_t dlf_serialized_size(void) { return 2 * sizeof(unsigned) + sizeof(dlf_data); }
+
+int dlf_serialize(dlf *F, const dlf_data *s, unsigned char *buf, size_t len) {
+  unsigned hdr[2];
+  if (!F || !s || !buf) return err(F, "serializeFMUstate: NULL argument");
+  if (len < dlf_serialized_size()) return err(F, "serializeFMUstate: buffer too small");
+  hdr[0] = STATE_MAGIC; hdr[1] = (unsigned)sizeof(dlf_data);
+  memcpy(buf, hdr, sizeof hdr);
+  memcpy(buf + sizeof hdr, s, sizeof(dlf_data));
+  return DLF_OK;
+}
+
+dlf_data *dlf_deserialize(dlf *F, const unsigned char *buf, size_t len) {
+  unsigned hdr[2];
+  dlf_data *s;
+  if (!F || !buf || len != dlf_serialized_size()) { err(F, "deSerializeFMUstate: wrong size"); return NULL; }
+  memcpy(hdr, buf, sizeof hdr);
+  if (hdr[0] != STATE_MAGIC || hdr[1] != sizeof(dlf_data)) { err(F, "deSerializeFMUstate: not a state of this FMU"); return NULL; }
+  s = (dlf_data *)F->calloc_fn(1, sizeof(dlf_data));
+  if (!s) { err(F, "deSerializeFMUstate: out of memory"); return NULL; }
+  memcpy(s, buf + sizeof hdr, sizeof(dlf_data));
+  s->S.P = NULL;
+  return s;
+}

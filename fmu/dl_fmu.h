@@ -1,0 +1,139 @@
+/*
+ * dl_fmu.h: the FMI-version-independent part of the damperlab FMUs.
+ *
+ * One instance = one damper: its own parameter block, solver and inputs; no
+ * globals.  fmi2_damper.c and fmi3_damper.c translate the FMI calls into these
+ * functions.  It knows the core API only (damperlab.h), not the damper type.
+ *
+ * Value references (mirrored in src/damperlab/fmu.py, VR_* constants):
+ *   1 x, 2 v, 3 a                    inputs (m, m/s, m/s2)
+ *   10 F                             force (N, + tension)
+ *   11+i  p of node i (Pa)           20+k lift of element k (m)
+ *   30 V_gas  31 P_diss  32 F_friction  33 z  34 p_min   40+k flow of element k
+ *   50 cavitation (Boolean)
+ *   100+i scalar i of DL_SCALAR_LIST
+ *   200+k K(k+1)   210+k ScaleAch(k+1)   220 leakageGap  221 s_rel  222 gas_preload
+ *   230 rtol  231 atol_p (Pa)        solver tolerances (co-simulation)
+ *   300+i ME state i: node oil mass minus its reference (kg), last: z (m)
+ *   310+i its derivative
+ */
+#ifndef DL_FMU_H
+#define DL_FMU_H
+#include <stddef.h>
+#include "damperlab/damperlab.h"
+
+#define DLF_OK 0
+#define DLF_WARNING 1
+#define DLF_DISCARD 2
+#define DLF_ERROR 3
+#define DLF_FATAL 4
+
+#define DLF_ME 0
+#define DLF_CS 1
+
+enum { DLF_INSTANTIATED = 1, DLF_INIT, DLF_STEP, DLF_EVENT, DLF_CONT, DLF_TERMINATED };
+
+#define VR_X 1
+#define VR_V 2
+#define VR_A 3
+#define VR_F 10
+#define VR_P0 11
+#define VR_LIFT0 20
+#define VR_VGAS 30
+#define VR_PDISS 31
+#define VR_FFRIC 32
+#define VR_Z 33
+#define VR_PMIN 34
+#define VR_FLOW0 40
+#define VR_CAV 50
+#define VR_SCALAR0 100
+#define VR_K0 200
+#define VR_SCALE0 210
+#define VR_GAP 220
+#define VR_SREL 221
+#define VR_PRELOAD 222
+#define VR_RTOL 230
+#define VR_ATOL 231
+#define VR_STATE0 300
+#define VR_DER0 310
+
+typedef void (*dlf_log_fn)(void *ctx, const char *instance, int status, const char *category,
+                           const char *msg);
+
+/* Everything that get/set FMU state copies: plain values only. */
+typedef struct {
+  dl_params P;                 /* working block (parameters as set by the host) */
+  dl_solver S;                 /* co-simulation integrator (S.P -> P of this copy's owner) */
+  double x, v, a;              /* inputs as set */
+  double dx[3], dv[3];         /* input Taylor coefficients (orders 1..3) for the next step */
+  int dx_set[3], dv_set[3];
+  double x_end, dv_prev, h_prev; /* FMU's x at the end of the last step; last given dv/dt and step */
+  int have_dv_prev;               /* which x coefficients the host gave (else taken from v) */
+  double y[DL_MAX_STATES];     /* model-exchange states (absolute core states) */
+  double mref[DL_MAX_STATES];  /* reference node masses of the run (ME state offset) */
+  double t;                    /* time (ME: set by host; CS: S.t) */
+  double t_start;
+  double rtol, atol_p;
+  double xd_end, vd_end;       /* input rates at the end of the last step */
+  int mode, dirty, out_valid, have_step;
+  dl_point out;                /* outputs at the current time and inputs */
+  double ydot[DL_MAX_STATES];
+} dlf_data;
+
+typedef struct {
+  int kind;                    /* DLF_ME or DLF_CS */
+  char name[128];
+  dlf_log_fn log;
+  void *log_ctx;
+  int logging_on;
+  void *(*calloc_fn)(size_t, size_t);
+  void (*free_fn)(void *);
+  dl_params P0;                /* the block as loaded from resources (for reset) */
+  dlf_data d;
+} dlf;
+
+/* Decode a resource location (file:///, file:/, file://host/, plain path;
+ * percent-decoding) into a path with a trailing '/'.  Returns 0 on success. */
+int dlf_uri_to_path(const char *uri, char *path, size_t len);
+
+dlf *dlf_new(const char *instance_name, int kind, const char *resource_dir, dlf_log_fn log,
+             void *log_ctx, int logging_on, void *(*calloc_fn)(size_t, size_t),
+             void (*free_fn)(void *));
+void dlf_free(dlf *F);
+void dlf_logf(dlf *F, int status, const char *category, const char *fmt, ...);
+
+int dlf_setup(dlf *F, double t_start);
+int dlf_enter_init(dlf *F);
+int dlf_exit_init(dlf *F);
+int dlf_terminate(dlf *F);
+int dlf_reset(dlf *F);
+
+int dlf_get_real(dlf *F, const unsigned *vr, size_t n, double *value);
+int dlf_set_real(dlf *F, const unsigned *vr, size_t n, const double *value);
+int dlf_get_bool(dlf *F, const unsigned *vr, size_t n, int *value);
+int dlf_set_input_derivatives(dlf *F, const unsigned *vr, size_t n, const int *order,
+                              const double *value);
+int dlf_get_output_derivatives(dlf *F, const unsigned *vr, size_t n, const int *order,
+                               double *value);
+int dlf_do_step(dlf *F, double t, double h);
+
+/* model exchange */
+int dlf_n_states(const dlf *F);
+int dlf_set_time(dlf *F, double t);
+int dlf_set_states(dlf *F, const double *x, size_t n);
+int dlf_get_states(dlf *F, double *x, size_t n);
+int dlf_get_derivatives(dlf *F, double *dx, size_t n);
+int dlf_get_nominals(dlf *F, double *x, size_t n);
+int dlf_directional(dlf *F, const unsigned *unknown, size_t nu, const unsigned *known, size_t nk,
+                    const double *dknown, double *dunknown);
+int dlf_mode_check(dlf *F, const char *fn, int allowed_mask);
+#define DLF_M(m) (1 << (m))
+
+/* FMU state */
+dlf_data *dlf_state_get(dlf *F, dlf_data *reuse);
+int dlf_state_set(dlf *F, const dlf_data *s);
+void dlf_state_free(dlf *F, dlf_data *s);
+size_t dlf_serialized_size(void);
+int dlf_serialize(dlf *F, const dlf_data *s, unsigned char *buf, size_t len);
+dlf_data *dlf_deserialize(dlf *F, const unsigned char *buf, size_t len);
+#endif

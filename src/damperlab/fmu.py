@@ -1,0 +1,431 @@
+"""FMU export: FMI 2.0 and 3.0, Model Exchange and Co-Simulation in one FMU.
+
+The FMU packages the compiled parameter block of a damper (``resources/damper.params``,
+the text of :meth:`damperlab._core.Params.to_text`) together with the definition file it
+came from, and a binary built from the same C core the Python package runs (``core/``)
+plus the generic wrappers in ``fmu/``.  The binary is compiled here, at export time,
+with the system C compiler (and ``x86_64-w64-mingw32-gcc`` for win64).  The FMI
+standard headers are taken from the installed FMPy package.
+
+Variables (value references are fixed by ``fmu/dl_fmu.h``):
+
+- inputs ``x`` (m, extension from mid-stroke), ``v`` (m/s), ``a`` (m/s2, inertia only);
+- outputs ``F`` (N, + tension), ``p_<chamber>`` (Pa), ``V_gas`` (m3), ``P_dissipated`` (W);
+- locals: valve lifts and flows, friction force, lowest pressure, ``cavitation``;
+- parameters: every core scalar (tunable, except the end stops and the gas fill
+  temperature), ``K1..K4``, ``ScaleAch1..4``, ``leakageGap`` (tunable), ``s_rel`` and
+  ``gas_preload`` (fixed: they set the oil and gas inventory), solver ``rtol``/``atol_p``;
+- Model Exchange states: node oil masses minus their reference (kg) and the friction
+  presliding state ``z`` (m).
+"""
+
+from __future__ import annotations
+
+import ctypes as C
+import datetime
+import hashlib
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+from . import _core
+
+# value references: keep in step with fmu/dl_fmu.h
+VR_TIME, VR_X, VR_V, VR_A = 0, 1, 2, 3
+VR_F, VR_P0, VR_LIFT0 = 10, 11, 20
+VR_VGAS, VR_PDISS, VR_FFRIC, VR_PMIN, VR_FLOW0, VR_CAV = 30, 31, 32, 34, 40, 50
+VR_SCALAR0, VR_K0, VR_SCALE0, VR_GAP, VR_SREL, VR_PRELOAD = 100, 200, 210, 220, 221, 222
+VR_RTOL, VR_ATOL, VR_STATE0, VR_DER0 = 230, 231, 300, 310
+
+FIXED_SCALARS = {"x_min", "x_max", "T_gas_fill"}
+
+UNITS = {  # name -> base-unit exponents
+    "m": dict(m=1), "m/s": dict(m=1, s=-1), "m/s2": dict(m=1, s=-2), "N": dict(kg=1, m=1, s=-2),
+    "Pa": dict(kg=1, m=-1, s=-2), "W": dict(kg=1, m=2, s=-3), "m3": dict(m=3),
+    "m3/s": dict(m=3, s=-1), "kg": dict(kg=1), "kg/s": dict(kg=1, s=-1), "K": dict(K=1),
+    "1/K": dict(K=-1), "Pa/K": dict(kg=1, m=-1, s=-2, K=-1), "kg/m3": dict(kg=1, m=-3),
+    "m2/s": dict(m=2, s=-1), "N/m": dict(kg=1, s=-2), "N.s/m": dict(kg=1, s=-1), "s": dict(s=1),
+}
+
+_lib = _core.lib
+_lib.dl_access_get.argtypes = [C.c_void_p, C.c_char_p, C.POINTER(C.c_double)]
+_lib.dl_access_get.restype = C.c_int
+
+
+def param_value(params: _core.Params, name: str) -> float | None:
+    """Value of a named FMU parameter (``K1``, ``s_rel``, ``gas_preload``, a scalar) or None."""
+    v = C.c_double()
+    rc = _lib.dl_access_get(params.handle, name.encode(), C.byref(v))
+    return v.value if rc == 0 else None
+
+
+@dataclass
+class Var:
+    name: str
+    vr: int
+    causality: str
+    variability: str = "continuous"
+    initial: str | None = None
+    start: float | None = None
+    unit: str | None = None
+    description: str = ""
+    type: str = "Real"
+    derivative_of: int | None = None  # vr of the state
+    deps: tuple = ()  # vrs this output/derivative depends on
+    state: bool = False
+
+
+def _g(x: float) -> str:
+    return repr(float(x))
+
+
+def _ident(text: str) -> str:
+    s = re.sub(r"[^A-Za-z0-9_]", "_", text).strip("_") or "damper"
+    return ("d_" + s) if s[0].isdigit() else s
+
+
+def variables(damper, params: _core.Params, rtol: float, atol_p: float) -> list[Var]:
+    """The FMU's variables in model-description order."""
+    nodes = list(getattr(damper, "node_names", None) or ("rebound", "compression", "reservoir"))
+    nn = params.n_nodes
+    nodes = (nodes + [f"node{i}" for i in range(len(nodes), nn)])[:nn]
+    elems = list(getattr(damper, "element_names", None) or [f"elem{k}" for k in range(params.n_elems)])
+    states = [VR_STATE0 + i for i in range(nn + 1)]
+    inp = (VR_X, VR_V)
+    V: list[Var] = [
+        Var("x", VR_X, "input", start=0.0, unit="m", description="damper extension from mid-stroke (+ longer)"),
+        Var("v", VR_V, "input", start=0.0, unit="m/s", description="extension rate dx/dt"),
+        Var("a", VR_A, "input", start=0.0, unit="m/s2",
+            description="acceleration, for the moving-mass inertia term only (never drive by it alone)"),
+        Var("F", VR_F, "output", unit="N", description="force on the moving end, positive in tension",
+            deps=tuple(states) + (VR_X, VR_V, VR_A)),
+    ]
+    for i, n in enumerate(nodes):
+        V.append(Var(f"p_{n}", VR_P0 + i, "output", unit="Pa", description=f"absolute pressure, {n} chamber",
+                     deps=tuple(states[:nn]) + (VR_X,)))
+    V.append(Var("V_gas", VR_VGAS, "output", unit="m3", description="free gas volume", deps=tuple(states[:nn]) + (VR_X,)))
+    V.append(Var("P_dissipated", VR_PDISS, "output", unit="W", description="dissipated power",
+                 deps=tuple(states) + inp))
+    for k, n in enumerate(elems):
+        if n != "leakage":
+            V.append(Var(f"lift_{n}", VR_LIFT0 + k, "local", unit="m", description=f"valve lift, {n}"))
+    for k, n in enumerate(elems):
+        V.append(Var(f"flow_{n}", VR_FLOW0 + k, "local", unit="m3/s", description=f"volume flow, {n}"))
+    V.append(Var("F_friction", VR_FFRIC, "local", unit="N", description="seal friction force"))
+    V.append(Var("p_min", VR_PMIN, "local", unit="Pa", description="lowest chamber pressure"))
+    V.append(Var("cavitation", VR_CAV, "local", variability="discrete", type="Boolean",
+                 description="true while a chamber is below p_cavitation"))
+    # parameters
+    for s in _core.scalar_table():
+        fixed = s["name"] in FIXED_SCALARS
+        V.append(Var(s["name"], VR_SCALAR0 + s["index"], "parameter", "fixed" if fixed else "tunable", "exact",
+                     params.get(s["name"]), s["unit"] if s["unit"] != "1" else None, s["description"]))
+    valves = [n for n in elems if n != "leakage"]
+    for k, n in enumerate(valves):
+        val = param_value(params, f"K{k + 1}")
+        if val is not None:
+            V.append(Var(f"K{k + 1}", VR_K0 + k, "parameter", "tunable", "exact", val, None,
+                         f"area gain of valve {k + 1} ({n})"))
+    for k, n in enumerate(valves):
+        val = param_value(params, f"ScaleAch{k + 1}")
+        if val is not None:
+            V.append(Var(f"ScaleAch{k + 1}", VR_SCALE0 + k, "parameter", "tunable", "exact", val, None,
+                         f"channel-area scale of valve {k + 1} ({n})"))
+    for name, vr, var, unit, desc in (
+            ("leakageGap", VR_GAP, "tunable", "m", "radial clearance of the piston leakage gap"),
+            ("s_rel", VR_SREL, "fixed", None, "oil level of the reservoir (1 - gas volume / reservoir volume)"),
+            ("gas_preload", VR_PRELOAD, "fixed", "Pa", "gauge gas pressure at mid-stroke at T_gas_fill")):
+        val = param_value(params, name)
+        if val is not None:
+            V.append(Var(name, vr, "parameter", var, "exact", val, unit, desc))
+    V.append(Var("rtol", VR_RTOL, "parameter", "tunable", "exact", rtol, None,
+                 "relative tolerance of the co-simulation integrator"))
+    V.append(Var("atol_p", VR_ATOL, "parameter", "tunable", "exact", atol_p, "Pa",
+                 "absolute pressure tolerance of the co-simulation integrator"))
+    # model-exchange states and derivatives
+    snames = [f"m_{n}_dev" for n in nodes] + ["z"]
+    for i, n in enumerate(snames):
+        V.append(Var(n, VR_STATE0 + i, "local", initial="calculated", unit="kg" if i < nn else "m", state=True,
+                     description=(f"oil mass of the {nodes[i]} chamber minus its reference" if i < nn
+                                  else "presliding deflection of the seal friction")))
+    for i, n in enumerate(snames):
+        V.append(Var(f"der({n})", VR_DER0 + i, "local", initial="calculated", unit="kg/s" if i < nn else "m/s",
+                     derivative_of=VR_STATE0 + i, deps=tuple(states) + inp,
+                     description=f"time derivative of {n}"))
+    return V
+
+
+def _unit_defs(V, fmi3):
+    used = sorted({v.unit for v in V if v.unit} | ({"s"} if fmi3 else set()))
+    out = ["  <UnitDefinitions>"]
+    for u in used:
+        exps = " ".join(f'{k}="{e}"' for k, e in UNITS[u].items())
+        out.append(f'    <Unit name={quoteattr(u)}>\n      <BaseUnit {exps}/>\n    </Unit>')
+    out.append("  </UnitDefinitions>")
+    return "\n".join(out)
+
+
+def _attrs(v: Var, fmi3: bool):
+    a = [f"name={quoteattr(v.name)}", f'valueReference="{v.vr}"']
+    if v.description:
+        a.append(f"description={quoteattr(v.description)}")
+    a.append(f'causality="{v.causality}"')
+    a.append(f'variability="{v.variability}"')
+    if v.initial and not (v.causality == "input"):
+        a.append(f'initial="{v.initial}"')
+    return a
+
+
+def model_description(name, ident, token, V, fmi_version, rtol, source_files=None, description="",
+                      stop_time=1.0):
+    fmi3 = fmi_version == 3
+    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    common = ('canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivative="true"'
+              if fmi3 else
+              'canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"')
+    L = ['<?xml version="1.0" encoding="UTF-8"?>']
+    head = (f'<fmiModelDescription fmiVersion="{"3.0" if fmi3 else "2.0"}" modelName={quoteattr(name)} '
+            + (f'instantiationToken="{token}" ' if fmi3 else f'guid="{token}" ')
+            + f'description={quoteattr(description)} generationTool="damperlab {_core.version}" '
+            + f'generationDateAndTime="{now}" variableNamingConvention="structured"'
+            + ('' if fmi3 else ' numberOfEventIndicators="0"') + '>')
+    L.append(head)
+    src = ""
+    if source_files and not fmi3:
+        src = "\n    <SourceFiles>\n" + "\n".join(f'      <File name="{f}"/>' for f in source_files) + "\n    </SourceFiles>\n  "
+    if fmi3:
+        L.append(f'  <ModelExchange modelIdentifier="{ident}" {common} needsCompletedIntegratorStep="false"/>')
+        L.append(f'  <CoSimulation modelIdentifier="{ident}" {common} canHandleVariableCommunicationStepSize="true" '
+                 f'maxOutputDerivativeOrder="1" hasEventMode="false" providesIntermediateUpdate="false"/>')
+    else:
+        L.append(f'  <ModelExchange modelIdentifier="{ident}" {common} completedIntegratorStepNotNeeded="true">{src}</ModelExchange>'
+                 if src else f'  <ModelExchange modelIdentifier="{ident}" {common} completedIntegratorStepNotNeeded="true"/>')
+        cs = (f'  <CoSimulation modelIdentifier="{ident}" {common} canHandleVariableCommunicationStepSize="true" '
+              f'canInterpolateInputs="true" maxOutputDerivativeOrder="1"')
+        L.append(cs + (f'>{src}</CoSimulation>' if src else "/>"))
+    L.append(_unit_defs(V, fmi3))
+    L.append('  <LogCategories>\n    <Category name="logStatusError" description="errors"/>\n'
+             '    <Category name="logInfo" description="information"/>\n  </LogCategories>')
+    L.append(f'  <DefaultExperiment startTime="0" stopTime="{_g(stop_time)}" tolerance="{_g(rtol)}" stepSize="0.001"/>')
+    L.append("  <ModelVariables>")
+    index = {}
+    if fmi3:
+        L.append('    <Float64 name="time" valueReference="0" causality="independent" variability="continuous" '
+                 'description="simulation time" unit="s"/>')
+    for i, v in enumerate(V, start=1):
+        index[v.vr] = i
+        a = _attrs(v, fmi3)
+        if fmi3:
+            typ = "Float64" if v.type == "Real" else "Boolean"
+            if v.unit:
+                a.append(f"unit={quoteattr(v.unit)}")
+            if v.derivative_of is not None:
+                a.append(f'derivative="{v.derivative_of}"')
+            if v.start is not None:
+                a.append(f'start="{_g(v.start)}"')
+            L.append(f"    <{typ} " + " ".join(a) + "/>")
+        else:
+            inner = []
+            if v.type == "Real":
+                if v.unit:
+                    inner.append(f"unit={quoteattr(v.unit)}")
+                if v.start is not None:
+                    inner.append(f'start="{_g(v.start)}"')
+                if v.derivative_of is not None:
+                    inner.append('derivative="%d"' % index[v.derivative_of])
+            L.append(f"    <!-- index {i} -->\n    <ScalarVariable " + " ".join(a) + f">\n      <{v.type}"
+                     + (" " + " ".join(inner) if inner else "") + "/>\n    </ScalarVariable>")
+    L.append("  </ModelVariables>")
+    L.append("  <ModelStructure>")
+    outputs = [v for v in V if v.causality == "output"]
+    ders = [v for v in V if v.derivative_of is not None]
+    states = [v for v in V if v.state]
+    if fmi3:
+        for v in outputs:
+            L.append(f'    <Output valueReference="{v.vr}" dependencies="{" ".join(map(str, v.deps))}"/>')
+        for v in ders:
+            L.append(f'    <ContinuousStateDerivative valueReference="{v.vr}" dependencies="{" ".join(map(str, v.deps))}"/>')
+        for v in sorted(outputs + states + ders, key=lambda v: index[v.vr]):
+            L.append(f'    <InitialUnknown valueReference="{v.vr}"/>')
+    else:
+        def dep(v):
+            return " ".join(str(j) for j in sorted(index[d] for d in v.deps))
+        L.append("    <Outputs>")
+        for v in outputs:
+            L.append(f'      <Unknown index="{index[v.vr]}" dependencies="{dep(v)}"/>')
+        L.append("    </Outputs>\n    <Derivatives>")
+        for v in ders:
+            L.append(f'      <Unknown index="{index[v.vr]}" dependencies="{dep(v)}"/>')
+        L.append("    </Derivatives>\n    <InitialUnknowns>")
+        for v in sorted(outputs + states + ders, key=lambda v: index[v.vr]):
+            L.append(f'      <Unknown index="{index[v.vr]}"/>')
+        L.append("    </InitialUnknowns>")
+    L.append("  </ModelStructure>")
+    L.append("</fmiModelDescription>")
+    return "\n".join(L) + "\n"
+
+
+# ---------------------------------------------------------------- sources and build
+def source_dirs() -> tuple[Path, Path]:
+    """(core dir, fmu dir): the installed package's ``_csrc`` or the source tree's."""
+    here = Path(__file__).resolve().parent
+    for base in (here / "_csrc", here.parent.parent):
+        if (base / "core" / "src" / "model.c").is_file() and (base / "fmu" / "dl_fmu.c").is_file():
+            return base / "core", base / "fmu"
+    raise FileNotFoundError("damperlab: the C sources (core/, fmu/) are not installed with this package")
+
+
+def fmi_headers() -> Path:
+    """Directory of the FMI 2/3 standard headers shipped with FMPy."""
+    try:
+        import fmpy
+    except ImportError:
+        raise RuntimeError("exporting an FMU needs the FMI headers from FMPy: pip install fmpy") from None
+    d = Path(fmpy.__file__).resolve().parent / "c-code"
+    if not (d / "fmi2Functions.h").is_file():
+        raise RuntimeError(f"{d}: FMI headers not found in the FMPy installation")
+    return d
+
+
+def stage_sources(dest: Path, fmi_version: int, token: str, rtol: float, atol_p: float) -> list[str]:
+    """Copy the wrapper and core sources into ``dest`` (flat, plus damperlab/damperlab.h)."""
+    core, fmu = source_dirs()
+    dest.mkdir(parents=True, exist_ok=True)
+    (dest / "damperlab").mkdir(exist_ok=True)
+    shutil.copy(core / "include" / "damperlab" / "damperlab.h", dest / "damperlab" / "damperlab.h")
+    shutil.copy(core / "src" / "internal.h", dest / "internal.h")
+    shutil.copy(fmu / "dl_fmu.h", dest / "dl_fmu.h")
+    wrapper = "fmi3_damper.c" if fmi_version == 3 else "fmi2_damper.c"
+    files = [wrapper, "dl_fmu.c"]
+    for f in files:
+        shutil.copy(fmu / f, dest / f)
+    for c in sorted((core / "src").glob("*.c")):
+        shutil.copy(c, dest / c.name)
+        files.append(c.name)
+    (dest / "dl_fmu_config.h").write_text(
+        "/* generated by damperlab.fmu.export: ties this source to its model description */\n"
+        "#ifndef DL_FMU_CONFIG_H\n#define DL_FMU_CONFIG_H\n"
+        f'#define DL_FMU_GUID "{token}"\n#define DL_FMU_RTOL {rtol!r}\n#define DL_FMU_ATOL {atol_p!r}\n#endif\n')
+    return files
+
+
+def build_binary(src: Path, files, ident: str, platform: str, out_dir: Path, cc: str | None = None) -> Path:
+    """Compile the staged sources into ``out_dir/<ident>.so|.dll``."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    inc = ["-I", str(src), "-I", str(fmi_headers())]
+    srcs = [str(src / f) for f in files]
+    if platform in ("linux64", "x86_64-linux"):
+        out = out_dir / f"{ident}.so"
+        cmd = [cc or os.environ.get("CC", "cc"), "-shared", "-fPIC", "-O2", "-std=c99", "-fvisibility=hidden",
+               "-Wl,-Bsymbolic", *inc, *srcs, "-o", str(out), "-lm"]
+    elif platform in ("win64", "x86_64-windows"):
+        out = out_dir / f"{ident}.dll"
+        gcc = cc or shutil.which("x86_64-w64-mingw32-gcc")
+        if not gcc:
+            raise RuntimeError("win64 needs x86_64-w64-mingw32-gcc (Debian: gcc-mingw-w64-x86-64)")
+        cmd = [gcc, "-shared", "-O2", "-std=c99", "-static-libgcc", "-DFMI3_Export=__declspec(dllexport)",
+               *inc, *srcs, "-o", str(out)]
+    else:
+        raise ValueError(f"unknown platform {platform!r} (linux64, win64)")
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode:
+        raise RuntimeError(f"compiling the FMU binary failed:\n{' '.join(cmd)}\n{r.stderr}")
+    return out
+
+
+PLATFORM_DIRS = {2: {"linux64": "linux64", "win64": "win64"},
+                 3: {"linux64": "x86_64-linux", "win64": "x86_64-windows"}}
+
+
+def export(damper, path, fmi_version: int = 2, platforms=("linux64",), source: bool = False,
+           overrides=None, stop_time: float = 1.0) -> Path:
+    """Export a damper as an FMU (ME + CS in one archive).
+
+    Parameters
+    ----------
+    damper : Damper or str or Path
+        A :class:`damperlab.Damper`, a definition file or a built-in name.
+    path : str or Path
+        The ``.fmu`` file to write.
+    fmi_version : {2, 3}
+    platforms : sequence of {"linux64", "win64"}
+        Binaries to build (FMI 3 folders ``x86_64-linux`` / ``x86_64-windows``).
+    source : bool
+        Also ship the C sources (FMI 2 ``SourceFiles``, FMI 3 ``buildDescription.xml``).
+    overrides : list of "KEY=VALUE", optional
+        Definition overrides (``K1=1.1``) applied before compiling.
+
+    Returns
+    -------
+    Path of the FMU.
+    """
+    from .model import Damper
+    if fmi_version not in (2, 3):
+        raise ValueError("fmi_version must be 2 or 3")
+    if isinstance(platforms, str):
+        platforms = [p.strip() for p in platforms.split(",") if p.strip()]
+    for p in platforms:
+        if p not in PLATFORM_DIRS[2]:
+            raise ValueError(f"unknown platform {p!r} (linux64, win64)")
+    if not isinstance(damper, Damper):
+        damper = Damper.load(damper, overrides or None)
+    elif overrides:
+        damper = damper.with_overrides(overrides)
+    params = damper.compile()
+    text = params.to_text()
+    rtol, atol_bar = damper.tolerances()
+    atol_p = atol_bar * 1e5
+    if not hasattr(damper, "node_names"):
+        from .model import NODE_NAMES
+        damper.node_names = list(NODE_NAMES)
+    V = variables(damper, params, rtol, atol_p)
+    ident = _ident(Path(damper.file).stem if damper.file else damper.name)
+    files_preview = None
+    if source:
+        with tempfile.TemporaryDirectory() as td:
+            files_preview = stage_sources(Path(td), fmi_version, "x", rtol, atol_p)
+    sfiles = [f for f in (files_preview or []) if f.endswith(".c")]
+    md0 = model_description(damper.name, ident, "@TOKEN@", V, fmi_version, rtol, sfiles if fmi_version == 2 else None,
+                            description=damper.definition.data.get("damper", {}).get("description", ""),
+                            stop_time=stop_time)
+    md_hash = re.sub(r'generationDateAndTime="[^"]*"', "", md0)
+    h = hashlib.sha256((md_hash + "\n" + text).encode()).hexdigest()
+    token = "{%s-%s-%s-%s-%s}" % (h[:8], h[8:12], h[12:16], h[16:20], h[20:32])
+    md = md0.replace("@TOKEN@", token)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as td:
+        root = Path(td) / "fmu"
+        src = Path(td) / "src"
+        files = stage_sources(src, fmi_version, token, rtol, atol_p)
+        for p in platforms:
+            build_binary(src, files, ident, p, root / "binaries" / PLATFORM_DIRS[fmi_version][p])
+        (root / "resources").mkdir(parents=True)
+        (root / "resources" / "damper.params").write_text(text)
+        if damper.file and Path(damper.file).is_file():
+            shutil.copy(damper.file, root / "resources" / Path(damper.file).name)
+        if source:
+            shutil.copytree(src, root / "sources")
+            if fmi_version == 3:
+                (root / "sources" / "buildDescription.xml").write_text(
+                    '<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
+                    f'  <BuildConfiguration modelIdentifier="{ident}">\n    <SourceFileSet language="C99">\n'
+                    + "".join(f'      <SourceFile name="{f}"/>\n' for f in files)
+                    + "    </SourceFileSet>\n  </BuildConfiguration>\n</fmiBuildDescription>\n")
+        (root / "modelDescription.xml").write_text(md)
+        tmp = path.with_suffix(path.suffix + ".part")
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            for f in sorted(root.rglob("*")):
+                if f.is_file():
+                    z.write(f, f.relative_to(root).as_posix())
+        os.replace(tmp, path)
+    return path
+
+
+__all__ = ["export", "variables", "model_description", "param_value", "source_dirs", "fmi_headers"]
