@@ -197,6 +197,54 @@ def cmd_road(args):
     return 0
 
 
+def cmd_calibrate(args):
+    from . import calibrate
+    params = [p.strip() for p in args.params.split(",") if p.strip()] if args.params else \
+        list(calibrate.DEFAULT_PARAMS)
+    hold_ov = {}
+    for item in args.holdout_set or []:
+        if "=" not in item:
+            raise DamperlabError(f"--holdout-set {item!r}: must read KEY=VALUE")
+        from .definition import _parse_value
+        k, v = item.split("=", 1)
+        hold_ov[k.strip()] = _parse_value(v.strip())
+    res = calibrate.calibrate(
+        args.file, [(p, {}) for p in args.measured], holdout=[(p, dict(hold_ov)) for p in args.holdout or []],
+        params=params, overrides=args.set, columns=args.columns, sample_rate_hz=args.sample_rate_hz,
+        cutoff_hz=args.cutoff_hz, settle_cycles=args.settle_cycles, radial_weight=args.radial_weight,
+        fit_delay=not args.no_delay, starts=args.starts, seed=args.seed, scheduler=args.scheduler,
+        n_workers=args.workers, out_dir=args.out, report=not args.no_report, progress=False)
+    out = res.to_dict()
+    _eprint(f"{'value':12s} {'nominal':>9s} {'fitted':>10s} {'95% interval':>23s}  status")
+    for k, v in res.parameters.items():
+        iv = res.intervals[k]
+        _eprint(f"{k:12s} {res.nominal[k]:9.4g} {v:10.5g} [{iv['low']:9.4g}, {iv['high']:9.4g}]  "
+                + ("; ".join(res.flags[k]) or "identifiable"))
+    for role in ("train", "holdout"):
+        for m, f in zip(res.metrics[role], res.fvc_metrics[role]):
+            _eprint(f"{role:8s} {m['run']:32s} model RMSE {m['rmse_N']:7.1f} N rSD {m['radial_sd']:.4f} | "
+                    f"FVC RMSE {f['rmse_N']:7.1f} N rSD {f['radial_sd']:.4f} | ratio {m['radial_sd_ratio_to_fvc']:.3f}")
+    _eprint(f"{res.n_evaluations} evaluations in {res.wall_time_s:.1f} s on {res.scheduler}; "
+            f"calibrated file {res.calibrated_file}; report {res.report}")
+    if args.json:
+        _json(calibrate._jsonable(out))
+    return 0
+
+
+def cmd_export_fmu(args):
+    from . import fmu
+    platforms = [p.strip() for p in args.platforms.split(",") if p.strip()]
+    path = fmu.export(args.file, args.out, fmi_version=args.fmi, platforms=platforms, source=args.source,
+                      overrides=args.set or None)
+    res = {"fmu": str(path), "fmi_version": args.fmi, "platforms": platforms, "source": args.source}
+    if args.json:
+        _json(res)
+    else:
+        _eprint(f"FMU (FMI {args.fmi}, ME + CS, {', '.join(platforms)}{', sources' if args.source else ''}) "
+                f"written to {path}")
+    return 0
+
+
 # ---------------------------------------------------------------- parser
 EXAMPLES = {
     "simulate": "damperlab simulate damper_a --sine 15@6 --cycles 5 --plot loop.png --json",
@@ -205,6 +253,9 @@ EXAMPLES = {
     "fvc": "damperlab fvc build --from-dyno dyno_b --out fvc_b.csv",
     "compare": "damperlab compare dampers/ttx25_generic.toml --measured RUN.csv --fvc fvc.csv --out cmp --json",
     "road": "damperlab road damper_b --input road.csv --out road_b --json",
+    "calibrate": "damperlab calibrate dampers/ttx25_generic.toml --measured RUN_50psi.csv "
+                 "--holdout RUN_150psi.csv --holdout-set gas.preload_bar_gauge=10.342 --out cal --json",
+    "export-fmu": "damperlab export-fmu damper_a --fmi 2 --platforms linux64,win64 --source --out damper_a.fmu",
 }
 
 
@@ -299,6 +350,37 @@ def build_parser():
     p.add_argument("--columns", help="column mapping")
     p.add_argument("--cutoff-hz", type=float, default=30.0, help="cut-off of the zero-phase velocity filter")
     p.add_argument("--out", required=True, help="output folder")
+    p = _sub(sp, "calibrate", "fit definition values (default: the thesis's 10) to measured runs; intervals, "
+                              "correlations, holdout metrics, calibrated TOML, report.html", cmd_calibrate)
+    _common_damper(p)
+    p.add_argument("--measured", nargs="+", required=True, metavar="RUN.csv", help="training runs (CSV)")
+    p.add_argument("--holdout", nargs="+", metavar="RUN.csv", help="runs the fit never sees, only scored")
+    p.add_argument("--holdout-set", action="append", metavar="KEY=VALUE",
+                   help="definition value that differs on the holdout runs (repeatable), e.g. "
+                        "gas.preload_bar_gauge=10.342")
+    p.add_argument("--params", help="comma-separated key paths or thesis names to fit "
+                                    "(default K1..K4,ScaleAch1..4,leakageGap,s_rel)")
+    p.add_argument("--columns", help="column mapping, e.g. time=Timestamp,displacement_mm=Pos,force_N=-Load")
+    p.add_argument("--sample-rate-hz", type=float, default=None, help="derive time from the row index")
+    p.add_argument("--cutoff-hz", type=float, default=30.0, help="cut-off of the zero-phase velocity filter")
+    p.add_argument("--settle-cycles", type=int, default=1, help="leading whole cycles driven but not scored")
+    p.add_argument("--radial-weight", type=float, default=0.0, help="weight of the loop-shape (radial) residuals")
+    p.add_argument("--no-delay", action="store_true", help="do not fit the force-channel time delay")
+    p.add_argument("--starts", type=int, default=1, help="least-squares starts (nominal + Latin hypercube)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="dask scheduler address (default: a LocalCluster of processes; 'serial': no Dask)")
+    p.add_argument("--workers", type=int, default=None, help="worker processes of the LocalCluster")
+    p.add_argument("--no-report", action="store_true", help="skip report.html and the PNGs")
+    p.add_argument("--out", required=True, help="output folder: calibrated.toml, calibration.json, report.html")
+
+    p = _sub(sp, "export-fmu", "export an FMU (Model Exchange + Co-Simulation) of a damper definition",
+             cmd_export_fmu)
+    _common_damper(p)
+    p.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (2: Adams, Simulink; 3)")
+    p.add_argument("--platforms", default="linux64", help="comma-separated: linux64, win64 (mingw-w64)")
+    p.add_argument("--source", action="store_true", help="also ship the C sources (source FMU)")
+    p.add_argument("--out", required=True, help="the .fmu file to write")
     return ap
 
 
