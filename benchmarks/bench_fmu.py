@@ -65,7 +65,7 @@ def main():
         cs_wall_per_s = us * 1e-6 / 1e-3  # host seconds per simulated second
         print(f"CS 1 ms with input derivatives: RMS error {100 * e_cs:.3f} % of peak")
         chosen = None
-        for rtol in (1e-3, 1e-4, 1e-5, 1e-6):
+        for rtol in (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6):
             t0 = time.perf_counter()
             try:
                 tm, Fm = me_cvode(op, xf, vf, T, rtol=rtol, dt_out=1e-3)

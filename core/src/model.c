@@ -49,16 +49,17 @@ double dl_potential(const dl_params *P, double p) {
 static double liquid_pressure(const dl_params *P, double m, double Vg, double Vw,
                               double *dp_dm, double *dp_dV) {
   double pa = P->s[DL_p_atm], pv = P->s[DL_p_vap];
-  double w = Vg / m, u = Vw / m;
+  double im = 1.0 / m, w = Vg * im, u = Vw * im;
   double B = P->vb + u;
   double S = P->va - P->vb * pv - w + u * (pa - pv);
   double c = P->vc;
   double disc = sqrt(S * S + 4.0 * B * c);
   double q = (S >= 0.0) ? (S + disc) / (2.0 * B) : (2.0 * c) / (disc - S);
-  double den = B * q + c / q;
   double p = pv + q;
-  if (dp_dm) *dp_dm = q * dl_spec_volume(P, p) / (m * den);
-  if (dp_dV) *dp_dV = -(q / m) / den;
+  /* q / (B q + c/q) = q^2 / (B q^2 + c); v(p) = w + u (p - pa) by construction */
+  double g = q * q / (B * q * q + c) * im;
+  if (dp_dm) *dp_dm = g * (w + u * (p - pa));
+  if (dp_dV) *dp_dV = -g;
   return p;
 }
 
@@ -69,33 +70,36 @@ static double gas_volume(double C, double p, double n) {
 
 /* Pressure of a node holding free gas (polytropic, p Vgas^n = C) and oil:
  *   h(p) = m v(p) + (C/p)^(1/n) - V = 0,
- * solved by a safeguarded Newton iteration (h is strictly decreasing). */
+ * solved by a safeguarded Newton iteration (h is strictly decreasing).  It
+ * stops when the update is below 1e-8 p: the error after that update is of
+ * order (1e-8)^2, far below round-off.  The derivatives use the last
+ * iterate's slope (relative error 1e-8, ample for the Jacobian). */
 static double gas_pressure(const dl_params *P, int node, double m, double V,
                            double *dp_dm, double *dp_dV, double *Vgas) {
   double C = P->gas_C[node], n = P->s[DL_gas_n], pv = P->s[DL_p_vap];
   double inv_n = 1.0 / n;
-  /* start: oil at the reference specific volume */
-  double vg0 = V - m * (P->va - P->vb * P->nodes[node].gas_p0);
+  /* start: oil at the specific volume of the fill pressure */
+  double vg0 = V - m * dl_spec_volume(P, P->nodes[node].gas_p0);
   double vstart = (vg0 > 1e-3 * V) ? vg0 : 1e-3 * V;
   double p = (n == 1.0) ? C / vstart : C / pow(vstart, n);
-  double hp = -1.0, vgas = 0.0;
+  double hp = -1.0, vs = P->va;
   int it;
   for (it = 0; it < 60; ++it) {
-    double vs = dl_spec_volume(P, p);
-    vgas = gas_volume(C, p, n);
-    double h = m * vs + vgas - V;
-    hp = m * dl_spec_volume_dp(P, p) - inv_n * vgas / p;
-    double dp = -h / hp;
-    double pn = p + dp;
+    double iq = 1.0 / (p - pv), ip = 1.0 / p;
+    double vgas = (n == 1.0) ? C * ip : pow(C * ip, inv_n);
+    double h, dp, pn;
+    vs = P->va - P->vb * p + P->vc * iq;
+    h = m * vs + vgas - V;
+    hp = -m * (P->vb + P->vc * iq * iq) - inv_n * vgas * ip;
+    dp = -h / hp;
+    pn = p + dp;
     if (pn <= pv) pn = 0.5 * (p + pv);
-    if (fabs(pn - p) <= 1e-14 * p) { p = pn; break; }
+    if (fabs(pn - p) <= 1e-8 * p) { p = pn; break; }
     p = pn;
   }
-  vgas = gas_volume(C, p, n);
-  hp = m * dl_spec_volume_dp(P, p) - inv_n * vgas / p;
-  if (dp_dm) *dp_dm = -dl_spec_volume(P, p) / hp;
+  if (dp_dm) *dp_dm = -vs / hp;
   if (dp_dV) *dp_dV = 1.0 / hp;
-  if (Vgas) *Vgas = vgas;
+  if (Vgas) *Vgas = gas_volume(C, p, n);
   return p;
 }
 
@@ -252,9 +256,13 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
     p[i] = dl_node_pressure(P, i, y[i], x, &dpdm[i], &dpdx[i], &vg);
     if (!isfinite(p[i])) return DL_ERR_INPUT;
     if (dpdm_out) dpdm_out[i] = dpdm[i];
-    double vs = dl_spec_volume(P, p[i]);
-    rho[i] = 1.0 / vs;
-    drho[i] = -dl_spec_volume_dp(P, p[i]) / (vs * vs);
+    {
+      /* rho = 1/v(p), drho/dp = -v'(p) rho^2, with one division for 1/(p - p_vap) */
+      double iq = 1.0 / (p[i] - P->s[DL_p_vap]);
+      double vs = P->va - P->vb * p[i] + P->vc * iq;
+      rho[i] = 1.0 / vs;
+      drho[i] = (P->vb + P->vc * iq * iq) * rho[i] * rho[i];
+    }
     G[i] = out ? dl_potential(P, p[i]) : 0.0; /* only the dissipated power needs it */
     Vgas_tot += vg;
     mass += y[i];
