@@ -90,7 +90,7 @@ def me_cvode(op: Opened, xf, vf, T, rtol=1e-6, dt_out=1e-4, params=None):
     m.enterInitializationMode()
     m.setReal(vin, [xf(0.0), vf(0.0)])
     m.exitInitializationMode()
-    info = m.newDiscreteStates()
+    m.newDiscreteStates()
     m.enterContinuousTimeMode()
 
     def set_time(t):

@@ -8,33 +8,15 @@ each (marked ``slow``; they skip when ../shared is absent).
 
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from _paths import ttx_run
 from damperlab import Damper, calibrate as cal, dyno
 from damperlab.definition import Definition
 from damperlab.errors import DamperlabError, MeasurementError
-
-
-def shared_dir():
-    """$DAMPERLAB_SHARED, else a sibling 'shared' directory found by walking up
-    from this file (as tests/test_measured.py does)."""
-    env = os.environ.get("DAMPERLAB_SHARED")
-    if env:
-        return Path(env)
-    for p in Path(__file__).resolve().parents:
-        if (p / "shared").is_dir():
-            return p / "shared"
-    return None
-
-
-def ttx_run(name):
-    sh = shared_dir()
-    p = sh / "data" / "dyno" / "ohlins_ttx25" / "runs" / name if sh else None
-    return p if p and p.is_file() else None
 
 
 RUN50 = ttx_run("t1_1_1_18_18_s5_n10_50psi.csv")

@@ -1,7 +1,5 @@
 """Definition files: bad input gets the file, the line, the key, the value and the reason."""
 
-import re
-from pathlib import Path
 
 import pytest
 

@@ -1,32 +1,13 @@
 """Tests of damperlab.measured: reading, validating and writing measured runs."""
 
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from _paths import ttx_runs
 from damperlab import metrics, signals
 from damperlab.errors import MeasurementError
 from damperlab.measured import parse_columns, read_measurement, write_run_csv
-
-
-def shared_dir():
-    """The project's shared folder: $DAMPERLAB_SHARED, else a sibling 'shared'
-    directory found by walking up from this file (../shared in CI)."""
-    env = os.environ.get("DAMPERLAB_SHARED")
-    if env:
-        return Path(env)
-    for p in Path(__file__).resolve().parents:
-        if (p / "shared").is_dir():
-            return p / "shared"
-    return None
-
-
-def ttx_runs():
-    sh = shared_dir()
-    d = sh / "data" / "dyno" / "ohlins_ttx25" / "runs" if sh else None
-    return sorted(d.glob("*.csv")) if d and d.is_dir() else []
 
 
 # ---------------------------------------------------------------- helpers

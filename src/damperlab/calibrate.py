@@ -96,7 +96,7 @@ from pathlib import Path
 import numpy as np
 
 from . import metrics
-from .definition import ALIASES, SCHEMA, VALVE_SCHEMA, Definition
+from .definition import SCHEMA, VALVE_SCHEMA, Definition
 from .errors import DamperlabError
 from .measured import Measurement, parse_columns, read_measurement, whole_cycles
 
@@ -206,7 +206,7 @@ def _cycle_bounds(x):
     cyc = [int(c) for c in whole_cycles(x)]
     if not cyc:
         return np.zeros(0, dtype=int)
-    mid, half = 0.5 * (x.max() + x.min()), 0.5 * np.ptp(x)
+    mid = 0.5 * (x.max() + x.min())
     period = float(np.median(np.diff(cyc))) if len(cyc) > 1 else None
     if period is None:  # one interior crossing: use the distance to the nearer end
         period = float(min(cyc[0], len(x) - 1 - cyc[0])) or 1.0
