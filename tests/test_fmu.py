@@ -107,9 +107,11 @@ def test_agreement(fmus, damper, A, f):
     e_no = rms_rel(tn, Fn, tr, Fr, settle / f)
     print(f"\n{A} mm @ {f} Hz: RMS error / peak force: ME+CVODE {100 * e_me:.3f} %, "
           f"CS 1 ms with input derivatives {100 * e_cs:.3f} %, without {100 * e_no:.3f} %")
+    # issue 3: ME under CVODE (the independent integrator) and CS at 1 ms with input derivatives
+    # match the in-process model within 0.5 % of the peak force (RMS)
     assert e_me < 0.005
     assert e_cs < 0.005
-    if f == 30:
+    if f == 30:  # issue 3: the 30 Hz loop stays within 1 % with interpolated inputs, and is lost without
         assert e_cs < 0.01 < e_no  # interpolated inputs keep the 30 Hz loop; held inputs lose it
 
 
@@ -127,6 +129,9 @@ def test_fmi3_cs_and_me(fmus, damper):
     # FMPy sets the inputs at t_k and reads F at t_k + h: compare at the step ends
     e = rms_rel(r["time"][1:], r["F"][1:], tr, Fr, 2 / f)
     print(f"\nFMI 3 CS, 1 ms, held v: {100 * e:.3f} %")
+    # closed form for the bound: holding v over h = 1 ms at 6 Hz misplaces x by up to
+    # A w^2 h^2 / 2 (0.5 % of A) and v by A w^2 h (3.8 % of the peak velocity, half of it on
+    # average over the step); 2 % of the peak force covers that input error
     assert e < 0.02
 
 
