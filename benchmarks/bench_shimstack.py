@@ -4,8 +4,12 @@ Run: ``PYTHONPATH=src python benchmarks/bench_shimstack.py``.
 Prints, per stack, the best-of-N wall time for building the plate model and
 tracing the exact piecewise-linear lift table from 0 to 200 bar, and the
 number of breakpoints.  Target (issue 2): <= 50 ms.
+
+``--reference`` also times the first tracer (``_trace_reference``, a fresh
+solve of the active block of G at every active-set event) for comparison.
 """
 
+import sys
 import time
 
 from damperlab import shimstack as ss
@@ -31,18 +35,23 @@ STACKS = {
 }
 
 
-def main(repeat=7):
+def main(repeat=7, reference=False):
+    tracers = [("", ss.lift_table)]
+    if reference:
+        tracers.append((" [reference tracer]",
+                        lambda st, dp: ss._trace_reference(ss._model(st), dp)))
     for name, table in STACKS.items():
         stack = ss.parse_stack(table)
-        best = float("inf")
-        for _ in range(repeat):
-            ss._model.cache_clear()
-            t0 = time.perf_counter()
-            lt = ss.lift_table(stack, 200e5)
-            best = min(best, time.perf_counter() - t0)
-        print(f"{name:36s} shims={len(stack.shims):2d}  time={best * 1e3:7.1f} ms  "
-              f"breakpoints={len(lt.breakpoints_Pa):4d}  active-set events={len(lt.events_Pa):4d}")
+        for label, fn in tracers:
+            best = float("inf")
+            for _ in range(repeat):
+                ss._model.cache_clear()
+                t0 = time.perf_counter()
+                lt = fn(stack, 200e5)
+                best = min(best, time.perf_counter() - t0)
+            print(f"{name + label:56s} shims={len(stack.shims):2d}  time={best * 1e3:7.1f} ms  "
+                  f"breakpoints={len(lt.breakpoints_Pa):4d}  active-set events={len(lt.events_Pa):4d}")
 
 
 if __name__ == "__main__":
-    main()
+    main(reference="--reference" in sys.argv[1:])

@@ -258,6 +258,122 @@ def test_plot(tmp_path):
     assert Path(out).stat().st_size > 1000
 
 
+# --- the fast tracer (tableau pivoting) against the first tracer ------------
+# The stacks of benchmarks/bench_shimstack.py (kept in step by hand).
+
+BENCH_BASE = {"clamp_diameter_mm": 10.0, "seat_diameter_mm": 20.0,
+              "port_inner_diameter_mm": 12.0, "port_outer_diameter_mm": 18.0,
+              "young_modulus_GPa": 206.0, "poisson_ratio": 0.3}
+BENCH_STACKS = {
+    "tapered": dict(BENCH_BASE, shims=[{"od_mm": 22.0 - i, "thickness_mm": 0.2} for i in range(10)]),
+    "tapered+spring+stop": dict(BENCH_BASE, max_lift_mm=0.5,
+        spring={"rate_N_per_mm": 20.0, "preload_N": 40.0, "diameter_mm": 18.0},
+        shims=[{"od_mm": 22.0 - i, "thickness_mm": 0.2} for i in range(10)]),
+    "orifice+crossover+spring+stop": dict(BENCH_BASE, max_lift_mm=0.5,
+        spring={"rate_N_per_mm": 20.0, "preload_N": 40.0, "diameter_mm": 14.0},
+        shims=[{"od_mm": 22, "thickness_mm": 0.1, "bleed_area_mm2": 0.4},
+               {"od_mm": 22, "thickness_mm": 0.2, "count": 2},
+               {"od_mm": 21, "thickness_mm": 0.2}, {"od_mm": 20, "thickness_mm": 0.15},
+               {"od_mm": 13, "thickness_mm": 0.1}, {"od_mm": 19, "thickness_mm": 0.2},
+               {"od_mm": 17, "thickness_mm": 0.2}, {"od_mm": 15, "thickness_mm": 0.2},
+               {"od_mm": 12, "thickness_mm": 0.3}]),
+}
+
+
+def _bench_stack(name):
+    st = ss.parse_stack(BENCH_STACKS[name])
+    return st, ss._model(st)
+
+
+@pytest.mark.parametrize("name", list(BENCH_STACKS))
+def test_fast_tracer_matches_reference_tracer(name):
+    # source: the first tracer (_trace_reference, a fresh solve of G_AA at
+    # every event) computes the same exact piecewise-linear table; at random
+    # dp and at both tables' breakpoints within 1e-9 relative (plus 1e-11 of
+    # the largest lift for points where y itself is ~0, at the crack point)
+    st, M = _bench_stack(name)
+    new = ss._trace(M, 200e5)
+    ref = ss._trace_reference(M, 200e5)
+    rng = np.random.default_rng(2)
+    dp = np.concatenate([rng.uniform(0, 200e5, 300), ref.breakpoints_Pa, new.breakpoints_Pa])
+    y_ref = ref.lift(dp)
+    np.testing.assert_allclose(new.lift(dp), y_ref, rtol=1e-9, atol=1e-11 * np.max(y_ref, initial=1e-3))
+    # the crack pressure and the pressure where the stop is reached
+    for tab in (new, ref):
+        assert tab.dp_Pa[0] == 0.0 and tab.dp_Pa[-1] == 200e5
+    if ref.seat_closed[0]:
+        assert new.seat_closed[0]
+        assert new.dp_Pa[1] == pytest.approx(ref.dp_Pa[1], rel=1e-9)
+    assert bool(new.on_stop[-1]) == bool(ref.on_stop[-1])
+    if ref.on_stop[-1]:
+        assert new.dp_Pa[-2] == pytest.approx(ref.dp_Pa[-2], rel=1e-9)
+    assert len(new.contact_sets) == len(new.dp_Pa) - 1 == len(new.contact_radii_m)
+
+
+@pytest.mark.parametrize("name", list(BENCH_STACKS))
+def test_fast_tracer_against_direct_solves(name):
+    # source: the LCP solved afresh (NNLS, _lcp) at arbitrary dp, an
+    # independent check.  NNLS on the Cholesky factor of the semi-definite G
+    # (seat and stop rows) sometimes returns a point that is not an LCP
+    # solution (e.g. orifice stack at 63.1 bar: a seat force of 4e4 N and a
+    # negative gap); such direct solves are recognised and not compared.
+    st, M = _bench_stack(name)
+    lt = ss._trace(M, 200e5)
+    f_ref = 200e5 * math.pi * (st.port_outer_radius_m**2 - st.port_inner_radius_m**2)
+    if st.spring is not None:
+        f_ref += st.spring.preload_N
+    tol_s = 1e-8 * f_ref * np.diag(M.G)
+    rng = np.random.default_rng(3)
+    n_ok = 0
+    for dp in np.concatenate([rng.uniform(0, 200e5, 30), lt.breakpoints_Pa[::max(1, len(lt.breakpoints_Pa) // 10)]]):
+        w, lam = ss._solve_state(M, dp)
+        s = M.G @ lam - (M.q0 + dp * M.q1)
+        if np.any(s < -tol_s) or np.any((lam > 1e-8 * f_ref) & (s > tol_s)):
+            continue                      # not an LCP solution: NNLS failed
+        n_ok += 1
+        y = max(w[M.seat_dof] - st.seat_preload_m, 0.0)
+        if st.max_lift_m is not None:
+            y = min(y, st.max_lift_m)
+        assert float(lt.lift(dp)) == pytest.approx(y, rel=1e-6, abs=1e-12)
+    assert n_ok >= 25
+
+
+@pytest.mark.parametrize("stack", [
+    lambda: ss.load_stack_file(EXAMPLE),
+    lambda: mk([{"od_mm": od, "thickness_mm": 0.2} for od in (22, 20, 18, 16)]),
+    lambda: mk([{"od_mm": 22, "thickness_mm": 0.15}, {"od_mm": 13, "thickness_mm": 0.1},
+                {"od_mm": 22, "thickness_mm": 0.2}]),
+    lambda: single(2.0, count=3, spring={"rate_N_per_mm": 20.0, "preload_N": 40.0, "diameter_mm": 20.0}),
+], ids=["example", "pyramid", "crossover", "spring"])
+def test_fast_tracer_same_contact_history_as_reference(stack):
+    # on stacks without ties the two tracers pass the same events: the same
+    # segments, contact sets and radii, seat/stop flags
+    st = stack()
+    M = ss._model(st)
+    new, ref = ss._trace(M, 200e5), ss._trace_reference(M, 200e5)
+    np.testing.assert_allclose(new.dp_Pa, ref.dp_Pa, rtol=1e-9)
+    np.testing.assert_allclose(new.lift_m, ref.lift_m, rtol=1e-9, atol=1e-11 * ref.lift_m.max())
+    assert new.contact_sets == ref.contact_sets
+    assert new.contact_radii_m == ref.contact_radii_m
+    assert np.array_equal(new.seat_closed, ref.seat_closed) and np.array_equal(new.on_stop, ref.on_stop)
+    # (events_Pa may differ: changes while on the seat include degenerate
+    # zero-force contacts whose order is decided by round-off)
+
+
+def test_tableau_stays_consistent_with_G():
+    # the pivoted tableau is checked against G itself after every event: the
+    # residual of the active constraints and the error of the gaps (and of
+    # their rates over the whole dp range) stay below 1/10 of the tolerance
+    # that decides the events (1e-10 of the force scale)
+    st, M = _bench_stack("orifice+crossover+spring+stop")
+    f_ref = 200e5 * math.pi * (st.port_outer_radius_m**2 - st.port_inner_radius_m**2) + st.spring.preload_N
+    worst = []
+    ss._trace(M, 200e5, _check=lambda tab, dp: worst.append(tab.drift(M, dp)))
+    e = np.array(worst)
+    assert len(e) > 100
+    assert e[:, 0].max() < 1e-11 * f_ref and e[:, 1].max() * 200e5 < 1e-11 * f_ref
+
+
 # --- bad input ---------------------------------------------------------------
 
 def good():
