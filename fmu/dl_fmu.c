@@ -442,14 +442,9 @@ int dlf_reset(dlf *F) {
   return DLF_OK;
 }
 
-static double dpoly(const double c0, const double *c, double tau) {
-  (void)c0;
-  return c[0] + tau * (2.0 * c[1] + 3.0 * tau * c[2]);
-}
-
 int dlf_do_step(dlf *F, double t, double h) {
   dlf_data *d;
-  double xc[4], vc[4], t1;
+  double t1;
   dl_solver backup;
   int rc;
   if (dlf_mode_check(F, "doStep", DLF_M(DLF_STEP))) return DLF_ERROR;
@@ -462,40 +457,20 @@ int dlf_do_step(dlf *F, double t, double h) {
   if (finalize(F)) return DLF_ERROR;
   t1 = t + h; /* the host's grid: no drift from summing steps inside the FMU */
   if (!(t1 > d->S.t)) return err(F, "doStep: step %g s too small at t = %g s", h, t);
-  /* Input polynomials over the step.  v is the rate of x, so a Taylor
-   * coefficient of x the host did not give is the integral of v's:
-   * x = x0 + v0 tau + (dv/dt) tau^2/2 + ...; without any input derivatives
-   * x still moves at v0 over the step (v itself is held). */
-  vc[0] = d->v; vc[1] = d->dv[0]; vc[2] = d->dv[1]; vc[3] = d->dv[2];
-  /* jerk from the last two given accelerations (the host gave order 1 only) */
-  if (d->dv_set[0] && !d->dv_set[1] && d->have_dv_prev && d->h_prev > 0)
-    vc[2] = 0.5 * (d->dv[0] - d->dv_prev) / d->h_prev;
-  xc[0] = d->x;
-  xc[1] = d->dx_set[0] ? d->dx[0] : vc[0];
-  xc[2] = d->dx_set[1] ? d->dx[1] : vc[1] / 2.0;
-  xc[3] = d->dx_set[2] ? d->dx[2] : vc[2] / 3.0;
-  /* keep x continuous: the mismatch between the host's x and the FMU's own
-   * x at the end of the last step is spread over this step as a rate, so
-   * the chamber volumes never jump (a jump would be a pressure spike) */
-  if (d->have_step) {
-    double e = xc[0] - d->x_end;
-    xc[0] = d->x_end;
-    xc[1] += e / h;
-  }
   backup = d->S;
   d->S.rtol = d->rtol; d->S.atol_p = d->atol_p;
-  rc = dl_solver_advance(&d->S, t1, xc, vc, d->a);
+  {
+    int k, mx = 0, mv = 0;
+    for (k = 0; k < 3; ++k) { mx |= d->dx_set[k] ? 1 << k : 0; mv |= d->dv_set[k] ? 1 << k : 0; }
+    rc = dl_solver_cosim_step(&d->S, t1, d->x, d->v, d->a, d->dx, mx, d->dv, mv);
+  }
   if (rc) {
     d->S = backup;
     return err(F, "doStep from t = %g s, h = %g s (x = %g m, dx/dt = %g m/s): %s", t, h, d->x, d->dx[0], rc_text(rc));
   }
-  d->xd_end = dpoly(xc[0], xc + 1, t1 - backup.t);
-  d->vd_end = dpoly(vc[0], vc + 1, t1 - backup.t);
-  d->have_dv_prev = d->dv_set[0];
-  d->dv_prev = d->dv[0];
-  d->h_prev = h;
+  d->xd_end = d->S.xd_end;
+  d->vd_end = d->S.vd_end;
   d->x = d->S.x;
-  d->x_end = d->S.x;
   d->v = d->S.v;
   memset(d->dx, 0, sizeof d->dx);
   memset(d->dx_set, 0, sizeof d->dx_set);
@@ -504,7 +479,6 @@ int dlf_do_step(dlf *F, double t, double h) {
   d->out = d->S.last;
   memcpy(d->ydot, d->S.f, sizeof d->ydot);
   d->out_valid = 1;
-  d->have_step = 1;
   d->t = d->S.t;
   return DLF_OK;
 }

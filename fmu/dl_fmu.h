@@ -67,15 +67,13 @@ typedef struct {
   double x, v, a;              /* inputs as set */
   double dx[3], dv[3];         /* input Taylor coefficients (orders 1..3) for the next step */
   int dx_set[3], dv_set[3];
-  double x_end, dv_prev, h_prev; /* FMU's x at the end of the last step; last given dv/dt and step */
-  int have_dv_prev;               /* which x coefficients the host gave (else taken from v) */
   double y[DL_MAX_STATES];     /* model-exchange states (absolute core states) */
   double mref[DL_MAX_STATES];  /* reference node masses of the run (ME state offset) */
   double t;                    /* time (ME: set by host; CS: S.t) */
   double t_start;
   double rtol, atol_p;
   double xd_end, vd_end;       /* input rates at the end of the last step */
-  int mode, dirty, out_valid, have_step;
+  int mode, dirty, out_valid;
   dl_point out;                /* outputs at the current time and inputs */
   double ydot[DL_MAX_STATES];
 } dlf_data;

@@ -228,6 +228,44 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
   return DL_SUCCESS;
 }
 
+int dl_solver_cosim_step(dl_solver *S, double t1, double x, double v, double a,
+                         const double *dx, int dx_mask, const double *dv, int dv_mask) {
+  double xc[4], vc[4], h;
+  int rc, k;
+  if (!S) return DL_ERR_ARG;
+  if (!S->initialized) return DL_ERR_STATE;
+  if (!dx) dx_mask = 0;
+  if (!dv) dv_mask = 0;
+  h = t1 - S->t;
+  if (!(h >= 0.0)) return DL_ERR_ARG;
+  if (h == 0.0) return DL_SUCCESS;
+  vc[0] = v;
+  for (k = 0; k < 3; ++k) vc[k + 1] = (dv_mask >> k & 1) ? dv[k] : 0.0;
+  /* jerk from the last two given accelerations when the host gave order 1 only */
+  if ((dv_mask & 1) && !(dv_mask & 2) && S->have_dv_prev && S->h_prev > 0)
+    vc[2] = 0.5 * (dv[0] - S->dv_prev) / S->h_prev;
+  /* v is the rate of x: a coefficient of x the host did not give is the integral of v's */
+  xc[0] = x;
+  xc[1] = (dx_mask & 1) ? dx[0] : vc[0];
+  xc[2] = (dx_mask & 2) ? dx[1] : vc[1] / 2.0;
+  xc[3] = (dx_mask & 4) ? dx[2] : vc[2] / 3.0;
+  /* keep x continuous: spread the host's x mismatch over this step as a rate */
+  if (S->have_step) {
+    double e = xc[0] - S->x;
+    xc[0] = S->x;
+    xc[1] += e / h;
+  }
+  rc = dl_solver_advance(S, t1, xc, vc, a);
+  if (rc) return rc;
+  S->xd_end = dpoly(xc, h);
+  S->vd_end = dpoly(vc, h);
+  S->have_dv_prev = dv_mask & 1;
+  S->dv_prev = (dv_mask & 1) ? dv[0] : 0.0;
+  S->h_prev = h;
+  S->have_step = 1;
+  return DL_SUCCESS;
+}
+
 int dl_simulate(const dl_params *P, int n, const double *t, const double *x, const double *v,
                 const double *a, double rtol, double atol_p, dl_outputs *out) {
   dl_solver S;

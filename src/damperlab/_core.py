@@ -139,6 +139,8 @@ lib.dl_solver_init.argtypes = [C.c_void_p, C.c_void_p, C.c_double, C.c_double, C
                                C.c_double]
 lib.dl_solver_advance.argtypes = [C.c_void_p, C.c_double, _dp, _dp, C.c_double]
 lib.dl_solver_output.argtypes = [C.c_void_p, C.POINTER(Point)]
+lib.dl_solver_cosim_step.argtypes = [C.c_void_p, C.c_double, C.c_double, C.c_double, C.c_double, _dp,
+                                     C.c_int, _dp, C.c_int]
 
 if lib.dl_point_sizeof() != C.sizeof(Point) or lib.dl_outputs_sizeof() != C.sizeof(Outputs):
     raise ImportError(f"{library_path}: dl_point/dl_outputs layout differs from damperlab._core")
@@ -327,6 +329,35 @@ class Solver:
         rc = lib.dl_solver_advance(self._buf, t1, xc, vc, a)
         if rc:
             raise CoreError(rc, f"dl_solver_advance(t1={t1})")
+        lib.dl_solver_output(self._buf, C.byref(self._pt))
+        return self._pt.F
+
+    def step(self, t1, x, v, a=0.0, dx=(), dv=()):
+        """One co-simulation step the way the FMUs take it (``dl_solver_cosim_step``).
+
+        Parameters
+        ----------
+        t1 : float
+            End of the step (s).
+        x, v, a : float
+            Inputs at the step start: extension (m), velocity (m/s), acceleration (m/s^2).
+        dx, dv : sequence of float
+            The Taylor coefficients of x and v that the host knows (``dx[0] = dx/dt``,
+            ``dv[0] = dv/dt``, ...); missing ones of x are completed from v, and the
+            mismatch between ``x`` and the solver's own x is spread over the step.
+
+        Returns
+        -------
+        float
+            The force at ``t1`` (N).
+        """
+        xc, vc = self._xc, self._vc
+        for k in range(3):
+            xc[k] = dx[k] if k < len(dx) else 0.0
+            vc[k] = dv[k] if k < len(dv) else 0.0
+        rc = lib.dl_solver_cosim_step(self._buf, t1, x, v, a, xc, (1 << len(dx)) - 1, vc, (1 << len(dv)) - 1)
+        if rc:
+            raise CoreError(rc, f"dl_solver_cosim_step(t1={t1})")
         lib.dl_solver_output(self._buf, C.byref(self._pt))
         return self._pt.F
 

@@ -159,6 +159,10 @@ typedef struct {
   double cx, cv;
   double Fc[DL_MAX_STATES], Jc[DL_MAX_STATES * DL_MAX_STATES], fxc[DL_MAX_STATES],
       fvc[DL_MAX_STATES], dpdmc[DL_MAX_NODES];
+  /* co-simulation history (dl_solver_cosim_step) */
+  int have_step, have_dv_prev;
+  double dv_prev, h_prev;       /* last given dv/dt and step */
+  double xd_end, vd_end;        /* input rates at the end of the last step */
   long n_steps, n_rejected, n_rhs, n_jac;
   int initialized;
 } dl_solver;
@@ -221,6 +225,17 @@ DL_API int dl_solver_init(dl_solver *S, const dl_params *P, double t0, double x0
 DL_API int dl_solver_advance(dl_solver *S, double t1, const double xc[4],
                              const double vc[4], double a);
 DL_API int dl_solver_output(const dl_solver *S, dl_point *out);
+
+/* One co-simulation step from a host's sampled inputs: x, v (and a) at the
+ * step start, and the Taylor coefficients of their time series that the host
+ * gave (dx[k], dv[k] for tau^(k+1), k = 0..2, valid where bit k of the mask is
+ * set; NULL for none).  Missing coefficients of x are completed from v's
+ * (x moves at v), a missing jerk is estimated from the last two given
+ * accelerations, and the mismatch between the host's x and the solver's own x
+ * is spread over the step as a rate, so chamber volumes never jump.  The FMUs
+ * and the Python Solver (rigs) step through this one function. */
+DL_API int dl_solver_cosim_step(dl_solver *S, double t1, double x, double v, double a,
+                                const double *dx, int dx_mask, const double *dv, int dv_mask);
 
 /* ---- bulk run: n samples, cubic Hermite input between samples ---- */
 DL_API int dl_simulate(const dl_params *P, int n, const double *t, const double *x,
