@@ -37,6 +37,15 @@ def _json(obj):
     print(json.dumps(obj, default=conv, allow_nan=False))
 
 
+def _emit(res: dict, as_json: bool):
+    """One JSON object on stdout, or a key/value table on stderr."""
+    if as_json:
+        _json(res)
+    else:
+        for k, v in res.items():
+            _eprint(f"{k:28s} {v}")
+
+
 def _floats(text):
     try:
         return [float(x) for x in text.split(",") if x.strip()]
@@ -78,11 +87,7 @@ def cmd_simulate(args):
     if args.plot:
         loops.loop_pair(run.x, run.F, run.v, args.plot, title=f"{d.name}: {amp:g} mm @ {freq:g} Hz")
         s["plot"] = args.plot
-    if args.json:
-        _json(s)
-    else:
-        for k, v in s.items():
-            _eprint(f"{k:28s} {v}")
+    _emit(s, args.json)
     return 0
 
 
@@ -189,11 +194,7 @@ def cmd_road(args):
     from . import compare
     res = compare.road(args.file, args.input, overrides=args.set, out_dir=args.out, columns=args.columns,
                        cutoff_hz=args.cutoff_hz)
-    if args.json:
-        _json(res)
-    else:
-        for k, v in res.items():
-            _eprint(f"{k:28s} {v}")
+    _emit(res, args.json)
     return 0
 
 
@@ -245,6 +246,38 @@ def cmd_export_fmu(args):
     return 0
 
 
+def cmd_rig(args):
+    from . import rig, road
+    from .model import Damper
+    car = rig.Vehicle.load(args.vehicle)
+    names = [n.strip() for n in args.damper.split(",") if n.strip()]
+    dampers = [Damper.load(n) for n in names]
+    inp = road.parse_input(args.input, car, duration_s=args.duration_s, seed=args.seed)
+    results = {args.coupling: rig.run(car, dampers, inp, coupling=args.coupling, comm_step_ms=args.comm_step_ms,
+                                      input_derivatives=not args.no_input_derivatives,
+                                      fmu_dir=Path(args.out) / "fmu")}
+    for c in [c.strip() for c in (args.compare or "").split(",") if c.strip() and c.strip() != args.coupling]:
+        results[c] = rig.run(car, dampers, inp, coupling=c, comm_step_ms=args.comm_step_ms,
+                             fmu_dir=Path(args.out) / "fmu")
+    report = rig.write(results, args.out)
+    out = dict(results[args.coupling].metrics)
+    out["report"] = str(report)
+    out["compared"] = {c: {k: r.metrics[k] for k in ("body_acceleration_rms_m_s2",
+                                                      "body_acceleration_weighted_rms_m_s2",
+                                                      "dynamic_wheel_load_rel_rms", "damper_travel_range_mm",
+                                                      "wall_time_s")}
+                       for c, r in results.items() if c != args.coupling}
+    for c, r in results.items():
+        m = r.metrics
+        _eprint(f"{c:7s} body acc RMS {m['body_acceleration_rms_m_s2']:.3f} m/s2, Wk {m['body_acceleration_weighted_rms_m_s2']:.3f}"
+                f" m/s2, wheel load rel RMS " + " ".join(f"{k} {v:.3f}" for k, v in m["dynamic_wheel_load_rel_rms"].items())
+                + f", {m['wall_time_s']:.2f} s")
+    _eprint(f"report: {report}")
+    if args.json:
+        _json(out)
+    return 0
+
+
 # ---------------------------------------------------------------- parser
 EXAMPLES = {
     "simulate": "damperlab simulate damper_a --sine 15@6 --cycles 5 --plot loop.png --json",
@@ -256,6 +289,8 @@ EXAMPLES = {
     "calibrate": "damperlab calibrate dampers/ttx25_generic.toml --measured RUN_50psi.csv "
                  "--holdout RUN_150psi.csv --holdout-set gas.preload_bar_gauge=10.342 --out cal --json",
     "export-fmu": "damperlab export-fmu damper_a --fmi 2 --platforms linux64,win64 --source --out damper_a.fmu",
+    "rig": "damperlab rig vehicles/passenger_car.toml --damper damper_a,damper_b --coupling native "
+           "--input crg:../shared/data/road/belgian_block.crg@3 --duration-s 20 --out rig_bb --json",
 }
 
 
@@ -381,6 +416,25 @@ def build_parser():
     p.add_argument("--platforms", default="linux64", help="comma-separated: linux64, win64 (mingw-w64)")
     p.add_argument("--source", action="store_true", help="also ship the C sources (source FMU)")
     p.add_argument("--out", required=True, help="the .fmu file to write")
+
+    p = _sub(sp, "rig", "four-post rig: 7-DOF car (or quarter car) with co-simulated dampers; comfort and "
+                        "road-holding figures, report.html", cmd_rig)
+    p.add_argument("vehicle", help="vehicle definition TOML, e.g. vehicles/passenger_car.toml")
+    p.add_argument("--damper", required=True, metavar="FRONT.toml,REAR.toml",
+                   help="damper definitions or built-in names: one for all corners, or front,rear")
+    p.add_argument("--coupling", default="native", choices=["native", "fmu", "fvc", "linear"])
+    p.add_argument("--comm-step-ms", type=float, default=1.0, help="co-simulation communication step, ms")
+    p.add_argument("--no-input-derivatives", action="store_true",
+                   help="fmu coupling: hold x and v over each step (no fmi2SetRealInputDerivatives)")
+    p.add_argument("--input", required=True, metavar="SPEC",
+                   help="sweep | sweep:F0-F1@V_M_S | sine:AMP_MM@FREQ_HZ | iso8608:CLASS@SPEED_M_S | "
+                        "crg:PATH@SPEED_M_S | rsp:PATH | csv:PATH")
+    p.add_argument("--duration-s", type=float, default=None, help="run length for generated and CRG inputs")
+    p.add_argument("--seed", type=int, default=0, help="random seed of iso8608 roads")
+    p.add_argument("--compare", default="fvc", help="other couplings run on the same input for the report "
+                                                   "(comma-separated; '' for none)")
+    p.add_argument("--out", required=True, help="output folder: report.html, summary.json, PNGs")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
     return ap
 
 
