@@ -313,10 +313,10 @@ def test_fast_tracer_matches_reference_tracer(name):
 @pytest.mark.parametrize("name", list(BENCH_STACKS))
 def test_fast_tracer_against_direct_solves(name):
     # source: the LCP solved afresh (NNLS, _lcp) at arbitrary dp, an
-    # independent check.  NNLS on the Cholesky factor of the semi-definite G
-    # (seat and stop rows) sometimes returns a point that is not an LCP
-    # solution (e.g. orifice stack at 63.1 bar: a seat force of 4e4 N and a
-    # negative gap); such direct solves are recognised and not compared.
+    # independent check.  _solve_state re-solves with a larger shift when NNLS
+    # on the semi-definite G (seat and stop rows) returns a non-solution (seen on
+    # the orifice stack at 63.1 bar: a seat force of 4e4 N and a negative gap),
+    # so every direct solve must now be a valid LCP solution.
     st, M = _bench_stack(name)
     lt = ss._trace(M, 200e5)
     f_ref = 200e5 * math.pi * (st.port_outer_radius_m**2 - st.port_inner_radius_m**2)
@@ -325,11 +325,11 @@ def test_fast_tracer_against_direct_solves(name):
     tol_s = 1e-8 * f_ref * np.diag(M.G)
     rng = np.random.default_rng(3)
     n_ok = 0
-    for dp in np.concatenate([rng.uniform(0, 200e5, 30), lt.breakpoints_Pa[::max(1, len(lt.breakpoints_Pa) // 10)]]):
+    for dp in np.concatenate([rng.uniform(0, 200e5, 30), [63.12e5],
+                              lt.breakpoints_Pa[::max(1, len(lt.breakpoints_Pa) // 10)]]):
         w, lam = ss._solve_state(M, dp)
         s = M.G @ lam - (M.q0 + dp * M.q1)
-        if np.any(s < -tol_s) or np.any((lam > 1e-8 * f_ref) & (s > tol_s)):
-            continue                      # not an LCP solution: NNLS failed
+        assert not (np.any(s < -tol_s) or np.any((lam > 1e-8 * f_ref) & (s > tol_s))), dp
         n_ok += 1
         y = max(w[M.seat_dof] - st.seat_preload_m, 0.0)
         if st.max_lift_m is not None:

@@ -597,7 +597,7 @@ def _model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> _Model:
                   np.array(kind), np.array(pair), np.array(cnode), G, q0, q1, seat_dof, Y[seat_dof].copy())
 
 
-def _lcp(G, q):
+def _lcp(G, q, shift=1e-13):
     """Solve ``s = G lam - q >= 0, lam >= 0, lam.s = 0`` for SPD ``G``.
 
     Equivalent to ``min 1/2 lam^T G lam - q^T lam, lam >= 0``; with
@@ -608,7 +608,7 @@ def _lcp(G, q):
         return np.zeros(0)
     # the seat and stop rows are +-the same DOF, so G is only semi-definite
     # when a stop exists; a relative 1e-13 shift keeps the factor regular
-    eps = 1e-13 * float(np.max(np.diag(G)))
+    eps = shift * float(np.max(np.diag(G)))
     # LAPACK directly (what cholesky / solve_triangular call, without their
     # checks, which cost more than the factorisation of the small rate LCPs)
     Gs = G + eps * np.eye(len(q))
@@ -622,9 +622,40 @@ def _lcp(G, q):
     return lam
 
 
+def _force_scale(stack) -> float:
+    """A force scale of the stack (N): the port load at 200 bar plus the spring preload."""
+    f = 200e5 * math.pi * (stack.port_outer_radius_m**2 - stack.port_inner_radius_m**2)
+    return f + (stack.spring.preload_N if stack.spring is not None else 0.0)
+
+
+def _lcp_valid(M, lam, q) -> bool:
+    """Whether ``lam`` solves the LCP of ``M`` for ``q``: no gap below ``-tol_s``, and no
+    constraint that both pushes (``lam > tol_l``) and is open (``s > tol_s``), with
+    ``tol_l = 1e-8 F`` and ``tol_s = 1e-8 F G_kk`` for the stack's force scale ``F``."""
+    if lam.size == 0:
+        return True
+    f_ref = _force_scale(M.stack)
+    tol_s = 1e-8 * f_ref * np.diag(M.G)
+    s = M.G @ lam - q
+    return not (np.any(s < -tol_s) or np.any((lam > 1e-8 * f_ref) & (s > tol_s)))
+
+
 def _solve_state(M: _Model, dp):
-    """Static solution at one ``dp``: returns the extended DOF vector and forces."""
-    lam = _lcp(M.G, M.q0 + dp * M.q1)
+    """Static solution at one ``dp``: returns the extended DOF vector and forces.
+
+    The NNLS answer is checked against the complementarity conditions
+    (:func:`_lcp_valid`). On a semi-definite ``G`` (seat and stop rows on one
+    DOF) the 1e-13 shift can leave the factor too ill-conditioned for NNLS; the
+    solve is then repeated with larger shifts, and a state that never passes is
+    an error, never a result.
+    """
+    q = M.q0 + dp * M.q1
+    for shift in (1e-13, 1e-12, 1e-11, 1e-10):
+        lam = _lcp(M.G, q, shift)
+        if _lcp_valid(M, lam, q):
+            break
+    else:
+        raise RuntimeError(f"shim stack: no valid contact state at dp = {dp / 1e5:.6g} bar")
     w = M.u0 + dp * M.u1 - M.Y @ lam
     return w, lam
 
