@@ -5,12 +5,12 @@ ISO 2631-1 table, an invariant, or the other coupling of the same core.
 """
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from _paths import shared_file
 from damperlab import rig, road
 from damperlab.errors import DefinitionError, MeasurementError
 from damperlab.model import Damper
@@ -20,33 +20,18 @@ CAR = ROOT / "vehicles" / "passenger_car.toml"
 DATA = Path(__file__).resolve().parent / "data"
 
 
-def shared_dir():
-    """$DAMPERLAB_SHARED, else a sibling 'shared' directory found walking up (as test_measured)."""
-    env = os.environ.get("DAMPERLAB_SHARED")
-    if env:
-        return Path(env)
-    for p in Path(__file__).resolve().parents:
-        if (p / "shared").is_dir():
-            return p / "shared"
-    return None
-
-
 def crg_path():
-    sh = shared_dir()
-    p = sh / "data" / "road" / "belgian_block.crg" if sh else None
-    return p if p and p.is_file() else None
+    return shared_file("data", "road", "belgian_block.crg")
 
 
 needs_crg = pytest.mark.skipif(crg_path() is None, reason="shared OpenCRG belgian_block.crg not found")
 
 
 def fmu_available():
-    try:
-        import fmpy  # noqa: F401
-        from damperlab import fmu
-        return hasattr(fmu, "export")
-    except Exception:  # noqa: BLE001
-        return False
+    """FMPy is installed and a C compiler can build the FMU binary."""
+    import importlib.util
+    import shutil
+    return importlib.util.find_spec("fmpy") is not None and shutil.which("cc") is not None
 
 
 @pytest.fixture(scope="module")
