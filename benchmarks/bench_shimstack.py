@@ -11,27 +11,15 @@ solve of the active block of G at every active-set event) for comparison.
 
 import sys
 import time
+from pathlib import Path
 
 from damperlab import shimstack as ss
 
-BASE = {"clamp_diameter_mm": 10.0, "seat_diameter_mm": 20.0,
-        "port_inner_diameter_mm": 12.0, "port_outer_diameter_mm": 18.0,
-        "young_modulus_GPa": 206.0, "poisson_ratio": 0.3}
-
+STACK_DIR = Path(__file__).resolve().parents[1] / "dampers" / "stacks"
 STACKS = {
-    "tapered 10 (22..13 mm)": dict(BASE, shims=[
-        {"od_mm": 22.0 - i, "thickness_mm": 0.2} for i in range(10)]),
-    "tapered 10 + spring + stop": dict(BASE, max_lift_mm=0.5,
-        spring={"rate_N_per_mm": 20.0, "preload_N": 40.0, "diameter_mm": 18.0},
-        shims=[{"od_mm": 22.0 - i, "thickness_mm": 0.2} for i in range(10)]),
-    "orifice+crossover+spring+stop 10": dict(BASE, max_lift_mm=0.5,
-        spring={"rate_N_per_mm": 20.0, "preload_N": 40.0, "diameter_mm": 14.0},
-        shims=[{"od_mm": 22, "thickness_mm": 0.1, "bleed_area_mm2": 0.4},
-               {"od_mm": 22, "thickness_mm": 0.2, "count": 2},
-               {"od_mm": 21, "thickness_mm": 0.2}, {"od_mm": 20, "thickness_mm": 0.15},
-               {"od_mm": 13, "thickness_mm": 0.1}, {"od_mm": 19, "thickness_mm": 0.2},
-               {"od_mm": 17, "thickness_mm": 0.2}, {"od_mm": 15, "thickness_mm": 0.2},
-               {"od_mm": 12, "thickness_mm": 0.3}]),
+    "tapered 10 (22..13 mm)": "tapered10.toml",
+    "tapered 10 + spring + stop": "tapered10_spring_stop.toml",
+    "orifice+crossover+spring+stop 10": "orifice_crossover_spring_stop10.toml",
 }
 
 
@@ -41,7 +29,7 @@ def main(repeat=7, reference=False):
         tracers.append((" [reference tracer]",
                         lambda st, dp: ss._trace_reference(ss._model(st), dp)))
     for name, table in STACKS.items():
-        stack = ss.parse_stack(table)
+        stack = ss.load_stack_file(STACK_DIR / table)
         for label, fn in tracers:
             best = float("inf")
             for _ in range(repeat):

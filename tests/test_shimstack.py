@@ -259,29 +259,14 @@ def test_plot(tmp_path):
 
 
 # --- the fast tracer (tableau pivoting) against the first tracer ------------
-# The stacks of benchmarks/bench_shimstack.py (kept in step by hand).
-
-BENCH_BASE = {"clamp_diameter_mm": 10.0, "seat_diameter_mm": 20.0,
-              "port_inner_diameter_mm": 12.0, "port_outer_diameter_mm": 18.0,
-              "young_modulus_GPa": 206.0, "poisson_ratio": 0.3}
-BENCH_STACKS = {
-    "tapered": dict(BENCH_BASE, shims=[{"od_mm": 22.0 - i, "thickness_mm": 0.2} for i in range(10)]),
-    "tapered+spring+stop": dict(BENCH_BASE, max_lift_mm=0.5,
-        spring={"rate_N_per_mm": 20.0, "preload_N": 40.0, "diameter_mm": 18.0},
-        shims=[{"od_mm": 22.0 - i, "thickness_mm": 0.2} for i in range(10)]),
-    "orifice+crossover+spring+stop": dict(BENCH_BASE, max_lift_mm=0.5,
-        spring={"rate_N_per_mm": 20.0, "preload_N": 40.0, "diameter_mm": 14.0},
-        shims=[{"od_mm": 22, "thickness_mm": 0.1, "bleed_area_mm2": 0.4},
-               {"od_mm": 22, "thickness_mm": 0.2, "count": 2},
-               {"od_mm": 21, "thickness_mm": 0.2}, {"od_mm": 20, "thickness_mm": 0.15},
-               {"od_mm": 13, "thickness_mm": 0.1}, {"od_mm": 19, "thickness_mm": 0.2},
-               {"od_mm": 17, "thickness_mm": 0.2}, {"od_mm": 15, "thickness_mm": 0.2},
-               {"od_mm": 12, "thickness_mm": 0.3}]),
-}
+# The benchmark stacks (benchmarks/bench_shimstack.py loads the same files).
+STACK_DIR = Path(__file__).resolve().parents[1] / "dampers" / "stacks"
+BENCH_STACKS = {"tapered": "tapered10.toml", "tapered+spring+stop": "tapered10_spring_stop.toml",
+                "orifice+crossover+spring+stop": "orifice_crossover_spring_stop10.toml"}
 
 
 def _bench_stack(name):
-    st = ss.parse_stack(BENCH_STACKS[name])
+    st = ss.load_stack_file(STACK_DIR / BENCH_STACKS[name])
     return st, ss._model(st)
 
 
