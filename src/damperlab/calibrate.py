@@ -89,6 +89,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -713,6 +714,9 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
         return resid.vector(F, space.values(u)[1])
 
     def jac(u, *_):
+        if progress:
+            print(f"  iteration: {ev.n_points} model evaluations, {ev.eval_time_s:.1f} s in the model",
+                  file=sys.stderr, flush=True)
         u = np.asarray(u, float)
         pts = [u]
         steps = []
@@ -767,7 +771,7 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
             start_log.append(entry)
             if progress:
                 print(f"start {s}: cost {sol.cost:.6g} after {sol.nfev} evaluations "
-                      f"({entry['wall_time_s']:.1f} s)", flush=True)
+                      f"({entry['wall_time_s']:.1f} s)", file=sys.stderr, flush=True)
             if best is None or sol.cost < best.cost:
                 best = sol
         u_best = best.x

@@ -214,7 +214,7 @@ def cmd_calibrate(args):
         params=params, overrides=args.set, columns=args.columns, sample_rate_hz=args.sample_rate_hz,
         cutoff_hz=args.cutoff_hz, settle_cycles=args.settle_cycles, radial_weight=args.radial_weight,
         fit_delay=not args.no_delay, starts=args.starts, seed=args.seed, scheduler=args.scheduler,
-        n_workers=args.workers, out_dir=args.out, report=not args.no_report, progress=False)
+        n_workers=args.workers, out_dir=args.out, report=not args.no_report, progress=True)
     out = res.to_dict()
     _eprint(f"{'value':12s} {'nominal':>9s} {'fitted':>10s} {'95% interval':>23s}  status")
     for k, v in res.parameters.items():
