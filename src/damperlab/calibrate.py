@@ -99,7 +99,7 @@ import numpy as np
 from . import metrics
 from .definition import SCHEMA, VALVE_SCHEMA, Definition
 from .errors import DamperlabError
-from .measured import Measurement, parse_columns, read_measurement, whole_cycles
+from .measured import Measurement, cycle_bounds, parse_columns, read_measurement
 
 __all__ = ["DEFAULT_PARAMS", "FIT_BOUNDS", "F_SCALE", "REL_WIDTH_FLAG", "CORR_FLAG", "FD_STEP",
            "Run", "prepare_run", "calibrate", "synthetic_runs", "fit_bounds", "CalibrationResult", "write_definition", "toml_dumps"]
@@ -191,36 +191,6 @@ class Run:
         return s
 
 
-def _cycle_bounds(x):
-    """Sample indices bounding the whole cycles of ``x``.
-
-    :func:`damperlab.measured.whole_cycles` finds the interior upward
-    mid-stroke crossings; a record that the reader trimmed to whole cycles
-    starts and ends *on* a crossing, which that function cannot see (it needs
-    a sample on each side).  The first and last sample are added as bounds
-    when they lie one period (+-10 %) from the nearest interior crossing and
-    the motion crosses mid-stroke upward there (first sample at or below mid,
-    the next above; last sample at or below mid and within 1.5 steps of it,
-    rising).
-    """
-    x = np.asarray(x, float)
-    cyc = [int(c) for c in whole_cycles(x)]
-    if not cyc:
-        return np.zeros(0, dtype=int)
-    mid = 0.5 * (x.max() + x.min())
-    period = float(np.median(np.diff(cyc))) if len(cyc) > 1 else None
-    if period is None:  # one interior crossing: use the distance to the nearer end
-        period = float(min(cyc[0], len(x) - 1 - cyc[0])) or 1.0
-    if cyc[0] > 0 and abs(cyc[0] - period) <= 0.1 * period and x[0] <= mid < x[1]:
-        cyc.insert(0, 0)
-    n1 = len(x) - 1
-    step = x[-1] - x[-2]
-    if (cyc[-1] < n1 and abs(n1 - cyc[-1] - period) <= 0.1 * period and step > 0
-            and 0 <= mid - x[-1] <= 1.5 * step):
-        cyc.append(n1)
-    return np.asarray(cyc, dtype=int)
-
-
 def prepare_run(meas, settle_cycles=1, overrides=None, name=None, columns=None, sample_rate_hz=None,
                 trim_s=None, cutoff_hz=30.0, centre=True) -> Run:
     """Turn a measurement (or a CSV path) into a :class:`Run`.
@@ -249,13 +219,13 @@ def prepare_run(meas, settle_cycles=1, overrides=None, name=None, columns=None, 
         cols = parse_columns(columns) if isinstance(columns, str) else columns
         meas = read_measurement(meas, columns=cols, sample_rate_hz=sample_rate_hz, trim_s=trim_s,
                                 cutoff_hz=cutoff_hz)
-    from .compare import model_input
+    from .compare import model_input, preroll
 
     settle_cycles = int(settle_cycles)
     if settle_cycles < 0:
         raise ValueError(f"settle_cycles must be >= 0, got {settle_cycles}")
     t, x, v, F = meas.t, model_input(meas, centre=centre), meas.v, meas.F
-    cyc = _cycle_bounds(x)
+    cyc = cycle_bounds(x)
     n_whole = max(len(cyc) - 1, 0)
     label = name or Path(meas.file).stem
     if n_whole < settle_cycles + 1:
@@ -263,14 +233,9 @@ def prepare_run(meas, settle_cycles=1, overrides=None, name=None, columns=None, 
             f"{meas.file}: run {label!r} has {n_whole} whole cycle(s) of displacement; "
             f"settle_cycles={settle_cycles} needs at least {settle_cycles + 1} (the settle cycles "
             f"plus one scored cycle). Record more cycles or lower settle_cycles.")
-    # pre-roll: the first whole cycle shifted back one period (as compare.drive)
-    i0, i1 = int(cyc[0]), int(cyc[1])
-    T = t[i1] - t[i0]
-    pre = slice(i0, i1)
-    tt = np.concatenate([t[pre] - T, t[i0:]])
-    xx = np.concatenate([x[pre], x[i0:]])
-    vv = np.concatenate([v[pre], v[i0:]])
-    n_pre = i1 - i0
+    # pre-roll: the first whole cycle shifted back one period (compare.preroll)
+    i0 = int(cyc[0])
+    tt, xx, vv, n_pre = preroll(t[i0:], x[i0:], v[i0:], cyc - i0)
     k0 = int(cyc[settle_cycles]) - i0
     scored = slice(n_pre + k0, len(tt))
     Fs = np.asarray(F[i0:], float)[k0:]

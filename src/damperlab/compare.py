@@ -16,7 +16,7 @@ import numpy as np
 
 from . import metrics
 from .fvc import FVC
-from .measured import Measurement, parse_columns, read_measurement, whole_cycles
+from .measured import Measurement, cycle_bounds, parse_columns, read_measurement
 
 
 def model_input(meas: Measurement, centre: bool = True):
@@ -25,15 +25,42 @@ def model_input(meas: Measurement, centre: bool = True):
     return meas.x - x_mid
 
 
-def drive(damper, meas: Measurement, preroll=True, rtol=None, atol_bar=None):
+def preroll(t, x, v, cyc):
+    """Prepend the first whole cycle, shifted back by one period.
+
+    For periodic input the copy joins the record continuously, so a model that
+    starts at rest reaches the periodic state before the first recorded sample.
+
+    Parameters
+    ----------
+    t, x, v : ndarray
+        The record (it starts on the crossing ``cyc[0] == 0``).
+    cyc : ndarray of int
+        Cycle bounds (:func:`damperlab.measured.cycle_bounds`).
+
+    Returns
+    -------
+    t, x, v : ndarray
+        With the pre-roll first.
+    n_pre : int
+        Number of pre-roll samples.
+    """
+    i0, i1 = int(cyc[0]), int(cyc[1])
+    T = t[i1] - t[i0]
+    pre = slice(i0, i1)
+    return (np.concatenate([t[pre] - T, t[i0:]]), np.concatenate([x[pre], x[i0:]]),
+            np.concatenate([v[pre], v[i0:]]), i1 - i0)
+
+
+def drive(damper, meas: Measurement, with_preroll=True, rtol=None, atol_bar=None):
     """Simulate ``damper`` with the measured displacement and velocity.
 
     Parameters
     ----------
     damper : damperlab.Damper
     meas : Measurement
-    preroll : bool
-        Run the first whole cycle once before the record (a copy shifted by one period).
+    with_preroll : bool
+        Run the first whole cycle once before the record (:func:`preroll`).
 
     Returns
     -------
@@ -44,17 +71,10 @@ def drive(damper, meas: Measurement, preroll=True, rtol=None, atol_bar=None):
     """
     t, x, v = meas.t, model_input(meas), meas.v
     n0 = 0
-    if preroll:
-        cyc = whole_cycles(x)
-        # one period P (in samples) from the crossings; the record's first P samples,
-        # shifted back by one period, join the record continuously for periodic input
-        if len(cyc) >= 2 and int(cyc[1] - cyc[0]) < len(t):
-            P = int(cyc[1] - cyc[0])
-            T = t[P] - t[0]
-            t = np.concatenate([t[:P] - T, t])
-            x = np.concatenate([x[:P], x])
-            v = np.concatenate([v[:P], v])
-            n0 = P
+    if with_preroll:
+        cyc = cycle_bounds(x)
+        if len(cyc) >= 2 and cyc[0] == 0:
+            t, x, v, n0 = preroll(t, x, v, cyc)
     res = damper.simulate(t, x, v, rtol=rtol, atol_bar=atol_bar, name=Path(meas.file).stem)
     return res.F[n0:], res
 

@@ -546,6 +546,36 @@ def whole_cycles(x, hysteresis=0.2):
     return cross[k[k >= 0]]
 
 
+def cycle_bounds(x):
+    """Sample indices bounding the whole cycles of ``x``.
+
+    :func:`whole_cycles` finds the interior upward
+    mid-stroke crossings; a record that the reader trimmed to whole cycles
+    starts and ends *on* a crossing, which that function cannot see (it needs
+    a sample on each side).  The first and last sample are added as bounds
+    when they lie one period (+-10 %) from the nearest interior crossing and
+    the motion crosses mid-stroke upward there (first sample at or below mid,
+    the next above; last sample at or below mid and within 1.5 steps of it,
+    rising).
+    """
+    x = np.asarray(x, float)
+    cyc = [int(c) for c in whole_cycles(x)]
+    if not cyc:
+        return np.zeros(0, dtype=int)
+    mid = 0.5 * (x.max() + x.min())
+    period = float(np.median(np.diff(cyc))) if len(cyc) > 1 else None
+    if period is None:  # one interior crossing: use the distance to the nearer end
+        period = float(min(cyc[0], len(x) - 1 - cyc[0])) or 1.0
+    if cyc[0] > 0 and abs(cyc[0] - period) <= 0.1 * period and x[0] <= mid < x[1]:
+        cyc.insert(0, 0)
+    n1 = len(x) - 1
+    step = x[-1] - x[-2]
+    if (cyc[-1] < n1 and abs(n1 - cyc[-1] - period) <= 0.1 * period and step > 0
+            and 0 <= mid - x[-1] <= 1.5 * step):
+        cyc.append(n1)
+    return np.asarray(cyc, dtype=int)
+
+
 def _loop_area(x, F):
     from .metrics import loop_area
 
