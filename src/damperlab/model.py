@@ -235,10 +235,6 @@ class Result:
             cols[f"flow_{n}_l_min"] = a * 6e4
         return pd.DataFrame(cols)
 
-    def columns(self) -> dict:
-        """The same columns as :meth:`to_pandas`, as a dict of arrays."""
-        return {k: np.asarray(v) for k, v in self.to_pandas().items()}
-
 
 class Damper:
     """A damper built from a definition file.
@@ -415,17 +411,18 @@ class Damper:
         return self.simulate(sig.t, sig.x, sig.v, getattr(sig, "a", None), name=sig.name, **kw)
 
     # ---- closed forms ---------------------------------------------------------
+    def rest_point(self, x0: float = 0.0):
+        """The core's outputs at rest at extension ``x0`` (m): the static equilibrium."""
+        P = self.compile()
+        return P.rhs(x0, 0.0, P.equilibrium(x0))[1]
+
     def gas_force(self, x0: float = 0.0) -> float:
         """Force at rest at extension ``x0`` (N): ``-(p_gas - p_atm) A_rod`` from the core's equilibrium."""
-        P = self.compile()
-        y = P.equilibrium(x0)
-        _, pt = P.rhs(x0, 0.0, y)
-        return pt.F
+        return self.rest_point(x0).F
 
     def static_pressure(self, x0: float = 0.0) -> float:
-        P = self.compile()
-        _, pt = P.rhs(x0, 0.0, P.equilibrium(x0))
-        return pt.p[2]
+        """Gas (reservoir) pressure at rest at extension ``x0`` (Pa, absolute)."""
+        return self.rest_point(x0).p[2]
 
     def quasi_static_force(self, v, x: float = 0.0) -> np.ndarray:
         """Force in the incompressible, quasi-static limit, from the valve laws alone.

@@ -343,8 +343,7 @@ class NativeDamper(_Coupling):
         self.x_min, self.x_max = g.x_min, g.x_max
 
     def static_force(self, x):
-        _, pt = self.P.rhs(x, 0.0, self.P.equilibrium(x))
-        return pt.F
+        return self.damper.gas_force(x)
 
     def start(self, t0, x0):
         from ._core import Solver
@@ -401,9 +400,8 @@ class FMUDamper(_Coupling):
         self._t = 0.0
 
     def static_force(self, x):
-        if self.P is not None:
-            _, pt = self.P.rhs(x, 0.0, self.P.equilibrium(x))
-            return pt.F
+        if self.damper is not None:
+            return self.damper.gas_force(x)
         raise RigError("FMU coupling needs the damper definition for the static equilibrium")
 
     def start(self, t0, x0):
