@@ -85,6 +85,11 @@ def test_override_unknown_key_is_an_error():
         Definition.load(A, ["gas.preload_bar=6.9"])
 
 
+def test_unknown_integrator(tmp_path):
+    with pytest.raises(DefinitionError, match=r"solver.method.*unknown integrator"):
+        Definition.load(A, ["solver.method='euler'"])
+
+
 def test_not_toml(tmp_path):
     p = write(tmp_path, "this is = = not toml")
     with pytest.raises(DefinitionError, match="not valid TOML"):

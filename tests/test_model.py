@@ -72,11 +72,9 @@ def test_at_rest_the_model_stays_at_rest(damper_b):
 def test_low_frequency_loop_collapses_to_quasi_static_curve(damper_b):
     # closed form: at 0.05 Hz the flows are fixed by the kinematics (incompressible limit);
     # the quasi-static curve inverts the valve laws. Compared away from the reversals, where
-    # the friction's presliding transition is not quasi-static. The force here is small
-    # (~115 N), so the integration error is held well below the 1 % bound with rtol 1e-5
-    # (at the default rtol 1e-3 it reaches about 2 % of this peak at one point).
-    r = run(damper_b, 45, 0.05, settle_cycles=1, cycles=1, samples_per_cycle=400, rtol=1e-5,
-            atol_bar=1e-3)
+    # the friction's presliding transition is not quasi-static. Default tolerances (the force
+    # here is small, ~115 N; measured 0.6 % of it at worst with RODAS4).
+    r = run(damper_b, 45, 0.05, settle_cycles=1, cycles=1, samples_per_cycle=400)
     v, x, F = r.v, r.x, r.F
     sel = np.abs(v) > 0.3 * np.abs(v).max()
     idx = np.flatnonzero(sel)[::8]
@@ -106,10 +104,12 @@ def test_output_sampling_does_not_change_the_answer(damper_b):
     assert np.sqrt(np.mean((a.F - Fb) ** 2)) < 0.005 * peak
 
 
-def test_independent_integrator_radau_30hz(damper_b):
+@pytest.mark.parametrize("method", ["rodas4", "ros23"])
+def test_independent_integrator_radau_30hz(damper_b, method):
     # independent solver: scipy Radau on the core's right-hand side and Jacobian at rtol 1e-9;
-    # the force history agrees within 0.5 % of the peak force (RMS over the last cycle)
-    d = damper_b
+    # the force history agrees within 0.5 % of the peak force (RMS over the last cycle), for
+    # both of the core's integrators
+    d = damper_b.with_overrides({"solver.method": method})
     P = d.compile()
     A, f = 8e-3, 30.0
     w = 2 * math.pi * f
@@ -138,7 +138,7 @@ def test_independent_integrator_radau_30hz(damper_b):
     last = sig.t >= sig.t[-1] - 1 / f
     peak = np.abs(F_ref[last]).max()
     rms = np.sqrt(np.mean((ours.F[last] - F_ref[last]) ** 2))
-    print(f"30 Hz / 8 mm: RMS difference to Radau {rms:.2f} N = {rms / peak:.2%} of peak")
+    print(f"30 Hz / 8 mm, {method}: RMS difference to Radau {rms:.2f} N = {rms / peak:.3%} of peak")
     assert rms < 0.005 * peak
 
 

@@ -1,7 +1,8 @@
 /*
  * solver.c: the stiff, adaptive, error-controlled integrator.
  *
- * Method: the L-stable Rosenbrock pair of order 2(3) of Shampine & Reichelt
+ * Methods: RODAS4 (default, see below) and the L-stable Rosenbrock pair of
+ * order 2(3) of Shampine & Reichelt
  * ("The MATLAB ODE suite", SIAM J. Sci. Comput. 18, 1997), with the exact
  * Jacobian from the model, the time derivative from the input polynomials,
  * and an embedded third-order error estimate:
@@ -26,6 +27,27 @@
 
 #define RB_D 0.29289321881345248  /* 1/(2+sqrt(2)) */
 #define RB_E32 7.4142135623730950 /* 6+sqrt(2) */
+
+/* RODAS4 (Hairer & Wanner, Solving ODEs II, 2nd ed., sect. IV.7): stiffly
+ * accurate, L-stable, order 4 with an embedded order-3 solution, in the form
+ *   (I - h g J) K_i = h g [f(t + a_i h, y + sum_j A_ij K_j) + sum_j C_ij/h K_j + h g_i f_t]
+ *   y1 = y + sum_j M_j K_j = Y_6 + K_6,   err = K_6,   g = 1/4. */
+#define R4_S 6
+static const double R4_G = 0.25;
+static const double R4_ALPHA[R4_S] = {0.0, 0.386, 0.210, 0.630, 1.0, 1.0};
+static const double R4_GAM[R4_S] = {0.25, -0.1043, 0.1035, -0.3620000000000023e-01, 0.0, 0.0};
+static const double R4_A[R4_S][R4_S] = {
+    {0}, {1.544},
+    {0.9466785280815826, 0.2557011698983284},
+    {3.314825187068521, 2.896124015972201, 0.9986419139977817},
+    {1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950},
+    {1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950, 1.0}};
+static const double R4_C[R4_S][R4_S] = {
+    {0}, {-5.6688},
+    {-2.430093356833875, -0.2063599157091915},
+    {-0.1073529058151375, -9.594562251023355, -20.47028614809616},
+    {7.496443313967647, -10.24680431464352, -33.99990352819905, 11.70890893206160},
+    {8.083246795921522, -7.981132988064893, -31.52159432874371, 16.31930543123136, -6.058818238834054}};
 
 /* LU factorisation with partial pivoting of the n x n row-major matrix A. */
 static int lu_factor(int n, double *A, int *piv) {
@@ -106,8 +128,8 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
   double F1[DL_MAX_STATES], F2[DL_MAX_STATES];
   const double *F0 = S->Fc, *J = S->Jc, *fx = S->fxc, *fv = S->fvc, *dpdm = S->dpdmc;
   double k1[DL_MAX_STATES], k2[DL_MAX_STATES], k3[DL_MAX_STATES];
-  double ys[DL_MAX_STATES], yn[DL_MAX_STATES];
-  int piv[DL_MAX_STATES];
+  double ys[DL_MAX_STATES], yn[DL_MAX_STATES], ev[DL_MAX_STATES], K[R4_S][DL_MAX_STATES], gam;
+  int piv[DL_MAX_STATES], rodas;
   double zscale, Aref = 0.0;
   long guard = 0;
   dl_point o2;
@@ -115,6 +137,7 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
   if (!S || !xc || !vc) return DL_ERR_ARG;
   if (!S->initialized) return DL_ERR_STATE;
   P = S->P; n = S->n; N = P->n_nodes;
+  rodas = P->s[DL_solver_method] >= 0.5;
   for (i = 0; i < 4; ++i)
     if (!isfinite(xc[i]) || !isfinite(vc[i])) return DL_ERR_INPUT;
   if (!isfinite(t1) || !isfinite(a)) return DL_ERR_INPUT;
@@ -147,25 +170,59 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
       S->cvalid = 1; S->cserial = P->serial; S->cx = x0; S->cv = v0;
     }
     for (i = 0; i < n; ++i) T[i] = fx[i] * xd + fv[i] * vd;
+    gam = rodas ? R4_G : RB_D;
     for (i = 0; i < n; ++i)
-      for (j = 0; j < n; ++j) W[i * n + j] = (i == j ? 1.0 : 0.0) - h * RB_D * J[i * n + j];
+      for (j = 0; j < n; ++j) W[i * n + j] = (i == j ? 1.0 : 0.0) - h * gam * J[i * n + j];
     if (lu_factor(n, W, piv)) { S->h = 0.25 * h; S->n_rejected++; continue; }
 
-    for (i = 0; i < n; ++i) k1[i] = F0[i] + h * RB_D * T[i];
-    lu_solve(n, W, piv, k1);
-    for (i = 0; i < n; ++i) ys[i] = S->y[i] + 0.5 * h * k1[i];
-    for (i = 0; i < N; ++i) if (!(ys[i] > 0.0)) bad = 1;
-    if (!bad) {
-      double th = tau + 0.5 * h;
-      rc = dl_model_eval(P, poly(xc, th), poly(vc, th), a, ys, F1, NULL, NULL, NULL, NULL, NULL);
-      S->n_rhs++;
-      if (rc) bad = 1;
-    }
-    if (!bad) {
-      for (i = 0; i < n; ++i) k2[i] = F1[i] - k1[i];
-      lu_solve(n, W, piv, k2);
-      for (i = 0; i < n; ++i) { k2[i] += k1[i]; yn[i] = S->y[i] + h * k2[i]; }
-      for (i = 0; i < N; ++i) if (!(yn[i] > 0.0)) bad = 1;
+    if (!rodas) {
+      for (i = 0; i < n; ++i) k1[i] = F0[i] + h * RB_D * T[i];
+      lu_solve(n, W, piv, k1);
+      for (i = 0; i < n; ++i) ys[i] = S->y[i] + 0.5 * h * k1[i];
+      for (i = 0; i < N; ++i) if (!(ys[i] > 0.0)) bad = 1;
+      if (!bad) {
+        double th = tau + 0.5 * h;
+        rc = dl_model_eval(P, poly(xc, th), poly(vc, th), a, ys, F1, NULL, NULL, NULL, NULL, NULL);
+        S->n_rhs++;
+        if (rc) bad = 1;
+      }
+      if (!bad) {
+        for (i = 0; i < n; ++i) k2[i] = F1[i] - k1[i];
+        lu_solve(n, W, piv, k2);
+        for (i = 0; i < n; ++i) { k2[i] += k1[i]; yn[i] = S->y[i] + h * k2[i]; }
+        for (i = 0; i < N; ++i) if (!(yn[i] > 0.0)) bad = 1;
+      }
+    } else {
+      /* RODAS4 stages; K[s] in state units */
+      int st, q;
+      double hg = h * R4_G;
+      for (i = 0; i < n; ++i) K[0][i] = F0[i] + h * R4_GAM[0] * T[i];
+      lu_solve(n, W, piv, K[0]);
+      for (i = 0; i < n; ++i) K[0][i] *= hg;
+      for (st = 1; st < R4_S && !bad; ++st) {
+        double th = tau + R4_ALPHA[st] * h;
+        for (i = 0; i < n; ++i) {
+          double acc = S->y[i];
+          for (q = 0; q < st; ++q) acc += R4_A[st][q] * K[q][i];
+          ys[i] = acc;
+        }
+        for (i = 0; i < N; ++i) if (!(ys[i] > 0.0)) bad = 1;
+        if (bad) break;
+        rc = dl_model_eval(P, poly(xc, th), poly(vc, th), a, ys, F1, NULL, NULL, NULL, NULL, NULL);
+        S->n_rhs++;
+        if (rc) { bad = 1; break; }
+        for (i = 0; i < n; ++i) {
+          double acc = F1[i] + h * R4_GAM[st] * T[i];
+          for (q = 0; q < st; ++q) acc += R4_C[st][q] / h * K[q][i];
+          K[st][i] = acc;
+        }
+        lu_solve(n, W, piv, K[st]);
+        for (i = 0; i < n; ++i) K[st][i] *= hg;
+      }
+      if (!bad) {
+        for (i = 0; i < n; ++i) yn[i] = ys[i] + K[R4_S - 1][i]; /* stiffly accurate: Y_6 + K_6 */
+        for (i = 0; i < N; ++i) if (!(yn[i] > 0.0)) bad = 1;
+      }
     }
     if (!bad) {
       double th = last ? (t1 - t0seg) : tau + h;
@@ -175,11 +232,16 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
       if (rc) bad = 1;
     }
     if (bad) { S->h = 0.25 * h; S->n_rejected++; continue; }
-    for (i = 0; i < n; ++i)
-      k3[i] = F2[i] - RB_E32 * (k2[i] - F1[i]) - 2.0 * (k1[i] - F0[i]) + h * RB_D * T[i];
-    lu_solve(n, W, piv, k3);
+    if (!rodas) {
+      for (i = 0; i < n; ++i)
+        k3[i] = F2[i] - RB_E32 * (k2[i] - F1[i]) - 2.0 * (k1[i] - F0[i]) + h * RB_D * T[i];
+      lu_solve(n, W, piv, k3);
+      for (i = 0; i < n; ++i) ev[i] = h / 6.0 * (k1[i] - 2.0 * k2[i] + k3[i]);
+    } else {
+      for (i = 0; i < n; ++i) ev[i] = K[R4_S - 1][i];
+    }
     for (i = 0; i < n; ++i) {
-      double e = h / 6.0 * (k1[i] - 2.0 * k2[i] + k3[i]), sc, r;
+      double e = ev[i], sc, r;
       if (i < N) {
         e *= dpdm[i];
         sc = S->atol_p + S->rtol * fmax(fabs(S->last.p[i]), fabs(o2.p[i]));
@@ -192,7 +254,7 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
     errn = sqrt(errn / n);
     if (!isfinite(errn)) { S->h = 0.25 * h; S->n_rejected++; continue; }
     {
-      double fac = (errn > 0.0) ? 0.9 * pow(errn, -1.0 / 3.0) : 5.0;
+      double fac = (errn > 0.0) ? 0.9 * pow(errn, rodas ? -0.25 : -1.0 / 3.0) : 5.0;
       if (errn <= 1.0) {
         double Pd0 = S->P_last; /* FSAL: the power at the previous accepted point */
         S->t = last ? t1 : t + h;

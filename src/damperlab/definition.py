@@ -89,6 +89,7 @@ SCHEMA = {
         "moving_mass_kg": ("kg", 0.0, 0.0, 100.0, "mass between the load cell and the moving end"),
     },
     "solver": {
+        "method": ("", "rodas4", None, None, "integrator: rodas4 (order 4, default) or ros23 (order 2(3))"),
         "rtol": ("", 1e-3, 1e-10, 0.1, "relative tolerance"),
         "atol_bar": ("bar", 0.01, 1e-9, 10.0, "absolute pressure tolerance"),
     },
@@ -101,6 +102,9 @@ VALVE_SCHEMA = {
     "discharge_coefficient": ("", 0.7, 0.05, 1.0, "orifice discharge coefficient Cd"),
     "description": ("", "", None, None, "free text"),
 }
+
+# Integrators of the core (the scalar solver_method).
+SOLVER_METHODS = {"ros23": 0, "rodas4": 1}
 
 # Thesis calibration names (table 2) -> dotted key paths.
 ALIASES = {
@@ -305,6 +309,9 @@ class Definition:
             if "stack" not in v:
                 raise self.error(f"valves.{name}.stack", None, "each valve needs a [stack] table")
         self._check_geometry()
+        if self.data["solver"]["method"] not in SOLVER_METHODS:
+            raise self.error("solver.method", self.data["solver"]["method"],
+                             f"unknown integrator; choose one of {sorted(SOLVER_METHODS)}")
         return self
 
     def _check_geometry(self):

@@ -16,7 +16,7 @@ import numpy as np
 
 from . import _core
 from . import shimstack
-from .definition import VALVES, Definition, resolve_path
+from .definition import SOLVER_METHODS, VALVES, Definition, resolve_path
 from .errors import DefinitionError
 
 P_ATM = 101325.0
@@ -333,6 +333,7 @@ class Damper:
         P.set("c_presliding", fr["presliding_damping_Ns_per_m"])
         P.set("c_viscous", fr["viscous_Ns_per_m"])
         P.set("m_moving", fr["moving_mass_kg"])
+        P.set("solver_method", SOLVER_METHODS[d["solver"]["method"]])
         P.set("x_min", g.x_min)
         P.set("x_max", g.x_max)
         nodes = {

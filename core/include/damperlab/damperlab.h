@@ -77,7 +77,8 @@ extern "C" {
   X(x_min, "m", -0.1, "end stop: shortest extension") \
   X(x_max, "m", 0.1, "end stop: longest extension") \
   X(p_cavitation, "Pa", 20000.0, "absolute pressure below which a chamber is flagged cavitating") \
-  X(re_transition, "1", 50.0, "Reynolds number of the laminar-turbulent orifice blend")
+  X(re_transition, "1", 50.0, "Reynolds number of the laminar-turbulent orifice blend") \
+  X(solver_method, "1", 1.0, "integrator: 1 RODAS4 (Hairer-Wanner, order 4), 0 Rosenbrock 2(3) (Shampine)")
 
 #define DL_SCALAR_ENUM(name, unit, def, desc) DL_##name,
 typedef enum { DL_SCALAR_LIST(DL_SCALAR_ENUM) DL_NSCALAR } dl_scalar;
