@@ -97,7 +97,7 @@ from pathlib import Path
 import numpy as np
 
 from . import metrics
-from .definition import SCHEMA, VALVE_SCHEMA, Definition
+from .definition import Definition, schema_entry
 from .errors import DamperlabError
 from .measured import Measurement, cycle_bounds, parse_columns, read_measurement
 
@@ -246,19 +246,10 @@ def prepare_run(meas, settle_cycles=1, overrides=None, name=None, columns=None, 
 # Parameters
 # --------------------------------------------------------------------------
 
-def _schema_entry(path):
-    parts = path.split(".")
-    if len(parts) == 2 and parts[0] in SCHEMA and parts[1] in SCHEMA[parts[0]]:
-        return SCHEMA[parts[0]][parts[1]]
-    if len(parts) == 3 and parts[0] == "valves" and parts[2] in VALVE_SCHEMA:
-        return VALVE_SCHEMA[parts[2]]
-    return None
-
-
 def fit_bounds(key: str, p0: float):
     """Fit range of a value (file units): :data:`FIT_BOUNDS` within the schema range."""
     path = Definition.resolve(key)
-    ent = _schema_entry(path)
+    ent = schema_entry(path)
     lo_s, hi_s = (ent[2], ent[3]) if ent else (None, None)
     leaf = path.split(".")[-1]
     if path in FIT_BOUNDS:

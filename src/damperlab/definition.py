@@ -31,6 +31,9 @@ VALVES = {
     "base_intake": (4, "reservoir", "compression", "base intake / check valve (O -> C)"),
 }
 
+# The mono-tube template: piston valves only; the gas sits behind a floating piston.
+VALVES_MONO = {k: VALVES[k] for k in ("piston_rebound", "piston_compression")}
+
 INF = float("inf")
 
 SCHEMA = {
@@ -94,6 +97,51 @@ SCHEMA = {
         "atol_bar": ("bar", 0.01, 1e-9, 10.0, "absolute pressure tolerance"),
     },
 }
+
+MONO_GEOMETRY = {
+    "bore_diameter_mm": ("mm", REQUIRED, 10.0, 100.0, "piston / tube bore"),
+    "rod_diameter_mm": ("mm", REQUIRED, 5.0, 60.0, "piston rod diameter"),
+    "stroke_mm": ("mm", REQUIRED, 10.0, 600.0, "usable stroke between the end stops; x = 0 at mid-stroke"),
+    "rebound_chamber_length_mm": ("mm", REQUIRED, 0.0, 1000.0, "piston to rod guide at mid-stroke"),
+    "compression_chamber_length_mm": ("mm", REQUIRED, 0.0, 1000.0, "piston to floating piston at mid-stroke"),
+    "gas_chamber_length_mm": ("mm", REQUIRED, 1.0, 1000.0, "floating piston to the tube end at mid-stroke"),
+    "dead_volume_rebound_cm3": ("cm3", 0.0, 0.0, 1000.0, "extra volume of the rebound chamber"),
+    "dead_volume_compression_cm3": ("cm3", 0.0, 0.0, 1000.0, "extra volume of the compression chamber"),
+    "dead_volume_gas_cm3": ("cm3", 0.0, 0.0, 1000.0, "extra gas volume (e.g. a piggyback reservoir)"),
+    "tube_wall_mm": ("mm", 2.0, 0.1, 20.0, "tube wall thickness (wall compliance)"),
+    "wall_young_modulus_GPa": ("GPa", 206.0, 1.0, 500.0, "tube material Young's modulus"),
+    "wall_poisson_ratio": ("", 0.3, 0.0, 0.5, "tube material Poisson ratio"),
+    "housing_length_mm": ("mm", 0.0, 0.0, 3000.0, "housing length, informational"),
+    "rod_length_mm": ("mm", 0.0, 0.0, 3000.0, "rod length to the first stop, informational"),
+}
+
+MONO_GAS = {k: v for k, v in SCHEMA["gas"].items() if k != "oil_level_rel"}
+
+# template -> (tables that differ from SCHEMA, valves)
+TEMPLATES = {
+    "twin_tube": ({}, VALVES),
+    "mono_tube": ({"geometry": MONO_GEOMETRY, "gas": MONO_GAS}, VALVES_MONO),
+}
+
+
+def template_schema(template: str):
+    """The table schemas and the valves of a network template."""
+    extra, valves = TEMPLATES[template]
+    return {**SCHEMA, **extra}, valves
+
+
+def schema_entry(path: str):
+    """``(unit, default, low, high, description)`` of a dotted key in any template, or None."""
+    parts = path.split(".")
+    if len(parts) == 3 and parts[0] == "valves":
+        return VALVE_SCHEMA.get(parts[2])
+    if len(parts) == 2:
+        for t in TEMPLATES:
+            sch, _ = template_schema(t)
+            if parts[0] in sch and parts[1] in sch[parts[0]]:
+                return sch[parts[0]][parts[1]]
+    return None
+
 
 VALVE_SCHEMA = {
     "area_gain": ("", 1.0, 1e-3, 100.0, "K_i: gain on the valve area (thesis 4.2)"),
@@ -255,12 +303,7 @@ class Definition:
             self.validate()
 
     def _known_leaf(self, path):
-        parts = path.split(".")
-        if len(parts) == 2 and parts[0] in SCHEMA:
-            return parts[1] in SCHEMA[parts[0]]
-        if len(parts) == 3 and parts[0] == "valves":
-            return parts[2] in VALVE_SCHEMA
-        return False
+        return schema_entry(path) is not None
 
     def apply(self, overrides, validate=True):
         """Apply overrides given as a dict or as ``KEY=VALUE`` strings."""
@@ -284,11 +327,16 @@ class Definition:
         d = self.data
         if not isinstance(d, dict):
             raise self.error("<root>", None, "a definition is a TOML table")
-        known = set(SCHEMA) | {"valves"}
+        template = d.get("damper", {}).get("template", "twin_tube") if isinstance(d.get("damper"), dict) \
+            else "twin_tube"
+        if template not in TEMPLATES:
+            raise self.error("damper.template", template, "unknown network template" + _suggest(template, TEMPLATES))
+        schemas, VALVES_T = template_schema(template)
+        known = set(schemas) | {"valves"}
         for table in d:
             if table not in known:
                 raise self.error(table, None, "unknown table" + _suggest(table, known))
-        for table, schema in SCHEMA.items():
+        for table, schema in schemas.items():
             section = d.setdefault(table, {})
             if not isinstance(section, dict):
                 raise self.error(table, section, "must be a table")
@@ -297,9 +345,10 @@ class Definition:
         if not isinstance(valves, dict):
             raise self.error("valves", valves, "the [valves.<name>] tables are missing")
         for name in valves:
-            if name not in VALVES:
-                raise self.error(f"valves.{name}", None, "unknown valve" + _suggest(name, VALVES))
-        for name in VALVES:
+            if name not in VALVES_T:
+                raise self.error(f"valves.{name}", None, f"unknown valve for the {template} template"
+                                 + _suggest(name, VALVES_T))
+        for name in VALVES_T:
             if name not in valves:
                 raise self.error(f"valves.{name}", None, "required valve is missing")
             v = valves[name]
@@ -308,7 +357,7 @@ class Definition:
             v.update(vs)
             if "stack" not in v:
                 raise self.error(f"valves.{name}.stack", None, "each valve needs a [stack] table")
-        self._check_geometry()
+        (self._check_geometry if template == "twin_tube" else self._check_mono_geometry)()
         if self.data["solver"]["method"] not in SOLVER_METHODS:
             raise self.error("solver.method", self.data["solver"]["method"],
                              f"unknown integrator; choose one of {sorted(SOLVER_METHODS)}")
@@ -348,6 +397,37 @@ class Definition:
         if self.data["oil"]["viscosity_100degC_cSt"] >= self.data["oil"]["viscosity_40degC_cSt"]:
             raise self.error("oil.viscosity_100degC_cSt", self.data["oil"]["viscosity_100degC_cSt"],
                              "viscosity must fall with temperature (below the 40 degC value)")
+
+    def _check_mono_geometry(self):
+        g = self.data["geometry"]
+        if g["rod_diameter_mm"] >= g["bore_diameter_mm"]:
+            raise self.error("geometry.rod_diameter_mm", g["rod_diameter_mm"],
+                             f"the rod must be thinner than the bore ({g['bore_diameter_mm']} mm)")
+        half = g["stroke_mm"] / 2
+        if g["rebound_chamber_length_mm"] + g["dead_volume_rebound_cm3"] * 1e3 / _annulus_mm2(g) <= half:
+            raise self.error("geometry.rebound_chamber_length_mm", g["rebound_chamber_length_mm"],
+                             f"the rebound chamber would reach zero or negative volume before full extension "
+                             f"(half stroke {half} mm)")
+        if g["compression_chamber_length_mm"] + g["dead_volume_compression_cm3"] * 1e3 / _bore_mm2(g) <= half:
+            raise self.error("geometry.compression_chamber_length_mm", g["compression_chamber_length_mm"],
+                             f"the piston would reach the floating piston before full compression "
+                             f"(half stroke {half} mm)")
+        # the floating piston moves by the rod volume / bore area over half a stroke
+        travel = half * (g["rod_diameter_mm"] / g["bore_diameter_mm"]) ** 2
+        gas_len = g["gas_chamber_length_mm"] + g["dead_volume_gas_cm3"] * 1e3 / _bore_mm2(g)
+        if gas_len <= travel:
+            raise self.error("geometry.gas_chamber_length_mm", g["gas_chamber_length_mm"],
+                             f"the floating piston travels {travel:.1f} mm over half a stroke: the gas chamber "
+                             "would be squeezed to nothing")
+
+    @property
+    def template(self) -> str:
+        return self.data["damper"]["template"]
+
+    @property
+    def valve_set(self) -> dict:
+        """The valves of this definition's template: name -> (number, from, to, description)."""
+        return TEMPLATES[self.template][1]
 
     @property
     def name(self) -> str:

@@ -16,7 +16,7 @@ import numpy as np
 
 from . import _core
 from . import shimstack
-from .definition import SOLVER_METHODS, VALVES, Definition, resolve_path
+from .definition import SOLVER_METHODS, Definition, resolve_path
 from .errors import DefinitionError
 
 P_ATM = 101325.0
@@ -29,10 +29,12 @@ def _kelvin(deg_c: float) -> float:
 
 @dataclass
 class Geometry:
-    """Areas (m2) and volumes (m3) of the twin-tube template, derived from the definition.
+    """Areas (m2) and volumes (m3) of a network template, derived from the definition.
 
     ``A_piston = pi D^2/4``, ``A_rod = pi d^2/4``, ``A_annulus = A_piston - A_rod``;
-    chamber volumes at mid-stroke are area times length plus dead volume.
+    chamber volumes at mid-stroke are area times length plus dead volume. In the
+    mono-tube the compression chamber holds oil and the gas behind the floating
+    piston (``V_compression0`` is both), and there is no reservoir.
     """
 
     A_piston: float
@@ -70,6 +72,33 @@ def twin_tube_geometry(d: Definition) -> Geometry:
     c_wall = D / (t * E) * (1.25 - g["wall_poisson_ratio"])
     half = g["stroke_mm"] * mm / 2
     return Geometry(Ap, Ar, Aa, Vr, Vc, Vo, (1 - s_rel) * Vo, -half, half, c_wall, D)
+
+
+def mono_tube_geometry(d: Definition) -> Geometry:
+    """Geometry of the mono-tube template (floating piston, gas below it).
+
+    The floating piston is massless and frictionless, so the oil below the main
+    piston and the gas share one pressure: one node of volume
+    ``A_p (L_C + L_G) + V_dead`` that grows by ``A_p x``, holding the gas volume
+    ``A_p L_G + V_dead,gas`` at mid-stroke.
+    """
+    g = d.data["geometry"]
+    mm, cm3 = 1e-3, 1e-6
+    D, dr = g["bore_diameter_mm"] * mm, g["rod_diameter_mm"] * mm
+    Ap = math.pi / 4 * D * D
+    Ar = math.pi / 4 * dr * dr
+    Aa = Ap - Ar
+    Vr = Aa * g["rebound_chamber_length_mm"] * mm + g["dead_volume_rebound_cm3"] * cm3
+    Vg = Ap * g["gas_chamber_length_mm"] * mm + g["dead_volume_gas_cm3"] * cm3
+    Vc = Ap * g["compression_chamber_length_mm"] * mm + g["dead_volume_compression_cm3"] * cm3 + Vg
+    t = g["tube_wall_mm"] * mm
+    E = g["wall_young_modulus_GPa"] * 1e9
+    c_wall = D / (t * E) * (1.25 - g["wall_poisson_ratio"])
+    half = g["stroke_mm"] * mm / 2
+    return Geometry(Ap, Ar, Aa, Vr, Vc, 0.0, Vg, -half, half, c_wall, D)
+
+
+GEOMETRY = {"twin_tube": twin_tube_geometry, "mono_tube": mono_tube_geometry}
 
 
 @dataclass
@@ -198,13 +227,14 @@ class Result:
         Integrator statistics and ``wall_time_s``.
     """
 
-    def __init__(self, t, x, v, arrays, stats, elem_names, name=""):
+    def __init__(self, t, x, v, arrays, stats, elem_names, name="", node_names=NODE_NAMES, gas_node=2):
         self.name = name
         self.t, self.x, self.v = t, x, v
         self.F = arrays["F"]
-        self.p_rebound = arrays["p"][:, 0]
-        self.p_compression = arrays["p"][:, 1]
-        self.p_reservoir = arrays["p"][:, 2]
+        self.pressure = {n: arrays["p"][:, i] for i, n in enumerate(node_names)}
+        self.p_rebound = self.pressure["rebound"]
+        self.p_compression = self.pressure["compression"]
+        self.p_reservoir = arrays["p"][:, gas_node]  # the gas pressure (mono-tube: the compression chamber)
         self.lift = {n: arrays["lift"][:, k] for k, n in enumerate(elem_names) if n != "leakage"}
         self.flow = {n: arrays["flow"][:, k] for k, n in enumerate(elem_names)}
         for key in ("V_gas", "z", "F_friction", "P_diss", "E_diss", "oil_mass", "cavitation"):
@@ -275,14 +305,23 @@ class Damper:
     # ---- design time --------------------------------------------------------
     @property
     def geometry(self) -> Geometry:
-        return twin_tube_geometry(self.definition)
+        return GEOMETRY[self.definition.template](self.definition)
+
+    @property
+    def node_names(self) -> tuple:
+        return NODE_NAMES if self.definition.template == "twin_tube" else NODE_NAMES[:2]
+
+    @property
+    def gas_node(self) -> int:
+        """Index of the node that holds the gas (twin-tube: reservoir; mono-tube: compression)."""
+        return 2 if self.definition.template == "twin_tube" else 1
 
     def valves(self) -> list[ValveTable]:
         """Solve each valve's shim stack into its lift table."""
         if self._valves is not None:
             return self._valves
         out = []
-        for name, (num, frm, to, _desc) in VALVES.items():
+        for name, (num, frm, to, _desc) in self.definition.valve_set.items():
             vdef = self.definition.data["valves"][name]
             key = f"valves.{name}.stack"
             try:
@@ -336,12 +375,18 @@ class Damper:
         P.set("solver_method", SOLVER_METHODS[d["solver"]["method"]])
         P.set("x_min", g.x_min)
         P.set("x_max", g.x_max)
-        nodes = {
-            "rebound": P.add_node(g.V_rebound0, -g.A_annulus, g.c_wall),
-            "compression": P.add_node(g.V_compression0, g.A_piston, g.c_wall),
-            "reservoir": P.add_node(g.V_reservoir, 0.0, 0.0, True, g.V_gas0,
-                                    gas["preload_bar_gauge"] * 1e5 + P_ATM),
-        }
+        p_gas0 = gas["preload_bar_gauge"] * 1e5 + P_ATM
+        if self.definition.template == "twin_tube":
+            nodes = {
+                "rebound": P.add_node(g.V_rebound0, -g.A_annulus, g.c_wall),
+                "compression": P.add_node(g.V_compression0, g.A_piston, g.c_wall),
+                "reservoir": P.add_node(g.V_reservoir, 0.0, 0.0, True, g.V_gas0, p_gas0),
+            }
+        else:  # mono_tube: the compression chamber holds the gas behind the floating piston
+            nodes = {
+                "rebound": P.add_node(g.V_rebound0, -g.A_annulus, g.c_wall),
+                "compression": P.add_node(g.V_compression0, g.A_piston, 0.0, True, g.V_gas0, p_gas0),
+            }
         names, enodes = [], []
         for vt in self.valves():
             P.add_valve(nodes[vt.frm], nodes[vt.to], vt.Cd, vt.bleed_area_m2, vt.seat_diameter_m,
@@ -405,7 +450,8 @@ class Damper:
             k = stats["failed_index"]
             raise _core.CoreError(stats["rc"], f"{self.name}: simulation failed at sample {k} "
                                                f"(t = {t[max(k, 0)]:.6g} s)")
-        return Result(t, x, v, arrays, stats, self.element_names, name=name)
+        return Result(t, x, v, arrays, stats, self.element_names, name=name, node_names=self.node_names,
+                      gas_node=self.gas_node)
 
     def simulate_signal(self, sig, **kw) -> Result:
         """Simulate a :class:`damperlab.signals.Signal`."""
@@ -422,8 +468,8 @@ class Damper:
         return self.rest_point(x0).F
 
     def static_pressure(self, x0: float = 0.0) -> float:
-        """Gas (reservoir) pressure at rest at extension ``x0`` (Pa, absolute)."""
-        return self.rest_point(x0).p[2]
+        """Gas pressure at rest at extension ``x0`` (Pa, absolute)."""
+        return self.rest_point(x0).p[self.gas_node]
 
     def quasi_static_force(self, v, x: float = 0.0) -> np.ndarray:
         """Force in the incompressible, quasi-static limit, from the valve laws alone.
@@ -454,6 +500,7 @@ class Damper:
         P = self.compile()
         g = self.geometry
         R, C_, O = 0, 1, 2
+        mono = self.definition.template == "mono_tube"
         p_gas = self.static_pressure(x)
         lo = P.get("p_vap") * (1 + 1e-6) + 1.0
 
@@ -479,10 +526,11 @@ class Damper:
         Fc, kz = P.get("F_coulomb"), P.get("k_presliding")
         out = []
         for vi in np.atleast_1d(np.asarray(v, float)):
-            p_c = solve(lambda pc: net(O, C_, p_gas, pc, vi) - g.A_rod * vi, increasing=False)
+            # mono-tube: the compression chamber is at the gas pressure; twin-tube: the base valves
+            p_c = p_gas if mono else solve(lambda pc: net(O, C_, p_gas, pc, vi) - g.A_rod * vi, increasing=False)
             p_r = solve(lambda pr: net(R, C_, pr, p_c, vi) - g.A_annulus * vi, increasing=True)
-            y = np.array([P.node_mass(R, p_r, x), P.node_mass(C_, p_c, x), P.node_mass(O, p_gas, x),
-                          (np.sign(vi) * Fc / kz) if (Fc > 0 and kz > 0) else 0.0])
+            masses = [P.node_mass(R, p_r, x), P.node_mass(C_, p_c, x)] + ([] if mono else [P.node_mass(O, p_gas, x)])
+            y = np.array(masses + [(np.sign(vi) * Fc / kz) if (Fc > 0 and kz > 0) else 0.0])
             _, pt = P.rhs(x, vi, y)
             out.append(pt.F)
         return np.asarray(out)
