@@ -215,7 +215,8 @@ static int point_value(dlf *F, const dl_point *o, const double *ydot, unsigned v
   else if (vr == VR_FFRIC) *v = o->F_friction;
   else if (vr == VR_Z) *v = o->z;
   else if (vr == VR_PMIN) *v = o->p_min;
-  else if (vr >= VR_DER0 && vr < VR_DER0 + (unsigned)(P->n_nodes + 1)) *v = ydot[vr - VR_DER0];
+  else if (vr == VR_TOIL) *v = o->T;
+  else if (vr >= VR_DER0 && vr < VR_DER0 + (unsigned)dl_state_count(P)) *v = ydot[vr - VR_DER0];
   else return -1;
   return 0;
 }
@@ -247,7 +248,7 @@ int dlf_get_real(dlf *F, const unsigned *vr, size_t n, double *value) {
     else if (r == VR_ATOL) value[k] = d->atol_p;
     else if ((pn = param_name(r, buf, sizeof buf)) != NULL) {
       if (dl_access_get(&d->P, pn, &value[k])) return err(F, "getReal: no parameter %s in this damper", pn);
-    } else if (r >= VR_STATE0 && r < VR_STATE0 + (unsigned)(d->P.n_nodes + 1)) {
+    } else if (r >= VR_STATE0 && r < VR_STATE0 + (unsigned)dl_state_count(&d->P)) {
       int i = (int)(r - VR_STATE0);
       const double *y;
       if (d->mode == DLF_INSTANTIATED || d->mode == DLF_INIT) {
@@ -373,7 +374,7 @@ int dlf_get_output_derivatives(dlf *F, const unsigned *vr, size_t n, const int *
   if (dlf_mode_check(F, "getRealOutputDerivatives", DLF_M(DLF_STEP) | DLF_M(DLF_TERMINATED))) return DLF_ERROR;
   if (ensure_outputs(F)) return DLF_ERROR;
   d = &F->d;
-  ns = d->P.n_nodes + 1;
+  ns = dl_state_count(&d->P);
   for (i = 0; i < ns; ++i) {
     yp[i] = d->S.y[i] + eps * d->ydot[i];
     ym[i] = d->S.y[i] - eps * d->ydot[i];
@@ -484,7 +485,7 @@ int dlf_do_step(dlf *F, double t, double h) {
 }
 
 /* ---- model exchange ---- */
-int dlf_n_states(const dlf *F) { return F ? F->d.P.n_nodes + 1 : 0; }
+int dlf_n_states(const dlf *F) { return F ? dl_state_count(&F->d.P) : 0; }
 
 int dlf_set_time(dlf *F, double t) {
   if (dlf_mode_check(F, "setTime", DLF_M(DLF_INIT) | DLF_M(DLF_EVENT) | DLF_M(DLF_CONT))) return DLF_ERROR;
@@ -498,7 +499,8 @@ int dlf_set_states(dlf *F, const double *x, size_t n) {
   int N;
   if (dlf_mode_check(F, "setContinuousStates", DLF_M(DLF_EVENT) | DLF_M(DLF_CONT))) return DLF_ERROR;
   N = F->d.P.n_nodes;
-  if (!x || n != (size_t)(N + 1)) return err(F, "setContinuousStates: expected %d states", N + 1);
+  if (!x || n != (size_t)dl_state_count(&F->d.P))
+    return err(F, "setContinuousStates: expected %d states", dl_state_count(&F->d.P));
   for (i = 0; i < n; ++i) if (!isfinite(x[i])) return err(F, "setContinuousStates: state %d is not finite", (int)i);
   for (i = 0; i < n; ++i) F->d.y[i] = ((int)i < N ? F->d.mref[i] : 0.0) + x[i];
   F->d.out_valid = 0;
@@ -510,7 +512,8 @@ int dlf_get_states(dlf *F, double *x, size_t n) {
   int N;
   if (dlf_mode_check(F, "getContinuousStates", DLF_M(DLF_INIT) | DLF_M(DLF_EVENT) | DLF_M(DLF_CONT) | DLF_M(DLF_TERMINATED))) return DLF_ERROR;
   N = F->d.P.n_nodes;
-  if (!x || n != (size_t)(N + 1)) return err(F, "getContinuousStates: expected %d states", N + 1);
+  if (!x || n != (size_t)dl_state_count(&F->d.P))
+    return err(F, "getContinuousStates: expected %d states", dl_state_count(&F->d.P));
   if (F->d.mode == DLF_INIT && ensure_outputs(F)) return DLF_ERROR;
   for (i = 0; i < n; ++i) x[i] = F->d.y[i] - ((int)i < N ? F->d.mref[i] : 0.0);
   return DLF_OK;
@@ -518,14 +521,16 @@ int dlf_get_states(dlf *F, double *x, size_t n) {
 
 int dlf_get_derivatives(dlf *F, double *dx, size_t n) {
   if (dlf_mode_check(F, "getDerivatives", DLF_M(DLF_INIT) | DLF_M(DLF_EVENT) | DLF_M(DLF_CONT) | DLF_M(DLF_TERMINATED))) return DLF_ERROR;
-  if (!dx || n != (size_t)(F->d.P.n_nodes + 1)) return err(F, "getDerivatives: expected %d states", F->d.P.n_nodes + 1);
+  if (!dx || n != (size_t)dl_state_count(&F->d.P))
+    return err(F, "getDerivatives: expected %d states", dl_state_count(&F->d.P));
   if (ensure_outputs(F)) return DLF_ERROR;
   memcpy(dx, F->d.ydot, n * sizeof(double));
   return DLF_OK;
 }
 
 /* Nominal state sizes: the oil mass that changes a node's pressure by 1 bar
- * (m dp / beta), and the presliding deflection F_c / k of the friction. */
+ * (m dp / beta), the presliding deflection F_c / k of the friction, and 1 K
+ * for the oil temperature of the self-heating model. */
 int dlf_get_nominals(dlf *F, double *x, size_t n) {
   const dl_params *P;
   size_t i;
@@ -534,12 +539,14 @@ int dlf_get_nominals(dlf *F, double *x, size_t n) {
   if (finalize(F)) return DLF_ERROR;
   P = &F->d.P;
   N = P->n_nodes;
-  if (!x || n != (size_t)(N + 1)) return err(F, "getNominalsOfContinuousStates: expected %d states", N + 1);
+  if (!x || n != (size_t)dl_state_count(P))
+    return err(F, "getNominalsOfContinuousStates: expected %d states", dl_state_count(P));
   for (i = 0; i < (size_t)N; ++i) {
     double nom = P->m_ref[i] * 1e5 / P->beta;
     x[i] = nom > 0 ? nom : 1e-6;
   }
   x[N] = (P->s[DL_F_coulomb] > 0 && P->s[DL_k_presliding] > 0) ? P->s[DL_F_coulomb] / P->s[DL_k_presliding] : 1e-4;
+  if (P->thermal) x[N + 1] = 1.0; /* oil temperature, K */
   return DLF_OK;
 }
 
@@ -561,7 +568,7 @@ int dlf_directional(dlf *F, const unsigned *unknown, size_t nu, const unsigned *
   if (dlf_mode_check(F, "getDirectionalDerivative", DLF_M(DLF_INIT) | DLF_M(DLF_STEP) | DLF_M(DLF_EVENT) | DLF_M(DLF_CONT))) return DLF_ERROR;
   if (ensure_outputs(F)) return DLF_ERROR;
   d = &F->d;
-  n = d->P.n_nodes + 1;
+  n = dl_state_count(&d->P);
   memcpy(y, (d->mode == DLF_INIT) ? d->y : cur_y(F), sizeof y);
   for (k = 0; k < nk; ++k) {
     unsigned r = known[k];

@@ -44,6 +44,7 @@ enum { DLF_INSTANTIATED = 1, DLF_INIT, DLF_STEP, DLF_EVENT, DLF_CONT, DLF_TERMIN
 #define VR_FFRIC 32
 #define VR_Z 33
 #define VR_PMIN 34
+#define VR_TOIL 35
 #define VR_FLOW0 40
 #define VR_CAV 50
 #define VR_SCALAR0 100

@@ -20,24 +20,24 @@
  * liquid part (1/rho0)(1 - (p - p_atm)/beta), entrained gas isothermal and
  * referenced to p_vap so that v -> infinity as p -> p_vap: the pressure can
  * never fall below the vapour pressure (gas release / cavitation). */
-double dl_spec_volume(const dl_params *P, double p) {
-  return P->va - P->vb * p + P->vc / (p - P->s[DL_p_vap]);
+double dl_spec_volume(const dl_params *P, const dl_oil *o, double p) {
+  return o->va - o->vb * p + o->vc / (p - P->s[DL_p_vap]);
 }
 
 /* dv/dp = -vb - vc / (p - p_vap)^2 */
-double dl_spec_volume_dp(const dl_params *P, double p) {
+double dl_spec_volume_dp(const dl_params *P, const dl_oil *o, double p) {
   double q = p - P->s[DL_p_vap];
-  return -P->vb - P->vc / (q * q);
+  return -o->vb - o->vc / (q * q);
 }
 
 /* Pressure potential (J/kg), G(p) = integral of v dp from p_atm to p:
  *   G = va (p - pa) - vb/2 (p^2 - pa^2) + vc ln((p - pv)/(pa - pv)).
  * The power dissipated by a mass flow mdot from node i to node j is
  * mdot (G(p_i) - G(p_j)) (docs/theory.md, energy balance). */
-double dl_potential(const dl_params *P, double p) {
+double dl_potential(const dl_params *P, const dl_oil *o, double p) {
   double pa = P->s[DL_p_atm], pv = P->s[DL_p_vap];
-  return P->va * (p - pa) - 0.5 * P->vb * (p * p - pa * pa) +
-         P->vc * log((p - pv) / (pa - pv));
+  return o->va * (p - pa) - 0.5 * o->vb * (p * p - pa * pa) +
+         o->vc * log((p - pv) / (pa - pv));
 }
 
 /* Pressure of a liquid node from its oil mass m and geometric volume Vg,
@@ -46,13 +46,13 @@ double dl_potential(const dl_params *P, double p) {
  *   B = vb + Vw/m,  S = va - vb pv - Vg/m + (Vw/m)(pa - pv),
  * whose positive root is taken in the cancellation-free form.
  * Returns p; *dp_dm and *dp_dV are the partial derivatives. */
-static double liquid_pressure(const dl_params *P, double m, double Vg, double Vw,
+static double liquid_pressure(const dl_params *P, const dl_oil *o, double m, double Vg, double Vw,
                               double *dp_dm, double *dp_dV) {
   double pa = P->s[DL_p_atm], pv = P->s[DL_p_vap];
   double im = 1.0 / m, w = Vg * im, u = Vw * im;
-  double B = P->vb + u;
-  double S = P->va - P->vb * pv - w + u * (pa - pv);
-  double c = P->vc;
+  double B = o->vb + u;
+  double S = o->va - o->vb * pv - w + u * (pa - pv);
+  double c = o->vc;
   double disc = sqrt(S * S + 4.0 * B * c);
   double q = (S >= 0.0) ? (S + disc) / (2.0 * B) : (2.0 * c) / (disc - S);
   double p = pv + q;
@@ -74,23 +74,23 @@ static double gas_volume(double C, double p, double n) {
  * stops when the update is below 1e-8 p: the error after that update is of
  * order (1e-8)^2, far below round-off.  The derivatives use the last
  * iterate's slope (relative error 1e-8, ample for the Jacobian). */
-static double gas_pressure(const dl_params *P, int node, double m, double V,
+static double gas_pressure(const dl_params *P, const dl_oil *o, int node, double m, double V,
                            double *dp_dm, double *dp_dV, double *Vgas) {
-  double C = P->gas_C[node], n = P->s[DL_gas_n], pv = P->s[DL_p_vap];
+  double C = P->gas_C[node] * o->gas_scale, n = P->s[DL_gas_n], pv = P->s[DL_p_vap];
   double inv_n = 1.0 / n;
   /* start: oil at the specific volume of the fill pressure */
-  double vg0 = V - m * dl_spec_volume(P, P->nodes[node].gas_p0);
+  double vg0 = V - m * dl_spec_volume(P, o, P->nodes[node].gas_p0);
   double vstart = (vg0 > 1e-3 * V) ? vg0 : 1e-3 * V;
   double p = (n == 1.0) ? C / vstart : C / pow(vstart, n);
-  double hp = -1.0, vs = P->va;
+  double hp = -1.0, vs = o->va;
   int it;
   for (it = 0; it < 60; ++it) {
     double iq = 1.0 / (p - pv), ip = 1.0 / p;
     double vgas = (n == 1.0) ? C * ip : pow(C * ip, inv_n);
     double h, dp, pn;
-    vs = P->va - P->vb * p + P->vc * iq;
+    vs = o->va - o->vb * p + o->vc * iq;
     h = m * vs + vgas - V;
-    hp = -m * (P->vb + P->vc * iq * iq) - inv_n * vgas * ip;
+    hp = -m * (o->vb + o->vc * iq * iq) - inv_n * vgas * ip;
     dp = -h / hp;
     pn = p + dp;
     if (pn <= pv) pn = 0.5 * (p + pv);
@@ -104,14 +104,14 @@ static double gas_pressure(const dl_params *P, int node, double m, double V,
 }
 
 /* Node pressure from (m, x); gas volume of the node in *Vgas. */
-double dl_node_pressure(const dl_params *P, int i, double m, double x,
+double dl_node_pressure(const dl_params *P, const dl_oil *o, int i, double m, double x,
                         double *dp_dm, double *dp_dx, double *Vgas) {
   const dl_node *nd = &P->nodes[i];
   double V = nd->V0 + nd->dVdx * x, dpdV = 0.0, p;
   if (nd->has_gas) {
-    p = gas_pressure(P, i, m, V, dp_dm, &dpdV, Vgas);
+    p = gas_pressure(P, o, i, m, V, dp_dm, &dpdV, Vgas);
   } else {
-    p = liquid_pressure(P, m, V, nd->V0 * nd->c_wall, dp_dm, &dpdV);
+    p = liquid_pressure(P, o, m, V, nd->V0 * nd->c_wall, dp_dm, &dpdV);
     if (Vgas) *Vgas = 0.0;
   }
   if (dp_dx) *dp_dx = dpdV * nd->dVdx;
@@ -185,24 +185,25 @@ static double valve_area(const dl_elem *e, double dp, double *dA, double *lift) 
  *  gap (thesis eq. 5): Q = pi D (b^3 dp / (12 mu l) + wall_sign v b / 2),
  *       mdot = rb Q, and the shear force on the piston
  *       F_gap = pi D (-wall_sign dp b / 2 + mu l v / b). */
-double dl_elem_flow(const dl_params *P, const dl_elem *e, double dp, double rb, double v,
+double dl_elem_flow(const dl_params *P, const dl_oil *o, const dl_elem *e, double dp, double rb, double v,
                     double *dm_ddp, double *dm_drho, double *dm_dv, double *lift,
                     double *F_gap) {
   double mdot;
+  (void)P;
   *dm_dv = 0.0; *lift = 0.0; *F_gap = 0.0;
   if (e->kind == DL_ELEM_VALVE) {
     double dA, ds;
     double A = valve_area(e, dp, &dA, lift);
-    double s = signed_sqrt(dp, e->dp_tr, &ds);
+    double s = signed_sqrt(dp, e->dp_tr * o->dp_scale, &ds);
     double sr = sqrt(2.0 * rb);
     mdot = e->Cd * A * sr * s;
     *dm_ddp = e->Cd * sr * (dA * s + A * ds);
     *dm_drho = (sr > 0.0) ? e->Cd * A * s / sr : 0.0;
   } else {
-    double cp = M_PI * e->D * e->b * e->b * e->b / (12.0 * P->mu * e->l);
+    double cp = M_PI * e->D * e->b * e->b * e->b / (12.0 * o->mu * e->l);
     double cv = M_PI * e->D * e->wall_sign * e->b * 0.5;
     double Q = cp * dp + cv * v;
-    *F_gap = M_PI * e->D * (-e->wall_sign * dp * e->b * 0.5 + P->mu * e->l * v / e->b);
+    *F_gap = M_PI * e->D * (-e->wall_sign * dp * e->b * 0.5 + o->mu * e->l * v / e->b);
     mdot = rb * Q;
     *dm_ddp = rb * cp;
     *dm_drho = Q;
@@ -221,8 +222,8 @@ int dl_element_flow(const dl_params *P, int k, double p_from, double p_to, doubl
   double dmp, dmr, dmv, l, Fg, rb, m;
   if (!P || !P->finalized || k < 0 || k >= P->n_elems || !Q) return DL_ERR_ARG;
   if (!(p_from > P->s[DL_p_vap] && p_to > P->s[DL_p_vap])) return DL_ERR_INPUT;
-  rb = 0.5 * (1.0 / dl_spec_volume(P, p_from) + 1.0 / dl_spec_volume(P, p_to));
-  m = dl_elem_flow(P, &P->elems[k], p_from - p_to, rb, v, &dmp, &dmr, &dmv, &l, &Fg);
+  rb = 0.5 * (1.0 / dl_spec_volume(P, &P->oil, p_from) + 1.0 / dl_spec_volume(P, &P->oil, p_to));
+  m = dl_elem_flow(P, &P->oil, &P->elems[k], p_from - p_to, rb, v, &dmp, &dmr, &dmv, &l, &Fg);
   *Q = m / rb;
   if (lift) *lift = l;
   return DL_SUCCESS;
@@ -234,11 +235,14 @@ int dl_element_flow(const dl_params *P, int k, double p_from, double p_to, doubl
 int dl_model_eval(const dl_params *P, double x, double v, double a, const double *y,
                   double *ydot, dl_point *out, double *J, double *fx, double *fv,
                   double *dpdm_out) {
-  const int N = P->n_nodes, n = N + 1;
+  const int N = P->n_nodes, n = dl_state_count(P);
   double p[DL_MAX_NODES], dpdm[DL_MAX_NODES], dpdx[DL_MAX_NODES], rho[DL_MAX_NODES],
       drho[DL_MAX_NODES], G[DL_MAX_NODES];
   double pa = P->s[DL_p_atm];
   double F = 0.0, Pd = 0.0, Vgas_tot = 0.0, mass = 0.0, pmin = 1e300;
+  double T = P->s[DL_T_oil];
+  dl_oil oT;
+  const dl_oil *o = &P->oil;
   int i, k;
 
   if (!(isfinite(x) && isfinite(v) && isfinite(a))) return DL_ERR_INPUT;
@@ -249,21 +253,28 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
   if (J) memset(J, 0, sizeof(double) * n * n);
   if (fx) memset(fx, 0, sizeof(double) * n);
   if (fv) memset(fv, 0, sizeof(double) * n);
+  if (P->thermal) {
+    /* self-heating: the oil properties follow the temperature state */
+    T = y[N + 1];
+    if (!(T > 150.0 && T < 600.0)) return DL_ERR_INPUT;
+    dl_oil_at(P, T, &oT);
+    o = &oT;
+  }
 
   for (i = 0; i < N; ++i) {
     double vg;
     if (y[i] <= 0.0) return DL_ERR_INPUT;
-    p[i] = dl_node_pressure(P, i, y[i], x, &dpdm[i], &dpdx[i], &vg);
+    p[i] = dl_node_pressure(P, o, i, y[i], x, &dpdm[i], &dpdx[i], &vg);
     if (!isfinite(p[i])) return DL_ERR_INPUT;
     if (dpdm_out) dpdm_out[i] = dpdm[i];
     {
       /* rho = 1/v(p), drho/dp = -v'(p) rho^2, with one division for 1/(p - p_vap) */
       double iq = 1.0 / (p[i] - P->s[DL_p_vap]);
-      double vs = P->va - P->vb * p[i] + P->vc * iq;
+      double vs = o->va - o->vb * p[i] + o->vc * iq;
       rho[i] = 1.0 / vs;
-      drho[i] = (P->vb + P->vc * iq * iq) * rho[i] * rho[i];
+      drho[i] = (o->vb + o->vc * iq * iq) * rho[i] * rho[i];
     }
-    G[i] = out ? dl_potential(P, p[i]) : 0.0; /* only the dissipated power needs it */
+    G[i] = (out || P->thermal) ? dl_potential(P, o, p[i]) : 0.0; /* only the dissipated power needs it */
     Vgas_tot += vg;
     mass += y[i];
     if (p[i] < pmin) pmin = p[i];
@@ -276,7 +287,7 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
     int fi = e->from, ti = e->to;
     double mdot, dm_ddp, dm_drho, dm_dv, lift, Fg;
     double rb = 0.5 * (rho[fi] + rho[ti]);
-    mdot = dl_elem_flow(P, e, p[fi] - p[ti], rb, v, &dm_ddp, &dm_drho, &dm_dv, &lift, &Fg);
+    mdot = dl_elem_flow(P, o, e, p[fi] - p[ti], rb, v, &dm_ddp, &dm_drho, &dm_dv, &lift, &Fg);
     F += Fg;
     Pd += mdot * (G[fi] - G[ti]) + Fg * v;
     ydot[fi] -= mdot;
@@ -335,6 +346,16 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
   /* inertia of the moving parts seen by the load cell */
   F += P->s[DL_m_moving] * a;
 
+  /* lumped self-heating: C dT/dt = P_diss - hA (T - T_ambient).  Its Jacobian
+   * row keeps only the cooling term: the heating couples to the fast states
+   * weakly and slowly (time constant C/hA of minutes), which the Rosenbrock
+   * error control absorbs. */
+  if (P->thermal) {
+    double C = P->s[DL_C_thermal], hA = P->s[DL_hA_thermal];
+    ydot[N + 1] = (Pd - hA * (T - P->s[DL_T_ambient])) / C;
+    if (J) J[(N + 1) * n + N + 1] = -hA / C;
+  }
+
   if (out) {
     out->F = F;
     for (i = 0; i < DL_MAX_NODES; ++i) out->p[i] = (i < N) ? p[i] : 0.0;
@@ -344,12 +365,15 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
     out->oil_mass = mass;
     out->p_min = pmin;
     out->cavitation = pmin < P->s[DL_p_cavitation];
+    out->T = T;
   }
   if (!isfinite(F)) return DL_ERR_INPUT;
   return DL_SUCCESS;
 }
 
-int dl_state_count(const dl_params *P) { return P ? P->n_nodes + 1 : 0; }
+/* States: node masses, the friction state, and the oil temperature when the
+ * self-heating model is on. */
+int dl_state_count(const dl_params *P) { return P ? P->n_nodes + 1 + (P->thermal ? 1 : 0) : 0; }
 
 int dl_model_rhs(const dl_params *P, double x, double v, double a, const double *y,
                  double *ydot, dl_point *out) {
@@ -391,15 +415,16 @@ int dl_model_equilibrium(const dl_params *P, double x0, double *y) {
     for (i = 0; i < P->n_nodes; ++i) y[i] *= P->m_total / tot;
   }
   y[P->n_nodes] = 0.0;
+  if (P->thermal) y[P->n_nodes + 1] = P->s[DL_T_oil];
   return DL_SUCCESS;
 }
 
-/* Oil mass a node holds at pressure p and extension x:
+/* Oil mass a node holds at pressure p and extension x (at the run temperature T_oil):
  *   liquid node: (Vg + Vw (p - pa)) / v(p);  gas node: (V - (C/p)^(1/n)) / v(p). */
 double dl_node_mass_at(const dl_params *P, int i, double p, double x) {
   const dl_node *nd = &P->nodes[i];
   double V = nd->V0 + nd->dVdx * x;
-  double vs = dl_spec_volume(P, p);
+  double vs = dl_spec_volume(P, &P->oil, p);
   if (nd->has_gas) {
     double vg = gas_volume(P->gas_C[i], p, P->s[DL_gas_n]);
     double vo = V - vg;

@@ -114,6 +114,34 @@ static double walther_nu(double nu1, double T1, double nu2, double T2, double T)
   return (pow(10.0, pow(10.0, A - B * log10(T))) - 0.7) * 1e-6;
 }
 
+/* Oil density, bulk modulus and kinematic viscosity at temperature T:
+ *   rho0 = rho_ref / (1 + alpha_T (T - T_ref)),  beta = beta_ref + dbeta/dT (T - T_ref),
+ *   nu from Walther (ASTM D341) through the two viscosity points. */
+static void oil_props(const dl_params *P, double T, double *rho0, double *beta, double *nu) {
+  const double *s = P->s;
+  double dT = T - s[DL_T_ref];
+  *rho0 = s[DL_rho_ref] / (1.0 + s[DL_thermal_expansion] * dT);
+  *beta = s[DL_beta_ref] + s[DL_beta_dT] * dT;
+  if (*beta < 1e8) *beta = 1e8;
+  *nu = walther_nu(s[DL_nu1], s[DL_T1], s[DL_nu2], s[DL_T2], T);
+}
+
+/* The property set of the model at oil temperature T (dl_oil):
+ *   v(p) = va - vb p + vc/(p - p_vap) with va = (1 + p_atm/beta)/rho0, vb = 1/(rho0 beta),
+ *   vc = alpha0/((1 - alpha0) rho0) (p_atm - p_vap); mu = rho0 nu;
+ *   dp_tr scales with rho nu^2 (the laminar blend) and the gas constant with T. */
+void dl_oil_at(const dl_params *P, double T, dl_oil *o) {
+  const double *s = P->s;
+  double rho0, beta, nu;
+  oil_props(P, T, &rho0, &beta, &nu);
+  o->vb = 1.0 / (rho0 * beta);
+  o->va = (1.0 + s[DL_p_atm] / beta) / rho0;
+  o->vc = s[DL_alpha0] / ((1.0 - s[DL_alpha0]) * rho0) * (s[DL_p_atm] - s[DL_p_vap]);
+  o->mu = rho0 * nu;
+  o->dp_scale = (rho0 * nu * nu) / (P->rho0 * P->nu * P->nu);
+  o->gas_scale = T / s[DL_T_oil];
+}
+
 int dl_params_finalize(dl_params *P, char *msg, size_t len) {
   char buf[256];
   int i, k;
@@ -138,19 +166,15 @@ int dl_params_finalize(dl_params *P, char *msg, size_t len) {
   if (s[DL_F_coulomb] < 0 || s[DL_k_presliding] < 0 || s[DL_c_presliding] < 0 || s[DL_c_viscous] < 0 || s[DL_v_eps] <= 0)
     return fail(msg, len, "friction constants must be non-negative (v_eps positive)");
 
-  /* oil properties at T_oil */
-  {
-    double dT = s[DL_T_oil] - s[DL_T_ref];
-    P->rho0 = s[DL_rho_ref] / (1.0 + s[DL_thermal_expansion] * dT);
-    P->beta = s[DL_beta_ref] + s[DL_beta_dT] * dT;
-    if (P->beta < 1e8) P->beta = 1e8;
-    P->nu = walther_nu(s[DL_nu1], s[DL_T1], s[DL_nu2], s[DL_T2], s[DL_T_oil]);
-    if (!(P->nu > 0 && isfinite(P->nu))) return fail(msg, len, "viscosity law gives a non-positive viscosity");
-    P->mu = P->rho0 * P->nu;
-    P->vb = 1.0 / (P->rho0 * P->beta);
-    P->va = (1.0 + s[DL_p_atm] / P->beta) / P->rho0;
-    P->vc = s[DL_alpha0] / ((1.0 - s[DL_alpha0]) * P->rho0) * (s[DL_p_atm] - s[DL_p_vap]);
-  }
+  if (s[DL_C_thermal] < 0 || s[DL_hA_thermal] < 0 || !(s[DL_T_ambient] > 0))
+    return fail(msg, len, "thermal model: C_thermal and hA_thermal must be >= 0, T_ambient > 0 K");
+  P->thermal = s[DL_C_thermal] > 0;
+
+  /* oil properties at T_oil, the reference of dl_oil_at */
+  oil_props(P, s[DL_T_oil], &P->rho0, &P->beta, &P->nu);
+  if (!(P->nu > 0 && isfinite(P->nu))) return fail(msg, len, "viscosity law gives a non-positive viscosity");
+  P->mu = P->rho0 * P->nu;
+  dl_oil_at(P, s[DL_T_oil], &P->oil);
 
   /* nodes */
   {
@@ -183,10 +207,10 @@ int dl_params_finalize(dl_params *P, char *msg, size_t len) {
     P->m_total = 0.0;
     for (i = 0; i < P->n_nodes; ++i) {
       dl_node *nd = &P->nodes[i];
-      double vs = dl_spec_volume(P, p_ref);
+      double vs = dl_spec_volume(P, &P->oil, p_ref);
       if (nd->has_gas) {
         double pT = nd->gas_p0 * s[DL_T_oil] / s[DL_T_gas_fill];
-        P->m_ref[i] = (nd->V0 - nd->gas_V0) / dl_spec_volume(P, pT);
+        P->m_ref[i] = (nd->V0 - nd->gas_V0) / dl_spec_volume(P, &P->oil, pT);
       } else {
         P->m_ref[i] = (nd->V0 + nd->V0 * nd->c_wall * (p_ref - s[DL_p_atm])) / vs;
       }

@@ -96,7 +96,7 @@ int dl_solver_init(dl_solver *S, const dl_params *P, double t0, double x0, doubl
   if (!(isfinite(t0) && isfinite(x0) && isfinite(v0))) return DL_ERR_INPUT;
   if (!(rtol > 0 && rtol < 1 && atol_p > 0)) return DL_ERR_ARG;
   S->P = P;
-  S->n = P->n_nodes + 1;
+  S->n = dl_state_count(P);
   S->t = t0;
   S->x = x0; S->v = v0; S->a = 0.0;
   S->rtol = rtol; S->atol_p = atol_p;
@@ -245,8 +245,10 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
       if (i < N) {
         e *= dpdm[i];
         sc = S->atol_p + S->rtol * fmax(fabs(S->last.p[i]), fabs(o2.p[i]));
-      } else {
+      } else if (i == N) {
         sc = zscale + S->rtol * fmax(fabs(S->y[i]), fabs(yn[i]));
+      } else {
+        sc = 0.01 + S->rtol * 1e-3 * fabs(yn[i]); /* oil temperature: 0.01 K, or 1e-3 rtol of T */
       }
       r = fabs(e) / sc;
       errn += r * r; /* RMS norm, as in CVODE and RADAU5 */
@@ -370,6 +372,7 @@ int dl_simulate(const dl_params *P, int n, const double *t, const double *x, con
     if (out->P_diss) out->P_diss[k] = o.P_diss;
     if (out->E_diss) out->E_diss[k] = S.E_diss;
     if (out->oil_mass) out->oil_mass[k] = o.oil_mass;
+    if (out->T) out->T[k] = o.T;
     if (out->cavitation) out->cavitation[k] = o.cavitation;
   }
   out->p_min = S.p_min;

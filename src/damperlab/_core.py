@@ -20,7 +20,7 @@ import numpy as np
 MAX_NODES = 4
 MAX_ELEMS = 8
 MAX_TABLE = 256
-MAX_STATES = MAX_NODES + 1
+MAX_STATES = MAX_NODES + 2
 
 RC_NAMES = {
     0: "DL_SUCCESS",
@@ -55,6 +55,7 @@ class Point(C.Structure):
         ("F_friction", C.c_double),
         ("P_diss", C.c_double),
         ("oil_mass", C.c_double),
+        ("T", C.c_double),
         ("p_min", C.c_double),
         ("cavitation", C.c_int),
     ]
@@ -70,7 +71,7 @@ class Outputs(C.Structure):
     _fields_ = [
         ("F", _dp), ("p", _dp), ("lift", _dp), ("flow", _dp),
         ("V_gas", _dp), ("z", _dp), ("F_friction", _dp), ("P_diss", _dp),
-        ("E_diss", _dp), ("oil_mass", _dp), ("cavitation", _ip),
+        ("E_diss", _dp), ("oil_mass", _dp), ("T", _dp), ("cavitation", _ip),
         ("p_min", C.c_double),
         ("n_steps", C.c_long), ("n_rejected", C.c_long), ("n_rhs", C.c_long), ("n_jac", C.c_long),
         ("failed_index", C.c_int),
@@ -395,7 +396,7 @@ def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0):
         "F": np.empty(n), "p": np.empty((n, MAX_NODES)), "lift": np.empty((n, MAX_ELEMS)),
         "flow": np.empty((n, MAX_ELEMS)), "V_gas": np.empty(n), "z": np.empty(n),
         "F_friction": np.empty(n), "P_diss": np.empty(n), "E_diss": np.empty(n),
-        "oil_mass": np.empty(n),
+        "oil_mass": np.empty(n), "T": np.empty(n),
     }
     cav = np.zeros(n, dtype=np.intc)
     out = Outputs()

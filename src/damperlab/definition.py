@@ -91,6 +91,12 @@ SCHEMA = {
         "viscous_Ns_per_m": ("N.s/m", 0.0, 0.0, 1e5, "viscous seal friction"),
         "moving_mass_kg": ("kg", 0.0, 0.0, 100.0, "mass between the load cell and the moving end"),
     },
+    "thermal": {
+        "heat_capacity_J_per_K": ("J/K", 0.0, 0.0, 1e6,
+                                  "lumped heat capacity of oil and tubes; 0 keeps the oil temperature fixed"),
+        "heat_transfer_W_per_K": ("W/K", 5.0, 0.0, 1e4, "conductance from the damper to ambient"),
+        "ambient_temperature_degC": ("degC", 20.0, -40.0, 80.0, "ambient temperature"),
+    },
     "solver": {
         "method": ("", "rodas4", None, None, "integrator: rodas4 (order 4, default) or ros23 (order 2(3))"),
         "rtol": ("", 1e-3, 1e-10, 0.1, "relative tolerance"),
@@ -290,6 +296,8 @@ class Definition:
                     raise self.error(path, value, "no such list entry to override")
                 node = lst[int(m.group(2))]
             else:
+                if node is self.data and part in SCHEMA and part not in node:
+                    node[part] = {}  # a known table the file leaves to its defaults
                 if part not in node or not isinstance(node[part], dict):
                     raise self.error(path, value, f"no table {part!r} to override"
                                      + _suggest(part, node.keys() if isinstance(node, dict) else []))

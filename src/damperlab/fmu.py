@@ -39,7 +39,7 @@ from . import _core
 # value references: keep in step with fmu/dl_fmu.h
 VR_TIME, VR_X, VR_V, VR_A = 0, 1, 2, 3
 VR_F, VR_P0, VR_LIFT0 = 10, 11, 20
-VR_VGAS, VR_PDISS, VR_FFRIC, VR_PMIN, VR_FLOW0, VR_CAV = 30, 31, 32, 34, 40, 50
+VR_VGAS, VR_PDISS, VR_FFRIC, VR_PMIN, VR_TOIL, VR_FLOW0, VR_CAV = 30, 31, 32, 34, 35, 40, 50
 VR_SCALAR0, VR_K0, VR_SCALE0, VR_GAP, VR_SREL, VR_PRELOAD = 100, 200, 210, 220, 221, 222
 VR_RTOL, VR_ATOL, VR_STATE0, VR_DER0 = 230, 231, 300, 310
 
@@ -51,6 +51,7 @@ UNITS = {  # name -> base-unit exponents
     "m3/s": dict(m=3, s=-1), "kg": dict(kg=1), "kg/s": dict(kg=1, s=-1), "K": dict(K=1),
     "1/K": dict(K=-1), "Pa/K": dict(kg=1, m=-1, s=-2, K=-1), "kg/m3": dict(kg=1, m=-3),
     "m2/s": dict(m=2, s=-1), "N/m": dict(kg=1, s=-2), "N.s/m": dict(kg=1, s=-1), "s": dict(s=1),
+    "K/s": dict(K=1, s=-1), "J/K": dict(kg=1, m=2, s=-2, K=-1), "W/K": dict(kg=1, m=2, s=-3, K=-1),
 }
 
 _lib = _core.lib
@@ -96,7 +97,8 @@ def variables(damper, params: _core.Params, rtol: float, atol_p: float) -> list[
     nn = params.n_nodes
     nodes = (nodes + [f"node{i}" for i in range(len(nodes), nn)])[:nn]
     elems = list(getattr(damper, "element_names", None) or [f"elem{k}" for k in range(params.n_elems)])
-    states = [VR_STATE0 + i for i in range(nn + 1)]
+    ns = params.n_states              # node masses, friction, and the oil temperature when self-heating
+    states = [VR_STATE0 + i for i in range(ns)]
     inp = (VR_X, VR_V)
     V: list[Var] = [
         Var("x", VR_X, "input", start=0.0, unit="m", description="damper extension from mid-stroke (+ longer)"),
@@ -112,6 +114,9 @@ def variables(damper, params: _core.Params, rtol: float, atol_p: float) -> list[
     V.append(Var("V_gas", VR_VGAS, "output", unit="m3", description="free gas volume", deps=tuple(states[:nn]) + (VR_X,)))
     V.append(Var("P_dissipated", VR_PDISS, "output", unit="W", description="dissipated power",
                  deps=tuple(states) + inp))
+    V.append(Var("oil_temperature", VR_TOIL, "output", unit="K",
+                 description="oil temperature (a state when the self-heating model is on, C_thermal > 0)",
+                 deps=tuple(states)))
     for k, n in enumerate(elems):
         if n != "leakage":
             V.append(Var(f"lift_{n}", VR_LIFT0 + k, "local", unit="m", description=f"valve lift, {n}"))
@@ -149,13 +154,15 @@ def variables(damper, params: _core.Params, rtol: float, atol_p: float) -> list[
     V.append(Var("atol_p", VR_ATOL, "parameter", "tunable", "exact", atol_p, "Pa",
                  "absolute pressure tolerance of the co-simulation integrator"))
     # model-exchange states and derivatives
-    snames = [f"m_{n}_dev" for n in nodes] + ["z"]
+    snames = [f"m_{n}_dev" for n in nodes] + ["z"] + (["T_state"] if ns > nn + 1 else [])
+    units = ["kg"] * nn + ["m", "K"]
+    descs = [f"oil mass of the {n} chamber minus its reference" for n in nodes] + [
+        "presliding deflection of the seal friction", "oil temperature (self-heating model)"]
     for i, n in enumerate(snames):
-        V.append(Var(n, VR_STATE0 + i, "local", initial="calculated", unit="kg" if i < nn else "m", state=True,
-                     description=(f"oil mass of the {nodes[i]} chamber minus its reference" if i < nn
-                                  else "presliding deflection of the seal friction")))
+        V.append(Var(n, VR_STATE0 + i, "local", initial="calculated", unit=units[i], state=True,
+                     description=descs[i]))
     for i, n in enumerate(snames):
-        V.append(Var(f"der({n})", VR_DER0 + i, "local", initial="calculated", unit="kg/s" if i < nn else "m/s",
+        V.append(Var(f"der({n})", VR_DER0 + i, "local", initial="calculated", unit=units[i] + "/s",
                      derivative_of=VR_STATE0 + i, deps=tuple(states) + inp,
                      description=f"time derivative of {n}"))
     return V

@@ -217,9 +217,10 @@ class Result:
     lift, flow : dict of ndarray
         Valve lift (m) and volume flow (m3/s, from -> to) by valve name; ``flow``
         also holds ``"leakage"``.
-    V_gas, z, F_friction, P_diss, E_diss, oil_mass : ndarray
+    V_gas, z, F_friction, P_diss, E_diss, oil_mass, T : ndarray
         Gas volume (m3), friction state (m), friction force (N), dissipated
-        power (W) and energy (J), total oil mass (kg).
+        power (W) and energy (J), total oil mass (kg), oil temperature (K; it
+        changes only with the self-heating model, ``[thermal]``).
     cavitation : ndarray of bool
     p_min : float
         Lowest chamber pressure over the run (Pa, internal steps included).
@@ -237,7 +238,7 @@ class Result:
         self.p_reservoir = arrays["p"][:, gas_node]  # the gas pressure (mono-tube: the compression chamber)
         self.lift = {n: arrays["lift"][:, k] for k, n in enumerate(elem_names) if n != "leakage"}
         self.flow = {n: arrays["flow"][:, k] for k, n in enumerate(elem_names)}
-        for key in ("V_gas", "z", "F_friction", "P_diss", "E_diss", "oil_mass", "cavitation"):
+        for key in ("V_gas", "z", "F_friction", "P_diss", "E_diss", "oil_mass", "cavitation", "T"):
             setattr(self, key, arrays[key])
         self.p_min = stats["p_min"]
         self.stats = stats
@@ -257,6 +258,7 @@ class Result:
             "p_rebound_bar": self.p_rebound / 1e5, "p_compression_bar": self.p_compression / 1e5,
             "p_reservoir_bar": self.p_reservoir / 1e5, "gas_volume_cm3": self.V_gas * 1e6,
             "F_friction_N": self.F_friction, "P_diss_W": self.P_diss, "E_diss_J": self.E_diss,
+            "oil_temperature_degC": self.T - 273.15,
             "cavitation": self.cavitation,
         }
         for n, a in self.lift.items():
@@ -372,6 +374,10 @@ class Damper:
         P.set("c_presliding", fr["presliding_damping_Ns_per_m"])
         P.set("c_viscous", fr["viscous_Ns_per_m"])
         P.set("m_moving", fr["moving_mass_kg"])
+        th = d["thermal"]
+        P.set("C_thermal", th["heat_capacity_J_per_K"])
+        P.set("hA_thermal", th["heat_transfer_W_per_K"])
+        P.set("T_ambient", _kelvin(th["ambient_temperature_degC"]))
         P.set("solver_method", SOLVER_METHODS[d["solver"]["method"]])
         P.set("x_min", g.x_min)
         P.set("x_max", g.x_max)
@@ -530,7 +536,8 @@ class Damper:
             p_c = p_gas if mono else solve(lambda pc: net(O, C_, p_gas, pc, vi) - g.A_rod * vi, increasing=False)
             p_r = solve(lambda pr: net(R, C_, pr, p_c, vi) - g.A_annulus * vi, increasing=True)
             masses = [P.node_mass(R, p_r, x), P.node_mass(C_, p_c, x)] + ([] if mono else [P.node_mass(O, p_gas, x)])
-            y = np.array(masses + [(np.sign(vi) * Fc / kz) if (Fc > 0 and kz > 0) else 0.0])
+            y = np.array(masses + [(np.sign(vi) * Fc / kz) if (Fc > 0 and kz > 0) else 0.0]
+                         + [P.get("T_oil")] * (P.n_states - len(masses) - 1))
             _, pt = P.rhs(x, vi, y)
             out.append(pt.F)
         return np.asarray(out)

@@ -37,7 +37,7 @@ extern "C" {
 #define DL_MAX_NODES 4
 #define DL_MAX_ELEMS 8
 #define DL_MAX_TABLE 256
-#define DL_MAX_STATES (DL_MAX_NODES + 1)
+#define DL_MAX_STATES (DL_MAX_NODES + 2) /* node masses, friction, oil temperature */
 
 /* Return codes. */
 #define DL_SUCCESS 0
@@ -78,6 +78,9 @@ extern "C" {
   X(x_max, "m", 0.1, "end stop: longest extension") \
   X(p_cavitation, "Pa", 20000.0, "absolute pressure below which a chamber is flagged cavitating") \
   X(re_transition, "1", 50.0, "Reynolds number of the laminar-turbulent orifice blend") \
+  X(C_thermal, "J/K", 0.0, "lumped heat capacity of oil and tubes for self-heating (0: temperature fixed)") \
+  X(hA_thermal, "W/K", 5.0, "heat transfer conductance from the damper to ambient") \
+  X(T_ambient, "K", 293.15, "ambient temperature of the self-heating model") \
   X(solver_method, "1", 1.0, "integrator: 1 RODAS4 (Hairer-Wanner, order 4), 0 Rosenbrock 2(3) (Shampine)")
 
 #define DL_SCALAR_ENUM(name, unit, def, desc) DL_##name,
@@ -110,6 +113,14 @@ typedef struct {
   double dp_tr;
 } dl_elem;
 
+/* Oil properties at one temperature (model.c uses them; params.c derives them). */
+typedef struct {
+  double va, vb, vc;             /* specific volume law v(p) = va - vb p + vc/(p - p_vap) */
+  double mu;                     /* Pa s  dynamic viscosity */
+  double dp_scale;               /*       laminar-blend pressure relative to T_oil: (rho nu^2)(T)/(rho nu^2)(T_oil) */
+  double gas_scale;              /*       gas p V^n constant relative to T_oil: T/T_oil */
+} dl_oil;
+
 typedef struct {
   double s[DL_NSCALAR];
   int n_nodes, n_elems;
@@ -119,7 +130,8 @@ typedef struct {
   int finalized;
   unsigned long serial;          /* bumped by each finalize: solvers drop cached Jacobians */
   double rho0, beta, mu, nu;     /* oil at T_oil */
-  double va, vb, vc;             /* specific volume law v(p) = va - vb p + vc/(p - p_vap) */
+  dl_oil oil;                    /* the same as a property set */
+  int thermal;                   /* 1: the oil temperature is a state (C_thermal > 0) */
   double gas_C[DL_MAX_NODES];    /* p * V^n constant of each gas node at T_oil */
   double m_ref[DL_MAX_NODES];    /* oil mass of each node at x = 0, equilibrium */
   double m_total;
@@ -136,6 +148,7 @@ typedef struct {
   double F_friction;            /* N                                            */
   double P_diss;                /* W    dissipated power                        */
   double oil_mass;              /* kg   sum of node oil masses                  */
+  double T;                     /* K    oil temperature                         */
   double p_min;                 /* Pa   lowest node pressure                    */
   int cavitation;               /*      1 when p_min < p_cavitation             */
 } dl_point;
@@ -171,7 +184,7 @@ typedef struct {
 /* Outputs of a bulk run: caller-owned arrays of n samples (any may be NULL). */
 typedef struct {
   double *F, *p, *lift, *flow;  /* p: n x DL_MAX_NODES, lift/flow: n x DL_MAX_ELEMS */
-  double *V_gas, *z, *F_friction, *P_diss, *E_diss, *oil_mass;
+  double *V_gas, *z, *F_friction, *P_diss, *E_diss, *oil_mass, *T;
   int *cavitation;
   double p_min;
   long n_steps, n_rejected, n_rhs, n_jac;
