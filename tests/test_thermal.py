@@ -62,3 +62,19 @@ def test_hot_oil_fades_the_low_speed_damping():
     ratio = (hot.static_pressure(0) - 101325) / (cold.static_pressure(0) - 101325)
     p0 = 6.0e5 + 101325                         # damper_b.toml: 6 bar gauge at 20 degC
     assert ratio == pytest.approx((p0 * 353.15 / 293.15 - 101325) / (p0 - 101325), rel=1e-3)
+
+
+def test_heated_damper_fmu_has_the_temperature_state(tmp_path):
+    # FMPy's validator on the FMU of a self-heating damper, and its ME state list
+    import shutil
+    if shutil.which("cc") is None:
+        pytest.skip("no C compiler to build the FMU")
+    validation = pytest.importorskip("fmpy.validation")
+    from fmpy import read_model_description
+    from damperlab import fmu
+    path = fmu.export(heated(500.0, 5.0), tmp_path / "hot.fmu", fmi_version=2)
+    assert validation.validate_fmu(str(path)) == []
+    md = read_model_description(str(path))
+    states = [d.variable.derivative.name for d in md.derivatives]
+    assert len(states) == 5 and states[-1] == "T_state"   # 3 node masses, friction, temperature
+    assert "oil_temperature" in {v.name for v in md.modelVariables}
