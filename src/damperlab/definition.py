@@ -104,21 +104,15 @@ SCHEMA = {
     },
 }
 
+_SHARED_GEOMETRY = ("bore_diameter_mm", "rod_diameter_mm", "stroke_mm", "rebound_chamber_length_mm",
+                    "dead_volume_rebound_cm3", "dead_volume_compression_cm3", "wall_young_modulus_GPa",
+                    "wall_poisson_ratio", "housing_length_mm", "rod_length_mm")
 MONO_GEOMETRY = {
-    "bore_diameter_mm": ("mm", REQUIRED, 10.0, 100.0, "piston / tube bore"),
-    "rod_diameter_mm": ("mm", REQUIRED, 5.0, 60.0, "piston rod diameter"),
-    "stroke_mm": ("mm", REQUIRED, 10.0, 600.0, "usable stroke between the end stops; x = 0 at mid-stroke"),
-    "rebound_chamber_length_mm": ("mm", REQUIRED, 0.0, 1000.0, "piston to rod guide at mid-stroke"),
+    **{k: SCHEMA["geometry"][k] for k in _SHARED_GEOMETRY},
     "compression_chamber_length_mm": ("mm", REQUIRED, 0.0, 1000.0, "piston to floating piston at mid-stroke"),
     "gas_chamber_length_mm": ("mm", REQUIRED, 1.0, 1000.0, "floating piston to the tube end at mid-stroke"),
-    "dead_volume_rebound_cm3": ("cm3", 0.0, 0.0, 1000.0, "extra volume of the rebound chamber"),
-    "dead_volume_compression_cm3": ("cm3", 0.0, 0.0, 1000.0, "extra volume of the compression chamber"),
     "dead_volume_gas_cm3": ("cm3", 0.0, 0.0, 1000.0, "extra gas volume (e.g. a piggyback reservoir)"),
     "tube_wall_mm": ("mm", 2.0, 0.1, 20.0, "tube wall thickness (wall compliance)"),
-    "wall_young_modulus_GPa": ("GPa", 206.0, 1.0, 500.0, "tube material Young's modulus"),
-    "wall_poisson_ratio": ("", 0.3, 0.0, 0.5, "tube material Poisson ratio"),
-    "housing_length_mm": ("mm", 0.0, 0.0, 3000.0, "housing length, informational"),
-    "rod_length_mm": ("mm", 0.0, 0.0, 3000.0, "rod length to the first stop, informational"),
 }
 
 MONO_GAS = {k: v for k, v in SCHEMA["gas"].items() if k != "oil_level_rel"}
@@ -366,16 +360,32 @@ class Definition:
             if "stack" not in v:
                 raise self.error(f"valves.{name}.stack", None, "each valve needs a [stack] table")
         (self._check_geometry if template == "twin_tube" else self._check_mono_geometry)()
+        if d["oil"]["viscosity_100degC_cSt"] >= d["oil"]["viscosity_40degC_cSt"]:
+            raise self.error("oil.viscosity_100degC_cSt", d["oil"]["viscosity_100degC_cSt"],
+                             "viscosity must fall with temperature (below the 40 degC value)")
         if self.data["solver"]["method"] not in SOLVER_METHODS:
             raise self.error("solver.method", self.data["solver"]["method"],
                              f"unknown integrator; choose one of {sorted(SOLVER_METHODS)}")
         return self
 
-    def _check_geometry(self):
-        g = self.data["geometry"]
+    def _check_rod_and_chambers(self, g, compression_reason):
+        """The rod fits the bore, and neither chamber reaches zero volume within the stroke."""
         if g["rod_diameter_mm"] >= g["bore_diameter_mm"]:
             raise self.error("geometry.rod_diameter_mm", g["rod_diameter_mm"],
                              f"the rod must be thinner than the bore ({g['bore_diameter_mm']} mm)")
+        half = g["stroke_mm"] / 2
+        if g["rebound_chamber_length_mm"] + g["dead_volume_rebound_cm3"] * 1e3 / _annulus_mm2(g) <= half:
+            raise self.error("geometry.rebound_chamber_length_mm", g["rebound_chamber_length_mm"],
+                             f"the rebound chamber would reach zero or negative volume before full extension "
+                             f"(half stroke {half} mm)")
+        if g["compression_chamber_length_mm"] + g["dead_volume_compression_cm3"] * 1e3 / _bore_mm2(g) <= half:
+            raise self.error("geometry.compression_chamber_length_mm", g["compression_chamber_length_mm"],
+                             f"{compression_reason} (half stroke {half} mm)")
+
+    def _check_geometry(self):
+        g = self.data["geometry"]
+        self._check_rod_and_chambers(g, "the compression chamber would reach zero or negative volume before "
+                                        "full compression")
         if g["inner_tube_outer_diameter_mm"] <= g["bore_diameter_mm"]:
             raise self.error("geometry.inner_tube_outer_diameter_mm", g["inner_tube_outer_diameter_mm"],
                              f"the inner tube's outer diameter must exceed the bore ({g['bore_diameter_mm']} mm)")
@@ -384,14 +394,6 @@ class Definition:
                              "the outer tube must be wider than the inner tube: the reservoir volume would be "
                              "negative")
         half = g["stroke_mm"] / 2
-        if g["rebound_chamber_length_mm"] + g["dead_volume_rebound_cm3"] * 1e3 / _annulus_mm2(g) <= half:
-            raise self.error("geometry.rebound_chamber_length_mm", g["rebound_chamber_length_mm"],
-                             f"the rebound chamber would reach zero or negative volume before full extension "
-                             f"(half stroke {half} mm)")
-        if g["compression_chamber_length_mm"] + g["dead_volume_compression_cm3"] * 1e3 / _bore_mm2(g) <= half:
-            raise self.error("geometry.compression_chamber_length_mm", g["compression_chamber_length_mm"],
-                             f"the compression chamber would reach zero or negative volume before full "
-                             f"compression (half stroke {half} mm)")
         # the gas must not be squeezed out at full compression
         rod_vol_cm3 = 3.141592653589793 / 4 * g["rod_diameter_mm"] ** 2 * half * 1e-3
         res_cm3 = (3.141592653589793 / 4 * (g["reservoir_outer_diameter_mm"] ** 2
@@ -402,24 +404,11 @@ class Definition:
             raise self.error("gas.oil_level_rel", self.data["gas"]["oil_level_rel"],
                              f"the gas volume at mid-stroke ({gas_cm3:.1f} cm3) is smaller than the rod volume "
                              f"entering on half a stroke ({rod_vol_cm3:.1f} cm3): the reservoir would overfill")
-        if self.data["oil"]["viscosity_100degC_cSt"] >= self.data["oil"]["viscosity_40degC_cSt"]:
-            raise self.error("oil.viscosity_100degC_cSt", self.data["oil"]["viscosity_100degC_cSt"],
-                             "viscosity must fall with temperature (below the 40 degC value)")
 
     def _check_mono_geometry(self):
         g = self.data["geometry"]
-        if g["rod_diameter_mm"] >= g["bore_diameter_mm"]:
-            raise self.error("geometry.rod_diameter_mm", g["rod_diameter_mm"],
-                             f"the rod must be thinner than the bore ({g['bore_diameter_mm']} mm)")
+        self._check_rod_and_chambers(g, "the piston would reach the floating piston before full compression")
         half = g["stroke_mm"] / 2
-        if g["rebound_chamber_length_mm"] + g["dead_volume_rebound_cm3"] * 1e3 / _annulus_mm2(g) <= half:
-            raise self.error("geometry.rebound_chamber_length_mm", g["rebound_chamber_length_mm"],
-                             f"the rebound chamber would reach zero or negative volume before full extension "
-                             f"(half stroke {half} mm)")
-        if g["compression_chamber_length_mm"] + g["dead_volume_compression_cm3"] * 1e3 / _bore_mm2(g) <= half:
-            raise self.error("geometry.compression_chamber_length_mm", g["compression_chamber_length_mm"],
-                             f"the piston would reach the floating piston before full compression "
-                             f"(half stroke {half} mm)")
         # the floating piston moves by the rod volume / bore area over half a stroke
         travel = half * (g["rod_diameter_mm"] / g["bore_diameter_mm"]) ** 2
         gas_len = g["gas_chamber_length_mm"] + g["dead_volume_gas_cm3"] * 1e3 / _bore_mm2(g)

@@ -50,26 +50,31 @@ class Geometry:
     bore: float
 
 
-def twin_tube_geometry(d: Definition) -> Geometry:
-    """Geometry of the twin-tube template.
-
-    Wall compliance of a thin closed tube (thesis eq. 7 with hoop and axial
-    strain): ``dV/V = (D / (t E)) (5/4 - nu) dp``.
-    """
-    g = d.data["geometry"]
+def _piston_and_rebound(g):
+    """Bore, piston, rod and annulus areas (m2) and the rebound chamber volume at mid-stroke (m3)."""
     mm, cm3 = 1e-3, 1e-6
     D, dr = g["bore_diameter_mm"] * mm, g["rod_diameter_mm"] * mm
     Ap = math.pi / 4 * D * D
     Ar = math.pi / 4 * dr * dr
     Aa = Ap - Ar
-    Vr = Aa * g["rebound_chamber_length_mm"] * mm + g["dead_volume_rebound_cm3"] * cm3
+    return D, Ap, Ar, Aa, Aa * g["rebound_chamber_length_mm"] * mm + g["dead_volume_rebound_cm3"] * cm3
+
+
+def _wall_compliance(D, t, g):
+    """Thin closed tube (thesis eq. 7 with hoop and axial strain): ``dV/V = (D / (t E)) (5/4 - nu) dp``."""
+    return D / (t * g["wall_young_modulus_GPa"] * 1e9) * (1.25 - g["wall_poisson_ratio"])
+
+
+def twin_tube_geometry(d: Definition) -> Geometry:
+    """Geometry of the twin-tube template."""
+    g = d.data["geometry"]
+    mm, cm3 = 1e-3, 1e-6
+    D, Ap, Ar, Aa, Vr = _piston_and_rebound(g)
     Vc = Ap * g["compression_chamber_length_mm"] * mm + g["dead_volume_compression_cm3"] * cm3
     Do, Di = g["reservoir_outer_diameter_mm"] * mm, g["inner_tube_outer_diameter_mm"] * mm
     Vo = math.pi / 4 * (Do * Do - Di * Di) * g["reservoir_length_mm"] * mm + g["dead_volume_reservoir_cm3"] * cm3
     s_rel = d.data["gas"]["oil_level_rel"]
-    t = g["inner_tube_wall_mm"] * mm
-    E = g["wall_young_modulus_GPa"] * 1e9
-    c_wall = D / (t * E) * (1.25 - g["wall_poisson_ratio"])
+    c_wall = _wall_compliance(D, g["inner_tube_wall_mm"] * mm, g)
     half = g["stroke_mm"] * mm / 2
     return Geometry(Ap, Ar, Aa, Vr, Vc, Vo, (1 - s_rel) * Vo, -half, half, c_wall, D)
 
@@ -84,16 +89,10 @@ def mono_tube_geometry(d: Definition) -> Geometry:
     """
     g = d.data["geometry"]
     mm, cm3 = 1e-3, 1e-6
-    D, dr = g["bore_diameter_mm"] * mm, g["rod_diameter_mm"] * mm
-    Ap = math.pi / 4 * D * D
-    Ar = math.pi / 4 * dr * dr
-    Aa = Ap - Ar
-    Vr = Aa * g["rebound_chamber_length_mm"] * mm + g["dead_volume_rebound_cm3"] * cm3
+    D, Ap, Ar, Aa, Vr = _piston_and_rebound(g)
     Vg = Ap * g["gas_chamber_length_mm"] * mm + g["dead_volume_gas_cm3"] * cm3
     Vc = Ap * g["compression_chamber_length_mm"] * mm + g["dead_volume_compression_cm3"] * cm3 + Vg
-    t = g["tube_wall_mm"] * mm
-    E = g["wall_young_modulus_GPa"] * 1e9
-    c_wall = D / (t * E) * (1.25 - g["wall_poisson_ratio"])
+    c_wall = _wall_compliance(D, g["tube_wall_mm"] * mm, g)
     half = g["stroke_mm"] * mm / 2
     return Geometry(Ap, Ar, Aa, Vr, Vc, 0.0, Vg, -half, half, c_wall, D)
 
