@@ -1058,7 +1058,7 @@ def write_report(res: CalibrationResult, out: Path) -> Path:
 
     prow = [{"k": k, **res.intervals[k], "nom": res.nominal[k], "b": res.bounds[k],
              "flag": "; ".join(res.flags[k]) or "identifiable"} for k in res.parameters]
-    ptab = rep._table(prow, [("value", lambda r: r["k"]), ("nominal", lambda r: f"{r['nom']:.4g}"),
+    ptab = rep.table(prow, [("value", lambda r: r["k"]), ("nominal", lambda r: f"{r['nom']:.4g}"),
                              ("fitted", lambda r: f"{r['value']:.5g}"),
                              ("95% low", lambda r: f"{r['low']:.4g}"), ("95% high", lambda r: f"{r['high']:.4g}"),
                              ("+- %", lambda r: f"{r['rel_halfwidth'] * 100:.3g}"),
@@ -1068,7 +1068,7 @@ def write_report(res: CalibrationResult, out: Path) -> Path:
     for role in ("train", "holdout"):
         for m, f in zip(res.metrics[role], res.fvc_metrics[role]):
             mrows.append({"role": role, **m, "f": f})
-    mtab = rep._table(mrows, [("run", lambda r: f"{r['run']} ({r['role']})"),
+    mtab = rep.table(mrows, [("run", lambda r: f"{r['run']} ({r['role']})"),
                               ("model MAE N", lambda r: f"{r['mae_N']:.1f}"),
                               ("model RMSE N", lambda r: f"{r['rmse_N']:.1f}"),
                               ("model radial SD", lambda r: f"{r['radial_sd']:.4f}"),
@@ -1088,8 +1088,8 @@ def write_report(res: CalibrationResult, out: Path) -> Path:
              "training runs by the peak-velocity method, each with the calibrated model's gas force removed, "
              "and predicts every run with that run's gas force added.</p>")
     sections = [("Summary", intro), ("Parameters", ptab), ("Metrics", mtab),
-                ("Correlation", rep._img(out / "correlation.png"))]
-    sections += [(Path(f).stem, rep._img(f)) for f in figs]
+                ("Correlation", rep.img(out / "correlation.png"))]
+    sections += [(Path(f).stem, rep.img(f)) for f in figs]
     path = out / "report.html"
     path.write_text(rep.page("damperlab calibration report", sections))
     return path

@@ -11,12 +11,14 @@ table{border-collapse:collapse;font-size:13px}td,th{border:1px solid #ccc;paddin
 th{background:#f0f0f0}td:first-child{text-align:left}img{max-width:100%}h2{margin-top:1.6em}"""
 
 
-def _img(path) -> str:
+def img(path) -> str:
+    """An <img> tag with the PNG embedded as base64 (the report stays one file)."""
     data = base64.b64encode(Path(path).read_bytes()).decode()
     return f'<img src="data:image/png;base64,{data}" alt="{html.escape(Path(path).stem)}">'
 
 
-def _table(rows, cols) -> str:
+def table(rows, cols) -> str:
+    """An HTML table: ``cols`` is a list of (heading, row -> cell text)."""
     head = "".join(f"<th>{html.escape(c)}</th>" for c, _ in cols)
     body = []
     for r in rows:
@@ -60,12 +62,12 @@ def dyno_report(res, damper, figures: dict, path) -> Path:
              f"{damper.gas_force(0.0):.1f} N. The FVC is built from the model's own mid-position runs by the "
              "peak-velocity method; its error against the model (RMSE, normalised radial SD) shows what a "
              "force-velocity table misses: hysteresis at high frequency and the position dependence.</p>")
-    sections = [("Summary", intro + _table(rows, cols))]
+    sections = [("Summary", intro + table(rows, cols))]
     if "peak_curve" in figures:
-        sections.append(("Peak force vs peak velocity", _img(figures["peak_curve"])))
+        sections.append(("Peak force vs peak velocity", img(figures["peak_curve"])))
     for r in res.runs:
         if r.name in figures:
-            sections.append((r.name, _img(figures[r.name])))
+            sections.append((r.name, img(figures[r.name])))
     path = Path(path)
     path.write_text(page(f"damperlab dyno report: {damper.name}", sections))
     return path
@@ -73,7 +75,7 @@ def dyno_report(res, damper, figures: dict, path) -> Path:
 
 def simple_report(title, text_html, figures, path) -> Path:
     """A report with a paragraph and a list of figures."""
-    sections = [("Summary", text_html)] + [(Path(f).stem, _img(f)) for f in figures]
+    sections = [("Summary", text_html)] + [(Path(f).stem, img(f)) for f in figures]
     path = Path(path)
     path.write_text(page(title, sections))
     return path

@@ -969,7 +969,7 @@ def write(results: dict, out_dir, title=None, corner="RL"):
                      for rw in rows_b)
         sections.append((f"Where {lab} differs from {labels[0]} (band RMS)", f"<table>{th}{tr}</table>"))
     for f in figs:
-        sections.append((Path(f).stem.replace("_", " "), report._img(f)))
+        sections.append((Path(f).stem.replace("_", " "), report.img(f)))
     path = out / "report.html"
     path.write_text(report.page(title or f"damperlab rig: {ref.vehicle.name}, {ref.input_name}", sections))
     return path
