@@ -93,3 +93,23 @@ def test_bad_definition_is_a_clean_error(capsys, tmp_path):
     p.write_text("[damper]\nname = 'x'\n")
     rc, _, err = run_cli(capsys, "simulate", str(p), "--sine", "15@6")
     assert rc == 2 and "bad.toml" in err and "missing required key" in err
+
+
+def test_compare_and_fvc_on_a_real_dyno_run(capsys, tmp_path):
+    # the real TTX25 runs read without options (PROVENANCE.md); skip when the shared data is absent
+    from _paths import ttx_run
+    run = ttx_run("t1_1_1_18_18_s5_n10_50psi.csv")
+    if run is None:
+        pytest.skip("shared TTX25 dyno data not found")
+    fvc = tmp_path / "fvc.csv"
+    rc, _, err = run_cli(capsys, "fvc", "build", "--measured", str(run), "--out", str(fvc))
+    assert rc == 0 and fvc.is_file() and "flip" in err     # the reader flips this file's force sign
+    ttx = Path(__file__).resolve().parents[1] / "dampers" / "ttx25_generic.toml"
+    rc, out, _ = run_cli(capsys, "compare", str(ttx), "--measured", str(run), "--fvc", str(fvc),
+                         "--out", str(tmp_path / "cmp"), "--json")
+    assert rc == 0
+    s = json.loads(out)
+    for model in ("physical", "fvc"):
+        assert set(s[model]) == {"mae_N", "rmse_N", "radial_sd"}
+        assert np.isfinite(s[model]["rmse_N"])
+    assert (tmp_path / "cmp" / "loops.png").is_file()
