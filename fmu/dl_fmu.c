@@ -667,3 +667,13 @@ dlf_data *dlf_deserialize(dlf *F, const unsigned char *buf, size_t len) {
   s->S.P = NULL;
   return s;
 }
+
+int dlf_deserialize_into(dlf *F, const unsigned char *buf, size_t len, void **state) {
+  dlf_data *s;
+  if (!state) return DLF_ERROR;
+  s = dlf_deserialize(F, buf, len);
+  if (!s) return DLF_ERROR;
+  if (*state) dlf_state_free(F, (dlf_data *)*state);
+  *state = s;
+  return DLF_OK;
+}

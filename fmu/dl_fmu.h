@@ -135,4 +135,6 @@ void dlf_state_free(dlf *F, dlf_data *s);
 size_t dlf_serialized_size(void);
 int dlf_serialize(dlf *F, const dlf_data *s, unsigned char *buf, size_t len);
 dlf_data *dlf_deserialize(dlf *F, const unsigned char *buf, size_t len);
+/* Deserialize into *state, replacing (and freeing) a state it already holds. */
+int dlf_deserialize_into(dlf *F, const unsigned char *buf, size_t len, void **state);
 #endif

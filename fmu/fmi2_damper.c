@@ -208,14 +208,8 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte b
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {
-  dlf_data *s;
   INST(c);
-  if (!state) return fmi2Error;
-  s = dlf_deserialize(F, (const unsigned char *)bytes, size);
-  if (!s) return fmi2Error;
-  if (*state) dlf_state_free(F, (dlf_data *)*state);
-  *state = s;
-  return fmi2OK;
+  return (fmi2Status)dlf_deserialize_into(F, (const unsigned char *)bytes, size, (void **)state);
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,

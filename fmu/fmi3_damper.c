@@ -235,14 +235,8 @@ fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState state, fmi3Byte se
   return (fmi3Status)dlf_serialize(F, (const dlf_data *)state, (unsigned char *)serializedState, size);
 }
 fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte serializedState[], size_t size, fmi3FMUState *state) {
-  dlf_data *s;
   INST(c);
-  if (!state) return fmi3Error;
-  s = dlf_deserialize(F, (const unsigned char *)serializedState, size);
-  if (!s) return fmi3Error;
-  if (*state) dlf_state_free(F, (dlf_data *)*state);
-  *state = s;
-  return fmi3OK;
+  return (fmi3Status)dlf_deserialize_into(F, (const unsigned char *)serializedState, size, (void **)state);
 }
 
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,
