@@ -136,6 +136,10 @@ FD_STEP = 5e-3
 DELAY_SCALE = 1e-3
 #: Default bound on |delay|, s.
 MAX_DELAY_S = 0.03
+#: Scale of the force-offset parameter, N (u = c / OFFSET_SCALE).
+OFFSET_SCALE = 10.0
+#: Default bound on |force offset|, N.
+MAX_OFFSET_N = 200.0
 Z95 = 1.959963984540054
 
 
@@ -276,10 +280,22 @@ class _Space:
     hi: np.ndarray
     fit_delay: bool
     max_delay_s: float
+    fit_offset: bool = False
+    max_offset_N: float = MAX_OFFSET_N
 
     @property
     def n(self):
-        return len(self.names) + (1 if self.fit_delay else 0)
+        return len(self.names) + int(self.fit_delay) + int(self.fit_offset)
+
+    @property
+    def i_delay(self):
+        """Index of the delay in ``u`` (None when not fitted)."""
+        return len(self.names) if self.fit_delay else None
+
+    @property
+    def i_offset(self):
+        """Index of the force offset in ``u`` (None when not fitted)."""
+        return len(self.names) + int(self.fit_delay) if self.fit_offset else None
 
     def bounds_u(self):
         lo = list(np.log(self.lo / self.p0))
@@ -287,13 +303,21 @@ class _Space:
         if self.fit_delay:
             lo.append(-self.max_delay_s / DELAY_SCALE)
             hi.append(self.max_delay_s / DELAY_SCALE)
+        if self.fit_offset:
+            lo.append(-self.max_offset_N / OFFSET_SCALE)
+            hi.append(self.max_offset_N / OFFSET_SCALE)
         return np.array(lo), np.array(hi)
 
     def values(self, u):
+        """Fitted values ``p`` and the delay ``tau`` (s) at ``u``."""
         u = np.asarray(u, float)
         p = self.p0 * np.exp(u[:len(self.names)])
-        tau = float(u[-1]) * DELAY_SCALE if self.fit_delay else 0.0
+        tau = float(u[self.i_delay]) * DELAY_SCALE if self.fit_delay else 0.0
         return p, tau
+
+    def offset(self, u):
+        """The force-channel offset ``c`` (N) at ``u``; 0 when not fitted."""
+        return float(np.asarray(u, float)[self.i_offset]) * OFFSET_SCALE if self.fit_offset else 0.0
 
     def overrides(self, u):
         p, _ = self.values(u)
@@ -431,42 +455,49 @@ class _Residuals:
         self.sizes = [len(r.F) * (2 if self.radial_weight > 0 else 1) for r in runs]
         self.m = int(sum(self.sizes))
 
-    def shifted(self, r, F_full, tau, deriv=False):
-        """Model force at ``t - tau`` on the scored samples (and its time derivative)."""
+    def shifted(self, r, F_full, tau, deriv=False, c=0.0):
+        r"""What the force channel reads: :math:`F_{model}(t - \tau) + c` on the scored samples.
+
+        Returns the force and, with ``deriv``, its time derivative.
+        """
         ts = r.t_scored - tau
         if tau == 0.0 and not deriv:
-            return F_full[r.scored], None
+            return F_full[r.scored] + c, None
         from scipy.interpolate import CubicSpline
 
         cs = CubicSpline(r.t, F_full)
         ts = np.clip(ts, r.t[0], r.t[-1])
-        return cs(ts), (cs(ts, 1) if deriv else None)
+        return cs(ts) + c, (cs(ts, 1) if deriv else None)
 
-    def vector(self, F_list, tau, with_dtau=False):
-        parts, dparts = [], []
+    def vector(self, F_list, tau, c=0.0, with_derivs=False):
+        """Residual vector; with ``with_derivs`` also its derivatives in tau and in c."""
+        parts, dparts, cparts = [], [], []
         for j, (r, F_full) in enumerate(zip(self.runs, F_list)):
             if F_full is None:
                 parts.append(np.full(self.sizes[j], 10.0))  # failed: a large, finite penalty
                 dparts.append(np.zeros(self.sizes[j]))
+                cparts.append(np.zeros(self.sizes[j]))
                 continue
-            Fm, dF = self.shifted(r, F_full, tau, deriv=with_dtau)
+            Fm, dF = self.shifted(r, F_full, tau, deriv=with_derivs, c=c)
             sc = self.w[j] / self.R[j]
             parts.append((Fm - r.F) * sc)
-            if with_dtau:
-                dparts.append(-dF * sc * DELAY_SCALE)
+            if with_derivs:
+                dparts.append(-dF * sc)
+                cparts.append(np.full(Fm.size, sc))
             if self.radial_weight > 0:
                 x = r.x_scored
                 rw = math.sqrt(self.radial_weight) * self.w[j]
                 parts.append(metrics.radial_deviation(x, Fm, x, r.F) * rw)
-                if with_dtau:
+                if with_derivs:
                     # d r / d F for the radial measure: (F - cF) / (R_F^2 r)
                     cx, cF = 0.5 * (x.max() + x.min()), 0.5 * (r.F.max() + r.F.min())
                     Rx, RF = np.ptp(x), np.ptp(r.F)
                     rad = np.hypot((x - cx) / Rx, (Fm - cF) / RF)
                     drdF = (Fm - cF) / (RF * RF * np.maximum(rad, 1e-9))
-                    dparts.append(-dF * drdF * rw * DELAY_SCALE)
+                    dparts.append(-dF * drdF * rw)
+                    cparts.append(drdF * rw)
         e = np.concatenate(parts)
-        return (e, np.concatenate(dparts)) if with_dtau else e
+        return (e, np.concatenate(dparts), np.concatenate(cparts)) if with_derivs else e
 
 
 # --------------------------------------------------------------------------
@@ -495,6 +526,7 @@ class CalibrationResult:
     definition: Definition
     calibrated_file: str | None = None
     report: str | None = None
+    offset_N: float | None = None
     settings: dict = field(default_factory=dict)
     series: dict = field(default_factory=dict)
 
@@ -507,7 +539,7 @@ class CalibrationResult:
         return {
             "parameters": self.parameters, "nominal": self.nominal, "bounds": self.bounds,
             "intervals": self.intervals, "correlation": self.correlation, "flags": self.flags,
-            "identifiable": self.identifiable, "delay_s": self.delay_s, "metrics": self.metrics,
+            "identifiable": self.identifiable, "delay_s": self.delay_s, "offset_N": self.offset_N, "metrics": self.metrics,
             "fvc_metrics": self.fvc_metrics, "starts": self.starts, "n_evaluations": self.n_evaluations,
             "n_model_runs": self.n_model_runs, "wall_time_s": self.wall_time_s,
             "mean_time_per_evaluation_s": self.eval_time_s / max(self.n_evaluations, 1),
@@ -540,7 +572,7 @@ def _uncertainty(space, J, e, lo_u, hi_u, u):
 
 def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None, columns=None,
               sample_rate_hz=None, trim_s=None, cutoff_hz=30.0, settle_cycles=1, radial_weight=0.0,
-              fit_delay=True, max_delay_s=MAX_DELAY_S, starts=1, seed=0, scheduler=None,
+              fit_delay=True, max_delay_s=MAX_DELAY_S, fit_offset=False, max_offset_N=MAX_OFFSET_N, starts=1, seed=0, scheduler=None,
               n_workers=None, rtol=1e-4, atol_bar=1e-3, max_nfev=None, out_dir=None, report=True,
               x_scale=None, centre=True, progress=False) -> CalibrationResult:
     r"""Fit definition values to measured runs (see the module docstring for the method).
@@ -570,6 +602,14 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
         Weight ``w`` of the loop-shape (radial) residuals; 0 = force only.
     fit_delay : bool
         Fit a pure time delay of the force channel (nuisance parameter).
+    fit_offset : bool
+        Fit a constant offset ``c`` (N) of the force channel (nuisance
+        parameter: the load-cell zero of the rig), shared by all runs and
+        carried over to the holdout runs, which were measured on the same
+        rig.  The model's gas force stays physical; ``c`` is what the
+        measurement adds to it.
+    max_offset_N : float
+        Bound on ``|c|``, N.
     starts : int
         Number of least-squares starts (the nominal point plus ``starts - 1``
         Latin-hypercube points).
@@ -643,7 +683,8 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
     for k, v, a, b in zip(names, p0, lo, hi):
         if not (a <= v <= b):
             raise DamperlabError(f"{defn.file}: {k} = {v:g} is outside its fit range [{a:g}, {b:g}]")
-    space = _Space(names, paths, p0, lo, hi, bool(fit_delay), float(max_delay_s))
+    space = _Space(names, paths, p0, lo, hi, bool(fit_delay), float(max_delay_s), bool(fit_offset),
+                   float(max_offset_N))
     lo_u, hi_u = space.bounds_u()
 
     ev = _Evaluator(defn.data, defn.file, train, rtol, atol_bar, scheduler=scheduler, n_workers=n_workers)
@@ -667,7 +708,7 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
 
     def fun(u):
         F = model_at([u])[0]
-        return resid.vector(F, space.values(u)[1])
+        return resid.vector(F, space.values(u)[1], space.offset(u))
 
     def jac(u, *_):
         if progress:
@@ -683,13 +724,15 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
             pts.append(ua)
             steps.append(h)
         Fs = model_at(pts)
-        tau = space.values(u)[1]
-        e0, de_dtau = resid.vector(Fs[0], tau, with_dtau=True)
+        tau, c = space.values(u)[1], space.offset(u)
+        e0, de_dtau, de_dc = resid.vector(Fs[0], tau, c, with_derivs=True)
         J = np.empty((e0.size, space.n))
         for a in range(npar):
-            J[:, a] = (resid.vector(Fs[a + 1], tau) - e0) / steps[a]
+            J[:, a] = (resid.vector(Fs[a + 1], tau, c) - e0) / steps[a]
         if space.fit_delay:
-            J[:, -1] = de_dtau
+            J[:, space.i_delay] = de_dtau * DELAY_SCALE
+        if space.fit_offset:
+            J[:, space.i_offset] = de_dc * OFFSET_SCALE
         return J
 
     # ---- starts
@@ -699,17 +742,26 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
         lhs = qmc.LatinHypercube(d=npar, seed=seed).random(n_starts - 1)
         for row in lhs:
             u = np.clip((2 * row - 1) * math.log(2.0), lo_u[:npar] + 1e-9, hi_u[:npar] - 1e-9)
-            u_starts.append(np.concatenate([u, [0.0] if space.fit_delay else []]))
-    if space.fit_delay:
-        # a coarse scan of the delay at each start point (no extra model runs)
+            u_starts.append(np.concatenate([u, np.zeros(space.n - npar)]))
+    if space.fit_offset:
+        # start the offset at the mean force residual (no extra model runs)
         for u in u_starts:
             F = model_at([u])[0]
-            grid = np.linspace(lo_u[-1], hi_u[-1], 61)
+            dF = np.concatenate([r.F - resid.shifted(r, Fr, 0.0)[0] for r, Fr in zip(train, F)
+                                 if Fr is not None] or [np.zeros(1)])
+            u[space.i_offset] = float(np.clip(np.median(dF) / OFFSET_SCALE, lo_u[space.i_offset],
+                                              hi_u[space.i_offset]))
+    if space.fit_delay:
+        # a coarse scan of the delay at each start point (no extra model runs)
+        k = space.i_delay
+        for u in u_starts:
+            F = model_at([u])[0]
+            grid = np.linspace(lo_u[k], hi_u[k], 61)
             costs = []
             for g in grid:
-                e = resid.vector(F, g * DELAY_SCALE)
+                e = resid.vector(F, g * DELAY_SCALE, space.offset(u))
                 costs.append(float(np.sum(2 * (np.sqrt(1 + (e / F_SCALE) ** 2) - 1))))
-            u[-1] = grid[int(np.argmin(costs))]
+            u[k] = grid[int(np.argmin(costs))]
     start_log = []
     best = None
     try:
@@ -723,6 +775,7 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
             entry = {"start": s, "u0": list(map(float, u0)), "cost": float(sol.cost), "nfev": int(sol.nfev),
                      "njev": int(sol.njev or 0), "status": int(sol.status), "message": str(sol.message),
                      "values": {k: float(v) for k, v in zip(names, p)}, "delay_s": tau if fit_delay else None,
+                     "offset_N": space.offset(sol.x) if fit_offset else None,
                      "model_evaluations": ev.n_points - n0, "wall_time_s": time.perf_counter() - t0}
             start_log.append(entry)
             if progress:
@@ -739,7 +792,8 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
         ev.close()
 
     p_fit, tau = space.values(u_best)
-    labels = names + (["delay_s"] if fit_delay else [])
+    c_off = space.offset(u_best)
+    labels = names + (["delay_s"] if fit_delay else []) + (["offset_N"] if fit_offset else [])
     parameters = {k: float(v) for k, v in zip(names, p_fit)}
     intervals, flags = {}, {}
     for a, k in enumerate(names):
@@ -763,9 +817,13 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
             why.append("ends on a bound of its fit range")
         flags[k] = why
     if fit_delay:
-        sig = float(sd[-1]) * DELAY_SCALE
+        sig = float(sd[space.i_delay]) * DELAY_SCALE
         intervals["delay_s"] = {"value": tau, "low": tau - Z95 * sig, "high": tau + Z95 * sig,
                                 "stderr": sig}
+    if fit_offset:
+        sig = float(sd[space.i_offset]) * OFFSET_SCALE
+        intervals["offset_N"] = {"value": c_off, "low": c_off - Z95 * sig, "high": c_off + Z95 * sig,
+                                 "stderr": sig}
 
     calibrated = defn.copy()
     calibrated.apply({pth: float(v) for pth, v in zip(paths, p_fit)})
@@ -773,7 +831,7 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
 
     # ---- metrics on training and holdout runs, physical model and FVC
     def scored_F(runs, F_list):
-        return [resid.shifted(r, F, tau)[0] if F is not None else None
+        return [resid.shifted(r, F, tau, c=c_off)[0] if F is not None else None
                 for r, F in zip(runs, F_list)]
 
     Fm_train = scored_F(train, F_train)
@@ -829,14 +887,14 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
         bounds={k: [float(a), float(b)] for k, a, b in zip(names, lo, hi)},
         intervals=intervals,
         correlation={"names": labels, "matrix": [[float(c) for c in row] for row in corr]},
-        flags=flags, delay_s=tau if fit_delay else None,
+        flags=flags, delay_s=tau if fit_delay else None, offset_N=c_off if fit_offset else None,
         metrics={"train": m_train, "holdout": m_hold},
         fvc_metrics={"train": f_train, "holdout": f_hold,
                      "table": {"velocity_mm_s": table.velocity_mm_s.tolist(), "force_N": table.force_N.tolist()}},
         starts=start_log, n_evaluations=ev.n_points, n_model_runs=ev.n_model_runs,
         wall_time_s=0.0, eval_time_s=ev.eval_time_s, scheduler=ev.scheduler_desc, definition=calibrated,
         settings={"loss": "soft_l1", "f_scale": F_SCALE, "radial_weight": radial_weight,
-                  "settle_cycles": settle_cycles, "fit_delay": fit_delay, "fd_step_ln": FD_STEP,
+                  "settle_cycles": settle_cycles, "fit_delay": fit_delay, "fit_offset": fit_offset, "fd_step_ln": FD_STEP,
                   "rel_width_flag": REL_WIDTH_FLAG, "corr_flag": CORR_FLAG, "rtol": rtol,
                   "atol_bar": atol_bar, "residual_sd": math.sqrt(s2), "n_residuals": int(e.size),
                   "file": str(defn.file), "overrides": overrides or {}},
@@ -870,8 +928,8 @@ def _jsonable(o):
 # --------------------------------------------------------------------------
 
 def synthetic_runs(damper, specs, out_dir, sample_rate_hz, cycles=3, settle_cycles=3,
-                   noise_force_N=0.0, noise_force_rel=0.0, noise_x_mm=0.0, delay_s=0.0, seed=0,
-                   margin_mm=5.0, prefix=""):
+                   noise_force_N=0.0, noise_force_rel=0.0, noise_x_mm=0.0, delay_s=0.0, offset_N=0.0,
+                   seed=0, margin_mm=5.0, prefix=""):
     r"""Write sine runs of a known damper as measured CSV files (for recovery tests and design).
 
     For run spec ``s`` (:class:`damperlab.dyno.RunSpec`) the rig samples at
@@ -880,12 +938,13 @@ def synthetic_runs(damper, specs, out_dir, sample_rate_hz, cycles=3, settle_cycl
     .. math::
 
         x_k = x_0 + A \sin(2\pi f t_k) + n_x, \qquad
-        F_k = F_{true}(t_k - \tau) + n_F,
+        F_k = F_{true}(t_k - \tau) + c + n_F,
 
     with ``F_true`` the damper's force for the exact sine (simulated on the
     shifted grid ``t_k - tau``), white Gaussian noise ``n_x`` (sd
     ``noise_x_mm``) and ``n_F`` (sd ``noise_force_N + noise_force_rel *
-    range(F)``), and a pure delay ``tau`` of the force channel.  The first
+    range(F)``), a pure delay ``tau`` and a zero offset ``c = offset_N`` of
+    the force channel.  The first
     ``settle_cycles`` cycles are dropped; ``cycles`` are written (time_s,
     displacement_mm, force_N), plus half a cycle at each end so the reader's
     whole-cycle trimming keeps ``cycles - 1`` or ``cycles`` whole cycles.
@@ -915,7 +974,7 @@ def synthetic_runs(damper, specs, out_dir, sample_rate_hz, cycles=3, settle_cycl
         F = res.F
         sdF = noise_force_N + noise_force_rel * float(np.ptp(F[keep]))
         xm = (x + rng.normal(0, noise_x_mm * 1e-3, x.shape)) if noise_x_mm else x
-        Fm = F + (rng.normal(0, sdF, F.shape) if sdF else 0.0)
+        Fm = F + offset_N + (rng.normal(0, sdF, F.shape) if sdF else 0.0)
         p = out / f"{prefix}{s.name}_{sample_rate_hz:g}Hz.csv"
         tk = t[keep] - t[keep][0]
         np.savetxt(p, np.column_stack([tk, xm[keep] * 1e3, Fm[keep]]), delimiter=",",
@@ -998,6 +1057,9 @@ def write_definition(defn: Definition, path, result: CalibrationResult | None = 
         if result.delay_s is not None:
             hdr.append(f"Force-channel delay of the measurement (not a damper value, not written): "
                        f"{result.delay_s * 1e3:.3f} ms.")
+        if result.offset_N is not None:
+            hdr.append(f"Force-channel offset of the measurement (load-cell zero; not a damper value, "
+                       f"not written): {result.offset_N:+.2f} N.")
         src = data.get("damper", {}).get("source", "")
         data.setdefault("damper", {})["source"] = (src + "; " if src else "") + \
             "calibrated values: damperlab calibrate (see header)"
@@ -1082,7 +1144,10 @@ def write_report(res: CalibrationResult, out: Path) -> Path:
              f"({res.n_model_runs} run simulations) on {html.escape(res.scheduler)}. Loss soft_l1, f_scale "
              f"{F_SCALE:g} of each run's force range; radial weight {res.settings['radial_weight']:g}. "
              + (f"Fitted force-channel delay {d * 1e3:.2f} ms (applied to model and FVC alike). " if d is not None
-                else "") +
+                else "")
+             + (f"Fitted force-channel offset {res.offset_N:+.2f} N (the load-cell zero; added to the model on "
+                "every run, holdout included; the FVC, built from the measured forces, carries it already). "
+                if res.offset_N is not None else "") +
              "Intervals are Jacobian-based (cov = s^2 (J^T J)^-1); they ignore the correlation of "
              "the residuals in time and are lower bounds on the real uncertainty. The FVC is built from the "
              "training runs by the peak-velocity method, each with the calibrated model's gas force removed, "

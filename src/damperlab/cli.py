@@ -213,7 +213,7 @@ def cmd_calibrate(args):
         args.file, [(p, {}) for p in args.measured], holdout=[(p, dict(hold_ov)) for p in args.holdout or []],
         params=params, overrides=args.set, columns=args.columns, sample_rate_hz=args.sample_rate_hz,
         cutoff_hz=args.cutoff_hz, settle_cycles=args.settle_cycles, radial_weight=args.radial_weight,
-        fit_delay=not args.no_delay, starts=args.starts, seed=args.seed, scheduler=args.scheduler,
+        fit_delay=not args.no_delay, fit_offset=args.fit_offset, starts=args.starts, seed=args.seed, scheduler=args.scheduler,
         n_workers=args.workers, out_dir=args.out, report=not args.no_report, progress=True)
     out = res.to_dict()
     _eprint(f"{'value':12s} {'nominal':>9s} {'fitted':>10s} {'95% interval':>23s}  status")
@@ -401,6 +401,9 @@ def build_parser():
     p.add_argument("--settle-cycles", type=int, default=1, help="leading whole cycles driven but not scored")
     p.add_argument("--radial-weight", type=float, default=0.0, help="weight of the loop-shape (radial) residuals")
     p.add_argument("--no-delay", action="store_true", help="do not fit the force-channel time delay")
+    p.add_argument("--fit-offset", action="store_true",
+                   help="fit the force channel's zero offset (N, the load-cell zero; shared by all runs, "
+                        "carried over to the holdout runs)")
     p.add_argument("--starts", type=int, default=1, help="least-squares starts (nominal + Latin hypercube)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
