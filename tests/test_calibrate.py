@@ -24,6 +24,7 @@ RUN150 = ttx_run("t1_1_1_18_18_s5_n10_150psi.csv")
 # PROVENANCE.md: the runs are at 50 / 100 / 150 psi gauge; 1 psi = 0.0689476 bar
 PSI = 0.0689476
 TTX = Path(__file__).resolve().parents[1] / "dampers" / "ttx25_generic.toml"
+TTX_PARAMS = list(cal.DEFAULT_PARAMS) + ["friction.coulomb_N", "friction.presliding_stiffness_N_per_mm"]
 
 # Ground truth for the recovery test: damper B (dampers/damper_b.toml, nominal
 # values 1.0 / 1.0 / 0.015 mm / 0.55) moved by 10-20 % in both directions, so the
@@ -121,6 +122,29 @@ def test_recovery_outputs(recovery):
     # 300 Hz, a systematic residual of the filtered-velocity drive, see the report)
     for m, (run, F, _) in zip(r.metrics["train"], r.series["train"]):
         assert m["rmse_N"] < 0.01 * np.ptp(run.F), m
+
+
+def test_force_offset_is_recovered_and_keeps_the_fit_unbiased(tmp_path):
+    # A load cell whose zero is off by OFFSET_N (a known, injected value): with
+    # fit_offset the calibration returns that offset and the damper values of
+    # the truth; without it the damper values absorb the offset.
+    OFFSET_N = 25.0
+    truth = Damper.load("damper_b", {"K1": 1.15, "K2": 0.88})
+    prog = {s.number: s for s in dyno.program("table1")}
+    runs = cal.synthetic_runs(truth, [prog[i] for i in (6, 13)], tmp_path, 300.0, cycles=3,
+                              noise_force_rel=0.002, offset_N=OFFSET_N, seed=3)
+    kw = dict(params=["K1", "K2"], scheduler="serial", centre=False, fit_delay=False, report=False)
+    with_c = cal.calibrate("damper_b", runs, fit_offset=True, **kw)
+    print(f"offset {with_c.offset_N:.3f} N +-{cal.Z95 * with_c.intervals['offset_N']['stderr']:.3f}; "
+          f"K1 {with_c.parameters['K1']:.4f} K2 {with_c.parameters['K2']:.4f}")
+    assert with_c.offset_N == pytest.approx(OFFSET_N, abs=0.5)
+    assert with_c.parameters["K1"] == pytest.approx(1.15, rel=0.02)
+    assert with_c.parameters["K2"] == pytest.approx(0.88, rel=0.02)
+    assert with_c.to_dict()["offset_N"] == with_c.offset_N
+    without = cal.calibrate("damper_b", runs, **kw)
+    assert without.offset_N is None
+    worst = max(abs(without.parameters[k] / v - 1) for k, v in (("K1", 1.15), ("K2", 0.88)))
+    assert worst > 0.02, "the offset should bias a fit that ignores it"
 
 
 def test_toml_writer_round_trips_builtin_dampers(tmp_path):
@@ -249,9 +273,12 @@ def test_unknown_parameter_is_an_error(synthetic):
 def real_50_to_150(tmp_path_factory):
     if RUN50 is None or RUN150 is None:
         pytest.skip("shared TTX25 dyno data not found (../shared/data/dyno/ohlins_ttx25)")
-    # train at 50 psi, predict 150 psi by changing only the gas preload
+    # train at 50 psi, predict 150 psi by changing only the gas preload; the thesis's
+    # ten values plus the seal friction (the loops show a +-20 N band) and the rig's
+    # load-cell zero (docs/calibration.md, "A worked case")
     return cal.calibrate(TTX, [(RUN50, {"gas.preload_bar_gauge": 50 * PSI})],
                          holdout=[(RUN150, {"gas.preload_bar_gauge": 150 * PSI})],
+                         params=TTX_PARAMS, fit_offset=True,
                          scheduler="serial", out_dir=tmp_path_factory.mktemp("ttx_50_150"))
 
 
@@ -265,18 +292,33 @@ def test_real_calibration_beats_fvc_on_training_run(real_50_to_150):
     # built from the same run
     assert m["radial_sd"] < f["radial_sd"] and m["rmse_N"] < f["rmse_N"]
     Damper.load(r.calibrated_file)
+    # the load-cell zero is a rig value: reported, not written into the damper file
+    assert r.offset_N is not None
+    body = [ln for ln in Path(r.calibrated_file).read_text().splitlines() if not ln.lstrip().startswith("#")]
+    assert not any("offset" in ln for ln in body)
 
 
-REAL_RATIO_MEASURED = 0.96  # see the xfail reason; updated from the measured run
+@pytest.mark.slow
+def test_real_prediction_150psi_rmse_beats_fvc(real_50_to_150):
+    # the force error of the prediction, which the gas-force error of the generic
+    # rod enters equally for both models (docs/calibration.md): the physical model
+    # still has the smaller RMSE (measured: 16 N against 29 N)
+    r = real_50_to_150
+    m, f = r.metrics["holdout"][0], r.fvc_metrics["holdout"][0]
+    print(f"150 psi (predicted): model RMSE {m['rmse_N']:.1f} N, FVC RMSE {f['rmse_N']:.1f} N")
+    assert m["rmse_N"] < f["rmse_N"]
+
+
+REAL_RATIO_MEASURED = 0.88  # see the xfail reason; updated from the measured run
 
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason=(
     "issue 4 asks for radial SD(model) <= 0.6 radial SD(FVC) on the predicted 150 psi run; "
-    f"measured ratio {REAL_RATIO_MEASURED} with dampers/ttx25_generic.toml (generic geometry, "
-    "template piston/base valves instead of the TTX's head valves). Both models get the gas "
-    "offset from the same model gas force; the remaining difference is loop shape at 1 Hz, "
-    "where an FVC is already good."))
+    f"measured ratio {REAL_RATIO_MEASURED} with dampers/ttx25_generic.toml. The limit is the "
+    "gas-force change: measured 40 N from 50 to 150 psi, 54 N from the generic 10 mm rod, and "
+    "both models get the model's gas force; the TTX25's rod diameter is not in the data "
+    "(PROVENANCE.md) and cannot be fitted from one gas pressure (docs/calibration.md)."))
 def test_real_prediction_150psi_ratio_to_fvc(real_50_to_150):
     r = real_50_to_150
     m, f = r.metrics["holdout"][0], r.fvc_metrics["holdout"][0]
@@ -285,3 +327,25 @@ def test_real_prediction_150psi_ratio_to_fvc(real_50_to_150):
           f"FVC MAE {f['mae_N']:.1f} RMSE {f['rmse_N']:.1f} rSD {f['radial_sd']:.4f}; ratio {ratio:.3f}")
     # thesis 5: 116/198 = 0.59 (its Dymola model), 75/198 = 0.38 (improved)
     assert ratio <= 0.6
+
+
+RUNS100 = [ttx_run(n) for n in ("t1_2_2_24_24_s5_n10_100psi.csv", "t1_3_3_24_24_s5_n10_100psi.csv")]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("k", [0, 1], ids=["HS2-2_LS24-24", "HS3-3_LS24-24"])
+def test_real_100psi_adjuster_runs(k, tmp_path):
+    # issue 4: calibrate each 100 psi run (other adjuster settings) and report how
+    # the fitted values move; docs/calibration.md tabulates what this prints
+    run = RUNS100[k]
+    if run is None:
+        pytest.skip("shared TTX25 dyno data not found (../shared/data/dyno/ohlins_ttx25)")
+    r = cal.calibrate(TTX, [(run, {"gas.preload_bar_gauge": 100 * PSI})], params=TTX_PARAMS,
+                      scheduler="serial", report=False, out_dir=tmp_path)
+    m, f = r.metrics["train"][0], r.fvc_metrics["train"][0]
+    print(f"{run.name}: model RMSE {m['rmse_N']:.1f} N rSD {m['radial_sd']:.4f}; FVC RMSE {f['rmse_N']:.1f} N "
+          f"rSD {f['radial_sd']:.4f}; ratio {m['radial_sd_ratio_to_fvc']:.3f}")
+    print("  " + ", ".join(f"{n} {v:.4g}{'!' if r.flags[n] else ''}" for n, v in r.parameters.items()))
+    # the physical model reproduces the run it was fitted to better than its own-run FVC
+    assert m["radial_sd"] < f["radial_sd"] and m["rmse_N"] < f["rmse_N"]
+    Damper.load(r.calibrated_file)
