@@ -187,8 +187,10 @@ static int ensure_outputs(dlf *F) {
   return DLF_OK;
 }
 
-/* Parameter name of a value reference, or NULL. */
+/* Parameter name of a value reference, or NULL.  The core scalar T_ambient is
+ * no parameter of the FMU: it is the input VR_TAMB. */
 static const char *param_name(unsigned vr, char *buf, size_t len) {
+  if (vr == VR_SCALAR0 + DL_T_ambient) return NULL;
   if (vr >= VR_SCALAR0 && vr < VR_SCALAR0 + (unsigned)DL_NSCALAR) return dl_scalar_name((int)(vr - VR_SCALAR0));
   if (vr >= VR_K0 && vr < VR_K0 + DL_MAX_ELEMS) { snprintf(buf, len, "K%u", vr - VR_K0 + 1); return buf; }
   if (vr >= VR_SCALE0 && vr < VR_SCALE0 + DL_MAX_ELEMS) { snprintf(buf, len, "ScaleAch%u", vr - VR_SCALE0 + 1); return buf; }
@@ -244,6 +246,7 @@ int dlf_get_real(dlf *F, const unsigned *vr, size_t n, double *value) {
     else if (r == VR_X) value[k] = d->x;
     else if (r == VR_V) value[k] = d->v;
     else if (r == VR_A) value[k] = d->a;
+    else if (r == VR_TAMB) value[k] = d->P.s[DL_T_ambient];
     else if (r == VR_RTOL) value[k] = d->rtol;
     else if (r == VR_ATOL) value[k] = d->atol_p;
     else if ((pn = param_name(r, buf, sizeof buf)) != NULL) {
@@ -308,6 +311,17 @@ int dlf_set_real(dlf *F, const unsigned *vr, size_t n, const double *value) {
         d->a = v;
       }
       d->out_valid = 0;
+    } else if (r == VR_TAMB) {
+      if (!(v >= DLF_TAMB_MIN && v <= DLF_TAMB_MAX))
+        return err(F, "setReal: T_ambient = %g K is outside [%g, %g] K (kelvin expected)", v, DLF_TAMB_MIN,
+                   DLF_TAMB_MAX);
+      if (v != d->P.s[DL_T_ambient]) {
+        /* the model reads it from the block at every evaluation (dT/dt) and
+         * finalize only checks it, so no re-finalize; with the heating model on,
+         * drop the integrator's cached f(t, y).  Off, nothing reads it. */
+        d->P.s[DL_T_ambient] = v;
+        if (d->P.thermal || d->dirty) { d->S.cvalid = 0; d->out_valid = 0; }
+      }
     } else if (r == VR_RTOL || r == VR_ATOL) {
       if (r == VR_RTOL && !(v > 0 && v < 1)) return err(F, "setReal: rtol must be in (0, 1)");
       if (r == VR_ATOL && !(v > 0)) return err(F, "setReal: atol_p must be positive");
@@ -353,6 +367,7 @@ int dlf_set_input_derivatives(dlf *F, const unsigned *vr, size_t n, const int *o
     if (vr[k] == VR_X) { F->d.dx[o - 1] = v * f; F->d.dx_set[o - 1] = 1; }
     else if (vr[k] == VR_V) { F->d.dv[o - 1] = v * f; F->d.dv_set[o - 1] = 1; }
     else if (vr[k] == VR_A) { /* held constant over the step: accepted, ignored */ }
+    else if (vr[k] == VR_TAMB) { F->d.dT[o - 1] = v * f; F->d.dT_set = 1; }
     else return err(F, "setRealInputDerivatives: value reference %u is not a continuous input", vr[k]);
   }
   return DLF_OK;
@@ -446,6 +461,7 @@ int dlf_reset(dlf *F) {
 int dlf_do_step(dlf *F, double t, double h) {
   dlf_data *d;
   double t1;
+  double T_amb0, T_amb1 = 0;
   dl_solver backup;
   int rc;
   if (dlf_mode_check(F, "doStep", DLF_M(DLF_STEP))) return DLF_ERROR;
@@ -460,6 +476,25 @@ int dlf_do_step(dlf *F, double t, double h) {
   if (!(t1 > d->S.t)) return err(F, "doStep: step %g s too small at t = %g s", h, t);
   backup = d->S;
   d->S.rtol = d->rtol; d->S.atol_p = d->atol_p;
+  /* T_ambient with input derivatives (FMI 2 CS): the step runs at the mean of
+   * its polynomial over the step, T0 + c1 h/2 + c2 h^2/3 + c3 h^3/4, and it
+   * ends at its value at t + h.  The ambient enters only the linear forcing
+   * hA T_amb / C of dT/dt; with the time constant tau = C/hA the mean misses
+   * the exact response to a ramp r by about r h^3 / (12 tau^2) per step (tau
+   * is minutes on a real damper).  Without derivatives it is held. */
+  T_amb0 = d->P.s[DL_T_ambient];
+  if (d->dT_set) {
+    double Tm = T_amb0 + h * (d->dT[0] / 2 + h * (d->dT[1] / 3 + h * d->dT[2] / 4));
+    T_amb1 = T_amb0 + h * (d->dT[0] + h * (d->dT[1] + h * d->dT[2]));
+    if (!(Tm >= DLF_TAMB_MIN && Tm <= DLF_TAMB_MAX && T_amb1 >= DLF_TAMB_MIN && T_amb1 <= DLF_TAMB_MAX)) {
+      memset(d->dT, 0, sizeof d->dT); /* dropped: a retry holds T_ambient unless they are set again */
+      d->dT_set = 0;
+      return err(F, "doStep: T_ambient with its derivatives leaves [%g, %g] K within the step (%g K at its end)",
+                 DLF_TAMB_MIN, DLF_TAMB_MAX, T_amb1);
+    }
+    d->P.s[DL_T_ambient] = Tm;
+    if (d->P.thermal) d->S.cvalid = 0;
+  }
   {
     int k, mx = 0, mv = 0;
     for (k = 0; k < 3; ++k) { mx |= d->dx_set[k] ? 1 << k : 0; mv |= d->dv_set[k] ? 1 << k : 0; }
@@ -467,6 +502,7 @@ int dlf_do_step(dlf *F, double t, double h) {
   }
   if (rc) {
     d->S = backup;
+    d->P.s[DL_T_ambient] = T_amb0;
     return err(F, "doStep from t = %g s, h = %g s (x = %g m, dx/dt = %g m/s): %s", t, h, d->x, d->dx[0], rc_text(rc));
   }
   d->xd_end = d->S.xd_end;
@@ -480,6 +516,13 @@ int dlf_do_step(dlf *F, double t, double h) {
   d->out = d->S.last;
   memcpy(d->ydot, d->S.f, sizeof d->ydot);
   d->out_valid = 1;
+  if (d->dT_set) {
+    /* the input at the step end; der(T_state) and the next step's start follow it */
+    d->P.s[DL_T_ambient] = T_amb1;
+    if (d->P.thermal) { d->S.cvalid = 0; d->out_valid = 0; }
+    memset(d->dT, 0, sizeof d->dT);
+    d->dT_set = 0;
+  }
   d->t = d->S.t;
   return DLF_OK;
 }
@@ -552,11 +595,14 @@ int dlf_get_nominals(dlf *F, double *x, size_t n) {
 
 /* Directional derivative: unknowns are state derivatives (analytic, from the
  * core's Jacobian and input sensitivities) or outputs (central difference
- * along the seed direction); knowns are inputs x, v, a and ME states. */
+ * along the seed direction); knowns are inputs x, v, a, T_ambient and ME
+ * states.  T_ambient enters only dT/dt = (P_diss - hA (T - T_ambient)) / C:
+ * d(dT/dt)/dT_ambient = hA / C when the self-heating model is on, and no
+ * output depends on it directly. */
 int dlf_directional(dlf *F, const unsigned *unknown, size_t nu, const unsigned *known, size_t nk,
                     const double *dknown, double *dunknown) {
   dlf_data *d;
-  double dy[DL_MAX_STATES] = {0}, dxi = 0, dvi = 0, dai = 0;
+  double dy[DL_MAX_STATES] = {0}, dxi = 0, dvi = 0, dai = 0, dti = 0;
   double J[DL_MAX_STATES * DL_MAX_STATES], fx[DL_MAX_STATES], fv[DL_MAX_STATES], f0[DL_MAX_STATES];
   double y[DL_MAX_STATES];
   dl_point o0;
@@ -576,6 +622,7 @@ int dlf_directional(dlf *F, const unsigned *unknown, size_t nu, const unsigned *
     if (r == VR_X) dxi += dknown[k];
     else if (r == VR_V) dvi += dknown[k];
     else if (r == VR_A) dai += dknown[k];
+    else if (r == VR_TAMB) dti += dknown[k];
     else if (r >= VR_STATE0 && r < VR_STATE0 + (unsigned)n && F->kind == DLF_ME) dy[r - VR_STATE0] += dknown[k];
     else return err(F, "getDirectionalDerivative: value reference %u is not a known (input or state)", r);
   }
@@ -587,6 +634,7 @@ int dlf_directional(dlf *F, const unsigned *unknown, size_t nu, const unsigned *
       double s = fx[r - VR_DER0] * dxi + fv[r - VR_DER0] * dvi;
       i = (int)(r - VR_DER0);
       for (j = 0; j < n; ++j) s += J[i * n + j] * dy[j];
+      if (d->P.thermal && i == d->P.n_nodes + 1) s += d->P.s[DL_hA_thermal] / d->P.s[DL_C_thermal] * dti;
       dunknown[k] = s;
     } else if (is_output_vr(F, r)) {
       need_fd = 1;

@@ -6,12 +6,12 @@
  * functions.  It knows the core API only (damperlab.h), not the damper type.
  *
  * Value references (mirrored in src/damperlab/fmu.py, VR_* constants):
- *   1 x, 2 v, 3 a                    inputs (m, m/s, m/s2)
+ *   1 x, 2 v, 3 a, 4 T_ambient       inputs (m, m/s, m/s2, K)
  *   10 F                             force (N, + tension)
  *   11+i  p of node i (Pa)           20+k lift of element k (m)
  *   30 V_gas  31 P_diss  32 F_friction  33 z  34 p_min   40+k flow of element k
  *   50 cavitation (Boolean)
- *   100+i scalar i of DL_SCALAR_LIST
+ *   100+i scalar i of DL_SCALAR_LIST (not T_ambient: it is the input 4)
  *   200+k K(k+1)   210+k ScaleAch(k+1)   220 leakageGap  221 s_rel  222 gas_preload
  *   230 rtol  231 atol_p (Pa)        solver tolerances (co-simulation)
  *   300+i ME state i: node oil mass minus its reference (kg), last: z (m)
@@ -36,6 +36,7 @@ enum { DLF_INSTANTIATED = 1, DLF_INIT, DLF_STEP, DLF_EVENT, DLF_CONT, DLF_TERMIN
 #define VR_X 1
 #define VR_V 2
 #define VR_A 3
+#define VR_TAMB 4
 #define VR_F 10
 #define VR_P0 11
 #define VR_LIFT0 20
@@ -58,6 +59,12 @@ enum { DLF_INSTANTIATED = 1, DLF_INIT, DLF_STEP, DLF_EVENT, DLF_CONT, DLF_TERMIN
 #define VR_STATE0 300
 #define VR_DER0 310
 
+/* Accepted range of the T_ambient input (K): -100 degC .. 200 degC.  Wider than
+ * any vehicle ambient, narrow enough to reject a value given in degC (20) or a
+ * garbage number before it drives the oil temperature and viscosity law. */
+#define DLF_TAMB_MIN 173.15
+#define DLF_TAMB_MAX 473.15
+
 typedef void (*dlf_log_fn)(void *ctx, const char *instance, int status, const char *category,
                            const char *msg);
 
@@ -68,6 +75,8 @@ typedef struct {
   double x, v, a;              /* inputs as set */
   double dx[3], dv[3];         /* input Taylor coefficients (orders 1..3) for the next step */
   int dx_set[3], dv_set[3];
+  double dT[3];                /* T_ambient Taylor coefficients (FMI 2 CS) for the next step */
+  int dT_set;
   double y[DL_MAX_STATES];     /* model-exchange states (absolute core states) */
   double mref[DL_MAX_STATES];  /* reference node masses of the run (ME state offset) */
   double t;                    /* time (ME: set by host; CS: S.t) */

@@ -9,14 +9,16 @@ standard headers are taken from the installed FMPy package.
 
 Variables (value references are fixed by ``fmu/dl_fmu.h``):
 
-- inputs ``x`` (m, extension from mid-stroke), ``v`` (m/s), ``a`` (m/s2, inertia only);
+- inputs ``x`` (m, extension from mid-stroke), ``v`` (m/s), ``a`` (m/s2, inertia only),
+  ``T_ambient`` (K, the ambient of the self-heating model; start: the definition's value;
+  harmless when the model is off);
 - outputs ``F`` (N, + tension), ``p_<chamber>`` (Pa), ``V_gas`` (m3), ``P_dissipated`` (W);
 - locals: valve lifts and flows, friction force, lowest pressure, ``cavitation``;
-- parameters: every core scalar (tunable, except the end stops and the gas fill
-  temperature), ``K1..K4``, ``ScaleAch1..4``, ``leakageGap`` (tunable), ``s_rel`` and
+- parameters: every core scalar but ``T_ambient`` (tunable, except the end stops and the
+  gas fill temperature), ``K1..K4``, ``ScaleAch1..4``, ``leakageGap`` (tunable), ``s_rel`` and
   ``gas_preload`` (fixed: they set the oil and gas inventory), solver ``rtol``/``atol_p``;
-- Model Exchange states: node oil masses minus their reference (kg) and the friction
-  presliding state ``z`` (m).
+- Model Exchange states: node oil masses minus their reference (kg), the friction
+  presliding state ``z`` (m) and, with the self-heating model, ``T_state`` (K).
 """
 
 from __future__ import annotations
@@ -37,13 +39,15 @@ from xml.sax.saxutils import quoteattr
 from . import _core
 
 # value references: keep in step with fmu/dl_fmu.h
-VR_TIME, VR_X, VR_V, VR_A = 0, 1, 2, 3
+VR_TIME, VR_X, VR_V, VR_A, VR_TAMB = 0, 1, 2, 3, 4
 VR_F, VR_P0, VR_LIFT0 = 10, 11, 20
 VR_VGAS, VR_PDISS, VR_FFRIC, VR_PMIN, VR_TOIL, VR_FLOW0, VR_CAV = 30, 31, 32, 34, 35, 40, 50
 VR_SCALAR0, VR_K0, VR_SCALE0, VR_GAP, VR_SREL, VR_PRELOAD = 100, 200, 210, 220, 221, 222
 VR_RTOL, VR_ATOL, VR_STATE0, VR_DER0 = 230, 231, 300, 310
 
 FIXED_SCALARS = {"x_min", "x_max", "T_gas_fill"}
+INPUT_SCALARS = {"T_ambient"}  # core scalars that the FMU exposes as inputs, not parameters
+TAMB_RANGE = (173.15, 473.15)  # K, accepted T_ambient input: keep in step with DLF_TAMB_MIN/MAX in fmu/dl_fmu.h
 
 UNITS = {  # name -> base-unit exponents
     "m": dict(m=1), "m/s": dict(m=1, s=-1), "m/s2": dict(m=1, s=-2), "N": dict(kg=1, m=1, s=-2),
@@ -100,11 +104,17 @@ def variables(damper, params: _core.Params, rtol: float, atol_p: float) -> list[
     ns = params.n_states              # node masses, friction, and the oil temperature when self-heating
     states = [VR_STATE0 + i for i in range(ns)]
     inp = (VR_X, VR_V)
+    T_amb = params.get("T_ambient")
+    if not TAMB_RANGE[0] <= T_amb <= TAMB_RANGE[1]:
+        raise ValueError(f"T_ambient = {T_amb} K is outside the FMU input range {TAMB_RANGE} K")
     V: list[Var] = [
         Var("x", VR_X, "input", start=0.0, unit="m", description="damper extension from mid-stroke (+ longer)"),
         Var("v", VR_V, "input", start=0.0, unit="m/s", description="extension rate dx/dt"),
         Var("a", VR_A, "input", start=0.0, unit="m/s2",
             description="acceleration, for the moving-mass inertia term only (never drive by it alone)"),
+        Var("T_ambient", VR_TAMB, "input", start=T_amb, unit="K",
+            description="ambient temperature of the self-heating model (no effect when it is off, "
+                        f"C_thermal = 0); accepted range {TAMB_RANGE[0]:g}..{TAMB_RANGE[1]:g} K"),
         Var("F", VR_F, "output", unit="N", description="force on the moving end, positive in tension",
             deps=tuple(states) + (VR_X, VR_V, VR_A)),
     ]
@@ -128,6 +138,8 @@ def variables(damper, params: _core.Params, rtol: float, atol_p: float) -> list[
                  description="true while a chamber is below p_cavitation"))
     # parameters
     for s in _core.scalar_table():
+        if s["name"] in INPUT_SCALARS:
+            continue
         fixed = s["name"] in FIXED_SCALARS
         V.append(Var(s["name"], VR_SCALAR0 + s["index"], "parameter", "fixed" if fixed else "tunable", "exact",
                      params.get(s["name"]), s["unit"] if s["unit"] != "1" else None, s["description"]))
@@ -162,8 +174,10 @@ def variables(damper, params: _core.Params, rtol: float, atol_p: float) -> list[
         V.append(Var(n, VR_STATE0 + i, "local", initial="calculated", unit=units[i], state=True,
                      description=descs[i]))
     for i, n in enumerate(snames):
+        # dT/dt = (P_diss - hA (T - T_ambient)) / C: only the temperature sees the ambient
         V.append(Var(f"der({n})", VR_DER0 + i, "local", initial="calculated", unit=units[i] + "/s",
-                     derivative_of=VR_STATE0 + i, deps=tuple(states) + inp,
+                     derivative_of=VR_STATE0 + i,
+                     deps=tuple(states) + inp + ((VR_TAMB,) if n == "T_state" else ()),
                      description=f"time derivative of {n}"))
     return V
 
