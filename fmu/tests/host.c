@@ -7,7 +7,7 @@
  * K1 and gas preload, steps them alternately on an 8 mm @ 30 Hz sine at 1 ms
  * with input derivatives, gets/sets/serializes the FMU state and checks that a
  * restored run repeats bit for bit, resets and re-runs one instance, feeds bad
- * calls, and frees everything.  Run under valgrind by tests/test_fmu.py.
+ * calls (x, T_ambient), steps once with a T_ambient rate, and frees everything.  Run under valgrind by tests/test_fmu.py.
  * With --bench it prints the mean cost of one fmi2DoStep in microseconds.
  */
 #include <dlfcn.h>
@@ -41,7 +41,7 @@ int main(int argc, char **argv) {
   void *h;
   fmi2Component c[NI];
   fmi2CallbackFunctions cb = {logger, calloc, free, NULL, NULL};
-  const fmi2ValueReference vin[2] = {1, 2}, vF = 10, vK1 = 200, vpre = 222;
+  const fmi2ValueReference vin[2] = {1, 2}, vF = 10, vK1 = 200, vpre = 222, vTamb = 4;
   const fmi2Integer ord[2] = {1, 1};
   const double A = 8e-3, w = 2 * M_PI * 30.0, dt = 1e-3;
   double K1[NI] = {0.8, 1.0, 1.2, 1.0}, pre[NI] = {6e5, 6e5, 6e5, 3e5};
@@ -110,10 +110,19 @@ int main(int argc, char **argv) {
     fmi2FreeFMUstate(c[0], &st2);
     /* bad calls: never crash, return fmi2Error */
     {
-      double bad = NAN, far = 1.0;
+      double bad = NAN, far = 1.0, cold = -5.0, ok = 300.0, Tr = 1.0, Tback = 0;
+      fmi2Integer o1 = 1;
       if (fmi2SetReal(c[1], vin, 1, &bad) != fmi2Error) fails++;
       if (fmi2SetReal(c[1], vin, 1, &far) != fmi2Error) fails++;
-      if (fmi2DoStep(c[1], nsteps * dt, -1e-3, fmi2True) != fmi2Error) fails++;
+      /* the T_ambient input (K): NaN and <= 0 K are errors; a good value with a rate is taken */
+      if (fmi2SetReal(c[1], &vTamb, 1, &bad) != fmi2Error) fails++;
+      if (fmi2SetReal(c[1], &vTamb, 1, &cold) != fmi2Error) fails++;
+      if (fmi2SetRealInputDerivatives(c[1], &vTamb, 1, &o1, &bad) != fmi2Error) fails++;
+      if (fmi2SetReal(c[1], &vTamb, 1, &ok) != fmi2OK) fails++;
+      if (fmi2SetRealInputDerivatives(c[1], &vTamb, 1, &o1, &Tr) != fmi2OK) fails++;
+      if (fmi2DoStep(c[1], nsteps * dt, dt, fmi2True) != fmi2OK) fails++;
+      if (fmi2GetReal(c[1], &vTamb, 1, &Tback) != fmi2OK || fabs(Tback - (ok + Tr * dt)) > 1e-9) fails++;
+      if (fmi2DoStep(c[1], (nsteps + 1) * dt, -1e-3, fmi2True) != fmi2Error) fails++;
       if (fmi2EnterInitializationMode(c[1]) != fmi2Error) fails++;
       if (fmi2DoStep(NULL, 0, dt, fmi2True) != fmi2Error) fails++;
       if (fmi2Instantiate("x", fmi2CoSimulation, "wrong-guid", argv[2], &cb, 0, 0) != NULL) fails++;
