@@ -286,3 +286,269 @@ def test_cli_export(tmp_path):
     assert rc == 0 and out.is_file()
     md = fmpy.read_model_description(str(out))
     assert [v.start for v in md.modelVariables if v.name == "K1"][0] in ("1.1", 1.1)
+
+
+# ---------------------------------------------------------------- T_ambient input
+# A self-heating damper_b: C = 25 J/K, hA = 50 W/K, so the thermal time constant
+# tau = C / hA = 0.5 s (short, so that a 2 s run shows the whole relaxation).
+HOT_C, HOT_HA = 25.0, 50.0
+HOT_TAU = HOT_C / HOT_HA
+T_DEF = 293.15  # damper_b.toml: oil and ambient at 20 degC
+
+
+@pytest.fixture(scope="module")
+def hot_damper():
+    return Damper.load("damper_b", {"thermal.heat_capacity_J_per_K": HOT_C, "thermal.heat_transfer_W_per_K": HOT_HA})
+
+
+@pytest.fixture(scope="module")
+def hot_fmus(tmp_path_factory, hot_damper):
+    d = tmp_path_factory.mktemp("hot")
+    return {(ver, src): fmu.export(hot_damper, d / f"h{ver}{'s' if src else ''}.fmu", fmi_version=ver, source=src)
+            for ver in (2, 3) for src in (False, True)}
+
+
+def _derivatives(m, nx):
+    """State derivatives of an FMPy FMU2Model / FMU3Model as a numpy array."""
+    import ctypes as C
+    buf = (C.c_double * nx)()
+    (m.getDerivatives if hasattr(m, "getDerivatives") else m.getContinuousStateDerivatives)(buf, nx)
+    return np.array(buf)
+
+
+def _at_rest_with_tamb(rows):
+    """FMPy input signal: the damper at rest (x = v = a = 0) and T_ambient(t) from (t, K) rows."""
+    sig = np.zeros(len(rows), dtype=[("time", float), ("x", float), ("v", float), ("a", float), ("T_ambient", float)])
+    sig["time"] = [r[0] for r in rows]
+    sig["T_ambient"] = [r[1] for r in rows]
+    return sig
+
+
+def test_value_references_agree_with_the_c_header():
+    # invariant: src/damperlab/fmu.py mirrors fmu/dl_fmu.h (value references, T_ambient range)
+    import re
+    h = (ROOT / "fmu" / "dl_fmu.h").read_text()
+    defs = dict(re.findall(r"^#define (VR_\w+|DLF_TAMB_\w+) ([0-9.]+)$", h, re.M))
+    vrs = {k: int(v) for k, v in defs.items() if k.startswith("VR_") and hasattr(fmu, k)}
+    assert {"VR_X", "VR_V", "VR_A", "VR_TAMB", "VR_F", "VR_SCALAR0", "VR_STATE0", "VR_DER0"} <= set(vrs)
+    for name, val in vrs.items():
+        assert getattr(fmu, name) == val, name
+    assert fmu.TAMB_RANGE == (float(defs["DLF_TAMB_MIN"]), float(defs["DLF_TAMB_MAX"]))
+
+
+@pytest.mark.parametrize("ver,src", [(2, False), (2, True), (3, False), (3, True)])
+def test_t_ambient_is_a_continuous_input(fmus, hot_fmus, ver, src):
+    # FMPy's validator is clean for the self-heating FMU too (the thermal-off one: test_validate)
+    assert validate_fmu(str(hot_fmus[(ver, src)])) == []
+    for path in (fmus[(ver, src)], hot_fmus[(ver, src)]):
+        md = fmpy.read_model_description(str(path))
+        tv = [v for v in md.modelVariables if v.name == "T_ambient"]
+        assert len(tv) == 1, "one quantity, one variable: no T_ambient parameter besides the input"
+        tv = tv[0]
+        assert (tv.causality, tv.variability, tv.unit) == ("input", "continuous", "K")
+        assert float(tv.start) == pytest.approx(T_DEF)   # both definitions: ambient_temperature_degC = 20
+        assert tv.description and tv.valueReference == fmu.VR_TAMB
+    md = fmpy.read_model_description(str(hot_fmus[(ver, src)]))
+    deps = {d.variable.name: {q.name for q in d.dependencies} for d in md.derivatives}
+    # C dT/dt = P_diss - hA (T - T_ambient): only der(T_state) depends on the ambient
+    assert "T_ambient" in deps["der(T_state)"]
+    assert all("T_ambient" not in v for k, v in deps.items() if k != "der(T_state)")
+    assert all("T_ambient" not in {q.name for q in o.dependencies} for o in md.outputs)
+
+
+@pytest.mark.parametrize("ver", [2, 3])
+@pytest.mark.parametrize("kind", ["ModelExchange", "CoSimulation"])
+def test_t_ambient_step_relaxes_the_oil_temperature(hot_fmus, ver, kind):
+    """A 40 K step of the T_ambient input at 0.2 s, damper at rest, through FMPy's own loop
+    (ME: CVODE; CS: the FMU's integrator at 10 ms steps, the input held over each step)."""
+    from fmpy import simulate_fmu
+    T1, ts = 333.15, 0.2
+    sig = _at_rest_with_tamb([(0.0, T_DEF), (ts, T_DEF), (ts, T1), (3.0, T1)])  # repeated time: a step event
+    r = simulate_fmu(str(hot_fmus[(ver, False)]), fmi_type=kind, input=sig, stop_time=2.0, output_interval=0.01,
+                     output=["oil_temperature", "P_dissipated"],
+                     relative_tolerance=1e-8 if kind == "ModelExchange" else None)
+    t, T = r["time"], r["oil_temperature"]
+    # closed form of C dT/dt = -hA (T - T_amb) with T(ts) = T_DEF (T_oil = T_amb before the step):
+    # T = T1 + (T_DEF - T1) exp(-(t - ts) / tau)
+    ref = np.where(t < ts, T_DEF, T1 + (T_DEF - T1) * np.exp(-(t - ts) / HOT_TAU))
+    err = np.abs(T - ref).max()
+    # at rest the only heat source is the oil pushed through the valves by its own thermal
+    # expansion: a first-order lag driven by P_diss <= P_max stays within P_max / hA of the
+    # unheated closed form (plus 1 mK for the integrators)
+    p_max = np.abs(r["P_dissipated"]).max()
+    print(f"\nFMI {ver} {kind}: T_ambient step 40 K: max |T - closed form| = {1e3 * err:.2f} mK, "
+          f"max P_diss = {p_max:.2f} W (bound {1e3 * p_max / HOT_HA:.1f} mK)")
+    assert p_max < 0.01 * HOT_HA * (T1 - T_DEF)   # 'at rest': P_diss is under 1 % of the cooling power
+    assert err <= p_max / HOT_HA + 1e-3
+    assert T[t >= 1.99][0] == pytest.approx(T1 + (T_DEF - T1) * np.exp(-1.79 / HOT_TAU), abs=0.05)
+
+
+def _cs_ramp(op, r, h, derivatives, T_end=2.0):
+    """FMI 2 CS, damper at rest, T_ambient = T_DEF + r t set at each communication point."""
+    vr = op.vr
+    s = op.slave("ramp")
+    s.instantiate()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    ts, Ts = [], []
+    for k in range(int(round(T_end / h))):
+        t = k * h
+        s.setReal([vr["T_ambient"]], [T_DEF + r * t])
+        if derivatives:
+            s.setRealInputDerivatives([vr["T_ambient"]], [1], [r])
+        s.doStep(t, h)
+        ts.append((k + 1) * h)
+        Ts.append(s.getReal([vr["oil_temperature"]])[0])
+    T_amb_end = s.getReal([vr["T_ambient"]])[0]
+    s.terminate()
+    s.freeInstance()
+    return np.array(ts), np.array(Ts), T_amb_end
+
+
+def test_t_ambient_ramp_with_input_derivatives_fmi2_cs(hot_fmus):
+    """fmi2SetRealInputDerivatives on T_ambient: the step runs at the ramp's mean over the step."""
+    op = Opened(hot_fmus[(2, False)])
+    r, h = 20.0, 0.1   # 20 K/s, 100 ms steps (h = tau / 5: a coarse grid on purpose)
+    t, Td, T_end = _cs_ramp(op, r, h, True)
+    _, Th, T_end_held = _cs_ramp(op, r, h, False)
+    # closed form of tau dT/dt = T_amb - T, T_amb = T0 + r t, T(0) = T0:
+    # T = T0 + r t - r tau (1 - exp(-t / tau))
+    ref = T_DEF + r * t - r * HOT_TAU * (1 - np.exp(-t / HOT_TAU))
+    e_d, e_h = np.abs(Td - ref).max(), np.abs(Th - ref).max()
+    print(f"\nT_ambient ramp 20 K/s, CS 100 ms: max |T - closed form| with input derivatives {1e3 * e_d:.1f} mK, "
+          f"held {1e3 * e_h:.0f} mK")
+    # with derivatives: the step mean misses the exact response by r h^3 / (12 tau^2) per step,
+    # which the lag sums to r h^2 / (12 tau) = 33 mK; the self-heating from thermal-expansion
+    # flows adds up to P_max / hA (< 60 mK, test above)
+    assert e_d < r * h * h / (12 * HOT_TAU) + 0.06
+    # held: the input lags by h/2 on average, so T lags by r h / 2 = 1 K in the ramp's steady state
+    assert e_h == pytest.approx(r * h / 2, rel=0.1)
+    # the input ends the step at its extrapolated value (x does likewise); held, it stays as set
+    assert T_end == pytest.approx(T_DEF + r * 2.0) and T_end_held == pytest.approx(T_DEF + r * (2.0 - h))
+
+
+@pytest.mark.parametrize("ver", [2, 3])
+def test_t_ambient_directional_derivative_me(hot_fmus, ver):
+    """ME: setting T_ambient changes dT/dt at once; its partial derivative is hA / C."""
+    md = fmpy.read_model_description(str(hot_fmus[(ver, False)]))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    d = fmpy.extract(str(hot_fmus[(ver, False)]))
+    if ver == 2:
+        from fmpy.fmi2 import FMU2Model
+        m = FMU2Model(guid=md.guid, unzipDirectory=d, modelIdentifier=md.modelExchange.modelIdentifier,
+                      instanceName="dd")
+        m.instantiate()
+        m.setupExperiment(startTime=0.0)
+        m.enterInitializationMode()
+        m.exitInitializationMode()
+        m.enterContinuousTimeMode()
+        set_r, get_r, dd = m.setReal, m.getReal, m.getDirectionalDerivative
+    else:
+        from fmpy.fmi3 import FMU3Model
+        m = FMU3Model(guid=md.guid, unzipDirectory=d, modelIdentifier=md.modelExchange.modelIdentifier,
+                      instanceName="dd")
+        m.instantiate()
+        m.enterInitializationMode(startTime=0.0)
+        m.exitInitializationMode()
+        m.enterContinuousTimeMode()
+        set_r, get_r, dd = m.setFloat64, m.getFloat64, m.getDirectionalDerivative
+    der_names = [f"der({n})" for n in ("m_rebound_dev", "m_compression_dev", "m_reservoir_dev", "z", "T_state")]
+    unknowns = [vr[n] for n in der_names] + [vr["F"], vr["oil_temperature"]]
+    f0 = _derivatives(m, 5)
+    set_r([vr["T_ambient"]], [T_DEF + 10.0])
+    f1 = _derivatives(m, 5)
+    # dT/dt = (P_diss - hA (T - T_amb)) / C: +10 K of ambient is +10 hA / C = +20 K/s at once
+    assert f1[-1] - f0[-1] == pytest.approx(10.0 * HOT_HA / HOT_C, rel=1e-9)
+    np.testing.assert_array_equal(f1[:-1], f0[:-1])          # no other derivative sees the ambient
+    s = np.array(dd(unknowns, [vr["T_ambient"]], [1.0]))
+    print(f"\nFMI {ver} ME: d der(T_state) / d T_ambient = {s[4]:.12g} 1/s (hA/C = {HOT_HA / HOT_C:g})")
+    assert s[4] == pytest.approx(HOT_HA / HOT_C, rel=1e-12)
+    np.testing.assert_array_equal(s[[0, 1, 2, 3, 5, 6]], 0.0)
+    assert get_r([vr["T_ambient"]])[0] == T_DEF + 10.0
+    m.terminate()
+    m.freeInstance()
+
+
+def test_t_ambient_is_harmless_without_the_heating_model(fmus):
+    """damper_a has no [thermal] model (C = 0): T_ambient is accepted and changes nothing."""
+    op = Opened(fmus[(2, False)])
+    xf, vf, af = sine(8e-3, 30)
+    a = CSRun(op, xf, vf, af, name="a")
+    b = CSRun(op, xf, vf, af, name="b")
+    Fa, Fb = [], []
+    for k in range(60):
+        if k == 20:
+            b.s.setReal([op.vr["T_ambient"]], [353.15])
+            b.s.setRealInputDerivatives([op.vr["T_ambient"]], [1], [5.0])
+        Fa.append(a.step())
+        Fb.append(b.step())
+    assert b.s.getReal([op.vr["oil_temperature"]])[0] == pytest.approx(293.15)
+    a.free()
+    b.free()
+    np.testing.assert_array_equal(Fb, Fa)    # bit for bit
+    m = op.model()
+    m.instantiate()
+    m.setupExperiment(startTime=0.0)
+    m.enterInitializationMode()
+    m.exitInitializationMode()
+    m.enterContinuousTimeMode()
+    nx = op.md.numberOfContinuousStates
+    f0 = _derivatives(m, nx)
+    m.setReal([op.vr["T_ambient"]], [253.15])
+    np.testing.assert_array_equal(_derivatives(m, nx), f0)
+    sens = m.getDirectionalDerivative([op.vr[f"der({n})"] for n in ("m_rebound_dev", "z")] + [op.vr["F"]],
+                                      [op.vr["T_ambient"]], [1.0])
+    assert list(sens) == [0.0, 0.0, 0.0]
+    m.terminate()
+    m.freeInstance()
+
+
+@pytest.mark.parametrize("ver,kind", [(2, "cs"), (2, "me"), (3, "cs")])
+def test_t_ambient_bad_values_are_errors(hot_fmus, ver, kind, capfd):
+    """NaN, inf, <= 0 K, a value in degC by mistake, an absurd one: an error status with a
+    logged message, the input unchanged and the instance still usable."""
+    from fmpy.fmi1 import FMICallException
+    md = fmpy.read_model_description(str(hot_fmus[(ver, False)]))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    d = fmpy.extract(str(hot_fmus[(ver, False)]))
+    logged = []
+    if ver == 2:
+        from fmpy.fmi2 import FMU2Model, FMU2Slave
+        cls = FMU2Slave if kind == "cs" else FMU2Model
+        inst = cls(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+                   instanceName="bad")
+        inst.instantiate()
+        inst.setupExperiment(startTime=0.0)
+        inst.enterInitializationMode()
+        inst.exitInitializationMode()
+        set_r, get_r = inst.setReal, inst.getReal
+    else:
+        from fmpy.fmi3 import FMU3Slave
+        inst = FMU3Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+                         instanceName="bad")
+        inst.instantiate(logMessage=lambda env, status, cat, msg: logged.append(msg.decode()))
+        inst.enterInitializationMode(startTime=0.0)
+        inst.exitInitializationMode()
+        set_r, get_r = inst.setFloat64, inst.getFloat64
+    for bad in (float("nan"), float("inf"), float("-inf"), -10.0, 0.0, 20.0, 1e4):
+        with pytest.raises(FMICallException):
+            set_r([vr["T_ambient"]], [bad])
+        assert get_r([vr["T_ambient"]])[0] == T_DEF
+    if ver == 2 and kind == "cs":
+        with pytest.raises(FMICallException):       # a non-finite rate
+            inst.setRealInputDerivatives([vr["T_ambient"]], [1], [float("nan")])
+        inst.setRealInputDerivatives([vr["T_ambient"]], [1], [-2e3])   # would leave the range within 0.1 s
+        with pytest.raises(FMICallException):
+            inst.doStep(0.0, 0.1)   # rejected; the offending derivative is dropped, the step below holds
+    if kind == "cs":
+        inst.doStep(0.0, 1e-3)
+    else:
+        inst.enterContinuousTimeMode()
+        assert np.all(np.isfinite(_derivatives(inst, 5)))
+    T = get_r([vr["oil_temperature"]])[0]
+    assert T == pytest.approx(T_DEF, abs=1e-6)
+    inst.terminate()
+    inst.freeInstance()
+    text = "\n".join(logged) + capfd.readouterr().out
+    assert "T_ambient = 20 K is outside" in text and "kelvin expected" in text

@@ -48,6 +48,21 @@ def test_steady_state_temperature_is_the_first_order_lag():
     assert np.mean(r.T[last]) == pytest.approx(T_ss, abs=0.02 * (T_ss - 293.15))
 
 
+def test_at_rest_the_oil_relaxes_to_ambient_as_a_first_order_lag():
+    # closed form: with P_diss ~ 0 (damper at rest), C dT/dt = -hA (T - T_amb) gives
+    # T(t) = T_amb + (T0 - T_amb) exp(-hA t / C); oil at 20 degC, ambient 60 degC, C/hA = 0.5 s.
+    # The only heat at rest comes from the oil pushed through the valves by its own thermal
+    # expansion; a lag driven by P_diss <= P_max stays within P_max / hA of the closed form.
+    C, hA, T0, T_amb = 25.0, 50.0, 293.15, 333.15
+    d = heated(C, hA, T_amb=60.0)
+    t = np.linspace(0.0, 2.0, 401)
+    r = d.simulate(t, np.zeros_like(t), np.zeros_like(t))
+    ref = T_amb + (T0 - T_amb) * np.exp(-hA * t / C)
+    p_max = np.abs(r.P_diss).max()
+    assert p_max < 0.01 * hA * (T_amb - T0)
+    assert np.abs(r.T - ref).max() <= p_max / hA + 1e-3
+
+
 def test_hot_oil_fades_the_low_speed_damping():
     # Walther law (the definition's 40/100 degC points): the viscosity falls as the oil heats,
     # so laminar leakage grows and the low-speed force falls (fade); at rest the gas force
@@ -78,3 +93,7 @@ def test_heated_damper_fmu_has_the_temperature_state(tmp_path):
     states = [d.variable.derivative.name for d in md.derivatives]
     assert len(states) == 5 and states[-1] == "T_state"   # 3 node masses, friction, temperature
     assert "oil_temperature" in {v.name for v in md.modelVariables}
+    # the ambient is the FMU input T_ambient (K), and dT/dt depends on it (C dT/dt = ... + hA T_amb)
+    tamb = [v for v in md.modelVariables if v.name == "T_ambient"]
+    assert [(v.causality, v.unit, float(v.start)) for v in tamb] == [("input", "K", 293.15)]
+    assert "T_ambient" in {v.name for v in md.derivatives[-1].dependencies}
