@@ -193,6 +193,7 @@ def test_bad_calls(fmus):
                  lambda: s.doStep(5.0, 1e-3),                       # wrong communication point
                  lambda: s.enterInitializationMode(),               # out of order
                  lambda: s.setReal([vr["s_rel"]], [0.5]),           # fixed parameter after init
+                 lambda: s.setReal([vr["C_thermal"]], [25.0]),      # fixed: it adds the T state
                  lambda: s.setReal([vr["F"]], [1.0])):              # an output
         with pytest.raises(FMICallException):
             call()

@@ -14,8 +14,8 @@ Variables (value references are fixed by ``fmu/dl_fmu.h``):
   harmless when the model is off);
 - outputs ``F`` (N, + tension), ``p_<chamber>`` (Pa), ``V_gas`` (m3), ``P_dissipated`` (W);
 - locals: valve lifts and flows, friction force, lowest pressure, ``cavitation``;
-- parameters: every core scalar but ``T_ambient`` (tunable, except the end stops and the
-  gas fill temperature), ``K1..K4``, ``ScaleAch1..4``, ``leakageGap`` (tunable), ``s_rel`` and
+- parameters: every core scalar but ``T_ambient`` (tunable, except the end stops, the
+  gas fill temperature and ``C_thermal``, whose sign sets the number of states), ``K1..K4``, ``ScaleAch1..4``, ``leakageGap`` (tunable), ``s_rel`` and
   ``gas_preload`` (fixed: they set the oil and gas inventory), solver ``rtol``/``atol_p``;
 - Model Exchange states: node oil masses minus their reference (kg), the friction
   presliding state ``z`` (m) and, with the self-heating model, ``T_state`` (K).
@@ -45,7 +45,7 @@ VR_VGAS, VR_PDISS, VR_FFRIC, VR_PMIN, VR_TOIL, VR_FLOW0, VR_CAV = 30, 31, 32, 34
 VR_SCALAR0, VR_K0, VR_SCALE0, VR_GAP, VR_SREL, VR_PRELOAD = 100, 200, 210, 220, 221, 222
 VR_RTOL, VR_ATOL, VR_STATE0, VR_DER0 = 230, 231, 300, 310
 
-FIXED_SCALARS = {"x_min", "x_max", "T_gas_fill"}
+FIXED_SCALARS = {"x_min", "x_max", "T_gas_fill", "C_thermal"}  # C_thermal > 0 adds a state
 INPUT_SCALARS = {"T_ambient"}  # core scalars that the FMU exposes as inputs, not parameters
 TAMB_RANGE = (173.15, 473.15)  # K, accepted T_ambient input: keep in step with DLF_TAMB_MIN/MAX in fmu/dl_fmu.h
 
