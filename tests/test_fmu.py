@@ -429,31 +429,34 @@ def test_t_ambient_ramp_with_input_derivatives_fmi2_cs(hot_fmus):
     assert T_end == pytest.approx(T_DEF + r * 2.0) and T_end_held == pytest.approx(T_DEF + r * (2.0 - h))
 
 
+def _me_in_continuous_time(path, md, ver):
+    """An FMI 2 or 3 ME instance of ``path`` in continuous-time mode, with its
+    setReal/getReal/directional-derivative calls under one name."""
+    d = fmpy.extract(str(path))
+    if ver == 2:
+        from fmpy.fmi2 import FMU2Model as Model
+    else:
+        from fmpy.fmi3 import FMU3Model as Model
+    m = Model(guid=md.guid, unzipDirectory=d, modelIdentifier=md.modelExchange.modelIdentifier, instanceName="dd")
+    m.instantiate()
+    if ver == 2:
+        m.setupExperiment(startTime=0.0)
+        m.enterInitializationMode()
+    else:
+        m.enterInitializationMode(startTime=0.0)
+    m.exitInitializationMode()
+    m.enterContinuousTimeMode()
+    if ver == 2:
+        return m, m.setReal, m.getReal, m.getDirectionalDerivative
+    return m, m.setFloat64, m.getFloat64, m.getDirectionalDerivative
+
+
 @pytest.mark.parametrize("ver", [2, 3])
 def test_t_ambient_directional_derivative_me(hot_fmus, ver):
     """ME: setting T_ambient changes dT/dt at once; its partial derivative is hA / C."""
     md = fmpy.read_model_description(str(hot_fmus[(ver, False)]))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    d = fmpy.extract(str(hot_fmus[(ver, False)]))
-    if ver == 2:
-        from fmpy.fmi2 import FMU2Model
-        m = FMU2Model(guid=md.guid, unzipDirectory=d, modelIdentifier=md.modelExchange.modelIdentifier,
-                      instanceName="dd")
-        m.instantiate()
-        m.setupExperiment(startTime=0.0)
-        m.enterInitializationMode()
-        m.exitInitializationMode()
-        m.enterContinuousTimeMode()
-        set_r, get_r, dd = m.setReal, m.getReal, m.getDirectionalDerivative
-    else:
-        from fmpy.fmi3 import FMU3Model
-        m = FMU3Model(guid=md.guid, unzipDirectory=d, modelIdentifier=md.modelExchange.modelIdentifier,
-                      instanceName="dd")
-        m.instantiate()
-        m.enterInitializationMode(startTime=0.0)
-        m.exitInitializationMode()
-        m.enterContinuousTimeMode()
-        set_r, get_r, dd = m.setFloat64, m.getFloat64, m.getDirectionalDerivative
+    m, set_r, get_r, dd = _me_in_continuous_time(hot_fmus[(ver, False)], md, ver)
     der_names = [f"der({n})" for n in ("m_rebound_dev", "m_compression_dev", "m_reservoir_dev", "z", "T_state")]
     unknowns = [vr[n] for n in der_names] + [vr["F"], vr["oil_temperature"]]
     f0 = _derivatives(m, 5)
