@@ -11,6 +11,16 @@
 #include <string.h>
 
 #include "fmi2Functions.h"
+/* The standard fmi2Functions.h prepends FMI2_FUNCTION_PREFIX through
+ * fmi2FullName; some copies (FMPy's) always define it as the bare name.  The
+ * entry points below expand fmi2FullName at their definition, so this makes
+ * the prefix work with either header. */
+#ifdef FMI2_FUNCTION_PREFIX
+#undef fmi2FullName
+#define DL_FMI2_PASTE(a, b) a##b
+#define DL_FMI2_PASTE2(a, b) DL_FMI2_PASTE(a, b)
+#define fmi2FullName(name) DL_FMI2_PASTE2(FMI2_FUNCTION_PREFIX, name)
+#endif
 #include "dl_fmu_config.h"
 #include "dl_fmu.h"
 

@@ -556,3 +556,50 @@ def test_t_ambient_bad_values_are_errors(hot_fmus, ver, kind, capfd):
     inst.freeInstance()
     text = "\n".join(logged) + capfd.readouterr().out
     assert "T_ambient = 20 K is outside" in text and "kelvin expected" in text
+
+
+@pytest.mark.skipif(shutil.which("cc") is None or shutil.which("nm") is None, reason="needs cc and nm")
+def test_two_source_fmus_link_statically_into_one_program(tmp_path, fmus, damper):
+    """A front and a rear damper as source FMUs in one statically linked program.
+
+    The importer compiles each FMU's sources with FMI2_FUNCTION_PREFIX=<ident>_; every
+    external symbol must then carry the prefix (checked with nm), the two link
+    without clashes, and each steps exactly as its binary FMU does under FMPy.
+    """
+    b = Damper.load(ROOT / "dampers" / "damper_b.toml")
+    srcs = {"damper_a": fmus[(2, True)], "damper_b": fmu.export(b, tmp_path / "b.fmu", fmi_version=2, source=True)}
+    objs, defs = [], []
+    for ident, path in srcs.items():
+        d = tmp_path / ident
+        with zipfile.ZipFile(path) as z:
+            z.extractall(d)
+        md = fmpy.read_model_description(str(path))
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        defs += [f'-DGUID_{ident[-1].upper()}="{md.guid}"', f'-DRES_{ident[-1].upper()}="file://{d}/resources"']
+        files = md.buildConfigurations[0].sourceFileSets[0].sourceFiles  # FMI 2 <SourceFiles>
+        for f in files:
+            o = tmp_path / f"{ident}_{Path(f).stem}.o"
+            subprocess.run(["cc", "-c", "-O2", "-std=c99", f"-DFMI2_FUNCTION_PREFIX={ident}_",
+                            "-I", str(d / "sources"), "-I", str(fmu.fmi_headers()), str(d / "sources" / f),
+                            "-o", str(o)], check=True)
+            objs.append(o)
+        syms = subprocess.run(["nm", "-g", "--defined-only", "-P", *map(str, objs[-len(files):])],
+                              capture_output=True, text=True, check=True).stdout.splitlines()
+        names = [ln.split()[0] for ln in syms if len(ln.split()) >= 2 and not ln.endswith(":")]
+        bad = [n for n in names if not n.startswith(ident + "_")]
+        assert names and not bad, f"{ident}: unprefixed external symbols {bad}"
+    exe = tmp_path / "two"
+    subprocess.run(["cc", "-O2", "-std=c99", "-DPFX_A=damper_a_", "-DPFX_B=damper_b_", *defs,
+                    f"-DVR_X={vr['x']}", f"-DVR_V={vr['v']}", f"-DVR_F={vr['F']}",
+                    "-I", str(fmu.fmi_headers()), str(ROOT / "fmu" / "tests" / "two_static.c"),
+                    *map(str, objs), "-o", str(exe), "-lm"], check=True)
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
+    F = np.array([list(map(float, ln.split())) for ln in out.splitlines()])
+    # the same run through each binary FMU under FMPy (tests/fmu_drivers.CSRun: input
+    # derivatives set, 1 ms): the linked program must reproduce both exactly
+    xf, vf, af = sine(8e-3, 30)
+    Fa = CSRun(Opened(fmus[(2, False)]), xf, vf, af).run(0.1)[1]
+    Fb = CSRun(Opened(fmu.export(b, tmp_path / "b_bin.fmu", fmi_version=2)), xf, vf, af).run(0.1)[1]
+    np.testing.assert_allclose(F[:, 0], Fa, rtol=1e-9, atol=1e-6)
+    np.testing.assert_allclose(F[:, 1], Fb, rtol=1e-9, atol=1e-6)
+    assert not np.allclose(F[:, 0], F[:, 1])   # two different dampers

@@ -18,6 +18,13 @@
 #ifndef DAMPERLAB_H
 #define DAMPERLAB_H
 
+/* A source FMU compiled for static linking (the importer defines an FMI
+ * function prefix) also prefixes the core's external names: dl_symbols.h is
+ * generated per FMU by damperlab.fmu.export, next to this header. */
+#if defined(FMI2_FUNCTION_PREFIX) || defined(FMI3_FUNCTION_PREFIX)
+#include "dl_symbols.h"
+#endif
+
 #include <stddef.h>
 
 #ifdef __cplusplus
