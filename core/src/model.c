@@ -56,10 +56,12 @@ static double liquid_pressure(const dl_params *P, const dl_oil *o, double m, dou
   double disc = sqrt(S * S + 4.0 * B * c);
   double q = (S >= 0.0) ? (S + disc) / (2.0 * B) : (2.0 * c) / (disc - S);
   double p = pv + q;
-  /* q / (B q + c/q) = q^2 / (B q^2 + c); v(p) = w + u (p - pa) by construction */
-  double g = q * q / (B * q * q + c) * im;
-  if (dp_dm) *dp_dm = g * (w + u * (p - pa));
-  if (dp_dV) *dp_dV = -g;
+  if (dp_dm || dp_dV) {
+    /* q / (B q + c/q) = q^2 / (B q^2 + c); v(p) = w + u (p - pa) by construction */
+    double g = q * q / (B * q * q + c) * im;
+    if (dp_dm) *dp_dm = g * (w + u * (p - pa));
+    if (dp_dV) *dp_dV = -g;
+  }
   return p;
 }
 
@@ -109,9 +111,9 @@ double dl_node_pressure(const dl_params *P, const dl_oil *o, int i, double m, do
   const dl_node *nd = &P->nodes[i];
   double V = nd->V0 + nd->dVdx * x, dpdV = 0.0, p;
   if (nd->has_gas) {
-    p = gas_pressure(P, o, i, m, V, dp_dm, &dpdV, Vgas);
+    p = gas_pressure(P, o, i, m, V, dp_dm, dp_dx ? &dpdV : NULL, Vgas);
   } else {
-    p = liquid_pressure(P, o, m, V, nd->V0 * nd->c_wall, dp_dm, &dpdV);
+    p = liquid_pressure(P, o, m, V, nd->V0 * nd->c_wall, dp_dm, dp_dx ? &dpdV : NULL);
     if (Vgas) *Vgas = 0.0;
   }
   if (dp_dx) *dp_dx = dpdV * nd->dVdx;
@@ -126,17 +128,17 @@ static double signed_sqrt(double dp, double dp_tr, double *ds) {
   double a = fabs(dp);
   if (a >= dp_tr) {
     double r = sqrt(a);
-    *ds = 0.5 / r;
+    if (ds) *ds = 0.5 / r;
     return dp >= 0.0 ? r : -r;
   } else {
     double st = sqrt(dp_tr), u = dp / dp_tr;
-    *ds = (1.25 - 0.75 * u * u) / st;
+    if (ds) *ds = (1.25 - 0.75 * u * u) / st;
     return st * (1.25 * u - 0.25 * u * u * u);
   }
 }
 
 /* Valve lift y(dp) from the piecewise-linear table (0 for dp <= 0),
- * clipped at the stop y_max. */
+ * clipped at the stop y_max; its slope in *dy. */
 static double valve_lift(const dl_elem *e, double dp, double *dy) {
   *dy = 0.0;
   if (dp <= 0.0 || e->n_table < 2) return 0.0;
@@ -167,19 +169,20 @@ static double valve_area(const dl_elem *e, double dp, double *dA, double *lift) 
   double Ao = e->A_bleed + M_PI * e->D_seat * y, dAo = M_PI * e->D_seat * dy;
   double A = Ao, dAdAo = 1.0;
   *lift = y;
-  if (Ao <= 0.0) { *dA = 0.0; return 0.0; }
+  if (Ao <= 0.0) { if (dA) *dA = 0.0; return 0.0; }
   if (e->A_channel > 0.0) {
     double Ach = e->scale_channel * e->A_channel;
     double r = sqrt(Ao * Ao + Ach * Ach);
     A = Ao * Ach / r;
-    dAdAo = Ach * Ach * Ach / (r * r * r);
+    if (dA) dAdAo = Ach * Ach * Ach / (r * r * r);
   }
-  *dA = e->K * dAdAo * dAo;
+  if (dA) *dA = e->K * dAdAo * dAo;
   return e->K * A;
 }
 
 /* Mass flow (kg/s) of one element from its pressure drop dp = p_from - p_to,
- * mean density rb and rod velocity v, with its partial derivatives, the valve
+ * mean density rb and rod velocity v, with its partial derivatives (skipped
+ * when dm_ddp is NULL; then dm_drho and dm_dv may be NULL too), the valve
  * lift and the shear force the element puts on the rod (gaps only).
  *  valve: mdot = Cd A_eff(dp) sqrt(2 rb) s(dp)
  *  gap (thesis eq. 5): Q = pi D (b^3 dp / (12 mu l) + wall_sign v b / 2),
@@ -189,25 +192,31 @@ double dl_elem_flow(const dl_params *P, const dl_oil *o, const dl_elem *e, doubl
                     double *dm_ddp, double *dm_drho, double *dm_dv, double *lift,
                     double *F_gap) {
   double mdot;
+  const int deriv = dm_ddp != NULL;
   (void)P;
-  *dm_dv = 0.0; *lift = 0.0; *F_gap = 0.0;
+  if (deriv) *dm_dv = 0.0;
+  *lift = 0.0; *F_gap = 0.0;
   if (e->kind == DL_ELEM_VALVE) {
     double dA, ds;
-    double A = valve_area(e, dp, &dA, lift);
-    double s = signed_sqrt(dp, e->dp_tr * o->dp_scale, &ds);
+    double A = valve_area(e, dp, deriv ? &dA : NULL, lift);
+    double s = signed_sqrt(dp, e->dp_tr * o->dp_scale, deriv ? &ds : NULL);
     double sr = sqrt(2.0 * rb);
     mdot = e->Cd * A * sr * s;
-    *dm_ddp = e->Cd * sr * (dA * s + A * ds);
-    *dm_drho = (sr > 0.0) ? e->Cd * A * s / sr : 0.0;
+    if (deriv) {
+      *dm_ddp = e->Cd * sr * (dA * s + A * ds);
+      *dm_drho = (sr > 0.0) ? e->Cd * A * s / sr : 0.0;
+    }
   } else {
     double cp = M_PI * e->D * e->b * e->b * e->b / (12.0 * o->mu * e->l);
     double cv = M_PI * e->D * e->wall_sign * e->b * 0.5;
     double Q = cp * dp + cv * v;
     *F_gap = M_PI * e->D * (-e->wall_sign * dp * e->b * 0.5 + o->mu * e->l * v / e->b);
     mdot = rb * Q;
-    *dm_ddp = rb * cp;
-    *dm_drho = Q;
-    *dm_dv = rb * cv;
+    if (deriv) {
+      *dm_ddp = rb * cp;
+      *dm_drho = Q;
+      *dm_dv = rb * cv;
+    }
   }
   return mdot;
 }
@@ -243,6 +252,7 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
   double T = P->s[DL_T_oil];
   dl_oil oT;
   const dl_oil *o = &P->oil;
+  const int deriv = J || fx || fv || dpdm_out; /* stage evaluations skip every derivative */
   int i, k;
 
   if (!(isfinite(x) && isfinite(v) && isfinite(a))) return DL_ERR_INPUT;
@@ -262,9 +272,10 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
   }
 
   for (i = 0; i < N; ++i) {
-    double vg;
+    double vg = 0.0;
     if (y[i] <= 0.0) return DL_ERR_INPUT;
-    p[i] = dl_node_pressure(P, o, i, y[i], x, &dpdm[i], &dpdx[i], &vg);
+    p[i] = dl_node_pressure(P, o, i, y[i], x, deriv ? &dpdm[i] : NULL, deriv ? &dpdx[i] : NULL,
+                            out ? &vg : NULL);
     if (!isfinite(p[i])) return DL_ERR_INPUT;
     if (dpdm_out) dpdm_out[i] = dpdm[i];
     {
@@ -272,7 +283,7 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
       double iq = 1.0 / (p[i] - P->s[DL_p_vap]);
       double vs = o->va - o->vb * p[i] + o->vc * iq;
       rho[i] = 1.0 / vs;
-      drho[i] = (o->vb + o->vc * iq * iq) * rho[i] * rho[i];
+      if (deriv) drho[i] = (o->vb + o->vc * iq * iq) * rho[i] * rho[i];
     }
     G[i] = (out || P->thermal) ? dl_potential(P, o, p[i]) : 0.0; /* only the dissipated power needs it */
     Vgas_tot += vg;
@@ -285,9 +296,10 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
   for (k = 0; k < P->n_elems; ++k) {
     const dl_elem *e = &P->elems[k];
     int fi = e->from, ti = e->to;
-    double mdot, dm_ddp, dm_drho, dm_dv, lift, Fg;
+    double mdot, dm_ddp = 0.0, dm_drho = 0.0, dm_dv = 0.0, lift, Fg;
     double rb = 0.5 * (rho[fi] + rho[ti]);
-    mdot = dl_elem_flow(P, o, e, p[fi] - p[ti], rb, v, &dm_ddp, &dm_drho, &dm_dv, &lift, &Fg);
+    mdot = dl_elem_flow(P, o, e, p[fi] - p[ti], rb, v, deriv ? &dm_ddp : NULL, deriv ? &dm_drho : NULL,
+                        deriv ? &dm_dv : NULL, &lift, &Fg);
     F += Fg;
     Pd += mdot * (G[fi] - G[ti]) + Fg * v;
     ydot[fi] -= mdot;
