@@ -14,7 +14,8 @@
  *   err = h/6 (k1 - 2 k2 + k3)
  * The error of the mass states is measured as the pressure error it causes
  * (dp/dm e_m), against atol_p + rtol |p|, in the RMS norm over the states
- * (as CVODE and RADAU5 do).  Steps land exactly on t1.  The end point of a
+ * (as CVODE and RADAU5 do); the step size follows Gustafsson's predictive
+ * controller (as in Hairer's RODAS).  Steps land exactly on t1.  The end point of a
  * step is evaluated with its Jacobian, which the next step reuses (two model
  * evaluations per step).
  * No allocation, no I/O.
@@ -49,23 +50,27 @@ static const double R4_C[R4_S][R4_S] = {
     {7.496443313967647, -10.24680431464352, -33.99990352819905, 11.70890893206160},
     {8.083246795921522, -7.981132988064893, -31.52159432874371, 16.31930543123136, -6.058818238834054}};
 
-/* LU factorisation with partial pivoting of the n x n row-major matrix A. */
+/* LU factorisation with partial pivoting of the n x n row-major matrix A.
+ * The diagonal of U is stored as its reciprocal: the solves then multiply
+ * (one division per column here instead of one per row in every solve). */
 static int lu_factor(int n, double *A, int *piv) {
   int i, j, k;
   for (k = 0; k < n; ++k) {
     int p = k;
-    double amax = fabs(A[k * n + k]);
+    double amax = fabs(A[k * n + k]), r;
     for (i = k + 1; i < n; ++i)
       if (fabs(A[i * n + k]) > amax) { amax = fabs(A[i * n + k]); p = i; }
     if (!(amax > 0.0) || !isfinite(amax)) return DL_ERR_SINGULAR;
     piv[k] = p;
     if (p != k)
       for (j = 0; j < n; ++j) { double t = A[k * n + j]; A[k * n + j] = A[p * n + j]; A[p * n + j] = t; }
+    r = 1.0 / A[k * n + k];
     for (i = k + 1; i < n; ++i) {
-      double l = A[i * n + k] / A[k * n + k];
+      double l = A[i * n + k] * r;
       A[i * n + k] = l;
       for (j = k + 1; j < n; ++j) A[i * n + j] -= l * A[k * n + j];
     }
+    A[k * n + k] = r;
   }
   return DL_SUCCESS;
 }
@@ -79,7 +84,7 @@ static void lu_solve(int n, const double *A, const int *piv, double *b) {
   }
   for (i = n - 1; i >= 0; --i) {
     for (j = i + 1; j < n; ++j) b[i] -= A[i * n + j] * b[j];
-    b[i] /= A[i * n + i];
+    b[i] *= A[i * n + i];
   }
 }
 
@@ -132,6 +137,7 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
   int piv[DL_MAX_STATES], rodas;
   double zscale, Aref = 0.0;
   long guard = 0;
+  int rejected = 0;
   dl_point o2;
 
   if (!S || !xc || !vc) return DL_ERR_ARG;
@@ -173,7 +179,7 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
     gam = rodas ? R4_G : RB_D;
     for (i = 0; i < n; ++i)
       for (j = 0; j < n; ++j) W[i * n + j] = (i == j ? 1.0 : 0.0) - h * gam * J[i * n + j];
-    if (lu_factor(n, W, piv)) { S->h = 0.25 * h; S->n_rejected++; continue; }
+    if (lu_factor(n, W, piv)) { S->h = 0.25 * h; S->n_rejected++; rejected = 1; continue; }
 
     if (!rodas) {
       for (i = 0; i < n; ++i) k1[i] = F0[i] + h * RB_D * T[i];
@@ -195,26 +201,29 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
     } else {
       /* RODAS4 stages; K[s] in state units */
       int st, q;
-      double hg = h * R4_G;
+      double hg = h * R4_G, ih = 1.0 / h;
       for (i = 0; i < n; ++i) K[0][i] = F0[i] + h * R4_GAM[0] * T[i];
       lu_solve(n, W, piv, K[0]);
       for (i = 0; i < n; ++i) K[0][i] *= hg;
       for (st = 1; st < R4_S && !bad; ++st) {
         double th = tau + R4_ALPHA[st] * h;
-        for (i = 0; i < n; ++i) {
-          double acc = S->y[i];
-          for (q = 0; q < st; ++q) acc += R4_A[st][q] * K[q][i];
-          ys[i] = acc;
+        memcpy(ys, S->y, sizeof(double) * n);
+        for (q = 0; q < st; ++q) {
+          double c = R4_A[st][q];
+          for (i = 0; i < n; ++i) ys[i] += c * K[q][i];
         }
         for (i = 0; i < N; ++i) if (!(ys[i] > 0.0)) bad = 1;
         if (bad) break;
         rc = dl_model_eval(P, poly(xc, th), poly(vc, th), a, ys, F1, NULL, NULL, NULL, NULL, NULL);
         S->n_rhs++;
         if (rc) { bad = 1; break; }
-        for (i = 0; i < n; ++i) {
-          double acc = F1[i] + h * R4_GAM[st] * T[i];
-          for (q = 0; q < st; ++q) acc += R4_C[st][q] / h * K[q][i];
-          K[st][i] = acc;
+        {
+          double hgi = h * R4_GAM[st];
+          for (i = 0; i < n; ++i) K[st][i] = F1[i] + hgi * T[i];
+        }
+        for (q = 0; q < st; ++q) {
+          double c = R4_C[st][q] * ih; /* no division in the loop */
+          for (i = 0; i < n; ++i) K[st][i] += c * K[q][i];
         }
         lu_solve(n, W, piv, K[st]);
         for (i = 0; i < n; ++i) K[st][i] *= hg;
@@ -231,7 +240,7 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
       S->n_rhs++; S->n_jac++;
       if (rc) bad = 1;
     }
-    if (bad) { S->h = 0.25 * h; S->n_rejected++; continue; }
+    if (bad) { S->h = 0.25 * h; S->n_rejected++; rejected = 1; continue; }
     if (!rodas) {
       for (i = 0; i < n; ++i)
         k3[i] = F2[i] - RB_E32 * (k2[i] - F1[i]) - 2.0 * (k1[i] - F0[i]) + h * RB_D * T[i];
@@ -254,9 +263,9 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
       errn += r * r; /* RMS norm, as in CVODE and RADAU5 */
     }
     errn = sqrt(errn / n);
-    if (!isfinite(errn)) { S->h = 0.25 * h; S->n_rejected++; continue; }
+    if (!isfinite(errn)) { S->h = 0.25 * h; S->n_rejected++; rejected = 1; continue; }
     {
-      double fac = (errn > 0.0) ? 0.9 * pow(errn, rodas ? -0.25 : -1.0 / 3.0) : 5.0;
+      double fac = !(errn > 0.0) ? 5.0 : rodas ? 0.9 / sqrt(sqrt(errn)) : 0.9 * pow(errn, -1.0 / 3.0);
       if (errn <= 1.0) {
         double Pd0 = S->P_last; /* FSAL: the power at the previous accepted point */
         S->t = last ? t1 : t + h;
@@ -274,6 +283,18 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
         if (o2.p_min < S->p_min) S->p_min = o2.p_min;
         if (o2.cavitation) S->cavitated = 1;
         S->n_steps++;
+        /* predictive controller (Gustafsson 1994, as in Hairer's RODAS): the
+         * smaller of the plain proposal and the one extrapolated from the error
+         * trend of the last two accepted steps; no growth right after a rejection */
+        if (S->h_acc > 0.0) {
+          double ratio = errn * errn / S->err_acc;
+          double fg = 0.9 * (h / S->h_acc) * (rodas ? 1.0 / sqrt(sqrt(ratio)) : pow(ratio, -1.0 / 3.0));
+          if (fg < fac) fac = fg;
+        }
+        S->h_acc = h;
+        S->err_acc = fmax(1e-2, errn);
+        if (rejected && fac > 1.0) fac = 1.0;
+        rejected = 0;
         if (fac > 5.0) fac = 5.0;
         if (fac < 0.2) fac = 0.2;
         /* a step cut short to land on t1 must not shrink the next one */
@@ -283,6 +304,7 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
         if (fac > 0.9) fac = 0.9;
         S->h = h * fac;
         S->n_rejected++;
+        rejected = 1;
       }
     }
   }

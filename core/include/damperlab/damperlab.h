@@ -160,6 +160,7 @@ typedef struct {
   int n;                        /* number of states = n_nodes + 1 */
   double t, y[DL_MAX_STATES], f[DL_MAX_STATES];
   double h;                     /* next step size */
+  double h_acc, err_acc;        /* last accepted step and its error (step-size controller) */
   double rtol, atol_p, h_max;
   double x, v, a;               /* inputs at t */
   double E_diss;                /* J   dissipated energy since init (trapezoid per step) */
