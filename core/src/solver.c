@@ -327,14 +327,21 @@ int dl_solver_cosim_step(dl_solver *S, double t1, double x, double v, double a,
   if (h == 0.0) return DL_SUCCESS;
   vc[0] = v;
   for (k = 0; k < 3; ++k) vc[k + 1] = (dv_mask >> k & 1) ? dv[k] : 0.0;
-  /* jerk from the last two given accelerations when the host gave order 1 only */
-  if ((dv_mask & 1) && !(dv_mask & 2) && S->have_dv_prev && S->h_prev > 0)
-    vc[2] = 0.5 * (dv[0] - S->dv_prev) / S->h_prev;
+  /* the host gave dv/dt only: the higher terms from the cubic through the given
+   * (v, dv/dt) at the last step start and at this one (Hermite) */
+  if ((dv_mask & 1) && !(dv_mask & 6) && S->have_dv_prev && S->h_prev > 0) {
+    double hp = S->h_prev;
+    double r1 = (S->v_prev - v + dv[0] * hp) / (hp * hp), r2 = (S->dv_prev - dv[0]) / hp;
+    vc[2] = 3.0 * r1 + r2;
+    vc[3] = (r2 + 2.0 * r1) / hp;
+  }
   /* v is the rate of x: a coefficient of x the host did not give is the integral of v's */
   xc[0] = x;
   xc[1] = (dx_mask & 1) ? dx[0] : vc[0];
   xc[2] = (dx_mask & 2) ? dx[1] : vc[1] / 2.0;
-  xc[3] = (dx_mask & 4) ? dx[2] : vc[2] / 3.0;
+  /* a cubic x cannot carry v's cubic term (vc[3] tau^4 / 4): its share is folded into
+   * xc[3] so that x(t1) is the integral of v; the rate error then averages to zero */
+  xc[3] = (dx_mask & 4) ? dx[2] : vc[2] / 3.0 + vc[3] * h / 4.0;
   /* keep x continuous: spread the host's x mismatch over this step as a rate */
   if (S->have_step) {
     double e = xc[0] - S->x;
@@ -347,6 +354,7 @@ int dl_solver_cosim_step(dl_solver *S, double t1, double x, double v, double a,
   S->vd_end = dpoly(vc, h);
   S->have_dv_prev = dv_mask & 1;
   S->dv_prev = (dv_mask & 1) ? dv[0] : 0.0;
+  S->v_prev = v;
   S->h_prev = h;
   S->have_step = 1;
   return DL_SUCCESS;

@@ -176,7 +176,7 @@ typedef struct {
       fvc[DL_MAX_STATES], dpdmc[DL_MAX_NODES];
   /* co-simulation history (dl_solver_cosim_step) */
   int have_step, have_dv_prev;
-  double dv_prev, h_prev;       /* last given dv/dt and step */
+  double dv_prev, v_prev, h_prev; /* last given dv/dt and v, and the last step */
   double xd_end, vd_end;        /* input rates at the end of the last step */
   long n_steps, n_rejected, n_rhs, n_jac;
   int initialized;
@@ -245,8 +245,8 @@ DL_API int dl_solver_output(const dl_solver *S, dl_point *out);
  * step start, and the Taylor coefficients of their time series that the host
  * gave (dx[k], dv[k] for tau^(k+1), k = 0..2, valid where bit k of the mask is
  * set; NULL for none).  Missing coefficients of x are completed from v's
- * (x moves at v), a missing jerk is estimated from the last two given
- * accelerations, and the mismatch between the host's x and the solver's own x
+ * (x moves at v), when only dv/dt is given the higher terms of v come from
+ * the cubic through the last two given (v, dv/dt) pairs, and the mismatch between the host's x and the solver's own x
  * is spread over the step as a rate, so chamber volumes never jump.  The FMUs
  * and the Python Solver (rigs) step through this one function. */
 DL_API int dl_solver_cosim_step(dl_solver *S, double t1, double x, double v, double a,
