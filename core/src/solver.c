@@ -348,6 +348,14 @@ int dl_solver_cosim_step(dl_solver *S, double t1, double x, double v, double a,
     xc[0] = S->x;
     xc[1] += e / h;
   }
+  /* with dv/dt given, v's mismatch is the extrapolation error of the last step
+   * (tiny): spread it too, so v is continuous and the step start is the last
+   * step's end point, whose model evaluation and Jacobian are reused */
+  if (S->have_step && (dv_mask & 1)) {
+    double e = vc[0] - S->v;
+    vc[0] = S->v;
+    vc[1] += e / h;
+  }
   rc = dl_solver_advance(S, t1, xc, vc, a);
   if (rc) return rc;
   S->xd_end = dpoly(xc, h);

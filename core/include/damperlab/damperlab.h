@@ -246,9 +246,10 @@ DL_API int dl_solver_output(const dl_solver *S, dl_point *out);
  * gave (dx[k], dv[k] for tau^(k+1), k = 0..2, valid where bit k of the mask is
  * set; NULL for none).  Missing coefficients of x are completed from v's
  * (x moves at v), when only dv/dt is given the higher terms of v come from
- * the cubic through the last two given (v, dv/dt) pairs, and the mismatch between the host's x and the solver's own x
- * is spread over the step as a rate, so chamber volumes never jump.  The FMUs
- * and the Python Solver (rigs) step through this one function. */
+ * the cubic through the last two given (v, dv/dt) pairs, and the mismatch
+ * between the host's x and the solver's own x (and v, when dv/dt is given) is
+ * spread over the step as a rate, so chamber volumes never jump.  The FMUs and
+ * the Python Solver (rigs) step through this one function. */
 DL_API int dl_solver_cosim_step(dl_solver *S, double t1, double x, double v, double a,
                                 const double *dx, int dx_mask, const double *dv, int dv_mask);
 
