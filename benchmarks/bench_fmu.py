@@ -5,7 +5,11 @@
   set), and the real-time factor it implies;
 - the ratio against FMPy integrating the Model Exchange FMU with CVODE at equal accuracy
   (the loosest CVODE rtol whose RMS force error against the in-process reference is no
-  larger than the co-simulation's).
+  larger than the co-simulation's);
+- the work per doStep (accepted and rejected integrator steps, model evaluations and
+  how many of them carry the Jacobian), counted on the same co-simulation step function
+  (``dl_solver_cosim_step``, which fmi2DoStep calls) through the Python binding, for the
+  default parameters at the FMU's tolerances and the same inputs.
 
 Run: PYTHONPATH=src python benchmarks/bench_fmu.py
 """
@@ -28,7 +32,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 from fmu_drivers import CSRun, Opened, me_cvode, sine  # noqa: E402
 
 import fmpy  # noqa: E402
-from damperlab import fmu  # noqa: E402
+from damperlab import _core, fmu  # noqa: E402
 from damperlab.model import Damper  # noqa: E402
 
 
@@ -64,6 +68,15 @@ def main():
         e_cs = err(tc, Fc)
         cs_wall_per_s = us * 1e-6 / 1e-3  # host seconds per simulated second
         print(f"CS 1 ms with input derivatives: RMS error {100 * e_cs:.3f} % of peak")
+        rtol, atol_bar = d.tolerances()
+        S = _core.Solver(d.compile(), 0.0, xf(0.0), vf(0.0), rtol=rtol, atol_p=atol_bar * 1e5)
+        n = len(tc)
+        for k in range(n):
+            tk = k * 1e-3
+            S.step(tk + 1e-3, xf(tk), vf(tk), dx=[vf(tk)], dv=[af(tk)])
+        w = {k: v / n for k, v in S.stats.items()}
+        print(f"per doStep: {w['n_steps']:.2f} steps + {w['n_rejected']:.2f} rejected, "
+              f"{w['n_rhs']:.1f} model evaluations ({w['n_jac']:.1f} with Jacobian)")
         chosen = None
         for rtol in (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6):
             t0 = time.perf_counter()

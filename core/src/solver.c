@@ -124,6 +124,13 @@ int dl_solver_output(const dl_solver *S, dl_point *out) {
   return DL_SUCCESS;
 }
 
+int dl_solver_stats(const dl_solver *S, long counts[4]) {
+  if (!S || !counts) return DL_ERR_ARG;
+  if (!S->initialized) return DL_ERR_STATE;
+  counts[0] = S->n_steps; counts[1] = S->n_rejected; counts[2] = S->n_rhs; counts[3] = S->n_jac;
+  return DL_SUCCESS;
+}
+
 int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double vc[4],
                       double a) {
   const dl_params *P;

@@ -240,6 +240,8 @@ DL_API int dl_solver_init(dl_solver *S, const dl_params *P, double t0, double x0
 DL_API int dl_solver_advance(dl_solver *S, double t1, const double xc[4],
                              const double vc[4], double a);
 DL_API int dl_solver_output(const dl_solver *S, dl_point *out);
+/* Work since init: accepted steps, rejected steps, model evaluations, of them with Jacobian. */
+DL_API int dl_solver_stats(const dl_solver *S, long counts[4]);
 
 /* One co-simulation step from a host's sampled inputs: x, v (and a) at the
  * step start, and the Taylor coefficients of their time series that the host
