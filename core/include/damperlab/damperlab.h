@@ -167,6 +167,7 @@ typedef struct {
   int n;                        /* number of states = n_nodes + 1 */
   double t, y[DL_MAX_STATES], f[DL_MAX_STATES];
   double h;                     /* next step size */
+  double h_acc, err_acc;        /* last accepted step and its error (step-size controller) */
   double rtol, atol_p, h_max;
   double x, v, a;               /* inputs at t */
   double E_diss;                /* J   dissipated energy since init (trapezoid per step) */
@@ -182,7 +183,7 @@ typedef struct {
       fvc[DL_MAX_STATES], dpdmc[DL_MAX_NODES];
   /* co-simulation history (dl_solver_cosim_step) */
   int have_step, have_dv_prev;
-  double dv_prev, h_prev;       /* last given dv/dt and step */
+  double dv_prev, v_prev, h_prev; /* last given dv/dt and v, and the last step */
   double xd_end, vd_end;        /* input rates at the end of the last step */
   long n_steps, n_rejected, n_rhs, n_jac;
   int initialized;
@@ -246,15 +247,18 @@ DL_API int dl_solver_init(dl_solver *S, const dl_params *P, double t0, double x0
 DL_API int dl_solver_advance(dl_solver *S, double t1, const double xc[4],
                              const double vc[4], double a);
 DL_API int dl_solver_output(const dl_solver *S, dl_point *out);
+/* Work since init: accepted steps, rejected steps, model evaluations, of them with Jacobian. */
+DL_API int dl_solver_stats(const dl_solver *S, long counts[4]);
 
 /* One co-simulation step from a host's sampled inputs: x, v (and a) at the
  * step start, and the Taylor coefficients of their time series that the host
  * gave (dx[k], dv[k] for tau^(k+1), k = 0..2, valid where bit k of the mask is
  * set; NULL for none).  Missing coefficients of x are completed from v's
- * (x moves at v), a missing jerk is estimated from the last two given
- * accelerations, and the mismatch between the host's x and the solver's own x
- * is spread over the step as a rate, so chamber volumes never jump.  The FMUs
- * and the Python Solver (rigs) step through this one function. */
+ * (x moves at v), when only dv/dt is given the higher terms of v come from
+ * the cubic through the last two given (v, dv/dt) pairs, and the mismatch
+ * between the host's x and the solver's own x (and v, when dv/dt is given) is
+ * spread over the step as a rate, so chamber volumes never jump.  The FMUs and
+ * the Python Solver (rigs) step through this one function. */
 DL_API int dl_solver_cosim_step(dl_solver *S, double t1, double x, double v, double a,
                                 const double *dx, int dx_mask, const double *dv, int dv_mask);
 
