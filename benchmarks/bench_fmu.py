@@ -1,8 +1,8 @@
 """Benchmark of the damper FMU (issue 3): prints figures and ratios, never asserts time.
 
 - mean cost of one fmi2DoStep (µs) at a 1 ms communication step on an 8 mm @ 30 Hz sine,
-  from the C host fmu/tests/host.c (four instances stepped alternately, input derivatives
-  set), and the real-time factor it implies;
+  from the C host fmu/tests/host.c (four instances of the definition's damper stepped
+  alternately, input derivatives set), and the real-time factor it implies;
 - the ratio against FMPy integrating the Model Exchange FMU with CVODE at equal accuracy
   (the loosest CVODE rtol whose RMS force error against the in-process reference is no
   larger than the co-simulation's);
@@ -36,6 +36,12 @@ from damperlab import _core, fmu  # noqa: E402
 from damperlab.model import Damper  # noqa: E402
 
 
+#: each timing (C host, each CVODE run) is repeated; the ratio uses the fastest
+#: run of each side (the least disturbed one: on a shared machine single runs vary
+#: by tens of per cent), and the median is printed beside it
+REPEAT = 5
+
+
 def main():
     d = Damper.load(ROOT / "dampers" / "damper_a.toml")
     A, f, T, settle = 8.0, 30.0, 10 / 30.0, 3 / 30.0
@@ -48,11 +54,15 @@ def main():
         exe = td / "host"
         subprocess.run(["cc", "-O2", "-std=gnu99", "-I", str(fmu.fmi_headers()), str(ROOT / "fmu/tests/host.c"),
                         "-o", str(exe), "-ldl", "-lm"], check=True)
-        out = subprocess.run([str(exe), str(td / "u/binaries/linux64/damper_a.so"), "file://" + str(td / "u/resources"),
-                              guid, "3000", "--bench"], capture_output=True, text=True,
-                             env=dict(os.environ, HOST_QUIET="1")).stdout
-        us = float(out.split("doStep_us")[1].split()[0])
-        print(f"C host: mean fmi2DoStep {us:.2f} us at h = 1 ms -> {1e3 / us:.0f}x real time per damper")
+        runs = []
+        for _ in range(REPEAT):
+            out = subprocess.run([str(exe), str(td / "u/binaries/linux64/damper_a.so"),
+                                  "file://" + str(td / "u/resources"), guid, "3000", "--bench"],
+                                 capture_output=True, text=True, env=dict(os.environ, HOST_QUIET="1")).stdout
+            runs.append(float(out.split("doStep_us")[1].split()[0]))
+        us = min(runs)
+        print(f"C host: mean fmi2DoStep {us:.2f} us at h = 1 ms (fastest of {REPEAT} runs; median "
+              f"{np.median(runs):.2f}) -> {1e3 / us:.0f}x real time per damper")
 
         tr = np.arange(0, T + 1e-9, 1e-4)
         xf, vf, af = sine(A * 1e-3, f)
@@ -79,15 +89,19 @@ def main():
               f"{w['n_rhs']:.1f} model evaluations ({w['n_jac']:.1f} with Jacobian)")
         chosen = None
         for rtol in (1e-3, 3e-4, 1e-4, 3e-5, 1e-5, 3e-6, 1e-6):
-            t0 = time.perf_counter()
+            walls = []
             try:
-                tm, Fm = me_cvode(op, xf, vf, T, rtol=rtol, dt_out=1e-3)
+                for _ in range(REPEAT):
+                    t0 = time.perf_counter()
+                    tm, Fm = me_cvode(op, xf, vf, T, rtol=rtol, dt_out=1e-3)
+                    walls.append(time.perf_counter() - t0)
             except RuntimeError as exc:
                 print(f"  CVODE rtol {rtol:g}: failed ({str(exc)[:60]})")
                 continue
-            wall = time.perf_counter() - t0
+            wall = min(walls)
             e = err(tm, Fm)
-            print(f"  FMPy ME + CVODE rtol {rtol:g}: RMS error {100 * e:.3f} %, {wall / T:.3f} s per simulated s")
+            print(f"  FMPy ME + CVODE rtol {rtol:g}: RMS error {100 * e:.3f} %, {wall / T:.3f} s per simulated s "
+                  f"(fastest of {REPEAT}; median {np.median(walls) / T:.3f})")
             if e <= e_cs and chosen is None:
                 chosen = (rtol, wall / T)
         if chosen:

@@ -68,8 +68,11 @@ int main(int argc, char **argv) {
       c[i] = fmi2Instantiate(name, fmi2CoSimulation, argv[3], argv[2], &cb, fmi2False, fmi2False);
       if (!c[i]) { fprintf(stderr, "instantiate failed\n"); return 1; }
       fmi2SetupExperiment(c[i], fmi2False, 0, 0.0, fmi2False, 0);
-      fmi2SetReal(c[i], &vK1, 1, &K1[i]);
-      fmi2SetReal(c[i], &vpre, 1, &pre[i]);
+      if (!bench) { /* different dampers; --bench times the definition's own damper, whose accuracy
+                     * benchmarks/bench_fmu.py measures */
+        fmi2SetReal(c[i], &vK1, 1, &K1[i]);
+        fmi2SetReal(c[i], &vpre, 1, &pre[i]);
+      }
       fmi2EnterInitializationMode(c[i]);
       fmi2ExitInitializationMode(c[i]);
     }
