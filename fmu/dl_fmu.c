@@ -152,6 +152,7 @@ void dlf_free(dlf *F) {
 
 int dlf_mode_check(dlf *F, const char *fn, int allowed) {
   if (!F) return DLF_ERROR;
+  if (F->in_iu) return err(F, "%s: not allowed in intermediate update mode (only get and set of inputs and outputs)", fn);
   if (!(allowed & DLF_M(F->d.mode))) return err(F, "%s: not allowed in the current state (%d)", fn, F->d.mode);
   return DLF_OK;
 }
@@ -300,6 +301,8 @@ int dlf_set_real(dlf *F, const unsigned *vr, size_t n, const double *value) {
     double v = value[k];
     const char *pn;
     if (!isfinite(v)) return err(F, "setReal: value reference %u: value is not finite", r);
+    if (F->in_iu && r != VR_X && r != VR_V && r != VR_A && r != VR_TAMB)
+      return err(F, "setReal: value reference %u cannot be set in intermediate update mode (inputs only)", r);
     if (r == VR_X || r == VR_V || r == VR_A) {
       if (r == VR_X) {
         double lo = d->P.s[DL_x_min], hi = d->P.s[DL_x_max];
@@ -459,14 +462,83 @@ int dlf_reset(dlf *F) {
   return DLF_OK;
 }
 
+/* One co-simulation step to t1 with the inputs as set (and their derivatives, FMI 2). */
+static int step_inputs(dlf *F, double t1) {
+  dlf_data *d = &F->d;
+  int k, mx = 0, mv = 0;
+  for (k = 0; k < 3; ++k) { mx |= d->dx_set[k] ? 1 << k : 0; mv |= d->dv_set[k] ? 1 << k : 0; }
+  return dl_solver_cosim_step(&d->S, t1, d->x, d->v, d->a, d->dx, mx, d->dv, mv);
+}
+
+/* FMI 3 intermediate update: the communication step h is cut into sub-steps,
+ * each the integrator's own proposed step but at most h/4 (so a host samples
+ * its inputs at least four times per communication step), and the host's
+ * callback runs at each cut t_i with the outputs there.  It may set x, v, a and
+ * T_ambient at t_i.
+ * - Inputs the host leaves alone continue the step's own polynomials, so a
+ *   host that sets nothing in its callback gets a plain doStep's result.
+ * - A host that samples v there (and at the communication points) gets v on
+ *   the line through its last two samples,
+ *     v(t) = v_i + (v_i - v_i-1) / (t_i - t_i-1) (t - t_i),
+ *   a second-order extrapolation like FMI 2's input derivatives, and x moves
+ *   at that v; an x mismatch is spread as a rate, as between steps.
+ * A last sub-step shorter than a quarter of the others is merged into the one
+ * before it. */
+static int step_with_intermediate_updates(dlf *F, double t1) {
+  dlf_data *d = &F->d;
+  double t0 = d->S.t, h = t1 - t0, dx = 0.0, dv = 0.0;
+  int mx = 0, mv = 0, rc, k, first = 1;
+  for (k = 0; k < 3; ++k) if (d->dx_set[k] || d->dv_set[k]) return step_inputs(F, t1); /* FMI 2 path */
+  if (d->iu_have && t0 > d->iu_t) {       /* the communication point's v is a sample too */
+    dv = (d->v - d->iu_v) / (t0 - d->iu_t);
+    mv = isfinite(dv) ? 1 | DL_COSIM_V_EXACT : 0;
+    d->iu_t = t0;
+    d->iu_v = d->v;
+  }
+  for (;;) {
+    double hs = d->S.h < 0.25 * h ? d->S.h : 0.25 * h, ts = d->S.t + hs, xs, vs, x_in = d->x;
+    if (!(ts < t1 - 0.25 * hs)) ts = t1;
+    /* the first sub-step takes its share of the host's x mismatch: spread over h */
+    if (first && d->S.have_step) x_in = d->S.x + (d->x - d->S.x) * ((ts - t0) / h);
+    first = 0;
+    rc = dl_solver_cosim_step(&d->S, ts, x_in, d->v, d->a, &dx, mx, &dv, mv);
+    if (rc || ts >= t1) return rc;
+    /* the intermediate point: the FMU's own inputs, then the host's */
+    xs = d->x = d->S.x;
+    vs = d->v = d->S.v;
+    d->out = d->S.last;
+    memcpy(d->ydot, d->S.f, sizeof d->ydot);
+    d->out_valid = 1;
+    F->in_iu = 1;
+    F->iu(F->iu_ctx, ts);
+    F->in_iu = 0;
+    if (d->v != vs) {                      /* a new sample of v: extrapolate it */
+      if (!d->iu_have) { d->iu_t = t0; d->iu_v = vs; }
+      dv = (d->v - d->iu_v) / (ts - d->iu_t);
+      mv = isfinite(dv) ? 1 | DL_COSIM_V_EXACT : 0;
+      mx = 0;                              /* x moves at the new v */
+      d->iu_t = ts;
+      d->iu_v = d->v;
+      d->iu_have = 1;
+    } else {                               /* continue the step's own v and, if not set, x */
+      dv = d->S.vd_end;
+      mv = 1 | DL_COSIM_V_EXACT;
+      mx = (d->x == xs);
+      dx = d->S.xd_end;
+    }
+  }
+}
+
 int dlf_do_step(dlf *F, double t, double h) {
   dlf_data *d;
   double t1;
   double T_amb0, T_amb1 = 0;
   dl_solver backup;
+  double x0, v0, a0;
   int rc;
   if (dlf_mode_check(F, "doStep", DLF_M(DLF_STEP))) return DLF_ERROR;
   d = &F->d;
+  x0 = d->x; v0 = d->v; a0 = d->a;
   if (!isfinite(t) || !isfinite(h)) return err(F, "doStep: non-finite time or step");
   if (h < 0) return err(F, "doStep: negative communication step %g s", h);
   if (fabs(t - d->S.t) > 1e-9 * (1.0 + fabs(t)) + 1e-6 * h)
@@ -496,13 +568,10 @@ int dlf_do_step(dlf *F, double t, double h) {
     d->P.s[DL_T_ambient] = Tm;
     if (d->P.thermal) d->S.cvalid = 0;
   }
-  {
-    int k, mx = 0, mv = 0;
-    for (k = 0; k < 3; ++k) { mx |= d->dx_set[k] ? 1 << k : 0; mv |= d->dv_set[k] ? 1 << k : 0; }
-    rc = dl_solver_cosim_step(&d->S, t1, d->x, d->v, d->a, d->dx, mx, d->dv, mv);
-  }
+  rc = F->iu ? step_with_intermediate_updates(F, t1) : step_inputs(F, t1);
   if (rc) {
     d->S = backup;
+    d->x = x0; d->v = v0; d->a = a0;
     d->P.s[DL_T_ambient] = T_amb0;
     return err(F, "doStep from t = %g s, h = %g s (x = %g m, dx/dt = %g m/s): %s", t, h, d->x, d->dx[0], rc_text(rc));
   }

@@ -83,6 +83,8 @@ typedef struct {
   double t_start;
   double rtol, atol_p;
   double xd_end, vd_end;       /* input rates at the end of the last step */
+  double iu_t, iu_v;           /* FMI 3 intermediate update: the host's last sample of v */
+  int iu_have;                 /* 1 once the host has set v in an intermediate update */
   int mode, dirty, out_valid;
   dl_point out;                /* outputs at the current time and inputs */
   double ydot[DL_MAX_STATES];
@@ -97,6 +99,13 @@ typedef struct {
   void *(*calloc_fn)(size_t, size_t);
   void (*free_fn)(void *);
   dl_params P0;                /* the block as loaded from resources (for reset) */
+  /* FMI 3 intermediate update (co-simulation): when set, a doStep ends each of
+   * the integrator's own steps at an intermediate point and calls iu(iu_ctx, t)
+   * there; the host may read the outputs and set the inputs x, v, a and
+   * T_ambient at t (dl_fmu.c, dlf_do_step).  Not part of the FMU state. */
+  void (*iu)(void *ctx, double t);
+  void *iu_ctx;
+  int in_iu;                   /* 1 while the host's callback runs */
   dlf_data d;
 } dlf;
 

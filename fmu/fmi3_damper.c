@@ -4,11 +4,13 @@
  * FMI3_FUNCTION_PREFIX defined renames every fmi3* entry point through
  * fmi3Functions.h (static linking of source FMUs).
  *
- * Intermediate update: not provided (providesIntermediateUpdate="false").
- * FMI 3 has no fmi3SetInputDerivatives; inside a doStep the FMU moves x at
- * the rate v (v is dx/dt) and holds v, and keeps x continuous across steps
- * (dl_fmu.c).  Hosts that need interpolated inputs use FMI 2 CS with
- * fmi2SetRealInputDerivatives, or FMI 3 ME.
+ * Intermediate update (providesIntermediateUpdate="true"): FMI 3 has no
+ * fmi3SetInputDerivatives.  A host that passes an intermediateUpdate callback
+ * to fmi3InstantiateCoSimulation is called back at the end of each of the
+ * integrator's own steps inside fmi3DoStep, and may set x, v, a and T_ambient
+ * there (dl_fmu.c, step_with_intermediate_updates).  Without the callback the
+ * FMU moves x at the rate v and holds v over the step, and keeps x continuous
+ * across steps.
  */
 #include <math.h>
 #include <stdio.h>
@@ -27,7 +29,17 @@ typedef struct {
   dlf *F;
   fmi3InstanceEnvironment env;
   fmi3LogMessageCallback log;
+  fmi3IntermediateUpdateCallback iu;
 } ctx3;
+
+/* dlf's intermediate-update hook: the host may set inputs and get outputs;
+ * early return is not offered (canReturnEarly = false). */
+static void iu_fmi3(void *ctx, double t) {
+  ctx3 *c = (ctx3 *)ctx;
+  fmi3Boolean early = fmi3False;
+  fmi3Float64 t_early = t;
+  c->iu(c->env, t, fmi3True, fmi3True, fmi3True, fmi3False, &early, &t_early);
+}
 
 static void log_fmi3(void *ctx, const char *instance, int status, const char *category, const char *msg) {
   ctx3 *c = (ctx3 *)ctx;
@@ -80,9 +92,16 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          fmi3Boolean earlyReturnAllowed, const fmi3ValueReference requiredIntermediateVariables[],
                                          size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
                                          fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate) {
+  ctx3 *c;
   (void)visible; (void)eventModeUsed; (void)earlyReturnAllowed; (void)requiredIntermediateVariables;
-  (void)nRequiredIntermediateVariables; (void)intermediateUpdate;
-  return make(instanceName, DLF_CS, instantiationToken, resourcePath, loggingOn, instanceEnvironment, logMessage);
+  (void)nRequiredIntermediateVariables;
+  c = (ctx3 *)make(instanceName, DLF_CS, instantiationToken, resourcePath, loggingOn, instanceEnvironment, logMessage);
+  if (c && intermediateUpdate) {
+    c->iu = intermediateUpdate;
+    c->F->iu = iu_fmi3;
+    c->F->iu_ctx = c;
+  }
+  return c;
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,

@@ -603,3 +603,87 @@ def test_two_source_fmus_link_statically_into_one_program(tmp_path, fmus, damper
     np.testing.assert_allclose(F[:, 0], Fa, rtol=1e-9, atol=1e-6)
     np.testing.assert_allclose(F[:, 1], Fb, rtol=1e-9, atol=1e-6)
     assert not np.allclose(F[:, 0], F[:, 1])   # two different dampers
+
+
+def _fmi3_cs(path, xf, vf, T, h=1e-3, sample=None, on_iu=None):
+    """FMI 3 CS through FMPy's FMU3Slave, x and v set at each communication point.
+
+    ``sample``: None (no intermediate-update callback), or True / False: pass a
+    callback that sets x and v at each intermediate point (True) or only counts
+    (False).  ``on_iu(slave, t)`` runs in the callback as well.  Returns
+    (t, F, callbacks per step)."""
+    from fmpy.fmi3 import FMU3Slave
+    md = fmpy.read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    s = FMU3Slave(guid=md.guid, unzipDirectory=fmpy.extract(str(path)),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="iu")
+    calls = [0]
+
+    def cb(env, t, set_requested, get_allowed, step_finished, can_return_early, early_requested, early_time):
+        calls[0] += 1
+        if sample:
+            s.setFloat64([vr["x"], vr["v"]], [xf(t), vf(t)])
+        if on_iu:
+            on_iu(s, vr, t)
+
+    s.instantiate(intermediateUpdate=None if sample is None else cb)
+    s.enterInitializationMode(startTime=0.0)
+    s.setFloat64([vr["x"], vr["v"]], [xf(0.0), vf(0.0)])
+    s.exitInitializationMode()
+    n = int(round(T / h))
+    F = np.empty(n)
+    for k in range(n):
+        t = k * h
+        s.setFloat64([vr["x"], vr["v"]], [xf(t), vf(t)])
+        s.doStep(t, h)
+        F[k] = s.getFloat64([vr["F"]])[0]
+    s.terminate()
+    s.freeInstance()
+    return np.arange(1, n + 1) * h, F, calls[0] / n
+
+
+@pytest.mark.parametrize("A,f", [(15, 6), (8, 30)])
+def test_fmi3_intermediate_update_samples_the_inputs(fmus, damper, A, f):
+    """FMI 3 CS with intermediate update: the host sets x, v at the FMU's intermediate
+    points, and the 1 ms co-simulation keeps the loop that holding v loses."""
+    T, settle = (3 / f, 1 / f) if f < 10 else (10 / f, 3 / f)
+    xf, vf, _ = sine(A * 1e-3, f)
+    tr, Fr = reference(damper, A, f, T)
+    t0, F0, _ = _fmi3_cs(fmus[(3, False)], xf, vf, T)
+    t1, F1, per_step = _fmi3_cs(fmus[(3, False)], xf, vf, T, sample=True)
+    t2, F2, _ = _fmi3_cs(fmus[(3, False)], xf, vf, T, sample=False)
+    e0, e1, e2 = (rms_rel(t, F, tr, Fr, settle) for t, F in ((t0, F0), (t1, F1), (t2, F2)))
+    print(f"\nFMI 3 CS 1 ms, {A} mm @ {f} Hz: held v {100 * e0:.3f} %, intermediate update sampling x, v "
+          f"{100 * e1:.3f} % ({per_step:.2f} callbacks per step), callback that sets nothing {100 * e2:.3f} %")
+    # at least four samples per step (sub-steps of at most h/4): three intermediate points
+    assert per_step >= 3
+    # the issue's CS agreement bound (0.5 % of peak, RMS) against the in-process model,
+    # and far below the held-input error (3.8 % / 0.6 %, docs/fmu-guide.md)
+    assert e1 < 0.005 and e1 < e0 / 5
+    # a host that only listens gets the held-input result (the same input polynomials,
+    # cut at other points: integration differences only)
+    assert e2 == pytest.approx(e0, rel=0.1)
+
+
+def test_fmi3_intermediate_update_allows_inputs_only(fmus):
+    """In intermediate update mode the host may get outputs and set inputs; a parameter
+    or a doStep there is an error, and the step still completes."""
+    from fmpy.fmi1 import FMICallException
+    seen = {}
+
+    def on_iu(s, vr, t):
+        if seen:
+            return
+        seen["F"] = s.getFloat64([vr["F"]])[0]
+        for name, call in (("parameter", lambda: s.setFloat64([vr["K1"]], [1.1])),
+                           ("doStep", lambda: s.doStep(t, 1e-4))):
+            try:
+                call()
+                seen[name] = "accepted"
+            except FMICallException:
+                seen[name] = "error"
+
+    xf, vf, _ = sine(8e-3, 30)
+    t, F, _ = _fmi3_cs(fmus[(3, False)], xf, vf, 0.01, sample=True, on_iu=on_iu)
+    assert np.isfinite(seen["F"]) and seen["parameter"] == "error" and seen["doStep"] == "error"
+    assert np.all(np.isfinite(F))

@@ -358,7 +358,7 @@ int dl_solver_cosim_step(dl_solver *S, double t1, double x, double v, double a,
   /* with dv/dt given, v's mismatch is the extrapolation error of the last step
    * (tiny): spread it too, so v is continuous and the step start is the last
    * step's end point, whose model evaluation and Jacobian are reused */
-  if (S->have_step && (dv_mask & 1)) {
+  if (S->have_step && (dv_mask & 1) && !(dv_mask & DL_COSIM_V_EXACT)) {
     double e = vc[0] - S->v;
     vc[0] = S->v;
     vc[1] += e / h;

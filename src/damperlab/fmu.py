@@ -200,6 +200,9 @@ def _attrs(v: Var, fmi3: bool):
     a.append(f'variability="{v.variability}"')
     if v.initial and not (v.causality == "input"):
         a.append(f'initial="{v.initial}"')
+    if fmi3 and v.causality in ("input", "output"):
+        # settable / readable in intermediate update mode (fmi3_damper.c)
+        a.append('intermediateUpdate="true"')
     return a
 
 
@@ -223,7 +226,7 @@ def model_description(name, ident, token, V, fmi_version, rtol, source_files=Non
     if fmi3:
         L.append(f'  <ModelExchange modelIdentifier="{ident}" {common} needsCompletedIntegratorStep="false"/>')
         L.append(f'  <CoSimulation modelIdentifier="{ident}" {common} canHandleVariableCommunicationStepSize="true" '
-                 f'maxOutputDerivativeOrder="1" hasEventMode="false" providesIntermediateUpdate="false"/>')
+                 f'maxOutputDerivativeOrder="1" hasEventMode="false" providesIntermediateUpdate="true"/>')
     else:
         L.append(f'  <ModelExchange modelIdentifier="{ident}" {common} completedIntegratorStepNotNeeded="true">{src}</ModelExchange>'
                  if src else f'  <ModelExchange modelIdentifier="{ident}" {common} completedIntegratorStepNotNeeded="true"/>')

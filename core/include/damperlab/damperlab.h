@@ -258,7 +258,11 @@ DL_API int dl_solver_stats(const dl_solver *S, long counts[4]);
  * the cubic through the last two given (v, dv/dt) pairs, and the mismatch
  * between the host's x and the solver's own x (and v, when dv/dt is given) is
  * spread over the step as a rate, so chamber volumes never jump.  The FMUs and
- * the Python Solver (rigs) step through this one function. */
+ * the Python Solver (rigs) step through this one function.
+ * DL_COSIM_V_EXACT in dv_mask: the given v is the input's value at the step
+ * start, not an extrapolation to be joined smoothly; v is not spread (it may
+ * jump there) and x still is (FMI 3 intermediate update: the host's samples). */
+#define DL_COSIM_V_EXACT 8
 DL_API int dl_solver_cosim_step(dl_solver *S, double t1, double x, double v, double a,
                                 const double *dx, int dx_mask, const double *dv, int dv_mask);
 
