@@ -534,11 +534,12 @@ int dlf_do_step(dlf *F, double t, double h) {
   double t1;
   double T_amb0, T_amb1 = 0;
   dl_solver backup;
-  double x0, v0, a0;
-  int rc;
+  double x0, v0, a0, iu_t0, iu_v0;
+  int rc, iu_have0;
   if (dlf_mode_check(F, "doStep", DLF_M(DLF_STEP))) return DLF_ERROR;
   d = &F->d;
   x0 = d->x; v0 = d->v; a0 = d->a;
+  iu_t0 = d->iu_t; iu_v0 = d->iu_v; iu_have0 = d->iu_have;
   if (!isfinite(t) || !isfinite(h)) return err(F, "doStep: non-finite time or step");
   if (h < 0) return err(F, "doStep: negative communication step %g s", h);
   if (fabs(t - d->S.t) > 1e-9 * (1.0 + fabs(t)) + 1e-6 * h)
@@ -572,6 +573,7 @@ int dlf_do_step(dlf *F, double t, double h) {
   if (rc) {
     d->S = backup;
     d->x = x0; d->v = v0; d->a = a0;
+    d->iu_t = iu_t0; d->iu_v = iu_v0; d->iu_have = iu_have0;
     d->P.s[DL_T_ambient] = T_amb0;
     return err(F, "doStep from t = %g s, h = %g s (x = %g m, dx/dt = %g m/s): %s", t, h, d->x, d->dx[0], rc_text(rc));
   }
