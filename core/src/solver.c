@@ -88,6 +88,40 @@ static void lu_solve(int n, const double *A, const int *piv, double *b) {
   }
 }
 
+/* The iteration matrix W = I - h g J in blocks: the model couples the node masses
+ * among themselves, while the friction state z and the oil temperature T have only
+ * their diagonal Jacobian entry (dl_model_eval fills no coupling terms for them).
+ * W is then the leading nb x nb block (LU-factored, row-major with leading
+ * dimension nb) and the reciprocals wd[i] of the diagonal entries i >= nb.  The
+ * solve is exactly the full LU's: partial pivoting never picks a zero row and the
+ * zero blocks add exact zeros.  coupled_size() falls back to nb = n if a Jacobian
+ * ever has an entry outside those blocks. */
+static int coupled_size(int n, int N, const double *J) {
+  int i, j;
+  for (i = 0; i < n; ++i)
+    for (j = (i < N ? N : 0); j < n; ++j)
+      if (j != i && J[i * n + j] != 0.0) return n;
+  return N;
+}
+
+static int w_factor(int n, int nb, double hg, const double *J, double *W, int *piv, double *wd) {
+  int i, j;
+  for (i = 0; i < nb; ++i)
+    for (j = 0; j < nb; ++j) W[i * nb + j] = (i == j ? 1.0 : 0.0) - hg * J[i * n + j];
+  for (i = nb; i < n; ++i) {
+    double d = 1.0 - hg * J[i * n + i];
+    if (!(fabs(d) > 0.0) || !isfinite(d)) return DL_ERR_SINGULAR;
+    wd[i] = 1.0 / d;
+  }
+  return lu_factor(nb, W, piv);
+}
+
+static void w_solve(int n, int nb, const double *W, const int *piv, const double *wd, double *b) {
+  int i;
+  lu_solve(nb, W, piv, b);
+  for (i = nb; i < n; ++i) b[i] *= wd[i];
+}
+
 /* Input polynomial p(tau) = c0 + c1 tau + c2 tau^2 + c3 tau^3 and p'(tau). */
 static double poly(const double c[4], double tau) { return c[0] + tau * (c[1] + tau * (c[2] + tau * c[3])); }
 static double dpoly(const double c[4], double tau) { return c[1] + tau * (2.0 * c[2] + 3.0 * tau * c[3]); }
@@ -134,8 +168,8 @@ int dl_solver_stats(const dl_solver *S, long counts[4]) {
 int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double vc[4],
                       double a) {
   const dl_params *P;
-  int n, N, i, j, rc;
-  double t0seg, W[DL_MAX_STATES * DL_MAX_STATES], T[DL_MAX_STATES];
+  int n, N, nb, i, rc;
+  double t0seg, W[DL_MAX_STATES * DL_MAX_STATES], wd[DL_MAX_STATES], T[DL_MAX_STATES];
   double J2[DL_MAX_STATES * DL_MAX_STATES], fx2[DL_MAX_STATES], fv2[DL_MAX_STATES], dpdm2[DL_MAX_NODES];
   double F1[DL_MAX_STATES], F2[DL_MAX_STATES];
   const double *F0 = S->Fc, *J = S->Jc, *fx = S->fxc, *fv = S->fvc, *dpdm = S->dpdmc;
@@ -184,13 +218,12 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
     }
     for (i = 0; i < n; ++i) T[i] = fx[i] * xd + fv[i] * vd;
     gam = rodas ? R4_G : RB_D;
-    for (i = 0; i < n; ++i)
-      for (j = 0; j < n; ++j) W[i * n + j] = (i == j ? 1.0 : 0.0) - h * gam * J[i * n + j];
-    if (lu_factor(n, W, piv)) { S->h = 0.25 * h; S->n_rejected++; rejected = 1; continue; }
+    nb = coupled_size(n, N, J);
+    if (w_factor(n, nb, h * gam, J, W, piv, wd)) { S->h = 0.25 * h; S->n_rejected++; rejected = 1; continue; }
 
     if (!rodas) {
       for (i = 0; i < n; ++i) k1[i] = F0[i] + h * RB_D * T[i];
-      lu_solve(n, W, piv, k1);
+      w_solve(n, nb, W, piv, wd, k1);
       for (i = 0; i < n; ++i) ys[i] = S->y[i] + 0.5 * h * k1[i];
       for (i = 0; i < N; ++i) if (!(ys[i] > 0.0)) bad = 1;
       if (!bad) {
@@ -201,7 +234,7 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
       }
       if (!bad) {
         for (i = 0; i < n; ++i) k2[i] = F1[i] - k1[i];
-        lu_solve(n, W, piv, k2);
+        w_solve(n, nb, W, piv, wd, k2);
         for (i = 0; i < n; ++i) { k2[i] += k1[i]; yn[i] = S->y[i] + h * k2[i]; }
         for (i = 0; i < N; ++i) if (!(yn[i] > 0.0)) bad = 1;
       }
@@ -210,7 +243,7 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
       int st, q;
       double hg = h * R4_G, ih = 1.0 / h;
       for (i = 0; i < n; ++i) K[0][i] = F0[i] + h * R4_GAM[0] * T[i];
-      lu_solve(n, W, piv, K[0]);
+      w_solve(n, nb, W, piv, wd, K[0]);
       for (i = 0; i < n; ++i) K[0][i] *= hg;
       for (st = 1; st < R4_S && !bad; ++st) {
         double th = tau + R4_ALPHA[st] * h;
@@ -232,7 +265,7 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
           double c = R4_C[st][q] * ih; /* no division in the loop */
           for (i = 0; i < n; ++i) K[st][i] += c * K[q][i];
         }
-        lu_solve(n, W, piv, K[st]);
+        w_solve(n, nb, W, piv, wd, K[st]);
         for (i = 0; i < n; ++i) K[st][i] *= hg;
       }
       if (!bad) {
@@ -251,7 +284,7 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
     if (!rodas) {
       for (i = 0; i < n; ++i)
         k3[i] = F2[i] - RB_E32 * (k2[i] - F1[i]) - 2.0 * (k1[i] - F0[i]) + h * RB_D * T[i];
-      lu_solve(n, W, piv, k3);
+      w_solve(n, nb, W, piv, wd, k3);
       for (i = 0; i < n; ++i) ev[i] = h / 6.0 * (k1[i] - 2.0 * k2[i] + k3[i]);
     } else {
       for (i = 0; i < n; ++i) ev[i] = K[R4_S - 1][i];
