@@ -331,8 +331,13 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
           double fg = 0.9 * (h / S->h_acc) * (rodas ? 1.0 / sqrt(sqrt(ratio)) : pow(ratio, -1.0 / 3.0));
           if (fg < fac) fac = fg;
         }
-        S->h_acc = h;
-        S->err_acc = fmax(1e-2, errn);
+        /* a step cut well short to land on t1 says little about the error trend
+         * (at small h other error terms dominate its estimate): it does not
+         * replace the history of the last full step */
+        if (!(last && h < 0.9 * S->h)) {
+          S->h_acc = h;
+          S->err_acc = fmax(1e-2, errn);
+        }
         if (rejected && fac > 1.0) fac = 1.0;
         rejected = 0;
         if (fac > 5.0) fac = 5.0;
