@@ -35,3 +35,14 @@ def test_stack_example(tmp_path, capsys):
     load("stack_design").main(str(tmp_path / "s.png"))
     out = capsys.readouterr().out
     assert (tmp_path / "s.png").is_file() and out.count("breakpoints") == 3
+
+
+@pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler to build the FMU")
+def test_fmi3_intermediate_update_example(tmp_path):
+    pytest.importorskip("fmpy")
+    err = load("fmi3_intermediate_update").main(str(tmp_path / "a3.fmu"))
+    held, sampled = err["inputs held over each step"], err["inputs sampled by intermediate update"]
+    # against the in-process model: sampling keeps the 30 Hz loop within the issue's
+    # 0.5 % CS bound; holding v over 1 ms misplaces v by up to A w^2 h (18 % of the
+    # peak velocity at 30 Hz), so it cannot
+    assert sampled < 0.005 < held
