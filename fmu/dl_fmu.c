@@ -201,9 +201,12 @@ static const char *param_name(unsigned vr, char *buf, size_t len) {
   return NULL;
 }
 
-/* Parameters that only change before initialization (variability fixed). */
+/* Parameters that only change before initialization (variability fixed).
+ * gas_preload is tunable: a new value between steps recharges the gas at the
+ * volume it has then (the core recomputes p V^n = C at finalize; the oil
+ * masses, the states, stay).  s_rel stays fixed: it is the oil fill. */
 static int param_fixed(unsigned vr) {
-  return vr == VR_SREL || vr == VR_PRELOAD || vr == VR_SCALAR0 + DL_x_min || vr == VR_SCALAR0 + DL_x_max ||
+  return vr == VR_SREL || vr == VR_SCALAR0 + DL_x_min || vr == VR_SCALAR0 + DL_x_max ||
          vr == VR_SCALAR0 + DL_T_gas_fill ||
          vr == VR_SCALAR0 + DL_C_thermal; /* C_thermal > 0 adds the T state: the state count is fixed */
 }

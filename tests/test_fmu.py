@@ -177,6 +177,41 @@ def test_source_fmu_builds_and_matches(fmus, tmp_path):
     np.testing.assert_allclose(b, a, rtol=1e-9, atol=1e-6)
 
 
+def test_gas_preload_is_tunable_as_a_recharge(fmus, damper):
+    """A new gas preload between CS steps, at rest at mid-stroke, moves the static force by
+    -(dp_gauge T_oil / T_gas_fill) A_rod (PHYSICS.md: at rest F = -(p_gas - p_atm) A_rod;
+    the gas recharged at its volume)."""
+    op = Opened(fmus[(2, False)])
+    vr = op.vr
+    s = op.slave("recharge")
+    s.instantiate()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.setReal([vr["x"], vr["v"]], [0.0, 0.0])
+    s.exitInitializationMode()
+    p0 = s.getReal([vr["gas_preload"]])[0]
+    t, h = 0.0, 1e-3
+    for _ in range(100):
+        s.doStep(t, h)
+        t += h
+    F0 = s.getReal([vr["F"]])[0]
+    s.setReal([vr["gas_preload"]], [2.0 * p0])
+    for _ in range(300):
+        s.doStep(t, h)
+        t += h
+    F1 = s.getReal([vr["F"]])[0]
+    s.terminate()
+    s.freeInstance()
+    g = damper.definition.data
+    A_rod = np.pi / 4 * (g["geometry"]["rod_diameter_mm"] * 1e-3) ** 2
+    T_ratio = (g["oil"]["temperature_degC"] + 273.15) / (g["gas"]["fill_temperature_degC"] + 273.15)
+    expected = -p0 * T_ratio * A_rod
+    print(f"\nrecharge {p0 / 1e5:.2f} -> {2 * p0 / 1e5:.2f} bar: dF {F1 - F0:.2f} N, closed form {expected:.2f} N")
+    # the recharged gas pushes a little oil into the chambers (oil compressibility), so it
+    # ends a fraction of a per cent below the closed form
+    assert F1 - F0 == pytest.approx(expected, rel=0.01)
+
+
 def test_bad_calls(fmus):
     from fmpy.fmi1 import FMICallException
     op = Opened(fmus[(2, False)])

@@ -15,8 +15,10 @@ Variables (value references are fixed by ``fmu/dl_fmu.h``):
 - outputs ``F`` (N, + tension), ``p_<chamber>`` (Pa), ``V_gas`` (m3), ``P_dissipated`` (W);
 - locals: valve lifts and flows, friction force, lowest pressure, ``cavitation``;
 - parameters: every core scalar but ``T_ambient`` (tunable, except the end stops, the
-  gas fill temperature and ``C_thermal``, whose sign sets the number of states), ``K1..K4``, ``ScaleAch1..4``, ``leakageGap`` (tunable), ``s_rel`` and
-  ``gas_preload`` (fixed: they set the oil and gas inventory), solver ``rtol``/``atol_p``;
+  gas fill temperature and ``C_thermal``, whose sign sets the number of states), ``K1..K4``,
+  ``ScaleAch1..4``, ``leakageGap`` and ``gas_preload`` (tunable; a new preload during a run
+  recharges the gas at its current volume), ``s_rel`` (fixed: it is the oil fill), solver
+  ``rtol``/``atol_p``;
 - Model Exchange states: node oil masses minus their reference (kg), the friction
   presliding state ``z`` (m) and, with the self-heating model, ``T_state`` (K).
 """
@@ -157,7 +159,9 @@ def variables(damper, params: _core.Params, rtol: float, atol_p: float) -> list[
     for name, vr, var, unit, desc in (
             ("leakageGap", VR_GAP, "tunable", "m", "radial clearance of the piston leakage gap"),
             ("s_rel", VR_SREL, "fixed", None, "oil level of the reservoir (1 - gas volume / reservoir volume)"),
-            ("gas_preload", VR_PRELOAD, "fixed", "Pa", "gauge gas pressure at mid-stroke at T_gas_fill")):
+            ("gas_preload", VR_PRELOAD, "tunable", "Pa",
+             "gauge gas pressure at mid-stroke at T_gas_fill; changed during a run, it recharges the gas "
+             "at its current volume")):
         val = param_value(params, name)
         if val is not None:
             V.append(Var(name, vr, "parameter", var, "exact", val, unit, desc))
