@@ -147,6 +147,23 @@ def test_force_offset_is_recovered_and_keeps_the_fit_unbiased(tmp_path):
     assert worst > 0.02, "the offset should bias a fit that ignores it"
 
 
+def test_model_cache_keeps_the_points_of_a_call():
+    # regression: the cache of model runs was cleared between a call's look-ups and its
+    # new points, so a Jacobian whose base point was cached raised KeyError once the
+    # cache was full (seen in a 12-value, 6-start TTX25 fit)
+    calls = []
+
+    def evaluate(us):
+        calls.append(len(us))
+        return [float(u[0]) for u in us]
+
+    c = cal._ModelCache(evaluate, npar=1, size=4)
+    assert c.get([[0.0], [1.0], [2.0], [3.0]]) == [0.0, 1.0, 2.0, 3.0]   # full
+    assert c.get([[3.0], [4.0], [5.0]]) == [3.0, 4.0, 5.0]               # a hit and two new
+    assert calls == [4, 2]                                              # 3.0 was not rerun
+    assert c.get([[4.0, 9.0]]) == [4.0] and calls == [4, 2]             # nuisance entries ignored
+
+
 def test_toml_writer_round_trips_builtin_dampers(tmp_path):
     import tomllib
     for name in ("damper_a", "damper_b"):

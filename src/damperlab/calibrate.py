@@ -371,6 +371,35 @@ def simulate_runs(data, file, overrides, runs, rtol=None, atol_bar=None):
     return out
 
 
+class _ModelCache:
+    """Model runs by parameter point, so that the residual and the Jacobian share them.
+
+    ``get(u_list)`` returns the model forces at each point, evaluating (all at once,
+    through ``evaluate``) only the points it has not seen; the first ``npar`` entries
+    of ``u`` identify a point (the nuisance values need no model run).  At most
+    ``size`` points are kept: older ones are forgotten, never those of the call.
+    """
+
+    def __init__(self, evaluate, npar, size=64):
+        self.evaluate, self.npar, self.size = evaluate, npar, size
+        self.store = {}
+
+    def get(self, u_list):
+        keys = [tuple(np.round(np.asarray(u)[:self.npar], 14)) for u in u_list]
+        found = {k: self.store[k] for k in keys if k in self.store}
+        todo = {}
+        for k, u in zip(keys, u_list):
+            if k not in found:
+                todo.setdefault(k, u)
+        if todo:
+            new = dict(zip(todo, self.evaluate(list(todo.values()))))
+            if len(self.store) + len(new) > self.size:
+                self.store.clear()
+            self.store.update(new)
+            found.update(new)
+        return [found[k] for k in keys]
+
+
 class _Evaluator:
     """Model evaluations, in-process or as Dask tasks; counts every model run."""
 
@@ -690,21 +719,10 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
     ev = _Evaluator(defn.data, defn.file, train, rtol, atol_bar, scheduler=scheduler, n_workers=n_workers)
     resid = _Residuals(train, radial_weight)
     npar = len(names)
-    cache = {}
+    cache = _ModelCache(lambda us: ev.evaluate([space.overrides(u) for u in us]), npar)
 
     def model_at(u_list):
-        keys = [tuple(np.round(np.asarray(u)[:npar], 14)) for u in u_list]
-        todo = [(k, u) for k, u in zip(keys, u_list) if k not in cache]
-        uniq = {}
-        for k, u in todo:
-            uniq.setdefault(k, u)
-        if uniq:
-            res = ev.evaluate([space.overrides(u) for u in uniq.values()])
-            if len(cache) > 64:
-                cache.clear()
-            for k, F in zip(uniq, res):
-                cache[k] = F
-        return [cache[k] for k in keys]
+        return cache.get(u_list)
 
     def fun(u):
         F = model_at([u])[0]
