@@ -219,6 +219,24 @@ def test_cli_calibrate_json(synthetic, tmp_path, capsys):
     assert {"mae_N", "rmse_N", "radial_sd"} <= set(js["metrics"]["holdout"][0])
     assert {"train", "holdout"} <= set(js["fvc_metrics"])
     Damper.load(js["calibrated_file"])
+    assert js["offset_N"] is None                      # not asked for
+
+
+def test_cli_calibrate_fit_offset(tmp_path, capsys):
+    # --fit-offset: the injected load-cell zero (25 N) comes back in the JSON, with its
+    # interval, and stays out of the calibrated damper file
+    from damperlab import cli
+    truth = Damper.load("damper_b", {"K1": 1.15})
+    prog = {s.number: s for s in dyno.program("table1")}
+    run = cal.synthetic_runs(truth, [prog[6]], tmp_path, 300.0, cycles=3, offset_N=25.0, seed=5)[0]
+    rc = cli.main(["calibrate", "damper_b", "--measured", str(run), "--params", "K1", "--fit-offset",
+                   "--no-delay", "--scheduler", "serial", "--no-report", "--out", str(tmp_path / "o"), "--json"])
+    assert rc == 0
+    js = json.loads(capsys.readouterr().out)
+    assert js["offset_N"] == pytest.approx(25.0, abs=0.5) and "offset_N" in js["intervals"]
+    assert js["parameters"]["K1"] == pytest.approx(1.15, rel=0.02)
+    body = [ln for ln in Path(js["calibrated_file"]).read_text().splitlines() if not ln.lstrip().startswith("#")]
+    assert not any("offset" in ln for ln in body)
 
 
 # ---------------------------------------------------------------- bad input
