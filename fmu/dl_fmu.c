@@ -490,8 +490,7 @@ static int step_inputs(dlf *F, double t1) {
 static int step_with_intermediate_updates(dlf *F, double t1) {
   dlf_data *d = &F->d;
   double t0 = d->S.t, h = t1 - t0, dx = 0.0, dv = 0.0;
-  int mx = 0, mv = 0, rc, k, first = 1;
-  for (k = 0; k < 3; ++k) if (d->dx_set[k] || d->dv_set[k]) return step_inputs(F, t1); /* FMI 2 path */
+  int mx = 0, mv = 0, rc, first = 1;  /* FMI 3 only: no input derivatives reach here */
   if (d->iu_have && t0 > d->iu_t) {       /* the communication point's v is a sample too */
     dv = (d->v - d->iu_v) / (t0 - d->iu_t);
     mv = isfinite(dv) ? 1 | DL_COSIM_V_EXACT : 0;

@@ -13,21 +13,45 @@ from __future__ import annotations
 import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Model, FMU2Slave
+from fmpy.fmi3 import FMU3Model, FMU3Slave
 
 
 class Opened:
+    """An unpacked FMU: its model description, value references by name, and FMPy
+    instances of the FMI version it declares (``slave`` for CS, ``model`` for ME)."""
+
     def __init__(self, fmu_path):
+        fmu_path = str(fmu_path)
         self.md = read_model_description(fmu_path)
         self.dir = extract(fmu_path)
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.version = int(self.md.fmiVersion.split(".")[0])
 
     def slave(self, name="cs"):
-        return FMU2Slave(guid=self.md.guid, unzipDirectory=self.dir,
-                         modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        cls = FMU2Slave if self.version == 2 else FMU3Slave
+        return cls(guid=self.md.guid, unzipDirectory=self.dir,
+                   modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
 
     def model(self, name="me"):
-        return FMU2Model(guid=self.md.guid, unzipDirectory=self.dir,
-                         modelIdentifier=self.md.modelExchange.modelIdentifier, instanceName=name)
+        cls = FMU2Model if self.version == 2 else FMU3Model
+        return cls(guid=self.md.guid, unzipDirectory=self.dir,
+                   modelIdentifier=self.md.modelExchange.modelIdentifier, instanceName=name)
+
+    def initialized(self, inst, x=None, v=None, **instantiate):
+        """Instantiate ``inst`` and take it through initialization at t = 0 (FMI 2 or 3),
+        setting the inputs x and v when given.  Returns its real setter and getter."""
+        inst.instantiate(**instantiate)
+        if self.version == 2:
+            inst.setupExperiment(startTime=0.0)
+            inst.enterInitializationMode()
+            set_r, get_r = inst.setReal, inst.getReal
+        else:
+            inst.enterInitializationMode(startTime=0.0)
+            set_r, get_r = inst.setFloat64, inst.getFloat64
+        if x is not None:
+            set_r([self.vr["x"], self.vr["v"]], [x, v])
+        inst.exitInitializationMode()
+        return set_r, get_r
 
 
 def sine(A_m, f_hz):
@@ -75,6 +99,37 @@ class CSRun:
     def free(self):
         self.s.terminate()
         self.s.freeInstance()
+
+
+def fmi3_cs(op: Opened, xf, vf, T, h=1e-3, sample=None, on_iu=None):
+    """FMI 3 CS, x and v set at each communication point (the FMI 3 twin of :class:`CSRun`).
+
+    ``sample``: None (no intermediate-update callback), or True / False: pass a
+    callback that sets x and v at each intermediate point (True) or only counts
+    (False).  ``on_iu(slave, vr, t)`` runs in the callback as well.  Returns
+    (t, F, callbacks per step)."""
+    s = op.slave("iu")
+    vr = op.vr
+    calls = [0]
+
+    def cb(env, t, set_requested, get_allowed, step_finished, can_return_early, early_requested, early_time):
+        calls[0] += 1
+        if sample:
+            s.setFloat64([vr["x"], vr["v"]], [xf(t), vf(t)])
+        if on_iu:
+            on_iu(s, vr, t)
+
+    op.initialized(s, xf(0.0), vf(0.0), intermediateUpdate=None if sample is None else cb)
+    n = int(round(T / h))
+    F = np.empty(n)
+    for k in range(n):
+        t = k * h
+        s.setFloat64([vr["x"], vr["v"]], [xf(t), vf(t)])
+        s.doStep(t, h)
+        F[k] = s.getFloat64([vr["F"]])[0]
+    s.terminate()
+    s.freeInstance()
+    return np.arange(1, n + 1) * h, F, calls[0] / n
 
 
 def me_cvode(op: Opened, xf, vf, T, rtol=1e-6, dt_out=1e-4, params=None):

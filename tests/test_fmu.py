@@ -23,7 +23,7 @@ fmpy = pytest.importorskip("fmpy")
 from fmpy.validation import validate_fmu  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
-from fmu_drivers import CSRun, Opened, me_cvode, sine  # noqa: E402
+from fmu_drivers import CSRun, Opened, fmi3_cs, me_cvode, sine  # noqa: E402
 
 from damperlab import fmu  # noqa: E402
 from damperlab.model import Damper  # noqa: E402
@@ -464,34 +464,21 @@ def test_t_ambient_ramp_with_input_derivatives_fmi2_cs(hot_fmus):
     assert T_end == pytest.approx(T_DEF + r * 2.0) and T_end_held == pytest.approx(T_DEF + r * (2.0 - h))
 
 
-def _me_in_continuous_time(path, md, ver):
-    """An FMI 2 or 3 ME instance of ``path`` in continuous-time mode, with its
-    setReal/getReal/directional-derivative calls under one name."""
-    d = fmpy.extract(str(path))
-    if ver == 2:
-        from fmpy.fmi2 import FMU2Model as Model
-    else:
-        from fmpy.fmi3 import FMU3Model as Model
-    m = Model(guid=md.guid, unzipDirectory=d, modelIdentifier=md.modelExchange.modelIdentifier, instanceName="dd")
-    m.instantiate()
-    if ver == 2:
-        m.setupExperiment(startTime=0.0)
-        m.enterInitializationMode()
-    else:
-        m.enterInitializationMode(startTime=0.0)
-    m.exitInitializationMode()
+def _me_in_continuous_time(op):
+    """An FMI 2 or 3 ME instance of ``op`` in continuous-time mode, with its real
+    setter, getter and directional-derivative call."""
+    m = op.model("dd")
+    set_r, get_r = op.initialized(m)
     m.enterContinuousTimeMode()
-    if ver == 2:
-        return m, m.setReal, m.getReal, m.getDirectionalDerivative
-    return m, m.setFloat64, m.getFloat64, m.getDirectionalDerivative
+    return m, set_r, get_r, m.getDirectionalDerivative
 
 
 @pytest.mark.parametrize("ver", [2, 3])
 def test_t_ambient_directional_derivative_me(hot_fmus, ver):
     """ME: setting T_ambient changes dT/dt at once; its partial derivative is hA / C."""
-    md = fmpy.read_model_description(str(hot_fmus[(ver, False)]))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    m, set_r, get_r, dd = _me_in_continuous_time(hot_fmus[(ver, False)], md, ver)
+    op = Opened(hot_fmus[(ver, False)])
+    vr = op.vr
+    m, set_r, get_r, dd = _me_in_continuous_time(op)
     der_names = [f"der({n})" for n in ("m_rebound_dev", "m_compression_dev", "m_reservoir_dev", "z", "T_state")]
     unknowns = [vr[n] for n in der_names] + [vr["F"], vr["oil_temperature"]]
     f0 = _derivatives(m, 5)
@@ -548,28 +535,12 @@ def test_t_ambient_bad_values_are_errors(hot_fmus, ver, kind, capfd):
     """NaN, inf, <= 0 K, a value in degC by mistake, an absurd one: an error status with a
     logged message, the input unchanged and the instance still usable."""
     from fmpy.fmi1 import FMICallException
-    md = fmpy.read_model_description(str(hot_fmus[(ver, False)]))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    d = fmpy.extract(str(hot_fmus[(ver, False)]))
+    op = Opened(hot_fmus[(ver, False)])
+    vr = op.vr
     logged = []
-    if ver == 2:
-        from fmpy.fmi2 import FMU2Model, FMU2Slave
-        cls = FMU2Slave if kind == "cs" else FMU2Model
-        inst = cls(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
-                   instanceName="bad")
-        inst.instantiate()
-        inst.setupExperiment(startTime=0.0)
-        inst.enterInitializationMode()
-        inst.exitInitializationMode()
-        set_r, get_r = inst.setReal, inst.getReal
-    else:
-        from fmpy.fmi3 import FMU3Slave
-        inst = FMU3Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
-                         instanceName="bad")
-        inst.instantiate(logMessage=lambda env, status, cat, msg: logged.append(msg.decode()))
-        inst.enterInitializationMode(startTime=0.0)
-        inst.exitInitializationMode()
-        set_r, get_r = inst.setFloat64, inst.getFloat64
+    inst = op.slave("bad") if kind == "cs" else op.model("bad")
+    log = {} if ver == 2 else {"logMessage": lambda env, status, cat, msg: logged.append(msg.decode())}
+    set_r, get_r = op.initialized(inst, **log)
     for bad in (float("nan"), float("inf"), float("-inf"), -10.0, 0.0, 20.0, 1e4):
         with pytest.raises(FMICallException):
             set_r([vr["T_ambient"]], [bad])
@@ -640,43 +611,6 @@ def test_two_source_fmus_link_statically_into_one_program(tmp_path, fmus, damper
     assert not np.allclose(F[:, 0], F[:, 1])   # two different dampers
 
 
-def _fmi3_cs(path, xf, vf, T, h=1e-3, sample=None, on_iu=None):
-    """FMI 3 CS through FMPy's FMU3Slave, x and v set at each communication point.
-
-    ``sample``: None (no intermediate-update callback), or True / False: pass a
-    callback that sets x and v at each intermediate point (True) or only counts
-    (False).  ``on_iu(slave, t)`` runs in the callback as well.  Returns
-    (t, F, callbacks per step)."""
-    from fmpy.fmi3 import FMU3Slave
-    md = fmpy.read_model_description(str(path))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    s = FMU3Slave(guid=md.guid, unzipDirectory=fmpy.extract(str(path)),
-                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="iu")
-    calls = [0]
-
-    def cb(env, t, set_requested, get_allowed, step_finished, can_return_early, early_requested, early_time):
-        calls[0] += 1
-        if sample:
-            s.setFloat64([vr["x"], vr["v"]], [xf(t), vf(t)])
-        if on_iu:
-            on_iu(s, vr, t)
-
-    s.instantiate(intermediateUpdate=None if sample is None else cb)
-    s.enterInitializationMode(startTime=0.0)
-    s.setFloat64([vr["x"], vr["v"]], [xf(0.0), vf(0.0)])
-    s.exitInitializationMode()
-    n = int(round(T / h))
-    F = np.empty(n)
-    for k in range(n):
-        t = k * h
-        s.setFloat64([vr["x"], vr["v"]], [xf(t), vf(t)])
-        s.doStep(t, h)
-        F[k] = s.getFloat64([vr["F"]])[0]
-    s.terminate()
-    s.freeInstance()
-    return np.arange(1, n + 1) * h, F, calls[0] / n
-
-
 @pytest.mark.parametrize("A,f", [(15, 6), (8, 30)])
 def test_fmi3_intermediate_update_samples_the_inputs(fmus, damper, A, f):
     """FMI 3 CS with intermediate update: the host sets x, v at the FMU's intermediate
@@ -684,9 +618,9 @@ def test_fmi3_intermediate_update_samples_the_inputs(fmus, damper, A, f):
     T, settle = (3 / f, 1 / f) if f < 10 else (10 / f, 3 / f)
     xf, vf, _ = sine(A * 1e-3, f)
     tr, Fr = reference(damper, A, f, T)
-    t0, F0, _ = _fmi3_cs(fmus[(3, False)], xf, vf, T)
-    t1, F1, per_step = _fmi3_cs(fmus[(3, False)], xf, vf, T, sample=True)
-    t2, F2, _ = _fmi3_cs(fmus[(3, False)], xf, vf, T, sample=False)
+    t0, F0, _ = fmi3_cs(Opened(fmus[(3, False)]), xf, vf, T)
+    t1, F1, per_step = fmi3_cs(Opened(fmus[(3, False)]), xf, vf, T, sample=True)
+    t2, F2, _ = fmi3_cs(Opened(fmus[(3, False)]), xf, vf, T, sample=False)
     e0, e1, e2 = (rms_rel(t, F, tr, Fr, settle) for t, F in ((t0, F0), (t1, F1), (t2, F2)))
     print(f"\nFMI 3 CS 1 ms, {A} mm @ {f} Hz: held v {100 * e0:.3f} %, intermediate update sampling x, v "
           f"{100 * e1:.3f} % ({per_step:.2f} callbacks per step), callback that sets nothing {100 * e2:.3f} %")
@@ -719,6 +653,6 @@ def test_fmi3_intermediate_update_allows_inputs_only(fmus):
                 seen[name] = "error"
 
     xf, vf, _ = sine(8e-3, 30)
-    t, F, _ = _fmi3_cs(fmus[(3, False)], xf, vf, 0.01, sample=True, on_iu=on_iu)
+    t, F, _ = fmi3_cs(Opened(fmus[(3, False)]), xf, vf, 0.01, sample=True, on_iu=on_iu)
     assert np.isfinite(seen["F"]) and seen["parameter"] == "error" and seen["doStep"] == "error"
     assert np.all(np.isfinite(F))
