@@ -72,10 +72,15 @@ static double gas_volume(double C, double p, double n) {
 
 /* Pressure of a node holding free gas (polytropic, p Vgas^n = C) and oil:
  *   h(p) = m v(p) + (C/p)^(1/n) - V = 0,
- * solved by a safeguarded Newton iteration (h is strictly decreasing).  It
- * stops when the update is below 1e-8 p: the error after that update is of
- * order (1e-8)^2, far below round-off.  The derivatives use the last
- * iterate's slope (relative error 1e-8, ample for the Jacobian). */
+ * solved by a safeguarded Newton iteration (h is strictly decreasing and
+ * convex).  Newton's error after an update d is e = h''/(2 h') d^2, and term
+ * by term (oil: 1/(p - p_vap); gas: (1 + 1/n)/(2p); n >= 1)
+ *   |h''/(2 h')| <= 1/(p - p_vap),
+ * so it stops once |d| <= 1e-4 p: the pressure is then within
+ * 1e-8 p^2/(p - p_vap) (7e-3 Pa at 7 bar, far inside any tolerance).  The start (oil at its fill-pressure
+ * specific volume) is close enough that this usually takes one update.  The
+ * derivatives use the last iterate's slope (relative error 1e-4 at most, ample
+ * for the Jacobian). */
 static double gas_pressure(const dl_params *P, const dl_oil *o, int node, double m, double V,
                            double *dp_dm, double *dp_dV, double *Vgas) {
   double C = P->gas_C[node] * o->gas_scale, n = P->s[DL_gas_n], pv = P->s[DL_p_vap];
@@ -96,7 +101,7 @@ static double gas_pressure(const dl_params *P, const dl_oil *o, int node, double
     dp = -h / hp;
     pn = p + dp;
     if (pn <= pv) pn = 0.5 * (p + pv);
-    if (fabs(pn - p) <= 1e-8 * p) { p = pn; break; }
+    if (fabs(pn - p) <= 1e-4 * p) { p = pn; break; }
     p = pn;
   }
   if (dp_dm) *dp_dm = -vs / hp;
