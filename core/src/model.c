@@ -142,6 +142,23 @@ static double signed_sqrt(double dp, double dp_tr, double *ds) {
   }
 }
 
+/* Density-weighted root of the orifice law, r(dp) = sqrt(2 rb) s(dp):
+ *   r = sign(dp) sqrt(2 rb |dp|)   for |dp| >= dp_tr (one root instead of two),
+ *   r = sqrt(2 rb) s(dp)           below (the laminar cubic of signed_sqrt);
+ * dr/d(dp) in *dr: r / (2 dp) above, sqrt(2 rb) s'(dp) below. */
+static double orifice_root(double dp, double dp_tr, double rb, double *dr) {
+  double a = fabs(dp);
+  if (a >= dp_tr) {
+    double r = sqrt(2.0 * rb * a);
+    if (dr) *dr = 0.5 * r / a;
+    return dp >= 0.0 ? r : -r;
+  } else {
+    double ds, s = signed_sqrt(dp, dp_tr, dr ? &ds : NULL), sr = sqrt(2.0 * rb);
+    if (dr) *dr = sr * ds;
+    return sr * s;
+  }
+}
+
 /* Valve lift y(dp) from the piecewise-linear table (0 for dp <= 0),
  * clipped at the stop y_max; its slope in *dy. */
 static double valve_lift(const dl_elem *e, double dp, double *dy) {
@@ -189,7 +206,7 @@ static double valve_area(const dl_elem *e, double dp, double *dA, double *lift) 
  * mean density rb and rod velocity v, with its partial derivatives (skipped
  * when dm_ddp is NULL; then dm_drho and dm_dv may be NULL too), the valve
  * lift and the shear force the element puts on the rod (gaps only).
- *  valve: mdot = Cd A_eff(dp) sqrt(2 rb) s(dp)
+ *  valve: mdot = Cd A_eff(dp) sqrt(2 rb) s(dp) = Cd A_eff(dp) r(dp)
  *  gap (thesis eq. 5): Q = pi D (b^3 dp / (12 mu l) + wall_sign v b / 2),
  *       mdot = rb Q, and the shear force on the piston
  *       F_gap = pi D (-wall_sign dp b / 2 + mu l v / b). */
@@ -202,14 +219,17 @@ double dl_elem_flow(const dl_params *P, const dl_oil *o, const dl_elem *e, doubl
   if (deriv) *dm_dv = 0.0;
   *lift = 0.0; *F_gap = 0.0;
   if (e->kind == DL_ELEM_VALVE) {
-    double dA, ds;
+    double dA, r, dr;
     double A = valve_area(e, dp, deriv ? &dA : NULL, lift);
-    double s = signed_sqrt(dp, e->dp_tr * o->dp_scale, deriv ? &ds : NULL);
-    double sr = sqrt(2.0 * rb);
-    mdot = e->Cd * A * sr * s;
+    if (A == 0.0) { /* shut and without bleed: no flow, and A = dA = 0 zero every derivative */
+      if (deriv) { *dm_ddp = 0.0; *dm_drho = 0.0; }
+      return 0.0;
+    }
+    r = orifice_root(dp, e->dp_tr * o->dp_scale, rb, deriv ? &dr : NULL);
+    mdot = e->Cd * A * r;
     if (deriv) {
-      *dm_ddp = e->Cd * sr * (dA * s + A * ds);
-      *dm_drho = (sr > 0.0) ? e->Cd * A * s / sr : 0.0;
+      *dm_ddp = e->Cd * (dA * r + A * dr);
+      *dm_drho = 0.5 * mdot / rb; /* r grows as sqrt(rb) */
     }
   } else {
     double cp = M_PI * e->D * e->b * e->b * e->b / (12.0 * o->mu * e->l);
