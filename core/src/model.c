@@ -174,7 +174,7 @@ static double valve_lift(const dl_elem *e, double dp, double *dy) {
       int mid = (lo + hi) >> 1;
       if (e->dp_table[mid] <= dp) lo = mid; else hi = mid;
     }
-    double s = (e->y_table[hi] - e->y_table[lo]) / (e->dp_table[hi] - e->dp_table[lo]);
+    double s = e->s_table[lo]; /* (y[hi] - y[lo]) / (dp[hi] - dp[lo]), from finalize */
     y = e->y_table[lo] + s * (dp - e->dp_table[lo]);
     *dy = s;
   }
@@ -303,7 +303,11 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
                             out ? &vg : NULL);
     if (!isfinite(p[i])) return DL_ERR_INPUT;
     if (dpdm_out) dpdm_out[i] = dpdm[i];
-    {
+    if (!deriv && !P->nodes[i].has_gas) {
+      /* a liquid node's oil fills it: v(p) = (Vg + Vw (p - pa)) / m, one division */
+      const dl_node *nd = &P->nodes[i];
+      rho[i] = y[i] / (nd->V0 + nd->dVdx * x + nd->V0 * nd->c_wall * (p[i] - pa));
+    } else {
       /* rho = 1/v(p), drho/dp = -v'(p) rho^2, with one division for 1/(p - p_vap) */
       double iq = 1.0 / (p[i] - P->s[DL_p_vap]);
       double vs = o->va - o->vb * p[i] + o->vc * iq;

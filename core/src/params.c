@@ -241,6 +241,9 @@ int dl_params_finalize(dl_params *P, char *msg, size_t len) {
           return fail(msg, len, buf);
         }
       }
+      /* segment slopes, so that an evaluation interpolates without a division */
+      for (i = 0; i + 1 < e->n_table; ++i)
+        e->s_table[i] = (e->y_table[i + 1] - e->y_table[i]) / (e->dp_table[i + 1] - e->dp_table[i]);
       /* laminar-turbulent blend pressure from the transition Reynolds number:
        *   dp_tr = rho/2 (Re_tr nu / (Cd d_h))^2 */
       {

@@ -118,6 +118,7 @@ typedef struct {
   double D, b, l, wall_sign;
   /* derived at finalize */
   double dp_tr;
+  double s_table[DL_MAX_TABLE]; /* m/Pa slope of table segment i -> i+1 */
 } dl_elem;
 
 /* Oil properties at one temperature (model.c uses them; params.c derives them). */
