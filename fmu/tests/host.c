@@ -4,10 +4,11 @@
  *   host LIB.so RESOURCE_URI GUID [N_STEPS] [--bench]
  *
  * Loads the FMU binary with dlopen, instantiates four dampers with different
- * K1 and gas preload, steps them alternately on an 8 mm @ 30 Hz sine at 1 ms
- * with input derivatives, gets/sets/serializes the FMU state and checks that a
- * restored run repeats bit for bit, resets and re-runs one instance, feeds bad
- * calls (x, T_ambient), steps once with a T_ambient rate, and frees everything.  Run under valgrind by tests/test_fmu.py.
+ * K1 and gas preload (with --bench: four of the definition's own damper), steps
+ * them alternately on an 8 mm @ 30 Hz sine at 1 ms with input derivatives,
+ * gets/sets/serializes the FMU state and checks that a restored run repeats bit
+ * for bit, resets and re-runs one instance (with the parameters of its first
+ * run), feeds bad calls (x, T_ambient), steps once with a T_ambient rate, and frees everything.  Run under valgrind by tests/test_fmu.py.
  * With --bench it prints the mean cost of one fmi2DoStep in microseconds.
  */
 #include <dlfcn.h>
@@ -133,8 +134,10 @@ int main(int argc, char **argv) {
     /* reset one instance and run it again from the start: same as a fresh run */
     fmi2Reset(c[3]);
     fmi2SetupExperiment(c[3], fmi2False, 0, 0.0, fmi2False, 0);
-    fmi2SetReal(c[3], &vK1, 1, &K1[3]);
-    fmi2SetReal(c[3], &vpre, 1, &pre[3]);
+    if (!bench) { /* the parameters of the first run: --bench left the definition's own */
+      fmi2SetReal(c[3], &vK1, 1, &K1[3]);
+      fmi2SetReal(c[3], &vpre, 1, &pre[3]);
+    }
     fmi2EnterInitializationMode(c[3]);
     fmi2ExitInitializationMode(c[3]);
     for (k = 0; k < nsteps; ++k) {
