@@ -54,15 +54,20 @@ def main():
         exe = td / "host"
         subprocess.run(["cc", "-O2", "-std=gnu99", "-I", str(fmu.fmi_headers()), str(ROOT / "fmu/tests/host.c"),
                         "-o", str(exe), "-ldl", "-lm"], check=True)
-        runs = []
+        runs, failed = [], []
         for _ in range(REPEAT):
-            out = subprocess.run([str(exe), str(td / "u/binaries/linux64/damper_a.so"),
-                                  "file://" + str(td / "u/resources"), guid, "3000", "--bench"],
-                                 capture_output=True, text=True, env=dict(os.environ, HOST_QUIET="1")).stdout
-            runs.append(float(out.split("doStep_us")[1].split()[0]))
+            r = subprocess.run([str(exe), str(td / "u/binaries/linux64/damper_a.so"),
+                                "file://" + str(td / "u/resources"), guid, "3000", "--bench"],
+                               capture_output=True, text=True, env=dict(os.environ, HOST_QUIET="1"))
+            runs.append(float(r.stdout.split("doStep_us")[1].split()[0]))
+            if r.returncode != 0 or "fails 0" not in r.stdout:
+                failed.append((r.stdout.split("fails")[-1].strip() or "?") + " " + r.stderr.strip()[:200])
         us = min(runs)
         print(f"C host: mean fmi2DoStep {us:.2f} us at h = 1 ms (fastest of {REPEAT} runs; median "
               f"{np.median(runs):.2f}) -> {1e3 / us:.0f}x real time per damper")
+        # the host's own checks (state restore, reset run, bad calls) after the timed loop
+        print("C host checks: " + ("all passed" if not failed else
+                                   f"FAILED in {len(failed)} of {REPEAT} runs: fails {failed[0]}"))
 
         tr = np.arange(0, T + 1e-9, 1e-4)
         xf, vf, af = sine(A * 1e-3, f)
