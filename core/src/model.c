@@ -42,24 +42,36 @@ double dl_potential(const dl_params *P, const dl_oil *o, double p) {
 
 /* Pressure of a liquid node from its oil mass m and geometric volume Vg,
  * with wall compliance Vw (m3/Pa):  m v(p) = Vg + Vw (p - p_atm).
- * With q = p - p_vap this is the quadratic  B q^2 - S q - vc = 0,
- *   B = vb + Vw/m,  S = va - vb pv - Vg/m + (Vw/m)(pa - pv),
- * whose positive root is taken in the cancellation-free form.
- * Returns p; *dp_dm and *dp_dV are the partial derivatives. */
+ * With q = p - p_vap this is the quadratic (multiplied through by m, so that
+ * no 1/m is needed)  B q^2 - S q - c = 0,
+ *   B = m vb + Vw,  S = m (va - vb pv) - Vg + Vw (pa - pv),  c = m vc,
+ * whose positive root is taken in the cancellation-free form.  The density
+ * rho = m / (Vg + Vw (p - pa)) is formed from the same root in parallel with q
+ * (for S >= 0, with N = S + sqrt(S^2 + 4 B c) and q = N / (2B)):
+ *   rho = 2 B m / (2 B (Vg + Vw (pv - pa)) + Vw N).
+ * Returns p; *rho_out, *dp_dm and *dp_dV:  g = q^2 / (B q^2 + c),
+ *   dp/dV = -g,  dp/dm = g (Vg + Vw (p - pa)) / m = g / rho. */
 static double liquid_pressure(const dl_params *P, const dl_oil *o, double m, double Vg, double Vw,
-                              double *dp_dm, double *dp_dV) {
+                              double *rho_out, double *dp_dm, double *dp_dV) {
   double pa = P->s[DL_p_atm], pv = P->s[DL_p_vap];
-  double im = 1.0 / m, w = Vg * im, u = Vw * im;
-  double B = o->vb + u;
-  double S = o->va - o->vb * pv - w + u * (pa - pv);
-  double c = o->vc;
+  double B = m * o->vb + Vw;
+  double S = m * (o->va - o->vb * pv) - Vg + Vw * (pa - pv);
+  double c = m * o->vc;
   double disc = sqrt(S * S + 4.0 * B * c);
-  double q = (S >= 0.0) ? (S + disc) / (2.0 * B) : (2.0 * c) / (disc - S);
-  double p = pv + q;
+  double q, rho, p;
+  if (S >= 0.0) {
+    double Nr = S + disc;
+    q = Nr / (2.0 * B);
+    rho = 2.0 * B * m / (2.0 * B * (Vg + Vw * (pv - pa)) + Vw * Nr);
+  } else {
+    q = (2.0 * c) / (disc - S);
+    rho = m / (Vg + Vw * (pv - pa + q));
+  }
+  p = pv + q;
+  *rho_out = rho;
   if (dp_dm || dp_dV) {
-    /* q / (B q + c/q) = q^2 / (B q^2 + c); v(p) = w + u (p - pa) by construction */
-    double g = q * q / (B * q * q + c) * im;
-    if (dp_dm) *dp_dm = g * (w + u * (p - pa));
+    double g = q * q / (B * q * q + c);
+    if (dp_dm) *dp_dm = g / rho;
     if (dp_dV) *dp_dV = -g;
   }
   return p;
@@ -77,50 +89,73 @@ static double gas_volume(double C, double p, double n) {
  * by term (oil: 1/(p - p_vap); gas: (1 + 1/n)/(2p); n >= 1)
  *   |h''/(2 h')| <= 1/(p - p_vap),
  * so it stops once |d| <= 1e-4 p: the pressure is then within
- * 1e-8 p^2/(p - p_vap) (7e-3 Pa at 7 bar, far inside any tolerance).  The start (oil at its fill-pressure
- * specific volume) is close enough that this usually takes one update.  The
- * derivatives use the last iterate's slope (relative error 1e-4 at most, ample
- * for the Jacobian). */
+ * 1e-8 p^2/(p - p_vap) (7e-3 Pa at 7 bar, far inside any tolerance).  The
+ * start (oil at its fill-pressure specific volume Vs0: gas volume
+ * Vg0 = V - m v(p_fill), p0 = C / Vg0^n) is close enough that this usually
+ * takes one update; for n = 1 that first update's reciprocals come straight
+ * from Vg0 (1/p0 = Vg0/C, 1/(p0 - pv) = Vg0/(C - pv Vg0)), not one after the
+ * other.  The oil's specific volume at the result is the last iterate's plus
+ * v'(p) d (its error, v'' d^2/2, is below 1e-8 of v), and *rho_out = 1/v.
+ * The derivatives use the last iterate's slope (relative error 1e-4 at most,
+ * ample for the Jacobian). */
 static double gas_pressure(const dl_params *P, const dl_oil *o, int node, double m, double V,
-                           double *dp_dm, double *dp_dV, double *Vgas) {
+                           double *rho_out, double *dp_dm, double *dp_dV, double *Vgas) {
   double C = P->gas_C[node] * o->gas_scale, n = P->s[DL_gas_n], pv = P->s[DL_p_vap];
   double inv_n = 1.0 / n;
   /* start: oil at the specific volume of the fill pressure */
   double vg0 = V - m * dl_spec_volume(P, o, P->nodes[node].gas_p0);
   double vstart = (vg0 > 1e-3 * V) ? vg0 : 1e-3 * V;
-  double p = (n == 1.0) ? C / vstart : C / pow(vstart, n);
-  double hp = -1.0, vs = o->va;
+  double p, ip, iq, hp = -1.0, vs = o->va;
   int it;
+  if (n == 1.0) {
+    p = C / vstart;
+    ip = vstart / C;
+    iq = vstart / (C - pv * vstart);
+  } else {
+    p = C / pow(vstart, n);
+    ip = 1.0 / p;
+    iq = 1.0 / (p - pv);
+  }
   for (it = 0; it < 60; ++it) {
-    double iq = 1.0 / (p - pv), ip = 1.0 / p;
     double vgas = (n == 1.0) ? C * ip : pow(C * ip, inv_n);
-    double h, dp, pn;
+    double h, dp, pn, vp;
     vs = o->va - o->vb * p + o->vc * iq;
+    vp = -(o->vb + o->vc * iq * iq); /* v'(p) */
     h = m * vs + vgas - V;
-    hp = -m * (o->vb + o->vc * iq * iq) - inv_n * vgas * ip;
+    hp = m * vp - inv_n * vgas * ip;
     dp = -h / hp;
     pn = p + dp;
     if (pn <= pv) pn = 0.5 * (p + pv);
-    if (fabs(pn - p) <= 1e-4 * p) { p = pn; break; }
+    if (fabs(pn - p) <= 1e-4 * p) {
+      vs += vp * (pn - p);
+      p = pn;
+      break;
+    }
     p = pn;
+    ip = 1.0 / p;
+    iq = 1.0 / (p - pv);
+    vs = o->va - o->vb * p + o->vc * iq; /* the value at p, should the loop end here */
   }
+  *rho_out = 1.0 / vs;
   if (dp_dm) *dp_dm = -vs / hp;
   if (dp_dV) *dp_dV = 1.0 / hp;
   if (Vgas) *Vgas = gas_volume(C, p, n);
   return p;
 }
 
-/* Node pressure from (m, x); gas volume of the node in *Vgas. */
+/* Node pressure from (m, x), with the oil density there in *rho (kg/m3) and
+ * the node's gas volume in *Vgas. */
 double dl_node_pressure(const dl_params *P, const dl_oil *o, int i, double m, double x,
-                        double *dp_dm, double *dp_dx, double *Vgas) {
+                        double *rho, double *dp_dm, double *dp_dx, double *Vgas) {
   const dl_node *nd = &P->nodes[i];
-  double V = nd->V0 + nd->dVdx * x, dpdV = 0.0, p;
+  double V = nd->V0 + nd->dVdx * x, dpdV = 0.0, p, r;
   if (nd->has_gas) {
-    p = gas_pressure(P, o, i, m, V, dp_dm, dp_dx ? &dpdV : NULL, Vgas);
+    p = gas_pressure(P, o, i, m, V, &r, dp_dm, dp_dx ? &dpdV : NULL, Vgas);
   } else {
-    p = liquid_pressure(P, o, m, V, nd->V0 * nd->c_wall, dp_dm, dp_dx ? &dpdV : NULL);
+    p = liquid_pressure(P, o, m, V, nd->V0 * nd->c_wall, &r, dp_dm, dp_dx ? &dpdV : NULL);
     if (Vgas) *Vgas = 0.0;
   }
+  if (rho) *rho = r;
   if (dp_dx) *dp_dx = dpdV * nd->dVdx;
   return p;
 }
@@ -299,20 +334,14 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
   for (i = 0; i < N; ++i) {
     double vg = 0.0;
     if (y[i] <= 0.0) return DL_ERR_INPUT;
-    p[i] = dl_node_pressure(P, o, i, y[i], x, deriv ? &dpdm[i] : NULL, deriv ? &dpdx[i] : NULL,
-                            out ? &vg : NULL);
-    if (!isfinite(p[i])) return DL_ERR_INPUT;
+    p[i] = dl_node_pressure(P, o, i, y[i], x, &rho[i], deriv ? &dpdm[i] : NULL,
+                            deriv ? &dpdx[i] : NULL, out ? &vg : NULL);
+    if (!isfinite(p[i]) || !(rho[i] > 0.0)) return DL_ERR_INPUT;
     if (dpdm_out) dpdm_out[i] = dpdm[i];
-    if (!deriv && !P->nodes[i].has_gas) {
-      /* a liquid node's oil fills it: v(p) = (Vg + Vw (p - pa)) / m, one division */
-      const dl_node *nd = &P->nodes[i];
-      rho[i] = y[i] / (nd->V0 + nd->dVdx * x + nd->V0 * nd->c_wall * (p[i] - pa));
-    } else {
-      /* rho = 1/v(p), drho/dp = -v'(p) rho^2, with one division for 1/(p - p_vap) */
+    if (deriv) {
+      /* drho/dp = -v'(p) rho^2 */
       double iq = 1.0 / (p[i] - P->s[DL_p_vap]);
-      double vs = o->va - o->vb * p[i] + o->vc * iq;
-      rho[i] = 1.0 / vs;
-      if (deriv) drho[i] = (o->vb + o->vc * iq * iq) * rho[i] * rho[i];
+      drho[i] = (o->vb + o->vc * iq * iq) * rho[i] * rho[i];
     }
     G[i] = (out || P->thermal) ? dl_potential(P, o, p[i]) : 0.0; /* only the dissipated power needs it */
     Vgas_tot += vg;
