@@ -145,8 +145,8 @@ static double gas_pressure(const dl_params *P, const dl_oil *o, int node, double
 
 /* Node pressure from (m, x), with the oil density there in *rho (kg/m3) and
  * the node's gas volume in *Vgas. */
-double dl_node_pressure(const dl_params *P, const dl_oil *o, int i, double m, double x,
-                        double *rho, double *dp_dm, double *dp_dx, double *Vgas) {
+static inline double node_pressure(const dl_params *P, const dl_oil *o, int i, double m, double x,
+                                   double *rho, double *dp_dm, double *dp_dx, double *Vgas) {
   const dl_node *nd = &P->nodes[i];
   double V = nd->V0 + nd->dVdx * x, dpdV = 0.0, p, r;
   if (nd->has_gas) {
@@ -158,6 +158,13 @@ double dl_node_pressure(const dl_params *P, const dl_oil *o, int i, double m, do
   if (rho) *rho = r;
   if (dp_dx) *dp_dx = dpdV * nd->dVdx;
   return p;
+}
+
+/* The exported forms of the two laws (internal.h); the evaluation below calls
+ * the inline ones, so that the compiler can interleave nodes and elements. */
+double dl_node_pressure(const dl_params *P, const dl_oil *o, int i, double m, double x,
+                        double *rho, double *dp_dm, double *dp_dx, double *Vgas) {
+  return node_pressure(P, o, i, m, x, rho, dp_dm, dp_dx, Vgas);
 }
 
 /* Regularised signed square root used by the orifice law:
@@ -245,9 +252,9 @@ static double valve_area(const dl_elem *e, double dp, double *dA, double *lift) 
  *  gap (thesis eq. 5): Q = pi D (b^3 dp / (12 mu l) + wall_sign v b / 2),
  *       mdot = rb Q, and the shear force on the piston
  *       F_gap = pi D (-wall_sign dp b / 2 + mu l v / b). */
-double dl_elem_flow(const dl_params *P, const dl_oil *o, const dl_elem *e, double dp, double rb, double v,
-                    double *dm_ddp, double *dm_drho, double *dm_dv, double *lift,
-                    double *F_gap) {
+static inline double elem_flow(const dl_params *P, const dl_oil *o, const dl_elem *e, double dp,
+                               double rb, double v, double *dm_ddp, double *dm_drho, double *dm_dv,
+                               double *lift, double *F_gap) {
   double mdot;
   const int deriv = dm_ddp != NULL;
   (void)P;
@@ -279,6 +286,10 @@ double dl_elem_flow(const dl_params *P, const dl_oil *o, const dl_elem *e, doubl
     }
   }
   return mdot;
+}
+double dl_elem_flow(const dl_params *P, const dl_oil *o, const dl_elem *e, double dp, double rb, double v,
+                    double *dm_ddp, double *dm_drho, double *dm_dv, double *lift, double *F_gap) {
+  return elem_flow(P, o, e, dp, rb, v, dm_ddp, dm_drho, dm_dv, lift, F_gap);
 }
 
 double dl_node_mass(const dl_params *P, int i, double p, double x) {
@@ -334,8 +345,8 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
   for (i = 0; i < N; ++i) {
     double vg = 0.0;
     if (y[i] <= 0.0) return DL_ERR_INPUT;
-    p[i] = dl_node_pressure(P, o, i, y[i], x, &rho[i], deriv ? &dpdm[i] : NULL,
-                            deriv ? &dpdx[i] : NULL, out ? &vg : NULL);
+    p[i] = node_pressure(P, o, i, y[i], x, &rho[i], deriv ? &dpdm[i] : NULL,
+                         deriv ? &dpdx[i] : NULL, out ? &vg : NULL);
     if (!isfinite(p[i]) || !(rho[i] > 0.0)) return DL_ERR_INPUT;
     if (dpdm_out) dpdm_out[i] = dpdm[i];
     if (deriv) {
@@ -356,8 +367,8 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
     int fi = e->from, ti = e->to;
     double mdot, dm_ddp = 0.0, dm_drho = 0.0, dm_dv = 0.0, lift, Fg;
     double rb = 0.5 * (rho[fi] + rho[ti]);
-    mdot = dl_elem_flow(P, o, e, p[fi] - p[ti], rb, v, deriv ? &dm_ddp : NULL, deriv ? &dm_drho : NULL,
-                        deriv ? &dm_dv : NULL, &lift, &Fg);
+    mdot = elem_flow(P, o, e, p[fi] - p[ti], rb, v, deriv ? &dm_ddp : NULL, deriv ? &dm_drho : NULL,
+                     deriv ? &dm_dv : NULL, &lift, &Fg);
     F += Fg;
     Pd += mdot * (G[fi] - G[ti]) + Fg * v;
     ydot[fi] -= mdot;
