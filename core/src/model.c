@@ -125,6 +125,20 @@ double dl_node_pressure(const dl_params *P, const dl_oil *o, int i, double m, do
   return p;
 }
 
+/* dp/dm of node i at a known pressure p (the pressure law differentiated at
+ * constant volume), without solving for p again:
+ *   liquid:  m v(p) = Vg + Vw (p - pa)          ->  dp/dm = v / (Vw - m v'(p))
+ *   gas:     m v(p) + (C/p)^(1/n) = V           ->  dp/dm = v / (-m v'(p) + Vgas/(n p)) */
+double dl_node_dpdm_at(const dl_params *P, const dl_oil *o, int i, double m, double p) {
+  const dl_node *nd = &P->nodes[i];
+  double vs = dl_spec_volume(P, o, p), vp = dl_spec_volume_dp(P, o, p);
+  if (nd->has_gas) {
+    double C = P->gas_C[i] * o->gas_scale, n = P->s[DL_gas_n];
+    return vs / (-m * vp + gas_volume(C, p, n) / (n * p));
+  }
+  return vs / (nd->V0 * nd->c_wall - m * vp);
+}
+
 /* Regularised signed square root used by the orifice law:
  *   s(dp) = sign(dp) sqrt(|dp|)                  for |dp| >= dp_tr
  *   s(dp) = sqrt(dp_tr) (5u/4 - u^3/4), u = dp/dp_tr  otherwise,
