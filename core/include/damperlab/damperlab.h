@@ -45,6 +45,7 @@ extern "C" {
 #define DL_MAX_ELEMS 8
 #define DL_MAX_TABLE 256
 #define DL_MAX_STATES (DL_MAX_NODES + 2) /* node masses, friction, oil temperature */
+#define DL_BDF_QMAX 5 /* highest order of the BDF integrator (solver_method 2) */
 
 /* Return codes. */
 #define DL_SUCCESS 0
@@ -88,7 +89,7 @@ extern "C" {
   X(C_thermal, "J/K", 0.0, "lumped heat capacity of oil and tubes for self-heating (0: temperature fixed)") \
   X(hA_thermal, "W/K", 5.0, "heat transfer conductance from the damper to ambient") \
   X(T_ambient, "K", 293.15, "ambient temperature of the self-heating model") \
-  X(solver_method, "1", 1.0, "integrator: 1 RODAS4 (Hairer-Wanner, order 4), 0 Rosenbrock 2(3) (Shampine)")
+  X(solver_method, "1", 1.0, "integrator: 1 RODAS4 (Hairer-Wanner, order 4), 0 Rosenbrock 2(3) (Shampine), 2 BDF (orders 1-5, Newton)")
 
 #define DL_SCALAR_ENUM(name, unit, def, desc) DL_##name,
 typedef enum { DL_SCALAR_LIST(DL_SCALAR_ENUM) DL_NSCALAR } dl_scalar;
@@ -188,6 +189,21 @@ typedef struct {
   double xd_end, vd_end;        /* input rates at the end of the last step */
   long n_steps, n_rejected, n_rhs, n_jac;
   int initialized;
+  /* BDF (solver_method 2, solver.c): Nordsieck history and Newton state */
+  int bq;                       /* order 1..DL_BDF_QMAX; 0: history not started */
+  int bqwait;                   /* accepted steps before h or q may change again */
+  int bjvalid, bnj, bnb;        /* bJ held, steps since it was evaluated, coupled block size */
+  int bep_ok;                   /* bep holds the last step's correction at order bq */
+  double bz[DL_BDF_QMAX + 1][DL_MAX_STATES]; /* z_j = h^j y^(j)(t) / j!, j = 0..bq, h = bh */
+  double bh;                    /* step size the history is scaled to */
+  double btau[DL_BDF_QMAX];     /* last accepted step sizes, newest first */
+  double bep[DL_MAX_STATES];    /* last correction y_n - y_n(0), scaled to bh */
+  double bJ[DL_MAX_STATES * DL_MAX_STATES], bM[DL_MAX_STATES * DL_MAX_STATES], bwd[DL_MAX_STATES];
+  int bpiv[DL_MAX_STATES];
+  double bgm;                   /* gamma at which bM = I - gamma bJ was factored */
+  double bcrate;                /* Newton convergence rate estimate */
+  double bdpdm[DL_MAX_NODES];   /* dp/dm at (t, y): the error weights of the mass states */
+  long n_newton, n_lu;          /* BDF: Newton iterations, factorizations of the iteration matrix */
 } dl_solver;
 
 /* Outputs of a bulk run: caller-owned arrays of n samples (any may be NULL). */
