@@ -98,7 +98,7 @@ SCHEMA = {
         "ambient_temperature_degC": ("degC", 20.0, -40.0, 80.0, "ambient temperature"),
     },
     "solver": {
-        "method": ("", "rodas4", None, None, "integrator: rodas4 (order 4, default) or ros23 (order 2(3))"),
+        "method": ("", "rodas4", None, None, "integrator: rodas4 (order 4, default), ros23 (order 2(3)) or bdf (orders 1-5, Newton)"),
         "rtol": ("", 1e-3, 1e-10, 0.1, "relative tolerance"),
         "atol_bar": ("bar", 0.01, 1e-9, 10.0, "absolute pressure tolerance"),
     },
@@ -152,7 +152,7 @@ VALVE_SCHEMA = {
 }
 
 # Integrators of the core (the scalar solver_method).
-SOLVER_METHODS = {"ros23": 0, "rodas4": 1}
+SOLVER_METHODS = {"ros23": 0, "rodas4": 1, "bdf": 2}
 
 # Thesis calibration names (table 2) -> dotted key paths.
 ALIASES = {
