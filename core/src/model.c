@@ -167,20 +167,6 @@ double dl_node_pressure(const dl_params *P, const dl_oil *o, int i, double m, do
   return node_pressure(P, o, i, m, x, rho, dp_dm, dp_dx, Vgas);
 }
 
-/* dp/dm of node i at a known pressure p (the pressure law differentiated at
- * constant volume), without solving for p again:
- *   liquid:  m v(p) = Vg + Vw (p - pa)          ->  dp/dm = v / (Vw - m v'(p))
- *   gas:     m v(p) + (C/p)^(1/n) = V           ->  dp/dm = v / (-m v'(p) + Vgas/(n p)) */
-double dl_node_dpdm_at(const dl_params *P, const dl_oil *o, int i, double m, double p) {
-  const dl_node *nd = &P->nodes[i];
-  double vs = dl_spec_volume(P, o, p), vp = dl_spec_volume_dp(P, o, p);
-  if (nd->has_gas) {
-    double C = P->gas_C[i] * o->gas_scale, n = P->s[DL_gas_n];
-    return vs / (-m * vp + gas_volume(C, p, n) / (n * p));
-  }
-  return vs / (nd->V0 * nd->c_wall - m * vp);
-}
-
 /* Regularised signed square root used by the orifice law:
  *   s(dp) = sign(dp) sqrt(|dp|)                  for |dp| >= dp_tr
  *   s(dp) = sqrt(dp_tr) (5u/4 - u^3/4), u = dp/dp_tr  otherwise,
@@ -325,10 +311,13 @@ int dl_element_flow(const dl_params *P, int k, double p_from, double p_to, doubl
 
 /* One model evaluation.  Fills ydot, the outputs, and when requested the
  * Jacobian J = df/dy (row-major n x n) and the input sensitivities
- * fx = df/dx, fv = df/dv.  Returns DL_SUCCESS or DL_ERR_INPUT. */
-int dl_model_eval(const dl_params *P, double x, double v, double a, const double *y,
-                  double *ydot, dl_point *out, double *J, double *fx, double *fv,
-                  double *dpdm_out) {
+ * fx = df/dx, fv = df/dv.  With power = 0 the outputs leave out the
+ * dissipated power (out->P_diss = NaN; its pressure potentials take a log per
+ * node), unless the thermal model needs it for dT/dt.
+ * Returns DL_SUCCESS or DL_ERR_INPUT. */
+static inline int model_eval(const dl_params *P, double x, double v, double a, const double *y,
+                             double *ydot, dl_point *out, double *J, double *fx, double *fv,
+                             double *dpdm_out, int power) {
   const int N = P->n_nodes, n = dl_state_count(P);
   double p[DL_MAX_NODES], dpdm[DL_MAX_NODES], dpdx[DL_MAX_NODES], rho[DL_MAX_NODES],
       drho[DL_MAX_NODES], G[DL_MAX_NODES];
@@ -337,7 +326,9 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
   double T = P->s[DL_T_oil];
   dl_oil oT;
   const dl_oil *o = &P->oil;
-  const int deriv = J || fx || fv || dpdm_out; /* stage evaluations skip every derivative */
+  const int deriv = J || fx || fv; /* stage evaluations skip every derivative */
+  const int dnode = deriv || dpdm_out; /* dp/dm of the nodes alone is cheap */
+  const int want_G = (out && power) || P->thermal;
   int i, k;
 
   if (!(isfinite(x) && isfinite(v) && isfinite(a))) return DL_ERR_INPUT;
@@ -359,7 +350,7 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
   for (i = 0; i < N; ++i) {
     double vg = 0.0;
     if (y[i] <= 0.0) return DL_ERR_INPUT;
-    p[i] = node_pressure(P, o, i, y[i], x, &rho[i], deriv ? &dpdm[i] : NULL,
+    p[i] = node_pressure(P, o, i, y[i], x, &rho[i], dnode ? &dpdm[i] : NULL,
                          deriv ? &dpdx[i] : NULL, out ? &vg : NULL);
     if (!isfinite(p[i]) || !(rho[i] > 0.0)) return DL_ERR_INPUT;
     if (dpdm_out) dpdm_out[i] = dpdm[i];
@@ -368,7 +359,7 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
       double iq = 1.0 / (p[i] - P->s[DL_p_vap]);
       drho[i] = (o->vb + o->vc * iq * iq) * rho[i] * rho[i];
     }
-    G[i] = (out || P->thermal) ? dl_potential(P, o, p[i]) : 0.0; /* only the dissipated power needs it */
+    G[i] = want_G ? dl_potential(P, o, p[i]) : 0.0; /* only the dissipated power needs it */
     Vgas_tot += vg;
     mass += y[i];
     if (p[i] < pmin) pmin = p[i];
@@ -456,7 +447,7 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
     for (i = 0; i < DL_MAX_NODES; ++i) out->p[i] = (i < N) ? p[i] : 0.0;
     for (k = P->n_elems; k < DL_MAX_ELEMS; ++k) { out->lift[k] = 0.0; out->flow[k] = 0.0; }
     out->V_gas = Vgas_tot;
-    out->P_diss = Pd;
+    out->P_diss = want_G ? Pd : NAN;
     out->oil_mass = mass;
     out->p_min = pmin;
     out->cavitation = pmin < P->s[DL_p_cavitation];
@@ -464,6 +455,19 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
   }
   if (!isfinite(F)) return DL_ERR_INPUT;
   return DL_SUCCESS;
+}
+
+int dl_model_eval(const dl_params *P, double x, double v, double a, const double *y,
+                  double *ydot, dl_point *out, double *J, double *fx, double *fv,
+                  double *dpdm_out) {
+  return model_eval(P, x, v, a, y, ydot, out, J, fx, fv, dpdm_out, 1);
+}
+
+/* dl_model_eval without the dissipated power in *out (see model_eval) */
+int dl_model_eval_np(const dl_params *P, double x, double v, double a, const double *y,
+                     double *ydot, dl_point *out, double *J, double *fx, double *fv,
+                     double *dpdm_out) {
+  return model_eval(P, x, v, a, y, ydot, out, J, fx, fv, dpdm_out, 0);
 }
 
 /* States: node masses, the friction state, and the oil temperature when the

@@ -200,7 +200,9 @@ int dl_solver_stats(const dl_solver *S, long counts[4]) {
  *   order q-1:  E_q-1 = (q-1)! |z_q| / sum_{k=1}^{q-1} 1/k
  *   order q+1:  E_q+1 = |e - e_prev (h/h_prev)^(q+1)| / ((q+2) sum_{k=1}^{q+1} 1/k)
  * measured as RODAS4 measures its error (mass errors as pressure errors
- * through dp/dm at the step start, RMS over the states).  A step passes when
+ * through dp/dm, RMS over the states), with the weights of the step start for
+ * the Newton test, the error test and the order selection alike (as CVODE
+ * keeps its weights over a step).  A step passes when
  * E_q <= 1.  After q+1 steps at one order, the next step size and order are
  * the best of eta_k = 1 / ((b_k E_k)^(1/(k+1)) + 1e-6), b = 6, 6, 10 for
  * k = q-1, q, q+1; h is kept unless eta >= 1.5, and grows at most 10 times.
@@ -213,13 +215,9 @@ int dl_solver_stats(const dl_solver *S, long counts[4]) {
  */
 #define BDF_ETA_MAX 10.0
 
-/* sum_{k=1}^q 1/k */
-static double bdf_harmonic(int q) {
-  double s = 0.0;
-  int k;
-  for (k = 1; k <= q; ++k) s += 1.0 / k;
-  return s;
-}
+/* sum_{k=1}^q 1/k, q = 0..6 (a table: the step needs it several times) */
+static const double BDF_HARM[DL_BDF_QMAX + 2] = {0.0, 1.0, 1.5, 11.0 / 6.0, 25.0 / 12.0, 137.0 / 60.0, 49.0 / 20.0};
+static double bdf_harmonic(int q) { return BDF_HARM[q]; }
 
 /* Coefficients l_0..l_q of Lambda(x) for a step h after the steps tau[0], tau[1], ... */
 static void bdf_coeffs(int q, double h, const double *tau, double *l) {
@@ -253,12 +251,23 @@ static void bdf_rescale(dl_solver *S, double eta) {
   S->bh *= eta;
 }
 
-/* z <- z A (Taylor shift of the history polynomial by one step) */
+/* z <- z A (Taylor shift of the history polynomial by one step):
+ *   z_j <- sum_{i=j}^q binom(i, j) z_i,
+ * each new z_j a short sum of its own (not the repeated additions of Pascal's
+ * triangle, whose chain of dependent additions is q(q+1)/2 long) */
+static const double BDF_BINOM[DL_BDF_QMAX + 1][DL_BDF_QMAX + 1] = {
+    {1}, {1, 1}, {1, 2, 1}, {1, 3, 3, 1}, {1, 4, 6, 4, 1}, {1, 5, 10, 10, 5, 1}};
 static void bdf_predict(dl_solver *S) {
   int i, j, k, n = S->n, q = S->bq;
-  for (k = 1; k <= q; ++k)
-    for (j = q; j >= k; --j)
-      for (i = 0; i < n; ++i) S->bz[j - 1][i] += S->bz[j][i];
+  for (i = 0; i < n; ++i) {
+    double z[DL_BDF_QMAX + 1];
+    for (j = 0; j <= q; ++j) z[j] = S->bz[j][i];
+    for (j = 0; j < q; ++j) {
+      double s = z[j];
+      for (k = j + 1; k <= q; ++k) s += BDF_BINOM[k][j] * z[k];
+      S->bz[j][i] = s;
+    }
+  }
 }
 
 /* Lower the order by one after a step: z_k -= phi_k z_q, Phi as in the header */
@@ -282,7 +291,7 @@ static void bdf_lower_order(dl_solver *S) {
 
 /* Error scale of each state (the RODAS4 norm): mass errors as pressure errors
  * through dp/dm, against atol_p + rtol max|p|; z and T as in dl_solver_advance.
- * p1/y1 may be the start values themselves (the Newton norm). */
+ * The step passes the start values themselves as p1/y1. */
 static void bdf_scales(const dl_solver *S, double zscale, const double *p1, const double *y1,
                        double *w) {
   int i, n = S->n, N = S->P->n_nodes;
@@ -296,22 +305,12 @@ static void bdf_scales(const dl_solver *S, double zscale, const double *p1, cons
   }
 }
 
+static const double BDF_INV_N[DL_MAX_STATES + 1] = {0.0, 1.0, 0.5, 1.0 / 3.0, 0.25, 0.2, 1.0 / 6.0};
 static double bdf_norm(int n, const double *w, const double *v) {
   double s = 0.0;
   int i;
   for (i = 0; i < n; ++i) { double r = w[i] * v[i]; s += r * r; }
-  return sqrt(s / n);
-}
-
-/* dp/dm of every node at y with the pressures of the last evaluation (the
- * mass-error weights of the next step; a weight need not be exact) */
-static void bdf_dpdm(dl_solver *S) {
-  const dl_params *P = S->P;
-  dl_oil oT;
-  const dl_oil *o = &P->oil;
-  int i;
-  if (P->thermal) { dl_oil_at(P, S->y[P->n_nodes + 1], &oT); o = &oT; }
-  for (i = 0; i < P->n_nodes; ++i) S->bdpdm[i] = dl_node_dpdm_at(P, o, i, S->y[i], S->last.p[i]);
+  return sqrt(s * BDF_INV_N[n]);
 }
 
 /* Factor M = I - gamma J from the held J */
@@ -356,9 +355,9 @@ static int bdf_advance(dl_solver *S, double t1, const double xc[4], const double
 
   while (S->t < t1) {
     const double t = S->t, rem = t1 - t;
-    double h = S->h, gamma, l[DL_BDF_QMAX + 1], l1, Cq, tau1, x1, v1;
+    double h = S->h, gamma, l[DL_BDF_QMAX + 1], l1, il1, Cq, tau1, x1, v1;
     double y1[DL_MAX_STATES], e[DL_MAX_STATES], d[DL_MAX_STATES], F1[DL_MAX_STATES], w[DL_MAX_STATES];
-    double del = 0.0, delp = 0.0, errn;
+    double del = 0.0, delp = 0.0, errn, dpdm1[DL_MAX_NODES];
     int last = 0, cut = 0, q = S->bq, m, conv = 0, freshj = 0;
     dl_point o1;
 
@@ -370,13 +369,14 @@ static int bdf_advance(dl_solver *S, double t1, const double xc[4], const double
     x1 = poly(xc, tau1); v1 = poly(vc, tau1);
 
     if (h != S->bh) bdf_rescale(S, h / S->bh);
-    memcpy(zsave, S->bz, sizeof(zsave));
+    memcpy(zsave, S->bz, sizeof(S->bz[0]) * (q + 1));
     bdf_predict(S);
     bdf_coeffs(q, h, S->btau, l);
     l1 = l[1];
-    gamma = h / l1;
-    Cq = 1.0 / ((q + 1) * l1);
-    /* Newton weights: the step start's scales */
+    il1 = 1.0 / l1;
+    gamma = h * il1;
+    Cq = il1 / (q + 1);
+    /* weights of the Newton test and of the error test: the step start's scales */
     bdf_scales(S, zscale, S->last.p, S->y, w);
 
     /* iteration matrix: a new J after 20 steps or when the last one failed;
@@ -386,8 +386,7 @@ static int bdf_advance(dl_solver *S, double t1, const double xc[4], const double
     memcpy(y1, S->bz[0], sizeof(double) * n);
     for (i = 0; i < N; ++i) if (!(y1[i] > 0.0)) rc = DL_ERR_INPUT;
     if (!rc && (!S->bjvalid || S->bnj >= 20)) {
-      double dpdm1[DL_MAX_NODES];
-      rc = dl_model_eval(P, x1, v1, a, y1, F1, &o1, S->bJ, NULL, NULL, dpdm1);
+      rc = dl_model_eval_np(P, x1, v1, a, y1, F1, &o1, S->bJ, NULL, NULL, dpdm1);
       S->n_rhs++; S->n_jac++;
       if (!rc) {
         S->bnb = coupled_size(n, N, S->bJ);
@@ -404,12 +403,12 @@ static int bdf_advance(dl_solver *S, double t1, const double xc[4], const double
     for (m = 0; !rc && m < 3; ++m) {
       double c = 2.0 / (1.0 + gamma / S->bgm);
       if (!(m == 0 && freshj)) {
-        rc = dl_model_eval(P, x1, v1, a, y1, F1, &o1, NULL, NULL, NULL, NULL);
+        rc = dl_model_eval_np(P, x1, v1, a, y1, F1, &o1, NULL, NULL, NULL, dpdm1);
         S->n_rhs++;
         if (rc) break;
       }
       S->n_newton++;
-      for (i = 0; i < n; ++i) d[i] = gamma * F1[i] - S->bz[1][i] / l1 - e[i];
+      for (i = 0; i < n; ++i) d[i] = gamma * F1[i] - S->bz[1][i] * il1 - e[i];
       w_solve(n, S->bnb, S->bM, S->bpiv, S->bwd, d);
       if (gamma != S->bgm) for (i = 0; i < n; ++i) d[i] *= c;
       for (i = 0; i < n; ++i) { e[i] += d[i]; y1[i] = S->bz[0][i] + e[i]; }
@@ -425,7 +424,7 @@ static int bdf_advance(dl_solver *S, double t1, const double xc[4], const double
 
     if (!conv) {
       /* convergence failure: a fresh J at the same h, else a quarter of h */
-      memcpy(S->bz, zsave, sizeof(zsave));
+      memcpy(S->bz, zsave, sizeof(S->bz[0]) * (q + 1));
       S->n_rejected++;
       if (++ncf > 50) return DL_ERR_STEP;
       if (!freshj && S->bjvalid && !rc) { S->bjvalid = 0; continue; }
@@ -436,14 +435,10 @@ static int bdf_advance(dl_solver *S, double t1, const double xc[4], const double
     }
 
     /* local error test, the RODAS4 norm at the new point */
-    {
-      double ws[DL_MAX_STATES];
-      bdf_scales(S, zscale, o1.p, y1, ws);
-      errn = Cq * bdf_norm(n, ws, e);
-    }
+    errn = Cq * bdf_norm(n, w, e); /* the step start's weights, as CVODE keeps them */
     if (!(errn <= 1.0)) {
       double eta;
-      memcpy(S->bz, zsave, sizeof(zsave));
+      memcpy(S->bz, zsave, sizeof(S->bz[0]) * (q + 1));
       S->n_rejected++;
       ++nef;
       eta = isfinite(errn) ? 1.0 / (pow(6.0 * errn, 1.0 / (q + 1)) + 1e-6) : 0.1;
@@ -462,7 +457,6 @@ static int bdf_advance(dl_solver *S, double t1, const double xc[4], const double
     /* accept: z = z(0) + l e */
     {
       int j;
-      double Pd0 = S->P_last;
       for (j = 0; j <= q; ++j)
         for (i = 0; i < n; ++i) S->bz[j][i] += l[j] * e[i];
       for (j = DL_BDF_QMAX - 1; j > 0; --j) S->btau[j] = S->btau[j - 1];
@@ -476,14 +470,12 @@ static int bdf_advance(dl_solver *S, double t1, const double xc[4], const double
         if (rc) return rc;
       }
       memcpy(S->f, F1, sizeof(double) * n);
-      S->E_diss += 0.5 * h * (Pd0 + o1.P_diss);
-      S->P_last = o1.P_diss;
-      S->last = o1;
+      S->last = o1; /* inside the interval without P_diss; at t1 complete */
       if (o1.p_min < S->p_min) S->p_min = o1.p_min;
       if (o1.cavitation) S->cavitated = 1;
       S->n_steps++;
       S->bnj++;
-      bdf_dpdm(S);
+      memcpy(S->bdpdm, dpdm1, sizeof(double) * N); /* the weights of the next step */
     }
 
     /* next step size and order */
@@ -491,8 +483,7 @@ static int bdf_advance(dl_solver *S, double t1, const double xc[4], const double
       double eta = 1.0, eta_q, eta_lo = 0.0, eta_hi = 0.0;
       int qn = q;
       if (--S->bqwait <= 0 && nef == 0 && ncf == 0) {
-        double ws[DL_MAX_STATES];
-        bdf_scales(S, zscale, o1.p, S->y, ws); /* y: the new point on both sides */
+        const double *ws = w; /* the weights of the step's error test */
         eta_q = 1.0 / (pow(6.0 * errn, 1.0 / (q + 1)) + 1e-6);
         if (q > 1) {
           double fq = 1.0, Eql;
@@ -528,6 +519,10 @@ static int bdf_advance(dl_solver *S, double t1, const double xc[4], const double
       nef = 0; ncf = 0;
     }
   }
+  /* dissipated energy: the trapezoid over the communication interval (the
+   * power is evaluated at its ends only; the steps inside skip its logs) */
+  S->E_diss += 0.5 * (t1 - t0seg) * (S->P_last + S->last.P_diss);
+  S->P_last = S->last.P_diss;
   S->x = poly(xc, t1 - t0seg);
   S->v = poly(vc, t1 - t0seg);
   S->a = a;
