@@ -164,8 +164,8 @@ def main():
         e_cs = err(tc, Fc)
         cs_wall_per_s = us * 1e-6 / 1e-3  # host seconds per simulated second
         print(f"CS 1 ms with input derivatives: RMS error {100 * e_cs:.4f} % of peak")
-        rtol, atol_bar = d.tolerances()
-        S = _core.Solver(d.compile(), 0.0, xf(0.0), vf(0.0), rtol=rtol, atol_p=atol_bar * 1e5)
+        rtol, atol_bar = d.tolerances(cosim=True)
+        S = _core.Solver(d.compile(cosim=True), 0.0, xf(0.0), vf(0.0), rtol=rtol, atol_p=atol_bar * 1e5)
         n = len(tc)
         for k in range(n):
             tk = k * 1e-3

@@ -101,6 +101,10 @@ SCHEMA = {
         "method": ("", "rodas4", None, None, "integrator: rodas4 (order 4, default), ros23 (order 2(3)) or bdf (orders 1-5, Newton)"),
         "rtol": ("", 1e-3, 1e-10, 0.1, "relative tolerance"),
         "atol_bar": ("bar", 0.01, 1e-9, 10.0, "absolute pressure tolerance"),
+        "cosim_method": ("", "bdf", None, None,
+                         "integrator of the co-simulation step (FMU doStep, rig): bdf (default), rodas4 or ros23"),
+        "cosim_rtol": ("", 1e-4, 1e-10, 0.1, "relative tolerance of the co-simulation step"),
+        "cosim_atol_bar": ("bar", 0.001, 1e-9, 10.0, "absolute pressure tolerance of the co-simulation step"),
     },
 }
 
@@ -363,9 +367,10 @@ class Definition:
         if d["oil"]["viscosity_100degC_cSt"] >= d["oil"]["viscosity_40degC_cSt"]:
             raise self.error("oil.viscosity_100degC_cSt", d["oil"]["viscosity_100degC_cSt"],
                              "viscosity must fall with temperature (below the 40 degC value)")
-        if self.data["solver"]["method"] not in SOLVER_METHODS:
-            raise self.error("solver.method", self.data["solver"]["method"],
-                             f"unknown integrator; choose one of {sorted(SOLVER_METHODS)}")
+        for key in ("method", "cosim_method"):
+            if self.data["solver"][key] not in SOLVER_METHODS:
+                raise self.error(f"solver.{key}", self.data["solver"][key],
+                                 f"unknown integrator; choose one of {sorted(SOLVER_METHODS)}")
         return self
 
     def _check_rod_and_chambers(self, g, compression_reason):

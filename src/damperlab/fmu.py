@@ -430,9 +430,12 @@ def export(damper, path, fmi_version: int = 2, platforms=("linux64",), source: b
         damper = Damper.load(damper, overrides or None)
     elif overrides:
         damper = damper.with_overrides(overrides)
-    params = damper.compile()
+    # the co-simulation integrator and tolerances of the definition ([solver] cosim_*);
+    # Model Exchange hands integration to the host, whose tolerance is the default
+    # experiment's
+    params = damper.compile(cosim=True)
     text = params.to_text()
-    rtol, atol_bar = damper.tolerances()
+    rtol, atol_bar = damper.tolerances(cosim=True)
     atol_p = atol_bar * 1e5
     if not hasattr(damper, "node_names"):
         from .model import NODE_NAMES

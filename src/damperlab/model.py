@@ -283,6 +283,7 @@ class Damper:
     def __init__(self, definition: Definition):
         self.definition = definition
         self._params = None
+        self._params_cosim = None
         self._valves = None
 
     @classmethod
@@ -344,8 +345,23 @@ class Damper:
         self._valves = out
         return out
 
-    def compile(self) -> _core.Params:
-        """Compile the definition into the core's flat parameter block."""
+    def compile(self, cosim: bool = False) -> _core.Params:
+        """Compile the definition into the core's flat parameter block.
+
+        Parameters
+        ----------
+        cosim : bool
+            Give the block the co-simulation integrator (``[solver] cosim_method``, used
+            by the FMU's doStep and the rig) instead of the in-process one
+            (``[solver] method``).  The two blocks differ in that one scalar only.
+        """
+        if cosim:
+            if self._params_cosim is None:
+                P = _core.Params.from_text(self.compile().to_text())
+                P.set("solver_method", SOLVER_METHODS[self.definition.data["solver"]["cosim_method"]])
+                P.finalize()
+                self._params_cosim = P
+            return self._params_cosim
         if self._params is not None:
             return self._params
         d = self.definition.data
@@ -414,9 +430,13 @@ class Damper:
         return P
 
     # ---- run time -----------------------------------------------------------
-    def tolerances(self, rtol=None, atol_bar=None):
+    def tolerances(self, rtol=None, atol_bar=None, cosim: bool = False):
+        """The integrator tolerances ``(rtol, atol_bar)`` of the definition's ``[solver]``:
+        of in-process runs, or with ``cosim=True`` of the co-simulation step
+        (``cosim_rtol``, ``cosim_atol_bar``); a given value overrides."""
         s = self.definition.data["solver"]
-        return (s["rtol"] if rtol is None else rtol), (s["atol_bar"] if atol_bar is None else atol_bar)
+        r, a = (s["cosim_rtol"], s["cosim_atol_bar"]) if cosim else (s["rtol"], s["atol_bar"])
+        return (r if rtol is None else rtol), (a if atol_bar is None else atol_bar)
 
     def simulate(self, t, x, v, a=None, rtol=None, atol_bar=None, name="") -> Result:
         """Simulate the damper over an input series in one core call.

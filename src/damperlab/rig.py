@@ -335,10 +335,12 @@ class NativeDamper(_Coupling):
 
     name = "native"
 
-    def __init__(self, damper, rtol=1e-4, atol_p=100.0):
+    def __init__(self, damper, rtol=None, atol_p=None):
         self.damper = damper
-        self.P = damper.compile()
-        self.rtol, self.atol_p = rtol, atol_p
+        self.P = damper.compile(cosim=True)  # the FMU's co-simulation integrator ([solver] cosim_*)
+        r, a = damper.tolerances(cosim=True)
+        self.rtol = r if rtol is None else rtol
+        self.atol_p = a * 1e5 if atol_p is None else atol_p
         g = damper.geometry
         self.x_min, self.x_max = g.x_min, g.x_max
 
@@ -367,8 +369,8 @@ class FMUDamper(_Coupling):
 
     name = "fmu"
 
-    def __init__(self, fmu_path, damper=None, input_derivatives=True, instance_name="damper", rtol=1e-4,
-                 atol_p=100.0):
+    def __init__(self, fmu_path, damper=None, input_derivatives=True, instance_name="damper", rtol=None,
+                 atol_p=None):
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
         self.path = str(fmu_path)
@@ -379,8 +381,10 @@ class FMUDamper(_Coupling):
         for k in ("x", "v", "F"):
             if k not in vr:
                 raise RigError(f"{self.path}: the FMU has no variable {k!r}")
-        self.vr_tol = [vr[k] for k in ("rtol", "atol_p") if k in vr]
-        self.tol = [rtol, atol_p][:len(self.vr_tol)]
+        # tolerances: the FMU's own (its definition's [solver] cosim_*) unless given
+        given = [(k, t) for k, t in (("rtol", rtol), ("atol_p", atol_p)) if t is not None and k in vr]
+        self.vr_tol = [vr[k] for k, _ in given]
+        self.tol = [t for _, t in given]
         self.vr_in = [vr["x"], vr["v"]]
         self.vr_a = [vr["a"]] if "a" in vr else []
         self.vr_F = [vr["F"]]
