@@ -4,7 +4,8 @@ Expected numbers and their sources:
 - the in-process model: ``Damper.simulate`` at rtol 1e-7 on a 0.1 ms grid (the core's
   own integrator, cubic Hermite inputs);
 - CVODE: FMPy's SUNDIALS CVODE (BDF) integrating the Model Exchange FMU, an integrator
-  independent of the core's Rosenbrock method.
+  independent of the core's own (its RODAS4, and its BDF, which the CS step runs, are
+  separate implementations written from the papers).
 """
 
 from __future__ import annotations

@@ -434,7 +434,7 @@ static inline int model_eval(const dl_params *P, double x, double v, double a, c
 
   /* lumped self-heating: C dT/dt = P_diss - hA (T - T_ambient).  Its Jacobian
    * row keeps only the cooling term: the heating couples to the fast states
-   * weakly and slowly (time constant C/hA of minutes), which the Rosenbrock
+   * weakly and slowly (time constant C/hA of minutes), which the integrators'
    * error control absorbs. */
   if (P->thermal) {
     double C = P->s[DL_C_thermal], hA = P->s[DL_hA_thermal];
