@@ -34,6 +34,20 @@ def test_definition_selects_bdf(damper_a):
     assert P.get("solver_method") == 2.0
 
 
+def test_cosimulation_block_runs_bdf_at_its_own_tolerances(damper_a):
+    # source: the schema defaults of [solver] (definition.py): cosim_method "bdf",
+    # cosim_rtol 1e-4, cosim_atol_bar 0.001; in-process: rodas4, 1e-3, 0.01.  The two
+    # blocks differ in the integrator scalar only.
+    assert damper_a.compile().get("solver_method") == SOLVER_METHODS["rodas4"]
+    Pc = damper_a.compile(cosim=True)
+    assert Pc.get("solver_method") == SOLVER_METHODS["bdf"]
+    assert damper_a.tolerances(cosim=True) == (1e-4, 0.001)
+    assert damper_a.tolerances() == (1e-3, 0.01)
+    a = damper_a.compile().to_text().splitlines()
+    b = Pc.to_text().splitlines()
+    assert [x for x, y in zip(a, b) if x != y] == ["scalar solver_method 1"]
+
+
 def test_bdf_agrees_with_rodas4_reference(damper_a):
     # reference: the core's RODAS4 at rtol 1e-8, atol 1 Pa on 8 mm @ 30 Hz, 4 cycles sampled at
     # 10 kHz; BDF at rtol 1e-6, atol 1 Pa agrees within 0.001 % of the peak force (RMS over the

@@ -88,6 +88,8 @@ def test_override_unknown_key_is_an_error():
 def test_unknown_integrator(tmp_path):
     with pytest.raises(DefinitionError, match=r"solver.method.*unknown integrator"):
         Definition.load(A, ["solver.method='euler'"])
+    with pytest.raises(DefinitionError, match=r"solver.cosim_method.*unknown integrator"):
+        Definition.load(A, ["solver.cosim_method='euler'"])
 
 
 def test_not_toml(tmp_path):

@@ -82,6 +82,12 @@ def test_contents(fmus):
     names = {v.name for v in md2.modelVariables}
     assert {"x", "v", "a", "F", "p_rebound", "p_compression", "p_reservoir", "V_gas", "P_dissipated", "cavitation",
             "K1", "K4", "ScaleAch1", "leakageGap", "s_rel", "gas_preload", "F_coulomb", "T_oil"} <= names
+    # the CS integrator's tolerances start at the definition's [solver] cosim_rtol and
+    # cosim_atol_bar (schema defaults 1e-4 and 0.001 bar), and the embedded block runs BDF
+    start = {v.name: v.start for v in md2.modelVariables}
+    assert float(start["rtol"]) == 1e-4 and float(start["atol_p"]) == pytest.approx(100.0)
+    with zipfile.ZipFile(fmus[(2, False)]) as z:
+        assert "scalar solver_method 2" in z.read("resources/damper.params").decode().splitlines()
 
 
 def test_guid_changes_with_parameters(tmp_path, damper):
