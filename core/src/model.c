@@ -90,7 +90,7 @@ static double gas_volume(double C, double p, double n) {
  *   |h''/(2 h')| <= 1/(p - p_vap),
  * so it stops once |d| <= 1e-4 p: the pressure is then within
  * 1e-8 p^2/(p - p_vap) (7e-3 Pa at 7 bar, far inside any tolerance).  The
- * start (oil at its fill-pressure specific volume Vs0: gas volume
+ * start (oil at its fill-pressure specific volume: gas volume
  * Vg0 = V - m v(p_fill), p0 = C / Vg0^n) is close enough that this usually
  * takes one update; for n = 1 that first update's reciprocals come straight
  * from Vg0 (1/p0 = Vg0/C, 1/(p0 - pv) = Vg0/(C - pv Vg0)), not one after the
