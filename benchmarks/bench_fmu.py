@@ -31,7 +31,9 @@
 - the work per doStep (accepted and rejected integrator steps, model evaluations and
   how many of them carry the Jacobian), counted on the same co-simulation step function
   (``dl_solver_cosim_step``, which fmi2DoStep calls) through the Python binding, for the
-  default parameters at the FMU's tolerances and the same inputs.
+  FMU's own parameter block (the co-simulation integrator, ``[solver] cosim_method``,
+  BDF by default) at the FMU's tolerances (``cosim_rtol``, ``cosim_atol_bar``) and the
+  same inputs.
 
 Run: PYTHONPATH=src python benchmarks/bench_fmu.py
 """
