@@ -8,7 +8,6 @@
 #endif
 
 double dl_spec_volume(const dl_params *P, const dl_oil *o, double p);
-double dl_spec_volume_dp(const dl_params *P, const dl_oil *o, double p);
 double dl_potential(const dl_params *P, const dl_oil *o, double p);
 double dl_node_pressure(const dl_params *P, const dl_oil *o, int i, double m, double x,
                         double *rho, double *dp_dm, double *dp_dx, double *Vgas);

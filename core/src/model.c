@@ -24,11 +24,6 @@ double dl_spec_volume(const dl_params *P, const dl_oil *o, double p) {
   return o->va - o->vb * p + o->vc / (p - P->s[DL_p_vap]);
 }
 
-/* dv/dp = -vb - vc / (p - p_vap)^2 */
-double dl_spec_volume_dp(const dl_params *P, const dl_oil *o, double p) {
-  double q = p - P->s[DL_p_vap];
-  return -o->vb - o->vc / (q * q);
-}
 
 /* Pressure potential (J/kg), G(p) = integral of v dp from p_atm to p:
  *   G = va (p - pa) - vb/2 (p^2 - pa^2) + vc ln((p - pv)/(pa - pv)).
