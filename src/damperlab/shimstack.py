@@ -622,9 +622,10 @@ def _lcp(G, q, shift=1e-13):
     return lam
 
 
-def _force_scale(stack) -> float:
-    """A force scale of the stack (N): the port load at 200 bar plus the spring preload."""
-    f = 200e5 * math.pi * (stack.port_outer_radius_m**2 - stack.port_inner_radius_m**2)
+def _force_scale(stack, dp_Pa: float = 200e5) -> float:
+    """A force scale of the stack (N): the port load at ``dp_Pa`` (200 bar unless given),
+    ``dp pi (r_po^2 - r_pi^2)``, plus the spring preload."""
+    f = dp_Pa * math.pi * (stack.port_outer_radius_m**2 - stack.port_inner_radius_m**2)
     return f + (stack.spring.preload_N if stack.spring is not None else 0.0)
 
 
@@ -745,18 +746,20 @@ def _rate_active_set(G, q1, lam, s, tol_l, tol_s, scale_rate):
     return A
 
 
+def _pivot_tolerances(M: _Model, dp_max: float):
+    """Zero tolerances of the pivoting tracers: the force scale ``f_ref`` (the port load at
+    ``dp_max`` plus the spring preload, :func:`_force_scale`), ``1e-10 f_ref`` for the
+    contact forces, and per constraint the gap that this force opens, ``1e-10 f_ref G_kk``.
+    Returns ``(f_ref, tol_l, tol_s)``."""
+    f_ref = _force_scale(M.stack, dp_max)
+    return f_ref, 1e-10 * f_ref, 1e-10 * f_ref * np.diag(M.G)
+
+
 def _trace_reference(M: _Model, dp_max: float):
     """The first tracer: re-solves ``G_AA`` at every event (slow, kept as a test reference)."""
     G, q0, q1 = M.G, M.q0, M.q1
     m = len(q0)
-    # tolerances: a force scale (total port load + spring preload), and per
-    # constraint the gap that this force opens, G_kk * f_ref
-    st = M.stack
-    f_ref = dp_max * math.pi * (st.port_outer_radius_m**2 - st.port_inner_radius_m**2)
-    if st.spring is not None:
-        f_ref += st.spring.preload_N
-    tol_l = 1e-10 * f_ref
-    tol_s = 1e-10 * f_ref * np.diag(G)
+    _, tol_l, tol_s = _pivot_tolerances(M, dp_max)
     delta = M.stack.seat_preload_m
     stop = M.stack.max_lift_m
 
@@ -1142,11 +1145,7 @@ def _trace(M: _Model, dp_max: float, _check=None):
     q0 = M.q0
     m = len(q0)
     st = M.stack
-    f_ref = dp_max * math.pi * (st.port_outer_radius_m**2 - st.port_inner_radius_m**2)
-    if st.spring is not None:
-        f_ref += st.spring.preload_N
-    tol_l = 1e-10 * f_ref
-    tol_s = 1e-10 * f_ref * np.diag(M.G)
+    f_ref, tol_l, tol_s = _pivot_tolerances(M, dp_max)
     stop_idx = np.flatnonzero(M.kind == 2)
     max_iter = 20 * m + 50
 
