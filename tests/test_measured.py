@@ -1,6 +1,8 @@
 """Tests of damperlab.measured: reading, validating and writing measured runs."""
 
 
+import re
+
 import numpy as np
 import pytest
 
@@ -94,10 +96,65 @@ def test_stated_sign_is_not_flipped(tmp_path):
     m = read_measurement(p, columns="force_kN=-Force (kN)")
     assert not m.meta["force_sign_flipped"] and m.meta["force_sign_stated"]
     assert metrics.loop_area(m.x, m.F) > 0 and not any("sign" in w for w in m.warnings)
-    # stated the wrong way: kept, with a warning
-    m = read_measurement(p, columns={"force_kN": "Force (kN)"})
-    assert metrics.loop_area(m.x, m.F) < 0
-    assert any("check the signs" in w for w in m.warnings)
+    # stated the wrong way: the loop would generate energy, an error naming file and column
+    with pytest.raises(MeasurementError, match=r"run\.csv.*column 'Force \(kN\)'.*generate energy"):
+        read_measurement(p, columns={"force_kN": "Force (kN)"})
+
+
+def test_sign_is_resolved_per_run(tmp_path):
+    # two files of one campaign written with opposite force signs (the TTX25 LS 24/24 vs
+    # LS 18/18 case): each is read into the same convention, by the rule or by its own columns
+    a, _, _, F = synthetic_run(tmp_path, name="a.csv", sign=-1.0)
+    b, _, _, _ = synthetic_run(tmp_path, name="b.csv", sign=+1.0)
+    ma, mb = read_measurement(a), read_measurement(b)
+    assert ma.meta["force_sign_flipped"] and not mb.meta["force_sign_flipped"]
+    assert np.array_equal(ma.F, mb.F)
+    mb2 = read_measurement(b, columns="force_kN=Force (kN)")
+    ma2 = read_measurement(a, columns="force_kN=-Force (kN)")
+    assert np.array_equal(ma2.F, mb2.F) and metrics.loop_area(ma2.x, ma2.F) > 0
+
+
+def clipped_run(tmp_path, level_N, noise_N=0.5, seed=1):
+    """The synthetic run with white noise (seeded) and, when ``level_N`` is given, the force
+    held at ``level_N`` wherever it would exceed it (a saturated load cell: a rail)."""
+    p, t, x, F = synthetic_run(tmp_path, name="clip.csv", sign=1.0)
+    Fn = F + np.random.default_rng(seed).normal(0.0, noise_N, F.size)
+    if level_N is not None:
+        Fn = np.minimum(Fn, level_N)
+    np.savetxt(p, np.column_stack([t, x * 1e3, Fn / 1e3, np.ones_like(t)]), delimiter=",",
+               header="Time (s),Displacement (mm),Force (kN),Force (V)", comments="", fmt="%.12g")
+    return p, Fn
+
+
+def test_saturation_is_flagged_by_row(tmp_path):
+    # closed form: F = 2000 v - 100 peaks at 2000 * 2 pi 2 Hz * 15 mm - 100 = 277 N; a rail at
+    # 150 N clips every rebound stroke, and we know which samples we clipped (Fn == 150)
+    p, Fn = clipped_run(tmp_path, 150.0)
+    m = read_measurement(p)
+    cl = m.meta["clipped"]
+    rows = np.array(cl["rows"])
+    first, last = m.meta["trim"]["first_row"], m.meta["trim"]["last_row"]
+    file_rows = np.arange(Fn.size) + 2                       # the header is row 1
+    inside = (file_rows >= first) & (file_rows <= last)
+    truth = set(file_rows[inside & (Fn == 150.0)])
+    assert len(truth) > 4 * 3                                # a run of >= 3 in each of 4 cycles
+    assert truth <= set(rows)                                # every clipped sample is flagged
+    # flagged but not clipped: noise within 0.5 sigma below the rail, next to it;
+    # measured 0 of the 136 clipped (seed 1)
+    assert len(set(rows) - truth) <= 0.1 * len(truth)
+    assert [lv["side"] for lv in cl["levels"]] == ["maximum"] and cl["levels"][0]["level_N"] == 150.0
+    assert np.count_nonzero(~m.valid) == rows.size
+    w = [w for w in m.warnings if "saturated" in w]
+    assert len(w) == 1 and "150 N" in w[0] and f"rows {rows[0]}-" in w[0]
+
+
+def test_noisy_unclipped_run_is_not_flagged(tmp_path):
+    # the same run without the rail: rounded peaks put at most a sample or two near the
+    # record's extreme, in one cycle only
+    for seed in range(5):
+        p, _ = clipped_run(tmp_path, None, seed=seed)
+        m = read_measurement(p)
+        assert m.meta["clipped"]["rows"] == [] and m.valid.all()
 
 
 def test_velocity_is_the_signals_filter(tmp_path):
@@ -168,25 +225,36 @@ def test_bad_mapping(tmp_path):
 @pytest.mark.skipif(not ttx_runs(), reason="shared TTX25 dyno data not found")
 @pytest.mark.parametrize("path", ttx_runs(), ids=lambda p: p.name)
 def test_real_ttx_runs_read_without_options(path):
+    # speed and cycle count from the file name (PROVENANCE.md): 's5' = 5 in/s, 'n10' = 10 cycles
+    speed_in_s = int(re.search(r"_s(\d+)_", path.name).group(1))
+    n_rec = int(re.search(r"_n(\d+)_", path.name).group(1))
     m = read_measurement(path)
     # PROVENANCE.md: about 300 Hz (timestamps 3.333 ms apart)
     assert m.sample_rate_hz == pytest.approx(300, rel=0.01)
     # passive damper: positive loop after the sign rule; a flip is always announced
     assert m.meta["loop_area_J"] > 0 and metrics.loop_area(m.x, m.F) > 0
     assert m.meta["force_sign_flipped"] == any("force sign flipped" in w for w in m.warnings)
-    # the raw loop sign (force as written) decides the flip
-    raw = read_measurement(path, columns="force_N=Force (N)")
-    assert (metrics.loop_area(raw.x, raw.F) < 0) == m.meta["force_sign_flipped"]
+    # the raw loop sign (force as written) decides the flip; stating the raw sign of a
+    # flipped file is an error (its loop would generate energy), the other sign reads
+    good, bad = ("-Force (N)", "Force (N)") if m.meta["force_sign_flipped"] else ("Force (N)", "-Force (N)")
+    assert np.array_equal(read_measurement(path, columns="force_N=" + good).F, m.F)
+    with pytest.raises(MeasurementError, match=re.escape(path.name) + r".*column 'Force \(N\)'"):
+        read_measurement(path, columns="force_N=" + bad)
     # PROVENANCE.md: 's5' = 5 in/s = 0.127 m/s nominal, "about 0.13-0.15 m/s"; the
-    # zero-phase filter gives 0.127-0.135 (its table's 0.143-0.146 are noisy maxima
-    # of a raw central difference, which this filter does not amplify)
-    assert 0.12 < m.peak_velocity_m_s < 0.15
-    # slider-crank stroke 37.3 mm (PROVENANCE.md), ~1.06 Hz, 10 cycles recorded: the
-    # trim keeps 9 whole cycles
+    # zero-phase filter gives 0.127-0.135 on the s5 runs (its table's 0.143-0.146 are noisy
+    # maxima of a raw central difference, which this filter does not amplify); measured
+    # 1.01-1.02 v_nom on the s5 runs and 1.21 v_nom (0.0306 m/s, "~0.03 m/s") on the s1 run
+    v_nom = speed_in_s * 0.0254
+    assert 0.95 * v_nom < m.peak_velocity_m_s < 1.3 * v_nom
+    # slider-crank stroke 37.3 mm (PROVENANCE.md); the crank (radius r = stroke / 2) turns
+    # at f = v_nom / (2 pi r) (1.08 Hz at 5 in/s; measured 1.05, PROVENANCE.md "~1.06 Hz");
+    # n cycles recorded: the trim keeps the whole ones between upward mid-stroke crossings,
+    # n - 1 or n depending on where the record starts (measured: 9 of n10, 100 of n100)
     assert np.ptp(m.x) == pytest.approx(37.3e-3, rel=0.02)
     n_cycles = int(m.meta["trim"]["rule"].split("(")[1].split()[0])
-    assert n_cycles == 9
-    assert 9 / (m.t[-1] - m.t[0]) == pytest.approx(1.06, rel=0.02)
+    assert n_cycles in (n_rec - 1, n_rec)
+    f_nom = v_nom / (np.pi * 37.3e-3)
+    assert n_cycles / (m.t[-1] - m.t[0]) == pytest.approx(f_nom, rel=0.04)
     assert "Force (V)" in m.meta["ignored_columns"]
     assert m.temperature is not None and np.all((m.temperature > 283) & (m.temperature < 333))
 

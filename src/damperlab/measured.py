@@ -26,7 +26,7 @@ from .errors import MeasurementError
 from .signals import DEFAULT_CUTOFF_HZ, Signal, savgol_derivatives
 
 __all__ = ["Measurement", "read_measurement", "write_run_csv", "parse_columns",
-           "OWN_HEADER", "GAP_FACTOR"]
+           "clipped_samples", "noise_sd", "OWN_HEADER", "GAP_FACTOR"]
 
 #: Header of damperlab's own run CSV (first four columns, in this order).
 OWN_HEADER = ("time_s", "displacement_mm", "velocity_m_s", "force_N")
@@ -93,7 +93,11 @@ class Measurement:
     meta : dict
         ``columns`` (role -> header used, ``-`` for negated), ``ignored_columns``,
         ``sample_rate_hz``, ``filter``, ``trim``, ``force_sign_flipped``,
-        ``loop_area_J``, ``own_format``, ``x_mid_m``.
+        ``loop_area_J``, ``own_format``, ``x_mid_m``, ``clipped`` (file rows and
+        levels of saturated force samples, :func:`clipped_samples`).
+    valid : ndarray of bool
+        False on samples that fits, FVC builders and metrics must skip
+        (load-cell saturation).
     """
 
     t: np.ndarray
@@ -105,6 +109,16 @@ class Measurement:
     file: str
     warnings: list = field(default_factory=list)
     meta: dict = field(default_factory=dict)
+    valid: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.valid is None:
+            self.valid = np.ones(np.shape(self.t), dtype=bool)
+
+    def run_dict(self, name=None, **extra) -> dict:
+        """``{name, t, x, v, F, valid}`` for the FVC builders (plus ``extra`` keys)."""
+        return dict(name=name or Path(self.file).stem, t=self.t, x=self.x, v=self.v, F=self.F,
+                    valid=self.valid, **extra)
 
     @property
     def sample_rate_hz(self) -> float:
@@ -576,6 +590,106 @@ def cycle_bounds(x):
     return np.asarray(cyc, dtype=int)
 
 
+#: A flat run at a force extreme must hold at least this many samples to count as clipped.
+CLIP_MIN_RUN = 3
+#: ... and recur in at least this fraction of the whole cycles.
+CLIP_MIN_CYCLE_FRACTION = 0.5
+#: Samples within this many noise standard deviations of the extreme are "at" it.
+CLIP_NOISE_FACTOR = 0.5
+#: ... but never closer than this fraction of the force range.
+CLIP_MIN_REL_TOL = 1e-4
+
+
+def noise_sd(F):
+    r"""Sample noise of a smooth signal, from its second difference.
+
+    For white noise of standard deviation :math:`\sigma` on a signal that is
+    smooth at the sample scale, :math:`\mathrm{Var}(F_{i+1} - 2F_i + F_{i-1}) =
+    6\sigma^2`, so :math:`\hat\sigma = \mathrm{sd}(\Delta^2 F)/\sqrt 6`.
+    """
+    F = np.asarray(F, float)
+    return float(np.std(np.diff(F, 2)) / math.sqrt(6.0)) if F.size > 3 else 0.0
+
+
+def _runs(mask):
+    """``(start, stop)`` index pairs of the runs of True in ``mask``."""
+    d = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
+    return np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]
+
+
+def clipped_samples(F, cyc=None):
+    r"""Samples where the force channel sits on a saturation level.
+
+    A saturated load cell or amplifier holds its output at one level: the
+    record goes flat at its maximum (or minimum) on every stroke that would
+    exceed it, while the other extreme keeps moving.  Rule, for each extreme
+    :math:`F_e` (max and min of the column):
+
+    1. samples "at" the extreme are those with
+       :math:`|F - F_e| \le \max(0.5\,\hat\sigma, 10^{-4}\,\mathrm{ptp}\,F)`, with
+       :math:`\hat\sigma` the noise of :func:`noise_sd`;
+    2. they form flat runs of at least :data:`CLIP_MIN_RUN` (3) consecutive
+       samples;
+    3. such runs occur in at least :data:`CLIP_MIN_CYCLE_FRACTION` (half) of the
+       whole cycles ``cyc`` (cycle bounds; without them, at least 2 runs).
+
+    A real peak, rounded and noisy, puts only a sample or two within half a
+    noise deviation of the record's single highest sample, and only in the
+    cycle that holds it.
+
+    Parameters
+    ----------
+    F : array_like
+        Force, N.
+    cyc : array_like of int, optional
+        Cycle bounds (:func:`cycle_bounds`).
+
+    Returns
+    -------
+    dict
+        ``mask`` (bool per sample), ``levels`` (list of ``side``, ``level_N``,
+        ``cycles``, ``index``), ``n_cycles``, ``noise_N``, ``tolerance_N``.
+    """
+    F = np.asarray(F, float)
+    mask = np.zeros(F.shape, dtype=bool)
+    out = dict(mask=mask, levels=[], n_cycles=0, noise_N=0.0, tolerance_N=0.0)
+    if F.size < 2 * CLIP_MIN_RUN or np.ptp(F) == 0:
+        return out
+    sd = noise_sd(F)
+    tol = max(CLIP_NOISE_FACTOR * sd, CLIP_MIN_REL_TOL * float(np.ptp(F)))
+    cyc = np.asarray(cyc if cyc is not None else [], dtype=int)
+    n_cyc = max(int(cyc.size) - 1, 0)
+    out.update(n_cycles=n_cyc, noise_N=sd, tolerance_N=tol)
+    for side, ext in (("maximum", F.max()), ("minimum", F.min())):
+        s0, s1 = _runs(np.abs(F - ext) <= tol)
+        long_ = (s1 - s0) >= CLIP_MIN_RUN
+        s0, s1 = s0[long_], s1[long_]
+        if n_cyc:
+            which = np.unique(np.searchsorted(cyc, s0, side="right") - 1)
+            hits = int(np.count_nonzero((which >= 0) & (which < n_cyc)))
+            flagged = hits >= max(2, math.ceil(CLIP_MIN_CYCLE_FRACTION * n_cyc))
+        else:
+            hits = int(s0.size)
+            flagged = hits >= 2
+        if flagged:
+            idx = np.concatenate([np.arange(a, b) for a, b in zip(s0, s1)])
+            mask[idx] = True
+            out["levels"].append(dict(side=side, level_N=float(ext), cycles=hits, index=idx))
+    return out
+
+
+def _row_ranges(rows, limit=8):
+    """``'12-14, 40-43, ...'`` for sorted row numbers."""
+    rows = np.asarray(rows, int)
+    if rows.size == 0:
+        return ""
+    br = np.nonzero(np.diff(rows) != 1)[0]
+    st, en = np.concatenate(([0], br + 1)), np.concatenate((br, [rows.size - 1]))
+    parts = [f"{rows[a]}-{rows[b]}" if b > a else f"{rows[a]}" for a, b in zip(st, en)]
+    more = f", ... ({len(parts) - limit} more)" if len(parts) > limit else ""
+    return ", ".join(parts[:limit]) + more
+
+
 def _loop_area(x, F):
     from .metrics import loop_area
 
@@ -622,8 +736,12 @@ def read_measurement(path, columns=None, sample_rate_hz=None, trim_s=None,
        integral (trapezoid, :func:`damperlab.metrics.loop_area`) of the trimmed
        run is computed; when it is negative the force is negated and a warning
        says so.  Not applied when ``columns`` maps the force (its sign is then
-       stated: a negative loop only gives a warning), nor to damperlab's own
-       files.
+       stated, and a stated sign whose loop generates energy is an error naming
+       the file and the column), nor to damperlab's own files.
+    6. **Saturation.**  Flat runs at an extreme of the force column that recur
+       cycle after cycle (:func:`clipped_samples`) are marked invalid
+       (``valid``, ``meta['clipped']``) with a warning naming the rows and the
+       level; fits, FVC builders and metrics skip them.
 
     Parameters
     ----------
@@ -708,10 +826,14 @@ def read_measurement(path, columns=None, sample_rate_hz=None, trim_s=None,
     if own:
         pass
     elif stated:
-        if loop < 0:
-            warnings.append(f"loop integral of F dx is {loop:.4g} J < 0 with the force "
-                            "sign stated in columns: a passive damper dissipates; "
-                            "check the signs")
+        if loop < -1e-3 * scale:
+            col = tab["used"]["force"]
+            raise MeasurementError(
+                file, None, col.lstrip("-"),
+                f"the force sign stated in columns ({col!r}) makes the loop generate energy: "
+                f"loop integral of F dx = {loop:.4g} J < 0 (F + in tension, x + in extension), "
+                f"but a passive damper dissipates; state the other sign, e.g. "
+                f"'force_N={'' if col.startswith('-') else '-'}{col.lstrip('-')}'")
     elif abs(loop) < 1e-3 * scale:
         warnings.append(f"loop integral of F dx ({loop:.3g} J) is too small to check the"
                         " force sign; force kept as read")
@@ -724,14 +846,27 @@ def read_measurement(path, columns=None, sample_rate_hz=None, trim_s=None,
             f"x > 0 in extension): the loop integral of F dx was {-loop:.4g} J < 0, but a "
             f"passive damper dissipates; state the signs with columns (e.g. "
             f"'force_N=-{tab['used']['force']}') to silence this")
+    # ---- load-cell saturation
+    clip = clipped_samples(F, cycle_bounds(x))
+    valid = ~clip["mask"]
+    for lv in clip["levels"]:
+        rows = lineno[sl][lv["index"]]
+        warnings.append(
+            f"force column {tab['used']['force']!r} looks saturated at {lv['level_N']:.4g} N "
+            f"(flat at the {lv['side']} in {lv['cycles']} of {clip['n_cycles']} cycles): rows "
+            f"{_row_ranges(rows)} excluded from fits, FVC builders and metrics")
     meta = dict(columns=tab["used"], ignored_columns=tab["ignored"],
                 sample_rate_hz=float(1.0 / np.median(np.diff(t))), filter=finfo,
                 trim=dict(rule=rule, first_row=int(lineno[sl.start]),
                           last_row=int(lineno[sl.stop - 1]),
                           start_s=float(t[0]), end_s=float(t[-1])),
                 force_sign_flipped=flipped, force_sign_stated=stated, loop_area_J=loop,
-                own_format=own, x_mid_m=float(0.5 * (x.max() + x.min())))
-    return Measurement(t, x, v, a, F, temp, file, warnings, meta)
+                own_format=own, x_mid_m=float(0.5 * (x.max() + x.min())),
+                clipped=dict(rows=[int(r) for r in lineno[sl][clip["mask"]]],
+                             levels=[{k: lv[k] for k in ("side", "level_N", "cycles")}
+                                     for lv in clip["levels"]],
+                             noise_N=clip["noise_N"], tolerance_N=clip["tolerance_N"]))
+    return Measurement(t, x, v, a, F, temp, file, warnings, meta, valid)
 
 
 def write_run_csv(path, t, x, v, F, extra=None):
