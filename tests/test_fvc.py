@@ -100,3 +100,123 @@ def test_csv_errors_name_row_and_column(tmp_path):
     p.write_text("velocity_mm_s,force_N\n0,0\n100,10\n50,20\n")
     with pytest.raises(MeasurementError, match=r"row 4, column 'velocity_mm_s'"):
         FVC.from_csv(p)
+
+
+# ---------------------------------------------------------------- the fair baseline
+
+def test_gas_force_estimate_cancels_symmetric_friction_and_valve_asymmetry():
+    # closed form: F = c(v) v + F_c sign(v) + m a + F_gas with c asymmetric (3000 / 1200 N s/m);
+    # at the reversals the valve term is 0, friction and m a are opposite at the two ends, so the
+    # mean of the two ends is F_gas exactly; the loop mean is not (it carries the asymmetry)
+    s = signals.sine(20, 2, cycles=4, samples_per_cycle=1000)
+    F = linear_damper(s.v, s.a, m=2.0) + 40.0 * np.tanh(s.v / 1e-3)
+    est = fvc.estimate_gas_force(s.x, s.v, F)
+    assert est["reversals"] == 8
+    # measured 1.1e-3 N off (the reversal falls between samples; the interpolation is linear)
+    assert est["gas_force_N"] == pytest.approx(F_GAS, abs=0.01)
+    assert abs(F.mean() - F_GAS) > 50          # the loop mean is off by (3000 - 1200) v_pk / pi
+    with pytest.raises(ValueError, match="reversal"):
+        fvc.estimate_gas_force(s.x, np.abs(s.v) + 1.0, F)
+
+
+@pytest.mark.parametrize("name", ["ttx25_generic", "damper_b"])
+def test_fvc_from_a_models_own_run_has_no_gas_offset_at_another_preload(name, tmp_path):
+    # invariant: the gas force is removed when the table is built (at the run's preload) and
+    # added back at the compared run's preload, so an FVC built from the model's own run
+    # predicts the model's mean force at another preload; the defect kept the gas force in the
+    # table and was off by the whole gas force (-27 N for ttx25_generic at 50 psi)
+    from pathlib import Path
+    from damperlab import Damper
+    from damperlab.measured import write_run_csv
+
+    dfile = name if name != "ttx25_generic" else str(Path(__file__).parents[1] / "dampers" / "ttx25_generic.toml")
+    p1, p2 = 3.447, 10.342                                  # bar gauge: 50 and 150 psi
+    d1 = Damper.load(dfile, [f"gas.preload_bar_gauge={p1}"])
+    d2 = Damper.load(dfile, [f"gas.preload_bar_gauge={p2}"])
+    s = signals.sine(15, 1.5, cycles=4, samples_per_cycle=400)
+    F1, F2 = d1.simulate(s.t, s.x, s.v).F, d2.simulate(s.t, s.x, s.v).F
+    k = 400                                                 # the first cycle settles
+    csv = write_run_csv(tmp_path / "own.csv", s.t[k:], s.x[k:], s.v[k:], F1[k:])
+    offsets = {}
+    for src, kw in (("damper", dict(damper=dfile, overrides=[f"gas.preload_bar_gauge={p1}"])),
+                    ("estimate", {})):
+        table = fvc.build(measured=[csv], **kw)
+        removed = table.meta["gas_removed"][0]["gas_force_N"]
+        if src == "damper":
+            assert removed == d1.gas_force(0.0)
+        else:
+            # estimate vs the model's known gas force: measured -0.15 N (ttx25), +0.14 N (damper B)
+            assert removed == pytest.approx(d1.gas_force(0.0), abs=0.5)
+        F_fvc = table.table_force(s.v[k:]) + d2.gas_force(0.0)
+        offsets[src] = float(np.mean(F_fvc - F2[k:]))
+    # measured: damper 0.098 / -0.134 N, estimate 0.245 / -0.276 N (ttx25 / damper B)
+    assert abs(offsets["damper"]) < 1.0 and abs(offsets["estimate"]) < 1.0
+    # and the CSV header states the number removed and its source
+    table.to_csv(tmp_path / "t.csv")
+    head = (tmp_path / "t.csv").read_text()
+    assert f"# gas_force_removed_N = {removed!r} (run own)" in head
+    assert "# gas_force_source = estimated from each run" in head
+    assert FVC.from_csv(tmp_path / "t.csv").meta["gas_force_source"].startswith("estimated")
+
+
+def test_peak_velocity_removes_each_runs_own_gas_force():
+    # closed form: runs of one linear damper at two gas forces; each run's own gas force
+    # removed gives one table (the slopes are exact) whatever the preload
+    runs = []
+    for (A, fr), g in zip(((15, 1), (15, 6), (45, 3)), (-150.0, -300.0, -80.0)):
+        s = signals.sine(A, fr, cycles=3)
+        F = np.where(s.v > 0, C_REB * s.v, C_COMP * s.v) + g
+        runs.append(dict(t=s.t, x=s.x, v=s.v, F=F, name=s.name, gas_force_N=g))
+    table = fvc.from_peak_velocity(runs, gas_force_N=0.0)
+    vt, ft = table.velocity_mm_s, table.force_N
+    assert np.allclose(ft[vt > 0] / (vt[vt > 0] * 1e-3), C_REB, rtol=1e-9)
+    assert np.allclose(ft[vt < 0] / (vt[vt < 0] * 1e-3), C_COMP, rtol=1e-9)
+    assert [r["gas_force_N"] for r in table.meta["gas_removed"]] == [-150.0, -300.0, -80.0]
+
+
+def test_saturated_strokes_are_skipped_by_both_builders():
+    # a stroke whose peak sample is invalid gives no point; the continuous builder drops the
+    # invalid samples (closed form: the linear law is still recovered exactly from the rest)
+    s = signals.sine(15, 2, cycles=3, samples_per_cycle=2000)
+    F = linear_damper(s.v)
+    valid = F < 0.8 * F.max()                     # the rebound peaks "clipped"
+    pk = fvc.from_peak_velocity([dict(t=s.t, x=s.x, v=s.v, F=F, valid=valid)], F_GAS)
+    assert not (pk.velocity_mm_s > 0).any()       # no rebound stroke survives
+    ct = fvc.from_continuous(s.t, s.x, s.v, F, gas_force_N=F_GAS, valid=valid)
+    pos = ct.velocity_mm_s > 0
+    # valid rebound samples have v < (0.8 F_max - F_gas) / c_reb (closed form): 160.7 mm/s
+    assert ct.velocity_mm_s.max() <= 1e3 * (0.8 * F.max() - F_GAS) / C_REB
+    assert np.allclose(ct.force_N[pos] / (ct.velocity_mm_s[pos] * 1e-3), C_REB, rtol=2e-3)
+
+
+def test_import_curves_units_and_direction(tmp_path):
+    # lbf and in/s with rebound forces negative (the manufacturer chart's convention) become
+    # damperlab's: rebound (+v, +F), compression (-v, -F); 1 lbf = 4.4482216152605 N, 1 in = 25.4 mm
+    p = tmp_path / "c.csv"
+    p.write_text("direction,setting,curve_index,velocity_in_per_s,force_lbf\n"
+                 "compression,A,0,0,0\ncompression,A,0,2,30\ncompression,A,0,4,50\n"
+                 "rebound,A,0,0,0\nrebound,A,0,2,-60\nrebound,A,0,4,-90\n"
+                 "rebound,B,1,2,-10\ncompression,B,1,2,5\n")
+    f = FVC.from_curves(p, "A")
+    assert np.allclose(f.velocity_mm_s, [-101.6, -50.8, 0, 50.8, 101.6])
+    assert np.allclose(f.force_N, np.array([-50, -30, 0, 60, 90]) * 4.4482216152605)
+    assert f.gas_force_N == 0 and f.meta["gas_removed"] == []
+    with pytest.raises(MeasurementError, match="several settings"):
+        FVC.from_curves(p)
+    with pytest.raises(MeasurementError, match="no setting 'C'"):
+        FVC.from_curves(p, "C")
+    p.write_text("direction,velocity_m_s,force_N\nup,1,2\n")
+    with pytest.raises(MeasurementError, match=r"row 2.*direction"):
+        FVC.from_curves(p)
+
+
+def test_import_real_manufacturer_curves():
+    from _paths import shared_file
+    p = shared_file("data", "dyno", "ohlins_ttx25", "manufacturer", "ohlins_digitized_curves_long.csv")
+    if p is None:
+        pytest.skip("shared TTX25 data not found")
+    f = FVC.from_curves(p, "LS0_HS0")
+    # a damper dissipates: rebound forces positive, compression negative, rising with speed
+    # (the digitised chart is not monotone point to point, so only the signs are checked)
+    assert (f.force_N[f.velocity_mm_s > 0] >= 0).all() and (f.force_N[f.velocity_mm_s < 0] <= 0).all()
+    assert f.force(0.2) > f.force(0.02) > 0

@@ -138,46 +138,39 @@ def cmd_stack(args):
 
 
 def cmd_fvc_build(args):
+    from . import fvc
+    if not (args.measured or args.from_dyno or args.curves or args.damper):
+        raise DamperlabError("give --measured RUN.csv ..., --from-dyno DIR, --damper CAMPAIGN.toml "
+                             "or --curves FILE")
+    fv = fvc.build(measured=args.measured, from_dyno=args.from_dyno, damper=args.damper,
+                   overrides=args.set, gas_force_N=args.gas_force_N, curves=args.curves,
+                   setting=args.setting, columns=args.columns,
+                   warn=lambda w: _eprint("warning: " + w))
+    return _fvc_out(fv, args)
+
+
+def cmd_fvc_import(args):
     from .fvc import FVC
-    from .measured import read_measurement, parse_columns
-    cols = parse_columns(args.columns) if args.columns else None
-    if args.from_dyno:
-        runs = []
-        for csv in sorted(Path(args.from_dyno).glob("run*.csv")):
-            m = read_measurement(csv)
-            if "high" in csv.stem or "low" in csv.stem:
-                continue
-            runs.append({"name": csv.stem, "t": m.t, "x": m.x, "v": m.v, "F": m.F})
-        if not runs:
-            raise DamperlabError(f"{args.from_dyno}: no run*.csv files from `damperlab dyno`")
-        fv = FVC.from_peak_velocity(runs, gas_force_N=args.gas_force_N)
-    elif args.measured and len(args.measured) == 1:
-        m = read_measurement(args.measured[0], columns=cols)
-        for w in m.warnings:
-            _eprint("warning: " + w)
-        fv = FVC.from_continuous(m.t, m.x, m.v, m.F, gas_force_N=args.gas_force_N)
-    elif args.measured:
-        runs = []
-        for p in args.measured:
-            m = read_measurement(p, columns=cols)
-            runs.append({"name": Path(p).stem, "t": m.t, "x": m.x, "v": m.v, "F": m.F})
-        fv = FVC.from_peak_velocity(runs, gas_force_N=args.gas_force_N)
-    else:
-        raise DamperlabError("give --measured RUN.csv ... or --from-dyno DIR")
+    return _fvc_out(FVC.from_curves(args.curves, args.setting), args)
+
+
+def _fvc_out(fv, args):
     fv.to_csv(args.out)
     res = {"fvc": args.out, "velocity_mm_s": fv.velocity_mm_s, "force_N": fv.force_N,
-           "gas_force_N": fv.gas_force_N}
+           "gas_force_N": fv.gas_force_N, "gas_force_source": fv.meta.get("gas_force_source"),
+           "gas_removed": fv.meta.get("gas_removed")}
     if args.json:
         _json(res)
     else:
-        _eprint(f"FVC with {len(fv.velocity_mm_s)} points written to {args.out}")
+        _eprint(f"FVC with {len(fv.velocity_mm_s)} points written to {args.out} "
+                f"(gas force: {fv.meta.get('gas_force_source')})")
     return 0
 
 
 def cmd_compare(args):
     from . import compare
     res = compare.compare(args.file, args.measured, overrides=args.set, fvc_path=args.fvc, out_dir=args.out,
-                          columns=args.columns)
+                          columns=args.columns, curves=args.curves, setting=args.setting)
     for w in res.pop("warnings", []):
         _eprint("warning: " + w)
     if args.json:
@@ -364,10 +357,24 @@ def build_parser():
                        epilog="example:\n  " + EXAMPLES["fvc"], formatter_class=argparse.RawDescriptionHelpFormatter)
     b.set_defaults(fvc_func=cmd_fvc_build)
     b.add_argument("--measured", nargs="+", help="measured or simulated run CSVs")
-    b.add_argument("--from-dyno", help="output folder of `damperlab dyno`")
-    b.add_argument("--gas-force-N", type=float, default=0.0,
-                   help="gas force of the rig removed from the table (N, negative: pushes out)")
+    b.add_argument("--from-dyno", help="output folder of `damperlab dyno` (gas forces from its summary.json)")
+    b.add_argument("--damper", help="damper definition whose gas_force() at the runs' preload is removed, "
+                                    "or a campaign TOML ([campaign] damper = ..., [[runs]] file, [runs.set])")
+    b.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="definition override for --damper, e.g. gas.preload_bar_gauge=3.447 (repeatable)")
+    b.add_argument("--gas-force-N", type=float, default=None,
+                   help="gas force removed from every run (N, negative: pushes out); default: from "
+                        "--damper, else estimated from each run's reversal points")
+    b.add_argument("--curves", help="external force-velocity curves CSV (direction, velocity, force)")
+    b.add_argument("--setting", help="the curve to take from --curves")
     b.add_argument("--columns", help="column mapping, e.g. time=Timestamp,displacement_mm=Pos,force_N=-Load")
+    b.add_argument("--out", required=True, help="FVC CSV to write")
+    b.add_argument("--json", action="store_true")
+    b = fsp.add_parser("import", help="import external force-velocity curves (a manufacturer's chart, a "
+                                      "dyno program's export) as an FVC")
+    b.set_defaults(fvc_func=cmd_fvc_import)
+    b.add_argument("curves", help="CSV with direction, velocity (in/s, m/s, mm/s) and force (lbf, N, kN)")
+    b.add_argument("--setting", help="the curve to take when the file holds several")
     b.add_argument("--out", required=True, help="FVC CSV to write")
     b.add_argument("--json", action="store_true")
 
@@ -376,6 +383,8 @@ def build_parser():
     _common_damper(p)
     p.add_argument("--measured", required=True, help="measured run CSV")
     p.add_argument("--fvc", help="FVC CSV (gets the definition's static gas force)")
+    p.add_argument("--curves", help="external force-velocity curves CSV, compared as an FVC (with --setting)")
+    p.add_argument("--setting", help="the curve to take from --curves")
     p.add_argument("--columns", help="column mapping, e.g. time=Timestamp,displacement_mm=Pos,force_N=-Load")
     p.add_argument("--out", help="folder for overlay plots")
 

@@ -79,7 +79,8 @@ def drive(damper, meas: Measurement, with_preroll=True, rtol=None, atol_bar=None
     return res.F[n0:], res
 
 
-def compare(file, measured, overrides=None, fvc_path=None, out_dir=None, columns=None):
+def compare(file, measured, overrides=None, fvc_path=None, out_dir=None, columns=None, curves=None,
+            setting=None):
     """Metrics of the physical model (and an FVC) against a measured run.
 
     Parameters
@@ -97,11 +98,19 @@ def compare(file, measured, overrides=None, fvc_path=None, out_dir=None, columns
         Folder for overlay plots (force-displacement, force-velocity, time).
     columns : str or dict, optional
         Column mapping for the measured file.
+    curves, setting : str, optional
+        External force-velocity curves (:meth:`damperlab.fvc.FVC.from_curves`)
+        compared as the FVC instead of ``fvc_path``.
 
     Returns
     -------
     dict
-        ``{"physical": {"mae_N", "rmse_N", "radial_sd"}, "fvc": {...} or None, ...}``
+        ``{"physical": {"mae_N", "rmse_N", "radial_sd"}, "fvc": {...} or None, ...}``;
+        with an FVC also ``fvc_gas_force_N`` (the gas force added to the
+        table: the definition's ``gas_force()`` at this run's preload),
+        ``fvc_gas_force_source``, and ``fvc_table_gas_force_removed`` (what the
+        table's header says was removed when it was built).  Metrics skip the
+        measured samples marked invalid (saturation; ``n_excluded_samples``).
     """
     from .model import Damper
 
@@ -110,16 +119,23 @@ def compare(file, measured, overrides=None, fvc_path=None, out_dir=None, columns
     m = read_measurement(measured, columns=cols)
     F, _ = drive(d, m)
     x = model_input(m)
+    ok = m.valid
     out = {"damper": d.name, "measured": str(measured),
-           "physical": metrics.compare(x, F, x, m.F), "fvc": None, "warnings": list(m.warnings)}
+           "physical": metrics.compare(x[ok], F[ok], x[ok], m.F[ok]), "fvc": None,
+           "n_excluded_samples": int(np.count_nonzero(~ok)), "warnings": list(m.warnings)}
     F_fvc = None
-    if fvc_path:
-        fv = FVC.from_csv(fvc_path)
+    if fvc_path or curves:
+        fv = FVC.from_curves(curves, setting) if curves else FVC.from_csv(fvc_path)
         gas = d.gas_force(0.0)
+        removed = (fv.meta.get("gas_force_removed") if not curves else ["none (imported curves)"])
+        src = fv.meta.get("gas_force_source")
         fv = FVC(fv.velocity_mm_s, fv.force_N, gas_force_N=gas)
         F_fvc = fv.force(m.v)
-        out["fvc"] = metrics.compare(x, F_fvc, x, m.F)
+        out["fvc"] = metrics.compare(x[ok], F_fvc[ok], x[ok], m.F[ok])
         out["fvc_gas_force_N"] = gas
+        out["fvc_gas_force_source"] = f"model gas_force() of {d.name} at this run's preload (rest, mid-stroke)"
+        out["fvc_table_gas_force_removed"] = removed if removed else "not stated (table from an older build)"
+        out["fvc_table_gas_force_source"] = src
         if out["fvc"]["radial_sd"] > 0:
             out["radial_sd_ratio_physical_to_fvc"] = out["physical"]["radial_sd"] / out["fvc"]["radial_sd"]
     if out_dir:

@@ -25,7 +25,7 @@ import numpy as np
 
 from .errors import MeasurementError
 
-__all__ = ["FVC", "MERGE_REL_TOL", "PEAK_FRACTION"]
+__all__ = ["FVC", "MERGE_REL_TOL", "PEAK_FRACTION", "estimate_gas_force", "read_curves"]
 
 #: Table points whose velocities differ by less than this fraction are averaged.
 MERGE_REL_TOL = 0.01
@@ -40,13 +40,20 @@ def _get(run, key):
     return np.asarray(getattr(run, key), dtype=float)
 
 
-def _stroke_peaks(v, F):
+def _opt(run, key):
+    if isinstance(run, dict):
+        return run.get(key)
+    return getattr(run, key, None)
+
+
+def _stroke_peaks(v, F, valid=None):
     """Per half-stroke peak speed and the force at that sample.
 
     Half-strokes are maximal runs of samples with the same sign of ``v``
     (zeros end a stroke).  Returns arrays ``(v_peak, F_at_peak)`` for rebound
     (v > 0) and compression (v < 0), keeping strokes whose peak ``|v|`` is at
-    least :data:`PEAK_FRACTION` of the largest one in that direction.
+    least :data:`PEAK_FRACTION` of the largest one in that direction and, with
+    ``valid``, whose peak sample is valid.
     """
     sgn = np.sign(v)
     out = {}
@@ -64,7 +71,133 @@ def _stroke_peaks(v, F):
         last = np.nonzero(np.diff(np.concatenate((lab[order], [lab.max() + 1]))))[0]
         pk = idx[order[last]]                 # sample of peak speed per stroke
         keep = np.abs(v[pk]) >= PEAK_FRACTION * np.abs(v[pk]).max()
+        if valid is not None:
+            keep &= np.asarray(valid, bool)[pk]
         out[d] = (v[pk[keep]], F[pk[keep]])
+    return out
+
+
+LBF_N = 4.4482216152605      # N per lbf (exact by definition of the pound-force)
+IN_M = 0.0254                # m per inch (exact)
+
+
+def estimate_gas_force(x, v, F, valid=None) -> dict:
+    r"""Gas force of a run estimated from its reversal points, N.
+
+    At a reversal (a sign change of ``v``, the ends of the stroke) no oil
+    flows through the valves, so the force is the gas force plus the seal
+    friction plus the odd terms of the acceleration (inertia):
+
+    .. math::
+
+        F_{top} = F_{gas}(x_{top}) + F_{fr,top} + m a_{top}, \qquad
+        F_{bot} = F_{gas}(x_{bot}) + F_{fr,bot} + m a_{bot}.
+
+    The estimate is the average of the mean force at the top reversals and the
+    mean force at the bottom ones, each reversal's force linearly interpolated
+    to ``v = 0`` between the two samples that bracket it:
+
+    .. math::
+
+        \hat F_{gas} = 	frac12 (ar F_{top} + ar F_{bot}).
+
+    For a symmetric friction band (the same :math:`F_c` turning from one sign to
+    the other at each end) and a symmetric acceleration (a sine or a
+    slider-crank at its two dead centres) the friction and inertia terms cancel,
+    and the gas force is taken at the middle of the stroke to first order in
+    its spring rate.  The mean of the whole loop would not do: it carries the
+    asymmetry of the rebound and compression valves.  docs/calibration.md
+    gives the error measured on simulated runs of known gas force.
+
+    Parameters
+    ----------
+    x, v, F : array_like
+        The run (``x`` in m, ``v`` in m/s, ``F`` in N).
+    valid : array_like of bool, optional
+        Samples to use; a reversal next to an invalid sample is skipped.
+
+    Returns
+    -------
+    dict
+        ``gas_force_N``, ``top_N``, ``bottom_N`` (the two means), ``reversals``
+        (how many were used), ``method``.
+    """
+    x, v, F = (np.asarray(a, float) for a in (x, v, F))
+    ok = np.ones(v.shape, bool) if valid is None else np.asarray(valid, bool)
+    i = np.nonzero((np.sign(v[:-1]) != np.sign(v[1:])) & (v[:-1] != 0) & ok[:-1] & ok[1:])[0]
+    if i.size == 0:
+        raise ValueError("the run has no velocity reversal to estimate the gas force from")
+    w = v[i] / (v[i] - v[i + 1])                   # fraction of the step to v = 0
+    Fr = F[i] + w * (F[i + 1] - F[i])
+    top = v[i] > 0                                 # extension ends: top of the stroke
+    if not (top.any() and (~top).any()):
+        raise ValueError("the run needs reversals at both ends of the stroke to estimate "
+                         "the gas force")
+    ft, fb = float(Fr[top].mean()), float(Fr[~top].mean())
+    return dict(gas_force_N=0.5 * (ft + fb), top_N=ft, bottom_N=fb, reversals=int(i.size),
+                method="mean of the forces at the top and at the bottom velocity reversals")
+
+
+def read_curves(path, setting=None):
+    """Force-velocity curves from a CSV: a manufacturer's chart or a dyno program's export.
+
+    Columns (header names, case-insensitive): ``direction`` (``rebound`` or
+    ``compression``), optionally ``setting``, a velocity column
+    ``velocity_in_per_s``, ``velocity_m_s`` or ``velocity_mm_s`` and a force
+    column ``force_lbf``, ``force_N`` or ``force_kN``.  The signs in the file do
+    not matter: a rebound point becomes ``(+|v|, +|F|)`` and a compression
+    point ``(-|v|, -|F|)`` (damperlab's convention, rebound in tension).
+
+    Returns
+    -------
+    dict
+        ``{setting: (velocity_m_s, force_N)}``, each sorted by velocity, with
+        duplicate velocities averaged and ``(0, 0)`` included.
+    """
+    from .measured import _read_table, _to_float
+
+    file = str(path)
+    header, cells, lineno = _read_table(path)
+    low = [h.strip().lower() for h in header]
+    vel = {"velocity_in_per_s": IN_M, "velocity_in_s": IN_M, "velocity_m_s": 1.0,
+           "velocity_mm_s": 1e-3}
+    frc = {"force_lbf": LBF_N, "force_n": 1.0, "force_kn": 1e3}
+
+    def pick(table, what):
+        hit = [(k, low.index(k)) for k in table if k in low]
+        if not hit:
+            raise MeasurementError(file, 1, None, f"no {what} column; expected one of "
+                                   + ", ".join(table))
+        return table[hit[0][0]], hit[0][1]
+
+    sv, iv = pick(vel, "velocity")
+    sf, jf = pick(frc, "force")
+    if "direction" not in low:
+        raise MeasurementError(file, 1, None, "no 'direction' column (rebound/compression)")
+    d = np.char.lower(np.char.strip(cells[:, low.index("direction")]))
+    bad = ~np.isin(d, ["rebound", "compression"])
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise MeasurementError(file, int(lineno[k]), header[low.index("direction")],
+                               f"direction must be 'rebound' or 'compression', got {d[k]!r}")
+    sets = (np.char.strip(cells[:, low.index("setting")]) if "setting" in low
+            else np.full(d.shape, ""))
+    vals_v = np.abs(_to_float(file, cells[:, iv], lineno, header[iv])) * sv
+    vals_f = np.abs(_to_float(file, cells[:, jf], lineno, header[jf])) * sf
+    sgn = np.where(d == "rebound", 1.0, -1.0)
+    out = {}
+    names = list(dict.fromkeys(sets.tolist()))
+    if setting is not None:
+        if setting not in names:
+            raise MeasurementError(file, None, "setting", f"no setting {setting!r}; the file has "
+                                   + ", ".join(repr(n) for n in names))
+        names = [setting]
+    for n in names:
+        m = sets == n
+        vv = np.append(sgn[m] * vals_v[m], 0.0)
+        ff = np.append(sgn[m] * vals_f[m], 0.0)
+        u, inv = np.unique(vv, return_inverse=True)
+        out[n] = (u, np.bincount(inv, ff) / np.bincount(inv))
     return out
 
 
@@ -167,10 +300,14 @@ class FVC:
         Parameters
         ----------
         runs : iterable
-            Objects or dicts with ``t, x, v, F`` (recorded cycles only).
+            Objects or dicts with ``t, x, v, F`` (recorded cycles only), and
+            optionally ``gas_force_N`` (that run's own gas force, N, at its
+            preload; removed instead of the common one) and ``valid`` (bool per
+            sample; a stroke whose peak sample is invalid, e.g. a saturated
+            load cell, is skipped).
         gas_force_N : float
-            Gas force of the rig, N, subtracted from the measured forces and
-            stored in the table.
+            Gas force, N, subtracted from the forces of runs that do not carry
+            their own, and stored in the table.
         **kw
             Passed to :class:`FVC` (e.g. ``extrapolation``).
 
@@ -179,20 +316,24 @@ class FVC:
         FVC
             ``meta['points']`` lists every run's points before merging.
         """
-        pts = []
+        pts, gases = [], []
         for i, run in enumerate(runs):
             v, F = _get(run, "v"), _get(run, "F")
             name = run.get("name", str(i)) if isinstance(run, dict) else getattr(run, "name", str(i))
-            for d, (vp, fp) in _stroke_peaks(v, F).items():
+            g = _opt(run, "gas_force_N")
+            g = float(gas_force_N if g is None else g)
+            gases.append(dict(run=str(name), gas_force_N=g))
+            valid = _opt(run, "valid")
+            for d, (vp, fp) in _stroke_peaks(v, F, valid).items():
                 if vp.size:
-                    pts.append((float(vp.mean()) * 1e3, float(fp.mean()) - gas_force_N,
+                    pts.append((float(vp.mean()) * 1e3, float(fp.mean()) - g,
                                 str(name), int(vp.size)))
         if not pts:
             raise ValueError("no run has any stroke to take a peak from")
         vv = np.array([p[0] for p in pts] + [0.0])
         ff = np.array([p[1] for p in pts] + [0.0])
         vt, ft = cls._merge(vv, ff)
-        meta = dict(method="peak_velocity", gas_force_N=float(gas_force_N),
+        meta = dict(method="peak_velocity", gas_force_N=float(gas_force_N), gas_removed=gases,
                     points=[dict(velocity_mm_s=p[0], force_N=p[1], run=p[2], strokes=p[3])
                             for p in pts])
         return cls(vt, ft, gas_force_N, meta=meta, **kw)
@@ -216,7 +357,7 @@ class FVC:
         return vm, fm
 
     @classmethod
-    def from_continuous(cls, t, x, v, F, gas_force_N=0.0, n_bins=40, **kw) -> "FVC":
+    def from_continuous(cls, t, x, v, F, gas_force_N=0.0, n_bins=40, valid=None, **kw) -> "FVC":
         r"""Build a table from one continuous run: the mean of the two F-v branches.
 
         Each sample is on the *accelerating* branch (``v a > 0``, speed rising)
@@ -245,8 +386,12 @@ class FVC:
         t, x, v, F : array_like
             The run (``x`` is accepted for call symmetry; not used).
         gas_force_N : float
+            The run's gas force, N, removed from the table and stored in it.
         n_bins : int
             Number of velocity bins.
+        valid : array_like of bool, optional
+            Samples to use (e.g. not saturated); the branch of each sample is
+            found on the whole record first.
         **kw
             Passed to :class:`FVC`.
         """
@@ -259,6 +404,9 @@ class FVC:
             raise ValueError("n_bins must be at least 2")
         acc = np.gradient(v, t)
         branch = np.sign(v * acc)                  # +1 accelerating, -1 decelerating
+        if valid is not None:
+            ok_ = np.asarray(valid, bool)
+            v, F, branch = v[ok_], F[ok_], branch[ok_]
         vmin, vmax = float(v.min()), float(v.max())
         if vmin < 0 < vmax:
             n_neg = max(1, int(round(n_bins * -vmin / (vmax - vmin))))
@@ -285,18 +433,45 @@ class FVC:
         if vb.min() < 0 < vb.max():          # the table carries no force at rest
             vb, fb = np.append(vb, 0.0), np.append(fb, 0.0)
         vb, fb = cls._merge(vb, fb)
-        meta = dict(method="continuous", n_bins=int(n_bins), gas_force_N=float(gas_force_N))
+        meta = dict(method="continuous", n_bins=int(n_bins), gas_force_N=float(gas_force_N),
+                    gas_removed=[dict(run="0", gas_force_N=float(gas_force_N))])
         return cls(vb, fb, gas_force_N, meta=meta, **kw)
+
+    @classmethod
+    def from_curves(cls, path, setting=None, **kw) -> "FVC":
+        """An FVC from external force-velocity curves (:func:`read_curves`).
+
+        Such curves exclude the gas force (a chart shows the damping force),
+        so the table's ``gas_force_N`` is 0 and nothing was removed;
+        :func:`damperlab.compare.compare` adds the definition's gas force.
+        ``setting`` chooses the curve when the file holds several.
+        """
+        curves = read_curves(path, setting)
+        if setting is None and len(curves) > 1:
+            raise MeasurementError(str(path), None, "setting",
+                                   "the file holds several settings; choose one: "
+                                   + ", ".join(repr(n) for n in curves))
+        name, (vm, fm) = next(iter(curves.items()))
+        return cls(vm * 1e3, fm, 0.0, meta=dict(method="imported", file=str(path), setting=name,
+                                                gas_force_source="none (imported curves)",
+                                                gas_removed=[]), **kw)
 
     # ------------------------------------------------------------ CSV
     def to_csv(self, path):
         """Write ``# gas_force_N = ...`` then ``velocity_mm_s,force_N`` rows."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        head = (f"# damperlab force-velocity table (force excludes the gas force)\n"
-                f"# gas_force_N = {self.gas_force_N!r}\n"
-                f"# extrapolation = {self.extrapolation}\n"
-                "velocity_mm_s,force_N")
+        src = self.meta.get("gas_force_source", "given")
+        removed = self.meta.get("gas_removed")
+        lines = ["# damperlab force-velocity table (force excludes the gas force)",
+                 f"# gas_force_N = {self.gas_force_N!r}",
+                 f"# gas_force_source = {src}"]
+        for r in removed if removed is not None else []:
+            lines.append(f"# gas_force_removed_N = {r['gas_force_N']!r} (run {r['run']})")
+        if removed is not None and not removed:
+            lines.append("# gas_force_removed_N = none (imported curves)")
+        lines += [f"# extrapolation = {self.extrapolation}", "velocity_mm_s,force_N"]
+        head = "\n".join(lines)
         np.savetxt(path, np.column_stack((self.velocity_mm_s, self.force_N)), delimiter=",",
                    header=head, comments="", fmt="%.15g")
         return path
@@ -313,6 +488,7 @@ class FVC:
 
         file = str(path)
         gas, extrap = 0.0, "linear"
+        meta = dict(file=file)
         try:
             lines = Path(path).read_text(encoding="utf-8-sig").splitlines()
         except OSError as e:
@@ -330,6 +506,10 @@ class FVC:
                                                f"not a number: {val.strip()!r}") from None
                 elif k == "extrapolation":
                     extrap = val.strip()
+                elif k == "gas_force_source":
+                    meta["gas_force_source"] = val.strip()
+                elif k == "gas_force_removed_N":
+                    meta.setdefault("gas_force_removed", []).append(val.strip())
         header, cells, lineno = _read_table(path)
         cols = {}
         for name in ("velocity_mm_s", "force_N"):
@@ -344,10 +524,174 @@ class FVC:
                                    "velocities must be strictly increasing")
         return cls(cols["velocity_mm_s"], cols["force_N"], gas,
                    extrapolation=extrap if extrap in ("linear", "clamp") else "linear",
-                   meta=dict(file=file))
+                   meta=meta)
 
 
 #: Module-level spellings of the builders (``fvc.from_peak_velocity(runs, gas)``).
 from_peak_velocity = FVC.from_peak_velocity
 from_continuous = FVC.from_continuous
 from_csv = FVC.from_csv
+from_curves = FVC.from_curves
+
+
+# ------------------------------------------------------------ building from files
+def read_campaign(path) -> dict | None:
+    """A campaign TOML (``[campaign] damper = ...`` and ``[[runs]]``), or None for a definition.
+
+    A TOML file with a ``[campaign]`` table is a campaign; anything else is a
+    damper definition.  Each run has ``file`` (relative to the campaign file),
+    optional ``columns`` (that run's column mapping, e.g. its force sign) and
+    ``[runs.set]`` (definition overrides at that run, e.g.
+    ``"gas.preload_bar_gauge" = 3.447``).
+
+    Returns
+    -------
+    dict or None
+        ``damper`` (path) and ``runs`` (list of ``file``, ``overrides``, ``columns``).
+    """
+    import tomllib
+
+    from .errors import DefinitionError
+
+    p = Path(path)
+    if p.suffix.lower() != ".toml" or not p.is_file():
+        return None
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as e:
+        raise DefinitionError(str(p), "", None, f"cannot read TOML: {e}") from None
+    if "campaign" not in data:
+        return None
+    camp = data["campaign"]
+    if not isinstance(camp, dict) or not isinstance(camp.get("damper"), str):
+        raise DefinitionError(str(p), "campaign.damper", camp.get("damper") if isinstance(camp, dict)
+                              else camp, "a campaign names its damper definition (a path or a built-in name)")
+    runs = data.get("runs")
+    if not isinstance(runs, list) or not runs:
+        raise DefinitionError(str(p), "runs", runs, "a campaign lists its runs as [[runs]] tables")
+    out = []
+    base = p.parent
+    dam = camp["damper"]
+    dam_path = base / dam
+    for k, r in enumerate(runs):
+        key = f"runs[{k}]"
+        if not isinstance(r, dict) or not isinstance(r.get("file"), str):
+            raise DefinitionError(str(p), key + ".file", r.get("file") if isinstance(r, dict) else r,
+                                  "each run needs file = \"RUN.csv\"")
+        st = r.get("set", {})
+        if not isinstance(st, dict):
+            raise DefinitionError(str(p), key + ".set", st, "must be a table of key = value")
+        cols = r.get("columns")
+        if cols is not None and not isinstance(cols, (str, dict)):
+            raise DefinitionError(str(p), key + ".columns", cols, "must be a mapping string or table")
+        f = Path(r["file"])
+        out.append(dict(file=str(f if f.is_absolute() else base / f),
+                        overrides=[f"{kk}={vv!r}" if not isinstance(vv, str) else f"{kk}={vv}"
+                                   for kk, vv in st.items()],
+                        columns=cols))
+    return dict(damper=str(dam_path) if dam_path.is_file() else dam, runs=out, file=str(p))
+
+
+def _dyno_runs(folder):
+    """Mid-position runs of a ``damperlab dyno`` folder, each with its gas force from summary.json."""
+    import json
+
+    from .errors import DamperlabError
+    from .measured import read_measurement
+
+    d = Path(folder)
+    summ = d / "summary.json"
+    try:
+        runs = json.loads(summ.read_text())["runs"]
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise DamperlabError(f"{summ}: cannot read the dyno summary ({e})") from None
+    out = []
+    for r in runs:
+        if r.get("position", "mid") != "mid":
+            continue
+        csv = Path(r.get("csv") or d / f"{r['name']}.csv")
+        if not csv.is_file():
+            csv = d / f"{r['name']}.csv"
+        if "gas_force_N" not in r:
+            raise DamperlabError(f"{summ}: run {r.get('name')!r} has no gas_force_N")
+        m = read_measurement(csv)
+        out.append(m.run_dict(r["name"], gas_force_N=float(r["gas_force_N"])))
+    if not out:
+        raise DamperlabError(f"{d}: no mid-position runs in summary.json")
+    return out
+
+
+def build(measured=None, from_dyno=None, damper=None, overrides=None, gas_force_N=None,
+          curves=None, setting=None, columns=None, n_bins=40, warn=None) -> FVC:
+    """Build an FVC with each run's own gas force removed (the CLI's ``fvc build``).
+
+    Sources, one of: ``measured`` (one run: :meth:`FVC.from_continuous`;
+    several: :meth:`FVC.from_peak_velocity`), ``from_dyno`` (a ``damperlab
+    dyno`` folder: peak velocity over its mid-position runs), ``damper`` as a
+    campaign TOML (:func:`read_campaign`: its runs with their own preloads and
+    columns), or ``curves`` (:meth:`FVC.from_curves`).
+
+    The gas force removed from each run, in this order of precedence:
+
+    1. ``from_dyno``: the run's ``gas_force_N`` in ``summary.json``;
+    2. ``gas_force_N`` given: that number for every run;
+    3. ``damper`` (definition + ``overrides``, or a campaign's definition with
+       each run's ``set``): the model's :meth:`damperlab.Damper.gas_force` at
+       that run's preload, the same source :func:`damperlab.compare.compare`
+       adds back;
+    4. otherwise estimated from the run (:func:`estimate_gas_force`).
+
+    ``meta['gas_force_source']`` and ``meta['gas_removed']`` record it, and the
+    CSV header states it.  Saturated samples (``Measurement.valid``) are
+    skipped.  ``warn`` (a callable) receives the readers' warnings.
+    """
+    from .measured import read_measurement, parse_columns
+
+    warn = warn or (lambda w: None)
+    if curves:
+        return FVC.from_curves(curves, setting)
+    if from_dyno:
+        runs = _dyno_runs(from_dyno)
+        fv = FVC.from_peak_velocity(runs, gas_force_N=runs[0]["gas_force_N"])
+        fv.meta["gas_force_source"] = f"gas_force_N of each run in {Path(from_dyno) / 'summary.json'}"
+        return fv
+    camp = read_campaign(damper) if damper else None
+    items = []
+    if camp:
+        if measured:
+            raise ValueError("give the runs either in the campaign or as measured files, not both")
+        items = camp["runs"]
+        dam = camp["damper"]
+    else:
+        if not measured:
+            raise ValueError("give measured runs, a dyno folder, a campaign or curves")
+        items = [dict(file=str(p), overrides=[], columns=columns) for p in measured]
+        dam = damper
+    runs = []
+    for it in items:
+        cols = it.get("columns")
+        cols = parse_columns(cols) if isinstance(cols, str) else cols
+        m = read_measurement(it["file"], columns=cols)
+        for w in m.warnings:
+            warn(f"{Path(it['file']).name}: {w}")
+        if gas_force_N is not None:
+            g, src = float(gas_force_N), "given (gas_force_N)"
+        elif dam:
+            from .model import Damper
+            d = Damper.load(dam, list(overrides or []) + list(it["overrides"]))
+            g = float(d.gas_force(0.0))
+            src = f"model gas_force() of {d.name} at each run's preload"
+        else:
+            est = estimate_gas_force(m.x, m.v, m.F, m.valid)
+            g = est["gas_force_N"]
+            src = ("estimated from each run: " + est["method"])
+        runs.append(m.run_dict(Path(it["file"]).stem, gas_force_N=g))
+    if len(runs) == 1:
+        r = runs[0]
+        fv = FVC.from_continuous(r["t"], r["x"], r["v"], r["F"], gas_force_N=r["gas_force_N"],
+                                 n_bins=n_bins, valid=r["valid"])
+        fv.meta["gas_removed"] = [dict(run=r["name"], gas_force_N=r["gas_force_N"])]
+    else:
+        fv = FVC.from_peak_velocity(runs, gas_force_N=runs[0]["gas_force_N"])
+    fv.meta["gas_force_source"] = src
+    return fv
