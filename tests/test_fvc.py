@@ -112,9 +112,10 @@ def test_gas_force_estimate_cancels_symmetric_friction_and_valve_asymmetry():
     F = linear_damper(s.v, s.a, m=2.0) + 40.0 * np.tanh(s.v / 1e-3)
     est = fvc.estimate_gas_force(s.x, s.v, F)
     assert est["reversals"] == 8
-    # measured 1.1e-3 N off (the reversal falls between samples; the interpolation is linear)
-    assert est["gas_force_N"] == pytest.approx(F_GAS, abs=0.01)
-    assert abs(F.mean() - F_GAS) > 50          # the loop mean is off by (3000 - 1200) v_pk / pi
+    # measured 2.6e-12 N off: the two ends mirror each other exactly on a sampled sine
+    assert est["gas_force_N"] == pytest.approx(F_GAS, abs=1e-6)
+    # the loop mean is off by (3000 - 1200) v_pk / pi = 144.0 N (measured 144.16 N)
+    assert F.mean() - F_GAS == pytest.approx(1800 * 2 * np.pi * 2 * 0.020 / np.pi, rel=0.01)
     with pytest.raises(ValueError, match="reversal"):
         fvc.estimate_gas_force(s.x, np.abs(s.v) + 1.0, F)
 

@@ -165,6 +165,10 @@ class Run:
         Definition values that differ for this run (e.g. its gas preload).
     file : str
     meas : Measurement or None
+    valid : ndarray of bool or None
+        Per scored sample: False where the measured force is not trusted
+        (load-cell saturation); such samples get zero weight in the fit and
+        are left out of the metrics and the FVC.
     """
 
     name: str
@@ -176,6 +180,12 @@ class Run:
     overrides: dict = field(default_factory=dict)
     file: str = ""
     meas: Measurement | None = None
+    valid: np.ndarray | None = None
+
+    @property
+    def ok(self):
+        """Valid scored samples (all when no mask was given)."""
+        return np.ones(len(self.F), bool) if self.valid is None else self.valid
 
     @property
     def t_scored(self):
@@ -243,7 +253,8 @@ def prepare_run(meas, settle_cycles=1, overrides=None, name=None, columns=None, 
     k0 = int(cyc[settle_cycles]) - i0
     scored = slice(n_pre + k0, len(tt))
     Fs = np.asarray(F[i0:], float)[k0:]
-    return Run(label, tt, xx, vv, Fs, scored, dict(overrides or {}), meas.file, meas)
+    ok = np.asarray(meas.valid[i0:], bool)[k0:]
+    return Run(label, tt, xx, vv, Fs, scored, dict(overrides or {}), meas.file, meas, ok)
 
 
 # --------------------------------------------------------------------------
@@ -508,7 +519,7 @@ class _Residuals:
                 cparts.append(np.zeros(self.sizes[j]))
                 continue
             Fm, dF = self.shifted(r, F_full, tau, deriv=with_derivs, c=c)
-            sc = self.w[j] / self.R[j]
+            sc = self.w[j] / self.R[j] * r.ok      # saturated samples carry no weight
             parts.append((Fm - r.F) * sc)
             if with_derivs:
                 dparts.append(-dF * sc)
@@ -869,7 +880,8 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
     fvc_runs = []
     for r in train:
         g = gas(r)
-        fvc_runs.append({"name": r.name, "t": r.t_scored, "x": r.x_scored, "v": r.v_scored, "F": r.F - g})
+        fvc_runs.append({"name": r.name, "t": r.t_scored, "x": r.x_scored, "v": r.v_scored, "F": r.F - g,
+                         "valid": r.ok})
     table = FVC.from_peak_velocity(fvc_runs, gas_force_N=0.0)
 
     def fvc_pred(r):
@@ -885,10 +897,11 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
     def score(runs, Fm):
         out, fout = [], []
         for r, F in zip(runs, Fm):
-            x = r.x_scored
-            mm = metrics.compare(x, F, x, r.F)
+            k = r.ok
+            x = r.x_scored[k]
+            mm = metrics.compare(x, F[k], x, r.F[k])
             Ff = fvc_pred(r)
-            fm = metrics.compare(x, Ff, x, r.F)
+            fm = metrics.compare(x, Ff[k], x, r.F[k])
             ratio = mm["radial_sd"] / fm["radial_sd"] if fm["radial_sd"] > 0 else math.nan
             out.append({"run": r.name, "file": r.file, **mm, "radial_sd_ratio_to_fvc": ratio,
                         "overrides": r.overrides})

@@ -276,8 +276,10 @@ EXAMPLES = {
     "simulate": "damperlab simulate damper_a --sine 15@6 --cycles 5 --plot loop.png --json",
     "dyno": "damperlab dyno damper_b --program table1 --out dyno_b --json",
     "stack": "damperlab stack dampers/damper_a.toml --valve piston_rebound --dp-bar 0.5,1,2,5,10 --json",
-    "fvc": "damperlab fvc build --from-dyno dyno_b --out fvc_b.csv",
-    "compare": "damperlab compare dampers/ttx25_generic.toml --measured RUN.csv --fvc fvc.csv --out cmp --json",
+    "fvc": "damperlab fvc build --measured RUN.csv --damper dampers/ttx25_generic.toml "
+           "--set gas.preload_bar_gauge=3.447 --out fvc.csv",
+    "compare": "damperlab compare dampers/ttx25_generic.toml --set gas.preload_bar_gauge=3.447 "
+               "--measured RUN.csv --fvc fvc.csv --out cmp --json",
     "road": "damperlab road damper_b --input road.csv --out road_b --json",
     "calibrate": "damperlab calibrate dampers/ttx25_generic.toml --measured RUN_50psi.csv "
                  "--holdout RUN_150psi.csv --holdout-set gas.preload_bar_gauge=10.342 --out cal --json",
