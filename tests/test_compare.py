@@ -177,3 +177,19 @@ def test_real_clipped_looking_run_is_not_saturated():
     peaks = np.array([m.F[a:b].max() for a, b in zip(c[:-1], c[1:])])
     assert np.ptp(peaks) > 2 * m.meta["clipped"]["noise_N"]   # measured 2.25 N vs 2 x 0.91 N
     assert m.meta["clipped"]["rows"] == [] and m.valid.all()
+
+
+def test_calibrate_and_compare_skip_saturated_samples(tmp_path):
+    # the synthetic rail of tests/test_measured.py (F = 2000 v - 100 held at 150 N): the
+    # calibration run carries the reader's mask to its scored samples, and compare's metrics
+    # count only the valid ones
+    from test_measured import clipped_run
+    p, Fn = clipped_run(tmp_path, 150.0)
+    m = read_measurement(p)
+    assert (~m.valid).sum() > 0
+    run = prepare_run(m, settle_cycles=0)
+    assert run.ok.size == run.F.size and np.array_equal(run.F[~run.ok], np.full((~run.ok).sum(), 150.0))
+    assert (~run.ok).sum() == (~m.valid).sum()      # the record starts on a crossing: all scored
+    res = compare.compare("damper_b", p)
+    assert res["n_excluded_samples"] == (~m.valid).sum()
+    assert any("saturated" in w for w in res["warnings"])

@@ -14,7 +14,11 @@ the rod out is negative).
 
 Tables are built from sine runs by the peak-velocity method
 (:meth:`FVC.from_peak_velocity`) or, from one continuous run, by averaging the
-two branches of the F-v loop (:meth:`FVC.from_continuous`).
+two branches of the F-v loop (:meth:`FVC.from_continuous`), with each run's own
+gas force removed (:func:`build` says from where: a dyno summary, a given
+number, a definition or campaign at each run's preload, or
+:func:`estimate_gas_force`), or imported from external curves
+(:meth:`FVC.from_curves`).
 """
 
 from __future__ import annotations
@@ -648,6 +652,12 @@ def build(measured=None, from_dyno=None, damper=None, overrides=None, gas_force_
     from .measured import read_measurement, parse_columns
 
     warn = warn or (lambda w: None)
+    given = [n for n, v in (("measured", measured), ("from_dyno", from_dyno), ("curves", curves)) if v]
+    if len(given) > 1 or (from_dyno or curves) and (damper or gas_force_N is not None):
+        raise ValueError("give one source: measured runs (with damper or gas_force_N), from_dyno, "
+                         "a campaign as damper, or curves; got " + ", ".join(
+                             given + [n for n, v in (("damper", damper), ("gas_force_N", gas_force_N))
+                                      if v is not None]))
     if curves:
         return FVC.from_curves(curves, setting)
     if from_dyno:
