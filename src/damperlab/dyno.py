@@ -186,8 +186,11 @@ class DynoResult:
 def fvc_from_runs(runs, gas_force_N: float) -> FVC:
     """FVC by the peak-velocity method from the recorded cycles of mid-position runs."""
     mids = [r for r in runs if r.spec.position == "mid"]
-    return FVC.from_peak_velocity([{"name": r.name, "t": r.t, "x": r.x, "v": r.v, "F": r.F} for r in mids],
-                                  gas_force_N=gas_force_N)
+    fv = FVC.from_peak_velocity([{"name": r.name, "t": r.t, "x": r.x, "v": r.v, "F": r.F,
+                                  "gas_force_N": r.summary.get("gas_force_N", gas_force_N)} for r in mids],
+                                gas_force_N=gas_force_N)
+    fv.meta["gas_force_source"] = "model gas_force() at each run's mean position (dyno summary gas_force_N)"
+    return fv
 
 
 def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
