@@ -17,7 +17,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from damperlab import rig, road  # noqa: E402
+from damperlab.vehicle import rig, road  # noqa: E402
 from damperlab.model import Damper  # noqa: E402
 
 

@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from damperlab import shimstack as ss
+from damperlab.shimstack import contact as ss
 
 STACK_DIR = Path(__file__).resolve().parents[1] / "dampers" / "stacks"
 STACKS = {

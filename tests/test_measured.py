@@ -7,7 +7,7 @@ import pytest
 from _paths import ttx_runs
 from damperlab import metrics, signals
 from damperlab.errors import MeasurementError
-from damperlab.measured import parse_columns, read_measurement, write_run_csv
+from damperlab.io.measured import parse_columns, read_measurement, write_run_csv
 
 
 # ---------------------------------------------------------------- helpers

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from _paths import shared_file
-from damperlab import rig, road
+from damperlab.vehicle import rig, road
 from damperlab.errors import DefinitionError, MeasurementError
 from damperlab.model import Damper
 

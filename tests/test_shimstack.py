@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from damperlab import shimstack as ss
+from damperlab.shimstack import contact as ss
 from damperlab.errors import DefinitionError
 
 DATA = Path(__file__).parent / "data" / "timoshenko_table3_cases7_8.csv"
@@ -252,7 +252,7 @@ def test_damper_file_valve_selection(tmp_path):
 
 
 def test_plot(tmp_path):
-    from damperlab.plot.stack import plot_stack
+    from damperlab.report.plot.stack import plot_stack
     st = ss.load_stack_file(EXAMPLE)
     out = plot_stack(st, ss.lift_table(st), tmp_path / "s.png", [2, 10])
     assert Path(out).stat().st_size > 1000

@@ -99,7 +99,7 @@ import numpy as np
 from . import metrics
 from .definition import Definition, schema_entry
 from .errors import DamperlabError
-from .measured import Measurement, cycle_bounds, parse_columns, read_measurement
+from .io.measured import Measurement, cycle_bounds, parse_columns, read_measurement
 
 __all__ = ["DEFAULT_PARAMS", "FIT_BOUNDS", "F_SCALE", "REL_WIDTH_FLAG", "CORR_FLAG", "FD_STEP",
            "Run", "prepare_run", "calibrate", "synthetic_runs", "fit_bounds", "CalibrationResult", "write_definition", "toml_dumps"]
@@ -1106,7 +1106,7 @@ def write_report(res: CalibrationResult, out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     from . import report as rep
-    from .plot import loops
+    from .report.plot import loops
 
     out = Path(out)
     figs = []

@@ -69,7 +69,7 @@ def _load(args):
 # ---------------------------------------------------------------- commands
 def cmd_simulate(args):
     from . import dyno
-    from .plot import loops
+    from .report.plot import loops
     d = _load(args)
     amp, freq = args.sine
     spec = dyno.RunSpec(0, amp, freq, "mid", offset_override_mm=args.offset_mm)
@@ -78,7 +78,7 @@ def cmd_simulate(args):
     s = dict(run.summary)
     s["damper"] = d.name
     if args.out:
-        from .measured import write_run_csv
+        from .io.measured import write_run_csv
         write_run_csv(args.out, run.t, run.x, run.v, run.F, extra={
             "p_rebound_bar": run.result.p_rebound[run.rec] / 1e5,
             "p_compression_bar": run.result.p_compression[run.rec] / 1e5,
@@ -120,7 +120,7 @@ def cmd_stack(args):
     from . import shimstack
     res = shimstack.evaluate(args.file, valve=args.valve, dp_bar=args.dp_bar)
     if args.plot:
-        from .plot import stack as pstack
+        from .report.plot import stack as pstack
         st = shimstack._select_stack(args.file, args.valve)
         pstack.plot_stack(st, shimstack.lift_table(st), args.plot, args.dp_bar)
         res["plot"] = args.plot
@@ -139,7 +139,7 @@ def cmd_stack(args):
 
 def cmd_fvc_build(args):
     from .fvc import FVC
-    from .measured import read_measurement, parse_columns
+    from .io.measured import read_measurement, parse_columns
     cols = parse_columns(args.columns) if args.columns else None
     if args.from_dyno:
         runs = []
@@ -247,7 +247,7 @@ def cmd_export_fmu(args):
 
 
 def cmd_rig(args):
-    from . import rig, road
+    from .vehicle import rig, road
     from .model import Damper
     car = rig.Vehicle.load(args.vehicle)
     names = [n.strip() for n in args.damper.split(",") if n.strip()]

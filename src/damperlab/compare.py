@@ -16,7 +16,7 @@ import numpy as np
 
 from . import metrics
 from .fvc import FVC
-from .measured import Measurement, cycle_bounds, parse_columns, read_measurement
+from .io.measured import Measurement, cycle_bounds, parse_columns, read_measurement
 
 
 def model_input(meas: Measurement, centre: bool = True):
@@ -123,7 +123,7 @@ def compare(file, measured, overrides=None, fvc_path=None, out_dir=None, columns
         if out["fvc"]["radial_sd"] > 0:
             out["radial_sd_ratio_physical_to_fvc"] = out["physical"]["radial_sd"] / out["fvc"]["radial_sd"]
     if out_dir:
-        from .plot import loops
+        from .report.plot import loops
         o = Path(out_dir)
         o.mkdir(parents=True, exist_ok=True)
         overlays = [("measured", x, m.F, m.v, "k-")]
@@ -149,7 +149,7 @@ def road(file, input_path, overrides=None, out_dir=None, columns=None, cutoff_hz
     """
     from . import signals
     from .model import Damper
-    from .measured import write_run_csv
+    from .io.measured import write_run_csv
 
     d = Damper.load(file, overrides)
     sig = signals.read_displacement(input_path, columns=parse_columns(columns) if isinstance(columns, str)
@@ -160,7 +160,7 @@ def road(file, input_path, overrides=None, out_dir=None, columns=None, cutoff_hz
     csv = write_run_csv(o / "road.csv", res.t, res.x, res.v, res.F,
                         extra={"p_rebound_bar": res.p_rebound / 1e5, "p_compression_bar": res.p_compression / 1e5,
                                "p_reservoir_bar": res.p_reservoir / 1e5})
-    from .plot import loops
+    from .report.plot import loops
     loops.time_overlay(res.t, [("model", res.F, "C0-")], o / "force.png", title=f"{d.name}: road input")
     return {"damper": d.name, "input": str(input_path), "csv": str(csv),
             "peak_force_rebound_N": float(res.F.max()), "peak_force_compression_N": float(res.F.min()),

@@ -17,7 +17,7 @@ import numpy as np
 
 from . import metrics, signals
 from .fvc import FVC
-from .measured import write_run_csv
+from .io.measured import write_run_csv
 
 # Thesis table 1: (run, amplitude mm, frequency Hz, position)
 TABLE1 = [
@@ -254,7 +254,7 @@ def write(res: DynoResult, damper, out: Path, plots=True):
     res.fvc.to_csv(out / "fvc.csv")
     figures = {}
     if plots:
-        from .plot import loops
+        from .report.plot import loops
         figures = loops.dyno_figures(res, out)
     from . import report
     res.out_dir = out

@@ -309,7 +309,7 @@ class FVC:
         absent).  Errors name the row and column
         (:class:`~damperlab.errors.MeasurementError`).
         """
-        from .measured import _read_table, _to_float
+        from .io.measured import _read_table, _to_float
 
         file = str(path)
         gas, extrap = 0.0, "linear"

@@ -517,7 +517,7 @@ def read_displacement(path, columns=None, cutoff_hz=DEFAULT_CUTOFF_HZ,
     damperlab.errors.MeasurementError
         With the file, row and column of the problem.
     """
-    from . import measured  # local import: measured depends on this module
+    from .io import measured  # local import: measured depends on this module
 
     path = Path(path)
     if path.suffix.lower() == ".mat":

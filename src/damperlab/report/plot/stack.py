@@ -6,7 +6,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .. import shimstack
+from ... import shimstack
 
 
 def plot_stack(stack, table, out_png, dp_bar_list=(1.0, 5.0, 10.0)):

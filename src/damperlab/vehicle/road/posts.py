@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DamperlabError, MeasurementError
+from ...errors import DamperlabError, MeasurementError
 
 POSTS = ("FL", "FR", "RL", "RR")
 
@@ -159,7 +159,7 @@ def sweep(f_start_hz=1.0, f_end_hz=25.0, peak_velocity_m_s=0.1, duration_s=30.0,
     fade_s, rest_s : float
         Fade-in/out time and trailing rest, s.
     """
-    from . import signals
+    from ... import signals
     s = signals.sweep(f_start_hz, f_end_hz, peak_velocity_m_s, duration_s, sample_rate_hz)
     x, v = taper(s.t, s.x, s.v, fade_s)
     m = _posts_mask(posts)

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import MeasurementError
-from .signals import DEFAULT_CUTOFF_HZ, Signal, savgol_derivatives
+from ..errors import MeasurementError
+from ..signals import DEFAULT_CUTOFF_HZ, Signal, savgol_derivatives
 
 __all__ = ["Measurement", "read_measurement", "write_run_csv", "parse_columns",
            "OWN_HEADER", "GAP_FACTOR"]
@@ -577,7 +577,7 @@ def cycle_bounds(x):
 
 
 def _loop_area(x, F):
-    from .metrics import loop_area
+    from ..metrics import loop_area
 
     return loop_area(x, F)
 

@@ -37,7 +37,7 @@ def time_histories(results: dict, path, corner="RL"):
 
 def transmissibility(results: dict, path, corner="RL", f_lo=0.8, f_hi=30.0):
     """Body and wheel transmissibility (displacement over post displacement) from a sweep."""
-    from ..rig import frequency_response
+    from ...vehicle.rig import frequency_response
     fig, axs = plt.subplots(1, 2, figsize=(11, 4))
     f = np.geomspace(f_lo, f_hi, 300)
     for k, (lab, r) in enumerate(results.items()):

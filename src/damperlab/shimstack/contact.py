@@ -45,7 +45,7 @@ from scipy.linalg.lapack import dpotrf as _dpotrf, dtrtrs as _dtrtrs
 from scipy import sparse
 from scipy.optimize import nnls
 
-from .errors import DefinitionError
+from ..errors import DefinitionError
 
 __all__ = [
     "Shim",

@@ -65,7 +65,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import DamperlabError, DefinitionError
+from ..errors import DamperlabError, DefinitionError
 
 G = 9.80665
 CORNERS = ("FL", "FR", "RL", "RR")
@@ -348,7 +348,7 @@ class NativeDamper(_Coupling):
         return self.damper.gas_force(x)
 
     def start(self, t0, x0):
-        from ._core import Solver
+        from .._core import Solver
         self.S = Solver(self.P, t0, x0, 0.0, self.rtol, self.atol_p)
         return self.S.point.F
 
@@ -483,7 +483,7 @@ class LinearDamper(_Coupling):
 
 def equivalent_linear_rate(damper, v_ref=0.5):
     """Secant rate (N s/m) of a damper's FVC between -v_ref and +v_ref, for ``linear`` coupling."""
-    from . import dyno
+    from .. import dyno
     fv = dyno.run(damper, progress=False).fvc
     return float((fv.table_force(v_ref) - fv.table_force(-v_ref)) / (2 * v_ref))
 
@@ -518,7 +518,7 @@ def make_couplings(dampers, coupling="native", vehicle=None, comm_step_s=1e-3, i
         if coupling == "native":
             out.append(NativeDamper(d))
         elif coupling == "fmu":
-            from . import fmu as fmu_mod
+            from .. import fmu as fmu_mod
             import tempfile
             if key not in cache:
                 folder = Path(fmu_dir) if fmu_dir else Path(tempfile.mkdtemp(prefix="damperlab_rig_"))
@@ -527,7 +527,7 @@ def make_couplings(dampers, coupling="native", vehicle=None, comm_step_s=1e-3, i
             out.append(FMUDamper(cache[key], d, input_derivatives, instance_name=f"damper_{i}"))
         elif coupling == "fvc":
             if key not in cache:
-                from . import dyno
+                from .. import dyno
                 cache[key] = dyno.run(d, progress=False).fvc
             g = d.geometry
             out.append(FVCDamper(cache[key], g.x_min, g.x_max))
@@ -744,7 +744,7 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
     RigError
         A damper beyond its stroke, or a failed damper step.
     """
-    from ._core import CoreError
+    from .._core import CoreError
     h = float(comm_step_s)
     if not (h > 0 and math.isfinite(h)):
         raise RigError(f"comm_step_s must be positive, got {comm_step_s!r}")
@@ -931,8 +931,8 @@ def write(results: dict, out_dir, title=None, corner="RL"):
     The first run is the reference; each other run gets a band table against it.
     """
     import json
-    from . import report
-    from .plot import rig as prig
+    from .. import report
+    from ..report.plot import rig as prig
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     labels = list(results)

@@ -1,0 +1,13 @@
+"""HTML reports and the plots they embed."""
+
+from .html import (
+    dyno_report, img, page, simple_report, table,
+)
+
+__all__ = [
+    "dyno_report",
+    "img",
+    "page",
+    "simple_report",
+    "table",
+]
