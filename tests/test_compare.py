@@ -9,7 +9,7 @@ import pytest
 from _paths import shared_file, ttx_run
 from damperlab import Damper, cli, compare, fvc
 from damperlab.calibrate import prepare_run
-from damperlab.measured import read_measurement, write_run_csv
+from damperlab.io.measured import read_measurement, write_run_csv
 
 TTX = str(Path(__file__).resolve().parents[1] / "dampers" / "ttx25_generic.toml")
 P50, P150 = 3.447, 10.342            # bar gauge: 50 and 150 psi (PROVENANCE.md of the TTX runs)
@@ -172,7 +172,7 @@ def test_real_clipped_looking_run_is_not_saturated():
     if run is None:
         pytest.skip("shared TTX25 dyno data not found")
     m = read_measurement(run)
-    from damperlab.measured import cycle_bounds
+    from damperlab.io.measured import cycle_bounds
     c = cycle_bounds(m.x)
     peaks = np.array([m.F[a:b].max() for a, b in zip(c[:-1], c[1:])])
     assert np.ptp(peaks) > 2 * m.meta["clipped"]["noise_N"]   # measured 2.25 N vs 2 x 0.91 N

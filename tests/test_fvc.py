@@ -128,7 +128,7 @@ def test_fvc_from_a_models_own_run_has_no_gas_offset_at_another_preload(name, tm
     # table and was off by the whole gas force (-27 N for ttx25_generic at 50 psi)
     from pathlib import Path
     from damperlab import Damper
-    from damperlab.measured import write_run_csv
+    from damperlab.io.measured import write_run_csv
 
     dfile = name if name != "ttx25_generic" else str(Path(__file__).parents[1] / "dampers" / "ttx25_generic.toml")
     p1, p2 = 3.447, 10.342                                  # bar gauge: 50 and 150 psi

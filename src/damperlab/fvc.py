@@ -158,7 +158,7 @@ def read_curves(path, setting=None):
         ``{setting: (velocity_m_s, force_N)}``, each sorted by velocity, with
         duplicate velocities averaged and ``(0, 0)`` included.
     """
-    from .measured import _read_table, _to_float
+    from .io.measured import _read_table, _to_float
 
     file = str(path)
     header, cells, lineno = _read_table(path)
@@ -488,7 +488,7 @@ class FVC:
         absent).  Errors name the row and column
         (:class:`~damperlab.errors.MeasurementError`).
         """
-        from .measured import _read_table, _to_float
+        from .io.measured import _read_table, _to_float
 
         file = str(path)
         gas, extrap = 0.0, "linear"
@@ -601,7 +601,7 @@ def _dyno_runs(folder):
     import json
 
     from .errors import DamperlabError
-    from .measured import read_measurement
+    from .io.measured import read_measurement
 
     d = Path(folder)
     summ = d / "summary.json"
@@ -649,7 +649,7 @@ def build(measured=None, from_dyno=None, damper=None, overrides=None, gas_force_
     CSV header states it.  Saturated samples (``Measurement.valid``) are
     skipped.  ``warn`` (a callable) receives the readers' warnings.
     """
-    from .measured import read_measurement, parse_columns
+    from .io.measured import read_measurement, parse_columns
 
     warn = warn or (lambda w: None)
     given = [n for n, v in (("measured", measured), ("from_dyno", from_dyno), ("curves", curves)) if v]

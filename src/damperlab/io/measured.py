@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import MeasurementError
-from .signals import DEFAULT_CUTOFF_HZ, Signal, savgol_derivatives
+from ..errors import MeasurementError
+from ..signals import DEFAULT_CUTOFF_HZ, Signal, savgol_derivatives
 
 __all__ = ["Measurement", "read_measurement", "write_run_csv", "parse_columns",
            "clipped_samples", "noise_sd", "OWN_HEADER", "GAP_FACTOR"]
@@ -691,7 +691,7 @@ def _row_ranges(rows, limit=8):
 
 
 def _loop_area(x, F):
-    from .metrics import loop_area
+    from ..metrics import loop_area
 
     return loop_area(x, F)
 
