@@ -10,6 +10,7 @@ from scipy.signal import savgol_coeffs
 
 from damperlab import signals
 from damperlab.errors import MeasurementError
+from damperlab.io.measured import read_displacement
 
 
 # ---------------------------------------------------------------- generators
@@ -172,7 +173,7 @@ def test_read_displacement_csv(tmp_path):
     p = tmp_path / "road.csv"
     np.savetxt(p, np.column_stack((t, x * 1e3)), delimiter=",", header="time_s,displacement_mm",
                comments="")
-    sig = signals.read_displacement(p)
+    sig = read_displacement(p)
     assert np.allclose(sig.x, x, atol=1e-12)
     # whole record: the end windows (cubic fit of a sine) are the worst, < 5e-4 of peak
     assert np.max(np.abs(sig.v - v)) < 5e-4 * np.max(np.abs(v))
@@ -184,7 +185,7 @@ def test_read_displacement_csv_mapped_and_negated(tmp_path):
     t, x, v = _sine_record()
     p = tmp_path / "road.csv"
     np.savetxt(p, np.column_stack((t * 1e3, -x)), delimiter=",", header="ms,Pos", comments="")
-    sig = signals.read_displacement(p, columns="time_ms=ms,displacement_m=-Pos")
+    sig = read_displacement(p, columns="time_ms=ms,displacement_m=-Pos")
     assert np.allclose(sig.t, t) and np.allclose(sig.x, x)
 
 
@@ -192,13 +193,13 @@ def test_read_displacement_mat(tmp_path):
     t, x, v = _sine_record()
     p = tmp_path / "road.mat"
     savemat(p, {"time_s": t, "displacement_mm": (x * 1e3)[:, None]})
-    sig = signals.read_displacement(p)
+    sig = read_displacement(p)
     assert np.allclose(sig.x, x) and np.allclose(sig.t, t)
     # whole record: the end windows (cubic fit of a sine) are the worst, < 5e-4 of peak
     assert np.max(np.abs(sig.v - v)) < 5e-4 * np.max(np.abs(v))
     # explicit names, and time from a sample rate
     savemat(p, {"zr": x * 1e3})
-    sig = signals.read_displacement(p, columns={"displacement_mm": "zr"}, sample_rate_hz=400)
+    sig = read_displacement(p, columns={"displacement_mm": "zr"}, sample_rate_hz=400)
     assert np.allclose(sig.t, t)
 
 
@@ -206,9 +207,9 @@ def test_read_displacement_mat_errors(tmp_path):
     p = tmp_path / "bad.mat"
     savemat(p, {"time_s": np.arange(5.0), "foo": np.arange(5.0)})
     with pytest.raises(MeasurementError, match="no displacement variable"):
-        signals.read_displacement(p)
+        read_displacement(p)
     xs = np.arange(5.0)
     xs[3] = np.nan
     savemat(p, {"time_s": np.arange(5.0), "x_mm": xs})
     with pytest.raises(MeasurementError, match=r"row 4, column 'x_mm'"):
-        signals.read_displacement(p)
+        read_displacement(p)

@@ -925,15 +925,15 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
             res.report = str(write_report(res, o))
     res.wall_time_s = time.perf_counter() - t_start
     if out_dir is not None:
-        (Path(out_dir) / "calibration.json").write_text(json.dumps(_jsonable(res.to_dict()), indent=2))
+        (Path(out_dir) / "calibration.json").write_text(json.dumps(jsonable(res.to_dict()), indent=2))
     return res
 
 
-def _jsonable(o):
+def jsonable(o):
     if isinstance(o, dict):
-        return {str(k): _jsonable(v) for k, v in o.items()}
+        return {str(k): jsonable(v) for k, v in o.items()}
     if isinstance(o, (list, tuple)):
-        return [_jsonable(v) for v in o]
+        return [jsonable(v) for v in o]
     if isinstance(o, (np.floating, np.integer)):
         o = o.item()
     if isinstance(o, float) and not math.isfinite(o):

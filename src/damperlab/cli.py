@@ -121,7 +121,7 @@ def cmd_stack(args):
     res = shimstack.evaluate(args.file, valve=args.valve, dp_bar=args.dp_bar)
     if args.plot:
         from .report.plot import stack as pstack
-        st = shimstack._select_stack(args.file, args.valve)
+        st = shimstack.select_stack(args.file, args.valve)
         pstack.plot_stack(st, shimstack.lift_table(st), args.plot, args.dp_bar)
         res["plot"] = args.plot
     if args.json:
@@ -206,9 +206,9 @@ def cmd_calibrate(args):
     for item in args.holdout_set or []:
         if "=" not in item:
             raise DamperlabError(f"--holdout-set {item!r}: must read KEY=VALUE")
-        from .definition import _parse_value
+        from .definition import parse_value
         k, v = item.split("=", 1)
-        hold_ov[k.strip()] = _parse_value(v.strip())
+        hold_ov[k.strip()] = parse_value(v.strip())
     res = calibrate.calibrate(
         args.file, [(p, {}) for p in args.measured], holdout=[(p, dict(hold_ov)) for p in args.holdout or []],
         params=params, overrides=args.set, columns=args.columns, sample_rate_hz=args.sample_rate_hz,
@@ -228,7 +228,7 @@ def cmd_calibrate(args):
     _eprint(f"{res.n_evaluations} evaluations in {res.wall_time_s:.1f} s on {res.scheduler}; "
             f"calibrated file {res.calibrated_file}; report {res.report}")
     if args.json:
-        _json(calibrate._jsonable(out))
+        _json(calibrate.jsonable(out))
     return 0
 
 

@@ -147,13 +147,12 @@ def road(file, input_path, overrides=None, out_dir=None, columns=None, cutoff_hz
     Velocity and acceleration come from the zero-phase Savitzky-Golay filter of
     :func:`damperlab.signals.from_displacement` with the given cut-off.
     """
-    from . import signals
     from .model import Damper
-    from .io.measured import write_run_csv
+    from .io.measured import read_displacement, write_run_csv
 
     d = Damper.load(file, overrides)
-    sig = signals.read_displacement(input_path, columns=parse_columns(columns) if isinstance(columns, str)
-                                    else columns, cutoff_hz=cutoff_hz)
+    sig = read_displacement(input_path, columns=parse_columns(columns) if isinstance(columns, str)
+                            else columns, cutoff_hz=cutoff_hz)
     res = d.simulate_signal(sig)
     o = Path(out_dir)
     o.mkdir(parents=True, exist_ok=True)

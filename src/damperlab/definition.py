@@ -321,7 +321,7 @@ class Definition:
                 if "=" not in item:
                     raise DefinitionError(self.file, item, None, "an override must read KEY=VALUE")
                 k, v = item.split("=", 1)
-                items.append((k.strip(), _parse_value(v.strip())))
+                items.append((k.strip(), parse_value(v.strip())))
         for k, v in items:
             self.set(k, v, validate=False)
         if validate:
@@ -449,7 +449,7 @@ def _suggest(word, options) -> str:
     return f" (did you mean {m[0]!r}?)" if m else ""
 
 
-def _parse_value(text: str):
+def parse_value(text: str):
     try:
         return tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:

@@ -309,7 +309,7 @@ class FVC:
         absent).  Errors name the row and column
         (:class:`~damperlab.errors.MeasurementError`).
         """
-        from .io.measured import _read_table, _to_float
+        from .io.measured import read_table, to_float
 
         file = str(path)
         gas, extrap = 0.0, "linear"
@@ -330,13 +330,13 @@ class FVC:
                                                f"not a number: {val.strip()!r}") from None
                 elif k == "extrapolation":
                     extrap = val.strip()
-        header, cells, lineno = _read_table(path)
+        header, cells, lineno = read_table(path)
         cols = {}
         for name in ("velocity_mm_s", "force_N"):
             if name not in header:
                 raise MeasurementError(file, None, name,
                                        f"missing column {name!r}; header has {header}")
-            cols[name] = _to_float(file, cells[:, header.index(name)], lineno, name)
+            cols[name] = to_float(file, cells[:, header.index(name)], lineno, name)
         dv = np.diff(cols["velocity_mm_s"])
         if np.any(dv <= 0):
             k = int(np.argmax(dv <= 0))

@@ -4,8 +4,9 @@ Every input is a :class:`Signal`: sampled time ``t`` (s), rod extension ``x`` (m
 positive in rebound), velocity ``v = dx/dt`` (m/s) and, where known, acceleration
 ``a`` (m/s^2).  The generators (:func:`sine`, :func:`triangle`, :func:`sweep`)
 give ``v`` and ``a`` in closed form, so they are exact derivatives of ``x``.
-Measured displacement (:func:`from_displacement`, :func:`read_displacement`) is
-differentiated by a zero-phase Savitzky-Golay derivative filter, described in
+Measured displacement (:func:`from_displacement`; files through
+:func:`damperlab.io.measured.read_displacement`) is differentiated by a
+zero-phase Savitzky-Golay derivative filter, described in
 :func:`savgol_derivatives` and in ``docs/signals.md``.
 
 All functions are vectorised; nothing loops over time steps.
@@ -26,7 +27,6 @@ __all__ = [
     "triangle",
     "sweep",
     "from_displacement",
-    "read_displacement",
     "savgol_derivatives",
     "savgol_window_for_cutoff",
     "DEFAULT_CUTOFF_HZ",
@@ -478,54 +478,3 @@ def from_displacement(t, x_m, cutoff_hz=DEFAULT_CUTOFF_HZ, name="displacement",
     v, a, info = savgol_derivatives(t, x_m, cutoff_hz, polyorder)
     return Signal(np.asarray(t, float), np.asarray(x_m, float), v, a, name,
                   dict(kind="measured", filter=info))
-
-
-def read_displacement(path, columns=None, cutoff_hz=DEFAULT_CUTOFF_HZ,
-                      sample_rate_hz=None, name=None) -> Signal:
-    """Read a displacement record from CSV or MAT and differentiate it.
-
-    CSV files follow the column rules of :func:`damperlab.measured.read_measurement`
-    (header names with units, e.g. ``time_s``, ``Displacement (mm)``, or the
-    ``columns`` mapping); only time and displacement are required.
-
-    MAT files (``scipy.io.loadmat``, v4-v7.2) must hold 1-D (or ``N x 1``)
-    variables.  They are recognised by name with a unit suffix, using the same
-    roles as CSV: ``time_s`` / ``t`` / ``time`` (s), ``displacement_mm``,
-    ``displacement_m``, ``x_mm``, ``x_m``; or named by ``columns``, e.g.
-    ``{"time_s": "tt", "displacement_mm": "-zr"}``.  Without a time variable,
-    ``sample_rate_hz`` gives ``t = k / fs``.
-
-    Parameters
-    ----------
-    path : str or Path
-    columns : dict or str, optional
-        Role -> column/variable name (see :func:`damperlab.measured.parse_columns`).
-    cutoff_hz : float
-        Velocity filter cut-off, Hz (see :func:`savgol_derivatives`).
-    sample_rate_hz : float, optional
-        Derive time from the row index instead of a time column.
-    name : str, optional
-        Defaults to the file stem.
-
-    Returns
-    -------
-    Signal
-        ``meta`` holds ``file``, ``columns`` and ``filter``.
-
-    Raises
-    ------
-    damperlab.errors.MeasurementError
-        With the file, row and column of the problem.
-    """
-    from .io import measured  # local import: measured depends on this module
-
-    path = Path(path)
-    if path.suffix.lower() == ".mat":
-        t, x, used = measured._read_mat_displacement(path, columns, sample_rate_hz)
-    else:
-        tab = measured._read_columns(path, columns, sample_rate_hz,
-                                     required=("time", "displacement"))
-        t, x, used = tab["time"], tab["displacement"], tab["used"]
-    sig = from_displacement(t, x, cutoff_hz=cutoff_hz, name=name or path.stem)
-    sig.meta.update(file=str(path), columns=used)
-    return sig

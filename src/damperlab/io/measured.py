@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import MeasurementError
-from ..signals import DEFAULT_CUTOFF_HZ, Signal, savgol_derivatives
+from ..signals import DEFAULT_CUTOFF_HZ, Signal, from_displacement, savgol_derivatives
 
-__all__ = ["Measurement", "read_measurement", "write_run_csv", "parse_columns",
+__all__ = ["Measurement", "read_measurement", "read_displacement", "write_run_csv", "parse_columns",
            "OWN_HEADER", "GAP_FACTOR"]
 
 #: Header of damperlab's own run CSV (first four columns, in this order).
@@ -296,7 +296,7 @@ def _resolve_roles(file, header, columns):
 # Table reading
 # --------------------------------------------------------------------------
 
-def _read_table(path):
+def read_table(path):
     """Header, cell matrix (str) and the 1-based file line of each data row."""
     path = Path(path)
     file = str(path)
@@ -334,7 +334,7 @@ def _read_table(path):
     return header, cells, lineno
 
 
-def _to_float(file, cells, lineno, header):
+def to_float(file, cells, lineno, header):
     s = np.char.strip(cells)
     empty = s == ""
     if empty.any():
@@ -362,7 +362,7 @@ def _to_time(file, cells, lineno, header, unit_scale, warnings):
     """Seconds from a numeric or wall-clock text column."""
     s = np.char.strip(cells)
     if unit_scale is not None:
-        return _to_float(file, cells, lineno, header) * unit_scale[0]
+        return to_float(file, cells, lineno, header) * unit_scale[0]
     empty = s == ""
     if empty.any():
         k = int(np.argmax(empty))
@@ -424,7 +424,7 @@ def _read_columns(path, columns=None, sample_rate_hz=None,
                   required=("time", "displacement", "force")):
     """Read and validate the recognised columns of a CSV file, in SI."""
     file = str(path)
-    header, cells, lineno = _read_table(path)
+    header, cells, lineno = read_table(path)
     roles, ignored, stated, warnings = _resolve_roles(file, header, columns)
     need = [q for q in required if not (q == "time" and sample_rate_hz)]
     for q in need:
@@ -455,7 +455,7 @@ def _read_columns(path, columns=None, sample_rate_hz=None,
     for q, r in roles.items():
         if q == "time":
             continue
-        vals = _to_float(file, cells[:, r["index"]], lineno, r["header"])
+        vals = to_float(file, cells[:, r["index"]], lineno, r["header"])
         scale, offset = r["scale"]
         out[q] = r["sign"] * vals * scale + offset
         out["used"][q] = ("-" if r["sign"] < 0 else "") + r["header"]
@@ -464,7 +464,7 @@ def _read_columns(path, columns=None, sample_rate_hz=None,
 
 
 def _read_mat_displacement(path, columns=None, sample_rate_hz=None):
-    """Time (s) and displacement (m) from a MAT file; see signals.read_displacement."""
+    """Time (s) and displacement (m) from a MAT file; see :func:`read_displacement`."""
     from scipy.io import loadmat
 
     file = str(path)
@@ -773,3 +773,52 @@ def write_run_csv(path, t, x, v, F, extra=None):
     np.savetxt(path, np.column_stack(cols), delimiter=",", header=",".join(names),
                comments="", fmt="%.15g")
     return path
+
+
+def read_displacement(path, columns=None, cutoff_hz=DEFAULT_CUTOFF_HZ,
+                      sample_rate_hz=None, name=None) -> Signal:
+    """Read a displacement record from CSV or MAT and differentiate it.
+
+    CSV files follow the column rules of :func:`read_measurement`
+    (header names with units, e.g. ``time_s``, ``Displacement (mm)``, or the
+    ``columns`` mapping); only time and displacement are required.
+
+    MAT files (``scipy.io.loadmat``, v4-v7.2) must hold 1-D (or ``N x 1``)
+    variables.  They are recognised by name with a unit suffix, using the same
+    roles as CSV: ``time_s`` / ``t`` / ``time`` (s), ``displacement_mm``,
+    ``displacement_m``, ``x_mm``, ``x_m``; or named by ``columns``, e.g.
+    ``{"time_s": "tt", "displacement_mm": "-zr"}``.  Without a time variable,
+    ``sample_rate_hz`` gives ``t = k / fs``.
+
+    Parameters
+    ----------
+    path : str or Path
+    columns : dict or str, optional
+        Role -> column/variable name (see :func:`parse_columns`).
+    cutoff_hz : float
+        Velocity filter cut-off, Hz (see :func:`damperlab.signals.savgol_derivatives`).
+    sample_rate_hz : float, optional
+        Derive time from the row index instead of a time column.
+    name : str, optional
+        Defaults to the file stem.
+
+    Returns
+    -------
+    Signal
+        ``meta`` holds ``file``, ``columns`` and ``filter``.
+
+    Raises
+    ------
+    damperlab.errors.MeasurementError
+        With the file, row and column of the problem.
+    """
+    path = Path(path)
+    if path.suffix.lower() == ".mat":
+        t, x, used = _read_mat_displacement(path, columns, sample_rate_hz)
+    else:
+        tab = _read_columns(path, columns, sample_rate_hz,
+                            required=("time", "displacement"))
+        t, x, used = tab["time"], tab["displacement"], tab["used"]
+    sig = from_displacement(t, x, cutoff_hz=cutoff_hz, name=name or path.stem)
+    sig.meta.update(file=str(path), columns=used)
+    return sig

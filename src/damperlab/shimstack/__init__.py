@@ -3,7 +3,8 @@
 from .contact import (
     DEFAULT_ELEMENTS,
     Shim, Spring, Stack, LiftTable, parse_stack, load_stack_file, lift_table, deflected_shapes,
-    bending_stresses, max_stress, evaluate, flexural_rigidity, closed_form_annular_plate,
+    bending_stresses, max_stress, evaluate, select_stack, flexural_rigidity,
+    closed_form_annular_plate,
 )
 
 __all__ = [
@@ -19,6 +20,7 @@ __all__ = [
     "bending_stresses",
     "max_stress",
     "evaluate",
+    "select_stack",
     "flexural_rigidity",
     "closed_form_annular_plate",
 ]

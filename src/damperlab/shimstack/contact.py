@@ -59,6 +59,7 @@ __all__ = [
     "bending_stresses",
     "max_stress",
     "evaluate",
+    "select_stack",
     "flexural_rigidity",
     "closed_form_annular_plate",
 ]
@@ -1424,7 +1425,7 @@ def max_stress(stack: Stack, dp_Pa: float, n_elements: int = DEFAULT_ELEMENTS, r
 # ---------------------------------------------------------------------------
 
 
-def _select_stack(path, valve=None) -> Stack:
+def select_stack(path, valve=None) -> Stack:
     data = _read_toml(path)
     file = str(path)
     if "stack" in data:
@@ -1474,7 +1475,7 @@ def evaluate(path, valve=None, dp_bar=(0.5, 1, 2, 5, 10)) -> dict:
         (peak over the stack, per dp), ``max_stress_per_shim_MPa`` (per dp,
         per shim), ``warnings`` (list of str).
     """
-    stack = _select_stack(path, valve)
+    stack = select_stack(path, valve)
     dp = np.asarray([float(x) for x in dp_bar]) * 1e5
     dp_max = max(200e5, float(dp.max(initial=0.0)))
     table = lift_table(stack, dp_max)

@@ -925,6 +925,45 @@ def compare_bands(a: RigResult, b: RigResult, corner="RL", bands=BANDS_HZ):
     return rows
 
 
+def transmissibility(res: RigResult, corner="RL", f_lo=0.8, f_hi=30.0, n=300):
+    """Body heave and wheel displacement over post displacement at ``corner`` (sweep runs).
+
+    ``H(f) = (y - y0) / (u - u0)`` by :func:`frequency_response` on ``n`` geometric
+    frequencies in ``[f_lo, f_hi]`` Hz, ``u`` the post of ``corner``.
+
+    Returns
+    -------
+    dict
+        ``body_f_hz``, ``body`` and ``wheel_f_hz``, ``wheel`` (complex).
+    """
+    f = np.geomspace(f_lo, f_hi, n)
+    i = res.corner_names.index(corner)
+    nb = res.q.shape[1] - len(res.corner_names)
+    u = res.r[:, i] - res.r[0, i]
+    fb, Hb = frequency_response(res.t, u, res.q[:, 0] - res.q[0, 0], f)
+    fw, Hw = frequency_response(res.t, u, res.q[:, nb + i] - res.q[0, nb + i], f)
+    return dict(body_f_hz=fb, body=Hb, wheel_f_hz=fw, wheel=Hw)
+
+
+def spectra(res: RigResult, corner="RL"):
+    """Welch power spectral densities of body acceleration and tyre load at ``corner``.
+
+    Segments of 4 s (or the whole run when shorter) at the communication rate.
+
+    Returns
+    -------
+    dict
+        ``f_hz``, ``body_acceleration`` ((m/s2)^2/Hz) and ``tyre_load`` (N^2/Hz).
+    """
+    from scipy.signal import welch
+    i = res.corner_names.index(corner)
+    fs = 1.0 / res.comm_step_s
+    nper = min(len(res.t), int(4 * fs))
+    f, Pb = welch(res.body_acceleration, fs=fs, nperseg=nper)
+    _, Pt = welch(res.tyre_load[:, i], fs=fs, nperseg=nper)
+    return dict(f_hz=f, body_acceleration=Pb, tyre_load=Pt)
+
+
 def write(results: dict, out_dir, title=None, corner="RL"):
     """Figures, ``summary.json`` and a side-by-side ``report.html`` for runs keyed by label.
 
@@ -939,8 +978,10 @@ def write(results: dict, out_dir, title=None, corner="RL"):
     ref = results[labels[0]]
     figs = [prig.time_histories(results, out / "time_histories.png", corner)]
     if "sweep" in ref.input_name:
-        figs.append(prig.transmissibility(results, out / "transmissibility.png", corner))
-    figs.append(prig.spectra(results, out / "spectra.png", corner))
+        figs.append(prig.transmissibility({lab: transmissibility(r, corner) for lab, r in results.items()},
+                                          out / "transmissibility.png", corner))
+    figs.append(prig.spectra({lab: spectra(r, corner) for lab, r in results.items()},
+                             out / "spectra.png", corner))
     bands = {lab: compare_bands(ref, results[lab], corner) for lab in labels[1:]}
     summary = {lab: r.metrics for lab, r in results.items()}
     summary["bands_vs_" + labels[0]] = bands
@@ -980,5 +1021,6 @@ def write(results: dict, out_dir, title=None, corner="RL"):
 
 
 __all__ = ["Vehicle", "Corner", "RigResult", "RigError", "simulate", "run", "equilibrium", "discretise",
-           "metrics", "wk_weighting", "weighted", "band_rms", "frequency_response", "compare_bands", "write",
+           "metrics", "wk_weighting", "weighted", "band_rms", "frequency_response", "transmissibility",
+           "spectra", "compare_bands", "write",
            "make_couplings", "NativeDamper", "FMUDamper", "FVCDamper", "LinearDamper", "CORNERS"]

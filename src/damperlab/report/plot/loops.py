@@ -15,7 +15,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 
-def _save(fig, path):
+def save(fig, path):
     path = Path(path)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -49,7 +49,7 @@ def loop_pair(x, F, v, path, title="", overlays=()):
         a.axhline(0, color="k", lw=0.5)
     a1.legend(fontsize=8)
     fig.suptitle(title)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def peak_curve(runs, fvc, path, title="peak force vs peak velocity"):
@@ -70,7 +70,7 @@ def peak_curve(runs, fvc, path, title="peak force vs peak velocity"):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title)
-    return _save(fig, path)
+    return save(fig, path)
 
 
 def dyno_figures(res, out: Path) -> dict:
@@ -96,4 +96,4 @@ def time_overlay(t, series, path, title=""):
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title)
-    return _save(fig, path)
+    return save(fig, path)
