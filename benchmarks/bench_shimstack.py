@@ -13,7 +13,8 @@ import sys
 import time
 from pathlib import Path
 
-from damperlab.shimstack import contact as ss
+from damperlab import shimstack as ss
+from damperlab.shimstack import contact, plate
 
 STACK_DIR = Path(__file__).resolve().parents[1] / "dampers" / "stacks"
 STACKS = {
@@ -27,13 +28,13 @@ def main(repeat=7, reference=False):
     tracers = [("", ss.lift_table)]
     if reference:
         tracers.append((" [reference tracer]",
-                        lambda st, dp: ss._trace_reference(ss._model(st), dp)))
+                        lambda st, dp: contact._trace_reference(plate.plate_model(st), dp)))
     for name, table in STACKS.items():
         stack = ss.load_stack_file(STACK_DIR / table)
         for label, fn in tracers:
             best = float("inf")
             for _ in range(repeat):
-                ss._model.cache_clear()
+                plate.plate_model.cache_clear()
                 t0 = time.perf_counter()
                 lt = fn(stack, 200e5)
                 best = min(best, time.perf_counter() - t0)

@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from damperlab.shimstack import contact as ss
+from damperlab import shimstack as ss
+from damperlab.shimstack import contact, plate
 from damperlab.errors import DefinitionError
 
 DATA = Path(__file__).parent / "data" / "timoshenko_table3_cases7_8.csv"
@@ -41,7 +42,7 @@ def edge_compliance(stack, n_elements=ss.DEFAULT_ELEMENTS):
 
     The seat row of C is -e_seat, so (K^-1 C^T)[seat, seat] = -K^-1[seat, seat].
     """
-    M = ss._model(stack, n_elements)
+    M = plate.plate_model(stack, n_elements)
     return -M.Y[M.seat_dof, int(np.flatnonzero(M.kind == 1)[0])]
 
 
@@ -159,10 +160,10 @@ def test_table_is_exact_against_direct_solves():
     # source: the LCP solved afresh (NNLS) at arbitrary dp must equal the table
     st = ss.load_stack_file(EXAMPLE)
     lt = ss.lift_table(st)
-    M = ss._model(st)
+    M = plate.plate_model(st)
     rng = np.random.default_rng(0)
     for dp in np.concatenate([rng.uniform(0, 200e5, 15), lt.breakpoints_Pa[:5]]):
-        w, _ = ss._solve_state(M, dp)
+        w, _ = contact.solve_state(M, dp)
         y = max(w[M.seat_dof] - st.seat_preload_m, 0.0)
         assert float(lt.lift(dp)) == pytest.approx(y, rel=1e-6, abs=1e-12)
 
@@ -267,7 +268,7 @@ BENCH_STACKS = {"tapered": "tapered10.toml", "tapered+spring+stop": "tapered10_s
 
 def _bench_stack(name):
     st = ss.load_stack_file(STACK_DIR / BENCH_STACKS[name])
-    return st, ss._model(st)
+    return st, plate.plate_model(st)
 
 
 @pytest.mark.parametrize("name", list(BENCH_STACKS))
@@ -277,8 +278,8 @@ def test_fast_tracer_matches_reference_tracer(name):
     # dp and at both tables' breakpoints within 1e-9 relative (plus 1e-11 of
     # the largest lift for points where y itself is ~0, at the crack point)
     st, M = _bench_stack(name)
-    new = ss._trace(M, 200e5)
-    ref = ss._trace_reference(M, 200e5)
+    new = contact._trace(M, 200e5)
+    ref = contact._trace_reference(M, 200e5)
     rng = np.random.default_rng(2)
     dp = np.concatenate([rng.uniform(0, 200e5, 300), ref.breakpoints_Pa, new.breakpoints_Pa])
     y_ref = ref.lift(dp)
@@ -298,12 +299,12 @@ def test_fast_tracer_matches_reference_tracer(name):
 @pytest.mark.parametrize("name", list(BENCH_STACKS))
 def test_fast_tracer_against_direct_solves(name):
     # source: the LCP solved afresh (NNLS, _lcp) at arbitrary dp, an
-    # independent check.  _solve_state re-solves with a larger shift when NNLS
+    # independent check.  solve_state re-solves with a larger shift when NNLS
     # on the semi-definite G (seat and stop rows) returns a non-solution (seen on
     # the orifice stack at 63.1 bar: a seat force of 4e4 N and a negative gap),
     # so every direct solve must now be a valid LCP solution.
     st, M = _bench_stack(name)
-    lt = ss._trace(M, 200e5)
+    lt = contact._trace(M, 200e5)
     f_ref = 200e5 * math.pi * (st.port_outer_radius_m**2 - st.port_inner_radius_m**2)
     if st.spring is not None:
         f_ref += st.spring.preload_N
@@ -312,7 +313,7 @@ def test_fast_tracer_against_direct_solves(name):
     n_ok = 0
     for dp in np.concatenate([rng.uniform(0, 200e5, 30), [63.12e5],
                               lt.breakpoints_Pa[::max(1, len(lt.breakpoints_Pa) // 10)]]):
-        w, lam = ss._solve_state(M, dp)
+        w, lam = contact.solve_state(M, dp)
         s = M.G @ lam - (M.q0 + dp * M.q1)
         assert not (np.any(s < -tol_s) or np.any((lam > 1e-8 * f_ref) & (s > tol_s))), dp
         n_ok += 1
@@ -334,8 +335,8 @@ def test_fast_tracer_same_contact_history_as_reference(stack):
     # on stacks without ties the two tracers pass the same events: the same
     # segments, contact sets and radii, seat/stop flags
     st = stack()
-    M = ss._model(st)
-    new, ref = ss._trace(M, 200e5), ss._trace_reference(M, 200e5)
+    M = plate.plate_model(st)
+    new, ref = contact._trace(M, 200e5), contact._trace_reference(M, 200e5)
     np.testing.assert_allclose(new.dp_Pa, ref.dp_Pa, rtol=1e-9)
     np.testing.assert_allclose(new.lift_m, ref.lift_m, rtol=1e-9, atol=1e-11 * ref.lift_m.max())
     assert new.contact_sets == ref.contact_sets
@@ -353,7 +354,7 @@ def test_tableau_stays_consistent_with_G():
     st, M = _bench_stack("orifice+crossover+spring+stop")
     f_ref = 200e5 * math.pi * (st.port_outer_radius_m**2 - st.port_inner_radius_m**2) + st.spring.preload_N
     worst = []
-    ss._trace(M, 200e5, _check=lambda tab, dp: worst.append(tab.drift(M, dp)))
+    contact._trace(M, 200e5, _check=lambda tab, dp: worst.append(tab.drift(M, dp)))
     e = np.array(worst)
     assert len(e) > 100
     assert e[:, 0].max() < 1e-11 * f_ref and e[:, 1].max() * 200e5 < 1e-11 * f_ref

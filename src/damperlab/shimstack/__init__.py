@@ -1,11 +1,17 @@
-"""Shim-stack valves at design time: stack files, the annular-plate FE, contact tracing, stresses."""
+"""Shim-stack valves at design time: stack files, the annular-plate FE, contact tracing, stresses.
 
-from .contact import (
-    DEFAULT_ELEMENTS,
-    Shim, Spring, Stack, LiftTable, parse_stack, load_stack_file, lift_table, deflected_shapes,
-    bending_stresses, max_stress, evaluate, select_stack, flexural_rigidity,
-    closed_form_annular_plate,
-)
+* :mod:`.stack`: the :class:`Stack` data and its TOML readers;
+* :mod:`.plate`: Kirchhoff annular plates, closed form and cubic Hermite elements;
+* :mod:`.contact`: the lift table by parametric pivoting of the contact LCP;
+* :mod:`.stress`: deflected shapes, bending stresses and :func:`evaluate`.
+
+The public names of all four are re-exported here (``shimstack.lift_table(...)``).
+"""
+
+from .contact import LiftTable, lift_table
+from .plate import DEFAULT_ELEMENTS, closed_form_annular_plate, flexural_rigidity
+from .stack import Shim, Spring, Stack, load_stack_file, parse_stack, select_stack
+from .stress import bending_stresses, deflected_shapes, evaluate, max_stress
 
 __all__ = [
     "DEFAULT_ELEMENTS",

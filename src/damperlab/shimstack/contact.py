@@ -1,10 +1,7 @@
-"""Shim-stack solver: stacks of annular Kirchhoff plates with unilateral contact.
+"""Contact tracing: the lift table of a stack of plates with unilateral contact.
 
-Every shim is an axisymmetric Kirchhoff annular plate, clamped at the clamp
-radius ``b`` (``w = w' = 0``) and free at its own outer radius ``a_i``
-(``M_r = V = 0``), with flexural rigidity ``D = E t^3 / (12 (1 - nu^2))``.
-The plates are discretised with cubic Hermite elements in ``r`` on one radial
-grid shared by all shims, so that neighbouring shims have coincident nodes.
+The plates are those of :mod:`.plate` (annular Kirchhoff plates, cubic Hermite
+elements on one radial grid shared by all shims).
 
 Loads:
 
@@ -31,571 +28,18 @@ All quantities inside are SI (m, Pa, N).  See ``docs/shimstack.md``.
 
 from __future__ import annotations
 
-import difflib
 import math
-import tomllib
-import warnings
 from dataclasses import dataclass, field
-from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 from scipy.linalg import cholesky, solve_triangular
 from scipy.linalg.lapack import dpotrf as _dpotrf, dtrtrs as _dtrtrs
-from scipy import sparse
 from scipy.optimize import nnls
 
-from ..errors import DefinitionError
+from .plate import DEFAULT_ELEMENTS, PlateModel, plate_model
+from .stack import Stack
 
-__all__ = [
-    "Shim",
-    "Spring",
-    "Stack",
-    "LiftTable",
-    "parse_stack",
-    "load_stack_file",
-    "lift_table",
-    "deflected_shapes",
-    "bending_stresses",
-    "max_stress",
-    "evaluate",
-    "select_stack",
-    "flexural_rigidity",
-    "closed_form_annular_plate",
-]
-
-DEFAULT_ELEMENTS = 24
-"""Default number of elements between the clamp and the largest shim OD."""
-
-# ---------------------------------------------------------------------------
-# Definitions
-# ---------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Shim:
-    """One shim (or orifice disc, crossover, backing washer) in SI units.
-
-    Parameters
-    ----------
-    od_m : float
-        Outer diameter, m.
-    thickness_m : float
-        Thickness ``t``, m.
-    bleed_area_m2 : float
-        Always-open notch area if the shim is an orifice disc, m^2.
-    source : str
-        Dotted key of the definition entry it came from.
-    """
-
-    od_m: float
-    thickness_m: float
-    bleed_area_m2: float = 0.0
-    source: str = field(default="", compare=False)
-
-    @property
-    def radius_m(self) -> float:
-        """Outer radius ``a = od / 2``, m."""
-        return 0.5 * self.od_m
-
-
-@dataclass(frozen=True)
-class Spring:
-    """Preloaded coil spring acting as a ring load on the back of the stack.
-
-    The force on the stack, towards the seat, is ``F = preload + rate * w``
-    where ``w`` is the deflection of the loaded shim at ``radius_m``.
-    """
-
-    rate_N_per_m: float
-    preload_N: float
-    radius_m: float
-
-
-@dataclass(frozen=True)
-class Stack:
-    """A validated shim stack, SI units.  Build it with :func:`parse_stack`.
-
-    ``shims`` are listed from the seat outward, with ``count`` expanded.
-    """
-
-    clamp_radius_m: float
-    seat_radius_m: float
-    port_inner_radius_m: float
-    port_outer_radius_m: float
-    young_modulus_Pa: float
-    poisson_ratio: float
-    shims: tuple
-    yield_stress_Pa: float | None = None
-    max_lift_m: float | None = None
-    seat_preload_m: float = 0.0
-    spring: Spring | None = None
-    file: str = field(default="<dict>", compare=False)
-    key: str = field(default="stack", compare=False)
-
-    @property
-    def seat_diameter_m(self) -> float:
-        """Seat diameter, m."""
-        return 2.0 * self.seat_radius_m
-
-    @property
-    def clamp_diameter_m(self) -> float:
-        """Clamp diameter, m."""
-        return 2.0 * self.clamp_radius_m
-
-    @property
-    def bleed_area_m2(self) -> float:
-        """Always-open bleed area, the sum of the orifice-disc notch areas, m^2."""
-        return float(sum(s.bleed_area_m2 for s in self.shims))
-
-    def flow_area_m2(self, lift_m):
-        """Flow area ``A = A_bleed + pi * D_seat * y`` for lift ``y`` (m), m^2."""
-        return self.bleed_area_m2 + math.pi * self.seat_diameter_m * np.asarray(lift_m)
-
-
-_TOP_KEYS = {
-    "clamp_diameter_mm", "seat_diameter_mm", "port_inner_diameter_mm",
-    "port_outer_diameter_mm", "young_modulus_GPa", "poisson_ratio",
-    "yield_stress_MPa", "max_lift_mm", "preload_mm", "spring", "shims",
-    "description",
-}
-_SHIM_KEYS = {"od_mm", "thickness_mm", "count", "bleed_area_mm2", "description"}
-_SPRING_KEYS = {"rate_N_per_mm", "preload_N", "diameter_mm"}
-
-
-def _check_keys(table, allowed, file, key):
-    for k in table:
-        if k not in allowed:
-            close = difflib.get_close_matches(str(k), sorted(allowed), n=1, cutoff=0.5)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise DefinitionError(file, f"{key}.{k}", table[k],
-                                  f"unknown key{hint} (allowed: {', '.join(sorted(allowed))})")
-
-
-def _num(table, name, file, key, required=False, default=None):
-    full = f"{key}.{name}"
-    if name not in table:
-        if required:
-            raise DefinitionError(file, full, None, "required key is missing")
-        return default
-    v = table[name]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise DefinitionError(file, full, v, "must be a finite number")
-    return float(v)
-
-
-def _table(v, file, key):
-    if not isinstance(v, dict):
-        raise DefinitionError(file, key, v, "must be a table")
-    return v
-
-
-def parse_stack(table: dict, file: str = "<dict>", key: str = "stack") -> Stack:
-    """Validate a ``[stack]`` table and convert it to SI once.
-
-    Parameters
-    ----------
-    table : dict
-        The stack table as read by :mod:`tomllib` (keys carry their units).
-    file : str
-        File name used in error messages.
-    key : str
-        Dotted key prefix of the table, e.g. ``"valves.piston_rebound.stack"``.
-
-    Returns
-    -------
-    Stack
-
-    Raises
-    ------
-    DefinitionError
-        For unknown keys (with a "did you mean" hint) and impossible stacks:
-        shim OD inside the clamp, seat outside every shim, non-positive
-        thickness, stop below zero lift, spring preload without a rate, etc.
-    """
-    _table(table, file, key)
-    _check_keys(table, _TOP_KEYS, file, key)
-    mm = 1e-3
-    clamp_d = _num(table, "clamp_diameter_mm", file, key, required=True)
-    if clamp_d <= 0:
-        raise DefinitionError(file, f"{key}.clamp_diameter_mm", clamp_d, "must be > 0")
-    seat_d = _num(table, "seat_diameter_mm", file, key, required=True)
-    if seat_d <= clamp_d:
-        raise DefinitionError(file, f"{key}.seat_diameter_mm", seat_d,
-                              f"the seat must lie outside the clamp (clamp_diameter_mm = {clamp_d})")
-    pin = _num(table, "port_inner_diameter_mm", file, key, default=clamp_d)
-    pout = _num(table, "port_outer_diameter_mm", file, key, default=seat_d)
-    if pin < clamp_d:
-        raise DefinitionError(file, f"{key}.port_inner_diameter_mm", pin,
-                              f"the port cannot reach inside the clamp (clamp_diameter_mm = {clamp_d})")
-    if pout > seat_d:
-        raise DefinitionError(file, f"{key}.port_outer_diameter_mm", pout,
-                              f"pressure acts only inside the seat (seat_diameter_mm = {seat_d})")
-    if pout <= pin:
-        raise DefinitionError(file, f"{key}.port_outer_diameter_mm", pout,
-                              f"must be larger than port_inner_diameter_mm = {pin}")
-    E = _num(table, "young_modulus_GPa", file, key, required=True)
-    if E <= 0:
-        raise DefinitionError(file, f"{key}.young_modulus_GPa", E, "must be > 0")
-    nu = _num(table, "poisson_ratio", file, key, required=True)
-    if not (0.0 <= nu < 0.5):
-        raise DefinitionError(file, f"{key}.poisson_ratio", nu, "must be in [0, 0.5)")
-    ys = _num(table, "yield_stress_MPa", file, key)
-    if ys is not None and ys <= 0:
-        raise DefinitionError(file, f"{key}.yield_stress_MPa", ys, "must be > 0")
-    stop = _num(table, "max_lift_mm", file, key)
-    if stop is not None and stop < 0:
-        raise DefinitionError(file, f"{key}.max_lift_mm", stop,
-                              "stop below zero lift: the stop disc would push the stack into the seat")
-    if stop is not None and stop == 0:
-        raise DefinitionError(file, f"{key}.max_lift_mm", stop,
-                              "stop at zero lift: the stack could never open (leave the key out for no stop)")
-    pre = _num(table, "preload_mm", file, key, default=0.0)
-    if pre < 0:
-        raise DefinitionError(file, f"{key}.preload_mm", pre,
-                              "dished-seat preload must be >= 0 (the seat is raised towards the stack)")
-
-    # shims
-    if "shims" not in table:
-        raise DefinitionError(file, f"{key}.shims", None, "required: at least one [[shims]] entry")
-    raw = table["shims"]
-    if not isinstance(raw, list) or not raw:
-        raise DefinitionError(file, f"{key}.shims", raw, "must be a non-empty array of tables [[shims]]")
-    shims = []
-    for i, s in enumerate(raw):
-        sk = f"{key}.shims[{i}]"
-        _table(s, file, sk)
-        _check_keys(s, _SHIM_KEYS, file, sk)
-        od = _num(s, "od_mm", file, sk, required=True)
-        if od <= clamp_d:
-            raise DefinitionError(file, f"{sk}.od_mm", od,
-                                  f"shim OD inside the clamp (clamp_diameter_mm = {clamp_d}): "
-                                  "it has no free annulus")
-        t = _num(s, "thickness_mm", file, sk, required=True)
-        if t <= 0:
-            raise DefinitionError(file, f"{sk}.thickness_mm", t, "thickness must be > 0")
-        cnt = s.get("count", 1)
-        if isinstance(cnt, bool) or not isinstance(cnt, int) or cnt < 1:
-            raise DefinitionError(file, f"{sk}.count", cnt, "must be a positive integer")
-        bleed = _num(s, "bleed_area_mm2", file, sk, default=0.0)
-        if bleed < 0:
-            raise DefinitionError(file, f"{sk}.bleed_area_mm2", bleed, "must be >= 0")
-        for _ in range(cnt):
-            shims.append(Shim(od * mm, t * mm, bleed * mm * mm, source=sk))
-    max_od = max(s.od_m for s in shims) / mm
-    if seat_d > max_od:
-        raise DefinitionError(file, f"{key}.seat_diameter_mm", seat_d,
-                              f"seat outside every shim (largest od_mm = {max_od:g}): nothing can seal on it")
-    if seat_d > shims[0].od_m / mm:
-        raise DefinitionError(file, f"{key}.shims[0].od_mm", shims[0].od_m / mm,
-                              f"the first shim rests on the seat and must reach it (seat_diameter_mm = {seat_d})")
-
-    spring = None
-    if "spring" in table:
-        spk = f"{key}.spring"
-        sp = _table(table["spring"], file, spk)
-        _check_keys(sp, _SPRING_KEYS, file, spk)
-        rate = _num(sp, "rate_N_per_mm", file, spk)
-        F0 = _num(sp, "preload_N", file, spk, default=0.0)
-        if rate is None:
-            if F0 != 0.0:
-                raise DefinitionError(file, f"{spk}.rate_N_per_mm", None,
-                                      f"spring preload with no spring rate (preload_N = {F0}); "
-                                      "give rate_N_per_mm")
-            raise DefinitionError(file, f"{spk}.rate_N_per_mm", None, "required key is missing")
-        if rate < 0:
-            raise DefinitionError(file, f"{spk}.rate_N_per_mm", rate, "must be >= 0")
-        if F0 < 0:
-            raise DefinitionError(file, f"{spk}.preload_N", F0, "must be >= 0 (the spring pushes the stack onto the seat)")
-        dsp = _num(sp, "diameter_mm", file, spk, required=True)
-        if dsp <= clamp_d:
-            raise DefinitionError(file, f"{spk}.diameter_mm", dsp,
-                                  f"the spring must act outside the clamp (clamp_diameter_mm = {clamp_d})")
-        if dsp > max_od:
-            raise DefinitionError(file, f"{spk}.diameter_mm", dsp,
-                                  f"the spring acts outside every shim (largest od_mm = {max_od:g})")
-        spring = Spring(rate / mm, F0, 0.5 * dsp * mm)
-
-    return Stack(
-        clamp_radius_m=0.5 * clamp_d * mm,
-        seat_radius_m=0.5 * seat_d * mm,
-        port_inner_radius_m=0.5 * pin * mm,
-        port_outer_radius_m=0.5 * pout * mm,
-        young_modulus_Pa=E * 1e9,
-        poisson_ratio=nu,
-        shims=tuple(shims),
-        yield_stress_Pa=None if ys is None else ys * 1e6,
-        max_lift_m=None if stop is None else stop * mm,
-        seat_preload_m=pre * mm,
-        spring=spring,
-        file=str(file),
-        key=key,
-    )
-
-
-def _read_toml(path):
-    path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise DefinitionError(str(path), "<toml>", None, f"not valid TOML: {exc}") from None
-
-
-def load_stack_file(path) -> Stack:
-    """Read a standalone stack file (a top-level ``[stack]`` table).
-
-    Parameters
-    ----------
-    path : str or Path
-
-    Returns
-    -------
-    Stack
-    """
-    data = _read_toml(path)
-    if "stack" not in data:
-        hint = " (a damper definition: use evaluate(path, valve=...))" if "valves" in data else ""
-        raise DefinitionError(str(path), "stack", None, f"no [stack] table in the file{hint}")
-    _check_keys(data, {"stack"}, str(path), "<top level>")
-    return parse_stack(data["stack"], file=str(path), key="stack")
-
-
-# ---------------------------------------------------------------------------
-# Plate formulas
-# ---------------------------------------------------------------------------
-
-
-def flexural_rigidity(E, t, nu):
-    """Plate flexural rigidity ``D = E t^3 / (12 (1 - nu^2))`` (thesis eq. 10 has ``1 - nu``: wrong)."""
-    return E * t**3 / (12.0 * (1.0 - nu**2))
-
-
-def closed_form_annular_plate(a, b, t, E, nu, q=0.0, P=0.0, r=None):
-    """Exact Kirchhoff solution, annular plate clamped at ``b``, free at ``a``.
-
-    ``w = A + B rho^2 + C ln rho + E' rho^2 ln rho + q a^4 rho^4 / (64 D)``
-    with ``rho = r/a`` and the constants from ``w(b) = w'(b) = 0``,
-    ``M_r(a) = 0`` and ``D d/dr(nabla^2 w)(a) = -P / (2 pi a)`` (free edge
-    with the total ring load ``P`` on it; ``P = 0`` gives ``V = 0``).
-    Loads: uniform pressure ``q`` on the whole annulus (Timoshenko Table 3
-    case 7) and total line load ``P`` along the outer edge (case 8).
-
-    Parameters
-    ----------
-    a, b, t, E, nu : float
-        Outer and inner radius, thickness, Young's modulus, Poisson ratio.
-    q, P : float
-        Pressure (Pa) and total edge load (N), positive in ``+w``.
-    r : array_like, optional
-        Radii for the deflection; default ``a``.
-
-    Returns
-    -------
-    w : ndarray or float
-        Deflection at ``r``.
-    sigma_b : float
-        Radial bending stress magnitude at the clamp,
-        ``6 |M_r(b)| / t^2 = 6 D |w''(b)| / t^2``.
-    """
-    D = flexural_rigidity(E, t, nu)
-    beta = b / a
-    Q = q * a**4 / (64.0 * D)
-    lb = math.log(beta)
-    M = np.array([
-        [1.0, beta**2, lb, beta**2 * lb],
-        [0.0, 2 * beta, 1 / beta, 2 * beta * lb + beta],
-        [0.0, 2 + 2 * nu, -1 + nu, 3 + nu],
-        [0.0, 0.0, 0.0, 4.0],
-    ])
-    rhs = np.array([
-        -Q * beta**4,
-        -4 * Q * beta**3,
-        -(12 * Q + 4 * nu * Q),
-        -32 * Q - P * a**2 / (2 * math.pi * D),
-    ])
-    A, B, C, Ee = np.linalg.solve(M, rhs)
-    rr = np.asarray(a if r is None else r, dtype=float) / a
-    with np.errstate(divide="ignore"):
-        lr = np.log(rr)
-    w = A + B * rr**2 + C * lr + Ee * rr**2 * lr + Q * rr**4
-    wrr_b = 2 * B - C / beta**2 + Ee * (2 * lb + 3) + 12 * Q * beta**2
-    sigma_b = 6.0 * D * abs(wrr_b) / (a**2 * t**2)
-    return (float(w) if np.ndim(w) == 0 else w), sigma_b
-
-
-# ---------------------------------------------------------------------------
-# Finite-element model
-# ---------------------------------------------------------------------------
-
-_GX, _GW = np.polynomial.legendre.leggauss(8)
-_GX = 0.5 * (_GX + 1.0)
-_GW = 0.5 * _GW
-
-
-def _hermite(xi, h):
-    """Cubic Hermite shape functions on an element of length ``h``.
-
-    ``N = [1 - 3x^2 + 2x^3, h(x - 2x^2 + x^3), 3x^2 - 2x^3, h(-x^2 + x^3)]``
-    with ``x = (r - r1)/h``; returns ``N, dN/dr, d2N/dr2`` with shape
-    ``broadcast(xi, h) + (4,)``.
-    """
-    x = np.asarray(xi, float)
-    h = np.asarray(h, float)
-    x, h = np.broadcast_arrays(x, h)
-    N = np.stack([1 - 3 * x**2 + 2 * x**3, h * (x - 2 * x**2 + x**3),
-                  3 * x**2 - 2 * x**3, h * (-x**2 + x**3)], axis=-1)
-    dN = np.stack([-6 * x + 6 * x**2, h * (1 - 4 * x + 3 * x**2),
-                   6 * x - 6 * x**2, h * (-2 * x + 3 * x**2)], axis=-1) / h[..., None]
-    d2N = np.stack([-6 + 12 * x, h * (-4 + 6 * x), 6 - 12 * x, h * (-2 + 6 * x)],
-                   axis=-1) / (h[..., None] ** 2)
-    return N, dN, d2N
-
-
-@dataclass
-class _Model:
-    stack: Stack
-    nodes: np.ndarray          # common radial grid, nodes[0] = clamp radius
-    n_nodes: np.ndarray        # per shim: index of its outer node
-    offset: np.ndarray         # per shim: first global DOF
-    ndof: int
-    Y: np.ndarray              # Kinv C^T, (ndof, m)
-    u0: np.ndarray             # Kinv f0 (preload)
-    u1: np.ndarray             # Kinv f1 (unit dp)
-    g: np.ndarray              # initial gaps
-    kind: np.ndarray           # 0 contact, 1 seat, 2 stop
-    pair: np.ndarray           # (m, 2) shim indices of contacts (-1 for seat/stop)
-    cnode: np.ndarray          # element index of a contact, node index of seat/stop
-    G: np.ndarray              # C Kinv C^T
-    q0: np.ndarray             # C u0 - g
-    q1: np.ndarray             # C u1
-    seat_dof: int
-    hseat: np.ndarray          # (Kinv C^T)[seat_dof, :]
-
-
-def _node_of(nodes, r):
-    j = int(np.argmin(np.abs(nodes - r)))
-    return j
-
-
-def _grid(stack: Stack, n_elements: int) -> np.ndarray:
-    b = stack.clamp_radius_m
-    radii = [b] + [s.radius_m for s in stack.shims] + [
-        stack.seat_radius_m, stack.port_inner_radius_m, stack.port_outer_radius_m]
-    if stack.spring is not None:
-        radii.append(stack.spring.radius_m)
-    a_max = max(s.radius_m for s in stack.shims)
-    radii = np.unique(np.round(np.asarray(radii) / a_max, 12)) * a_max
-    h = (a_max - b) / n_elements
-    pts = [radii[:1]]
-    for r0, r1 in zip(radii[:-1], radii[1:]):
-        m = max(1, int(math.ceil((r1 - r0) / h - 1e-9)))
-        pts.append(np.linspace(r0, r1, m + 1)[1:])
-    return np.concatenate(pts)
-
-
-@lru_cache(maxsize=64)
-def _model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> _Model:
-    nu = stack.poisson_ratio
-    E = stack.young_modulus_Pa
-    nodes = _grid(stack, n_elements)
-    ne = len(nodes) - 1
-    h = np.diff(nodes)
-    # element matrices for D = 1, all elements at once: (ne, 4, 4)
-    _, dN, d2N = _hermite(_GX[None, :], h[:, None])          # (ne, nq, 4)
-    r = nodes[:-1, None] + h[:, None] * _GX[None, :]          # (ne, nq)
-    wq = 2 * math.pi * _GW[None, :] * h[:, None] * r          # 2 pi r dr
-    Bt = dN / r[..., None]                                    # w'/r
-    Ke = (np.einsum("eq,eqi,eqj->eij", wq, d2N, d2N)
-          + nu * (np.einsum("eq,eqi,eqj->eij", wq, d2N, Bt)
-                  + np.einsum("eq,eqi,eqj->eij", wq, Bt, d2N))
-          + np.einsum("eq,eqi,eqj->eij", wq, Bt, Bt))
-    N, _, _ = _hermite(_GX[None, :], h[:, None])
-    fe = np.einsum("eq,eqi->ei", wq, N)                       # unit pressure
-
-    nsh = len(stack.shims)
-    n_nodes = np.array([_node_of(nodes, s.radius_m) for s in stack.shims])
-    ndofs = 2 * n_nodes
-    offset = np.concatenate([[0], np.cumsum(ndofs)[:-1]])
-    ndof = int(ndofs.sum())
-
-    j_seat = _node_of(nodes, stack.seat_radius_m)
-    j_pin = _node_of(nodes, stack.port_inner_radius_m)
-    j_pout = _node_of(nodes, stack.port_outer_radius_m)
-
-    def wdof(i, j):
-        return int(offset[i] + 2 * (j - 1))
-
-    Kblocks = []
-    f0 = np.zeros(ndof)
-    f1 = np.zeros(ndof)
-    spring_shim = -1
-    if stack.spring is not None:
-        j_sp = _node_of(nodes, stack.spring.radius_m)
-        spring_shim = max(i for i in range(nsh) if n_nodes[i] >= j_sp)
-    eidx = np.arange(ne)
-    L = np.stack([2 * eidx, 2 * eidx + 1, 2 * eidx + 2, 2 * eidx + 3], axis=1)  # +2 shifted
-    for i, s in enumerate(stack.shims):
-        n = int(n_nodes[i])
-        D = flexural_rigidity(E, s.thickness_m, nu)
-        Kx = np.zeros((2 * n + 2, 2 * n + 2))
-        Li = L[:n]
-        np.add.at(Kx, (Li[:, :, None], Li[:, None, :]), D * Ke[:n])
-        K = Kx[2:, 2:]
-        if i == spring_shim:
-            K[2 * (j_sp - 1), 2 * (j_sp - 1)] += stack.spring.rate_N_per_m
-            f0[wdof(i, j_sp)] -= stack.spring.preload_N
-        if i == 0:
-            fx = np.zeros(2 * n + 2)
-            np.add.at(fx, L[j_pin:j_pout], fe[j_pin:j_pout])
-            f1[offset[0]:offset[0] + 2 * n] = fx[2:]
-        Kblocks.append(np.linalg.inv(K))
-
-    # constraints  C w <= g, reactions lam >= 0 enter as K w = f - C^T lam
-    rows, kind, pair, cnode, g = [], [], [], [], []
-
-    def ring(sign, dof):
-        c = np.zeros(ndof)
-        c[dof] = sign
-        return c
-
-    seat_dof = wdof(0, j_seat)
-    rows.append(ring(-1.0, seat_dof)); g.append(-stack.seat_preload_m)
-    kind.append(1); pair.append((-1, -1)); cnode.append(j_seat)
-    if stack.max_lift_m is not None:
-        rows.append(ring(1.0, seat_dof)); g.append(stack.seat_preload_m + stack.max_lift_m)
-        kind.append(2); pair.append((-1, -1)); cnode.append(j_seat)
-    # contact: uniform contact pressure per element between the two shims that
-    # are neighbours on it; the row is the area-weighted mean gap
-    # (f_e / A_e) . (u_p - u_q) <= g, with f_e = int N 2 pi r dr, A_e = int 2 pi r dr
-    thick = np.array([s.thickness_m for s in stack.shims])
-    area = math.pi * (nodes[1:] ** 2 - nodes[:-1] ** 2)
-    for e in range(ne):
-        present = [i for i in range(nsh) if n_nodes[i] >= e + 1]
-        for p, qq in zip(present[:-1], present[1:]):
-            c = np.zeros(ndof)
-            for i, sgn in ((p, 1.0), (qq, -1.0)):
-                loc = offset[i] + np.arange(2 * e - 2, 2 * e + 2)
-                ok = loc >= offset[i]
-                c[loc[ok]] += sgn * fe[e][ok] / area[e]
-            rows.append(c); g.append(float(thick[p + 1:qq].sum()))
-            kind.append(0); pair.append((p, qq)); cnode.append(e)
-    C = np.array(rows)
-    g = np.array(g)
-    Y = np.zeros((ndof, len(rows)))                           # Kinv C^T, block by block
-    for i in range(nsh):
-        o, n2 = int(offset[i]), int(2 * n_nodes[i])
-        Ci = C[:, o:o + n2]
-        ri = np.flatnonzero(np.any(Ci != 0.0, axis=1))   # the rows that touch shim i
-        Y[o:o + n2, ri] = Kblocks[i] @ Ci[ri].T
-    G = sparse.csr_matrix(C) @ Y
-    G = 0.5 * (G + G.T)
-    u0 = np.concatenate([Kb @ f0[int(o):int(o) + Kb.shape[0]] for Kb, o in zip(Kblocks, offset)])
-    u1 = np.concatenate([Kb @ f1[int(o):int(o) + Kb.shape[0]] for Kb, o in zip(Kblocks, offset)])
-    q0 = C @ u0 - g
-    q1 = C @ u1
-    return _Model(stack, nodes, n_nodes, offset, ndof, Y, u0, u1, g,
-                  np.array(kind), np.array(pair), np.array(cnode), G, q0, q1, seat_dof, Y[seat_dof].copy())
+__all__ = ["LiftTable", "lift_table", "solve_state"]
 
 
 def _lcp(G, q, shift=1e-13):
@@ -642,7 +86,7 @@ def _lcp_valid(M, lam, q) -> bool:
     return not (np.any(s < -tol_s) or np.any((lam > 1e-8 * f_ref) & (s > tol_s)))
 
 
-def _solve_state(M: _Model, dp):
+def solve_state(M: PlateModel, dp):
     """Static solution at one ``dp``: returns the extended DOF vector and forces.
 
     The NNLS answer is checked against the complementarity conditions
@@ -747,7 +191,7 @@ def _rate_active_set(G, q1, lam, s, tol_l, tol_s, scale_rate):
     return A
 
 
-def _pivot_tolerances(M: _Model, dp_max: float):
+def _pivot_tolerances(M: PlateModel, dp_max: float):
     """Zero tolerances of the pivoting tracers: the force scale ``f_ref`` (the port load at
     ``dp_max`` plus the spring preload, :func:`_force_scale`), ``1e-10 f_ref`` for the
     contact forces, and per constraint the gap that this force opens, ``1e-10 f_ref G_kk``.
@@ -756,7 +200,7 @@ def _pivot_tolerances(M: _Model, dp_max: float):
     return f_ref, 1e-10 * f_ref, 1e-10 * f_ref * np.diag(M.G)
 
 
-def _trace_reference(M: _Model, dp_max: float):
+def _trace_reference(M: PlateModel, dp_max: float):
     """The first tracer: re-solves ``G_AA`` at every event (slow, kept as a test reference)."""
     G, q0, q1 = M.G, M.q0, M.q1
     m = len(q0)
@@ -930,7 +374,7 @@ _BLAS_SERIAL = 6144
 class _Tableau:
     """The pivoting tableau ``T`` (Fortran order) and its active set ``A``."""
 
-    def __init__(self, M: _Model, dp, q_start=None):
+    def __init__(self, M: PlateModel, dp, q_start=None):
         m = len(M.q0)
         self.m = m
         T = np.empty((m + 1, m + 3), order="F")
@@ -1002,7 +446,7 @@ class _Tableau:
                 self.pivot(int(bad[-1]))
         return False
 
-    def drift(self, M: _Model, dp):
+    def drift(self, M: PlateModel, dp):
         """Largest error of the basic values and rates against ``G`` itself,
         per constraint in units of ``G_kk`` (a gap per unit force)."""
         m, T, A = self.m, self.T, self.A
@@ -1133,7 +577,7 @@ def _follow(tab: _Tableau, rc, t_end, tol_l, tol_s, scale, on_event, max_iter):
     raise RuntimeError("shim stack: active-set tracing did not terminate")
 
 
-def _trace(M: _Model, dp_max: float, _check=None):
+def _trace(M: PlateModel, dp_max: float, _check=None):
     """Active-set tracing of ``y(dp)`` from 0 to ``dp_max`` by tableau pivoting.
 
     The same events, tolerances and degenerate-event rule as
@@ -1192,14 +636,14 @@ def _trace(M: _Model, dp_max: float, _check=None):
     return _finish_table(M, np.array(dps), np.array(ys, dtype=float), np.array(sets), dp_max)
 
 
-def _rebuild(tab: _Tableau, M: _Model, dp):
+def _rebuild(tab: _Tableau, M: PlateModel, dp):
     """Rebuild the tableau of the current active set from ``G`` at ``dp``."""
     fresh = _Tableau(M, dp)
     fresh.pivot_set(np.flatnonzero(tab.A))
     tab.T[:] = fresh.T
 
 
-def _finish_table(M: _Model, dps, ys, S, dp_max):
+def _finish_table(M: PlateModel, dps, ys, S, dp_max):
     """Build the :class:`LiftTable` from the traced segments (vectorised).
 
     ``S[k]`` is the active set on ``[dps[k], dps[k+1]]``.  The same rules as
@@ -1304,196 +748,9 @@ def lift_table(stack: Stack, dp_max_Pa: float = 200e5, n_elements: int = DEFAULT
     """
     if not (dp_max_Pa > 0):
         raise ValueError("dp_max_Pa must be > 0")
-    M = _model(stack, n_elements)
+    M = plate_model(stack, n_elements)
     try:
         return _trace(M, float(dp_max_Pa))
     except (RuntimeError, np.linalg.LinAlgError):   # pragma: no cover - guard
         # the pivoting did not converge: the first tracer (slow, same table)
         return _trace_reference(M, float(dp_max_Pa))
-
-
-# ---------------------------------------------------------------------------
-# Shapes and stresses
-# ---------------------------------------------------------------------------
-
-
-def _shim_dofs(M: _Model, i, w):
-    """Nodal (w, w') of shim ``i`` including the clamped node, shape (n+1, 2)."""
-    n = int(M.n_nodes[i])
-    o = int(M.offset[i])
-    v = np.zeros((n + 1, 2))
-    v[1:] = w[o:o + 2 * n].reshape(n, 2)
-    return v
-
-
-def deflected_shapes(stack: Stack, dp_Pa: float, n_r: int = 8, n_elements: int = DEFAULT_ELEMENTS):
-    """Deflected shape of every shim at one ``dp``.
-
-    Parameters
-    ----------
-    stack : Stack
-    dp_Pa : float
-    n_r : int
-        Points per element (Hermite interpolation
-        ``w(r) = N(r) . [w1, w1', w2, w2']``).
-
-    Returns
-    -------
-    list of (r_m, w_m)
-        One pair of arrays per shim, from the clamp to its OD; ``w`` is the
-        mid-surface deflection away from the seat.
-    """
-    M = _model(stack, n_elements)
-    w, _ = _solve_state(M, float(dp_Pa))
-    x = np.linspace(0.0, 1.0, n_r + 1)[:-1]
-    out = []
-    for i in range(len(stack.shims)):
-        n = int(M.n_nodes[i])
-        v = _shim_dofs(M, i, w)
-        h = np.diff(M.nodes[:n + 1])
-        N, _, _ = _hermite(x[None, :], h[:, None])
-        ue = np.concatenate([v[:-1], v[1:]], axis=1)          # (n, 4)
-        we = np.einsum("eqi,ei->eq", N, ue).ravel()
-        re = (M.nodes[:n, None] + h[:, None] * x[None, :]).ravel()
-        out.append((np.append(re, M.nodes[n]), np.append(we, v[-1, 0])))
-    return out
-
-
-def bending_stresses(stack: Stack, dp_Pa: float, n_elements: int = DEFAULT_ELEMENTS):
-    """Surface bending stresses of every shim at one ``dp``.
-
-    ``sigma_r = E t/(2(1-nu^2)) (w'' + nu w'/r)``,
-    ``sigma_t = E t/(2(1-nu^2)) (nu w'' + w'/r)`` (magnitudes at the
-    surfaces ``z = +-t/2``; ``sigma = 6 M / t^2``), evaluated at both ends
-    and three interior points of every element.
-
-    Returns
-    -------
-    list of (r_m, sigma_r_Pa, sigma_t_Pa)
-    """
-    M = _model(stack, n_elements)
-    w, _ = _solve_state(M, float(dp_Pa))
-    nu = stack.poisson_ratio
-    x = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
-    out = []
-    for i, s in enumerate(stack.shims):
-        n = int(M.n_nodes[i])
-        v = _shim_dofs(M, i, w)
-        h = np.diff(M.nodes[:n + 1])
-        _, dN, d2N = _hermite(x[None, :], h[:, None])
-        ue = np.concatenate([v[:-1], v[1:]], axis=1)
-        w1 = np.einsum("eqi,ei->eq", dN, ue)
-        w2 = np.einsum("eqi,ei->eq", d2N, ue)
-        r = M.nodes[:n, None] + h[:, None] * x[None, :]
-        c = stack.young_modulus_Pa * s.thickness_m / (2 * (1 - nu**2))
-        out.append((r.ravel(), (c * (w2 + nu * w1 / r)).ravel(), (c * (nu * w2 + w1 / r)).ravel()))
-    return out
-
-
-def max_stress(stack: Stack, dp_Pa: float, n_elements: int = DEFAULT_ELEMENTS, return_warnings=False):
-    """Peak bending stress in each shim at one ``dp``.
-
-    The peak is the von Mises stress of the biaxial surface state,
-    ``sigma_v = sqrt(sigma_r^2 - sigma_r sigma_t + sigma_t^2)``, maximised
-    over the radius (see :func:`bending_stresses`).  Where it exceeds the
-    stack's ``yield_stress`` a :class:`UserWarning` is issued: the shim
-    would take a set.
-
-    Returns
-    -------
-    ndarray
-        Peak stress per shim, Pa.  With ``return_warnings=True`` a tuple
-        ``(stresses, list_of_warning_strings)``.
-    """
-    peaks = []
-    for r, sr, st in bending_stresses(stack, dp_Pa, n_elements):
-        peaks.append(float(np.max(np.sqrt(sr**2 - sr * st + st**2))))
-    peaks = np.array(peaks)
-    msgs = []
-    if stack.yield_stress_Pa is not None:
-        for i in np.flatnonzero(peaks > stack.yield_stress_Pa):
-            msg = (f"{stack.file}: {stack.shims[i].source} (shim {i}) at dp = {dp_Pa / 1e5:g} bar: "
-                   f"peak bending stress {peaks[i] / 1e6:.0f} MPa exceeds yield_stress_MPa = "
-                   f"{stack.yield_stress_Pa / 1e6:g}: the stack would take a set")
-            warnings.warn(msg, UserWarning, stacklevel=2)
-            msgs.append(msg)
-    return (peaks, msgs) if return_warnings else peaks
-
-
-# ---------------------------------------------------------------------------
-# Command-line helper
-# ---------------------------------------------------------------------------
-
-
-def select_stack(path, valve=None) -> Stack:
-    data = _read_toml(path)
-    file = str(path)
-    if "stack" in data:
-        if valve is not None:
-            raise DefinitionError(file, "stack", valve,
-                                  "a standalone stack file has no valves; drop --valve")
-        return load_stack_file(path)
-    valves = data.get("valves")
-    if not isinstance(valves, dict):
-        raise DefinitionError(file, "stack", None,
-                              "neither a [stack] table nor [valves.<name>.stack] tables in the file")
-    names = [n for n, v in valves.items() if isinstance(v, dict) and "stack" in v]
-    if not names:
-        raise DefinitionError(file, "valves", None, "no valve has a [valves.<name>.stack] table")
-    if valve is None:
-        if len(names) > 1:
-            raise DefinitionError(file, "valves", None,
-                                  f"several valves have a stack, choose one with --valve: {', '.join(names)}")
-        valve = names[0]
-    if valve not in names:
-        close = difflib.get_close_matches(valve, names, n=1, cutoff=0.5)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        raise DefinitionError(file, f"valves.{valve}.stack", None,
-                              f"no such valve with a stack{hint} (valves with a stack: {', '.join(names)})")
-    k = f"valves.{valve}.stack"
-    return parse_stack(valves[valve]["stack"], file=file, key=k)
-
-
-def evaluate(path, valve=None, dp_bar=(0.5, 1, 2, 5, 10)) -> dict:
-    """Lift, flow area and stresses of a stack at given pressure drops.
-
-    Parameters
-    ----------
-    path : str or Path
-        A standalone stack file (``[stack]``) or a damper definition with
-        ``[valves.<name>.stack]`` tables.
-    valve : str, optional
-        Which valve of a damper definition; needed when several have a stack.
-    dp_bar : sequence of float
-        Pressure drops, bar.
-
-    Returns
-    -------
-    dict
-        ``dp_bar``, ``lift_mm``, ``flow_area_mm2`` (``A_bleed + pi D_seat y``,
-        ``y`` clipped at the stop), ``breakpoints_bar``, ``max_stress_MPa``
-        (peak over the stack, per dp), ``max_stress_per_shim_MPa`` (per dp,
-        per shim), ``warnings`` (list of str).
-    """
-    stack = select_stack(path, valve)
-    dp = np.asarray([float(x) for x in dp_bar]) * 1e5
-    dp_max = max(200e5, float(dp.max(initial=0.0)))
-    table = lift_table(stack, dp_max)
-    lift = table.lift(dp)
-    area = stack.flow_area_m2(lift)
-    warns, per_shim = [], []
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        for p in dp:
-            sig, msgs = max_stress(stack, max(float(p), 0.0), return_warnings=True)
-            per_shim.append([float(x) / 1e6 for x in sig])
-            warns.extend(msgs)
-    return {
-        "dp_bar": [float(x) for x in dp / 1e5],
-        "lift_mm": [float(x) * 1e3 for x in lift],
-        "flow_area_mm2": [float(x) * 1e6 for x in area],
-        "breakpoints_bar": [float(x) / 1e5 for x in table.breakpoints_Pa],
-        "max_stress_MPa": [max(s) for s in per_shim],
-        "max_stress_per_shim_MPa": per_shim,
-        "warnings": warns,
-    }
