@@ -17,7 +17,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from damperlab.vehicle import rig, road  # noqa: E402
+from damperlab import vehicle  # noqa: E402
+from damperlab.vehicle import road  # noqa: E402
 from damperlab.model import Damper  # noqa: E402
 
 
@@ -40,7 +41,7 @@ def main():
     if p is None or not p.is_file():
         print("belgian_block.crg not found (set DAMPERLAB_SHARED)")
         return 0
-    car = rig.Vehicle.load(ROOT / "vehicles" / "passenger_car.toml")
+    car = vehicle.Vehicle.load(ROOT / "vehicles" / "passenger_car.toml")
     dampers = [Damper.load("damper_a"), Damper.load("damper_b")]
     inp = road.from_crg(p, a.speed_m_s, a.duration_s, car.wheelbase_m, car.track_m, cutoff_hz=30.0)
     print(f"Belgian block at {a.speed_m_s:g} m/s for {a.duration_s:g} s, 1 ms step, 4 dampers (A front, B rear)")
@@ -48,7 +49,7 @@ def main():
     with tempfile.TemporaryDirectory() as td:
         for c in ("native", "fvc", "fmu"):
             t0 = time.perf_counter()
-            res = rig.run(car, dampers, inp, c, 1.0, fmu_dir=td)
+            res = vehicle.run(car, dampers, inp, c, 1.0, fmu_dir=td)
             total = time.perf_counter() - t0
             wall[c] = res.wall_time_s
             m = res.metrics

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from _paths import shared_file
-from damperlab.vehicle import rig, road
+from damperlab import vehicle
+from damperlab.vehicle import road
 from damperlab.errors import DefinitionError, MeasurementError
 from damperlab.model import Damper
 
@@ -36,7 +37,7 @@ def fmu_available():
 
 @pytest.fixture(scope="module")
 def car():
-    return rig.Vehicle.load(CAR)
+    return vehicle.Vehicle.load(CAR)
 
 
 @pytest.fixture(scope="module")
@@ -64,13 +65,13 @@ def quarter_car_tf(f, ms, mu, k, c, kt, ct):
 
 def test_quarter_car_sweep_matches_closed_form():
     ms, mu, k, kt, ct, c, mr = 300.0, 40.0, 25e3, 230e3, 100.0, 1800.0, 0.85
-    v = rig.Vehicle.quarter_car(ms, mu, k, kt, ct, mr)
+    v = vehicle.Vehicle.quarter_car(ms, mu, k, kt, ct, mr)
     # 0.5-35 Hz so that 1-25 Hz sits inside the swept band; faded, then at rest (ring-out)
     inp = road.sweep(0.5, 35.0, 0.1, 40.0, 1000.0, fade_s=0.5, rest_s=4.0)
-    res = rig.simulate(v, [rig.LinearDamper(c)], inp, 1e-3)   # linear damper co-simulated at 1 ms
+    res = vehicle.simulate(v, [vehicle.LinearDamper(c)], inp, 1e-3)   # linear damper co-simulated at 1 ms
     f = np.geomspace(1.0, 25.0, 60)
-    ff, Hb = rig.frequency_response(res.t, res.r[:, 0], res.q[:, 0] - res.q[0, 0], f)
-    _, Hw = rig.frequency_response(res.t, res.r[:, 0], res.q[:, 1] - res.q[0, 1], f)
+    ff, Hb = vehicle.frequency_response(res.t, res.r[:, 0], res.q[:, 0] - res.q[0, 0], f)
+    _, Hw = vehicle.frequency_response(res.t, res.r[:, 0], res.q[:, 1] - res.q[0, 1], f)
     Zc, Wc = quarter_car_tf(ff, ms, mu, k, c * mr ** 2, kt, ct)
     eb = np.abs(np.abs(Hb) / np.abs(Zc) - 1)
     ew = np.abs(np.abs(Hw) / np.abs(Wc) - 1)
@@ -83,7 +84,7 @@ def test_full_vehicle_eigenfrequencies_match_numpy_modal(car):
     data = __import__("tomllib").loads(CAR.read_text())
     for ax in data["axle"].values():
         ax["tyre_damping_N_s_m"] = 0.0
-    v = rig.Vehicle.from_dict(data)
+    v = vehicle.Vehicle.from_dict(data)
     fs, T = 1000.0, 60.0
     t = np.arange(int(T * fs) + 1) / fs
     r = np.zeros((t.size, 4))
@@ -93,7 +94,7 @@ def test_full_vehicle_eigenfrequencies_match_numpy_modal(car):
         m = (tau >= 0) & (tau <= 1)
         r[m, j] = 0.01 * 0.5 * (1 - np.cos(2 * np.pi * tau[m]))
         rd[m, j] = 0.01 * np.pi / 0.03 * np.sin(2 * np.pi * tau[m])
-    res = rig.simulate(v, [rig.LinearDamper(0.0) for _ in range(4)], road.PostInput(t, r, rd, "bumps"), 1e-3)
+    res = vehicle.simulate(v, [vehicle.LinearDamper(0.0) for _ in range(4)], road.PostInput(t, r, rd, "bumps"), 1e-3)
     mats = v.matrices()
     w2, vecs = np.linalg.eig(np.linalg.solve(mats["M"], mats["K"]))
     order = np.argsort(w2.real)
@@ -126,7 +127,7 @@ def test_wk_weighting_matches_iso8041_transfer_function():
     # upward step: gain (f5/f6)^2 = 0.5 at low frequency, 1 at high frequency
     up = (s ** 2 + w(2.37) * s / 0.91 + w(2.37) ** 2) / (s ** 2 + w(3.35) * s / 0.91 + w(3.35) ** 2)
     H = np.abs(hp * lp * av * up)
-    assert np.allclose(np.abs(rig.wk_weighting(f)), H, rtol=1e-9)
+    assert np.allclose(np.abs(vehicle.wk_weighting(f)), H, rtol=1e-9)
 
 
 def test_wk_weighting_matches_iso2631_table():
@@ -135,7 +136,7 @@ def test_wk_weighting_matches_iso2631_table():
     table = {0.5: 0.418, 1.0: 0.482, 2.0: 0.531, 4.0: 0.967, 6.3: 1.054, 8.0: 1.036, 10.0: 0.988,
              16.0: 0.768, 25.0: 0.513, 31.5: 0.405}
     f = np.array(list(table))
-    got = np.abs(rig.wk_weighting(f))
+    got = np.abs(vehicle.wk_weighting(f))
     assert np.allclose(got, list(table.values()), rtol=2e-3)   # table has 3 digits
 
 
@@ -157,10 +158,10 @@ def test_native_vs_fmu_sweep_and_belgian_block(car, dampers, fmu_dir, sweep_in):
         inputs["belgian block"] = road.from_crg(crg_path(), 3.0, 5.0, car.wheelbase_m, car.track_m, cutoff_hz=30)
     errs = {}
     for name, inp in inputs.items():
-        nat = rig.run(car, dampers, inp, "native", 1.0)
-        fm = rig.run(car, dampers, inp, "fmu", 1.0, input_derivatives=True, fmu_dir=fmu_dir)
-        fm5 = rig.run(car, dampers, inp, "fmu", 5.0, input_derivatives=False, fmu_dir=fmu_dir)
-        nat5 = rig.run(car, dampers, inp, "native", 5.0)
+        nat = vehicle.run(car, dampers, inp, "native", 1.0)
+        fm = vehicle.run(car, dampers, inp, "fmu", 1.0, input_derivatives=True, fmu_dir=fmu_dir)
+        fm5 = vehicle.run(car, dampers, inp, "fmu", 5.0, input_derivatives=False, fmu_dir=fmu_dir)
+        nat5 = vehicle.run(car, dampers, inp, "native", 5.0)
         a_nat = nat.body_acceleration
         e1 = abs(fm.metrics["body_acceleration_rms_m_s2"] / nat.metrics["body_acceleration_rms_m_s2"] - 1)
         e5 = abs(fm5.metrics["body_acceleration_rms_m_s2"] / nat.metrics["body_acceleration_rms_m_s2"] - 1)
@@ -182,13 +183,13 @@ def test_native_fvc_linear_run_and_report(car, dampers, tmp_path, sweep_in):
     # physical vs FVC of damper B on the rear posts (the thesis's rear-axle test, 3.7)
     db = dampers[1]
     inp = road.sweep(1.0, 25.0, 0.1, 15.0, 1000.0, posts=("RL", "RR"))
-    res = {c: rig.run(car, [db], inp, c) for c in ("native", "fvc", "linear")}
-    path = rig.write(res, tmp_path / "rep")
+    res = {c: vehicle.run(car, [db], inp, c) for c in ("native", "fvc", "linear")}
+    path = vehicle.write(res, tmp_path / "rep")
     html = path.read_text()
     for fig in ("time histories", "transmissibility", "spectra"):
         assert fig in html
     assert "Where fvc differs from native" in html and "<img" in html
-    rows = rig.compare_bands(res["native"], res["fvc"])
+    rows = vehicle.compare_bands(res["native"], res["fvc"])
     worst = sorted(rows, key=lambda r: -abs(r["diff_pct"]))[:4]
     for w in worst:
         print(f"damper B physical vs FVC: {w['output']} {w['band_hz'][0]:g}-{w['band_hz'][1]:g} Hz: "
@@ -206,7 +207,7 @@ def test_native_fvc_linear_run_and_report(car, dampers, tmp_path, sweep_in):
 def test_equilibrium_at_rest_has_no_wave(car, dampers):
     t = np.arange(2001) * 1e-3
     z = np.zeros((t.size, 4))
-    res = rig.run(car, dampers, road.PostInput(t, z, z, "rest"), "native")
+    res = vehicle.run(car, dampers, road.PostInput(t, z, z, "rest"), "native")
     # invariant: started at the static equilibrium with the gas forces, nothing moves
     assert np.max(np.abs(res.body_acceleration)) < 1e-3
     assert np.ptp(res.x_d, axis=0).max() < 1e-6
@@ -217,7 +218,7 @@ def test_equilibrium_at_rest_has_no_wave(car, dampers):
 
 def test_no_drift_over_60s_random_road(car, dampers):
     inp = road.iso8608("C", 20.0, 60.0, car.wheelbase_m, car.track_m, seed=3)
-    res = rig.run(car, dampers, inp, "native")
+    res = vehicle.run(car, dampers, inp, "native")
     wheel, body = res.post_relative()
     nb = 3
     w_eq = res.q_eq[nb:] - res.r[0]
@@ -322,15 +323,15 @@ def test_bad_vehicle_definitions():
     bad = json.loads(json.dumps(data))
     bad["body"]["sprung_mass_kg"] = -1350.0
     with pytest.raises(DefinitionError, match="body.sprung_mass_kg.*positive"):
-        rig.Vehicle.from_dict(bad, "car.toml")
+        vehicle.Vehicle.from_dict(bad, "car.toml")
     bad = json.loads(json.dumps(data))
     bad["axle"]["rear"]["damper_motion_ratio"] = 0.0
     with pytest.raises(DefinitionError, match="axle.rear.damper_motion_ratio.*motion ratio of 0"):
-        rig.Vehicle.from_dict(bad, "car.toml")
+        vehicle.Vehicle.from_dict(bad, "car.toml")
     bad = json.loads(json.dumps(data))
     del bad["axle"]["front"]["tyre_stiffness_N_mm"]
     with pytest.raises(DefinitionError, match="tyre_stiffness_N_mm.*missing"):
-        rig.Vehicle.from_dict(bad, "car.toml")
+        vehicle.Vehicle.from_dict(bad, "car.toml")
 
 
 def test_bad_road_files_and_speed(tmp_path):
@@ -359,8 +360,8 @@ def test_bad_road_files_and_speed(tmp_path):
 
 def test_stroke_end_is_a_clear_error(car, dampers):
     inp = road.sine(60.0, 1.2, 3.0)
-    with pytest.raises(rig.RigError, match="end of its stroke"):
-        rig.run(car, dampers, inp, "fvc")
+    with pytest.raises(vehicle.RigError, match="end of its stroke"):
+        vehicle.run(car, dampers, inp, "fvc")
 
 
 # ------------------------------------------------------------------ CLI

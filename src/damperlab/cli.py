@@ -247,9 +247,9 @@ def cmd_export_fmu(args):
 
 
 def cmd_rig(args):
-    from .vehicle import rig, road
+    from .vehicle import Vehicle, rig, road
     from .model import Damper
-    car = rig.Vehicle.load(args.vehicle)
+    car = Vehicle.load(args.vehicle)
     names = [n.strip() for n in args.damper.split(",") if n.strip()]
     dampers = [Damper.load(n) for n in names]
     inp = road.parse_input(args.input, car, duration_s=args.duration_s, seed=args.seed)
