@@ -17,6 +17,7 @@ from _paths import ttx_run
 from damperlab import Damper, calibrate as cal, dyno
 from damperlab.definition import Definition
 from damperlab.errors import DamperlabError, MeasurementError
+from damperlab.io.toml import toml_dumps
 
 
 RUN50 = ttx_run("t1_1_1_18_18_s5_n10_50psi.csv")
@@ -168,7 +169,7 @@ def test_toml_writer_round_trips_builtin_dampers(tmp_path):
     import tomllib
     for name in ("damper_a", "damper_b"):
         d = Damper.load(name)
-        text = cal.toml_dumps(d.definition.data, "header")
+        text = toml_dumps(d.definition.data, "header")
         assert tomllib.loads(text) == d.definition.data
         p = cal.write_definition(d.definition, tmp_path / f"{name}.toml")
         assert Definition.load(p).data == d.definition.data

@@ -10,7 +10,7 @@ Method
 ------
 **Model drive.**  Each run is driven by its measured displacement, centred on
 mid-stroke (:func:`damperlab.compare.model_input`), and by the velocity of the
-documented zero-phase filter (:func:`damperlab.measured.read_measurement`).
+documented zero-phase filter (:func:`damperlab.io.measured.read_measurement`).
 The first whole measured cycle, shifted back by one period, is run once
 before the record (the pre-roll of :func:`damperlab.compare.drive`); then the
 first ``settle_cycles`` whole cycles of the record are driven but not scored.
@@ -99,10 +99,11 @@ import numpy as np
 from . import metrics
 from .definition import Definition, schema_entry
 from .errors import DamperlabError
+from .io.toml import toml_dumps
 from .io.measured import Measurement, cycle_bounds, parse_columns, read_measurement
 
 __all__ = ["DEFAULT_PARAMS", "FIT_BOUNDS", "F_SCALE", "REL_WIDTH_FLAG", "CORR_FLAG", "FD_STEP",
-           "Run", "prepare_run", "calibrate", "synthetic_runs", "fit_bounds", "CalibrationResult", "write_definition", "toml_dumps"]
+           "Run", "prepare_run", "calibrate", "synthetic_runs", "fit_bounds", "CalibrationResult", "write_definition"]
 
 #: The thesis's ten calibration values (table 2), as aliases of :data:`damperlab.definition.ALIASES`.
 DEFAULT_PARAMS = ("K1", "K2", "K3", "K4", "ScaleAch1", "ScaleAch2", "ScaleAch3", "ScaleAch4",
@@ -202,7 +203,7 @@ def prepare_run(meas, settle_cycles=1, overrides=None, name=None, columns=None, 
     Parameters
     ----------
     meas : Measurement, str or Path
-        A measured run, or a CSV read with :func:`damperlab.measured.read_measurement`
+        A measured run, or a CSV read with :func:`damperlab.io.measured.read_measurement`
         (``columns``, ``sample_rate_hz``, ``trim_s``, ``cutoff_hz`` are passed on).
     settle_cycles : int
         Whole cycles at the start of the record that drive the model but are
@@ -611,7 +612,7 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
     file : str or Path
         Damper definition (or a built-in name): the nominal values and start point.
     measured : sequence
-        Training runs: CSV paths, :class:`~damperlab.measured.Measurement` or
+        Training runs: CSV paths, :class:`~damperlab.io.measured.Measurement` or
         :class:`Run` objects, or ``(path_or_measurement, {overrides})`` pairs
         for runs measured at other settings (e.g. another gas preload).
     holdout : sequence
@@ -622,7 +623,7 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
     overrides : dict or list of str
         ``KEY=VALUE`` changes to the definition before fitting (``--set``).
     columns, sample_rate_hz, trim_s, cutoff_hz
-        How CSV files are read (:func:`damperlab.measured.read_measurement`).
+        How CSV files are read (:func:`damperlab.io.measured.read_measurement`).
     settle_cycles : int
         Whole measured cycles driven but not scored at the start of each run.
     centre : bool
@@ -999,62 +1000,6 @@ def synthetic_runs(damper, specs, out_dir, sample_rate_hz, cycles=3, settle_cycl
                    header="time_s,displacement_mm,force_N", comments="", fmt="%.12g")
         paths.append(p)
     return paths
-
-
-# --------------------------------------------------------------------------
-# TOML writer (the small subset definition files use)
-# --------------------------------------------------------------------------
-
-def _toml_key(k):
-    import re
-
-    return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else json.dumps(k)
-
-
-def _toml_value(v):
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if not math.isfinite(v):
-            raise ValueError(f"cannot write {v!r} to TOML")
-        r = repr(v)
-        return r if ("." in r or "e" in r or "inf" in r) else r + ".0"
-    if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-
-def toml_dumps(data: dict, header: str = "") -> str:
-    """Write nested tables, arrays of tables and scalars/arrays of scalars as TOML.
-
-    Scalars of a table come first, then its sub-tables (``[a.b]``), then its
-    arrays of tables (``[[a.c]]``), recursively, so the output parses back
-    into the same dict with :mod:`tomllib`.
-    """
-    lines = [("# " + ln if ln else "#") for ln in header.splitlines()] if header else []
-
-    def emit(table, prefix, aot=False):
-        scal = {k: v for k, v in table.items()
-                if not isinstance(v, dict) and not (isinstance(v, list) and v and isinstance(v[0], dict))}
-        subs = {k: v for k, v in table.items() if isinstance(v, dict)}
-        arrs = {k: v for k, v in table.items() if isinstance(v, list) and v and isinstance(v[0], dict)}
-        if prefix and (scal or aot or not (subs or arrs)):
-            lines.append("")
-            lines.append(f"[[{prefix}]]" if aot else f"[{prefix}]")
-        for k, v in scal.items():
-            lines.append(f"{_toml_key(k)} = {_toml_value(v)}")
-        for k, v in subs.items():
-            emit(v, f"{prefix}.{_toml_key(k)}" if prefix else _toml_key(k))
-        for k, v in arrs.items():
-            for item in v:
-                emit(item, f"{prefix}.{_toml_key(k)}" if prefix else _toml_key(k), aot=True)
-
-    emit(data, "")
-    return "\n".join(lines).lstrip("\n") + "\n"
 
 
 def write_definition(defn: Definition, path, result: CalibrationResult | None = None) -> Path:

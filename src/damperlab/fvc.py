@@ -19,11 +19,7 @@ two branches of the F-v loop (:meth:`FVC.from_continuous`).
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
-
-from .errors import MeasurementError
 
 __all__ = ["FVC", "MERGE_REL_TOL", "PEAK_FRACTION"]
 
@@ -290,16 +286,11 @@ class FVC:
 
     # ------------------------------------------------------------ CSV
     def to_csv(self, path):
-        """Write ``# gas_force_N = ...`` then ``velocity_mm_s,force_N`` rows."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        head = (f"# damperlab force-velocity table (force excludes the gas force)\n"
-                f"# gas_force_N = {self.gas_force_N!r}\n"
-                f"# extrapolation = {self.extrapolation}\n"
-                "velocity_mm_s,force_N")
-        np.savetxt(path, np.column_stack((self.velocity_mm_s, self.force_N)), delimiter=",",
-                   header=head, comments="", fmt="%.15g")
-        return path
+        """Write ``# gas_force_N = ...`` then ``velocity_mm_s,force_N`` rows
+        (:func:`damperlab.io.fvc_csv.write_fvc_csv`)."""
+        from .io.fvc_csv import write_fvc_csv
+
+        return write_fvc_csv(path, self.velocity_mm_s, self.force_N, self.gas_force_N, self.extrapolation)
 
     @classmethod
     def from_csv(cls, path) -> "FVC":
@@ -307,44 +298,16 @@ class FVC:
 
         The comment line ``# gas_force_N = <value>`` sets the gas force (0 when
         absent).  Errors name the row and column
-        (:class:`~damperlab.errors.MeasurementError`).
+        (:class:`~damperlab.errors.MeasurementError`); see
+        :func:`damperlab.io.fvc_csv.read_fvc_csv`.
         """
-        from .io.measured import read_table, to_float
+        from .io.fvc_csv import read_fvc_csv
 
-        file = str(path)
-        gas, extrap = 0.0, "linear"
-        try:
-            lines = Path(path).read_text(encoding="utf-8-sig").splitlines()
-        except OSError as e:
-            raise MeasurementError(file, None, None, f"cannot read file: {e}") from None
-        for i, ln in enumerate(lines):
-            s = ln.strip()
-            if s.startswith("#") and "=" in s:
-                k, val = s[1:].split("=", 1)
-                k = k.strip()
-                if k == "gas_force_N":
-                    try:
-                        gas = float(val)
-                    except ValueError:
-                        raise MeasurementError(file, i + 1, "gas_force_N",
-                                               f"not a number: {val.strip()!r}") from None
-                elif k == "extrapolation":
-                    extrap = val.strip()
-        header, cells, lineno = read_table(path)
-        cols = {}
-        for name in ("velocity_mm_s", "force_N"):
-            if name not in header:
-                raise MeasurementError(file, None, name,
-                                       f"missing column {name!r}; header has {header}")
-            cols[name] = to_float(file, cells[:, header.index(name)], lineno, name)
-        dv = np.diff(cols["velocity_mm_s"])
-        if np.any(dv <= 0):
-            k = int(np.argmax(dv <= 0))
-            raise MeasurementError(file, int(lineno[k + 1]), "velocity_mm_s",
-                                   "velocities must be strictly increasing")
-        return cls(cols["velocity_mm_s"], cols["force_N"], gas,
+        d = read_fvc_csv(path)
+        extrap = d["extrapolation"]
+        return cls(d["velocity_mm_s"], d["force_N"], d["gas_force_N"],
                    extrapolation=extrap if extrap in ("linear", "clamp") else "linear",
-                   meta=dict(file=file))
+                   meta=dict(file=str(path)))
 
 
 #: Module-level spellings of the builders (``fvc.from_peak_velocity(runs, gas)``).

@@ -1,1 +1,6 @@
-"""Reading and writing files: measured runs (:mod:`.measured`)."""
+"""Files in and out.
+
+* :mod:`.measured`: measured runs and displacement records (CSV/MAT), and the run CSV writer;
+* :mod:`.fvc_csv`: force-velocity tables as CSV;
+* :mod:`.toml`: the TOML writer for definition files.
+"""
