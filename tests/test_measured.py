@@ -1,4 +1,4 @@
-"""Tests of damperlab.measured: reading, validating and writing measured runs."""
+"""Tests of damperlab.io.measured: reading, validating and writing measured runs."""
 
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Tests of damperlab.rig and damperlab.road: the four-post rig and its inputs.
+"""Tests of damperlab.vehicle and damperlab.vehicle.road: the four-post rig and its inputs.
 
 Every expected number names its source: a closed form, numpy's modal analysis, the
 ISO 2631-1 table, an invariant, or the other coupling of the same core.

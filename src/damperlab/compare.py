@@ -36,7 +36,7 @@ def preroll(t, x, v, cyc):
     t, x, v : ndarray
         The record (it starts on the crossing ``cyc[0] == 0``).
     cyc : ndarray of int
-        Cycle bounds (:func:`damperlab.measured.cycle_bounds`).
+        Cycle bounds (:func:`damperlab.io.measured.cycle_bounds`).
 
     Returns
     -------

@@ -66,7 +66,7 @@ def frequency_response(t, u, y, f_eval):
     """Ratio ``Y(f)/U(f)`` of the whole-record Fourier transforms at ``f_eval`` (nearest bin).
 
     Exact for a linear system when the record starts and ends at rest (as
-    :func:`damperlab.road.sweep` does, with its fade and rest)."""
+    :func:`damperlab.vehicle.road.sweep` does, with its fade and rest)."""
     fs = 1.0 / float(np.median(np.diff(t)))
     U = np.fft.rfft(u)
     Y = np.fft.rfft(y)

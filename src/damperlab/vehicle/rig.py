@@ -189,7 +189,7 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
     vehicle : Vehicle
     couplings : list
         One per corner (:func:`make_couplings`, or the classes directly).
-    inp : damperlab.road.PostInput
+    inp : damperlab.vehicle.road.PostInput
         Post displacement and velocity (the four posts; a quarter car uses the column of
         its corner).
     comm_step_s : float
@@ -309,11 +309,12 @@ def run(vehicle, dampers, inp, coupling="native", comm_step_ms=1.0, input_deriva
 
     Examples
     --------
-    >>> from damperlab import rig, road
+    >>> from damperlab import vehicle
+    >>> from damperlab.vehicle import road
     >>> from damperlab.model import Damper
-    >>> car = rig.Vehicle.load("vehicles/passenger_car.toml")                # doctest: +SKIP
-    >>> res = rig.run(car, [Damper.load("damper_a"), Damper.load("damper_b")],
-    ...               road.iso8608("C", 20.0, 5.0), coupling="fvc")          # doctest: +SKIP
+    >>> car = vehicle.Vehicle.load("vehicles/passenger_car.toml")            # doctest: +SKIP
+    >>> res = vehicle.run(car, [Damper.load("damper_a"), Damper.load("damper_b")],
+    ...                   road.iso8608("C", 20.0, 5.0), coupling="fvc")      # doctest: +SKIP
     """
     if not isinstance(vehicle, Vehicle):
         vehicle = Vehicle.load(vehicle)
