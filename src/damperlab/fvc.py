@@ -158,10 +158,10 @@ def read_curves(path, setting=None):
         ``{setting: (velocity_m_s, force_N)}``, each sorted by velocity, with
         duplicate velocities averaged and ``(0, 0)`` included.
     """
-    from .io.measured import _read_table, _to_float
+    from .io.measured import read_table, to_float
 
     file = str(path)
-    header, cells, lineno = _read_table(path)
+    header, cells, lineno = read_table(path)
     low = [h.strip().lower() for h in header]
     vel = {"velocity_in_per_s": IN_M, "velocity_in_s": IN_M, "velocity_m_s": 1.0,
            "velocity_mm_s": 1e-3}
@@ -186,8 +186,8 @@ def read_curves(path, setting=None):
                                f"direction must be 'rebound' or 'compression', got {d[k]!r}")
     sets = (np.char.strip(cells[:, low.index("setting")]) if "setting" in low
             else np.full(d.shape, ""))
-    vals_v = np.abs(_to_float(file, cells[:, iv], lineno, header[iv])) * sv
-    vals_f = np.abs(_to_float(file, cells[:, jf], lineno, header[jf])) * sf
+    vals_v = np.abs(to_float(file, cells[:, iv], lineno, header[iv])) * sv
+    vals_f = np.abs(to_float(file, cells[:, jf], lineno, header[jf])) * sf
     sgn = np.where(d == "rebound", 1.0, -1.0)
     out = {}
     names = list(dict.fromkeys(sets.tolist()))
@@ -462,23 +462,13 @@ class FVC:
 
     # ------------------------------------------------------------ CSV
     def to_csv(self, path):
-        """Write ``# gas_force_N = ...`` then ``velocity_mm_s,force_N`` rows."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        src = self.meta.get("gas_force_source", "given")
-        removed = self.meta.get("gas_removed")
-        lines = ["# damperlab force-velocity table (force excludes the gas force)",
-                 f"# gas_force_N = {self.gas_force_N!r}",
-                 f"# gas_force_source = {src}"]
-        for r in removed if removed is not None else []:
-            lines.append(f"# gas_force_removed_N = {r['gas_force_N']!r} (run {r['run']})")
-        if removed is not None and not removed:
-            lines.append("# gas_force_removed_N = none (imported curves)")
-        lines += [f"# extrapolation = {self.extrapolation}", "velocity_mm_s,force_N"]
-        head = "\n".join(lines)
-        np.savetxt(path, np.column_stack((self.velocity_mm_s, self.force_N)), delimiter=",",
-                   header=head, comments="", fmt="%.15g")
-        return path
+        """Write ``# gas_force_N = ...`` then ``velocity_mm_s,force_N`` rows
+        (:func:`damperlab.io.fvc_csv.write_fvc_csv`)."""
+        from .io.fvc_csv import write_fvc_csv
+
+        return write_fvc_csv(path, self.velocity_mm_s, self.force_N, self.gas_force_N, self.extrapolation,
+                             source=self.meta.get("gas_force_source", "given"),
+                             removed=self.meta.get("gas_removed"))
 
     @classmethod
     def from_csv(cls, path) -> "FVC":
@@ -486,49 +476,16 @@ class FVC:
 
         The comment line ``# gas_force_N = <value>`` sets the gas force (0 when
         absent).  Errors name the row and column
-        (:class:`~damperlab.errors.MeasurementError`).
+        (:class:`~damperlab.errors.MeasurementError`); see
+        :func:`damperlab.io.fvc_csv.read_fvc_csv`.
         """
-        from .io.measured import _read_table, _to_float
+        from .io.fvc_csv import read_fvc_csv
 
-        file = str(path)
-        gas, extrap = 0.0, "linear"
-        meta = dict(file=file)
-        try:
-            lines = Path(path).read_text(encoding="utf-8-sig").splitlines()
-        except OSError as e:
-            raise MeasurementError(file, None, None, f"cannot read file: {e}") from None
-        for i, ln in enumerate(lines):
-            s = ln.strip()
-            if s.startswith("#") and "=" in s:
-                k, val = s[1:].split("=", 1)
-                k = k.strip()
-                if k == "gas_force_N":
-                    try:
-                        gas = float(val)
-                    except ValueError:
-                        raise MeasurementError(file, i + 1, "gas_force_N",
-                                               f"not a number: {val.strip()!r}") from None
-                elif k == "extrapolation":
-                    extrap = val.strip()
-                elif k == "gas_force_source":
-                    meta["gas_force_source"] = val.strip()
-                elif k == "gas_force_removed_N":
-                    meta.setdefault("gas_force_removed", []).append(val.strip())
-        header, cells, lineno = _read_table(path)
-        cols = {}
-        for name in ("velocity_mm_s", "force_N"):
-            if name not in header:
-                raise MeasurementError(file, None, name,
-                                       f"missing column {name!r}; header has {header}")
-            cols[name] = _to_float(file, cells[:, header.index(name)], lineno, name)
-        dv = np.diff(cols["velocity_mm_s"])
-        if np.any(dv <= 0):
-            k = int(np.argmax(dv <= 0))
-            raise MeasurementError(file, int(lineno[k + 1]), "velocity_mm_s",
-                                   "velocities must be strictly increasing")
-        return cls(cols["velocity_mm_s"], cols["force_N"], gas,
+        d = read_fvc_csv(path)
+        extrap = d["extrapolation"]
+        return cls(d["velocity_mm_s"], d["force_N"], d["gas_force_N"],
                    extrapolation=extrap if extrap in ("linear", "clamp") else "linear",
-                   meta=meta)
+                   meta=dict(file=str(path), **d["meta"]))
 
 
 #: Module-level spellings of the builders (``fvc.from_peak_velocity(runs, gas)``).
