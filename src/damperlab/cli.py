@@ -79,10 +79,7 @@ def cmd_simulate(args):
     s["damper"] = d.name
     if args.out:
         from .measured import write_run_csv
-        write_run_csv(args.out, run.t, run.x, run.v, run.F, extra={
-            "p_rebound_bar": run.result.p_rebound[run.rec] / 1e5,
-            "p_compression_bar": run.result.p_compression[run.rec] / 1e5,
-            "p_reservoir_bar": run.result.p_reservoir[run.rec] / 1e5})
+        write_run_csv(args.out, run.t, run.x, run.v, run.F, extra=run.result.pressure_columns(run.rec))
         s["csv"] = args.out
     if args.plot:
         loops.loop_pair(run.x, run.F, run.v, args.plot, title=f"{d.name}: {amp:g} mm @ {freq:g} Hz")

@@ -158,8 +158,7 @@ def road(file, input_path, overrides=None, out_dir=None, columns=None, cutoff_hz
     o = Path(out_dir)
     o.mkdir(parents=True, exist_ok=True)
     csv = write_run_csv(o / "road.csv", res.t, res.x, res.v, res.F,
-                        extra={"p_rebound_bar": res.p_rebound / 1e5, "p_compression_bar": res.p_compression / 1e5,
-                               "p_reservoir_bar": res.p_reservoir / 1e5})
+                        extra=res.pressure_columns())
     from .plot import loops
     loops.time_overlay(res.t, [("model", res.F, "C0-")], o / "force.png", title=f"{d.name}: road input")
     return {"damper": d.name, "input": str(input_path), "csv": str(csv),

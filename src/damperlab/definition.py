@@ -8,7 +8,10 @@ Conversion to SI happens once, in :func:`si`.
 
 The schema is data: each entry is ``key: (unit, default, low, high, description)``
 where ``default`` is ``REQUIRED`` for keys that must be given and ``low``/``high``
-are inclusive physical bounds in the file's units.
+are inclusive physical bounds in the file's units.  :data:`SCHEMA` holds the
+tables every template shares; the network template named by ``[damper] template``
+(:mod:`damperlab.templates`) adds its geometry and gas keys, lists its valves and
+checks its geometry.
 """
 
 from __future__ import annotations
@@ -23,23 +26,14 @@ from .errors import DefinitionError
 
 REQUIRED = object()
 
-# Valves of the twin-tube template, numbered as the thesis's K1..K4 (PHYSICS.md).
-VALVES = {
-    "piston_rebound": (1, "rebound", "compression", "piston rebound valve (R -> C)"),
-    "piston_compression": (2, "compression", "rebound", "piston compression valve (C -> R)"),
-    "base_compression": (3, "compression", "reservoir", "base compression valve (C -> O)"),
-    "base_intake": (4, "reservoir", "compression", "base intake / check valve (O -> C)"),
-}
-
-# The mono-tube template: piston valves only; the gas sits behind a floating piston.
-VALVES_MONO = {k: VALVES[k] for k in ("piston_rebound", "piston_compression")}
-
 INF = float("inf")
 
+# The shared tables.  Each network template (damperlab.templates) adds its own
+# geometry and gas keys to these; damperlab.templates.<name>.SCHEMA lists them.
 SCHEMA = {
     "damper": {
         "name": ("", REQUIRED, None, None, "display name"),
-        "template": ("", "twin_tube", None, None, "network template: twin_tube"),
+        "template": ("", "twin_tube", None, None, "network template: a name of damperlab.templates.names()"),
         "description": ("", "", None, None, "free text"),
         "source": ("", "", None, None, "where the numbers come from"),
     },
@@ -48,19 +42,12 @@ SCHEMA = {
         "rod_diameter_mm": ("mm", REQUIRED, 5.0, 60.0, "piston rod diameter"),
         "stroke_mm": ("mm", REQUIRED, 10.0, 600.0, "usable stroke between the end stops; x = 0 at mid-stroke"),
         "rebound_chamber_length_mm": ("mm", REQUIRED, 0.0, 1000.0, "piston to rod guide at mid-stroke"),
-        "compression_chamber_length_mm": ("mm", REQUIRED, 0.0, 1000.0, "piston to base valve at mid-stroke"),
         "dead_volume_rebound_cm3": ("cm3", 0.0, 0.0, 1000.0, "extra volume of the rebound chamber"),
         "dead_volume_compression_cm3": ("cm3", 0.0, 0.0, 1000.0, "extra volume of the compression chamber"),
-        "reservoir_outer_diameter_mm": ("mm", REQUIRED, 10.0, 200.0, "inner diameter of the outer tube"),
-        "inner_tube_outer_diameter_mm": ("mm", REQUIRED, 10.0, 200.0, "outer diameter of the inner tube"),
-        "reservoir_length_mm": ("mm", REQUIRED, 10.0, 2000.0, "length of the reservoir annulus"),
-        "dead_volume_reservoir_cm3": ("cm3", 0.0, 0.0, 1000.0, "extra reservoir volume (base valve geometry)"),
-        "inner_tube_wall_mm": ("mm", 1.2, 0.1, 20.0, "inner tube wall thickness (wall compliance)"),
         "wall_young_modulus_GPa": ("GPa", 206.0, 1.0, 500.0, "tube material Young's modulus"),
         "wall_poisson_ratio": ("", 0.3, 0.0, 0.5, "tube material Poisson ratio"),
         "housing_length_mm": ("mm", 0.0, 0.0, 3000.0, "housing length (thesis 4.1.2), informational"),
         "rod_length_mm": ("mm", 0.0, 0.0, 3000.0, "rod length to the first stop (thesis 4.1.2), informational"),
-        "stop_position_mm": ("mm", 0.0, 0.0, 3000.0, "stop position on the rod, informational"),
     },
     "oil": {
         "density_kg_m3": ("kg/m3", 870.0, 600.0, 1200.0, "density at 15 degC and 1 atm"),
@@ -78,7 +65,6 @@ SCHEMA = {
         "preload_bar_gauge": ("bar", REQUIRED, 0.0, 60.0, "gauge gas pressure at mid-stroke, at fill temperature"),
         "fill_temperature_degC": ("degC", 20.0, -40.0, 150.0, "temperature at which the preload holds"),
         "polytropic_exponent": ("", 1.0, 1.0, 1.67, "1 isothermal ... 1.4 adiabatic"),
-        "oil_level_rel": ("", REQUIRED, 0.05, 0.95, "s_rel: fraction of the reservoir filled with oil at mid-stroke"),
     },
     "leakage": {
         "gap_mm": ("mm", 0.02, 1e-5, 0.5, "leakageGap: radial clearance between piston and tube"),
@@ -108,39 +94,41 @@ SCHEMA = {
     },
 }
 
-_SHARED_GEOMETRY = ("bore_diameter_mm", "rod_diameter_mm", "stroke_mm", "rebound_chamber_length_mm",
-                    "dead_volume_rebound_cm3", "dead_volume_compression_cm3", "wall_young_modulus_GPa",
-                    "wall_poisson_ratio", "housing_length_mm", "rod_length_mm")
-MONO_GEOMETRY = {
-    **{k: SCHEMA["geometry"][k] for k in _SHARED_GEOMETRY},
-    "compression_chamber_length_mm": ("mm", REQUIRED, 0.0, 1000.0, "piston to floating piston at mid-stroke"),
-    "gas_chamber_length_mm": ("mm", REQUIRED, 1.0, 1000.0, "floating piston to the tube end at mid-stroke"),
-    "dead_volume_gas_cm3": ("cm3", 0.0, 0.0, 1000.0, "extra gas volume (e.g. a piggyback reservoir)"),
-    "tube_wall_mm": ("mm", 2.0, 0.1, 20.0, "tube wall thickness (wall compliance)"),
-}
-
-MONO_GAS = {k: v for k, v in SCHEMA["gas"].items() if k != "oil_level_rel"}
-
-# template -> (tables that differ from SCHEMA, valves)
-TEMPLATES = {
-    "twin_tube": ({}, VALVES),
-    "mono_tube": ({"geometry": MONO_GEOMETRY, "gas": MONO_GAS}, VALVES_MONO),
-}
+def _templates():
+    """The template registry (imported late: the template modules import this one)."""
+    from . import templates
+    return templates
 
 
 def template_schema(template: str):
-    """The table schemas and the valves of a network template."""
-    extra, valves = TEMPLATES[template]
-    return {**SCHEMA, **extra}, valves
+    """The table schemas and the valves of a network template: the shared
+    :data:`SCHEMA` tables with the template's keys added, and
+    ``name -> (number, from, to, description)``."""
+    t = _templates().get(template)
+    schemas = {table: dict(entries) for table, entries in SCHEMA.items()}
+    for table, entries in t.schema.items():
+        schemas.setdefault(table, {}).update(entries)
+    return schemas, t.valve_set
+
+
+def valve_schema(template, kind: str) -> dict:
+    """The keys of a ``[valves.<name>]`` table of that kind (``shim_stack``: :data:`VALVE_SCHEMA`)."""
+    return VALVE_SCHEMA if kind == "shim_stack" else template.valve_kinds[kind]
 
 
 def schema_entry(path: str):
     """``(unit, default, low, high, description)`` of a dotted key in any template, or None."""
     parts = path.split(".")
+    tpl = _templates()
     if len(parts) == 3 and parts[0] == "valves":
+        for name in tpl.names():
+            t = tpl.get(name)
+            for v in t.valves:
+                if v.name == parts[1] and parts[2] in valve_schema(t, v.kind):
+                    return valve_schema(t, v.kind)[parts[2]]
         return VALVE_SCHEMA.get(parts[2])
     if len(parts) == 2:
-        for t in TEMPLATES:
+        for t in tpl.names():
             sch, _ = template_schema(t)
             if parts[0] in sch and parts[1] in sch[parts[0]]:
                 return sch[parts[0]][parts[1]]
@@ -158,7 +146,9 @@ VALVE_SCHEMA = {
 # Integrators of the core (the scalar solver_method).
 SOLVER_METHODS = {"ros23": 0, "rodas4": 1, "bdf": 2}
 
-# Thesis calibration names (table 2) -> dotted key paths.
+# Thesis calibration names (table 2) -> dotted key paths, numbered as the
+# twin-tube's valves.  A template's own valve numbers come first
+# (:func:`template_aliases`).
 ALIASES = {
     "K1": "valves.piston_rebound.area_gain",
     "K2": "valves.piston_compression.area_gain",
@@ -171,6 +161,20 @@ ALIASES = {
     "leakageGap": "leakage.gap_mm",
     "s_rel": "gas.oil_level_rel",
 }
+
+
+def template_aliases(template) -> dict:
+    """Short names of a template: ``K<i>`` (``area_gain``) and ``ScaleAch<i>``
+    (``channel_scale``) of its valve ``i``, ``leakageGap`` and the template's own."""
+    out = {"leakageGap": "leakage.gap_mm"}
+    for v in template.valves:
+        keys = valve_schema(template, v.kind)
+        if "area_gain" in keys:
+            out[f"K{v.number}"] = f"valves.{v.name}.area_gain"
+        if "channel_scale" in keys:
+            out[f"ScaleAch{v.number}"] = f"valves.{v.name}.channel_scale"
+    out.update(template.aliases)
+    return out
 
 
 def _line_of(text: str, path: str):
@@ -262,12 +266,32 @@ class Definition:
         return DefinitionError(file, key, value, reason)
 
     @staticmethod
-    def resolve(key: str) -> str:
+    def resolve(key: str, template=None) -> str:
+        """The dotted key path of a key or alias (``K1`` -> ``valves.piston_rebound.area_gain``).
+
+        Parameters
+        ----------
+        key : str
+        template : str, optional
+            Name of the network template whose valve numbers ``K<i>`` / ``ScaleAch<i>``
+            refer to; without it, or for a name the template does not know, the
+            thesis's twin-tube names (:data:`ALIASES`).
+        """
+        if template is not None:
+            tpl = _templates()
+            if template in tpl.names():
+                hit = template_aliases(tpl.get(template)).get(key)
+                if hit is not None:
+                    return hit
         return ALIASES.get(key, key)
+
+    def _template_name(self):
+        dam = self.data.get("damper") if isinstance(self.data, dict) else None
+        return dam.get("template") if isinstance(dam, dict) else None
 
     def get(self, key: str, default=None):
         node = self.data
-        for part in self.resolve(key).split("."):
+        for part in self.resolve(key, self._template_name()).split("."):
             m = re.match(r"^(.*)\[(\d+)\]$", part)
             if m:
                 node = node.get(m.group(1), [])
@@ -283,7 +307,7 @@ class Definition:
 
     def set(self, key: str, value, validate=True):
         """Set a value by dotted key path (``valves.piston_rebound.stack.shims[0].thickness_mm``)."""
-        path = self.resolve(key)
+        path = self.resolve(key, self._template_name())
         parts = path.split(".")
         node = self.data
         for part in parts[:-1]:
@@ -333,11 +357,16 @@ class Definition:
         d = self.data
         if not isinstance(d, dict):
             raise self.error("<root>", None, "a definition is a TOML table")
-        template = d.get("damper", {}).get("template", "twin_tube") if isinstance(d.get("damper"), dict) \
-            else "twin_tube"
-        if template not in TEMPLATES:
-            raise self.error("damper.template", template, "unknown network template" + _suggest(template, TEMPLATES))
-        schemas, VALVES_T = template_schema(template)
+        dam = d.setdefault("damper", {})
+        if not isinstance(dam, dict):
+            raise self.error("damper", dam, "must be a table")
+        template = dam.get("template", "twin_tube")
+        if template not in _templates().names():
+            raise self.error("damper.template", template, "unknown network template" +
+                             (_suggest(template, _templates().names()) or f"; registered: {_templates().names()}"))
+        tpl = _templates().get(template)
+        schemas, _ = template_schema(template)
+        VALVES_T = {v.name: v for v in tpl.valves}
         known = set(schemas) | {"valves"}
         for table in d:
             if table not in known:
@@ -358,12 +387,15 @@ class Definition:
             if name not in valves:
                 raise self.error(f"valves.{name}", None, "required valve is missing")
             v = valves[name]
-            vs = {k: x for k, x in v.items() if k != "stack"}
-            _check_table(self, f"valves.{name}", vs, VALVE_SCHEMA)
+            if not isinstance(v, dict):
+                raise self.error(f"valves.{name}", v, "must be a table")
+            stack = VALVES_T[name].kind == "shim_stack"
+            vs = {k: x for k, x in v.items() if not (stack and k == "stack")}
+            _check_table(self, f"valves.{name}", vs, valve_schema(tpl, VALVES_T[name].kind))
             v.update(vs)
-            if "stack" not in v:
+            if stack and "stack" not in v:
                 raise self.error(f"valves.{name}.stack", None, "each valve needs a [stack] table")
-        (self._check_geometry if template == "twin_tube" else self._check_mono_geometry)()
+        tpl.check(self)
         if d["oil"]["viscosity_100degC_cSt"] >= d["oil"]["viscosity_40degC_cSt"]:
             raise self.error("oil.viscosity_100degC_cSt", d["oil"]["viscosity_100degC_cSt"],
                              "viscosity must fall with temperature (below the 40 degC value)")
@@ -373,75 +405,24 @@ class Definition:
                                  f"unknown integrator; choose one of {sorted(SOLVER_METHODS)}")
         return self
 
-    def _check_rod_and_chambers(self, g, compression_reason):
-        """The rod fits the bore, and neither chamber reaches zero volume within the stroke."""
-        if g["rod_diameter_mm"] >= g["bore_diameter_mm"]:
-            raise self.error("geometry.rod_diameter_mm", g["rod_diameter_mm"],
-                             f"the rod must be thinner than the bore ({g['bore_diameter_mm']} mm)")
-        half = g["stroke_mm"] / 2
-        if g["rebound_chamber_length_mm"] + g["dead_volume_rebound_cm3"] * 1e3 / _annulus_mm2(g) <= half:
-            raise self.error("geometry.rebound_chamber_length_mm", g["rebound_chamber_length_mm"],
-                             f"the rebound chamber would reach zero or negative volume before full extension "
-                             f"(half stroke {half} mm)")
-        if g["compression_chamber_length_mm"] + g["dead_volume_compression_cm3"] * 1e3 / _bore_mm2(g) <= half:
-            raise self.error("geometry.compression_chamber_length_mm", g["compression_chamber_length_mm"],
-                             f"{compression_reason} (half stroke {half} mm)")
-
-    def _check_geometry(self):
-        g = self.data["geometry"]
-        self._check_rod_and_chambers(g, "the compression chamber would reach zero or negative volume before "
-                                        "full compression")
-        if g["inner_tube_outer_diameter_mm"] <= g["bore_diameter_mm"]:
-            raise self.error("geometry.inner_tube_outer_diameter_mm", g["inner_tube_outer_diameter_mm"],
-                             f"the inner tube's outer diameter must exceed the bore ({g['bore_diameter_mm']} mm)")
-        if g["reservoir_outer_diameter_mm"] <= g["inner_tube_outer_diameter_mm"]:
-            raise self.error("geometry.reservoir_outer_diameter_mm", g["reservoir_outer_diameter_mm"],
-                             "the outer tube must be wider than the inner tube: the reservoir volume would be "
-                             "negative")
-        half = g["stroke_mm"] / 2
-        # the gas must not be squeezed out at full compression
-        rod_vol_cm3 = 3.141592653589793 / 4 * g["rod_diameter_mm"] ** 2 * half * 1e-3
-        res_cm3 = (3.141592653589793 / 4 * (g["reservoir_outer_diameter_mm"] ** 2
-                                           - g["inner_tube_outer_diameter_mm"] ** 2)
-                   * g["reservoir_length_mm"] * 1e-3 + g["dead_volume_reservoir_cm3"])
-        gas_cm3 = (1 - self.data["gas"]["oil_level_rel"]) * res_cm3
-        if gas_cm3 <= rod_vol_cm3:
-            raise self.error("gas.oil_level_rel", self.data["gas"]["oil_level_rel"],
-                             f"the gas volume at mid-stroke ({gas_cm3:.1f} cm3) is smaller than the rod volume "
-                             f"entering on half a stroke ({rod_vol_cm3:.1f} cm3): the reservoir would overfill")
-
-    def _check_mono_geometry(self):
-        g = self.data["geometry"]
-        self._check_rod_and_chambers(g, "the piston would reach the floating piston before full compression")
-        half = g["stroke_mm"] / 2
-        # the floating piston moves by the rod volume / bore area over half a stroke
-        travel = half * (g["rod_diameter_mm"] / g["bore_diameter_mm"]) ** 2
-        gas_len = g["gas_chamber_length_mm"] + g["dead_volume_gas_cm3"] * 1e3 / _bore_mm2(g)
-        if gas_len <= travel:
-            raise self.error("geometry.gas_chamber_length_mm", g["gas_chamber_length_mm"],
-                             f"the floating piston travels {travel:.1f} mm over half a stroke: the gas chamber "
-                             "would be squeezed to nothing")
-
     @property
     def template(self) -> str:
+        """Name of the network template (``[damper] template``)."""
         return self.data["damper"]["template"]
+
+    @property
+    def network_template(self):
+        """The :class:`damperlab.templates.Template` of this definition."""
+        return _templates().get(self.template)
 
     @property
     def valve_set(self) -> dict:
         """The valves of this definition's template: name -> (number, from, to, description)."""
-        return TEMPLATES[self.template][1]
+        return self.network_template.valve_set
 
     @property
     def name(self) -> str:
         return self.data["damper"]["name"]
-
-
-def _annulus_mm2(g):
-    return 3.141592653589793 / 4 * (g["bore_diameter_mm"] ** 2 - g["rod_diameter_mm"] ** 2)
-
-
-def _bore_mm2(g):
-    return 3.141592653589793 / 4 * g["bore_diameter_mm"] ** 2
 
 
 def _suggest(word, options) -> str:

@@ -246,8 +246,7 @@ def write(res: DynoResult, damper, out: Path, plots=True):
         rr = r.result
         k = r.rec
         write_run_csv(csv, r.t, r.x, r.v, r.F, extra={
-            "p_rebound_bar": rr.p_rebound[k] / 1e5, "p_compression_bar": rr.p_compression[k] / 1e5,
-            "p_reservoir_bar": rr.p_reservoir[k] / 1e5, "gas_volume_cm3": rr.V_gas[k] * 1e6,
+            **rr.pressure_columns(k), "gas_volume_cm3": rr.V_gas[k] * 1e6,
             **{f"lift_{n}_mm": a[k] * 1e3 for n, a in rr.lift.items()},
         })
         r.summary["csv"] = str(csv)

@@ -12,7 +12,9 @@ Variables (value references are fixed by ``fmu/dl_fmu.h``):
 - inputs ``x`` (m, extension from mid-stroke), ``v`` (m/s), ``a`` (m/s2, inertia only),
   ``T_ambient`` (K, the ambient of the self-heating model; start: the definition's value;
   harmless when the model is off);
-- outputs ``F`` (N, + tension), ``p_<chamber>`` (Pa), ``V_gas`` (m3), ``P_dissipated`` (W);
+- outputs ``F`` (N, + tension), ``p_<node>`` (Pa) for each node of the network template in
+  core order (twin-tube: ``p_rebound``, ``p_compression``, ``p_reservoir``; mono-tube:
+  ``p_rebound``, ``p_compression``), ``V_gas`` (m3), ``P_dissipated`` (W);
 - locals: valve lifts and flows, friction force, lowest pressure, ``cavitation``;
 - parameters: every core scalar but ``T_ambient`` (tunable, except the end stops, the
   gas fill temperature and ``C_thermal``, whose sign sets the number of states), ``K1..K4``,
@@ -99,9 +101,10 @@ def _ident(text: str) -> str:
 
 def variables(damper, params: _core.Params, rtol: float, atol_p: float) -> list[Var]:
     """The FMU's variables in model-description order."""
-    nodes = list(getattr(damper, "node_names", None) or ("rebound", "compression", "reservoir"))
+    nodes = list(damper.node_names)  # the network template's, in core order
     nn = params.n_nodes
-    nodes = (nodes + [f"node{i}" for i in range(len(nodes), nn)])[:nn]
+    if len(nodes) != nn:
+        raise ValueError(f"{damper.name}: the template names {len(nodes)} nodes, the parameter block has {nn}")
     elems = list(getattr(damper, "element_names", None) or [f"elem{k}" for k in range(params.n_elems)])
     ns = params.n_states              # node masses, friction, and the oil temperature when self-heating
     states = [VR_STATE0 + i for i in range(ns)]
@@ -437,9 +440,6 @@ def export(damper, path, fmi_version: int = 2, platforms=("linux64",), source: b
     text = params.to_text()
     rtol, atol_bar = damper.tolerances(cosim=True)
     atol_p = atol_bar * 1e5
-    if not hasattr(damper, "node_names"):
-        from .model import NODE_NAMES
-        damper.node_names = list(NODE_NAMES)
     V = variables(damper, params, rtol, atol_p)
     ident = _ident(Path(damper.file).stem if damper.file else damper.name)
     files_preview = None

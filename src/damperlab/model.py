@@ -1,9 +1,10 @@
 """The damper: load a definition, compile it into the core's parameter block,
 simulate an input series.
 
-Design-time work happens here (geometry to areas and volumes, shim stacks to
-lift tables, the network template); the equations of motion live in the C
-core (``core/src/model.c``).  Python never loops over time steps.
+Design-time work happens here (shim stacks to lift tables, the parameter
+block); the network template of the definition (:mod:`damperlab.templates`)
+gives the geometry, the nodes and the elements.  The equations of motion live
+in the C core (``core/src/model.c``).  Python never loops over time steps.
 """
 
 from __future__ import annotations
@@ -16,88 +17,16 @@ import numpy as np
 
 from . import _core
 from . import shimstack
+from . import templates
 from .definition import SOLVER_METHODS, Definition, resolve_path
 from .errors import DefinitionError
+from .templates import Geometry, Network
 
 P_ATM = 101325.0
-NODE_NAMES = ("rebound", "compression", "reservoir")
 
 
 def _kelvin(deg_c: float) -> float:
     return deg_c + 273.15
-
-
-@dataclass
-class Geometry:
-    """Areas (m2) and volumes (m3) of a network template, derived from the definition.
-
-    ``A_piston = pi D^2/4``, ``A_rod = pi d^2/4``, ``A_annulus = A_piston - A_rod``;
-    chamber volumes at mid-stroke are area times length plus dead volume. In the
-    mono-tube the compression chamber holds oil and the gas behind the floating
-    piston (``V_compression0`` is both), and there is no reservoir.
-    """
-
-    A_piston: float
-    A_rod: float
-    A_annulus: float
-    V_rebound0: float
-    V_compression0: float
-    V_reservoir: float
-    V_gas0: float
-    x_min: float
-    x_max: float
-    c_wall: float
-    bore: float
-
-
-def _piston_and_rebound(g):
-    """Bore, piston, rod and annulus areas (m2) and the rebound chamber volume at mid-stroke (m3)."""
-    mm, cm3 = 1e-3, 1e-6
-    D, dr = g["bore_diameter_mm"] * mm, g["rod_diameter_mm"] * mm
-    Ap = math.pi / 4 * D * D
-    Ar = math.pi / 4 * dr * dr
-    Aa = Ap - Ar
-    return D, Ap, Ar, Aa, Aa * g["rebound_chamber_length_mm"] * mm + g["dead_volume_rebound_cm3"] * cm3
-
-
-def _wall_compliance(D, t, g):
-    """Thin closed tube (thesis eq. 7 with hoop and axial strain): ``dV/V = (D / (t E)) (5/4 - nu) dp``."""
-    return D / (t * g["wall_young_modulus_GPa"] * 1e9) * (1.25 - g["wall_poisson_ratio"])
-
-
-def twin_tube_geometry(d: Definition) -> Geometry:
-    """Geometry of the twin-tube template."""
-    g = d.data["geometry"]
-    mm, cm3 = 1e-3, 1e-6
-    D, Ap, Ar, Aa, Vr = _piston_and_rebound(g)
-    Vc = Ap * g["compression_chamber_length_mm"] * mm + g["dead_volume_compression_cm3"] * cm3
-    Do, Di = g["reservoir_outer_diameter_mm"] * mm, g["inner_tube_outer_diameter_mm"] * mm
-    Vo = math.pi / 4 * (Do * Do - Di * Di) * g["reservoir_length_mm"] * mm + g["dead_volume_reservoir_cm3"] * cm3
-    s_rel = d.data["gas"]["oil_level_rel"]
-    c_wall = _wall_compliance(D, g["inner_tube_wall_mm"] * mm, g)
-    half = g["stroke_mm"] * mm / 2
-    return Geometry(Ap, Ar, Aa, Vr, Vc, Vo, (1 - s_rel) * Vo, -half, half, c_wall, D)
-
-
-def mono_tube_geometry(d: Definition) -> Geometry:
-    """Geometry of the mono-tube template (floating piston, gas below it).
-
-    The floating piston is massless and frictionless, so the oil below the main
-    piston and the gas share one pressure: one node of volume
-    ``A_p (L_C + L_G) + V_dead`` that grows by ``A_p x``, holding the gas volume
-    ``A_p L_G + V_dead,gas`` at mid-stroke.
-    """
-    g = d.data["geometry"]
-    mm, cm3 = 1e-3, 1e-6
-    D, Ap, Ar, Aa, Vr = _piston_and_rebound(g)
-    Vg = Ap * g["gas_chamber_length_mm"] * mm + g["dead_volume_gas_cm3"] * cm3
-    Vc = Ap * g["compression_chamber_length_mm"] * mm + g["dead_volume_compression_cm3"] * cm3 + Vg
-    c_wall = _wall_compliance(D, g["tube_wall_mm"] * mm, g)
-    half = g["stroke_mm"] * mm / 2
-    return Geometry(Ap, Ar, Aa, Vr, Vc, 0.0, Vg, -half, half, c_wall, D)
-
-
-GEOMETRY = {"twin_tube": twin_tube_geometry, "mono_tube": mono_tube_geometry}
 
 
 @dataclass
@@ -211,8 +140,16 @@ class Result:
     ----------
     t, x, v, F : ndarray
         Time (s), extension (m), velocity (m/s), force (N, + tension).
-    p_rebound, p_compression, p_reservoir : ndarray
-        Absolute chamber pressures (Pa).
+    pressure : dict of ndarray
+        Absolute chamber pressure (Pa) by node name of the network template, in
+        node order (twin-tube: ``rebound``, ``compression``, ``reservoir``;
+        mono-tube: ``rebound``, ``compression``).
+    p_<node> : ndarray
+        The same arrays as attributes (``p_rebound``, ``p_compression``, and for
+        the twin-tube ``p_reservoir``).
+    p_gas : ndarray
+        Absolute pressure of the template's gas node (Pa): the twin-tube's
+        reservoir, the mono-tube's compression chamber.
     lift, flow : dict of ndarray
         Valve lift (m) and volume flow (m3/s, from -> to) by valve name; ``flow``
         also holds ``"leakage"``.
@@ -225,16 +162,25 @@ class Result:
         Lowest chamber pressure over the run (Pa, internal steps included).
     stats : dict
         Integrator statistics and ``wall_time_s``.
+
+    Parameters
+    ----------
+    node_names : sequence of str
+        Node names in core order (the template's ``nodes``).
+    gas_node : str
+        Name of the gas node (the template's ``gas_node``).
     """
 
-    def __init__(self, t, x, v, arrays, stats, elem_names, name="", node_names=NODE_NAMES, gas_node=2):
+    def __init__(self, t, x, v, arrays, stats, elem_names, name="", *, node_names, gas_node):
         self.name = name
         self.t, self.x, self.v = t, x, v
         self.F = arrays["F"]
-        self.pressure = {n: arrays["p"][:, i] for i, n in enumerate(node_names)}
-        self.p_rebound = self.pressure["rebound"]
-        self.p_compression = self.pressure["compression"]
-        self.p_reservoir = arrays["p"][:, gas_node]  # the gas pressure (mono-tube: the compression chamber)
+        self.node_names = tuple(node_names)
+        self.gas_node = gas_node
+        self.pressure = {n: arrays["p"][:, i] for i, n in enumerate(self.node_names)}
+        for n, p in self.pressure.items():
+            setattr(self, f"p_{n}", p)
+        self.p_gas = self.pressure[gas_node]
         self.lift = {n: arrays["lift"][:, k] for k, n in enumerate(elem_names) if n != "leakage"}
         self.flow = {n: arrays["flow"][:, k] for k, n in enumerate(elem_names)}
         for key in ("V_gas", "z", "F_friction", "P_diss", "E_diss", "oil_mass", "cavitation", "T"):
@@ -248,14 +194,19 @@ class Result:
         m = self.oil_mass
         return float((m.max() - m.min()) / m[0])
 
+    def pressure_columns(self, index=slice(None)) -> dict:
+        """``{"p_<node>_bar": p[index] / 1e5}`` in node order: the pressure columns of
+        the CSV files (twin-tube: ``p_rebound_bar``, ``p_compression_bar``,
+        ``p_reservoir_bar``)."""
+        return {f"p_{n}_bar": p[index] / 1e5 for n, p in self.pressure.items()}
+
     def to_pandas(self):
         """A DataFrame with one column per quantity (units in the names)."""
         import pandas as pd
 
         cols = {
             "time_s": self.t, "displacement_mm": self.x * 1e3, "velocity_m_s": self.v, "force_N": self.F,
-            "p_rebound_bar": self.p_rebound / 1e5, "p_compression_bar": self.p_compression / 1e5,
-            "p_reservoir_bar": self.p_reservoir / 1e5, "gas_volume_cm3": self.V_gas * 1e6,
+            **self.pressure_columns(), "gas_volume_cm3": self.V_gas * 1e6,
             "F_friction_N": self.F_friction, "P_diss_W": self.P_diss, "E_diss_J": self.E_diss,
             "oil_temperature_degC": self.T - 273.15,
             "cavitation": self.cavitation,
@@ -306,24 +257,33 @@ class Damper:
 
     # ---- design time --------------------------------------------------------
     @property
+    def network_template(self) -> templates.Template:
+        """The network template of the definition (:mod:`damperlab.templates`)."""
+        return self.definition.network_template
+
+    @property
     def geometry(self) -> Geometry:
-        return GEOMETRY[self.definition.template](self.definition)
+        return self.network_template.geometry(self.definition)
 
     @property
     def node_names(self) -> tuple:
-        return NODE_NAMES if self.definition.template == "twin_tube" else NODE_NAMES[:2]
+        """Node (chamber) names in core order, from the template."""
+        return tuple(self.network_template.nodes)
 
     @property
     def gas_node(self) -> int:
         """Index of the node that holds the gas (twin-tube: reservoir; mono-tube: compression)."""
-        return 2 if self.definition.template == "twin_tube" else 1
+        return self.network_template.gas_index
 
     def valves(self) -> list[ValveTable]:
-        """Solve each valve's shim stack into its lift table."""
+        """Solve each shim-stack valve's stack into its lift table (template order)."""
         if self._valves is not None:
             return self._valves
         out = []
-        for name, (num, frm, to, _desc) in self.definition.valve_set.items():
+        for tv in self.network_template.valves:
+            if tv.kind != "shim_stack":
+                continue  # compiled by the template's build
+            name, num, frm, to = tv.name, tv.number, tv.frm, tv.to
             vdef = self.definition.data["valves"][name]
             key = f"valves.{name}.stack"
             try:
@@ -367,7 +327,7 @@ class Damper:
         d = self.definition.data
         g = self.geometry
         P = _core.Params()
-        oil, gas, fr, lk = d["oil"], d["gas"], d["friction"], d["leakage"]
+        oil, gas, fr = d["oil"], d["gas"], d["friction"]
         P.set("p_atm", P_ATM)
         P.set("p_vap", oil["vapour_pressure_bar"] * 1e5)
         P.set("rho_ref", oil["density_kg_m3"])
@@ -397,36 +357,20 @@ class Damper:
         P.set("x_min", g.x_min)
         P.set("x_max", g.x_max)
         p_gas0 = gas["preload_bar_gauge"] * 1e5 + P_ATM
-        if self.definition.template == "twin_tube":
-            nodes = {
-                "rebound": P.add_node(g.V_rebound0, -g.A_annulus, g.c_wall),
-                "compression": P.add_node(g.V_compression0, g.A_piston, g.c_wall),
-                "reservoir": P.add_node(g.V_reservoir, 0.0, 0.0, True, g.V_gas0, p_gas0),
-            }
-        else:  # mono_tube: the compression chamber holds the gas behind the floating piston
-            nodes = {
-                "rebound": P.add_node(g.V_rebound0, -g.A_annulus, g.c_wall),
-                "compression": P.add_node(g.V_compression0, g.A_piston, 0.0, True, g.V_gas0, p_gas0),
-            }
-        names, enodes = [], []
-        for vt in self.valves():
-            P.add_valve(nodes[vt.frm], nodes[vt.to], vt.Cd, vt.bleed_area_m2, vt.seat_diameter_m,
-                        vt.channel_area_m2, vt.area_gain, vt.channel_scale, vt.max_lift_m, vt.d_h,
-                        vt.dp_Pa, vt.lift_m)
-            names.append(vt.name)
-            enodes.append((nodes[vt.frm], nodes[vt.to]))
-        # leakage past the piston (thesis eq. 5); the piston wall moves toward R when v > 0
-        P.add_gap(nodes["rebound"], nodes["compression"], g.bore, lk["gap_mm"] * 1e-3,
-                  lk["land_length_mm"] * 1e-3, -1.0)
-        names.append("leakage")
-        enodes.append((nodes["rebound"], nodes["compression"]))
+        tpl = self.network_template
+        net = Network(P, self.definition, g, p_gas0, {vt.name: vt for vt in self.valves()})
+        tpl.build(P, net)
+        if tuple(net.nodes) != tuple(tpl.nodes) or list(net.nodes.values()) != list(range(len(tpl.nodes))):
+            raise RuntimeError(f"template {tpl.name!r}: build added the nodes {list(net.nodes)}, "
+                               f"not {list(tpl.nodes)} in order")
         try:
             P.finalize()
         except _core.CoreError as exc:
             raise DefinitionError(self.definition.file, "<compiled block>", None, str(exc)) from None
         self._params = P
-        self.element_names = names
-        self.element_nodes = enodes
+        self.element_names = net.element_names
+        self.element_nodes = net.element_nodes
+        self.node_dVdx = dict(net.dVdx)
         return P
 
     # ---- run time -----------------------------------------------------------
@@ -475,8 +419,9 @@ class Damper:
             k = stats["failed_index"]
             raise _core.CoreError(stats["rc"], f"{self.name}: simulation failed at sample {k} "
                                                f"(t = {t[max(k, 0)]:.6g} s)")
-        return Result(t, x, v, arrays, stats, self.element_names, name=name, node_names=self.node_names,
-                      gas_node=self.gas_node)
+        tpl = self.network_template
+        return Result(t, x, v, arrays, stats, self.element_names, name=name, node_names=tpl.nodes,
+                      gas_node=tpl.gas_node)
 
     def simulate_signal(self, sig, **kw) -> Result:
         """Simulate a :class:`damperlab.signals.Signal`."""
@@ -499,11 +444,13 @@ class Damper:
     def quasi_static_force(self, v, x: float = 0.0) -> np.ndarray:
         """Force in the incompressible, quasi-static limit, from the valve laws alone.
 
-        In that limit the flows are fixed by the kinematics: the net flow from R
-        to C is ``A_annulus v`` and from O to C ``A_rod v``.  Each net flow is a
-        monotone function of one unknown pressure, so ``p_C`` follows from the
-        gas pressure and ``p_R`` from ``p_C`` with a bracketing root finder (never
-        below the vapour pressure).  The force is then the core's own force law
+        In that limit the flows are fixed by the kinematics.  The template's flow
+        graph (:attr:`damperlab.templates.Template.quasi_static`) lists the
+        unknown pressures in order, each with the node it is fed from and the net
+        flow ``area(g) v`` into it (twin-tube: from O to C ``A_rod v``, then from C
+        to R ``-A_annulus v``; mono-tube: C is at the gas pressure, then R).  Each
+        net flow is a monotone function of its one unknown pressure, found with a
+        bracketing root finder (never below the vapour pressure).  The force is then the core's own force law
         evaluated at those pressures, with the friction in its sliding state
         ``z = sign(v) F_c / k``.  Every flow law used is the core's
         (``dl_element_flow``); nothing is re-implemented here.
@@ -524,8 +471,9 @@ class Damper:
 
         P = self.compile()
         g = self.geometry
-        R, C_, O = 0, 1, 2
-        mono = self.definition.template == "mono_tube"
+        tpl = self.network_template
+        idx = {n: i for i, n in enumerate(tpl.nodes)}
+        steps = [(idx[s.node], idx[s.known], s.area(g)) for s in tpl.quasi_static]
         p_gas = self.static_pressure(x)
         lo = P.get("p_vap") * (1 + 1e-6) + 1.0
 
@@ -538,11 +486,12 @@ class Damper:
                     q -= P.element_flow(k, pb, pa, vr)[0]
             return q
 
-        def solve(fun, increasing):
-            if (fun(lo) > 0) if increasing else (fun(lo) < 0):
+        def solve(fun):
+            # fun falls as the unknown pressure rises
+            if fun(lo) < 0:
                 return lo
             hi = 2e5
-            while (fun(hi) < 0) if increasing else (fun(hi) > 0):
+            while fun(hi) > 0:
                 hi *= 2
                 if hi > 1e10:
                     raise RuntimeError("no pressure balances the quasi-static flow")
@@ -551,10 +500,10 @@ class Damper:
         Fc, kz = P.get("F_coulomb"), P.get("k_presliding")
         out = []
         for vi in np.atleast_1d(np.asarray(v, float)):
-            # mono-tube: the compression chamber is at the gas pressure; twin-tube: the base valves
-            p_c = p_gas if mono else solve(lambda pc: net(O, C_, p_gas, pc, vi) - g.A_rod * vi, increasing=False)
-            p_r = solve(lambda pr: net(R, C_, pr, p_c, vi) - g.A_annulus * vi, increasing=True)
-            masses = [P.node_mass(R, p_r, x), P.node_mass(C_, p_c, x)] + ([] if mono else [P.node_mass(O, p_gas, x)])
+            p = {tpl.gas_index: p_gas}
+            for node, known, area in steps:
+                p[node] = solve(lambda pn: net(known, node, p[known], pn, vi) - area * vi)
+            masses = [P.node_mass(i, p[i], x) for i in range(len(tpl.nodes))]
             y = np.array(masses + [(np.sign(vi) * Fc / kz) if (Fc > 0 and kz > 0) else 0.0]
                          + [P.get("T_oil")] * (P.n_states - len(masses) - 1))
             _, pt = P.rhs(x, vi, y)
