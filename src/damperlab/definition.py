@@ -11,7 +11,8 @@ where ``default`` is ``REQUIRED`` for keys that must be given and ``low``/``high
 are inclusive physical bounds in the file's units.  :data:`SCHEMA` holds the
 tables every template shares; the network template named by ``[damper] template``
 (:mod:`damperlab.templates`) adds its geometry and gas keys, lists its valves and
-checks its geometry.
+checks its geometry.  ``[damper] schema_version`` (:data:`SCHEMA_VERSION`) names
+the format; older files are migrated on reading (:data:`MIGRATIONS`).
 """
 
 from __future__ import annotations
@@ -20,11 +21,17 @@ import copy
 import difflib
 import re
 import tomllib
+import warnings
 from pathlib import Path
 
 from .errors import DefinitionError
 
 REQUIRED = object()
+
+#: The definition format's version, ``[damper] schema_version``.  A file without
+#: one (written before versions existed) is version 1 and is migrated on reading,
+#: with a :class:`DefinitionMigrationWarning`; see :data:`MIGRATIONS`.
+SCHEMA_VERSION = 2
 
 INF = float("inf")
 
@@ -33,7 +40,9 @@ INF = float("inf")
 SCHEMA = {
     "damper": {
         "name": ("", REQUIRED, None, None, "display name"),
-        "template": ("", "twin_tube", None, None, "network template: a name of damperlab.templates.names()"),
+        "schema_version": ("", SCHEMA_VERSION, 1, SCHEMA_VERSION,
+                           "version of the definition format (files without it are version 1)"),
+        "template": ("", REQUIRED, None, None, "network template: a name of damperlab.templates.names()"),
         "description": ("", "", None, None, "free text"),
         "source": ("", "", None, None, "where the numbers come from"),
     },
@@ -177,6 +186,19 @@ def template_aliases(template) -> dict:
     return out
 
 
+class DefinitionMigrationWarning(UserWarning):
+    """A definition file in an older format was read and migrated in memory."""
+
+
+def _v1_to_v2(data: dict) -> None:
+    """Version 1 left ``[damper] template`` out for the twin-tube; version 2 names it."""
+    data["damper"].setdefault("template", "twin_tube")
+
+
+#: ``version -> function(data)`` that turns a definition of that version into the next one.
+MIGRATIONS = {1: _v1_to_v2}
+
+
 def _line_of(text: str, path: str):
     """Line number (1-based) of a dotted key in TOML text, best effort."""
     if not text:
@@ -217,6 +239,7 @@ class Definition:
         self.data = data
         self.file = str(file)
         self.text = text
+        self._migrate()
         self.validate()
 
     # ---- construction ---------------------------------------------------------
@@ -249,10 +272,45 @@ class Definition:
             raise DefinitionError(str(path), "<toml>", None, f"not valid TOML: {exc}") from None
         self = cls.__new__(cls)
         self.data, self.file, self.text = data, str(path), text
+        self._migrate()
         if overrides:
             self.apply(overrides, validate=False)
         self.validate()
         return self
+
+    def _migrate(self):
+        """Bring data of an older ``schema_version`` to :data:`SCHEMA_VERSION`, with a
+        one-line :class:`DefinitionMigrationWarning` naming the file."""
+        if not isinstance(self.data, dict):
+            return  # validate() names the problem
+        dam = self.data.setdefault("damper", {})
+        if not isinstance(dam, dict):
+            return
+        ver = dam.get("schema_version")
+        if ver is None:
+            ver, stated = 1, "no [damper] schema_version"
+        else:
+            stated = f"schema_version = {ver}"
+        if isinstance(ver, bool) or not isinstance(ver, (int, float)) or ver != int(ver):
+            raise self.error("damper.schema_version", ver, "must be an integer")
+        ver = int(ver)
+        if ver > SCHEMA_VERSION:
+            raise self.error("damper.schema_version", ver, f"written for a newer damperlab: this one reads "
+                                                           f"schema versions 1..{SCHEMA_VERSION}")
+        if ver < 1:
+            raise self.error("damper.schema_version", ver, f"schema versions run 1..{SCHEMA_VERSION}")
+        if ver == SCHEMA_VERSION:
+            dam["schema_version"] = ver
+            return
+        v0 = ver
+        while ver < SCHEMA_VERSION:
+            MIGRATIONS[ver](self.data)
+            ver += 1
+        dam["schema_version"] = ver
+        warnings.warn(DefinitionMigrationWarning(
+            f"{self.file}: {stated}: read as schema version {v0} and migrated to {SCHEMA_VERSION} "
+            f"(set [damper] schema_version = {SCHEMA_VERSION} and template = \"{dam['template']}\")"),
+            stacklevel=3)
 
     def copy(self) -> "Definition":
         new = Definition.__new__(Definition)
@@ -360,7 +418,10 @@ class Definition:
         dam = d.setdefault("damper", {})
         if not isinstance(dam, dict):
             raise self.error("damper", dam, "must be a table")
-        template = dam.get("template", "twin_tube")
+        template = dam.get("template")
+        if template is None:
+            raise self.error("damper.template", None, "missing required key (network template: one of "
+                                                      f"{_templates().names()})")
         if template not in _templates().names():
             raise self.error("damper.template", template, "unknown network template" +
                              (_suggest(template, _templates().names()) or f"; registered: {_templates().names()}"))
@@ -455,7 +516,12 @@ def _check_table(defn: Definition, prefix: str, section: dict, schema: dict):
             continue
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise defn.error(path, value, f"must be a number in {unit or 'dimensionless units'}")
-        value = float(value)
+        if type(default) is int:  # an integer key (schema_version)
+            if not float(value).is_integer():
+                raise defn.error(path, value, "must be an integer")
+            value = int(value)
+        else:
+            value = float(value)
         if value != value:
             raise defn.error(path, value, "is NaN")
         if lo is not None and value < lo:
