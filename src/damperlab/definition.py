@@ -437,7 +437,7 @@ class Definition:
             if not isinstance(section, dict):
                 raise self.error(table, section, "must be a table")
             _check_table(self, table, section, schema)
-        valves = d.get("valves")
+        valves = d.setdefault("valves", {}) if not VALVES_T else d.get("valves")  # a template may have none
         if not isinstance(valves, dict):
             raise self.error("valves", valves, "the [valves.<name>] tables are missing")
         for name in valves:
