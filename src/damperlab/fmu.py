@@ -106,6 +106,7 @@ def variables(damper, params: _core.Params, rtol: float, atol_p: float) -> list[
     if len(nodes) != nn:
         raise ValueError(f"{damper.name}: the template names {len(nodes)} nodes, the parameter block has {nn}")
     elems = list(getattr(damper, "element_names", None) or [f"elem{k}" for k in range(params.n_elems)])
+    lifted = set(getattr(damper, "lift_names", None) or (set(elems) - {"leakage"}))  # valves, not gaps
     ns = params.n_states              # node masses, friction, and the oil temperature when self-heating
     states = [VR_STATE0 + i for i in range(ns)]
     inp = (VR_X, VR_V)
@@ -133,7 +134,7 @@ def variables(damper, params: _core.Params, rtol: float, atol_p: float) -> list[
                  description="oil temperature (a state when the self-heating model is on, C_thermal > 0)",
                  deps=tuple(states)))
     for k, n in enumerate(elems):
-        if n != "leakage":
+        if n in lifted:
             V.append(Var(f"lift_{n}", VR_LIFT0 + k, "local", unit="m", description=f"valve lift, {n}"))
     for k, n in enumerate(elems):
         V.append(Var(f"flow_{n}", VR_FLOW0 + k, "local", unit="m3/s", description=f"volume flow, {n}"))
@@ -148,7 +149,7 @@ def variables(damper, params: _core.Params, rtol: float, atol_p: float) -> list[
         fixed = s["name"] in FIXED_SCALARS
         V.append(Var(s["name"], VR_SCALAR0 + s["index"], "parameter", "fixed" if fixed else "tunable", "exact",
                      params.get(s["name"]), s["unit"] if s["unit"] != "1" else None, s["description"]))
-    valves = [n for n in elems if n != "leakage"]
+    valves = [n for n in elems if n in lifted]
     for k, n in enumerate(valves):
         val = param_value(params, f"K{k + 1}")
         if val is not None:

@@ -151,8 +151,8 @@ class Result:
         Absolute pressure of the template's gas node (Pa): the twin-tube's
         reservoir, the mono-tube's compression chamber.
     lift, flow : dict of ndarray
-        Valve lift (m) and volume flow (m3/s, from -> to) by valve name; ``flow``
-        also holds ``"leakage"``.
+        Valve lift (m) by valve name, and volume flow (m3/s, from -> to) by
+        element name: ``flow`` also holds the gaps (``"leakage"``).
     V_gas, z, F_friction, P_diss, E_diss, oil_mass, T : ndarray
         Gas volume (m3), friction state (m), friction force (N), dissipated
         power (W) and energy (J), total oil mass (kg), oil temperature (K; it
@@ -169,9 +169,11 @@ class Result:
         Node names in core order (the template's ``nodes``).
     gas_node : str
         Name of the gas node (the template's ``gas_node``).
+    lift_names : sequence of str, optional
+        The elements that have a lift (default: all but ``"leakage"``).
     """
 
-    def __init__(self, t, x, v, arrays, stats, elem_names, name="", *, node_names, gas_node):
+    def __init__(self, t, x, v, arrays, stats, elem_names, name="", *, node_names, gas_node, lift_names=None):
         self.name = name
         self.t, self.x, self.v = t, x, v
         self.F = arrays["F"]
@@ -181,7 +183,8 @@ class Result:
         for n, p in self.pressure.items():
             setattr(self, f"p_{n}", p)
         self.p_gas = self.pressure[gas_node]
-        self.lift = {n: arrays["lift"][:, k] for k, n in enumerate(elem_names) if n != "leakage"}
+        lifted = set(lift_names) if lift_names is not None else set(elem_names) - {"leakage"}
+        self.lift = {n: arrays["lift"][:, k] for k, n in enumerate(elem_names) if n in lifted}
         self.flow = {n: arrays["flow"][:, k] for k, n in enumerate(elem_names)}
         for key in ("V_gas", "z", "F_friction", "P_diss", "E_diss", "oil_mass", "cavitation", "T"):
             setattr(self, key, arrays[key])
@@ -370,6 +373,7 @@ class Damper:
         self._params = P
         self.element_names = net.element_names
         self.element_nodes = net.element_nodes
+        self.lift_names = [n for n, k in zip(net.element_names, net.element_kinds) if k != "gap"]
         self.node_dVdx = dict(net.dVdx)
         return P
 
@@ -421,7 +425,7 @@ class Damper:
                                                f"(t = {t[max(k, 0)]:.6g} s)")
         tpl = self.network_template
         return Result(t, x, v, arrays, stats, self.element_names, name=name, node_names=tpl.nodes,
-                      gas_node=tpl.gas_node)
+                      gas_node=tpl.gas_node, lift_names=self.lift_names)
 
     def simulate_signal(self, sig, **kw) -> Result:
         """Simulate a :class:`damperlab.signals.Signal`."""

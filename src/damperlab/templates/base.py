@@ -128,6 +128,9 @@ class Network:
     element_names : list of str
     element_nodes : list of (int, int)
         ``(from, to)`` node indices of each element, in core order.
+    element_kinds : list of str
+        ``"valve"``, ``"gap"`` or what ``build`` gave :meth:`element`; every element
+        but a gap has a lift (``Result.lift``, the FMU's ``lift_<name>``).
     """
 
     def __init__(self, P, definition, geometry, p_gas0, valves):
@@ -140,6 +143,7 @@ class Network:
         self.dVdx: dict = {}
         self.element_names: list = []
         self.element_nodes: list = []
+        self.element_kinds: list = []
 
     def node(self, name, V0, dVdx, c_wall=0.0, gas=False, gas_V0=0.0) -> int:
         """Add a chamber of volume ``V0 + dVdx x`` (m3); a gas node holds ``gas_V0`` (m3)
@@ -152,12 +156,14 @@ class Network:
         self.dVdx[name] = dVdx
         return i
 
-    def element(self, name, frm, to, index) -> int:
-        """Record an element that ``build`` added itself (``index`` is what the core's adder returned)."""
+    def element(self, name, frm, to, index, kind="valve") -> int:
+        """Record an element that ``build`` added itself (``index`` is what the core's adder returned;
+        ``kind`` ``"gap"`` for an element without a lift)."""
         if index != len(self.element_names):
             raise RuntimeError(f"element {name!r}: core index {index}, expected {len(self.element_names)}")
         self.element_names.append(name)
         self.element_nodes.append((self.nodes[frm], self.nodes[to]))
+        self.element_kinds.append(kind)
         return index
 
     def valve(self, name) -> int:
@@ -171,7 +177,7 @@ class Network:
     def gap(self, name, frm, to, D, b, l, wall_sign) -> int:
         """Add an annular gap of diameter ``D``, clearance ``b`` and length ``l`` (m) (``P.add_gap``)."""
         k = self.P.add_gap(self.nodes[frm], self.nodes[to], D, b, l, wall_sign)
-        return self.element(name, frm, to, k)
+        return self.element(name, frm, to, k, kind="gap")
 
 
 @dataclass(frozen=True)
