@@ -178,3 +178,11 @@ def test_template_aliases_number_the_templates_valves():
     assert d.get("valves.piston_compression.area_gain") == 1.3
     assert d.get("valves.piston_rebound.channel_scale") == 0.5
     assert Definition.resolve("K3", "twin_tube") == "valves.base_compression.area_gain"
+
+
+def test_override_reaches_a_table_the_file_leaves_to_its_defaults(tmp_path):
+    # the mono-tube file states no [thermal]; an override creates it (shared table)
+    text = builtin("monotube_generic").read_text()
+    assert "[thermal]" not in text
+    d = Definition.load(builtin("monotube_generic"), ["thermal.heat_capacity_J_per_K=500"])
+    assert d.get("thermal.heat_capacity_J_per_K") == 500.0

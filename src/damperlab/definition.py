@@ -376,7 +376,7 @@ class Definition:
                     raise self.error(path, value, "no such list entry to override")
                 node = lst[int(m.group(2))]
             else:
-                if node is self.data and part in SCHEMA and part not in node:
+                if node is self.data and part in self._known_tables() and part not in node:
                     node[part] = {}  # a known table the file leaves to its defaults
                 if part not in node or not isinstance(node[part], dict):
                     raise self.error(path, value, f"no table {part!r} to override"
@@ -389,6 +389,12 @@ class Definition:
         node[leaf] = value
         if validate:
             self.validate()
+
+    def _known_tables(self):
+        """The shared tables and those the file's template adds."""
+        name = self._template_name()
+        extra = _templates().get(name).schema if name in _templates().names() else {}
+        return set(SCHEMA) | set(extra)
 
     def _known_leaf(self, path):
         return schema_entry(path) is not None
