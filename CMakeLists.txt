@@ -8,7 +8,10 @@ if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release)
 endif()
 
-set(DL_CORE_SOURCES core/src/model.c core/src/params.c core/src/solver.c core/src/access.c)
+# The core's sources are the .c files directly in core/src (one list: the same
+# glob is what damperlab.fmu.export and tests/test_core_c.py compile).  Element
+# kinds (core/src/elements/<kind>.c) are included by core/src/elements.c.
+file(GLOB DL_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/src/*.c)
 
 # The core as an object library: the Python binding and every FMU link the
 # same objects, so an equation exists exactly once.

@@ -4,8 +4,9 @@
  *
  * Names understood by dl_access_get / dl_access_set:
  *   every DL_SCALAR_LIST name (F_coulomb, gas_n, alpha0, ...);
+ *   each element kind's tunables (its dl_tunable list), today
  *   K<k>, ScaleAch<k>   area gain / channel-area scale of the k-th valve
- *                       element (1-based, in element order);
+ *                       element (1-based, in element order) and
  *   leakageGap          radial clearance b (m) of the first gap element;
  *   s_rel               oil level of the first gas node: gas_V0 = (1 - s_rel) V0;
  *   gas_preload         gauge gas pressure (Pa) of the first gas node at x = 0,
@@ -34,30 +35,42 @@ static int first_gas(const dl_params *P) {
   return -1;
 }
 
+/* Element tunables: each kind's table of names (elements/<kind>.c), "<name><k>"
+ * for the k-th element of that kind (1-based, digits without sign or leading
+ * zero) when numbered, else "<name>" for the first. */
+static double *locate_elem(dl_params *P, const char *name) {
+  int t, j;
+  for (t = 0; t < dl_kind_count(); ++t) {
+    const dl_kind *K = dl_kind_at(t + 1);
+    for (j = 0; j < K->n_tunables; ++j) {
+      const dl_tunable *u = &K->tunables[j];
+      size_t L = strlen(u->name);
+      int k;
+      if (strncmp(name, u->name, L) != 0) continue;
+      if (u->numbered) {
+        char *end;
+        long n;
+        if (!(name[L] >= '1' && name[L] <= '9')) continue;
+        n = strtol(name + L, &end, 10);
+        if (*end != 0) continue;
+        k = nth_kind(P, t + 1, (int)n);
+      } else {
+        if (name[L] != 0) continue;
+        k = nth_kind(P, t + 1, 1);
+      }
+      return k >= 0 ? K->spec_ptr(&P->elems[k], u->spec) : NULL;
+    }
+  }
+  return NULL;
+}
+
 /* Locate name; returns a pointer to the stored double (or NULL) and sets *kind:
  * 0 plain value, 1 s_rel (derived), 2 gas_preload (derived). */
 static double *locate(dl_params *P, const char *name, int *kind, int *node) {
   int i;
-  char *end;
-  long n;
   *kind = 0; *node = -1;
   i = dl_scalar_index(name);
   if (i >= 0) return &P->s[i];
-  if (strncmp(name, "K", 1) == 0 && name[1] >= '1' && name[1] <= '9') {
-    n = strtol(name + 1, &end, 10);
-    if (*end == 0 && (i = nth_kind(P, DL_ELEM_VALVE, (int)n)) >= 0) return &P->elems[i].K;
-    return NULL;
-  }
-  if (strncmp(name, "ScaleAch", 8) == 0) {
-    n = strtol(name + 8, &end, 10);
-    if (end != name + 8 && *end == 0 && (i = nth_kind(P, DL_ELEM_VALVE, (int)n)) >= 0)
-      return &P->elems[i].scale_channel;
-    return NULL;
-  }
-  if (strcmp(name, "leakageGap") == 0) {
-    i = nth_kind(P, DL_ELEM_GAP, 1);
-    return i >= 0 ? &P->elems[i].b : NULL;
-  }
   if (strcmp(name, "s_rel") == 0 || strcmp(name, "gas_preload") == 0) {
     i = first_gas(P);
     if (i < 0) return NULL;
@@ -65,7 +78,7 @@ static double *locate(dl_params *P, const char *name, int *kind, int *node) {
     *kind = name[0] == 's' ? 1 : 2;
     return name[0] == 's' ? &P->nodes[i].gas_V0 : &P->nodes[i].gas_p0;
   }
-  return NULL;
+  return locate_elem(P, name);
 }
 
 int dl_access_get(const dl_params *P, const char *name, double *value) {

@@ -1,4 +1,4 @@
-/* internal.h: functions shared between the core's translation units. */
+/* internal.h: functions and tables shared between the core's translation units. */
 #ifndef DAMPERLAB_INTERNAL_H
 #define DAMPERLAB_INTERNAL_H
 #include "damperlab/damperlab.h"
@@ -7,15 +7,67 @@
 #define M_PI 3.14159265358979323846
 #endif
 
+/* ---- oil (oil.c) ---- */
 double dl_spec_volume(const dl_params *P, const dl_oil *o, double p);
 double dl_potential(const dl_params *P, const dl_oil *o, double p);
 double dl_node_pressure(const dl_params *P, const dl_oil *o, int i, double m, double x,
                         double *rho, double *dp_dm, double *dp_dx, double *Vgas);
+void dl_oil_props(const dl_params *P, double T, double *rho0, double *beta, double *nu);
 void dl_oil_at(const dl_params *P, double T, dl_oil *o);
+double dl_node_mass_of(const dl_params *P, int i, double p, double V, double Vgas);
 double dl_node_mass_at(const dl_params *P, int i, double p, double x);
-double dl_elem_flow(const dl_params *P, const dl_oil *o, const dl_elem *e, double dp, double rb, double v,
-                    double *dm_ddp, double *dm_drho, double *dm_dv, double *lift,
-                    double *F_gap);
+
+/* ---- element kinds (elements.c, elements/<kind>.c) ----
+ * One row of the kind table per kind.  A kind's spec is n_spec named values
+ * (spec_names[i] in spec_units[i]) and, when has_table, a lift table of
+ * (dp, y) rows; spec_ptr(e, i) is where spec value i is stored.
+ *   init   store spec and table in a zeroed element (DL_ERR_ARG if the table is bad)
+ *   check  validate at finalize and derive what the flow needs; on failure a
+ *          one-line message in buf and a nonzero return
+ *   flow   mass flow (kg/s) from dp = p_from - p_to, the mean density rb and
+ *          the rod velocity v, with d/d(dp), d/d(rb), d/dv when dm_ddp is not
+ *          NULL (the caller zeroes dm_dv, *lift and *F_gap first), the lift
+ *          and the shear force on the rod
+ *   tunables  names dl_access_get/set understand: "<name><k>" for the k-th
+ *          element of the kind (1-based) when numbered, else "<name>" for the
+ *          first; each names spec value `spec`. */
+typedef struct {
+  const char *name;
+  int spec;
+  int numbered;
+} dl_tunable;
+
+typedef double (*dl_flow_fn)(const dl_params *P, const dl_oil *o, const dl_elem *e, double dp,
+                             double rb, double v, double *dm_ddp, double *dm_drho, double *dm_dv,
+                             double *lift, double *F_gap);
+
+typedef struct {
+  const char *name;
+  int n_spec;
+  const char *const *spec_names;
+  const char *const *spec_units;
+  int has_table;
+  double *(*spec_ptr)(dl_elem *e, int i);
+  int (*init)(dl_elem *e, const double *spec, int n_table, const double *dp, const double *y);
+  int (*check)(const dl_params *P, dl_elem *e, int k, char *buf, size_t len);
+  dl_flow_fn flow;
+  int n_tunables;
+  const dl_tunable *tunables;
+  /* table access for serialization (has_table only) */
+  int (*table)(const dl_elem *e, const double **dp, const double **y);
+} dl_kind;
+
+/* The kind table: dl_kind_table()[tag - 1] for tags 1 .. dl_kind_count()
+ * (functions, not data, so that FMU builds prefix them like every core name);
+ * dl_kind_at(tag) is NULL for an unknown tag. */
+const dl_kind *const *dl_kind_table(void);
+const dl_kind *dl_kind_at(int kind);
+/* store spec values in order (the default init of a kind without a table) */
+int dl_kind_store_spec(const dl_kind *K, dl_elem *e, const double *spec);
+/* spec_ptr of a kind that keeps its spec in u.spec (no struct of its own) */
+double *dl_kind_plain_spec(dl_elem *e, int i);
+
+/* ---- model (model.c) ---- */
 int dl_model_eval(const dl_params *P, double x, double v, double a, const double *y,
                   double *ydot, dl_point *out, double *J, double *fx, double *fv,
                   double *dpdm_out);

@@ -29,6 +29,8 @@ size_t dl_params_sizeof(void) { return sizeof(dl_params); }
 size_t dl_solver_sizeof(void) { return sizeof(dl_solver); }
 size_t dl_point_sizeof(void) { return sizeof(dl_point); }
 size_t dl_outputs_sizeof(void) { return sizeof(dl_outputs); }
+int dl_params_node_count(const dl_params *P) { return P ? P->n_nodes : DL_ERR_ARG; }
+int dl_params_elem_count(const dl_params *P) { return P ? P->n_elems : DL_ERR_ARG; }
 
 int dl_scalar_index(const char *name) {
   int i;
@@ -69,77 +71,9 @@ int dl_params_add_node(dl_params *P, double V0, double dVdx, double c_wall, int 
   return P->n_nodes++;
 }
 
-int dl_params_add_valve(dl_params *P, int from, int to, double Cd, double A_bleed,
-                        double D_seat, double A_channel, double K, double scale_channel,
-                        double y_max, double d_h, int n_table, const double *dp,
-                        const double *y) {
-  dl_elem *e;
-  int i;
-  if (!P || P->n_elems >= DL_MAX_ELEMS || n_table < 0 || n_table > DL_MAX_TABLE) return DL_ERR_ARG;
-  if (n_table > 0 && (!dp || !y)) return DL_ERR_ARG;
-  e = &P->elems[P->n_elems];
-  memset(e, 0, sizeof(*e));
-  e->kind = DL_ELEM_VALVE; e->from = from; e->to = to;
-  e->Cd = Cd; e->A_bleed = A_bleed; e->D_seat = D_seat; e->A_channel = A_channel;
-  e->K = K; e->scale_channel = scale_channel; e->y_max = y_max; e->d_h = d_h;
-  e->n_table = n_table;
-  for (i = 0; i < n_table; ++i) { e->dp_table[i] = dp[i]; e->y_table[i] = y[i]; }
-  P->finalized = 0;
-  return P->n_elems++;
-}
-
-int dl_params_add_gap(dl_params *P, int from, int to, double D, double b, double l,
-                      double wall_sign) {
-  dl_elem *e;
-  if (!P || P->n_elems >= DL_MAX_ELEMS) return DL_ERR_ARG;
-  e = &P->elems[P->n_elems];
-  memset(e, 0, sizeof(*e));
-  e->kind = DL_ELEM_GAP; e->from = from; e->to = to;
-  e->D = D; e->b = b; e->l = l; e->wall_sign = wall_sign;
-  P->finalized = 0;
-  return P->n_elems++;
-}
-
 static int fail(char *msg, size_t len, const char *text) {
   if (msg && len) { strncpy(msg, text, len - 1); msg[len - 1] = 0; }
   return DL_ERR_PARAM;
-}
-
-/* Walther / ASTM D341 viscosity law through two points:
- *   log10(log10(nu_cSt + 0.7)) = A - B log10(T). */
-static double walther_nu(double nu1, double T1, double nu2, double T2, double T) {
-  double w1 = log10(log10(nu1 * 1e6 + 0.7)), w2 = log10(log10(nu2 * 1e6 + 0.7));
-  double B = (w1 - w2) / (log10(T2) - log10(T1));
-  double A = w1 + B * log10(T1);
-  return (pow(10.0, pow(10.0, A - B * log10(T))) - 0.7) * 1e-6;
-}
-
-/* Oil density, bulk modulus and kinematic viscosity at temperature T:
- *   rho0 = rho_ref / (1 + alpha_T (T - T_ref)),  beta = beta_ref + dbeta/dT (T - T_ref),
- *   nu from Walther (ASTM D341) through the two viscosity points. */
-static void oil_props(const dl_params *P, double T, double *rho0, double *beta, double *nu) {
-  const double *s = P->s;
-  double dT = T - s[DL_T_ref];
-  *rho0 = s[DL_rho_ref] / (1.0 + s[DL_thermal_expansion] * dT);
-  *beta = s[DL_beta_ref] + s[DL_beta_dT] * dT;
-  if (*beta < 1e8) *beta = 1e8;
-  *nu = walther_nu(s[DL_nu1], s[DL_T1], s[DL_nu2], s[DL_T2], T);
-}
-
-/* The property set of the model at oil temperature T (dl_oil):
- *   v(p) = va - vb p + vc/(p - p_vap) with va = (1 + p_atm/beta)/rho0, vb = 1/(rho0 beta),
- *   vc = alpha0/((1 - alpha0) rho0) (p_atm - p_vap); mu = rho0 nu;
- *   dp_tr scales with rho nu^2 (the laminar blend) and the gas constant with T. */
-void dl_oil_at(const dl_params *P, double T, dl_oil *o) {
-  const double *s = P->s;
-  double rho0, beta, nu;
-  oil_props(P, T, &rho0, &beta, &nu);
-  o->vb = 1.0 / (rho0 * beta);
-  o->va = (1.0 + s[DL_p_atm] / beta) / rho0;
-  o->vc = s[DL_alpha0] / ((1.0 - s[DL_alpha0]) * rho0) * (s[DL_p_atm] - s[DL_p_vap]);
-  o->mu = rho0 * nu;
-  o->dp_scale = (rho0 * nu * nu) / (P->rho0 * P->nu * P->nu);
-  o->gas_scale = T / s[DL_T_oil];
 }
 
 int dl_params_finalize(dl_params *P, char *msg, size_t len) {
@@ -171,7 +105,7 @@ int dl_params_finalize(dl_params *P, char *msg, size_t len) {
   P->thermal = s[DL_C_thermal] > 0;
 
   /* oil properties at T_oil, the reference of dl_oil_at */
-  oil_props(P, s[DL_T_oil], &P->rho0, &P->beta, &P->nu);
+  dl_oil_props(P, s[DL_T_oil], &P->rho0, &P->beta, &P->nu);
   if (!(P->nu > 0 && isfinite(P->nu))) return fail(msg, len, "viscosity law gives a non-positive viscosity");
   P->mu = P->rho0 * P->nu;
   dl_oil_at(P, s[DL_T_oil], &P->oil);
@@ -206,14 +140,12 @@ int dl_params_finalize(dl_params *P, char *msg, size_t len) {
     }
     P->m_total = 0.0;
     for (i = 0; i < P->n_nodes; ++i) {
-      dl_node *nd = &P->nodes[i];
-      double vs = dl_spec_volume(P, &P->oil, p_ref);
-      if (nd->has_gas) {
-        double pT = nd->gas_p0 * s[DL_T_oil] / s[DL_T_gas_fill];
-        P->m_ref[i] = (nd->V0 - nd->gas_V0) / dl_spec_volume(P, &P->oil, pT);
-      } else {
-        P->m_ref[i] = (nd->V0 + nd->V0 * nd->c_wall * (p_ref - s[DL_p_atm])) / vs;
-      }
+      const dl_node *nd = &P->nodes[i];
+      /* a gas node at its (temperature-corrected) preload, a liquid node at p_ref */
+      if (nd->has_gas)
+        P->m_ref[i] = dl_node_mass_of(P, i, nd->gas_p0 * s[DL_T_oil] / s[DL_T_gas_fill], nd->V0, nd->gas_V0);
+      else
+        P->m_ref[i] = dl_node_mass_of(P, i, p_ref, nd->V0, 0.0);
       P->m_total += P->m_ref[i];
     }
   }
@@ -225,41 +157,11 @@ int dl_params_finalize(dl_params *P, char *msg, size_t len) {
       snprintf(buf, sizeof buf, "element %d: bad node indices %d -> %d", k, e->from, e->to);
       return fail(msg, len, buf);
     }
-    if (e->kind == DL_ELEM_VALVE) {
-      if (!(e->Cd > 0 && e->K > 0 && e->A_bleed >= 0 && e->D_seat >= 0 && e->d_h > 0)) {
-        snprintf(buf, sizeof buf, "valve %d: Cd, K, d_h must be positive, areas non-negative", k);
-        return fail(msg, len, buf);
-      }
-      if (e->A_channel < 0 || (e->A_channel > 0 && !(e->scale_channel > 0))) {
-        snprintf(buf, sizeof buf, "valve %d: channel area and its scale must be positive", k);
-        return fail(msg, len, buf);
-      }
-      for (i = 0; i < e->n_table; ++i) {
-        if (!(e->y_table[i] >= 0) || (i > 0 && !(e->dp_table[i] > e->dp_table[i - 1])) ||
-            (i == 0 && e->dp_table[0] != 0.0)) {
-          snprintf(buf, sizeof buf, "valve %d: lift table must start at dp=0 and increase (row %d)", k, i);
-          return fail(msg, len, buf);
-        }
-      }
-      /* segment slopes, so that an evaluation interpolates without a division */
-      for (i = 0; i + 1 < e->n_table; ++i)
-        e->s_table[i] = (e->y_table[i + 1] - e->y_table[i]) / (e->dp_table[i + 1] - e->dp_table[i]);
-      /* laminar-turbulent blend pressure from the transition Reynolds number:
-       *   dp_tr = rho/2 (Re_tr nu / (Cd d_h))^2 */
-      {
-        double u = s[DL_re_transition] * P->nu / (e->Cd * e->d_h);
-        e->dp_tr = 0.5 * P->rho0 * u * u;
-        if (e->dp_tr < 1.0) e->dp_tr = 1.0;
-      }
-    } else if (e->kind == DL_ELEM_GAP) {
-      if (!(e->D > 0 && e->b > 0 && e->l > 0)) {
-        snprintf(buf, sizeof buf, "gap %d: diameter, gap and length must be positive", k);
-        return fail(msg, len, buf);
-      }
-    } else {
+    if (!dl_kind_at(e->kind)) {
       snprintf(buf, sizeof buf, "element %d: unknown kind %d", k, e->kind);
       return fail(msg, len, buf);
     }
+    if (dl_kind_at(e->kind)->check(P, e, k, buf, sizeof buf)) return fail(msg, len, buf);
   }
   P->finalized = 1;
   P->serial++;
@@ -286,16 +188,19 @@ int dl_params_to_text(const dl_params *P, char *buf, size_t len) {
     OUT("node %.17g %.17g %.17g %d %.17g %.17g\n", nd->V0, nd->dVdx, nd->c_wall, nd->has_gas,
         nd->gas_V0, nd->gas_p0);
   }
+  /* an element: "<kind> from to <spec values> [n_table dp y ...]" */
   for (k = 0; k < P->n_elems; ++k) {
     const dl_elem *e = &P->elems[k];
-    if (e->kind == DL_ELEM_VALVE) {
-      OUT("valve %d %d %.17g %.17g %.17g %.17g %.17g %.17g %.17g %.17g %d", e->from, e->to, e->Cd,
-          e->A_bleed, e->D_seat, e->A_channel, e->K, e->scale_channel, e->y_max, e->d_h, e->n_table);
-      for (j = 0; j < e->n_table; ++j) OUT(" %.17g %.17g", e->dp_table[j], e->y_table[j]);
-      OUT("\n");
-    } else {
-      OUT("gap %d %d %.17g %.17g %.17g %.17g\n", e->from, e->to, e->D, e->b, e->l, e->wall_sign);
+    const dl_kind *K = dl_kind_at(e->kind);
+    OUT("%s %d %d", K->name, e->from, e->to);
+    for (j = 0; j < K->n_spec; ++j) OUT(" %.17g", *K->spec_ptr((dl_elem *)e, j));
+    if (K->has_table) {
+      const double *dp, *y;
+      int n = K->table(e, &dp, &y);
+      OUT(" %d", n);
+      for (j = 0; j < n; ++j) OUT(" %.17g %.17g", dp[j], y[j]);
     }
+    OUT("\n");
   }
   OUT("end\n");
 #undef OUT
@@ -329,8 +234,8 @@ static int read_num(const char **pp, double *v) {
 int dl_params_from_text(dl_params *P, const char *text, char *msg, size_t len) {
   const char *p = text;
   char w[64];
-  double d[12];
-  int i;
+  double d[2 + DL_ELEM_SPEC_MAX];
+  int i, kind;
   if (!P || !text) return DL_ERR_ARG;
   dl_params_init(P);
   if (!read_word(&p, w, sizeof w) || strcmp(w, "damperlab-params") != 0 || !read_num(&p, d) || d[0] != 1.0) {
@@ -350,23 +255,23 @@ int dl_params_from_text(dl_params *P, const char *text, char *msg, size_t len) {
       for (i = 0; i < 6; ++i)
         if (!read_num(&p, &d[i])) { fail(msg, len, "bad node line"); return DL_ERR_PARSE; }
       if (dl_params_add_node(P, d[0], d[1], d[2], (int)d[3], d[4], d[5]) < 0) { fail(msg, len, "too many nodes"); return DL_ERR_PARSE; }
-    } else if (strcmp(w, "valve") == 0) {
+    } else if ((kind = dl_kind_index(w)) > 0) {
       double dp[DL_MAX_TABLE], yy[DL_MAX_TABLE];
-      int n;
-      for (i = 0; i < 11; ++i)
-        if (!read_num(&p, &d[i])) { fail(msg, len, "bad valve line"); return DL_ERR_PARSE; }
-      n = (int)d[10];
-      if (n < 0 || n > DL_MAX_TABLE) { fail(msg, len, "valve table too long"); return DL_ERR_PARSE; }
-      for (i = 0; i < n; ++i)
-        if (!read_num(&p, &dp[i]) || !read_num(&p, &yy[i])) { fail(msg, len, "bad valve table"); return DL_ERR_PARSE; }
-      if (dl_params_add_valve(P, (int)d[0], (int)d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8], d[9], n, dp, yy) < 0) {
-        fail(msg, len, "too many elements");
-        return DL_ERR_PARSE;
+      const dl_kind *K = dl_kind_at(kind);
+      int n = 0, rc;
+      char what[96];
+      for (i = 0; i < 2 + K->n_spec; ++i)
+        if (!read_num(&p, &d[i])) { snprintf(what, sizeof what, "bad %s line", K->name); fail(msg, len, what); return DL_ERR_PARSE; }
+      if (K->has_table) {
+        double dn;
+        if (!read_num(&p, &dn)) { snprintf(what, sizeof what, "bad %s line", K->name); fail(msg, len, what); return DL_ERR_PARSE; }
+        n = (int)dn;
+        if (n < 0 || n > DL_MAX_TABLE) { snprintf(what, sizeof what, "%s table too long", K->name); fail(msg, len, what); return DL_ERR_PARSE; }
+        for (i = 0; i < n; ++i)
+          if (!read_num(&p, &dp[i]) || !read_num(&p, &yy[i])) { snprintf(what, sizeof what, "bad %s table", K->name); fail(msg, len, what); return DL_ERR_PARSE; }
       }
-    } else if (strcmp(w, "gap") == 0) {
-      for (i = 0; i < 6; ++i)
-        if (!read_num(&p, &d[i])) { fail(msg, len, "bad gap line"); return DL_ERR_PARSE; }
-      if (dl_params_add_gap(P, (int)d[0], (int)d[1], d[2], d[3], d[4], d[5]) < 0) { fail(msg, len, "too many elements"); return DL_ERR_PARSE; }
+      rc = dl_params_add_element(P, (int)d[0], (int)d[1], kind, d + 2, n, dp, yy);
+      if (rc < 0) { fail(msg, len, "too many elements"); return DL_ERR_PARSE; }
     } else {
       fail(msg, len, "unknown line in parameter text");
       return DL_ERR_PARSE;

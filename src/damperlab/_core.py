@@ -119,9 +119,19 @@ lib.dl_params_get.argtypes = [C.c_void_p, C.c_int]
 lib.dl_params_get.restype = C.c_double
 lib.dl_params_add_node.argtypes = [C.c_void_p, C.c_double, C.c_double, C.c_double, C.c_int,
                                    C.c_double, C.c_double]
-lib.dl_params_add_valve.argtypes = [C.c_void_p, C.c_int, C.c_int] + [C.c_double] * 8 + [
-    C.c_int, _dp, _dp]
-lib.dl_params_add_gap.argtypes = [C.c_void_p, C.c_int, C.c_int] + [C.c_double] * 4
+lib.dl_params_add_element.argtypes = [C.c_void_p, C.c_int, C.c_int, C.c_int, _dp, C.c_int, _dp, _dp]
+lib.dl_kind_count.restype = C.c_int
+lib.dl_kind_name.restype = C.c_char_p
+lib.dl_kind_name.argtypes = [C.c_int]
+lib.dl_kind_index.argtypes = [C.c_char_p]
+lib.dl_kind_param_count.argtypes = [C.c_int]
+lib.dl_kind_has_table.argtypes = [C.c_int]
+for _name in ("dl_kind_param_name", "dl_kind_param_unit"):
+    getattr(lib, _name).restype = C.c_char_p
+    getattr(lib, _name).argtypes = [C.c_int, C.c_int]
+lib.dl_element_kind.argtypes = [C.c_void_p, C.c_int]
+lib.dl_params_node_count.argtypes = [C.c_void_p]
+lib.dl_params_elem_count.argtypes = [C.c_void_p]
 lib.dl_params_finalize.argtypes = [C.c_void_p, C.c_char_p, C.c_size_t]
 lib.dl_params_to_text.argtypes = [C.c_void_p, C.c_char_p, C.c_size_t]
 lib.dl_params_from_text.argtypes = [C.c_void_p, C.c_char_p, C.c_char_p, C.c_size_t]
@@ -173,6 +183,31 @@ def scalar_table():
 SCALARS = {s["name"]: s for s in scalar_table()}
 
 
+def kind_table():
+    """The flow-element kinds of the core, with the names and units of their spec values.
+
+    Returns
+    -------
+    list of dict
+        One entry per kind in tag order: ``tag``, ``name``, ``params`` (spec value
+        names, in the order the core stores them), ``units`` and ``has_table``.
+    """
+    out = []
+    for tag in range(1, lib.dl_kind_count() + 1):
+        n = lib.dl_kind_param_count(tag)
+        out.append({
+            "tag": tag,
+            "name": lib.dl_kind_name(tag).decode(),
+            "params": [lib.dl_kind_param_name(tag, i).decode() for i in range(n)],
+            "units": [lib.dl_kind_param_unit(tag, i).decode() for i in range(n)],
+            "has_table": bool(lib.dl_kind_has_table(tag)),
+        })
+    return out
+
+
+KINDS = {k["name"]: k for k in kind_table()}
+
+
 def _ptr(a):
     return a.ctypes.data_as(_dp) if a is not None else None
 
@@ -180,8 +215,8 @@ def _ptr(a):
 class Params:
     """An owned, finalized core parameter block.
 
-    Build it with :meth:`set`, :meth:`add_node`, :meth:`add_valve`,
-    :meth:`add_gap`, then call :meth:`finalize`.
+    Build it with :meth:`set`, :meth:`add_node`, :meth:`add_element` (or its
+    shorthands :meth:`add_valve`, :meth:`add_gap`), then call :meth:`finalize`.
     """
 
     def __init__(self):
@@ -211,25 +246,69 @@ class Params:
         self.n_nodes += 1
         return i
 
+    def add_element(self, frm, to, kind_name: str, spec: dict, table=None) -> int:
+        """Add a flow element of any kind the core knows, its spec values by name.
+
+        Parameters
+        ----------
+        frm, to : int
+            Node indices; positive flow runs from ``frm`` to ``to``.
+        kind_name : str
+            A name from :func:`kind_table` (``"valve"``, ``"gap"``, ...).
+        spec : dict
+            Every spec value of the kind, keyed by the names the core lists for it
+            (:func:`kind_table`, units in ``units``).
+        table : tuple of array_like, optional
+            ``(dp, y)`` rows for a kind with a table (the valve's lift table: Pa -> m).
+
+        Returns
+        -------
+        int
+            The element's index.
+        """
+        if kind_name not in KINDS:
+            raise KeyError(f"unknown element kind {kind_name!r}; the core has {', '.join(KINDS)}")
+        kind = KINDS[kind_name]
+        names = kind["params"]
+        missing = [n for n in names if n not in spec]
+        extra = [n for n in spec if n not in names]
+        if missing or extra:
+            raise KeyError(f"{kind_name} element: spec needs exactly {', '.join(names)}"
+                           + (f"; missing {', '.join(missing)}" if missing else "")
+                           + (f"; unknown {', '.join(extra)}" if extra else ""))
+        vals = np.array([float(spec[n]) for n in names], dtype=float)
+        dp = yy = None
+        n_table = 0
+        if table is not None:
+            if not kind["has_table"]:
+                raise ValueError(f"{kind_name} element: this kind takes no table")
+            dp = np.ascontiguousarray(table[0], dtype=float)
+            yy = np.ascontiguousarray(table[1], dtype=float)
+            if dp.shape != yy.shape or dp.ndim != 1 or len(dp) > MAX_TABLE:
+                raise ValueError(f"{kind_name} element: the table must be 1-D, equal length, "
+                                 f"at most {MAX_TABLE} rows")
+            n_table = len(dp)
+        i = lib.dl_params_add_element(self._buf, frm, to, kind["tag"], _ptr(vals) if len(vals) else None,
+                                      n_table, _ptr(dp), _ptr(yy))
+        if i < 0:
+            raise CoreError(i, f"dl_params_add_element({kind_name})")
+        self.n_elems += 1
+        return i
+
     def add_valve(self, frm, to, Cd, A_bleed, D_seat, A_channel, K, scale_channel, y_max, d_h,
                   dp_table, y_table) -> int:
+        """A valve element (:meth:`add_element` with kind ``"valve"``)."""
         dp = np.ascontiguousarray(dp_table, dtype=float)
         yy = np.ascontiguousarray(y_table, dtype=float)
         if dp.shape != yy.shape or dp.ndim != 1 or len(dp) > MAX_TABLE:
             raise ValueError(f"valve lift table must be 1-D, equal length, at most {MAX_TABLE} rows")
-        i = lib.dl_params_add_valve(self._buf, frm, to, Cd, A_bleed, D_seat, A_channel, K,
-                                    scale_channel, y_max, d_h, len(dp), _ptr(dp), _ptr(yy))
-        if i < 0:
-            raise CoreError(i, "dl_params_add_valve")
-        self.n_elems += 1
-        return i
+        spec = dict(Cd=Cd, A_bleed=A_bleed, D_seat=D_seat, A_channel=A_channel, K=K,
+                    scale_channel=scale_channel, y_max=y_max, d_h=d_h)
+        return self.add_element(frm, to, "valve", spec, (dp, yy))
 
     def add_gap(self, frm, to, D, b, l, wall_sign) -> int:
-        i = lib.dl_params_add_gap(self._buf, frm, to, D, b, l, wall_sign)
-        if i < 0:
-            raise CoreError(i, "dl_params_add_gap")
-        self.n_elems += 1
-        return i
+        """A leakage gap element (:meth:`add_element` with kind ``"gap"``)."""
+        return self.add_element(frm, to, "gap", dict(D=D, b=b, l=l, wall_sign=wall_sign))
 
     def finalize(self):
         msg = C.create_string_buffer(512)
@@ -256,8 +335,8 @@ class Params:
         rc = lib.dl_params_from_text(self._buf, text.encode(), msg, 512)
         if rc:
             raise CoreError(rc, "dl_params_from_text: " + msg.value.decode())
-        self.n_nodes = text.count("\nnode ")
-        self.n_elems = text.count("\nvalve ") + text.count("\ngap ")
+        self.n_nodes = lib.dl_params_node_count(self._buf)
+        self.n_elems = lib.dl_params_elem_count(self._buf)
         return self
 
     # ---- model access for independent integrators -------------------------
@@ -421,5 +500,6 @@ def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0):
 
 
 __all__ = ["lib", "Params", "Solver", "Point", "Outputs", "simulate", "scalar_table", "SCALARS",
+           "kind_table", "KINDS",
            "CoreError", "version", "library_path", "MAX_NODES", "MAX_ELEMS"]
 _ = sys

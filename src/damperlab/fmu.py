@@ -359,6 +359,8 @@ def stage_sources(dest: Path, fmi_version: int, token: str, rtol: float, atol_p:
     for c in sorted((core / "src").glob("*.c")):
         shutil.copy(c, dest / c.name)
         files.append(c.name)
+    # the element kinds, which core/src/elements.c includes (not compiled on their own)
+    shutil.copytree(core / "src" / "elements", dest / "elements", dirs_exist_ok=True)
     (dest / "damperlab" / "dl_symbols.h").write_text(symbol_renames(
         [dest / "damperlab" / "damperlab.h", dest / "internal.h", dest / "dl_fmu.h"], ident + "_"))
     (dest / "dl_fmu_config.h").write_text(

@@ -4,8 +4,8 @@
  * I/O in the step.  The Python extension and the FMUs link this same code.
  *
  * Life cycle (SUNDIALS style):
- *   dl_params_init -> dl_params_set / dl_params_add_node / dl_params_add_valve /
- *   dl_params_add_gap -> dl_params_finalize
+ *   dl_params_init -> dl_params_set / dl_params_add_node / dl_params_add_element
+ *   (or dl_params_add_valve / dl_params_add_gap) -> dl_params_finalize
  *   dl_solver_init -> dl_solver_advance ... -> dl_solver_output
  * or, for a whole input series in one call, dl_simulate.
  *
@@ -95,9 +95,11 @@ extern "C" {
 typedef enum { DL_SCALAR_LIST(DL_SCALAR_ENUM) DL_NSCALAR } dl_scalar;
 #undef DL_SCALAR_ENUM
 
-/* Element kinds of the hydraulic network. */
+/* Element kinds of the hydraulic network: tags 1 .. dl_kind_count() index the
+ * kind table (core/src/elements.c); dl_kind_index("valve") looks one up by name. */
 #define DL_ELEM_VALVE 1 /* orifice with lift table, bleed, channel, gains   */
 #define DL_ELEM_GAP 2   /* annular leakage gap (Poiseuille + Couette)       */
+#define DL_ELEM_SPEC_MAX 16 /* most spec values of one kind                */
 
 typedef struct {
   double V0;        /* m3   geometric volume at x = 0                        */
@@ -108,18 +110,32 @@ typedef struct {
   double gas_p0;    /* Pa   absolute gas pressure at x = 0 at T_gas_fill     */
 } dl_node;
 
+/* valve (core/src/elements/valve.c) */
 typedef struct {
-  int kind, from, to;
-  /* valve */
   double Cd, A_bleed, D_seat, A_channel, K, scale_channel, y_max, d_h;
   int n_table;
   double dp_table[DL_MAX_TABLE]; /* Pa, increasing, starting at 0 */
   double y_table[DL_MAX_TABLE];  /* m                              */
-  /* gap */
-  double D, b, l, wall_sign;
   /* derived at finalize */
   double dp_tr;
   double s_table[DL_MAX_TABLE]; /* m/Pa slope of table segment i -> i+1 */
+} dl_valve;
+
+/* leakage gap (core/src/elements/gap.c) */
+typedef struct {
+  double D, b, l, wall_sign;
+} dl_gap;
+
+/* One flow element: its kind tag, its nodes and the kind's own fields.  A kind
+ * whose spec is a few scalars needs no struct of its own: it keeps them in
+ * u.spec, in the order of its spec names. */
+typedef struct {
+  int kind, from, to;
+  union {
+    dl_valve valve;
+    dl_gap gap;
+    double spec[DL_ELEM_SPEC_MAX];
+  } u;
 } dl_elem;
 
 /* Oil properties at one temperature (model.c uses them; params.c derives them). */
@@ -229,6 +245,25 @@ DL_API int dl_params_set(dl_params *P, int i, double value);
 DL_API double dl_params_get(const dl_params *P, int i);
 DL_API int dl_params_add_node(dl_params *P, double V0, double dVdx, double c_wall,
                               int has_gas, double gas_V0, double gas_p0);
+/* A flow element of kind `kind` (a tag, see dl_kind_index) from node `from` to
+ * node `to`: spec holds dl_kind_param_count(kind) values in the order of
+ * dl_kind_param_name, and a kind with a table (dl_kind_has_table) takes n_table
+ * rows dp[i] -> y[i].  Returns the element index or a negative code. */
+DL_API int dl_params_add_element(dl_params *P, int from, int to, int kind, const double *spec,
+                                 int n_table, const double *dp, const double *y);
+/* The element kinds: tags 1 .. dl_kind_count(), their names, spec value names
+ * and units, and whether they take a table. */
+DL_API int dl_kind_count(void);
+DL_API const char *dl_kind_name(int kind);
+DL_API int dl_kind_index(const char *name);
+DL_API int dl_kind_param_count(int kind);
+DL_API const char *dl_kind_param_name(int kind, int i);
+DL_API const char *dl_kind_param_unit(int kind, int i);
+DL_API int dl_kind_has_table(int kind);
+/* Kind tag of element k, and its spec values (returns their count). */
+DL_API int dl_element_kind(const dl_params *P, int k);
+DL_API int dl_element_get_spec(const dl_params *P, int k, double *spec);
+/* The two shipped kinds with their spec as arguments (dl_params_add_element). */
 DL_API int dl_params_add_valve(dl_params *P, int from, int to, double Cd, double A_bleed,
                                double D_seat, double A_channel, double K,
                                double scale_channel, double y_max, double d_h,
@@ -236,6 +271,8 @@ DL_API int dl_params_add_valve(dl_params *P, int from, int to, double Cd, double
 DL_API int dl_params_add_gap(dl_params *P, int from, int to, double D, double b,
                              double l, double wall_sign);
 DL_API int dl_params_finalize(dl_params *P, char *msg, size_t msg_len);
+DL_API int dl_params_node_count(const dl_params *P);
+DL_API int dl_params_elem_count(const dl_params *P);
 DL_API size_t dl_params_sizeof(void);
 DL_API size_t dl_solver_sizeof(void);
 DL_API size_t dl_point_sizeof(void);
