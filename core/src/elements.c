@@ -17,10 +17,12 @@
 /* ---- the kind table: one row per kind, in tag order ---- */
 #include "elements/valve.c" /* tag 1, DL_ELEM_VALVE */
 #include "elements/gap.c"   /* tag 2, DL_ELEM_GAP */
+#include "elements/linear.c" /* tag 3, test kind: laminar resistance */
 
 static const dl_kind *const kinds[] = {
     &kind_valve,
     &kind_gap,
+    &kind_linear,
 };
 #define NKINDS ((int)(sizeof kinds / sizeof kinds[0]))
 
