@@ -58,6 +58,10 @@ enum { DLF_INSTANTIATED = 1, DLF_INIT, DLF_STEP, DLF_EVENT, DLF_CONT, DLF_TERMIN
 #define VR_ATOL 231
 #define VR_STATE0 300
 #define VR_DER0 310
+/* the per-node, per-element and per-state ranges above are 10 wide at most */
+#if DL_MAX_NODES > 9 || DL_MAX_ELEMS > 10 || DL_MAX_STATES > 10
+#error "the core's limits exceed the FMU value-reference ranges (dl_fmu.h)"
+#endif
 
 /* Accepted range of the T_ambient input (K): -100 degC .. 200 degC.  Wider than
  * any vehicle ambient, narrow enough to reject a value given in degC (20) or a

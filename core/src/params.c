@@ -25,6 +25,10 @@ const char *dl_scalar_name(int i) { return (i >= 0 && i < DL_NSCALAR) ? scalar_n
 const char *dl_scalar_unit(int i) { return (i >= 0 && i < DL_NSCALAR) ? scalar_units[i] : NULL; }
 const char *dl_scalar_description(int i) { return (i >= 0 && i < DL_NSCALAR) ? scalar_descs[i] : NULL; }
 double dl_scalar_default(int i) { return (i >= 0 && i < DL_NSCALAR) ? scalar_defaults[i] : NAN; }
+int dl_max_nodes(void) { return DL_MAX_NODES; }
+int dl_max_elems(void) { return DL_MAX_ELEMS; }
+int dl_max_table(void) { return DL_MAX_TABLE; }
+int dl_max_states(void) { return DL_MAX_STATES; }
 size_t dl_params_sizeof(void) { return sizeof(dl_params); }
 size_t dl_solver_sizeof(void) { return sizeof(dl_solver); }
 size_t dl_point_sizeof(void) { return sizeof(dl_point); }

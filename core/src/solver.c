@@ -305,7 +305,9 @@ static void bdf_scales(const dl_solver *S, double zscale, const double *p1, cons
   }
 }
 
-static const double BDF_INV_N[DL_MAX_STATES + 1] = {0.0, 1.0, 0.5, 1.0 / 3.0, 0.25, 0.2, 1.0 / 6.0};
+static const double BDF_INV_N[] = {0.0, 1.0, 0.5, 1.0 / 3.0, 0.25, 0.2, 1.0 / 6.0, 1.0 / 7.0, 1.0 / 8.0};
+/* 1/n for every state count n up to DL_MAX_STATES (compile-time check) */
+typedef char bdf_inv_n_covers_max_states[(sizeof BDF_INV_N / sizeof BDF_INV_N[0] >= DL_MAX_STATES + 1) ? 1 : -1];
 static double bdf_norm(int n, const double *w, const double *v) {
   double s = 0.0;
   int i;
@@ -781,8 +783,9 @@ int dl_solver_cosim_step(dl_solver *S, double t1, double x, double v, double a,
 int dl_simulate(const dl_params *P, int n, const double *t, const double *x, const double *v,
                 const double *a, double rtol, double atol_p, dl_outputs *out) {
   dl_solver S;
-  int k, i, rc;
+  int k, i, rc, nn, ne;
   if (!P || !t || !x || !v || !out || n < 1) return DL_ERR_ARG;
+  nn = P->n_nodes; ne = P->n_elems;
   out->failed_index = -1;
   for (k = 1; k < n; ++k)
     if (!(t[k] > t[k - 1])) { out->failed_index = k; return DL_ERR_INPUT; }
@@ -811,9 +814,10 @@ int dl_simulate(const dl_params *P, int n, const double *t, const double *x, con
     }
     o = S.last;
     if (out->F) out->F[k] = o.F;
-    if (out->p) for (i = 0; i < DL_MAX_NODES; ++i) out->p[(size_t)k * DL_MAX_NODES + i] = o.p[i];
-    if (out->lift) for (i = 0; i < DL_MAX_ELEMS; ++i) out->lift[(size_t)k * DL_MAX_ELEMS + i] = o.lift[i];
-    if (out->flow) for (i = 0; i < DL_MAX_ELEMS; ++i) out->flow[(size_t)k * DL_MAX_ELEMS + i] = o.flow[i];
+    /* rows of the actual node and element counts: memory per sample does not grow with the limits */
+    if (out->p) for (i = 0; i < nn; ++i) out->p[(size_t)k * nn + i] = o.p[i];
+    if (out->lift) for (i = 0; i < ne; ++i) out->lift[(size_t)k * ne + i] = o.lift[i];
+    if (out->flow) for (i = 0; i < ne; ++i) out->flow[(size_t)k * ne + i] = o.flow[i];
     if (out->V_gas) out->V_gas[k] = o.V_gas;
     if (out->z) out->z[k] = o.z;
     if (out->F_friction) out->F_friction[k] = o.F_friction;

@@ -17,11 +17,6 @@ from pathlib import Path
 
 import numpy as np
 
-MAX_NODES = 4
-MAX_ELEMS = 8
-MAX_TABLE = 256
-MAX_STATES = MAX_NODES + 2
-
 RC_NAMES = {
     0: "DL_SUCCESS",
     -1: "DL_ERR_ARG (bad argument)",
@@ -40,6 +35,41 @@ class CoreError(RuntimeError):
     def __init__(self, rc: int, what: str):
         self.rc = rc
         super().__init__(f"{what}: {RC_NAMES.get(rc, rc)}")
+
+
+def _candidates():
+    env = os.environ.get("DAMPERLAB_CORE_LIB")
+    if env:
+        yield Path(env)
+    here = Path(__file__).resolve().parent
+    names = ["libdamperlab_core.so", "libdamperlab_core.dylib", "damperlab_core.dll",
+             "libdamperlab_core.dll"]
+    for n in names:
+        yield here / n
+    # a development tree: <repo>/src/damperlab -> <repo>/build
+    for n in names:
+        yield here.parent.parent / "build" / n
+
+
+def _load():
+    for path in _candidates():
+        if path.is_file():
+            return C.CDLL(str(path)), path
+    raise ImportError(
+        "damperlab's C core (libdamperlab_core) was not found; install the package with "
+        "`pip install .` (it builds the core), or set DAMPERLAB_CORE_LIB to the library path"
+    )
+
+
+lib, library_path = _load()
+
+# the core's capacity limits, read from the library so that they live once (damperlab.h)
+for _name in ("dl_max_nodes", "dl_max_elems", "dl_max_table", "dl_max_states"):
+    getattr(lib, _name).restype = C.c_int
+MAX_NODES = lib.dl_max_nodes()
+MAX_ELEMS = lib.dl_max_elems()
+MAX_TABLE = lib.dl_max_table()
+MAX_STATES = lib.dl_max_states()
 
 
 class Point(C.Structure):
@@ -78,31 +108,6 @@ class Outputs(C.Structure):
     ]
 
 
-def _candidates():
-    env = os.environ.get("DAMPERLAB_CORE_LIB")
-    if env:
-        yield Path(env)
-    here = Path(__file__).resolve().parent
-    names = ["libdamperlab_core.so", "libdamperlab_core.dylib", "damperlab_core.dll",
-             "libdamperlab_core.dll"]
-    for n in names:
-        yield here / n
-    # a development tree: <repo>/src/damperlab -> <repo>/build
-    for n in names:
-        yield here.parent.parent / "build" / n
-
-
-def _load():
-    for path in _candidates():
-        if path.is_file():
-            return C.CDLL(str(path)), path
-    raise ImportError(
-        "damperlab's C core (libdamperlab_core) was not found; install the package with "
-        "`pip install .` (it builds the core), or set DAMPERLAB_CORE_LIB to the library path"
-    )
-
-
-lib, library_path = _load()
 
 lib.dl_version.restype = C.c_char_p
 for _name in ("dl_params_sizeof", "dl_solver_sizeof", "dl_point_sizeof", "dl_outputs_sizeof"):
@@ -480,9 +485,11 @@ def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0):
     v = np.ascontiguousarray(v, dtype=float)
     a = None if a is None else np.ascontiguousarray(a, dtype=float)
     n = len(t)
-    arrays = {
-        "F": np.empty(n), "p": np.empty((n, MAX_NODES)), "lift": np.empty((n, MAX_ELEMS)),
-        "flow": np.empty((n, MAX_ELEMS)), "V_gas": np.empty(n), "z": np.empty(n),
+    nn = lib.dl_params_node_count(params.handle)
+    ne = lib.dl_params_elem_count(params.handle)
+    arrays = {  # p: one column per node, lift and flow: one per element
+        "F": np.empty(n), "p": np.empty((n, nn)), "lift": np.empty((n, ne)),
+        "flow": np.empty((n, ne)), "V_gas": np.empty(n), "z": np.empty(n),
         "F_friction": np.empty(n), "P_diss": np.empty(n), "E_diss": np.empty(n),
         "oil_mass": np.empty(n), "T": np.empty(n),
     }
@@ -501,5 +508,5 @@ def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0):
 
 __all__ = ["lib", "Params", "Solver", "Point", "Outputs", "simulate", "scalar_table", "SCALARS",
            "kind_table", "KINDS",
-           "CoreError", "version", "library_path", "MAX_NODES", "MAX_ELEMS"]
+           "CoreError", "version", "library_path", "MAX_NODES", "MAX_ELEMS", "MAX_TABLE", "MAX_STATES"]
 _ = sys

@@ -40,9 +40,15 @@ extern "C" {
 #define DL_VERSION "0.1.0"
 
 /* Capacity of one parameter block.  Fixed sizes keep the block a flat,
- * copyable value (FMU get/set state is a memcpy). */
-#define DL_MAX_NODES 4
-#define DL_MAX_ELEMS 8
+ * copyable value (FMU get/set state is a memcpy).  Sized for the shipped
+ * templates: a twin-tube or mono-tube needs 3 nodes and 5 elements; a TTX-style
+ * head (two needle bleeds, two shim valves, two poppets, two check valves, the
+ * leakage gap: 9 elements, and intermediate nodes between series elements) fits
+ * 6 nodes and 10 elements.  10 is also the width of the FMU's value-reference
+ * ranges per element (fmu/dl_fmu.h).  What the limits cost is in docs/develop.md;
+ * dl_max_nodes() etc. give them to the bindings. */
+#define DL_MAX_NODES 6
+#define DL_MAX_ELEMS 10
 #define DL_MAX_TABLE 256
 #define DL_MAX_STATES (DL_MAX_NODES + 2) /* node masses, friction, oil temperature */
 #define DL_BDF_QMAX 5 /* highest order of the BDF integrator (solver_method 2) */
@@ -224,7 +230,7 @@ typedef struct {
 
 /* Outputs of a bulk run: caller-owned arrays of n samples (any may be NULL). */
 typedef struct {
-  double *F, *p, *lift, *flow;  /* p: n x DL_MAX_NODES, lift/flow: n x DL_MAX_ELEMS */
+  double *F, *p, *lift, *flow;  /* p: n x n_nodes, lift/flow: n x n_elems (row-major) */
   double *V_gas, *z, *F_friction, *P_diss, *E_diss, *oil_mass, *T;
   int *cavitation;
   double p_min;
@@ -273,6 +279,11 @@ DL_API int dl_params_add_gap(dl_params *P, int from, int to, double D, double b,
 DL_API int dl_params_finalize(dl_params *P, char *msg, size_t msg_len);
 DL_API int dl_params_node_count(const dl_params *P);
 DL_API int dl_params_elem_count(const dl_params *P);
+/* The capacity limits above, for bindings that mirror dl_point. */
+DL_API int dl_max_nodes(void);
+DL_API int dl_max_elems(void);
+DL_API int dl_max_table(void);
+DL_API int dl_max_states(void);
 DL_API size_t dl_params_sizeof(void);
 DL_API size_t dl_solver_sizeof(void);
 DL_API size_t dl_point_sizeof(void);
