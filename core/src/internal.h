@@ -67,6 +67,21 @@ int dl_kind_store_spec(const dl_kind *K, dl_elem *e, const double *spec);
 /* spec_ptr of a kind that keeps its spec in u.spec (no struct of its own) */
 double *dl_kind_plain_spec(dl_elem *e, int i);
 
+/* ---- integrators (lu.c, rosenbrock.c, bdf.c) ---- */
+/* Input polynomial p(tau) = c0 + c1 tau + c2 tau^2 + c3 tau^3 and p'(tau). */
+static inline double dl_poly(const double c[4], double tau) { return c[0] + tau * (c[1] + tau * (c[2] + tau * c[3])); }
+static inline double dl_dpoly(const double c[4], double tau) { return c[1] + tau * (2.0 * c[2] + 3.0 * tau * c[3]); }
+int dl_lu_factor(int n, double *A, int *piv);
+void dl_lu_solve(int n, const double *A, const int *piv, double *b);
+int dl_coupled_size(int n, int N, const double *J);
+int dl_w_factor(int n, int nb, double hg, const double *J, double *W, int *piv, double *wd);
+void dl_w_solve(int n, int nb, const double *W, const int *piv, const double *wd, double *b);
+/* per-method advances from S->t to t1, called by dl_solver_advance once it has
+ * checked the inputs; zscale is the error scale of the friction state */
+int dl_ros23_advance(dl_solver *S, double t1, const double xc[4], const double vc[4], double a, double zscale);
+int dl_rodas4_advance(dl_solver *S, double t1, const double xc[4], const double vc[4], double a, double zscale);
+int dl_bdf_advance(dl_solver *S, double t1, const double xc[4], const double vc[4], double a, double zscale);
+
 /* ---- model (model.c) ---- */
 int dl_model_eval(const dl_params *P, double x, double v, double a, const double *y,
                   double *ydot, dl_point *out, double *J, double *fx, double *fv,

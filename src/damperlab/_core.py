@@ -155,7 +155,7 @@ lib.dl_solver_init.argtypes = [C.c_void_p, C.c_void_p, C.c_double, C.c_double, C
                                C.c_double]
 lib.dl_solver_advance.argtypes = [C.c_void_p, C.c_double, _dp, _dp, C.c_double]
 lib.dl_solver_output.argtypes = [C.c_void_p, C.POINTER(Point)]
-lib.dl_solver_stats.argtypes = [C.c_void_p, C.POINTER(C.c_long)]
+lib.dl_solver_stats.argtypes = [C.c_void_p, C.POINTER(C.c_long), C.c_int]
 lib.dl_solver_cosim_step.argtypes = [C.c_void_p, C.c_double, C.c_double, C.c_double, C.c_double, _dp,
                                      C.c_int, _dp, C.c_int]
 
@@ -453,13 +453,19 @@ class Solver:
         lib.dl_solver_output(self._buf, C.byref(self._pt))
         return self._pt
 
+    #: names of the work counts of :attr:`stats`, in the core's order (dl_solver_stats)
+    STATS = ("n_steps", "n_rejected", "n_rhs", "n_jac", "n_newton", "n_lu")
+
     @property
     def stats(self) -> dict:
-        """Work since construction: ``n_steps``, ``n_rejected``, ``n_rhs`` (model evaluations)
-        and ``n_jac`` (of them with the Jacobian)."""
-        c = (C.c_long * 4)()
-        lib.dl_solver_stats(self._buf, c)
-        return dict(zip(("n_steps", "n_rejected", "n_rhs", "n_jac"), c))
+        """Work since construction: ``n_steps``, ``n_rejected``, ``n_rhs`` (model evaluations),
+        ``n_jac`` (of them with the Jacobian), and for BDF ``n_newton`` (Newton iterations)
+        and ``n_lu`` (factorizations of the iteration matrix; 0 for the Rosenbrock methods)."""
+        c = (C.c_long * len(self.STATS))()
+        n = lib.dl_solver_stats(self._buf, c, len(c))
+        if n < 0:
+            raise CoreError(n, "dl_solver_stats")
+        return dict(zip(self.STATS[:n], c))
 
 
 def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0):

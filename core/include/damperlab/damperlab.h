@@ -312,8 +312,16 @@ DL_API int dl_solver_init(dl_solver *S, const dl_params *P, double t0, double x0
 DL_API int dl_solver_advance(dl_solver *S, double t1, const double xc[4],
                              const double vc[4], double a);
 DL_API int dl_solver_output(const dl_solver *S, dl_point *out);
-/* Work since init: accepted steps, rejected steps, model evaluations, of them with Jacobian. */
-DL_API int dl_solver_stats(const dl_solver *S, long counts[4]);
+/* Work since init, the first n of: accepted steps, rejected steps, model
+ * evaluations, of them with Jacobian, Newton iterations (BDF), factorizations
+ * of BDF's iteration matrix.  Returns how many were written. */
+#define DL_SOLVER_NSTATS 6
+DL_API int dl_solver_stats(const dl_solver *S, long *counts, int n);
+/* Drop the cached model evaluation and Jacobians (after the parameter block or
+ * the state changed under the solver, e.g. an FMU parameter set). */
+DL_API int dl_solver_invalidate(dl_solver *S);
+/* Number of states of the solver's problem. */
+DL_API int dl_solver_state_count(const dl_solver *S);
 
 /* One co-simulation step from a host's sampled inputs: x, v (and a) at the
  * step start, and the Taylor coefficients of their time series that the host
