@@ -7,11 +7,8 @@
 #define M_PI 3.14159265358979323846
 #endif
 
-/* ---- oil (oil.c) ---- */
-double dl_spec_volume(const dl_params *P, const dl_oil *o, double p);
-double dl_potential(const dl_params *P, const dl_oil *o, double p);
-double dl_node_pressure(const dl_params *P, const dl_oil *o, int i, double m, double x,
-                        double *rho, double *dp_dm, double *dp_dx, double *Vgas);
+/* ---- oil (oil.h inline: v(p), potential, node pressures; oil.c: the rest) ---- */
+#include "oil.h"
 void dl_oil_props(const dl_params *P, double T, double *rho0, double *beta, double *nu);
 void dl_oil_at(const dl_params *P, double T, dl_oil *o);
 double dl_node_mass_of(const dl_params *P, int i, double p, double V, double Vgas);

@@ -350,7 +350,8 @@ def stage_sources(dest: Path, fmi_version: int, token: str, rtol: float, atol_p:
     dest.mkdir(parents=True, exist_ok=True)
     (dest / "damperlab").mkdir(exist_ok=True)
     shutil.copy(core / "include" / "damperlab" / "damperlab.h", dest / "damperlab" / "damperlab.h")
-    shutil.copy(core / "src" / "internal.h", dest / "internal.h")
+    for h in sorted((core / "src").glob("*.h")):  # internal.h and the headers it includes
+        shutil.copy(h, dest / h.name)
     shutil.copy(fmu / "dl_fmu.h", dest / "dl_fmu.h")
     wrapper = "fmi3_damper.c" if fmi_version == 3 else "fmi2_damper.c"
     files = [wrapper, "dl_fmu.c"]
