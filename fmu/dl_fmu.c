@@ -45,18 +45,7 @@ static int err(dlf *F, const char *fmt, ...) {
   return DLF_ERROR;
 }
 
-static const char *rc_text(int rc) {
-  switch (rc) {
-    case DL_ERR_ARG: return "bad argument";
-    case DL_ERR_PARAM: return "impossible parameter value";
-    case DL_ERR_INPUT: return "NaN/inf input or stroke beyond the end stops";
-    case DL_ERR_STEP: return "step size underflow";
-    case DL_ERR_SINGULAR: return "singular iteration matrix";
-    case DL_ERR_STATE: return "call out of order";
-    case DL_ERR_PARSE: return "bad parameter text";
-    default: return "failure";
-  }
-}
+static const char *rc_text(int rc) { return dl_error_name(rc); }
 
 static int hexval(int c) {
   if (c >= '0' && c <= '9') return c - '0';
@@ -103,7 +92,7 @@ static void defaults(dlf *F) {
   d->rtol = DL_FMU_RTOL;
   d->atol_p = DL_FMU_ATOL;
   d->mode = DLF_INSTANTIATED;
-  d->dirty = !d->P.finalized;
+  d->dirty = !dl_params_is_finalized(&d->P);
 }
 
 dlf *dlf_new(const char *instance_name, int kind, const char *resource_dir, dlf_log_fn log,
@@ -142,7 +131,8 @@ dlf *dlf_new(const char *instance_name, int kind, const char *resource_dir, dlf_
   free_fn(text);
   if (rc) { err(F, "%s: %s (%s)", path, msg, rc_text(rc)); free_fn(F); return NULL; }
   defaults(F);
-  dlf_logf(F, DLF_OK, CAT_INFO, "loaded %s (%d nodes, %d elements)", path, F->P0.n_nodes, F->P0.n_elems);
+  dlf_logf(F, DLF_OK, CAT_INFO, "loaded %s (%d nodes, %d elements)", path, dl_params_node_count(&F->P0),
+           dl_params_elem_count(&F->P0));
   return F;
 }
 
@@ -159,13 +149,13 @@ int dlf_mode_check(dlf *F, const char *fn, int allowed) {
 
 static int finalize(dlf *F) {
   char msg[256];
-  if (!F->d.dirty && F->d.P.finalized) return DLF_OK;
+  if (!F->d.dirty && dl_params_is_finalized(&F->d.P)) return DLF_OK;
   if (dl_params_finalize(&F->d.P, msg, sizeof msg)) return err(F, "parameters rejected: %s", msg);
   F->d.dirty = 0;
   return DLF_OK;
 }
 
-static const double *cur_y(dlf *F) { return F->kind == DLF_CS ? F->d.S.y : F->d.y; }
+static const double *cur_y(dlf *F) { return F->kind == DLF_CS ? dl_solver_state(&F->d.S) : F->d.y; }
 
 static int ensure_outputs(dlf *F) {
   dlf_data *d = &F->d;
@@ -175,10 +165,10 @@ static int ensure_outputs(dlf *F) {
   if (d->mode == DLF_INSTANTIATED || d->mode == DLF_INIT) {
     rc = dl_model_equilibrium(&d->P, d->x, d->y);
     if (rc) return err(F, "equilibrium at x = %g m: %s", d->x, rc_text(rc));
-    if (F->kind == DLF_CS) memcpy(d->S.y, d->y, sizeof d->y);
+    if (F->kind == DLF_CS) dl_solver_set_state(&d->S, d->y, DL_MAX_STATES);
     {
       int i;
-      for (i = 0; i < d->P.n_nodes; ++i) d->mref[i] = d->P.m_ref[i];
+      for (i = 0; i < dl_params_node_count(&d->P); ++i) d->mref[i] = dl_node_reference_mass(&d->P, i);
     }
   }
   rc = dl_model_rhs(&d->P, d->x, d->v, d->a, (d->mode == DLF_INSTANTIATED || d->mode == DLF_INIT) ? d->y : cur_y(F),
@@ -214,9 +204,9 @@ static int param_fixed(unsigned vr) {
 static int point_value(dlf *F, const dl_point *o, const double *ydot, unsigned vr, double *v) {
   const dl_params *P = &F->d.P;
   if (vr == VR_F) *v = o->F;
-  else if (vr >= VR_P0 && vr < VR_P0 + (unsigned)P->n_nodes) *v = o->p[vr - VR_P0];
-  else if (vr >= VR_LIFT0 && vr < VR_LIFT0 + (unsigned)P->n_elems) *v = o->lift[vr - VR_LIFT0];
-  else if (vr >= VR_FLOW0 && vr < VR_FLOW0 + (unsigned)P->n_elems) *v = o->flow[vr - VR_FLOW0];
+  else if (vr >= VR_P0 && vr < VR_P0 + (unsigned)dl_params_node_count(P)) *v = o->p[vr - VR_P0];
+  else if (vr >= VR_LIFT0 && vr < VR_LIFT0 + (unsigned)dl_params_elem_count(P)) *v = o->lift[vr - VR_LIFT0];
+  else if (vr >= VR_FLOW0 && vr < VR_FLOW0 + (unsigned)dl_params_elem_count(P)) *v = o->flow[vr - VR_FLOW0];
   else if (vr == VR_VGAS) *v = o->V_gas;
   else if (vr == VR_PDISS) *v = o->P_diss;
   else if (vr == VR_FFRIC) *v = o->F_friction;
@@ -247,11 +237,11 @@ int dlf_get_real(dlf *F, const unsigned *vr, size_t n, double *value) {
   for (k = 0; k < n; ++k) {
     unsigned r = vr[k];
     const char *pn;
-    if (r == 0) value[k] = (F->kind == DLF_CS && d->mode == DLF_STEP) ? d->S.t : d->t;
+    if (r == 0) value[k] = (F->kind == DLF_CS && d->mode == DLF_STEP) ? dl_solver_time(&d->S) : d->t;
     else if (r == VR_X) value[k] = d->x;
     else if (r == VR_V) value[k] = d->v;
     else if (r == VR_A) value[k] = d->a;
-    else if (r == VR_TAMB) value[k] = d->P.s[DL_T_ambient];
+    else if (r == VR_TAMB) value[k] = dl_params_get(&d->P, DL_T_ambient);
     else if (r == VR_RTOL) value[k] = d->rtol;
     else if (r == VR_ATOL) value[k] = d->atol_p;
     else if ((pn = param_name(r, buf, sizeof buf)) != NULL) {
@@ -265,7 +255,7 @@ int dlf_get_real(dlf *F, const unsigned *vr, size_t n, double *value) {
       } else {
         y = cur_y(F);
       }
-      value[k] = i < d->P.n_nodes ? y[i] - d->mref[i] : y[i];
+      value[k] = i < dl_params_node_count(&d->P) ? y[i] - d->mref[i] : y[i];
     } else {
       if (d->mode == DLF_INSTANTIATED) return err(F, "getReal: outputs are not available before initialization mode");
       if (ensure_outputs(F)) return DLF_ERROR;
@@ -308,7 +298,7 @@ int dlf_set_real(dlf *F, const unsigned *vr, size_t n, const double *value) {
       return err(F, "setReal: value reference %u cannot be set in intermediate update mode (inputs only)", r);
     if (r == VR_X || r == VR_V || r == VR_A) {
       if (r == VR_X) {
-        double lo = d->P.s[DL_x_min], hi = d->P.s[DL_x_max];
+        double lo = dl_params_get(&d->P, DL_x_min), hi = dl_params_get(&d->P, DL_x_max);
         if (v < lo || v > hi)
           return err(F, "setReal: x = %g m is beyond the end stops [%g, %g] m", v, lo, hi);
         d->x = v;
@@ -322,19 +312,19 @@ int dlf_set_real(dlf *F, const unsigned *vr, size_t n, const double *value) {
       if (!(v >= DLF_TAMB_MIN && v <= DLF_TAMB_MAX))
         return err(F, "setReal: T_ambient = %g K is outside [%g, %g] K (kelvin expected)", v, DLF_TAMB_MIN,
                    DLF_TAMB_MAX);
-      if (v != d->P.s[DL_T_ambient]) {
+      if (v != dl_params_get(&d->P, DL_T_ambient)) {
         /* the model reads it from the block at every evaluation (dT/dt) and
          * finalize only checks it, so no re-finalize; with the heating model on,
          * drop the integrator's cached f(t, y).  Off, nothing reads it. */
-        d->P.s[DL_T_ambient] = v;
-        if (d->P.thermal || d->dirty) { d->S.cvalid = 0; d->out_valid = 0; }
+        dl_params_set_ambient(&d->P, v);
+        if (dl_params_is_thermal(&d->P) || d->dirty) { dl_solver_invalidate(&d->S); d->out_valid = 0; }
       }
     } else if (r == VR_RTOL || r == VR_ATOL) {
       if (r == VR_RTOL && !(v > 0 && v < 1)) return err(F, "setReal: rtol must be in (0, 1)");
       if (r == VR_ATOL && !(v > 0)) return err(F, "setReal: atol_p must be positive");
       if (d->mode == DLF_CONT) return err(F, "setReal: parameters cannot change in continuous-time mode");
       if (r == VR_RTOL) d->rtol = v; else d->atol_p = v;
-      if (d->mode == DLF_STEP) { d->S.rtol = d->rtol; d->S.atol_p = d->atol_p; }
+      if (d->mode == DLF_STEP) dl_solver_set_tolerances(&d->S, d->rtol, d->atol_p);
     } else if ((pn = param_name(r, buf, sizeof buf)) != NULL) {
       int rc;
       if (d->mode != DLF_INSTANTIATED && d->mode != DLF_INIT) {
@@ -398,8 +388,8 @@ int dlf_get_output_derivatives(dlf *F, const unsigned *vr, size_t n, const int *
   d = &F->d;
   ns = dl_state_count(&d->P);
   for (i = 0; i < ns; ++i) {
-    yp[i] = d->S.y[i] + eps * d->ydot[i];
-    ym[i] = d->S.y[i] - eps * d->ydot[i];
+    yp[i] = dl_solver_state(&d->S)[i] + eps * d->ydot[i];
+    ym[i] = dl_solver_state(&d->S)[i] - eps * d->ydot[i];
   }
   rc = dl_model_rhs(&d->P, d->x + eps * d->xd_end, d->v + eps * d->vd_end, d->a, yp, fp, &op);
   if (!rc) rc = dl_model_rhs(&d->P, d->x - eps * d->xd_end, d->v - eps * d->vd_end, d->a, ym, fm, &om);
@@ -436,12 +426,12 @@ int dlf_exit_init(dlf *F) {
   if (dlf_mode_check(F, "exitInitializationMode", DLF_M(DLF_INIT))) return DLF_ERROR;
   d = &F->d;
   if (finalize(F)) return DLF_ERROR;
-  for (i = 0; i < d->P.n_nodes; ++i) d->mref[i] = d->P.m_ref[i];
+  for (i = 0; i < dl_params_node_count(&d->P); ++i) d->mref[i] = dl_node_reference_mass(&d->P, i);
   if (F->kind == DLF_CS) {
     rc = dl_solver_init(&d->S, &d->P, d->t_start, d->x, d->v, d->rtol, d->atol_p);
     if (rc) return err(F, "exitInitializationMode: solver init at x = %g m: %s", d->x, rc_text(rc));
     d->ydot[0] = 0;
-    memcpy(d->ydot, d->S.f, sizeof d->ydot);
+    memcpy(d->ydot, dl_solver_rates(&d->S), sizeof d->ydot);
     d->mode = DLF_STEP;
   } else {
     rc = dl_model_equilibrium(&d->P, d->x, d->y);
@@ -489,7 +479,7 @@ static int step_inputs(dlf *F, double t1) {
  * before it. */
 static int step_with_intermediate_updates(dlf *F, double t1) {
   dlf_data *d = &F->d;
-  double t0 = d->S.t, h = t1 - t0, dx = 0.0, dv = 0.0;
+  double t0 = dl_solver_time(&d->S), h = t1 - t0, dx = 0.0, dv = 0.0, Sx, Sv, Sxd, Svd;
   int mx = 0, mv = 0, rc, first = 1;  /* FMI 3 only: no input derivatives reach here */
   if (d->iu_have && t0 > d->iu_t) {       /* the communication point's v is a sample too */
     dv = (d->v - d->iu_v) / (t0 - d->iu_t);
@@ -498,18 +488,21 @@ static int step_with_intermediate_updates(dlf *F, double t1) {
     d->iu_v = d->v;
   }
   for (;;) {
-    double hs = d->S.h < 0.25 * h ? d->S.h : 0.25 * h, ts = d->S.t + hs, xs, vs, x_in = d->x;
+    double hS = dl_solver_step_size(&d->S), hs = hS < 0.25 * h ? hS : 0.25 * h;
+    double ts = dl_solver_time(&d->S) + hs, xs, vs, x_in = d->x;
+    int have_step = dl_solver_inputs(&d->S, &Sx, NULL, NULL, NULL);
     if (!(ts < t1 - 0.25 * hs)) ts = t1;
     /* the first sub-step takes its share of the host's x mismatch: spread over h */
-    if (first && d->S.have_step) x_in = d->S.x + (d->x - d->S.x) * ((ts - t0) / h);
+    if (first && have_step) x_in = Sx + (d->x - Sx) * ((ts - t0) / h);
     first = 0;
     rc = dl_solver_cosim_step(&d->S, ts, x_in, d->v, d->a, &dx, mx, &dv, mv);
     if (rc || ts >= t1) return rc;
     /* the intermediate point: the FMU's own inputs, then the host's */
-    xs = d->x = d->S.x;
-    vs = d->v = d->S.v;
-    d->out = d->S.last;
-    memcpy(d->ydot, d->S.f, sizeof d->ydot);
+    dl_solver_inputs(&d->S, &Sx, &Sv, &Sxd, &Svd);
+    xs = d->x = Sx;
+    vs = d->v = Sv;
+    dl_solver_output(&d->S, &d->out);
+    memcpy(d->ydot, dl_solver_rates(&d->S), sizeof d->ydot);
     d->out_valid = 1;
     F->in_iu = 1;
     F->iu(F->iu_ctx, ts);
@@ -523,10 +516,10 @@ static int step_with_intermediate_updates(dlf *F, double t1) {
       d->iu_v = d->v;
       d->iu_have = 1;
     } else {                               /* continue the step's own v and, if not set, x */
-      dv = d->S.vd_end;
+      dv = Svd;
       mv = 1 | DL_COSIM_V_EXACT;
       mx = (d->x == xs);
-      dx = d->S.xd_end;
+      dx = Sxd;
     }
   }
 }
@@ -544,21 +537,22 @@ int dlf_do_step(dlf *F, double t, double h) {
   iu_t0 = d->iu_t; iu_v0 = d->iu_v; iu_have0 = d->iu_have;
   if (!isfinite(t) || !isfinite(h)) return err(F, "doStep: non-finite time or step");
   if (h < 0) return err(F, "doStep: negative communication step %g s", h);
-  if (fabs(t - d->S.t) > 1e-9 * (1.0 + fabs(t)) + 1e-6 * h)
-    return err(F, "doStep: communication point %.17g s differs from the FMU time %.17g s", t, d->S.t);
+  if (fabs(t - dl_solver_time(&d->S)) > 1e-9 * (1.0 + fabs(t)) + 1e-6 * h)
+    return err(F, "doStep: communication point %.17g s differs from the FMU time %.17g s", t,
+               dl_solver_time(&d->S));
   if (h == 0.0) return DLF_OK;
   if (finalize(F)) return DLF_ERROR;
   t1 = t + h; /* the host's grid: no drift from summing steps inside the FMU */
-  if (!(t1 > d->S.t)) return err(F, "doStep: step %g s too small at t = %g s", h, t);
+  if (!(t1 > dl_solver_time(&d->S))) return err(F, "doStep: step %g s too small at t = %g s", h, t);
   backup = d->S;
-  d->S.rtol = d->rtol; d->S.atol_p = d->atol_p;
+  dl_solver_set_tolerances(&d->S, d->rtol, d->atol_p);
   /* T_ambient with input derivatives (FMI 2 CS): the step runs at the mean of
    * its polynomial over the step, T0 + c1 h/2 + c2 h^2/3 + c3 h^3/4, and it
    * ends at its value at t + h.  The ambient enters only the linear forcing
    * hA T_amb / C of dT/dt; with the time constant tau = C/hA the mean misses
    * the exact response to a ramp r by about r h^3 / (12 tau^2) per step (tau
    * is minutes on a real damper).  Without derivatives it is held. */
-  T_amb0 = d->P.s[DL_T_ambient];
+  T_amb0 = dl_params_get(&d->P, DL_T_ambient);
   if (d->dT_set) {
     double Tm = T_amb0 + h * (d->dT[0] / 2 + h * (d->dT[1] / 3 + h * d->dT[2] / 4));
     T_amb1 = T_amb0 + h * (d->dT[0] + h * (d->dT[1] + h * d->dT[2]));
@@ -568,36 +562,33 @@ int dlf_do_step(dlf *F, double t, double h) {
       return err(F, "doStep: T_ambient with its derivatives leaves [%g, %g] K within the step (%g K at its end)",
                  DLF_TAMB_MIN, DLF_TAMB_MAX, T_amb1);
     }
-    d->P.s[DL_T_ambient] = Tm;
-    if (d->P.thermal) d->S.cvalid = 0;
+    dl_params_set_ambient(&d->P, Tm);
+    if (dl_params_is_thermal(&d->P)) dl_solver_invalidate(&d->S);
   }
   rc = F->iu ? step_with_intermediate_updates(F, t1) : step_inputs(F, t1);
   if (rc) {
     d->S = backup;
     d->x = x0; d->v = v0; d->a = a0;
     d->iu_t = iu_t0; d->iu_v = iu_v0; d->iu_have = iu_have0;
-    d->P.s[DL_T_ambient] = T_amb0;
+    dl_params_set_ambient(&d->P, T_amb0);
     return err(F, "doStep from t = %g s, h = %g s (x = %g m, dx/dt = %g m/s): %s", t, h, d->x, d->dx[0], rc_text(rc));
   }
-  d->xd_end = d->S.xd_end;
-  d->vd_end = d->S.vd_end;
-  d->x = d->S.x;
-  d->v = d->S.v;
+  dl_solver_inputs(&d->S, &d->x, &d->v, &d->xd_end, &d->vd_end);
   memset(d->dx, 0, sizeof d->dx);
   memset(d->dx_set, 0, sizeof d->dx_set);
   memset(d->dv_set, 0, sizeof d->dv_set);
   memset(d->dv, 0, sizeof d->dv);
-  d->out = d->S.last;
-  memcpy(d->ydot, d->S.f, sizeof d->ydot);
+  dl_solver_output(&d->S, &d->out);
+  memcpy(d->ydot, dl_solver_rates(&d->S), sizeof d->ydot);
   d->out_valid = 1;
   if (d->dT_set) {
     /* the input at the step end; der(T_state) and the next step's start follow it */
-    d->P.s[DL_T_ambient] = T_amb1;
-    if (d->P.thermal) { d->S.cvalid = 0; d->out_valid = 0; }
+    dl_params_set_ambient(&d->P, T_amb1);
+    if (dl_params_is_thermal(&d->P)) { dl_solver_invalidate(&d->S); d->out_valid = 0; }
     memset(d->dT, 0, sizeof d->dT);
     d->dT_set = 0;
   }
-  d->t = d->S.t;
+  d->t = dl_solver_time(&d->S);
   return DLF_OK;
 }
 
@@ -615,7 +606,7 @@ int dlf_set_states(dlf *F, const double *x, size_t n) {
   size_t i;
   int N;
   if (dlf_mode_check(F, "setContinuousStates", DLF_M(DLF_EVENT) | DLF_M(DLF_CONT))) return DLF_ERROR;
-  N = F->d.P.n_nodes;
+  N = dl_params_node_count(&F->d.P);
   if (!x || n != (size_t)dl_state_count(&F->d.P))
     return err(F, "setContinuousStates: expected %d states", dl_state_count(&F->d.P));
   for (i = 0; i < n; ++i) if (!isfinite(x[i])) return err(F, "setContinuousStates: state %d is not finite", (int)i);
@@ -628,7 +619,7 @@ int dlf_get_states(dlf *F, double *x, size_t n) {
   size_t i;
   int N;
   if (dlf_mode_check(F, "getContinuousStates", DLF_M(DLF_INIT) | DLF_M(DLF_EVENT) | DLF_M(DLF_CONT) | DLF_M(DLF_TERMINATED))) return DLF_ERROR;
-  N = F->d.P.n_nodes;
+  N = dl_params_node_count(&F->d.P);
   if (!x || n != (size_t)dl_state_count(&F->d.P))
     return err(F, "getContinuousStates: expected %d states", dl_state_count(&F->d.P));
   if (F->d.mode == DLF_INIT && ensure_outputs(F)) return DLF_ERROR;
@@ -655,15 +646,18 @@ int dlf_get_nominals(dlf *F, double *x, size_t n) {
   if (!F) return DLF_ERROR;
   if (finalize(F)) return DLF_ERROR;
   P = &F->d.P;
-  N = P->n_nodes;
+  N = dl_params_node_count(P);
   if (!x || n != (size_t)dl_state_count(P))
     return err(F, "getNominalsOfContinuousStates: expected %d states", dl_state_count(P));
   for (i = 0; i < (size_t)N; ++i) {
-    double nom = P->m_ref[i] * 1e5 / P->beta;
+    double nom = dl_node_reference_mass(P, i) * 1e5 / dl_params_oil_beta(P);
     x[i] = nom > 0 ? nom : 1e-6;
   }
-  x[N] = (P->s[DL_F_coulomb] > 0 && P->s[DL_k_presliding] > 0) ? P->s[DL_F_coulomb] / P->s[DL_k_presliding] : 1e-4;
-  if (P->thermal) x[N + 1] = 1.0; /* oil temperature, K */
+  {
+    double Fc = dl_params_get(P, DL_F_coulomb), kz = dl_params_get(P, DL_k_presliding);
+    x[N] = (Fc > 0 && kz > 0) ? Fc / kz : 1e-4;
+  }
+  if (dl_params_is_thermal(P)) x[N + 1] = 1.0; /* oil temperature, K */
   return DLF_OK;
 }
 
@@ -708,7 +702,8 @@ int dlf_directional(dlf *F, const unsigned *unknown, size_t nu, const unsigned *
       double s = fx[r - VR_DER0] * dxi + fv[r - VR_DER0] * dvi;
       i = (int)(r - VR_DER0);
       for (j = 0; j < n; ++j) s += J[i * n + j] * dy[j];
-      if (d->P.thermal && i == d->P.n_nodes + 1) s += d->P.s[DL_hA_thermal] / d->P.s[DL_C_thermal] * dti;
+      if (dl_params_is_thermal(&d->P) && i == dl_params_node_count(&d->P) + 1)
+        s += dl_params_get(&d->P, DL_hA_thermal) / dl_params_get(&d->P, DL_C_thermal) * dti;
       dunknown[k] = s;
     } else if (is_output_vr(F, r)) {
       need_fd = 1;
@@ -750,14 +745,14 @@ dlf_data *dlf_state_get(dlf *F, dlf_data *reuse) {
   s = reuse ? reuse : (dlf_data *)F->calloc_fn(1, sizeof(dlf_data));
   if (!s) { err(F, "getFMUstate: out of memory"); return NULL; }
   memcpy(s, &F->d, sizeof(dlf_data));
-  s->S.P = NULL; /* a snapshot does not point anywhere */
+  dl_solver_bind(&s->S, NULL); /* a snapshot does not point anywhere */
   return s;
 }
 
 int dlf_state_set(dlf *F, const dlf_data *s) {
   if (!F || !s) return err(F, "setFMUstate: NULL state");
   memcpy(&F->d, s, sizeof(dlf_data));
-  F->d.S.P = &F->d.P;
+  dl_solver_bind(&F->d.S, &F->d.P);
   return DLF_OK;
 }
 
@@ -786,7 +781,7 @@ dlf_data *dlf_deserialize(dlf *F, const unsigned char *buf, size_t len) {
   s = (dlf_data *)F->calloc_fn(1, sizeof(dlf_data));
   if (!s) { err(F, "deSerializeFMUstate: out of memory"); return NULL; }
   memcpy(s, buf + sizeof hdr, sizeof(dlf_data));
-  s->S.P = NULL;
+  dl_solver_bind(&s->S, NULL);
   return s;
 }
 

@@ -334,7 +334,7 @@ fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *va
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
   INST(c);
   if (!value) return fmi2Error;
-  if (s == fmi2LastSuccessfulTime) { *value = F->d.S.t; return fmi2OK; }
+  if (s == fmi2LastSuccessfulTime) { *value = dl_solver_time(&F->d.S); return fmi2OK; }
   return fmi2Discard;
 }
 

@@ -353,7 +353,7 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint, fmi
   if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
   if (terminateSimulation) *terminateSimulation = fmi3False;
   if (earlyReturn) *earlyReturn = fmi3False;
-  if (lastSuccessfulTime) *lastSuccessfulTime = F->d.S.t;
+  if (lastSuccessfulTime) *lastSuccessfulTime = dl_solver_time(&F->d.S);
   return (fmi3Status)rc;
 }
 

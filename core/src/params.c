@@ -20,6 +20,20 @@ static const double scalar_defaults[] = {DL_SCALAR_LIST(X_DEF)};
 static const char *const scalar_descs[] = {DL_SCALAR_LIST(X_DESC)};
 
 const char *dl_version(void) { return DL_VERSION; }
+
+const char *dl_error_name(int rc) {
+  switch (rc) {
+    case DL_SUCCESS: return "DL_SUCCESS";
+    case DL_ERR_ARG: return "DL_ERR_ARG (bad argument)";
+    case DL_ERR_PARAM: return "DL_ERR_PARAM (impossible parameter)";
+    case DL_ERR_INPUT: return "DL_ERR_INPUT (NaN/inf input or stroke beyond the end stops)";
+    case DL_ERR_STEP: return "DL_ERR_STEP (step size underflow)";
+    case DL_ERR_SINGULAR: return "DL_ERR_SINGULAR (singular iteration matrix)";
+    case DL_ERR_STATE: return "DL_ERR_STATE (call out of order)";
+    case DL_ERR_PARSE: return "DL_ERR_PARSE (bad parameter text)";
+    default: return "unknown";
+  }
+}
 int dl_scalar_count(void) { return DL_NSCALAR; }
 const char *dl_scalar_name(int i) { return (i >= 0 && i < DL_NSCALAR) ? scalar_names[i] : NULL; }
 const char *dl_scalar_unit(int i) { return (i >= 0 && i < DL_NSCALAR) ? scalar_units[i] : NULL; }
@@ -34,6 +48,17 @@ size_t dl_solver_sizeof(void) { return sizeof(dl_solver); }
 size_t dl_point_sizeof(void) { return sizeof(dl_point); }
 size_t dl_outputs_sizeof(void) { return sizeof(dl_outputs); }
 int dl_params_node_count(const dl_params *P) { return P ? P->n_nodes : DL_ERR_ARG; }
+int dl_params_is_finalized(const dl_params *P) { return P ? P->finalized : 0; }
+int dl_params_is_thermal(const dl_params *P) { return (P && P->finalized) ? P->thermal : 0; }
+double dl_params_oil_beta(const dl_params *P) { return (P && P->finalized) ? P->beta : NAN; }
+
+/* T_ambient enters only the heat balance of the model, read at each evaluation;
+ * finalize derives nothing from it, so a finalized block stays finalized. */
+int dl_params_set_ambient(dl_params *P, double T_ambient) {
+  if (!P || !isfinite(T_ambient)) return DL_ERR_ARG;
+  P->s[DL_T_ambient] = T_ambient;
+  return DL_SUCCESS;
+}
 int dl_params_elem_count(const dl_params *P) { return P ? P->n_elems : DL_ERR_ARG; }
 
 int dl_scalar_index(const char *name) {

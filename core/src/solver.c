@@ -62,6 +62,40 @@ int dl_solver_stats(const dl_solver *S, long *counts, int n) {
 
 int dl_solver_state_count(const dl_solver *S) { return (S && S->initialized) ? S->n : DL_ERR_ARG; }
 
+/* ---- accessors for hosts (the FMU layer) ---- */
+double dl_solver_time(const dl_solver *S) { return S ? S->t : NAN; }
+double dl_solver_step_size(const dl_solver *S) { return S ? S->h : NAN; }
+const double *dl_solver_state(const dl_solver *S) { return S ? S->y : NULL; }
+const double *dl_solver_rates(const dl_solver *S) { return S ? S->f : NULL; }
+
+int dl_solver_set_state(dl_solver *S, const double *y, int n) {
+  if (!S || !y || n < 0 || n > DL_MAX_STATES) return DL_ERR_ARG;
+  memcpy(S->y, y, sizeof(double) * (size_t)n);
+  return DL_SUCCESS;
+}
+
+int dl_solver_set_tolerances(dl_solver *S, double rtol, double atol_p) {
+  if (!S || !(rtol > 0 && rtol < 1 && atol_p > 0)) return DL_ERR_ARG;
+  S->rtol = rtol;
+  S->atol_p = atol_p;
+  return DL_SUCCESS;
+}
+
+int dl_solver_inputs(const dl_solver *S, double *x, double *v, double *xd_end, double *vd_end) {
+  if (!S) return DL_ERR_ARG;
+  if (x) *x = S->x;
+  if (v) *v = S->v;
+  if (xd_end) *xd_end = S->xd_end;
+  if (vd_end) *vd_end = S->vd_end;
+  return S->have_step;
+}
+
+int dl_solver_bind(dl_solver *S, const dl_params *P) {
+  if (!S) return DL_ERR_ARG;
+  S->P = P;
+  return DL_SUCCESS;
+}
+
 /* The cached model and Jacobian of the step start are dropped; BDF drops its
  * held Jacobian when its next advance sees cvalid = 0. */
 int dl_solver_invalidate(dl_solver *S) {

@@ -17,18 +17,6 @@ from pathlib import Path
 
 import numpy as np
 
-RC_NAMES = {
-    0: "DL_SUCCESS",
-    -1: "DL_ERR_ARG (bad argument)",
-    -2: "DL_ERR_PARAM (impossible parameter)",
-    -3: "DL_ERR_INPUT (NaN/inf input or stroke beyond the end stops)",
-    -4: "DL_ERR_STEP (step size underflow)",
-    -5: "DL_ERR_SINGULAR (singular iteration matrix)",
-    -6: "DL_ERR_STATE (call out of order)",
-    -7: "DL_ERR_PARSE (bad parameter text)",
-}
-
-
 class CoreError(RuntimeError):
     """A failure reported by the C core, with its named return code."""
 
@@ -62,6 +50,11 @@ def _load():
 
 
 lib, library_path = _load()
+
+lib.dl_error_name.restype = C.c_char_p
+lib.dl_error_name.argtypes = [C.c_int]
+#: the core's return codes and their meaning (dl_error_name)
+RC_NAMES = {rc: lib.dl_error_name(rc).decode() for rc in range(-7, 1)}
 
 # the core's capacity limits, read from the library so that they live once (damperlab.h)
 for _name in ("dl_max_nodes", "dl_max_elems", "dl_max_table", "dl_max_states"):

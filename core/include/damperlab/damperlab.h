@@ -240,6 +240,9 @@ typedef struct {
 
 /* ---- parameter block ---- */
 DL_API const char *dl_version(void);
+/* Name and meaning of a return code ("DL_ERR_STEP (step size underflow)");
+ * "unknown" for a code that is none of the above. */
+DL_API const char *dl_error_name(int rc);
 DL_API int dl_params_init(dl_params *P);
 DL_API int dl_scalar_count(void);
 DL_API const char *dl_scalar_name(int i);
@@ -277,8 +280,17 @@ DL_API int dl_params_add_valve(dl_params *P, int from, int to, double Cd, double
 DL_API int dl_params_add_gap(dl_params *P, int from, int to, double D, double b,
                              double l, double wall_sign);
 DL_API int dl_params_finalize(dl_params *P, char *msg, size_t msg_len);
+/* ---- what a host reads of a parameter block ---- */
 DL_API int dl_params_node_count(const dl_params *P);
 DL_API int dl_params_elem_count(const dl_params *P);
+DL_API int dl_params_is_finalized(const dl_params *P);
+/* 1: the oil temperature is a state (C_thermal > 0; finalized block) */
+DL_API int dl_params_is_thermal(const dl_params *P);
+/* bulk modulus (Pa) of the gas-free oil at T_oil (finalized block) */
+DL_API double dl_params_oil_beta(const dl_params *P);
+/* Set the ambient temperature (K) of a block without un-finalizing it: the
+ * model reads it at each evaluation and finalize derives nothing from it. */
+DL_API int dl_params_set_ambient(dl_params *P, double T_ambient);
 /* The capacity limits above, for bindings that mirror dl_point. */
 DL_API int dl_max_nodes(void);
 DL_API int dl_max_elems(void);
@@ -322,6 +334,20 @@ DL_API int dl_solver_stats(const dl_solver *S, long *counts, int n);
 DL_API int dl_solver_invalidate(dl_solver *S);
 /* Number of states of the solver's problem. */
 DL_API int dl_solver_state_count(const dl_solver *S);
+/* What a host (the FMU layer) reads and sets of a solver: the time, the next
+ * step size, the states y and their rates f at that time (DL_MAX_STATES
+ * values each), the tolerances, and the co-simulation history: the solver's x
+ * and v at its time and the input rates at the end of the last step (returns 1
+ * after the first dl_solver_cosim_step, else 0).  dl_solver_bind points a
+ * copied solver (a restored FMU state) at its parameter block (NULL: none). */
+DL_API double dl_solver_time(const dl_solver *S);
+DL_API double dl_solver_step_size(const dl_solver *S);
+DL_API const double *dl_solver_state(const dl_solver *S);
+DL_API const double *dl_solver_rates(const dl_solver *S);
+DL_API int dl_solver_set_state(dl_solver *S, const double *y, int n);
+DL_API int dl_solver_set_tolerances(dl_solver *S, double rtol, double atol_p);
+DL_API int dl_solver_inputs(const dl_solver *S, double *x, double *v, double *xd_end, double *vd_end);
+DL_API int dl_solver_bind(dl_solver *S, const dl_params *P);
 
 /* One co-simulation step from a host's sampled inputs: x, v (and a) at the
  * step start, and the Taylor coefficients of their time series that the host
