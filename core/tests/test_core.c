@@ -3,6 +3,13 @@
  * against core/tests/test_core.out (compared to 6 significant digits by
  * tests/test_core_c.py).
  *
+ * A change detector, not a proof of correctness: the answer file records what
+ * the core computed when it was committed, so any change of numbers shows up
+ * here.  A refactoring must leave it unchanged; a deliberate change of the
+ * physics or the integrators regenerates it in the same commit and says why.
+ * The expected values of the physics are checked against closed forms and
+ * invariants in the Python tests (and the two printed checks below).
+ *
  * Problem: a twin-tube network (rebound R, compression C, gas reservoir O;
  * four valves with lift tables and a leakage gap) driven by an 8 mm, 30 Hz
  * sine.  It is stiff: the chamber pressure dynamics beta/V dQ/dp reach
