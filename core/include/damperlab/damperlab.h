@@ -4,8 +4,8 @@
  * I/O in the step.  The Python extension and the FMUs link this same code.
  *
  * Life cycle (SUNDIALS style):
- *   dl_params_init -> dl_params_set / dl_params_add_node / dl_params_add_valve /
- *   dl_params_add_gap -> dl_params_finalize
+ *   dl_params_init -> dl_params_set / dl_params_add_node / dl_params_add_element
+ *   (or dl_params_add_valve / dl_params_add_gap) -> dl_params_finalize
  *   dl_solver_init -> dl_solver_advance ... -> dl_solver_output
  * or, for a whole input series in one call, dl_simulate.
  *
@@ -42,9 +42,15 @@ extern "C" {
 #define DL_VERSION "0.1.0"
 
 /* Capacity of one parameter block.  Fixed sizes keep the block a flat,
- * copyable value (FMU get/set state is a memcpy). */
-#define DL_MAX_NODES 4
-#define DL_MAX_ELEMS 8
+ * copyable value (FMU get/set state is a memcpy).  Sized for the shipped
+ * templates: a twin-tube or mono-tube needs 3 nodes and 5 elements; a TTX-style
+ * head (two needle bleeds, two shim valves, two poppets, two check valves, the
+ * leakage gap: 9 elements, and intermediate nodes between series elements) fits
+ * 6 nodes and 10 elements.  10 is also the width of the FMU's value-reference
+ * ranges per element (fmu/dl_fmu.h).  What the limits cost is in docs/develop.md;
+ * dl_max_nodes() etc. give them to the bindings. */
+#define DL_MAX_NODES 6
+#define DL_MAX_ELEMS 10
 #define DL_MAX_TABLE 256
 #define DL_MAX_STATES (DL_MAX_NODES + 2) /* node masses, friction, oil temperature */
 #define DL_BDF_QMAX 5 /* highest order of the BDF integrator (solver_method 2) */
@@ -97,9 +103,11 @@ extern "C" {
 typedef enum { DL_SCALAR_LIST(DL_SCALAR_ENUM) DL_NSCALAR } dl_scalar;
 #undef DL_SCALAR_ENUM
 
-/* Element kinds of the hydraulic network. */
+/* Element kinds of the hydraulic network: tags 1 .. dl_kind_count() index the
+ * kind table (core/src/elements.c); dl_kind_index("valve") looks one up by name. */
 #define DL_ELEM_VALVE 1 /* orifice with lift table, bleed, channel, gains   */
 #define DL_ELEM_GAP 2   /* annular leakage gap (Poiseuille + Couette)       */
+#define DL_ELEM_SPEC_MAX 16 /* most spec values of one kind                */
 
 typedef struct {
   double V0;        /* m3   geometric volume at x = 0                        */
@@ -110,18 +118,32 @@ typedef struct {
   double gas_p0;    /* Pa   absolute gas pressure at x = 0 at T_gas_fill     */
 } dl_node;
 
+/* valve (core/src/elements/valve.c) */
 typedef struct {
-  int kind, from, to;
-  /* valve */
   double Cd, A_bleed, D_seat, A_channel, K, scale_channel, y_max, d_h;
   int n_table;
   double dp_table[DL_MAX_TABLE]; /* Pa, increasing, starting at 0 */
   double y_table[DL_MAX_TABLE];  /* m                              */
-  /* gap */
-  double D, b, l, wall_sign;
   /* derived at finalize */
   double dp_tr;
   double s_table[DL_MAX_TABLE]; /* m/Pa slope of table segment i -> i+1 */
+} dl_valve;
+
+/* leakage gap (core/src/elements/gap.c) */
+typedef struct {
+  double D, b, l, wall_sign;
+} dl_gap;
+
+/* One flow element: its kind tag, its nodes and the kind's own fields.  A kind
+ * whose spec is a few scalars needs no struct of its own: it keeps them in
+ * u.spec, in the order of its spec names. */
+typedef struct {
+  int kind, from, to;
+  union {
+    dl_valve valve;
+    dl_gap gap;
+    double spec[DL_ELEM_SPEC_MAX];
+  } u;
 } dl_elem;
 
 /* Oil properties at one temperature (model.c uses them; params.c derives them). */
@@ -210,7 +232,7 @@ typedef struct {
 
 /* Outputs of a bulk run: caller-owned arrays of n samples (any may be NULL). */
 typedef struct {
-  double *F, *p, *lift, *flow;  /* p: n x DL_MAX_NODES, lift/flow: n x DL_MAX_ELEMS */
+  double *F, *p, *lift, *flow;  /* p: n x n_nodes, lift/flow: n x n_elems (row-major) */
   double *V_gas, *z, *F_friction, *P_diss, *E_diss, *oil_mass, *T;
   int *cavitation;
   double p_min;
@@ -220,6 +242,9 @@ typedef struct {
 
 /* ---- parameter block ---- */
 DL_API const char *dl_version(void);
+/* Name and meaning of a return code ("DL_ERR_STEP (step size underflow)");
+ * "unknown" for a code that is none of the above. */
+DL_API const char *dl_error_name(int rc);
 DL_API int dl_params_init(dl_params *P);
 DL_API int dl_scalar_count(void);
 DL_API const char *dl_scalar_name(int i);
@@ -231,6 +256,25 @@ DL_API int dl_params_set(dl_params *P, int i, double value);
 DL_API double dl_params_get(const dl_params *P, int i);
 DL_API int dl_params_add_node(dl_params *P, double V0, double dVdx, double c_wall,
                               int has_gas, double gas_V0, double gas_p0);
+/* A flow element of kind `kind` (a tag, see dl_kind_index) from node `from` to
+ * node `to`: spec holds dl_kind_param_count(kind) values in the order of
+ * dl_kind_param_name, and a kind with a table (dl_kind_has_table) takes n_table
+ * rows dp[i] -> y[i].  Returns the element index or a negative code. */
+DL_API int dl_params_add_element(dl_params *P, int from, int to, int kind, const double *spec,
+                                 int n_table, const double *dp, const double *y);
+/* The element kinds: tags 1 .. dl_kind_count(), their names, spec value names
+ * and units, and whether they take a table. */
+DL_API int dl_kind_count(void);
+DL_API const char *dl_kind_name(int kind);
+DL_API int dl_kind_index(const char *name);
+DL_API int dl_kind_param_count(int kind);
+DL_API const char *dl_kind_param_name(int kind, int i);
+DL_API const char *dl_kind_param_unit(int kind, int i);
+DL_API int dl_kind_has_table(int kind);
+/* Kind tag of element k, and its spec values (returns their count). */
+DL_API int dl_element_kind(const dl_params *P, int k);
+DL_API int dl_element_get_spec(const dl_params *P, int k, double *spec);
+/* The two shipped kinds with their spec as arguments (dl_params_add_element). */
 DL_API int dl_params_add_valve(dl_params *P, int from, int to, double Cd, double A_bleed,
                                double D_seat, double A_channel, double K,
                                double scale_channel, double y_max, double d_h,
@@ -238,6 +282,22 @@ DL_API int dl_params_add_valve(dl_params *P, int from, int to, double Cd, double
 DL_API int dl_params_add_gap(dl_params *P, int from, int to, double D, double b,
                              double l, double wall_sign);
 DL_API int dl_params_finalize(dl_params *P, char *msg, size_t msg_len);
+/* ---- what a host reads of a parameter block ---- */
+DL_API int dl_params_node_count(const dl_params *P);
+DL_API int dl_params_elem_count(const dl_params *P);
+DL_API int dl_params_is_finalized(const dl_params *P);
+/* 1: the oil temperature is a state (C_thermal > 0; finalized block) */
+DL_API int dl_params_is_thermal(const dl_params *P);
+/* bulk modulus (Pa) of the gas-free oil at T_oil (finalized block) */
+DL_API double dl_params_oil_beta(const dl_params *P);
+/* Set the ambient temperature (K) of a block without un-finalizing it: the
+ * model reads it at each evaluation and finalize derives nothing from it. */
+DL_API int dl_params_set_ambient(dl_params *P, double T_ambient);
+/* The capacity limits above, for bindings that mirror dl_point. */
+DL_API int dl_max_nodes(void);
+DL_API int dl_max_elems(void);
+DL_API int dl_max_table(void);
+DL_API int dl_max_states(void);
 DL_API size_t dl_params_sizeof(void);
 DL_API size_t dl_solver_sizeof(void);
 DL_API size_t dl_point_sizeof(void);
@@ -266,8 +326,30 @@ DL_API int dl_solver_init(dl_solver *S, const dl_params *P, double t0, double x0
 DL_API int dl_solver_advance(dl_solver *S, double t1, const double xc[4],
                              const double vc[4], double a);
 DL_API int dl_solver_output(const dl_solver *S, dl_point *out);
-/* Work since init: accepted steps, rejected steps, model evaluations, of them with Jacobian. */
-DL_API int dl_solver_stats(const dl_solver *S, long counts[4]);
+/* Work since init, the first n of: accepted steps, rejected steps, model
+ * evaluations, of them with Jacobian, Newton iterations (BDF), factorizations
+ * of BDF's iteration matrix.  Returns how many were written. */
+#define DL_SOLVER_NSTATS 6
+DL_API int dl_solver_stats(const dl_solver *S, long *counts, int n);
+/* Drop the cached model evaluation and Jacobians (after the parameter block or
+ * the state changed under the solver, e.g. an FMU parameter set). */
+DL_API int dl_solver_invalidate(dl_solver *S);
+/* Number of states of the solver's problem. */
+DL_API int dl_solver_state_count(const dl_solver *S);
+/* What a host (the FMU layer) reads and sets of a solver: the time, the next
+ * step size, the states y and their rates f at that time (DL_MAX_STATES
+ * values each), the tolerances, and the co-simulation history: the solver's x
+ * and v at its time and the input rates at the end of the last step (returns 1
+ * after the first dl_solver_cosim_step, else 0).  dl_solver_bind points a
+ * copied solver (a restored FMU state) at its parameter block (NULL: none). */
+DL_API double dl_solver_time(const dl_solver *S);
+DL_API double dl_solver_step_size(const dl_solver *S);
+DL_API const double *dl_solver_state(const dl_solver *S);
+DL_API const double *dl_solver_rates(const dl_solver *S);
+DL_API int dl_solver_set_state(dl_solver *S, const double *y, int n);
+DL_API int dl_solver_set_tolerances(dl_solver *S, double rtol, double atol_p);
+DL_API int dl_solver_inputs(const dl_solver *S, double *x, double *v, double *xd_end, double *vd_end);
+DL_API int dl_solver_bind(dl_solver *S, const dl_params *P);
 
 /* One co-simulation step from a host's sampled inputs: x, v (and a) at the
  * step start, and the Taylor coefficients of their time series that the host
