@@ -5,10 +5,20 @@ output points (zero-order hold, and CVODE in CV_NORMAL mode steps past them), an
 Co-Simulation input-derivative path sizes its derivative buffer for 9 inputs.  These
 drivers therefore call FMPy's FMU classes and its CVODE wrapper directly, with the
 input evaluated at every right-hand-side call (ME) or set with its derivatives at
-every communication point (CS).
+every communication point (CS).  :func:`c_cvode` runs the C host
+benchmarks/cvode_host.c (SUNDIALS CVODE in C on the ME binary) for the benchmark and its
+smoke test.
 """
 
 from __future__ import annotations
+
+import ctypes.util
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
 
 import numpy as np
 from fmpy import extract, read_model_description
@@ -173,3 +183,80 @@ def me_cvode(op: Opened, xf, vf, T, rtol=1e-6, dt_out=1e-4, params=None):
     m.freeInstance()
     del solver
     return np.array(ts), np.array(Fs)
+
+
+# ---- CVODE in C (benchmarks/cvode_host.c) ------------------------------------------
+
+#: the SUNDIALS libraries the C host links (SUNDIALS 7 adds sundials_core)
+SUNDIALS_LIBS = ("sundials_cvode", "sundials_nvecserial", "sundials_sunlinsoldense", "sundials_sunmatrixdense")
+
+CVODE_HOST_C = Path(__file__).resolve().parent.parent / "benchmarks" / "cvode_host.c"
+
+
+def sundials_flags():
+    """Compiler and linker flags for SUNDIALS CVODE, or None when it is not installed.
+
+    pkg-config first (``sundials-cvode`` and friends, as a SUNDIALS install from source
+    provides them), then Debian's ``libsundials-dev`` layout (headers under
+    /usr/include/cvode, libraries on the default path, no .pc files)."""
+    pkgs = [n.replace("_", "-") for n in SUNDIALS_LIBS]
+    if shutil.which("pkg-config"):
+        r = subprocess.run(["pkg-config", "--cflags", "--libs", *pkgs], capture_output=True, text=True)
+        if r.returncode == 0:
+            return r.stdout.split()
+    cfg = Path("/usr/include/sundials/sundials_config.h")
+    if not (Path("/usr/include/cvode/cvode.h").is_file() and cfg.is_file()):
+        return None
+    m = re.search(r"#define\s+SUNDIALS_VERSION_MAJOR\s+(\d+)", cfg.read_text())
+    libs = list(SUNDIALS_LIBS) + (["sundials_core"] if m and int(m.group(1)) >= 7 else [])
+    if any(ctypes.util.find_library(n) is None for n in libs):
+        return None
+    return ["-l" + n for n in libs]
+
+
+def build_cvode_host(exe, fmi_headers):
+    """Compile benchmarks/cvode_host.c to ``exe``; returns the path, or None without SUNDIALS."""
+    flags = sundials_flags()
+    if flags is None:
+        return None
+    subprocess.run(["cc", "-O2", "-std=gnu99", "-I", str(fmi_headers), str(CVODE_HOST_C), "-o", str(exe),
+                    *flags, "-ldl", "-lm"], check=True, capture_output=True, text=True)
+    return Path(exe)
+
+
+def c_cvode(exe, op: Opened, rtol, jac="fd", amp_mm=8.0, f_hz=30.0, periods=10.0, repeat=0, max_step=1e-3,
+            atol_factor=1.0, params=None):
+    """Run the C host ``exe`` (benchmarks/cvode_host.c) on the ME binary of ``op``.
+
+    ``params``: {name: value} set before initialization.  Returns (t, F, figures):
+    the force at each 1 ms output point of the full-length run and the host's
+    printed figures (CVODE's counters; with ``repeat`` >= 1 the costs, s)."""
+    md = op.md
+    if md.numberOfEventIndicators:
+        raise RuntimeError("cvode_host has no event iteration; the FMU declares event indicators")
+    ders = [d.variable for d in md.derivatives]
+    lib = Path(op.dir) / "binaries" / "linux64" / (md.modelExchange.modelIdentifier + ".so")
+    with tempfile.TemporaryDirectory() as td:
+        out = Path(td) / "F.txt"
+        cmd = [str(exe), str(lib), Path(op.dir, "resources").as_uri(), md.guid,
+               "--nx", str(len(ders)), "--nz", "0",
+               "--vr-states", ",".join(str(d.derivative.valueReference) for d in ders),
+               "--vr-ders", ",".join(str(d.valueReference) for d in ders),
+               "--vr-x", str(op.vr["x"]), "--vr-v", str(op.vr["v"]), "--vr-a", str(op.vr["a"]),
+               "--vr-F", str(op.vr["F"]), "--amp-mm", repr(amp_mm), "--freq-hz", repr(f_hz),
+               "--periods", repr(periods), "--rtol", repr(rtol), "--atol-factor", repr(atol_factor),
+               "--jac", jac, "--max-step", repr(max_step), "--repeat", str(repeat), "--out", str(out)]
+        for k, v in (params or {}).items():
+            cmd += ["--set", f"{op.vr[k]}={v!r}"]
+        r = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, HOST_QUIET="1"))
+        if r.returncode != 0:
+            raise RuntimeError(f"cvode_host failed ({r.returncode}): {r.stderr.strip()[:300]}")
+        tF = np.loadtxt(out, ndmin=2)
+    figures = {}
+    for line in r.stdout.splitlines():
+        k, _, v = line.partition(" ")
+        try:
+            figures[k] = float(v)
+        except ValueError:
+            figures[k] = v
+    return tF[:, 0], tF[:, 1], figures
