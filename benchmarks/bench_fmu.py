@@ -15,6 +15,12 @@ FMU, **both hosted the same way in each row**, at equal accuracy:
   libsundials-dev; without it the row prints "skipped".  CVODE's Jacobian is measured both
   ways (its internal difference quotient, "fd", and the FMU's directional derivatives,
   "dd"), each at its own equal-accuracy tolerance; the faster one is the row's peer;
+- row "C host, instructions": the same two C programs counted in executed instructions
+  (valgrind callgrind; fmi2DoStep's inclusive count per call in host.c's timed loop, and
+  the steady count inside CVode per simulated second, the slope between 10 and 5
+  periods), for each Jacobian, the lower one used: the C-host ratio free of the
+  machine's load (instructions are not time: the two sides' instructions per cycle
+  differ), printed when valgrind is installed;
 - row "FMPy host": our CS FMU stepped by FMPy from Python (tests/fmu_drivers.py
   ``CSRun``: setReal, setRealInputDerivatives, doStep, getReal per step) against FMPy's
   CVODE on the ME FMU with Python callbacks (``me_cvode``).  Both sides pay FMPy's
@@ -54,6 +60,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -66,7 +73,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 
-from fmu_drivers import CSRun, Opened, build_cvode_host, c_cvode, me_cvode, sine  # noqa: E402
+from fmu_drivers import CSRun, Opened, build_cvode_host, c_cvode, cvode_host_args, me_cvode, sine  # noqa: E402
 
 import fmpy  # noqa: E402
 from damperlab import _core, fmu  # noqa: E402
@@ -155,6 +162,26 @@ def host_cs_us(exe, so, uri, guid):
     bad = None if r.returncode == 0 and "fails 0" in r.stdout else \
         (r.stdout.split("fails")[-1].strip() or "?") + " " + r.stderr.strip()[:200]
     return us, bad
+
+
+def callgrind_ir(cmd, toggle, td):
+    """Instructions (Ir) executed inside calls of ``toggle`` by ``cmd`` under callgrind,
+    and the call sites as (calls, Ir) pairs; None without valgrind."""
+    if not shutil.which("valgrind"):
+        return None
+    out = Path(td) / "cg.out"
+    subprocess.run(["valgrind", "--tool=callgrind", f"--toggle-collect={toggle}", f"--callgrind-out-file={out}",
+                    *map(str, cmd)], capture_output=True, text=True, check=True,
+                   env=dict(os.environ, HOST_QUIET="1"))
+    lines = out.read_text().splitlines()
+    total = next(int(x.split()[-1]) for x in lines if x.startswith("summary:") or x.startswith("totals:"))
+    ids = {x.split()[0][4:] for x in lines if x.startswith("cfn=(") and x.split()[-1] == toggle}
+    sites = []
+    for i, x in enumerate(lines):
+        if x.startswith("cfn=") and x.split()[0][4:] in ids and lines[i + 1].startswith("calls="):
+            sites.append((int(lines[i + 1].split()[0][6:]), int(lines[i + 2].split()[1])))
+    out.unlink()
+    return total, sites
 
 
 def load():
@@ -260,6 +287,23 @@ def main(damper="damper_a", repeat=REPEAT):
             print(f"C host CVODE peer: the {'difference-quotient' if best == 'fd' else 'directional-derivative'} "
                   f"Jacobian (the faster at equal accuracy; SUNDIALS {figs[best]['sundials']})")
             rows["C host"] = (cs_c, peers[best]["cost"], peers[best]["rtol"], peers[best]["e"])
+            # the same comparison in executed instructions (callgrind): independent of the machine's load
+            n_cg = 500
+            cg = callgrind_ir([host, so, uri, guid, n_cg, "--bench"], "fmi2DoStep", td)
+            if cg is None:
+                print("C host instructions: skipped (valgrind not installed)")
+            else:
+                ir_step = next(ir / c for c, ir in cg[1] if c == 4 * n_cg)
+                ir_s = {}
+                for jac, res in peers.items():
+                    ir = [callgrind_ir([cvh, *cvode_host_args(op, res["rtol"], jac=jac, periods=L)], "CVode", td)[0]
+                          for L in (PERIODS / 2, PERIODS)]
+                    ir_s[jac] = (ir[1] - ir[0]) / (PERIODS / 2 / F_HZ)
+                jb = min(ir_s, key=ir_s.get)
+                rows["C host, instructions"] = (ir_step * 1e3, ir_s[jb], peers[jb]["rtol"], peers[jb]["e"])
+                print(f"C host instructions (callgrind): {ir_step:.0f} per fmi2DoStep (the timed loop's calls); "
+                      f"inside CVode per simulated ms (steady: slope between {PERIODS} and {PERIODS // 2} periods): "
+                      + ", ".join(f"{ir_s[j] / 1e3:.0f} ({j} Jacobian)" for j in ir_s) + f"; the row uses {jb}")
 
         # ---- row "FMPy host": FMPy-stepped CS vs FMPy's CVODE ------------------------------
         res = equal_accuracy_rtol(lambda r: err(*me_cvode(op, xf, vf, T, rtol=r, dt_out=1e-3)), e_cs)
@@ -286,19 +330,24 @@ def main(damper="damper_a", repeat=REPEAT):
                   f"fixed part {1e3 * me['fixed']:.1f} ms, not in the ratio)")
             rows["FMPy host"] = (cs["cost"], me["cost"], res["rtol"], res["e"])
 
-        print(f"\nratios at equal accuracy (CS error {100 * e_cs:.4f} %), CVODE cost / CS cost, both sides "
-              f"hosted the same way in each row ({load()}):")
+        print(f"\nratios at equal accuracy (CS error {100 * e_cs:.4f} %), CVODE cost / CS cost (instructions: "
+              f"per simulated s), both sides hosted the same way in each row ({load()}):")
         what = {"C host": "fmi2DoStep called from C (host.c) vs CVODE called from C on the ME FMU "
                           "(cvode_host.c): the FMU's own speed against CVODE's, as a C vehicle tool sees it",
+                "C host, instructions": "the same two programs counted in executed instructions per "
+                                        "simulated s (callgrind): the C-host ratio free of the machine's load",
                 "FMPy host": "CS stepped by FMPy vs FMPy's CVODE with Python callbacks: both pay FMPy's "
                              "per-call cost, which dominates the CVODE side"}
-        print(f"  {'row':10s} {'CS s/s':>9s} {'CVODE s/s':>10s} {'CVODE rtol':>10s} {'ratio':>7s}  what it measures")
-        for name in ("C host", "FMPy host"):
+        print(f"  {'row':20s} {'CS s/s':>9s} {'CVODE s/s':>10s} {'CVODE rtol':>10s} {'ratio':>7s}  what it measures")
+        for name in ("C host", "C host, instructions", "FMPy host"):
             if name not in rows:
-                print(f"  {name:10s} skipped" + (": libsundials-dev not installed" if name == "C host" else ""))
+                why = {"C host": ": libsundials-dev not installed",
+                       "C host, instructions": ": needs libsundials-dev and valgrind"}.get(name, "")
+                print(f"  {name:20s} skipped{why}")
                 continue
             c_cs, c_me, r, _ = rows[name]
-            print(f"  {name:10s} {c_cs:9.5f} {c_me:10.5f} {r:10.3g} {c_me / c_cs:6.1f}x  {what[name]}")
+            fmt = (lambda c: f"{c:.3g}") if "instructions" in name else (lambda c: f"{c:.5f}")
+            print(f"  {name:20s} {fmt(c_cs):>9s} {fmt(c_me):>10s} {r:10.3g} {c_me / c_cs:6.1f}x  {what[name]}")
 
 
 if __name__ == "__main__":

@@ -224,6 +224,30 @@ def build_cvode_host(exe, fmi_headers):
     return Path(exe)
 
 
+def cvode_host_args(op: Opened, rtol, jac="fd", amp_mm=8.0, f_hz=30.0, periods=10.0, repeat=0, max_step=1e-3,
+                    atol_factor=1.0, params=None, out=None):
+    """The command-line arguments of benchmarks/cvode_host.c for the ME binary of ``op``
+    (value references from its model description); see :func:`c_cvode`."""
+    md = op.md
+    if md.numberOfEventIndicators:
+        raise RuntimeError("cvode_host has no event iteration; the FMU declares event indicators")
+    ders = [d.variable for d in md.derivatives]
+    lib = Path(op.dir) / "binaries" / "linux64" / (md.modelExchange.modelIdentifier + ".so")
+    cmd = [str(lib), Path(op.dir, "resources").as_uri(), md.guid,
+           "--nx", str(len(ders)), "--nz", "0",
+           "--vr-states", ",".join(str(d.derivative.valueReference) for d in ders),
+           "--vr-ders", ",".join(str(d.valueReference) for d in ders),
+           "--vr-x", str(op.vr["x"]), "--vr-v", str(op.vr["v"]), "--vr-a", str(op.vr["a"]),
+           "--vr-F", str(op.vr["F"]), "--amp-mm", repr(amp_mm), "--freq-hz", repr(f_hz),
+           "--periods", repr(periods), "--rtol", repr(rtol), "--atol-factor", repr(atol_factor),
+           "--jac", jac, "--max-step", repr(max_step), "--repeat", str(repeat)]
+    if out is not None:
+        cmd += ["--out", str(out)]
+    for k, v in (params or {}).items():
+        cmd += ["--set", f"{op.vr[k]}={v!r}"]
+    return cmd
+
+
 def c_cvode(exe, op: Opened, rtol, jac="fd", amp_mm=8.0, f_hz=30.0, periods=10.0, repeat=0, max_step=1e-3,
             atol_factor=1.0, params=None):
     """Run the C host ``exe`` (benchmarks/cvode_host.c) on the ME binary of ``op``.
@@ -231,23 +255,10 @@ def c_cvode(exe, op: Opened, rtol, jac="fd", amp_mm=8.0, f_hz=30.0, periods=10.0
     ``params``: {name: value} set before initialization.  Returns (t, F, figures):
     the force at each 1 ms output point of the full-length run and the host's
     printed figures (CVODE's counters; with ``repeat`` >= 1 the costs, s)."""
-    md = op.md
-    if md.numberOfEventIndicators:
-        raise RuntimeError("cvode_host has no event iteration; the FMU declares event indicators")
-    ders = [d.variable for d in md.derivatives]
-    lib = Path(op.dir) / "binaries" / "linux64" / (md.modelExchange.modelIdentifier + ".so")
     with tempfile.TemporaryDirectory() as td:
         out = Path(td) / "F.txt"
-        cmd = [str(exe), str(lib), Path(op.dir, "resources").as_uri(), md.guid,
-               "--nx", str(len(ders)), "--nz", "0",
-               "--vr-states", ",".join(str(d.derivative.valueReference) for d in ders),
-               "--vr-ders", ",".join(str(d.valueReference) for d in ders),
-               "--vr-x", str(op.vr["x"]), "--vr-v", str(op.vr["v"]), "--vr-a", str(op.vr["a"]),
-               "--vr-F", str(op.vr["F"]), "--amp-mm", repr(amp_mm), "--freq-hz", repr(f_hz),
-               "--periods", repr(periods), "--rtol", repr(rtol), "--atol-factor", repr(atol_factor),
-               "--jac", jac, "--max-step", repr(max_step), "--repeat", str(repeat), "--out", str(out)]
-        for k, v in (params or {}).items():
-            cmd += ["--set", f"{op.vr[k]}={v!r}"]
+        cmd = [str(exe)] + cvode_host_args(op, rtol, jac, amp_mm, f_hz, periods, repeat, max_step, atol_factor,
+                                           params, out)
         r = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, HOST_QUIET="1"))
         if r.returncode != 0:
             raise RuntimeError(f"cvode_host failed ({r.returncode}): {r.stderr.strip()[:300]}")
