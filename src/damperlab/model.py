@@ -179,16 +179,16 @@ def _douglas_peucker(x, y, tol):
 _STACK_CACHE: dict = {}
 
 
-def _solve_stack(table: dict, file: str, key: str):
+def _solve_stack(table: dict, file: str, key: str, max_od_mm: float | None = None):
     """Parse and solve a stack table, memoised on its content.
 
     Calibration changes gains and gaps, not shims, so the same stacks are
     solved once per process instead of once per model evaluation.
     """
-    sig = (repr(sorted(_freeze(table))), key)
+    sig = (repr(sorted(_freeze(table))), key, max_od_mm)
     hit = _STACK_CACHE.get(sig)
     if hit is None:
-        stack = shimstack.parse_stack(table, file=file, key=key)
+        stack = shimstack.parse_stack(table, file=file, key=key, max_od_mm=max_od_mm)
         hit = (stack, shimstack.lift_table(stack))
         if len(_STACK_CACHE) > 256:
             _STACK_CACHE.clear()
@@ -267,6 +267,43 @@ class Result:
         return pd.DataFrame(cols)
 
 
+def _check_series(t, x, v, a=None):
+    """The input series of :meth:`Damper.simulate` as float arrays, or a ValueError saying why not.
+
+    Each of ``t, x, v`` (and ``a`` when given) must be 1-D, finite and of one
+    length of at least 2 samples; ``t`` must be strictly increasing.  The core
+    reads ``len(t)`` samples from every array, so a shorter one would be read
+    past its end.
+    """
+    named = {"t": t, "x": x, "v": v} | ({"a": a} if a is not None else {})
+    out = {}
+    for k, arr in named.items():
+        try:
+            arr = np.asarray(arr, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"simulate: {k} must be an array of numbers ({exc})") from None
+        if arr.ndim != 1:
+            raise ValueError(f"simulate: {k} must be 1-D, got shape {arr.shape}")
+        out[k] = arr
+    n = out["t"].size
+    for k, arr in out.items():
+        if arr.size != n:
+            raise ValueError(f"simulate: {k} has {arr.size} samples but t has {n}; all inputs need equal lengths")
+    if n < 2:
+        raise ValueError(f"simulate: need at least 2 samples, got {n}")
+    for k, arr in out.items():
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size:
+            raise ValueError(f"simulate: {k}[{bad[0]}] = {arr[bad[0]]} is not finite")
+    dt = np.diff(out["t"])
+    bad = np.flatnonzero(~(dt > 0))
+    if bad.size:
+        i = bad[0]
+        raise ValueError(f"simulate: t must be strictly increasing, but t[{i + 1}] = {out['t'][i + 1]:.9g} s "
+                         f"<= t[{i}] = {out['t'][i]:.9g} s")
+    return out["t"], out["x"], out["v"], out.get("a")
+
+
 class Damper:
     """A damper built from a definition file.
 
@@ -327,7 +364,8 @@ class Damper:
             vdef = self.definition.data["valves"][name]
             key = f"valves.{name}.stack"
             try:
-                stack, tab = _solve_stack(vdef["stack"], self.definition.file, key)
+                stack, tab = _solve_stack(vdef["stack"], self.definition.file, key,
+                                          max_od_mm=self.definition.data["geometry"]["bore_diameter_mm"])
             except DefinitionError as exc:
                 raise self.definition.error(exc.key, exc.value, exc.reason) from None
             dp, y = _table_for_core(tab.dp_Pa, tab.lift_m, name=f"{self.definition.file}: {key}")
@@ -457,10 +495,8 @@ class Damper:
         -------
         Result
         """
+        t, x, v, a = _check_series(t, x, v, a)
         P = self.compile()
-        t = np.asarray(t, float)
-        x = np.asarray(x, float)
-        v = np.asarray(v, float)
         g = self.geometry
         bad = np.flatnonzero((x < g.x_min) | (x > g.x_max) | ~np.isfinite(x))
         if bad.size:
