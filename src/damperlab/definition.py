@@ -238,11 +238,8 @@ class Definition:
         path = Path(path)
         if not path.is_file():
             raise DefinitionError(str(path), "<file>", None, "file not found")
-        text = path.read_text()
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise DefinitionError(str(path), "<toml>", None, f"not valid TOML: {exc}") from None
+        text = read_text(path, DefinitionError)
+        data = parse_toml(text, path)
         self = cls.__new__(cls)
         self.data, self.file, self.text = data, str(path), text
         if overrides:
@@ -301,7 +298,13 @@ class Definition:
                                      + _suggest(part, node.keys() if isinstance(node, dict) else []))
                 node = node[part]
         leaf = parts[-1]
+        if re.match(r"^(.*)\[(\d+)\]$", leaf):
+            raise self.error(path, value, "a list entry is a table; override one of its keys, e.g. "
+                                          f"{path}.thickness_mm")
         old = node.get(leaf)
+        if isinstance(old, (dict, list)) and not isinstance(value, type(old)):
+            raise self.error(path, value, f"is a {'table' if isinstance(old, dict) else 'list'}; "
+                                          "override one of its keys instead")
         if old is None and not self._known_leaf(path):
             raise self.error(path, value, "unknown key" + _suggest(leaf, node.keys()))
         node[leaf] = value
@@ -335,6 +338,8 @@ class Definition:
             raise self.error("<root>", None, "a definition is a TOML table")
         template = d.get("damper", {}).get("template", "twin_tube") if isinstance(d.get("damper"), dict) \
             else "twin_tube"
+        if not isinstance(template, str):
+            raise self.error("damper.template", template, f"must be a string, one of {sorted(TEMPLATES)}")
         if template not in TEMPLATES:
             raise self.error("damper.template", template, "unknown network template" + _suggest(template, TEMPLATES))
         schemas, VALVES_T = template_schema(template)
@@ -358,6 +363,8 @@ class Definition:
             if name not in valves:
                 raise self.error(f"valves.{name}", None, "required valve is missing")
             v = valves[name]
+            if not isinstance(v, dict):
+                raise self.error(f"valves.{name}", v, "must be a table ([valves.<name>] with a [stack])")
             vs = {k: x for k, x in v.items() if k != "stack"}
             _check_table(self, f"valves.{name}", vs, VALVE_SCHEMA)
             v.update(vs)
@@ -451,9 +458,64 @@ def _suggest(word, options) -> str:
 
 def _parse_value(text: str):
     try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
+        v = tomllib.loads(f"v = {text}")["v"]
+    except (tomllib.TOMLDecodeError, RecursionError, ValueError):
         return text
+    return text if _depth(v, MAX_NESTING) > MAX_NESTING else v
+
+
+MAX_FILE_BYTES = 16 * 2**20   # definitions are a few kB; a larger file is not one
+MAX_NESTING = 32              # tables and arrays nested deeper than this are not a definition
+
+
+def read_text(path, error=DefinitionError) -> str:
+    """The text of a UTF-8 definition file, or a :class:`DefinitionError` naming the file and why not."""
+    path = Path(path)
+    try:
+        if path.stat().st_size > MAX_FILE_BYTES:
+            raise error(str(path), "<file>", None, f"larger than {MAX_FILE_BYTES // 2**20} MiB; not a definition")
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise error(str(path), "<file>", None, f"cannot read: {exc.strerror or exc}") from None
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[:exc.start].count(b"\n") + 1
+        raise error(f"{path}:{line}", "<file>", None,
+                    f"not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}); save the file as "
+                    "UTF-8") from None
+
+
+def _depth(node, limit, depth=0) -> int:
+    """Nesting depth of parsed TOML (iterative, so it never recurses past ``limit``)."""
+    stack = [(node, depth)]
+    deepest = 0
+    while stack:
+        n, d = stack.pop()
+        deepest = max(deepest, d)
+        if deepest > limit:
+            return deepest
+        if isinstance(n, dict):
+            stack.extend((v, d + 1) for v in n.values())
+        elif isinstance(n, list):
+            stack.extend((v, d + 1) for v in n)
+    return deepest
+
+
+def parse_toml(text: str, path) -> dict:
+    """Parse TOML text; any failure (syntax, nesting, huge numbers) is a :class:`DefinitionError`."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise DefinitionError(str(path), "<toml>", None, f"not valid TOML: {exc}") from None
+    except RecursionError:
+        raise DefinitionError(str(path), "<toml>", None, "tables or arrays nested too deeply") from None
+    except (ValueError, OverflowError) as exc:  # e.g. an integer past Python's digit limit
+        raise DefinitionError(str(path), "<toml>", None, f"not valid TOML: {exc}") from None
+    if _depth(data, MAX_NESTING) > MAX_NESTING:
+        raise DefinitionError(str(path), "<toml>", None,
+                              f"tables or arrays nested deeper than {MAX_NESTING} levels")
+    return data
 
 
 def _check_table(defn: Definition, prefix: str, section: dict, schema: dict):
@@ -474,7 +536,11 @@ def _check_table(defn: Definition, prefix: str, section: dict, schema: dict):
             continue
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise defn.error(path, value, f"must be a number in {unit or 'dimensionless units'}")
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:
+            raise defn.error(path, value, f"too large for a float, outside the physical range [{lo}, {hi}] "
+                                          f"{unit}") from None
         if value != value:
             raise defn.error(path, value, "is NaN")
         if lo is not None and value < lo:
