@@ -32,6 +32,8 @@ __all__ = ["Measurement", "read_measurement", "write_run_csv", "parse_columns",
 OWN_HEADER = ("time_s", "displacement_mm", "velocity_m_s", "force_N")
 #: A time step larger than this many median steps is a gap (an error).
 GAP_FACTOR = 5.0
+#: Longest cell accepted, characters: a number needs fewer than 30; a longer cell is not data.
+MAX_FIELD_CHARS = 100
 
 # quantity -> accepted header names (lower case, single spaces)
 _NAMES = {
@@ -314,7 +316,29 @@ def _read_table(path):
         raise MeasurementError(file, None, None, "file is empty (no header row)")
     hline = lines[keep[0]]
     delim = "," if "," in hline else (";" if ";" in hline else ("\t" if "\t" in hline else ","))
-    rows = list(csv.reader((lines[i] for i in keep), delimiter=delim))
+    rows = []
+    reader = csv.reader((lines[i] for i in keep), delimiter=delim)
+    while True:
+        try:
+            row = next(reader)
+        except StopIteration:
+            break
+        except csv.Error as exc:
+            k = keep[min(len(rows), len(keep) - 1)]
+            parts = lines[k].split(delim)
+            j = max(range(len(parts)), key=lambda i: len(parts[i]))
+            col = rows[0][j].strip() if rows and j < len(rows[0]) else None
+            if len(parts[j]) > MAX_FIELD_CHARS:
+                raise MeasurementError(file, k + 1, col, f"field of {len(parts[j])} characters (more than "
+                                       f"{MAX_FIELD_CHARS}); not a measurement value") from None
+            raise MeasurementError(file, k + 1, None, f"not a readable CSV row: {exc}") from None
+        for j, c in enumerate(row):
+            if len(c) > MAX_FIELD_CHARS:
+                col = rows[0][j].strip() if rows and j < len(rows[0]) else None
+                raise MeasurementError(file, int(keep[len(rows)]) + 1, col,
+                                       f"field of {len(c)} characters (more than {MAX_FIELD_CHARS}); "
+                                       "not a measurement value")
+        rows.append(row)
     header = [h.strip() for h in rows[0]]
     body = rows[1:]
     lineno = np.asarray(keep[1:], dtype=int) + 1
@@ -334,12 +358,32 @@ def _read_table(path):
     return header, cells, lineno
 
 
+def _ascii_numerals(file, s, lineno, header):
+    """Refuse cells with non-ASCII characters: ``float()`` would read Arabic-Indic or full-width digits."""
+    if "".join(s.tolist()).isascii():
+        return
+    for k, c in enumerate(s):  # error path only: locate the cell
+        if not c.isascii():
+            raise MeasurementError(file, int(lineno[k]), header,
+                                   f"not a number: {c!r} (only ASCII numerals 0-9 are read)")
+
+
+def _check_finite(file, vals, cells, lineno, header, what="after unit scaling"):
+    """Refuse values that became inf or NaN (e.g. 1e306 kN scaled to N)."""
+    fin = np.isfinite(vals)
+    if not fin.all():
+        k = int(np.argmin(fin))
+        raise MeasurementError(file, int(lineno[k]), header,
+                               f"value {str(cells[k]).strip()!r} is not finite {what}")
+
+
 def _to_float(file, cells, lineno, header):
     s = np.char.strip(cells)
     empty = s == ""
     if empty.any():
         k = int(np.argmax(empty))
         raise MeasurementError(file, int(lineno[k]), header, "empty cell")
+    _ascii_numerals(file, s, lineno, header)
     try:
         vals = s.astype(float)
     except ValueError:
@@ -362,11 +406,14 @@ def _to_time(file, cells, lineno, header, unit_scale, warnings):
     """Seconds from a numeric or wall-clock text column."""
     s = np.char.strip(cells)
     if unit_scale is not None:
-        return _to_float(file, cells, lineno, header) * unit_scale[0]
+        vals = _to_float(file, cells, lineno, header) * unit_scale[0]
+        _check_finite(file, vals, cells, lineno, header)
+        return vals
     empty = s == ""
     if empty.any():
         k = int(np.argmax(empty))
         raise MeasurementError(file, int(lineno[k]), header, "empty cell")
+    _ascii_numerals(file, s, lineno, header)
     try:
         vals = s.astype(float)
         numeric = True
@@ -457,7 +504,9 @@ def _read_columns(path, columns=None, sample_rate_hz=None,
             continue
         vals = _to_float(file, cells[:, r["index"]], lineno, r["header"])
         scale, offset = r["scale"]
-        out[q] = r["sign"] * vals * scale + offset
+        with np.errstate(over="ignore", invalid="ignore"):
+            out[q] = r["sign"] * vals * scale + offset
+        _check_finite(file, out[q], cells[:, r["index"]], lineno, r["header"])
         out["used"][q] = ("-" if r["sign"] < 0 else "") + r["header"]
     out["own_format"] = tuple(header[:4]) == OWN_HEADER
     return out
@@ -497,7 +546,14 @@ def _read_mat_displacement(path, columns=None, sample_rate_hz=None):
                                    "NaN or infinite value (row = element index)")
         scale = r["scale"] if r["scale"] is not None else (1.0, 0.0)
         used[q] = ("-" if r["sign"] < 0 else "") + r["header"]
-        return r["sign"] * arr * scale[0] + scale[1]
+        with np.errstate(over="ignore", invalid="ignore"):
+            out = r["sign"] * arr * scale[0] + scale[1]
+        fin = np.isfinite(out)
+        if not fin.all():
+            raise MeasurementError(file, int(np.argmin(fin)) + 1, r["header"],
+                                   f"value {arr[np.argmin(fin)]!r} is not finite after unit scaling "
+                                   "(row = element index)")
+        return out
 
     x = vec("displacement")
     if sample_rate_hz:
