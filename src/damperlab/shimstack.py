@@ -131,6 +131,7 @@ class Stack:
     spring: Spring | None = None
     file: str = field(default="<dict>", compare=False)
     key: str = field(default="stack", compare=False)
+    warnings: tuple = field(default=(), compare=False)
 
     @property
     def seat_diameter_m(self) -> float:
@@ -178,9 +179,21 @@ def _num(table, name, file, key, required=False, default=None):
             raise DefinitionError(file, full, None, "required key is missing")
         return default
     v = table[name]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise DefinitionError(file, full, v, "must be a finite number")
-    return float(v)
+    try:
+        f = float(v)
+    except OverflowError:
+        raise DefinitionError(file, full, v, "too large for a float") from None
+    if not math.isfinite(f):
+        raise DefinitionError(file, full, v, "must be a finite number")
+    return f
+
+
+def _upper(v, cap, file, key, why):
+    """Refuse a value above its physical upper bound ``cap``."""
+    if v is not None and v > cap:
+        raise DefinitionError(file, key, v, f"above the physical bound {cap:g} ({why})")
 
 
 def _table(v, file, key):
@@ -189,7 +202,19 @@ def _table(v, file, key):
     return v
 
 
-def parse_stack(table: dict, file: str = "<dict>", key: str = "stack") -> Stack:
+# Upper bounds of a stack, from what fits in a damper and what a shim is.
+MAX_STACK_DIAMETER_MM = 200.0   # standalone stack files: no damper bore is wider
+MAX_SHIMS = 100                 # shims in one stack, counts expanded (real stacks: 1-30)
+THICK_WARN_SPAN = 0.1           # thickness / free span above which plate theory is rough: warn
+THICK_MAX_SPAN = 0.5            # ... and above which the shim is a block, not a plate: refuse
+MAX_YOUNG_MODULUS_GPA = 1200.0  # stiffer than any metal (tungsten carbide ~ 700)
+MAX_YIELD_STRESS_MPA = 5000.0   # above any spring steel (~ 2000)
+MAX_SPRING_RATE_N_PER_MM = 1e4  # a valve spring; 1e4 N/mm is a rigid stop
+MAX_SPRING_PRELOAD_N = 1e4      # the pressure force on a 50 mm seat at 50 bar is ~ 1e4 N
+MAX_BLEED_AREA_MM2 = 100.0      # a notch larger than a 11 mm hole is no bleed
+
+
+def parse_stack(table: dict, file: str = "<dict>", key: str = "stack", max_od_mm: float | None = None) -> Stack:
     """Validate a ``[stack]`` table and convert it to SI once.
 
     Parameters
@@ -200,10 +225,15 @@ def parse_stack(table: dict, file: str = "<dict>", key: str = "stack") -> Stack:
         File name used in error messages.
     key : str
         Dotted key prefix of the table, e.g. ``"valves.piston_rebound.stack"``.
+    max_od_mm : float, optional
+        The largest diameter that fits: the bore inside a damper definition;
+        default :data:`MAX_STACK_DIAMETER_MM`.
 
     Returns
     -------
     Stack
+        With ``warnings`` for shims thicker than ``THICK_WARN_SPAN`` of their
+        free span ``(od - clamp) / 2`` (plate theory is then rough).
 
     Raises
     ------
@@ -215,9 +245,12 @@ def parse_stack(table: dict, file: str = "<dict>", key: str = "stack") -> Stack:
     _table(table, file, key)
     _check_keys(table, _TOP_KEYS, file, key)
     mm = 1e-3
+    cap = MAX_STACK_DIAMETER_MM if max_od_mm is None else float(max_od_mm)
+    cap_why = "the bore diameter" if max_od_mm is not None else "no damper bore is wider"
     clamp_d = _num(table, "clamp_diameter_mm", file, key, required=True)
     if clamp_d <= 0:
         raise DefinitionError(file, f"{key}.clamp_diameter_mm", clamp_d, "must be > 0")
+    _upper(clamp_d, cap, file, f"{key}.clamp_diameter_mm", cap_why)
     seat_d = _num(table, "seat_diameter_mm", file, key, required=True)
     if seat_d <= clamp_d:
         raise DefinitionError(file, f"{key}.seat_diameter_mm", seat_d,
@@ -236,12 +269,14 @@ def parse_stack(table: dict, file: str = "<dict>", key: str = "stack") -> Stack:
     E = _num(table, "young_modulus_GPa", file, key, required=True)
     if E <= 0:
         raise DefinitionError(file, f"{key}.young_modulus_GPa", E, "must be > 0")
+    _upper(E, MAX_YOUNG_MODULUS_GPA, file, f"{key}.young_modulus_GPa", "stiffer than any shim material")
     nu = _num(table, "poisson_ratio", file, key, required=True)
     if not (0.0 <= nu < 0.5):
         raise DefinitionError(file, f"{key}.poisson_ratio", nu, "must be in [0, 0.5)")
     ys = _num(table, "yield_stress_MPa", file, key)
     if ys is not None and ys <= 0:
         raise DefinitionError(file, f"{key}.yield_stress_MPa", ys, "must be > 0")
+    _upper(ys, MAX_YIELD_STRESS_MPA, file, f"{key}.yield_stress_MPa", "stronger than any spring steel")
     stop = _num(table, "max_lift_mm", file, key)
     if stop is not None and stop < 0:
         raise DefinitionError(file, f"{key}.max_lift_mm", stop,
@@ -261,6 +296,7 @@ def parse_stack(table: dict, file: str = "<dict>", key: str = "stack") -> Stack:
     if not isinstance(raw, list) or not raw:
         raise DefinitionError(file, f"{key}.shims", raw, "must be a non-empty array of tables [[shims]]")
     shims = []
+    notes = []
     for i, s in enumerate(raw):
         sk = f"{key}.shims[{i}]"
         _table(s, file, sk)
@@ -270,15 +306,29 @@ def parse_stack(table: dict, file: str = "<dict>", key: str = "stack") -> Stack:
             raise DefinitionError(file, f"{sk}.od_mm", od,
                                   f"shim OD inside the clamp (clamp_diameter_mm = {clamp_d}): "
                                   "it has no free annulus")
+        _upper(od, cap, file, f"{sk}.od_mm", cap_why)
         t = _num(s, "thickness_mm", file, sk, required=True)
         if t <= 0:
             raise DefinitionError(file, f"{sk}.thickness_mm", t, "thickness must be > 0")
+        span = 0.5 * (od - clamp_d)
+        if t > THICK_MAX_SPAN * span:
+            raise DefinitionError(file, f"{sk}.thickness_mm", t,
+                                  f"thicker than half its free span (od_mm - clamp_diameter_mm) / 2 = {span:g} mm: "
+                                  "a block, not a plate; plate theory does not apply")
+        if t > THICK_WARN_SPAN * span:
+            notes.append(f"{file}: {sk}.thickness_mm = {t:g}: thicker than a tenth of its free span "
+                         f"({span:g} mm); thin-plate theory overestimates its lift")
         cnt = s.get("count", 1)
         if isinstance(cnt, bool) or not isinstance(cnt, int) or cnt < 1:
             raise DefinitionError(file, f"{sk}.count", cnt, "must be a positive integer")
+        if cnt + len(shims) > MAX_SHIMS:
+            raise DefinitionError(file, f"{sk}.count", cnt,
+                                  f"the stack would hold {cnt + len(shims)} shims, more than {MAX_SHIMS}")
         bleed = _num(s, "bleed_area_mm2", file, sk, default=0.0)
         if bleed < 0:
             raise DefinitionError(file, f"{sk}.bleed_area_mm2", bleed, "must be >= 0")
+        _upper(bleed, min(MAX_BLEED_AREA_MM2, math.pi / 4 * od * od), file, f"{sk}.bleed_area_mm2",
+               "a notch cannot be larger than the shim")
         for _ in range(cnt):
             shims.append(Shim(od * mm, t * mm, bleed * mm * mm, source=sk))
     max_od = max(s.od_m for s in shims) / mm
@@ -288,6 +338,12 @@ def parse_stack(table: dict, file: str = "<dict>", key: str = "stack") -> Stack:
     if seat_d > shims[0].od_m / mm:
         raise DefinitionError(file, f"{key}.shims[0].od_mm", shims[0].od_m / mm,
                               f"the first shim rests on the seat and must reach it (seat_diameter_mm = {seat_d})")
+
+    span_max = 0.5 * (max_od - clamp_d)
+    _upper(stop, span_max, file, f"{key}.max_lift_mm", f"a lift beyond the free span {span_max:g} mm of the "
+                                                      "largest shim is no longer a bending plate")
+    _upper(pre, span_max, file, f"{key}.preload_mm", f"a dish beyond the free span {span_max:g} mm of the "
+                                                    "largest shim is no longer a bending plate")
 
     spring = None
     if "spring" in table:
@@ -304,6 +360,8 @@ def parse_stack(table: dict, file: str = "<dict>", key: str = "stack") -> Stack:
             raise DefinitionError(file, f"{spk}.rate_N_per_mm", None, "required key is missing")
         if rate < 0:
             raise DefinitionError(file, f"{spk}.rate_N_per_mm", rate, "must be >= 0")
+        _upper(rate, MAX_SPRING_RATE_N_PER_MM, file, f"{spk}.rate_N_per_mm", "a valve spring, not a rigid stop")
+        _upper(F0, MAX_SPRING_PRELOAD_N, file, f"{spk}.preload_N", "more than the pressure force on any seat")
         if F0 < 0:
             raise DefinitionError(file, f"{spk}.preload_N", F0, "must be >= 0 (the spring pushes the stack onto the seat)")
         dsp = _num(sp, "diameter_mm", file, spk, required=True)
@@ -329,16 +387,17 @@ def parse_stack(table: dict, file: str = "<dict>", key: str = "stack") -> Stack:
         spring=spring,
         file=str(file),
         key=key,
+        warnings=tuple(notes),
     )
 
 
 def _read_toml(path):
+    """Parse a stack or definition file; a missing, non-UTF-8 or malformed file is a DefinitionError."""
+    from .definition import parse_toml, read_text
     path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise DefinitionError(str(path), "<toml>", None, f"not valid TOML: {exc}") from None
+    if not path.is_file():
+        raise DefinitionError(str(path), "<file>", None, "file not found" if not path.exists() else "not a file")
+    return parse_toml(read_text(path), path)
 
 
 def load_stack_file(path) -> Stack:
@@ -456,7 +515,7 @@ class _Model:
     stack: Stack
     nodes: np.ndarray          # common radial grid, nodes[0] = clamp radius
     n_nodes: np.ndarray        # per shim: index of its outer node
-    offset: np.ndarray         # per shim: first global DOF
+    offset: np.ndarray         # per shim: first global DOF (shared by the shims of one pack)
     ndof: int
     Y: np.ndarray              # Kinv C^T, (ndof, m)
     u0: np.ndarray             # Kinv f0 (preload)
@@ -494,6 +553,25 @@ def _grid(stack: Stack, n_elements: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=64)
+def _packs(shims):
+    """Runs of identical adjacent shims: ``[(first index, count), ...]``.
+
+    Identical shims (same OD, thickness, bleed) in contact bend together: with
+    no friction between them a pack of ``n`` has the rigidity ``n D`` of one
+    plate, ``D = E t^3 / (12 (1 - nu^2))``, and each carries ``1/n`` of the
+    moment at the pack's common curvature.  Solving the pack as one plate makes
+    the cost independent of ``count`` (checked against the shim-by-shim
+    solution for n = 2..5 in tests/test_shimstack.py).
+    """
+    out = []
+    for i, sh in enumerate(shims):
+        if out and shims[out[-1][0]] == sh:
+            out[-1][1] += 1
+        else:
+            out.append([i, 1])
+    return [tuple(p) for p in out]
+
+
 def _model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> _Model:
     nu = stack.poisson_ratio
     E = stack.young_modulus_Pa
@@ -512,8 +590,14 @@ def _model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> _Model:
     N, _, _ = _hermite(_GX[None, :], h[:, None])
     fe = np.einsum("eq,eqi->ei", wq, N)                       # unit pressure
 
-    nsh = len(stack.shims)
-    n_nodes = np.array([_node_of(nodes, s.radius_m) for s in stack.shims])
+    packs = _packs(stack.shims)
+    shims = [stack.shims[i] for i, _ in packs]                # one plate per pack
+    counts = [c for _, c in packs]
+    pack_of = np.concatenate([np.full(c, k) for k, (_, c) in enumerate(packs)])
+    first = [i for i, _ in packs]
+    last = [i + c - 1 for i, c in packs]
+    nsh = len(shims)
+    n_nodes = np.array([_node_of(nodes, s.radius_m) for s in shims])
     ndofs = 2 * n_nodes
     offset = np.concatenate([[0], np.cumsum(ndofs)[:-1]])
     ndof = int(ndofs.sum())
@@ -534,9 +618,9 @@ def _model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> _Model:
         spring_shim = max(i for i in range(nsh) if n_nodes[i] >= j_sp)
     eidx = np.arange(ne)
     L = np.stack([2 * eidx, 2 * eidx + 1, 2 * eidx + 2, 2 * eidx + 3], axis=1)  # +2 shifted
-    for i, s in enumerate(stack.shims):
+    for i, s in enumerate(shims):
         n = int(n_nodes[i])
-        D = flexural_rigidity(E, s.thickness_m, nu)
+        D = counts[i] * flexural_rigidity(E, s.thickness_m, nu)
         Kx = np.zeros((2 * n + 2, 2 * n + 2))
         Li = L[:n]
         np.add.at(Kx, (Li[:, :, None], Li[:, None, :]), D * Ke[:n])
@@ -567,7 +651,7 @@ def _model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> _Model:
     # contact: uniform contact pressure per element between the two shims that
     # are neighbours on it; the row is the area-weighted mean gap
     # (f_e / A_e) . (u_p - u_q) <= g, with f_e = int N 2 pi r dr, A_e = int 2 pi r dr
-    thick = np.array([s.thickness_m for s in stack.shims])
+    thick = np.array([c * s.thickness_m for s, c in zip(shims, counts)])
     area = math.pi * (nodes[1:] ** 2 - nodes[:-1] ** 2)
     for e in range(ne):
         present = [i for i in range(nsh) if n_nodes[i] >= e + 1]
@@ -578,7 +662,7 @@ def _model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> _Model:
                 ok = loc >= offset[i]
                 c[loc[ok]] += sgn * fe[e][ok] / area[e]
             rows.append(c); g.append(float(thick[p + 1:qq].sum()))
-            kind.append(0); pair.append((p, qq)); cnode.append(e)
+            kind.append(0); pair.append((last[p], first[qq])); cnode.append(e)
     C = np.array(rows)
     g = np.array(g)
     Y = np.zeros((ndof, len(rows)))                           # Kinv C^T, block by block
@@ -593,7 +677,7 @@ def _model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> _Model:
     u1 = np.concatenate([Kb @ f1[int(o):int(o) + Kb.shape[0]] for Kb, o in zip(Kblocks, offset)])
     q0 = C @ u0 - g
     q1 = C @ u1
-    return _Model(stack, nodes, n_nodes, offset, ndof, Y, u0, u1, g,
+    return _Model(stack, nodes, n_nodes[pack_of], offset[pack_of], ndof, Y, u0, u1, g,
                   np.array(kind), np.array(pair), np.array(cnode), G, q0, q1, seat_dof, Y[seat_dof].copy())
 
 
@@ -1494,5 +1578,5 @@ def evaluate(path, valve=None, dp_bar=(0.5, 1, 2, 5, 10)) -> dict:
         "breakpoints_bar": [float(x) / 1e5 for x in table.breakpoints_Pa],
         "max_stress_MPa": [max(s) for s in per_shim],
         "max_stress_per_shim_MPa": per_shim,
-        "warnings": warns,
+        "warnings": list(stack.warnings) + warns,
     }
