@@ -299,7 +299,7 @@ def test_rsp_roundtrip_and_cross_check(tmp_path):
     assert np.allclose(d["data"], x, atol=10 / 32752)             # int16 quantisation
     inp = road.from_rsp(p, fade_s=0.0)
     assert np.allclose(inp.r[:, 0], (x[:, 0] - x[0, 0]) * 1e-3, atol=2e-5)
-    rpc3 = pytest.importorskip("rpc3", reason="rpc3-file not installed: no cross-check")
+    import rpc3  # rpc3-file, an independent RPC III reader, is in the test extras: no silent skip
     chans, _ = rpc3.read(str(p))
     assert np.allclose(chans[0].data[:5000], d["data"][:, 0], atol=1e-9)
 
