@@ -10,12 +10,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 import textwrap
 from pathlib import Path
 
 import numpy as np
 
+from . import outputs
 from .errors import DamperlabError
 
 
@@ -46,19 +48,96 @@ def _emit(res: dict, as_json: bool):
             _eprint(f"{k:28s} {v}")
 
 
+# ---------------------------------------------------------------- option values
+# Each option value is checked against its physical meaning here, so a bad flag
+# fails before any work with a message that names the flag (argparse adds it).
+MAX_PEAK_VELOCITY_M_S = 10.0      # dyno rigs top out near 5-10 m/s; beyond it the valve laws are extrapolated
+MIN_SAMPLES_PER_CYCLE = 20        # a sine needs ~20 samples a cycle for its peak and loop area
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+_INTEGER = re.compile(r"[+-]?\d{1,9}")
+
+
+def _number(text):
+    """A finite float written with ASCII numerals (``float()`` also reads Arabic-Indic digits)."""
+    s = str(text).strip()
+    if not s.isascii() or not _NUMBER.fullmatch(s):
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}")
+    v = float(s)
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return v
+
+
+def _integer(text):
+    s = str(text).strip()
+    if not s.isascii() or not _INTEGER.fullmatch(s):
+        raise argparse.ArgumentTypeError(f"expected an integer of at most 9 digits, got {text!r}")
+    return int(s)
+
+
+def _int_range(lo, hi=None, why=""):
+    """An argparse type: an integer in ``[lo, hi]``."""
+    def parse(text):
+        v = _integer(text)
+        if v < lo or (hi is not None and v > hi):
+            rng = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+            raise argparse.ArgumentTypeError(f"must be {rng}{why}, got {v}")
+        return v
+    return parse
+
+
+def _float_range(lo=None, hi=None, lo_open=False, hi_open=False, why=""):
+    """An argparse type: a finite float within the given (open or closed) bounds."""
+    def parse(text):
+        v = _number(text)
+        bad = ((lo is not None and (v < lo or (lo_open and v == lo)))
+               or (hi is not None and (v > hi or (hi_open and v == hi))))
+        if bad:
+            rng = ("(" if lo_open else "[") + f"{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}" \
+                + (")" if hi_open else "]")
+            raise argparse.ArgumentTypeError(f"must be in {rng}{why}, got {text!r}")
+        return v
+    return parse
+
+
+_positive = _float_range(0.0, lo_open=True)
+_CYCLES = _int_range(1, 1000)
+_SETTLE = _int_range(0, 1000)
+_SPC = _int_range(MIN_SAMPLES_PER_CYCLE, 100000, why=" (the loop's peak and area need >= 20 samples a cycle)")
+_rtol = _float_range(0.0, 0.1, lo_open=True, hi_open=True, why=" (relative tolerance)")
+
+
 def _floats(text):
     try:
-        return [float(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a comma-separated list of numbers, got {text!r}") from None
+        vals = [_number(x) for x in text.split(",") if x.strip()]
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of finite numbers, got {text!r}") from None
+    if not vals:
+        raise argparse.ArgumentTypeError(f"expected at least one number, got {text!r}")
+    return vals
+
+
+def _dp_list(text):
+    vals = _floats(text)
+    if any(v < 0 for v in vals):
+        raise argparse.ArgumentTypeError(f"pressure differences must be >= 0 bar, got {text!r}")
+    return vals
 
 
 def _sine(text):
     try:
         a, f = text.split("@")
-        return float(a), float(f)
-    except ValueError:
+        amp, freq = _number(a), _number(f)
+    except (ValueError, argparse.ArgumentTypeError):
         raise argparse.ArgumentTypeError(f"--sine takes AMP_MM@FREQ_HZ, e.g. 15@6, got {text!r}") from None
+    if amp <= 0 or freq <= 0:
+        raise argparse.ArgumentTypeError(f"amplitude and frequency must be > 0, got {text!r}")
+    v_pk = 2 * math.pi * freq * amp * 1e-3
+    if v_pk > MAX_PEAK_VELOCITY_M_S:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} has a peak velocity of {v_pk:.3g} m/s, above {MAX_PEAK_VELOCITY_M_S:g} m/s "
+            "(2 pi f A; beyond any dyno and the valve data)")
+    return amp, freq
 
 
 def _load(args):
@@ -70,6 +149,9 @@ def _load(args):
 def cmd_simulate(args):
     from . import dyno
     from .plot import loops
+    for path in (args.out, args.plot):
+        if path:
+            outputs.check_file(path, "simulate", args.force)  # refuse before the run, not after
     d = _load(args)
     amp, freq = args.sine
     spec = dyno.RunSpec(0, amp, freq, "mid", offset_override_mm=args.offset_mm)
@@ -79,13 +161,15 @@ def cmd_simulate(args):
     s["damper"] = d.name
     if args.out:
         from .measured import write_run_csv
-        write_run_csv(args.out, run.t, run.x, run.v, run.F, extra={
-            "p_rebound_bar": run.result.p_rebound[run.rec] / 1e5,
-            "p_compression_bar": run.result.p_compression[run.rec] / 1e5,
-            "p_reservoir_bar": run.result.p_reservoir[run.rec] / 1e5})
+        with outputs.output_file(args.out, "simulate", args.force) as tmp:
+            write_run_csv(tmp, run.t, run.x, run.v, run.F, extra={
+                "p_rebound_bar": run.result.p_rebound[run.rec] / 1e5,
+                "p_compression_bar": run.result.p_compression[run.rec] / 1e5,
+                "p_reservoir_bar": run.result.p_reservoir[run.rec] / 1e5})
         s["csv"] = args.out
     if args.plot:
-        loops.loop_pair(run.x, run.F, run.v, args.plot, title=f"{d.name}: {amp:g} mm @ {freq:g} Hz")
+        with outputs.output_file(args.plot, "simulate", args.force) as tmp:
+            loops.loop_pair(run.x, run.F, run.v, tmp, title=f"{d.name}: {amp:g} mm @ {freq:g} Hz")
         s["plot"] = args.plot
     _emit(s, args.json)
     return 0
@@ -96,7 +180,7 @@ def cmd_dyno(args):
     d = _load(args)
     res = dyno.run(d, args.program, out_dir=args.out, settle_cycles=args.settle_cycles, cycles=args.cycles,
                    samples_per_cycle=args.samples_per_cycle, plots=not args.no_plots, progress=True,
-                   rtol=args.rtol, atol_bar=args.atol_bar)
+                   rtol=args.rtol, atol_bar=args.atol_bar, force=args.force)
     keys = ["name", "amplitude_mm", "frequency_hz", "offset_mm", "peak_force_rebound_N",
             "peak_force_compression_N", "peak_velocity_m_s", "csv"]
     out = {"damper": d.name, "runs": [{k: r.summary.get(k) for k in keys} | {
@@ -164,7 +248,8 @@ def cmd_fvc_build(args):
         fv = FVC.from_peak_velocity(runs, gas_force_N=args.gas_force_N)
     else:
         raise DamperlabError("give --measured RUN.csv ... or --from-dyno DIR")
-    fv.to_csv(args.out)
+    with outputs.output_file(args.out, "fvc", args.force) as tmp:
+        fv.to_csv(tmp)
     res = {"fvc": args.out, "velocity_mm_s": fv.velocity_mm_s, "force_N": fv.force_N,
            "gas_force_N": fv.gas_force_N}
     if args.json:
@@ -235,8 +320,11 @@ def cmd_calibrate(args):
 def cmd_export_fmu(args):
     from . import fmu
     platforms = [p.strip() for p in args.platforms.split(",") if p.strip()]
-    path = fmu.export(args.file, args.out, fmi_version=args.fmi, platforms=platforms, source=args.source,
-                      overrides=args.set or None)
+    outputs.check_file(args.out, "export-fmu", args.force)
+    with outputs.output_file(args.out, "export-fmu", args.force) as tmp:
+        fmu.export(args.file, tmp, fmi_version=args.fmi, platforms=platforms, source=args.source,
+                   overrides=args.set or None)
+    path = Path(args.out)
     res = {"fmu": str(path), "fmi_version": args.fmi, "platforms": platforms, "source": args.source}
     if args.json:
         _json(res)
@@ -309,9 +397,15 @@ def _common_damper(p):
     p.add_argument("--json", action="store_true", help="one JSON object on stdout")
 
 
+def _force(p):
+    p.add_argument("--force", action="store_true",
+                   help="write even where files exist that damperlab did not write (they are kept, "
+                        "or replaced when they are the output file itself)")
+
+
 def _solver(p):
-    p.add_argument("--rtol", type=float, default=None, help="relative tolerance (default: the definition's)")
-    p.add_argument("--atol-bar", type=float, default=None, help="absolute pressure tolerance, bar")
+    p.add_argument("--rtol", type=_rtol, default=None, help="relative tolerance (default: the definition's)")
+    p.add_argument("--atol-bar", type=_float_range(0.0, 10.0, lo_open=True), default=None, help="absolute pressure tolerance, bar")
 
 
 def build_parser():
@@ -325,16 +419,18 @@ def build_parser():
               damperlab stack dampers/damper_a.toml --valve piston_rebound --dp-bar 1,5,20 --json
             """),
         formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--debug", action="store_true", help="show the traceback of an error (any position)")
     sp = ap.add_subparsers(dest="command", required=True)
 
     p = _sub(sp, "simulate", "simulate one sine run and print its figures of merit", cmd_simulate)
     _common_damper(p)
     p.add_argument("--sine", type=_sine, required=True, metavar="AMP_MM@FREQ_HZ")
-    p.add_argument("--offset-mm", type=float, default=0.0, help="mean position, mm (+ extended)")
-    p.add_argument("--cycles", type=int, default=5, help="recorded cycles")
-    p.add_argument("--settle-cycles", type=int, default=3, help="cycles run before recording")
-    p.add_argument("--samples-per-cycle", type=int, default=200)
+    p.add_argument("--offset-mm", type=_number, default=0.0, help="mean position, mm (+ extended)")
+    p.add_argument("--cycles", type=_CYCLES, default=5, help="recorded cycles (1-1000)")
+    p.add_argument("--settle-cycles", type=_SETTLE, default=3, help="cycles run before recording (0-1000)")
+    p.add_argument("--samples-per-cycle", type=_SPC, default=200, help="output samples a cycle (20-100000)")
     p.add_argument("--out", help="CSV of the recorded cycles")
+    _force(p)
     p.add_argument("--plot", help="PNG of the force-displacement and force-velocity loops")
     _solver(p)
 
@@ -343,9 +439,10 @@ def build_parser():
     _common_damper(p)
     p.add_argument("--program", default="table1", help="test program (table1: thesis table 1, 16 runs)")
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--cycles", type=int, default=5)
-    p.add_argument("--settle-cycles", type=int, default=3)
-    p.add_argument("--samples-per-cycle", type=int, default=200)
+    _force(p)
+    p.add_argument("--cycles", type=_CYCLES, default=5, help="recorded cycles (1-1000)")
+    p.add_argument("--settle-cycles", type=_SETTLE, default=3, help="cycles run before recording (0-1000)")
+    p.add_argument("--samples-per-cycle", type=_SPC, default=200, help="output samples a cycle (20-100000)")
     p.add_argument("--no-plots", action="store_true")
     _solver(p)
 
@@ -353,7 +450,7 @@ def build_parser():
              cmd_stack)
     p.add_argument("file", help="stack file ([stack]) or damper definition ([valves.<name>.stack])")
     p.add_argument("--valve", help="valve name in a damper definition, e.g. piston_rebound")
-    p.add_argument("--dp-bar", type=_floats, default=[0.5, 1, 2, 5, 10], help="comma-separated list, bar")
+    p.add_argument("--dp-bar", type=_dp_list, default=[0.5, 1, 2, 5, 10], help="comma-separated list, bar")
     p.add_argument("--plot", help="PNG of the lift curve and deflected shapes")
     p.add_argument("--json", action="store_true")
 
@@ -365,10 +462,11 @@ def build_parser():
     b.set_defaults(fvc_func=cmd_fvc_build)
     b.add_argument("--measured", nargs="+", help="measured or simulated run CSVs")
     b.add_argument("--from-dyno", help="output folder of `damperlab dyno`")
-    b.add_argument("--gas-force-N", type=float, default=0.0,
+    b.add_argument("--gas-force-N", type=_number, default=0.0,
                    help="gas force of the rig removed from the table (N, negative: pushes out)")
     b.add_argument("--columns", help="column mapping, e.g. time=Timestamp,displacement_mm=Pos,force_N=-Load")
     b.add_argument("--out", required=True, help="FVC CSV to write")
+    _force(b)
     b.add_argument("--json", action="store_true")
 
     p = _sub(sp, "compare", "drive the model with a measured run; metrics for the model and an FVC",
@@ -383,7 +481,7 @@ def build_parser():
     _common_damper(p)
     p.add_argument("--input", required=True, help="displacement CSV or MAT")
     p.add_argument("--columns", help="column mapping")
-    p.add_argument("--cutoff-hz", type=float, default=30.0, help="cut-off of the zero-phase velocity filter")
+    p.add_argument("--cutoff-hz", type=_positive, default=30.0, help="cut-off of the zero-phase velocity filter")
     p.add_argument("--out", required=True, help="output folder")
     p = _sub(sp, "calibrate", "fit definition values (default: the thesis's 10) to measured runs; intervals, "
                               "correlations, holdout metrics, calibrated TOML, report.html", cmd_calibrate)
@@ -396,29 +494,30 @@ def build_parser():
     p.add_argument("--params", help="comma-separated key paths or thesis names to fit "
                                     "(default K1..K4,ScaleAch1..4,leakageGap,s_rel)")
     p.add_argument("--columns", help="column mapping, e.g. time=Timestamp,displacement_mm=Pos,force_N=-Load")
-    p.add_argument("--sample-rate-hz", type=float, default=None, help="derive time from the row index")
-    p.add_argument("--cutoff-hz", type=float, default=30.0, help="cut-off of the zero-phase velocity filter")
-    p.add_argument("--settle-cycles", type=int, default=1, help="leading whole cycles driven but not scored")
-    p.add_argument("--radial-weight", type=float, default=0.0, help="weight of the loop-shape (radial) residuals")
+    p.add_argument("--sample-rate-hz", type=_positive, default=None, help="derive time from the row index")
+    p.add_argument("--cutoff-hz", type=_positive, default=30.0, help="cut-off of the zero-phase velocity filter")
+    p.add_argument("--settle-cycles", type=_SETTLE, default=1, help="leading whole cycles driven but not scored")
+    p.add_argument("--radial-weight", type=_float_range(0.0), default=0.0, help="weight of the loop-shape (radial) residuals")
     p.add_argument("--no-delay", action="store_true", help="do not fit the force-channel time delay")
     p.add_argument("--fit-offset", action="store_true",
                    help="fit the force channel's zero offset (N, the load-cell zero; shared by all runs, "
                         "carried over to the holdout runs)")
-    p.add_argument("--starts", type=int, default=1, help="least-squares starts (nominal + Latin hypercube)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--starts", type=_int_range(1, 1000), default=1, help="least-squares starts (nominal + Latin hypercube)")
+    p.add_argument("--seed", type=_integer, default=0)
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="dask scheduler address (default: a LocalCluster of processes; 'serial': no Dask)")
-    p.add_argument("--workers", type=int, default=None, help="worker processes of the LocalCluster")
+    p.add_argument("--workers", type=_int_range(1, 1024), default=None, help="worker processes of the LocalCluster")
     p.add_argument("--no-report", action="store_true", help="skip report.html and the PNGs")
     p.add_argument("--out", required=True, help="output folder: calibrated.toml, calibration.json, report.html")
 
     p = _sub(sp, "export-fmu", "export an FMU (Model Exchange + Co-Simulation) of a damper definition",
              cmd_export_fmu)
     _common_damper(p)
-    p.add_argument("--fmi", type=int, choices=(2, 3), default=2, help="FMI version (2: Adams, Simulink; 3)")
+    p.add_argument("--fmi", type=_integer, choices=(2, 3), default=2, help="FMI version (2: Adams, Simulink; 3)")
     p.add_argument("--platforms", default="linux64", help="comma-separated: linux64, win64 (mingw-w64)")
     p.add_argument("--source", action="store_true", help="also ship the C sources (source FMU)")
     p.add_argument("--out", required=True, help="the .fmu file to write")
+    _force(p)
 
     p = _sub(sp, "rig", "four-post rig: 7-DOF car (or quarter car) with co-simulated dampers; comfort and "
                         "road-holding figures, report.html", cmd_rig)
@@ -426,14 +525,14 @@ def build_parser():
     p.add_argument("--damper", required=True, metavar="FRONT.toml,REAR.toml",
                    help="damper definitions or built-in names: one for all corners, or front,rear")
     p.add_argument("--coupling", default="native", choices=["native", "fmu", "fvc", "linear"])
-    p.add_argument("--comm-step-ms", type=float, default=1.0, help="co-simulation communication step, ms")
+    p.add_argument("--comm-step-ms", type=_positive, default=1.0, help="co-simulation communication step, ms")
     p.add_argument("--no-input-derivatives", action="store_true",
                    help="fmu coupling: hold x and v over each step (no fmi2SetRealInputDerivatives)")
     p.add_argument("--input", required=True, metavar="SPEC",
                    help="sweep | sweep:F0-F1@V_M_S | sine:AMP_MM@FREQ_HZ | iso8608:CLASS@SPEED_M_S | "
                         "crg:PATH@SPEED_M_S | rsp:PATH | csv:PATH")
-    p.add_argument("--duration-s", type=float, default=None, help="run length for generated and CRG inputs")
-    p.add_argument("--seed", type=int, default=0, help="random seed of iso8608 roads")
+    p.add_argument("--duration-s", type=_positive, default=None, help="run length for generated and CRG inputs")
+    p.add_argument("--seed", type=_integer, default=0, help="random seed of iso8608 roads")
     p.add_argument("--compare", default="fvc", help="other couplings run on the same input for the report "
                                                    "(comma-separated; '' for none)")
     p.add_argument("--out", required=True, help="output folder: report.html, summary.json, PNGs")
@@ -441,17 +540,45 @@ def build_parser():
     return ap
 
 
+def _error_text(exc) -> str:
+    """The one-line message for an exception a user's input caused."""
+    if isinstance(exc, OSError) and exc.filename is not None:
+        return f"{exc.filename}: {exc.strerror or exc}"
+    if isinstance(exc, RecursionError):
+        return "input nested too deeply"
+    if isinstance(exc, MemoryError):
+        return "input too large to hold in memory"
+    return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+
+
 def main(argv=None):
+    """Run the command line; bad input exits 2 with ``damperlab: error: ...``, a bug exits 3.
+
+    ``--debug`` (anywhere on the line) shows the traceback instead.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
         return args.func(args)
-    except DamperlabError as exc:
-        _eprint(f"damperlab: error: {exc}")
+    except KeyboardInterrupt:
+        if debug:
+            raise
+        _eprint("damperlab: interrupted")
+        return 130
+    except (DamperlabError, ValueError, RuntimeError, OSError, RecursionError, MemoryError) as exc:
+        if debug:
+            raise
+        _eprint(f"damperlab: error: {_error_text(exc)}")
         return 2
-    except (ValueError, RuntimeError) as exc:
-        _eprint(f"damperlab: error: {exc}")
-        return 2
+    except Exception as exc:  # a bug: say so in one line, keep the traceback for --debug
+        if debug:
+            raise
+        _eprint(f"damperlab: internal error: {type(exc).__name__}: {_error_text(exc)} "
+                "(a bug in damperlab; rerun with --debug for the traceback)")
+        return 3
 
 
 if __name__ == "__main__":

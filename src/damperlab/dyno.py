@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import metrics, signals
+from . import metrics, outputs, signals
 from .fvc import FVC
 from .measured import write_run_csv
 
@@ -192,7 +192,7 @@ def fvc_from_runs(runs, gas_force_N: float) -> FVC:
 
 def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
         samples_per_cycle=200, margin_mm=5.0, plots=True, progress=True, rtol=None,
-        atol_bar=None) -> DynoResult:
+        atol_bar=None, force=False) -> DynoResult:
     """Run a test program on a damper; optionally write CSVs, loop plots and a report.
 
     Parameters
@@ -208,6 +208,9 @@ def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
         Draw the figures (only with ``out_dir``).
     progress : bool
         One progress line per run on stderr.
+    force : bool
+        Write into an ``out_dir`` that holds files damperlab did not write
+        (they are kept; see :mod:`damperlab.outputs`).
 
     Returns
     -------
@@ -221,6 +224,8 @@ def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
     16
     """
     specs = program(program_name)
+    if out_dir is not None:
+        outputs.check_folder(out_dir, "dyno", force)  # refuse before the runs, not after
     damper.compile()  # shim stacks are solved once, before the runs are timed
     t0 = time.perf_counter()
     runs = []
@@ -234,15 +239,25 @@ def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
         r.summary["fvc_vs_model"] = metrics.compare(r.x, F_fvc, r.x, r.F)
     res = DynoResult(damper.name, runs, fvc, wall_time_s=time.perf_counter() - t0)
     if out_dir is not None:
-        write(res, damper, Path(out_dir), plots=plots)
+        write(res, damper, Path(out_dir), plots=plots, force=force)
     return res
 
 
-def write(res: DynoResult, damper, out: Path, plots=True):
-    """Write run CSVs, figures, ``summary.json``, ``fvc.csv`` and ``report.html``."""
-    out.mkdir(parents=True, exist_ok=True)
+def write(res: DynoResult, damper, out: Path, plots=True, force=False):
+    """Write run CSVs, figures, ``summary.json``, ``fvc.csv`` and ``report.html``.
+
+    The files are staged and moved in together (:class:`damperlab.outputs.OutputFolder`):
+    a previous dyno run in ``out`` is replaced whole, its stale files removed.
+    """
+    out = Path(out)
+    with outputs.OutputFolder(out, "dyno", force=force) as of:
+        _write_staged(res, damper, out, of.stage, plots)
+    return res
+
+
+def _write_staged(res, damper, out: Path, stage: Path, plots):
     for r in res.runs:
-        csv = out / f"{r.name}.csv"
+        csv = stage / f"{r.name}.csv"
         rr = r.result
         k = r.rec
         write_run_csv(csv, r.t, r.x, r.v, r.F, extra={
@@ -250,14 +265,14 @@ def write(res: DynoResult, damper, out: Path, plots=True):
             "p_reservoir_bar": rr.p_reservoir[k] / 1e5, "gas_volume_cm3": rr.V_gas[k] * 1e6,
             **{f"lift_{n}_mm": a[k] * 1e3 for n, a in rr.lift.items()},
         })
-        r.summary["csv"] = str(csv)
-    res.fvc.to_csv(out / "fvc.csv")
+        r.summary["csv"] = str(out / csv.name)
+    res.fvc.to_csv(stage / "fvc.csv")
     figures = {}
     if plots:
         from .plot import loops
-        figures = loops.dyno_figures(res, out)
+        figures = loops.dyno_figures(res, stage)
     from . import report
     res.out_dir = out
-    res.report = report.dyno_report(res, damper, figures, out / "report.html")
-    (out / "summary.json").write_text(json.dumps(res.summary(), indent=2))
-    return res
+    report.dyno_report(res, damper, figures, stage / "report.html")
+    res.report = out / "report.html"
+    (stage / "summary.json").write_text(json.dumps(res.summary(), indent=2))
