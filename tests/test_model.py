@@ -31,16 +31,19 @@ def run(d, amp, f, pos="mid", **kw):
 
 # ---------------------------------------------------------------- invariants
 def test_oil_mass_conserved_over_table1(program_b):
-    # invariant: oil moves between chambers only through flow elements (PHYSICS.md)
-    drift = max(r.summary["oil_mass_drift_rel"] for r in program_b.runs)
-    assert drift <= 1e-6
+    # invariant: oil moves between chambers only through flow elements, so the total mass
+    # changes by round-off only: at most eps per step (measured: 0.02 eps * steps, 7.4e-15
+    # over 2251 steps at worst)
+    for r in program_b.runs:
+        assert r.summary["oil_mass_drift_rel"] <= np.finfo(float).eps * r.result.stats["n_steps"], r.name
 
 
 def test_energy_balance_over_recorded_cycles(program_b):
     # invariant: over periodic cycles the loop integral of F dx equals the energy
-    # dissipated in valves, leakage and friction (PHYSICS.md), within 1 %
+    # dissipated in valves, leakage and friction, to the integrator's accuracy
+    # (measured 2.4e-4 at worst over table 1 at the default tolerances)
     for r in program_b.runs:
-        assert abs(r.summary["energy_balance_rel_error"]) < 0.01, r.name
+        assert abs(r.summary["energy_balance_rel_error"]) < 1e-3, r.name
 
 
 @pytest.mark.parametrize("x0_mm", [-60.0, 0.0, 40.0])
@@ -71,16 +74,17 @@ def test_at_rest_the_model_stays_at_rest(damper_b):
 
 def test_low_frequency_loop_collapses_to_quasi_static_curve(damper_b):
     # closed form: at 0.05 Hz the flows are fixed by the kinematics (incompressible limit);
-    # the quasi-static curve inverts the valve laws. Compared away from the reversals, where
-    # the friction's presliding transition is not quasi-static. Default tolerances (the force
-    # here is small, ~115 N; measured 0.6 % of it at worst with RODAS4).
-    r = run(damper_b, 45, 0.05, settle_cycles=1, cycles=1, samples_per_cycle=400)
+    # the quasi-static curve inverts the valve laws. Compared at every sample away from the
+    # reversals, where the friction's presliding transition is not quasi-static. Run at
+    # rtol 1e-5 so that the integrator's error does not hide in the comparison: at the default
+    # tolerances it is 1.96 % of this small force (~115 N); at rtol 1e-5 and 1e-7 the
+    # difference is 0.19 % (measured), the model's own compressibility at 0.05 Hz.
+    r = run(damper_b, 45, 0.05, settle_cycles=1, cycles=1, samples_per_cycle=400, rtol=1e-5, atol_bar=1e-4)
     v, x, F = r.v, r.x, r.F
-    sel = np.abs(v) > 0.3 * np.abs(v).max()
-    idx = np.flatnonzero(sel)[::8]
+    idx = np.flatnonzero(np.abs(v) > 0.3 * np.abs(v).max())
     Fqs = np.array([damper_b.quasi_static_force([v[i]], x=x[i])[0] for i in idx])
     err = np.max(np.abs(F[idx] - Fqs))
-    assert err < 0.01 * np.abs(F).max(), err
+    assert err < 0.003 * np.abs(F).max(), err   # measured 0.0019 * max |F|
 
 
 def test_tolerance_halving_changes_peaks_less_than_accuracy(damper_b):
@@ -99,16 +103,21 @@ def test_output_sampling_does_not_change_the_answer(damper_b):
     # invariant: results do not depend on the output sampling beyond the stated accuracy
     a = run(damper_b, 8, 30, samples_per_cycle=100)
     b = run(damper_b, 8, 30, samples_per_cycle=400)
-    Fb = b.F[::4]
+    k = np.searchsorted(b.t, a.t)                 # b's samples at a's sample times
+    np.testing.assert_allclose(b.t[k], a.t, rtol=0, atol=1e-12)
+    Fb = b.F[k]
     peak = np.abs(a.F).max()
     assert np.sqrt(np.mean((a.F - Fb) ** 2)) < 0.005 * peak
+
+
+RMS_REL_MEASURED = {"rodas4": 6.7e-6, "ros23": 7.15e-4}   # RMS / peak against Radau, as this test prints
 
 
 @pytest.mark.parametrize("method", ["rodas4", "ros23"])
 def test_independent_integrator_radau_30hz(damper_b, method):
     # independent solver: scipy Radau on the core's right-hand side and Jacobian at rtol 1e-9;
-    # the force history agrees within 0.5 % of the peak force (RMS over the last cycle), for
-    # both of the core's integrators
+    # the force history agrees within 3x the measured RMS difference over the last cycle
+    # (RMS_REL_MEASURED), for both of the core's integrators
     d = damper_b.with_overrides({"solver.method": method})
     P = d.compile()
     A, f = 8e-3, 30.0
@@ -138,8 +147,8 @@ def test_independent_integrator_radau_30hz(damper_b, method):
     last = sig.t >= sig.t[-1] - 1 / f
     peak = np.abs(F_ref[last]).max()
     rms = np.sqrt(np.mean((ours.F[last] - F_ref[last]) ** 2))
-    print(f"30 Hz / 8 mm, {method}: RMS difference to Radau {rms:.2f} N = {rms / peak:.3%} of peak")
-    assert rms < 0.005 * peak
+    print(f"30 Hz / 8 mm, {method}: RMS difference to Radau {rms:.4f} N = {rms / peak:.5%} of peak")
+    assert rms < 3 * RMS_REL_MEASURED[method] * peak
 
 
 # ---------------------------------------------------------------- physics the thesis saw

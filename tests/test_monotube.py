@@ -44,8 +44,10 @@ def test_force_at_rest_is_gas_force(mono, x0_mm):
 def test_invariants_over_table1(mono):
     # invariants: oil mass conserved, loop work equals dissipated energy within 1 %
     res = dyno.run(mono, progress=False)
-    assert max(r.summary["oil_mass_drift_rel"] for r in res.runs) <= 1e-6
-    assert max(abs(r.summary["energy_balance_rel_error"]) for r in res.runs) < 0.01
+    # measured: drift 0.03 eps * steps (1.1e-14 at worst), energy error 4.0e-4 at worst
+    for r in res.runs:
+        assert r.summary["oil_mass_drift_rel"] <= np.finfo(float).eps * r.result.stats["n_steps"], r.name
+        assert abs(r.summary["energy_balance_rel_error"]) < 1e-3, r.name
     # the high and low positions differ through the gas volume (a stiffer gas spring low)
     runs = {r.spec.number: r for r in res.runs}
     assert runs[15].summary["gas_force_N"] > runs[16].summary["gas_force_N"]
@@ -53,10 +55,13 @@ def test_invariants_over_table1(mono):
 
 def test_low_frequency_loop_collapses_to_quasi_static_curve(mono):
     # closed form: the incompressible, quasi-static valve curve (Damper.quasi_static_force)
-    r = dyno.run_sine(mono, dyno.RunSpec(0, 45, 0.05), settle_cycles=1, cycles=1, samples_per_cycle=400)
-    idx = np.flatnonzero(np.abs(r.v) > 0.3 * np.abs(r.v).max())[::8]
+    # at every sample away from the reversals; rtol 1e-5 keeps the integrator's error out
+    # (default tolerances: 0.125 % of max |F|; rtol 1e-5: 0.021 %, rtol 1e-7: 0.019 %, measured)
+    r = dyno.run_sine(mono, dyno.RunSpec(0, 45, 0.05), settle_cycles=1, cycles=1, samples_per_cycle=400,
+                      rtol=1e-5, atol_bar=1e-4)
+    idx = np.flatnonzero(np.abs(r.v) > 0.3 * np.abs(r.v).max())
     Fqs = np.array([mono.quasi_static_force([r.v[i]], x=r.x[i])[0] for i in idx])
-    assert np.max(np.abs(r.F[idx] - Fqs)) < 0.01 * np.abs(r.F).max()
+    assert np.max(np.abs(r.F[idx] - Fqs)) < 0.0003 * np.abs(r.F).max()   # measured 0.00021
 
 
 def test_template_has_its_own_valves_and_geometry(tmp_path):
