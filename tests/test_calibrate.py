@@ -348,7 +348,7 @@ REAL_RATIO_MEASURED = 0.88  # see the xfail reason; updated from the measured ru
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason=(
+@pytest.mark.xfail(raises=AssertionError, strict=True, reason=(
     "issue 4 asks for radial SD(model) <= 0.6 radial SD(FVC) on the predicted 150 psi run; "
     f"measured ratio {REAL_RATIO_MEASURED} with dampers/ttx25_generic.toml. The limit is the "
     "gas-force change: measured 40 N from 50 to 150 psi, 54 N from the generic 10 mm rod, and "
