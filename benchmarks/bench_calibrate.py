@@ -11,7 +11,7 @@ Prints wall time, the number of model evaluations (one evaluation = all 16 runs
 at one parameter point) and the mean time per evaluation.  Target (issue 4):
 <= 60 s of wall time on a 2-core machine.  It prints; it never asserts.
 
-    PYTHONPATH=src python benchmarks/bench_calibrate.py [--scheduler serial|ADDRESS]
+    python benchmarks/bench_calibrate.py [--scheduler serial|ADDRESS]      # after pip install .
 """
 
 import argparse
@@ -20,9 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
-
-from damperlab import Damper, calibrate as cal, dyno  # noqa: E402
+from damperlab import Damper, calibrate as cal, dyno
 
 TRUTH = {"K1": 1.15, "K2": 0.88, "K3": 1.10, "K4": 0.90, "ScaleAch1": 0.85, "ScaleAch2": 1.20,
          "ScaleAch3": 0.90, "ScaleAch4": 1.15, "leakageGap": 0.018, "s_rel": 0.50}

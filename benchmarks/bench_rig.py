@@ -4,7 +4,7 @@ Native coupling (target <= 5 s of wall time on one core), against the ``fvc`` ta
 the ``fmu`` coupling (FMI 2 through FMPy, input derivatives) at a 1 ms communication
 step, same process, same input.  Prints, never asserts.
 
-    PYTHONPATH=src python benchmarks/bench_rig.py [--speed-m-s 3] [--duration-s 20]
+    python benchmarks/bench_rig.py [--speed-m-s 3] [--duration-s 20]      # after pip install .
 """
 
 import argparse
@@ -15,10 +15,9 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "src"))
 
-from damperlab import rig, road  # noqa: E402
-from damperlab.model import Damper  # noqa: E402
+from damperlab import rig, road
+from damperlab.model import Damper
 
 
 def crg_path():
