@@ -6,11 +6,19 @@ Prints (never asserts):
 - the ratio against the FVC table model on the same inputs (the cost floor);
 - the ratio against scipy ``solve_ivp(method="BDF")`` integrating the same
   equations (the core's right-hand side and Jacobian through the binding) at
-  the same accuracy, measured on runs 3 (8 mm @ 30 Hz) and 7 (15 mm @ 6 Hz).
+  the same accuracy, measured on runs 3 (8 mm @ 30 Hz) and 7 (15 mm @ 6 Hz),
+  with the model evaluations (right-hand sides, Jacobians) of both sides.
 
 "Same accuracy": both integrators are scored by the RMS force error over the
-recorded cycles against a reference from the core at rtol 1e-8; scipy gets the
-loosest of rtol 1e-3 ... 1e-7 that reaches the core's error.
+recorded cycles against a reference from the core at rtol 1e-8; scipy's rtol
+is found by bisection (in log rtol) as the loosest that reaches the core's
+error. Both sides are timed best-of-N, warm.
+
+What the scipy ratio measures: at equal accuracy scipy BDF needs about as
+many model evaluations as the core, so the ratio is the per-call cost of a
+C model stepping in C against the same C model called from a Python
+right-hand side (ctypes marshalling and scipy's Python-level step logic).
+It is not a claim that the core's integrator takes fewer steps.
 
 Run: ``python benchmarks/bench_dyno.py [damper]`` (default damper_b).
 Targets (issue "Twin-tube damper model and virtual dyno"): >= 500x real time for
@@ -57,7 +65,7 @@ def scipy_bdf(P, sig, rtol):
     sol = solve_ivp(f, (sig.t[0], sig.t[-1]), y0 / sc, method="BDF", t_eval=sig.t, rtol=rtol,
                     atol=rtol * 1e-3, jac=jac)
     F = np.array([P.rhs(*xin(t), sol.y[:, k] * sc)[1].F for k, t in enumerate(sig.t)])
-    return F, sol.nfev
+    return F, sol.nfev, sol.njev
 
 
 def main(name="damper_b"):
@@ -96,23 +104,38 @@ def main(name="damper_b"):
         peak = np.abs(ref[rec]).max()
         wo, ours = best_of(lambda: d.simulate(sig.t, sig.x, sig.v), n=5)
         e_ours = np.sqrt(np.mean((ours.F[rec] - ref[rec]) ** 2)) / peak
-        chosen = None
-        for rt in (1e-3, 1e-4, 1e-5, 1e-6, 1e-7):
-            t0 = time.perf_counter()
-            Fs, nfev = scipy_bdf(P, sig, rt)
-            ws = time.perf_counter() - t0
-            e_s = np.sqrt(np.mean((Fs[rec] - ref[rec]) ** 2)) / peak
-            if e_s <= e_ours:
-                chosen = (rt, ws, e_s, nfev)
-                break
-        if chosen is None:
-            chosen = (rt, ws, e_s, nfev)
-        rt, ws, e_s, nfev = chosen
+        rt, e_s, nfev, njev = equal_accuracy_rtol(P, sig, ref, rec, peak, e_ours)
+        ws, _ = best_of(lambda: scipy_bdf(P, sig, rt), n=3)
         tot_ours += wo
         tot_scipy += ws
-        print(f"  {spec.name}: core {wo * 1e3:.1f} ms (RMS error {e_ours:.2e} of peak); scipy BDF rtol {rt:g} "
-              f"{ws * 1e3:.0f} ms ({e_s:.2e}, {nfev} RHS calls) -> {ws / wo:.0f}x")
+        print(f"  {spec.name}: core {wo * 1e3:.1f} ms (RMS error {e_ours:.2e} of peak; "
+              f"{ours.stats['n_rhs']} RHS, {ours.stats['n_jac']} Jacobians, {ours.stats['n_steps']} steps); "
+              f"scipy BDF rtol {rt:.3g} {ws * 1e3:.0f} ms ({e_s:.2e}; {nfev} RHS, {njev} Jacobians) "
+              f"-> {ws / wo:.0f}x; per model evaluation {ws / (nfev + njev) / (wo / (ours.stats['n_rhs'] + ours.stats['n_jac'])):.0f}x")
     print(f"ratio against scipy BDF at equal accuracy (runs 3 and 7): {tot_scipy / tot_ours:.0f}x  [target >= 50x]")
+    print("  (the per-call cost of the C model stepping in C against a Python right-hand side calling it: "
+          "compare the evaluation counts above)")
+
+
+def equal_accuracy_rtol(P, sig, ref, rec, peak, target, lo=1e-9, hi=1e-2, iters=8):
+    """Loosest scipy rtol whose RMS force error is <= ``target``: bisection in log10(rtol).
+
+    Returns ``(rtol, error, nfev, njev)`` of that rtol (``lo`` when even it misses).
+    """
+    def err(rt):
+        F, nfev, njev = scipy_bdf(P, sig, rt)
+        return np.sqrt(np.mean((F[rec] - ref[rec]) ** 2)) / peak, nfev, njev
+
+    best = (lo, *err(lo))
+    a, b = math.log10(lo), math.log10(hi)
+    for _ in range(iters):
+        m = 0.5 * (a + b)
+        e, nfev, njev = err(10 ** m)
+        if e <= target:
+            best, a = (10 ** m, e, nfev, njev), m
+        else:
+            b = m
+    return best
 
 
 if __name__ == "__main__":
