@@ -30,6 +30,11 @@ def run_cli(capsys, *argv):
     return rc, out.out, out.err
 
 
+def rc_err(capsys, *argv):
+    rc, _, err = run_cli(capsys, *argv)
+    return rc, err
+
+
 def assert_clean(rc, err, *words):
     """Exit 2, one line ``damperlab ...: error: ...`` naming every word, no traceback."""
     assert rc == 2, err
@@ -51,17 +56,17 @@ def mutated(tmp_path, old, new, name="d.toml", text=None):
 # ---------------------------------------------------------------- definitions
 def test_template_as_a_list_names_the_key(capsys, tmp_path):
     p = mutated(tmp_path, 'template = "twin_tube"', "template = [1, 2]")
-    assert_clean(*run_cli(capsys, "simulate", str(p), *FAST)[::2], str(p), "damper.template")
+    assert_clean(*rc_err(capsys, "simulate", str(p), *FAST), str(p), "damper.template")
 
 
 def test_huge_integer_names_the_key(capsys, tmp_path):
     p = mutated(tmp_path, "bore_diameter_mm = 30.0", "bore_diameter_mm = " + "9" * 400)
-    assert_clean(*run_cli(capsys, "simulate", str(p), *FAST)[::2], str(p), "geometry.bore_diameter_mm")
+    assert_clean(*rc_err(capsys, "simulate", str(p), *FAST), str(p), "geometry.bore_diameter_mm")
 
 
 def test_huge_integer_in_a_stack_names_the_key(capsys, tmp_path):
     p = mutated(tmp_path, "od_mm = 20.0", "od_mm = " + "9" * 400)
-    assert_clean(*run_cli(capsys, "simulate", str(p), *FAST)[::2], str(p), "od_mm")
+    assert_clean(*rc_err(capsys, "simulate", str(p), *FAST), str(p), "od_mm")
 
 
 def test_non_utf8_definition_names_the_file(capsys, tmp_path):
@@ -79,13 +84,13 @@ def test_deep_nesting_names_the_file(capsys, tmp_path):
 
 
 def test_set_on_a_table_is_a_clean_error(capsys):
-    assert_clean(*run_cli(capsys, "simulate", "damper_a", *FAST, "--set", "valves.piston_rebound=1")[::2],
+    assert_clean(*rc_err(capsys, "simulate", "damper_a", *FAST, "--set", "valves.piston_rebound=1"),
                  "valves.piston_rebound", "table")
 
 
 def test_set_on_a_list_entry_is_a_clean_error(capsys):
-    assert_clean(*run_cli(capsys, "simulate", "damper_a", *FAST, "--set",
-                          "valves.piston_rebound.stack.shims[0]=1")[::2], "shims[0]")
+    assert_clean(*rc_err(capsys, "simulate", "damper_a", *FAST, "--set",
+                          "valves.piston_rebound.stack.shims[0]=1"), "shims[0]")
 
 
 def test_set_out_of_range_od_is_a_clean_error(capsys):
@@ -95,8 +100,8 @@ def test_set_out_of_range_od_is_a_clean_error(capsys):
 
 
 def test_set_missing_index_is_a_clean_error(capsys):
-    assert_clean(*run_cli(capsys, "simulate", "damper_a", *FAST, "--set",
-                          "valves.piston_rebound.stack.shims[99].od_mm=20")[::2], "shims[99]")
+    assert_clean(*rc_err(capsys, "simulate", "damper_a", *FAST, "--set",
+                          "valves.piston_rebound.stack.shims[99].od_mm=20"), "shims[99]")
 
 
 def test_definition_error_api():
@@ -107,7 +112,7 @@ def test_definition_error_api():
 # ---------------------------------------------------------------- stack files
 def test_stack_missing_file(capsys, tmp_path):
     p = tmp_path / "nope.toml"
-    assert_clean(*run_cli(capsys, "stack", str(p))[::2], str(p), "not found")
+    assert_clean(*rc_err(capsys, "stack", str(p)), str(p), "not found")
 
 
 # ---------------------------------------------------------------- measured
@@ -261,3 +266,20 @@ def test_simulate_accepts_a_plain_series(damper):
     t, x, v = _series()
     r = damper.simulate(list(t), list(x), list(v))
     assert r.F.shape == t.shape and np.isfinite(r.F).all()
+
+
+@pytest.mark.parametrize("kw,match", [
+    ({"cycles": 0}, "cycles"), ({"samples_per_cycle": 1}, "samples_per_cycle"),
+    ({"settle_cycles": -1}, "settle_cycles"),
+])
+def test_run_sine_refuses_meaningless_options(damper, kw, match):
+    """samples_per_cycle 1 gave a positive 'compression' peak, cycles 0 an energy error of NaN."""
+    from damperlab import dyno
+    with pytest.raises(ValueError, match=match):
+        dyno.run_sine(damper, dyno.RunSpec(0, 5, 1), **kw)
+
+
+def test_run_sine_refuses_impossible_velocity(damper):
+    from damperlab import dyno
+    with pytest.raises(ValueError, match="peak velocity"):
+        dyno.run_sine(damper, dyno.RunSpec(0, 8, 1e9))

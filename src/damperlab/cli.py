@@ -51,8 +51,7 @@ def _emit(res: dict, as_json: bool):
 # ---------------------------------------------------------------- option values
 # Each option value is checked against its physical meaning here, so a bad flag
 # fails before any work with a message that names the flag (argparse adds it).
-MAX_PEAK_VELOCITY_M_S = 10.0      # dyno rigs top out near 5-10 m/s; beyond it the valve laws are extrapolated
-MIN_SAMPLES_PER_CYCLE = 20        # a sine needs ~20 samples a cycle for its peak and loop area
+from .dyno import MAX_PEAK_VELOCITY_M_S, MIN_SAMPLES_PER_CYCLE  # noqa: E402  (one place for the bounds)
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _INTEGER = re.compile(r"[+-]?\d{1,9}")
 

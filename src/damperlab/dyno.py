@@ -8,6 +8,7 @@ periodic state and records ``cycles`` more.
 from __future__ import annotations
 
 import json
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -98,6 +99,30 @@ class RunResult:
         return self.spec.name
 
 
+MIN_SAMPLES_PER_CYCLE = 20    # fewer cannot resolve the peak or the loop area of a sine
+MAX_PEAK_VELOCITY_M_S = 10.0  # beyond any dyno, and beyond the valve data
+
+
+def check_run_options(spec, settle_cycles, cycles, samples_per_cycle):
+    """Refuse run options without physical meaning (ValueError naming the option).
+
+    ``cycles >= 1`` (a figure of merit needs a recorded cycle), ``settle_cycles >= 0``,
+    ``samples_per_cycle >= 20``, amplitude and frequency finite and > 0, and a
+    peak velocity ``2 pi f A <= 10 m/s``.
+    """
+    for name, v, lo in (("cycles", cycles, 1), ("settle_cycles", settle_cycles, 0),
+                        ("samples_per_cycle", samples_per_cycle, MIN_SAMPLES_PER_CYCLE)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+            raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+    for name, v in (("amplitude_mm", spec.amplitude_mm), ("frequency_hz", spec.frequency_hz)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{spec.name}: {name} must be a finite number > 0, got {v!r}")
+    v_pk = 2 * math.pi * spec.frequency_hz * spec.amplitude_mm * 1e-3
+    if v_pk > MAX_PEAK_VELOCITY_M_S:
+        raise ValueError(f"{spec.name}: peak velocity 2 pi f A = {v_pk:.3g} m/s is above "
+                         f"{MAX_PEAK_VELOCITY_M_S:g} m/s")
+
+
 def run_sine(damper, spec: RunSpec, settle_cycles=3, cycles=5, samples_per_cycle=200,
              margin_mm=5.0, rtol=None, atol_bar=None) -> RunResult:
     """Simulate one sine run and compute its figures of merit.
@@ -122,6 +147,7 @@ def run_sine(damper, spec: RunSpec, settle_cycles=3, cycles=5, samples_per_cycle
         ``loop_work_J`` (the loop integral of F dx over the recorded cycles),
         ``dissipated_J``, ``energy_balance_rel_error`` and ``wall_time_s``.
     """
+    check_run_options(spec, settle_cycles, cycles, samples_per_cycle)
     stroke = damper.definition.data["geometry"]["stroke_mm"]
     off = spec.offset_mm(stroke, margin_mm)
     total = settle_cycles + cycles
