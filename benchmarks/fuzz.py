@@ -7,7 +7,7 @@ own process with a time limit and is counted as one of
 * ``clean error``: exit 2 and one ``damperlab: error: ...`` line, no traceback;
 * ``traceback``: a Python traceback or an internal error reached the user;
 * ``crash``: killed by a signal (segfault, abort);
-* ``hang``: still running after ``--timeout`` seconds;
+* ``hang``: more than ``--timeout`` seconds of CPU time (or 20x that of wall time);
 * (a case runs with 2 GiB of address space: a blow-up ends as a MemoryError traceback);
 * ``nonsense``: exit 0 although the input is impossible, or NaN/inf in the output;
 * ``accepted``: exit 0 on an input that is extreme but physical (not a failure).
@@ -32,6 +32,7 @@ import json
 import os
 import random
 import re
+import signal
 import subprocess
 import sys
 import tempfile
@@ -221,26 +222,32 @@ def classify(proc_rc, stdout, stderr, physical):
 MEMORY_LIMIT = 2 * 2**30   # bytes of address space per case: a blow-up fails fast instead of swapping
 
 
-def _limit_memory():
-    import resource
-    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
+def _limits(cpu_s):
+    """Address space and CPU time of a case: a hang is CPU time spent, so a loaded machine is no hang."""
+    def apply():
+        import resource
+        resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
+        resource.setrlimit(resource.RLIMIT_CPU, (int(cpu_s), int(cpu_s) + 1))
+    return apply
 
 
 def run_case(argv, env, timeout, cwd):
     code = "import sys; from damperlab.cli import main; sys.exit(main(sys.argv[1:]))"
     try:
         p = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, env=env,
-                           timeout=timeout, cwd=cwd, errors="replace", preexec_fn=_limit_memory)
-        return p.returncode, p.stdout, p.stderr
+                           timeout=20 * timeout, cwd=cwd, errors="replace", preexec_fn=_limits(timeout))
     except subprocess.TimeoutExpired:
         return None, "", ""
+    if p.returncode in (-signal.SIGXCPU, -signal.SIGKILL):
+        return None, p.stdout, p.stderr
+    return p.returncode, p.stdout, p.stderr
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, default=80, help="cases to try")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--timeout", type=float, default=30.0, help="seconds before a case counts as a hang")
+    ap.add_argument("--timeout", type=float, default=30.0, help="CPU seconds before a case counts as a hang")
     ap.add_argument("--src", help="a source tree's src/ to test instead of the installed package")
     ap.add_argument("--lib", help="libdamperlab_core.so to use (DAMPERLAB_CORE_LIB)")
     ap.add_argument("--only", choices=sorted(GENERATORS), help="one generator only")
