@@ -252,6 +252,7 @@ def main(argv=None):
     ap.add_argument("--lib", help="libdamperlab_core.so to use (DAMPERLAB_CORE_LIB)")
     ap.add_argument("--only", choices=sorted(GENERATORS), help="one generator only")
     ap.add_argument("--json", action="store_true", help="print the counts as one JSON object")
+    ap.add_argument("--verbose", action="store_true", help="one line per case, not only per failure")
     a = ap.parse_args(argv)
     env = dict(os.environ)
     if a.src:
@@ -272,9 +273,9 @@ def main(argv=None):
             kind = classify(rc, out, err, physical)
         counts["tried"] += 1
         counts[kind] += 1
-        if kind not in ("clean error", "accepted"):
+        if a.verbose or kind not in ("clean error", "accepted"):
             last = (err.strip().splitlines() or [""])[-1][:160]
-            print(f"{kind:11s} {what[:70]:70s} | {last}", file=sys.stderr)
+            print(f"{kind:11s} {what[:70]:70s} | {last}", file=sys.stderr, flush=True)
     counts["wall_time_s"] = round(time.perf_counter() - t0, 1)
     order = ["tried", "clean error", "accepted", "traceback", "crash", "hang", "nonsense", "wall_time_s"]
     if a.json:
