@@ -365,7 +365,7 @@ def _ascii_numerals(file, s, lineno, header):
     for k, c in enumerate(s):  # error path only: locate the cell
         if not c.isascii():
             raise MeasurementError(file, int(lineno[k]), header,
-                                   f"not a number: {c!r} (only ASCII numerals 0-9 are read)")
+                                   f"not a number: {str(c)!r} (only ASCII numerals 0-9 are read)")
 
 
 def _check_finite(file, vals, cells, lineno, header, what="after unit scaling"):
@@ -393,7 +393,7 @@ def _to_float(file, cells, lineno, header):
                 float(c)
             except ValueError:
                 raise MeasurementError(file, int(lineno[k]), header,
-                                       f"not a number: {c!r}") from None
+                                       f"not a number: {str(c)!r}") from None
     fin = np.isfinite(vals)
     if not fin.all():
         k = int(np.argmin(fin))
