@@ -94,7 +94,8 @@ def definition_case(rng, tmp):
         n = rng.choice([200, 2000, 20000])
         data, what = (text + f"\n[solver]\nrtol = {'[' * n}{']' * n}\n").encode(), f"nesting {n}"
     elif kind == "template":
-        data = text.replace('[damper]\n', f'[damper]\ntemplate = {rng.choice(["[1, 2]", "{a = 1}", "3"])}\n', 1).encode()
+        data = re.sub(r'(?m)^template = .*$', f'template = {rng.choice(["[1, 2]", "{a = 1}", "3"])}', text,
+                      count=1).encode()
         what = "template not a string"
     elif kind == "count":
         c = rng.choice([1000, 10**6, 10**12])
