@@ -8,6 +8,7 @@ periodic state and records ``cycles`` more.
 from __future__ import annotations
 
 import json
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import metrics, signals
+from . import metrics, outputs, signals
 from .fvc import FVC
 from .io.measured import write_run_csv
 
@@ -98,6 +99,30 @@ class RunResult:
         return self.spec.name
 
 
+MIN_SAMPLES_PER_CYCLE = 20    # fewer cannot resolve the peak or the loop area of a sine
+MAX_PEAK_VELOCITY_M_S = 10.0  # beyond any dyno, and beyond the valve data
+
+
+def check_run_options(spec, settle_cycles, cycles, samples_per_cycle):
+    """Refuse run options without physical meaning (ValueError naming the option).
+
+    ``cycles >= 1`` (a figure of merit needs a recorded cycle), ``settle_cycles >= 0``,
+    ``samples_per_cycle >= 20``, amplitude and frequency finite and > 0, and a
+    peak velocity ``2 pi f A <= 10 m/s``.
+    """
+    for name, v, lo in (("cycles", cycles, 1), ("settle_cycles", settle_cycles, 0),
+                        ("samples_per_cycle", samples_per_cycle, MIN_SAMPLES_PER_CYCLE)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
+            raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+    for name, v in (("amplitude_mm", spec.amplitude_mm), ("frequency_hz", spec.frequency_hz)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"{spec.name}: {name} must be a finite number > 0, got {v!r}")
+    v_pk = 2 * math.pi * spec.frequency_hz * spec.amplitude_mm * 1e-3
+    if v_pk > MAX_PEAK_VELOCITY_M_S:
+        raise ValueError(f"{spec.name}: peak velocity 2 pi f A = {v_pk:.3g} m/s is above "
+                         f"{MAX_PEAK_VELOCITY_M_S:g} m/s")
+
+
 def run_sine(damper, spec: RunSpec, settle_cycles=3, cycles=5, samples_per_cycle=200,
              margin_mm=5.0, rtol=None, atol_bar=None) -> RunResult:
     """Simulate one sine run and compute its figures of merit.
@@ -122,6 +147,7 @@ def run_sine(damper, spec: RunSpec, settle_cycles=3, cycles=5, samples_per_cycle
         ``loop_work_J`` (the loop integral of F dx over the recorded cycles),
         ``dissipated_J``, ``energy_balance_rel_error`` and ``wall_time_s``.
     """
+    check_run_options(spec, settle_cycles, cycles, samples_per_cycle)
     stroke = damper.definition.data["geometry"]["stroke_mm"]
     off = spec.offset_mm(stroke, margin_mm)
     total = settle_cycles + cycles
@@ -195,7 +221,7 @@ def fvc_from_runs(runs, gas_force_N: float) -> FVC:
 
 def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
         samples_per_cycle=200, margin_mm=5.0, plots=True, progress=True, rtol=None,
-        atol_bar=None) -> DynoResult:
+        atol_bar=None, force=False) -> DynoResult:
     """Run a test program on a damper; optionally write CSVs, loop plots and a report.
 
     Parameters
@@ -211,6 +237,9 @@ def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
         Draw the figures (only with ``out_dir``).
     progress : bool
         One progress line per run on stderr.
+    force : bool
+        Write into an ``out_dir`` that holds files damperlab did not write
+        (they are kept; see :mod:`damperlab.outputs`).
 
     Returns
     -------
@@ -224,6 +253,8 @@ def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
     16
     """
     specs = program(program_name)
+    if out_dir is not None:
+        outputs.check_folder(out_dir, "dyno", force)  # refuse before the runs, not after
     damper.compile()  # shim stacks are solved once, before the runs are timed
     t0 = time.perf_counter()
     runs = []
@@ -237,29 +268,39 @@ def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
         r.summary["fvc_vs_model"] = metrics.compare(r.x, F_fvc, r.x, r.F)
     res = DynoResult(damper.name, runs, fvc, wall_time_s=time.perf_counter() - t0)
     if out_dir is not None:
-        write(res, damper, Path(out_dir), plots=plots)
+        write(res, damper, Path(out_dir), plots=plots, force=force)
     return res
 
 
-def write(res: DynoResult, damper, out: Path, plots=True):
-    """Write run CSVs, figures, ``summary.json``, ``fvc.csv`` and ``report.html``."""
-    out.mkdir(parents=True, exist_ok=True)
+def write(res: DynoResult, damper, out: Path, plots=True, force=False):
+    """Write run CSVs, figures, ``summary.json``, ``fvc.csv`` and ``report.html``.
+
+    The files are staged and moved in together (:class:`damperlab.outputs.OutputFolder`):
+    a previous dyno run in ``out`` is replaced whole, its stale files removed.
+    """
+    out = Path(out)
+    with outputs.OutputFolder(out, "dyno", force=force) as of:
+        _write_staged(res, damper, out, of.stage, plots)
+    return res
+
+
+def _write_staged(res, damper, out: Path, stage: Path, plots):
     for r in res.runs:
-        csv = out / f"{r.name}.csv"
+        csv = stage / f"{r.name}.csv"
         rr = r.result
         k = r.rec
         write_run_csv(csv, r.t, r.x, r.v, r.F, extra={
             **rr.pressure_columns(k), "gas_volume_cm3": rr.V_gas[k] * 1e6,
             **{f"lift_{n}_mm": a[k] * 1e3 for n, a in rr.lift.items()},
         })
-        r.summary["csv"] = str(csv)
-    res.fvc.to_csv(out / "fvc.csv")
+        r.summary["csv"] = str(out / csv.name)
+    res.fvc.to_csv(stage / "fvc.csv")
     figures = {}
     if plots:
         from .report.plot import loops
-        figures = loops.dyno_figures(res, out)
+        figures = loops.dyno_figures(res, stage)
     from . import report
     res.out_dir = out
-    res.report = report.dyno_report(res, damper, figures, out / "report.html")
-    (out / "summary.json").write_text(json.dumps(res.summary(), indent=2))
-    return res
+    report.dyno_report(res, damper, figures, stage / "report.html")
+    res.report = out / "report.html"
+    (stage / "summary.json").write_text(json.dumps(res.summary(), indent=2))

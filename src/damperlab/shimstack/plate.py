@@ -123,7 +123,7 @@ class PlateModel:
     stack: Stack
     nodes: np.ndarray          # common radial grid, nodes[0] = clamp radius
     n_nodes: np.ndarray        # per shim: index of its outer node
-    offset: np.ndarray         # per shim: first global DOF
+    offset: np.ndarray         # per shim: first global DOF (shared by the shims of one pack)
     ndof: int
     Y: np.ndarray              # Kinv C^T, (ndof, m)
     u0: np.ndarray             # Kinv f0 (preload)
@@ -160,6 +160,25 @@ def _grid(stack: Stack, n_elements: int) -> np.ndarray:
     return np.concatenate(pts)
 
 
+def _packs(shims):
+    """Runs of identical adjacent shims: ``[(first index, count), ...]``.
+
+    Identical shims (same OD, thickness, bleed) in contact bend together: with
+    no friction between them a pack of ``n`` has the rigidity ``n D`` of one
+    plate, ``D = E t^3 / (12 (1 - nu^2))``, and each carries ``1/n`` of the
+    moment at the pack's common curvature.  Solving the pack as one plate makes
+    the cost independent of ``count`` (checked against the shim-by-shim
+    solution for n = 2..5 in tests/test_shimstack.py).
+    """
+    out = []
+    for i, sh in enumerate(shims):
+        if out and shims[out[-1][0]] == sh:
+            out[-1][1] += 1
+        else:
+            out.append([i, 1])
+    return [tuple(p) for p in out]
+
+
 @lru_cache(maxsize=64)
 def plate_model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> PlateModel:
     nu = stack.poisson_ratio
@@ -179,8 +198,14 @@ def plate_model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> PlateModel:
     N, _, _ = hermite(_GX[None, :], h[:, None])
     fe = np.einsum("eq,eqi->ei", wq, N)                       # unit pressure
 
-    nsh = len(stack.shims)
-    n_nodes = np.array([_node_of(nodes, s.radius_m) for s in stack.shims])
+    packs = _packs(stack.shims)
+    shims = [stack.shims[i] for i, _ in packs]                # one plate per pack
+    counts = [c for _, c in packs]
+    pack_of = np.concatenate([np.full(c, k) for k, (_, c) in enumerate(packs)])
+    first = [i for i, _ in packs]
+    last = [i + c - 1 for i, c in packs]
+    nsh = len(shims)
+    n_nodes = np.array([_node_of(nodes, s.radius_m) for s in shims])
     ndofs = 2 * n_nodes
     offset = np.concatenate([[0], np.cumsum(ndofs)[:-1]])
     ndof = int(ndofs.sum())
@@ -201,9 +226,9 @@ def plate_model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> PlateModel:
         spring_shim = max(i for i in range(nsh) if n_nodes[i] >= j_sp)
     eidx = np.arange(ne)
     L = np.stack([2 * eidx, 2 * eidx + 1, 2 * eidx + 2, 2 * eidx + 3], axis=1)  # +2 shifted
-    for i, s in enumerate(stack.shims):
+    for i, s in enumerate(shims):
         n = int(n_nodes[i])
-        D = flexural_rigidity(E, s.thickness_m, nu)
+        D = counts[i] * flexural_rigidity(E, s.thickness_m, nu)
         Kx = np.zeros((2 * n + 2, 2 * n + 2))
         Li = L[:n]
         np.add.at(Kx, (Li[:, :, None], Li[:, None, :]), D * Ke[:n])
@@ -234,7 +259,7 @@ def plate_model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> PlateModel:
     # contact: uniform contact pressure per element between the two shims that
     # are neighbours on it; the row is the area-weighted mean gap
     # (f_e / A_e) . (u_p - u_q) <= g, with f_e = int N 2 pi r dr, A_e = int 2 pi r dr
-    thick = np.array([s.thickness_m for s in stack.shims])
+    thick = np.array([c * s.thickness_m for s, c in zip(shims, counts)])
     area = math.pi * (nodes[1:] ** 2 - nodes[:-1] ** 2)
     for e in range(ne):
         present = [i for i in range(nsh) if n_nodes[i] >= e + 1]
@@ -245,7 +270,7 @@ def plate_model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> PlateModel:
                 ok = loc >= offset[i]
                 c[loc[ok]] += sgn * fe[e][ok] / area[e]
             rows.append(c); g.append(float(thick[p + 1:qq].sum()))
-            kind.append(0); pair.append((p, qq)); cnode.append(e)
+            kind.append(0); pair.append((last[p], first[qq])); cnode.append(e)
     C = np.array(rows)
     g = np.array(g)
     Y = np.zeros((ndof, len(rows)))                           # Kinv C^T, block by block
@@ -260,5 +285,5 @@ def plate_model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> PlateModel:
     u1 = np.concatenate([Kb @ f1[int(o):int(o) + Kb.shape[0]] for Kb, o in zip(Kblocks, offset)])
     q0 = C @ u0 - g
     q1 = C @ u1
-    return PlateModel(stack, nodes, n_nodes, offset, ndof, Y, u0, u1, g,
-                  np.array(kind), np.array(pair), np.array(cnode), G, q0, q1, seat_dof, Y[seat_dof].copy())
+    return PlateModel(stack, nodes, n_nodes[pack_of], offset[pack_of], ndof, Y, u0, u1, g,
+                      np.array(kind), np.array(pair), np.array(cnode), G, q0, q1, seat_dof, Y[seat_dof].copy())

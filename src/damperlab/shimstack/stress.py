@@ -166,5 +166,5 @@ def evaluate(path, valve=None, dp_bar=(0.5, 1, 2, 5, 10)) -> dict:
         "breakpoints_bar": [float(x) / 1e5 for x in table.breakpoints_Pa],
         "max_stress_MPa": [max(s) for s in per_shim],
         "max_stress_per_shim_MPa": per_shim,
-        "warnings": warns,
+        "warnings": list(stack.warnings) + warns,
     }
