@@ -7,8 +7,8 @@ equations of motion and the stiff integrator.
 
 from .definition import Definition
 from .errors import DamperlabError, DefinitionError, MeasurementError
+from ._core import version as __version__
 from .model import Damper, Result
 
-__version__ = "0.1.0"
 __all__ = ["Damper", "Result", "Definition", "DamperlabError", "DefinitionError", "MeasurementError",
            "__version__"]

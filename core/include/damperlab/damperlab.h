@@ -37,6 +37,8 @@ extern "C" {
 #define DL_API
 #endif
 
+/* The one version source: pyproject.toml reads it (scikit-build-core regex
+ * provider) and the Python package reports dl_version(). */
 #define DL_VERSION "0.1.0"
 
 /* Capacity of one parameter block.  Fixed sizes keep the block a flat,
