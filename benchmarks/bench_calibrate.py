@@ -8,7 +8,7 @@ fits K1..K4, ScaleAch1..4, leakageGap and s_rel (plus the delay) on a Dask
 LocalCluster of processes (one per core).
 
 Prints wall time, the number of model evaluations (one evaluation = all 16 runs
-at one parameter point) and the mean time per evaluation.  Target (issue 4):
+at one parameter point) and the mean time per evaluation.  Target:
 <= 60 s of wall time on a 2-core machine.  It prints; it never asserts.
 
     python benchmarks/bench_calibrate.py [--scheduler serial|ADDRESS]      # after pip install .

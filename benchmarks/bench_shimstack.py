@@ -3,7 +3,7 @@
 Run: ``PYTHONPATH=src python benchmarks/bench_shimstack.py``.
 Prints, per stack, the best-of-N wall time for building the plate model and
 tracing the exact piecewise-linear lift table from 0 to 200 bar, and the
-number of breakpoints.  Target (issue 2): <= 50 ms.
+number of breakpoints.  Target: <= 50 ms.
 
 ``--reference`` also times the first tracer (``_trace_reference``, a fresh
 solve of the active block of G at every active-set event) for comparison.

@@ -350,7 +350,7 @@ REAL_RATIO_MEASURED = 0.88  # see the xfail reason; updated from the measured ru
 
 @pytest.mark.slow
 @pytest.mark.xfail(raises=AssertionError, strict=True, reason=(
-    "issue 4 asks for radial SD(model) <= 0.6 radial SD(FVC) on the predicted 150 psi run; "
+    "the target is radial SD(model) <= 0.6 radial SD(FVC) on the predicted 150 psi run; "
     f"measured ratio {REAL_RATIO_MEASURED} with dampers/ttx25_generic.toml. The limit is the "
     "gas-force change: measured 40 N from 50 to 150 psi, 54 N from the generic 10 mm rod, and "
     "both models get the model's gas force; the TTX25's rod diameter is not in the data "
@@ -371,7 +371,7 @@ RUNS100 = [ttx_run(n) for n in ("t1_2_2_24_24_s5_n10_100psi.csv", "t1_3_3_24_24_
 @pytest.mark.slow
 @pytest.mark.parametrize("k", [0, 1], ids=["HS2-2_LS24-24", "HS3-3_LS24-24"])
 def test_real_100psi_adjuster_runs(k, tmp_path):
-    # issue 4: calibrate each 100 psi run (other adjuster settings) and report how
+    # calibrate each 100 psi run (other adjuster settings) and report how
     # the fitted values move; docs/calibration.md tabulates what this prints
     run = RUNS100[k]
     if run is None:

@@ -1,4 +1,4 @@
-"""The command line: the contract of ARCHITECTURE.md (JSON keys, files written, help)."""
+"""The command line: the documented contract (JSON keys, files written, help)."""
 
 import json
 from pathlib import Path

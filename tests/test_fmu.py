@@ -1,4 +1,4 @@
-"""FMU export checks with FMPy, the independent importer (issue 3).
+"""FMU export checks with FMPy, the independent importer.
 
 Expected numbers and their sources:
 - the in-process model: ``Damper.simulate`` at rtol 1e-7 on a 0.1 ms grid (the core's
@@ -114,11 +114,11 @@ def test_agreement(fmus, damper, A, f):
     e_no = rms_rel(tn, Fn, tr, Fr, settle / f)
     print(f"\n{A} mm @ {f} Hz: RMS error / peak force: ME+CVODE {100 * e_me:.3f} %, "
           f"CS 1 ms with input derivatives {100 * e_cs:.3f} %, without {100 * e_no:.3f} %")
-    # issue 3: ME under CVODE (the independent integrator) and CS at 1 ms with input derivatives
+    # ME under CVODE (the independent integrator) and CS at 1 ms with input derivatives
     # match the in-process model within 0.5 % of the peak force (RMS)
     assert e_me < 0.005
     assert e_cs < 0.005
-    if f == 30:  # issue 3: the 30 Hz loop stays within 1 % with interpolated inputs, and is lost without
+    if f == 30:  # the 30 Hz loop stays within 1 % with interpolated inputs, and is lost without
         assert e_cs < 0.01 < e_no  # interpolated inputs keep the 30 Hz loop; held inputs lose it
 
 
@@ -186,7 +186,7 @@ def test_source_fmu_builds_and_matches(fmus, tmp_path):
 
 def test_gas_preload_is_tunable_as_a_recharge(fmus, damper):
     """A new gas preload between CS steps, at rest at mid-stroke, moves the static force by
-    -(dp_gauge T_oil / T_gas_fill) A_rod (PHYSICS.md: at rest F = -(p_gas - p_atm) A_rod;
+    -(dp_gauge T_oil / T_gas_fill) A_rod (docs/theory.md: at rest F = -(p_gas - p_atm) A_rod;
     the gas recharged at its volume)."""
     op = Opened(fmus[(2, False)])
     vr = op.vr

@@ -261,7 +261,7 @@ def test_real_ttx_runs_read_without_options(path):
 
 @pytest.mark.skipif(len(ttx_runs()) < 2, reason="shared TTX25 dyno data not found")
 def test_real_ttx_gas_pressure_moves_the_mean_force():
-    # invariant (PHYSICS.md): at rest F = -(p_gas - p_atm) A_rod, so the run at
+    # invariant (docs/theory.md, section 4): at rest F = -(p_gas - p_atm) A_rod, so the run at
     # 150 psi has a more negative mean force than the otherwise identical 50 psi run
     runs = {p.name: p for p in ttx_runs()}
     lo = read_measurement(runs["t1_1_1_18_18_s5_n10_50psi.csv"])

@@ -196,7 +196,7 @@ def test_fvc_reproduces_low_frequency_and_misses_30hz(program_b):
 
 
 def test_no_pressure_below_vapour_pressure_under_cavitation(damper_b):
-    # PHYSICS.md: pressures never fall below the vapour pressure. A tiny gas preload and a
+    # docs/theory.md, section 2: pressures never fall below the vapour pressure. A tiny gas preload and a
     # fast stroke make the compression chamber cavitate in rebound.
     d = damper_b.with_overrides({"gas.preload_bar_gauge": 0.0})
     r = run(d, 30, 15)

@@ -173,7 +173,7 @@ def test_native_vs_fmu_sweep_and_belgian_block(car, dampers, fmu_dir, sweep_in):
         print(f"{name}: fmu 1 ms + input derivatives: RMS differs by {e1:.2%} (history {h1:.2%}); "
               f"fmu 5 ms without derivatives: RMS {e5:.2%} (history {h5:.2%}); native 5 ms: history {h5n:.2%}")
         errs[name] = e1
-    # issue 5: native and fmu coupling give the same body acceleration within 1 % RMS at 1 ms
+    # native and fmu coupling give the same body acceleration within 1 % RMS at 1 ms
     # with input derivatives (both step through dl_solver_cosim_step, so they agree to round-off)
     for name, e in errs.items():
         assert e < 0.01, (name, e)

@@ -1,4 +1,4 @@
-"""The lumped self-heating model (PHYSICS.md, temperature): C dT/dt = P_diss - hA (T - T_amb).
+"""The lumped self-heating model (docs/theory.md, section 4b): C dT/dt = P_diss - hA (T - T_amb).
 
 Expected numbers come from invariants (energy into heat), the closed-form steady state
 of a first-order lag, and the Walther viscosity law through the two definition points.

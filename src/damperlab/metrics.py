@@ -1,11 +1,11 @@
-r"""Accuracy metrics and loop measures (thesis 3.6, PHYSICS.md "Accuracy metrics").
+r"""Accuracy metrics and loop measures (thesis 3.6; docs/theory.md, section 9).
 
 All functions take sampled curves as arrays of equal length, compared point by
 point (the model driven by the measured displacement, on the same time grid).
 
 - :func:`mae`, :func:`rmse`: force errors in N.
 - :func:`radial_sd`: the normalised radial deviation of the force-displacement
-  loop, thesis eq. 23 as PHYSICS.md defines it.
+  loop, thesis eq. 23 made exact (docs/theory.md, section 9).
 - :func:`compare`: the three together, as the ``compare`` command reports them.
 - :func:`loop_area`, :func:`peak_forces`, :func:`loop_measures`: energy per
   cycle and peak forces of one loop.

@@ -9,7 +9,7 @@
  *   dl_solver_init -> dl_solver_advance ... -> dl_solver_output
  * or, for a whole input series in one call, dl_simulate.
  *
- * Conventions (PHYSICS.md): SI units; x is rod extension from mid-stroke
+ * Conventions (docs/theory.md): SI units; x is rod extension from mid-stroke
  * (positive = longer, rebound); F is the force on the moving end, positive in
  * tension; pressures are absolute.
  *
