@@ -473,6 +473,7 @@ def build_parser():
     b.add_argument("--setting", help="the curve to take when the file holds several")
     b.add_argument("--out", required=True, help="FVC CSV to write")
     b.add_argument("--json", action="store_true")
+    _force(b)
 
     p = _sub(sp, "compare", "drive the model with a measured run; metrics for the model and an FVC",
              cmd_compare)
