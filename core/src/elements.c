@@ -18,11 +18,17 @@
 #include "elements/valve.c" /* tag 1, DL_ELEM_VALVE */
 #include "elements/gap.c"   /* tag 2, DL_ELEM_GAP */
 #include "elements/linear.c" /* tag 3, test kind: laminar resistance */
+#include "elements/needle.c" /* tag 4, needle bleed (low-speed adjuster) */
+#include "elements/poppet.c" /* tag 5, spring-loaded poppet (high-speed adjuster) */
+#include "elements/check.c"  /* tag 6, one-way check valve */
 
 static const dl_kind *const kinds[] = {
     &kind_valve,
     &kind_gap,
     &kind_linear,
+    &kind_needle,
+    &kind_poppet,
+    &kind_check,
 };
 #define NKINDS ((int)(sizeof kinds / sizeof kinds[0]))
 

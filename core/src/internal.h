@@ -64,6 +64,40 @@ int dl_kind_store_spec(const dl_kind *K, dl_elem *e, const double *spec);
 /* spec_ptr of a kind that keeps its spec in u.spec (no struct of its own) */
 double *dl_kind_plain_spec(dl_elem *e, int i);
 
+/* Shared laws of the head-valve kinds (needle.c, poppet.c, check.c).
+ *
+ * Regularised orifice root (C-infinity, odd):
+ *   g(dp) = dp / (dp^2 + dpt^2)^(1/4),
+ *   g'(dp) = (dp^2/2 + dpt^2) / (dp^2 + dpt^2)^(5/4),
+ * so g'(0) = 1/sqrt(dpt) (laminar) and g -> sign(dp) sqrt(|dp|) for |dp| >> dpt
+ * (the orifice law).  mdot = Cd A sqrt(2 rb) g(dp) is Q = Cd A sqrt(2/rho) g. */
+static inline double dl_orifice_reg(double dp, double dpt, double *dg) {
+  double s = dp * dp + dpt * dpt, w = sqrt(sqrt(s));
+  if (dg) *dg = (0.5 * dp * dp + dpt * dpt) / (s * w);
+  return dp / w;
+}
+
+/* C1 piecewise-quadratic ramp from 0 to top, corners smoothed over +-eps
+ * (0 < 2 eps <= top):
+ *   r = 0                              u <= -eps
+ *   r = (u + eps)^2 / (4 eps)          |u| < eps
+ *   r = u                              eps <= u <= top - eps
+ *   r = top - (top + eps - u)^2/(4 eps)  |u - top| < eps
+ *   r = top                            u >= top + eps
+ * r' in *dr.  Branches on values only. */
+static inline double dl_ramp_c1(double u, double eps, double top, double *dr) {
+  if (u <= -eps) { *dr = 0.0; return 0.0; }
+  if (u < eps) { *dr = (u + eps) / (2.0 * eps); return (u + eps) * (u + eps) / (4.0 * eps); }
+  if (u <= top - eps) { *dr = 1.0; return u; }
+  if (u < top + eps) {
+    double w = top + eps - u;
+    *dr = w / (2.0 * eps);
+    return top - w * w / (4.0 * eps);
+  }
+  *dr = 0.0;
+  return top;
+}
+
 /* ---- integrators (lu.c, rosenbrock.c, bdf.c) ---- */
 /* Input polynomial p(tau) = c0 + c1 tau + c2 tau^2 + c3 tau^3 and p'(tau). */
 static inline double dl_poly(const double c[4], double tau) { return c[0] + tau * (c[1] + tau * (c[2] + tau * c[3])); }
