@@ -55,7 +55,7 @@ static inline int model_eval(const dl_params *P, double x, double v, double a, c
   const dl_oil *o = &P->oil;
   const int deriv = J || fx || fv; /* stage evaluations skip every derivative */
   const int dnode = deriv || dpdm_out; /* dp/dm of the nodes alone is cheap */
-  const int want_G = (out && power) || P->thermal;
+  const int want_G = (out && power) || P->T_mode == 1;
   const dl_kind *const *kinds = dl_kind_table(); /* flow laws by tag (elements.c) */
   int i, k;
 
@@ -67,9 +67,10 @@ static inline int model_eval(const dl_params *P, double x, double v, double a, c
   if (J) memset(J, 0, sizeof(double) * n * n);
   if (fx) memset(fx, 0, sizeof(double) * n);
   if (fv) memset(fv, 0, sizeof(double) * n);
-  if (P->thermal) {
-    /* self-heating: the oil properties follow the temperature state */
-    T = y[N + 1];
+  if (P->T_mode) {
+    /* self-heating or measured: the oil properties follow the temperature
+     * state, or (measured without lag) the input T_ambient itself */
+    T = (P->T_mode == 3) ? P->s[DL_T_ambient] : y[N + 1];
     if (!(T > 150.0 && T < 600.0)) return DL_ERR_INPUT;
     dl_oil_at(P, T, &oT);
     o = &oT;
@@ -136,17 +137,32 @@ static inline int model_eval(const dl_params *P, double x, double v, double a, c
   /* Seal friction, elastic presliding (Dahl/LuGre form without Stribeck):
    *   dz/dt = v - |v|_e z / z_c,   z_c = F_c / k,   |v|_e = sqrt(v^2 + eps^2)
    *   F_f   = k z + c dz/dt + c_v v
-   * Dissipated power F_f v - k z dz/dt (the elastic energy k z^2/2 is stored). */
+   * Dissipated power F_f v - k z dz/dt (the elastic energy k z^2/2 is stored).
+   * With a friction node j the Coulomb level grows with its gauge pressure,
+   *   F_c = F_coulomb + F_coulomb_per_Pa smax(p_j - p_atm),
+   * smax the C1 quadratic max(., 0) over +-DL_FRICTION_P_CORNER (dl_ramp_c1),
+   * and d(dz/dt)/dm_j = |v|_e z / (z_c^2 k) dF_c/dp_j dp_j/dm_j (x likewise). */
   {
     double Fc = P->s[DL_F_coulomb], kz = P->s[DL_k_presliding];
     double cz = P->s[DL_c_presliding], cvis = P->s[DL_c_viscous];
-    double z = y[N], zd = 0.0, Ff;
+    double z = y[N], zd = 0.0, Ff, dFc = 0.0;
+    const int fn = P->fric_node;
+    if (fn >= 0) {
+      double ds, sm = dl_ramp_c1(p[fn] - pa, DL_FRICTION_P_CORNER, INFINITY, &ds);
+      Fc += P->s[DL_F_coulomb_per_Pa] * sm;
+      dFc = P->s[DL_F_coulomb_per_Pa] * ds;
+    }
     if (Fc > 0.0 && kz > 0.0) {
       double zc = Fc / kz, ve = P->s[DL_v_eps];
       double av = sqrt(v * v + ve * ve);
       zd = v - av * z / zc;
       if (J) J[N * n + N] = -av / zc;
       if (fv) fv[N] = 1.0 - (v / av) * z / zc;
+      if (fn >= 0 && (J || fx)) {
+        double dzd = av * z / (zc * zc * kz) * dFc; /* d(dz/dt)/dp_j */
+        if (J) J[N * n + fn] += dzd * dpdm[fn];
+        if (fx) fx[N] += dzd * dpdx[fn];
+      }
       Ff = kz * z + cz * zd + cvis * v;
       Pd += Ff * v - kz * z * zd;
     } else {
@@ -166,9 +182,17 @@ static inline int model_eval(const dl_params *P, double x, double v, double a, c
    * weakly and slowly (time constant C/hA of minutes), which the integrators'
    * error control absorbs. */
   if (P->thermal) {
-    double C = P->s[DL_C_thermal], hA = P->s[DL_hA_thermal];
-    ydot[N + 1] = (Pd - hA * (T - P->s[DL_T_ambient])) / C;
-    if (J) J[(N + 1) * n + N + 1] = -hA / C;
+    if (P->T_mode == 1) {
+      double C = P->s[DL_C_thermal], hA = P->s[DL_hA_thermal];
+      ydot[N + 1] = (Pd - hA * (T - P->s[DL_T_ambient])) / C;
+      if (J) J[(N + 1) * n + N + 1] = -hA / C;
+    } else {
+      /* measured oil temperature through a first-order lag:
+       *   dT/dt = (T_in - T) / T_lag,  T_in = T_ambient (the bulk call sets it) */
+      double tau = P->s[DL_T_lag_s];
+      ydot[N + 1] = (P->s[DL_T_ambient] - T) / tau;
+      if (J) J[(N + 1) * n + N + 1] = -1.0 / tau;
+    }
   }
 
   if (out) {

@@ -129,9 +129,33 @@ int dl_params_finalize(dl_params *P, char *msg, size_t len) {
   if (s[DL_F_coulomb] < 0 || s[DL_k_presliding] < 0 || s[DL_c_presliding] < 0 || s[DL_c_viscous] < 0 || s[DL_v_eps] <= 0)
     return fail(msg, len, "friction constants must be non-negative (v_eps positive)");
 
+  if (s[DL_F_coulomb_per_Pa] < 0) return fail(msg, len, "F_coulomb_per_Pa must be non-negative");
+  if (!(s[DL_friction_node] == floor(s[DL_friction_node]) && s[DL_friction_node] >= -1 &&
+        s[DL_friction_node] < P->n_nodes)) {
+    snprintf(buf, sizeof buf, "friction_node = %g must be -1 or a node index below %d", s[DL_friction_node],
+             P->n_nodes);
+    return fail(msg, len, buf);
+  }
+  if (s[DL_F_coulomb_per_Pa] > 0 && s[DL_friction_node] >= 0 && !(s[DL_F_coulomb] > 0))
+    return fail(msg, len, "F_coulomb_per_Pa > 0 needs F_coulomb > 0 (the presliding deflection F_c/k_presliding must stay positive)");
+  /* the pressure term only where it acts: with it off the step is today's */
+  P->fric_node = (s[DL_F_coulomb_per_Pa] > 0 && s[DL_friction_node] >= 0 && s[DL_F_coulomb] > 0 &&
+                  s[DL_k_presliding] > 0) ? (int)s[DL_friction_node] : -1;
+
   if (s[DL_C_thermal] < 0 || s[DL_hA_thermal] < 0 || !(s[DL_T_ambient] > 0))
     return fail(msg, len, "thermal model: C_thermal and hA_thermal must be >= 0, T_ambient > 0 K");
-  P->thermal = s[DL_C_thermal] > 0;
+  if (!(s[DL_thermal_mode] == 0 || s[DL_thermal_mode] == 1 || s[DL_thermal_mode] == 2)) {
+    snprintf(buf, sizeof buf, "thermal_mode = %g must be 0 (fixed), 1 (self-heating) or 2 (measured)", s[DL_thermal_mode]);
+    return fail(msg, len, buf);
+  }
+  if (s[DL_thermal_mode] == 1 && !(s[DL_C_thermal] > 0))
+    return fail(msg, len, "thermal_mode 1 (self-heating) needs C_thermal > 0");
+  if (!(s[DL_T_lag_s] >= 0)) return fail(msg, len, "T_lag_s must be non-negative");
+  if (s[DL_thermal_mode] == 2)
+    P->T_mode = s[DL_T_lag_s] > 0 ? 2 : 3;
+  else
+    P->T_mode = s[DL_C_thermal] > 0 ? 1 : 0;
+  P->thermal = P->T_mode == 1 || P->T_mode == 2;
 
   /* oil properties at T_oil, the reference of dl_oil_at */
   dl_oil_props(P, s[DL_T_oil], &P->rho0, &P->beta, &P->nu);

@@ -6,21 +6,77 @@
 #include "damperlab/damperlab.h"
 #include "internal.h"
 
+#include <math.h>
 #include <stddef.h>
 
+/* The constant target c that takes a first-order lag dT/dt = (u(t) - T)/tau
+ * over an interval h to the same end value as the linear input u from u0 to
+ * u1 does, whatever T at its start:
+ *   c = u0 + (u1 - u0) phi(r),  phi(r) = 1/(1 - exp(-r)) - 1/r,  r = h/tau,
+ * phi -> 1/2 (the interval mean) as r -> 0 (series below 1e-3) and -> 1 as
+ * r -> infinity.  tau = 0 (no lag: T is the input) holds the end value u1,
+ * as the bulk call holds the acceleration a[k] over the interval ending at k. */
+static double lag_target(double u0, double u1, double h, double tau) {
+  double r, phi;
+  if (!(tau > 0.0)) return u1;
+  r = h / tau;
+  phi = (r < 1e-3) ? 0.5 + r / 12.0 - r * r * r / 720.0 : -1.0 / expm1(-r) - 1.0 / r;
+  return u0 + (u1 - u0) * phi;
+}
+
+/* Drive the oil temperature of the interval ending at sample k with T_in
+ * (dl_simulate): set the input T_ambient of the block to the interval's lag
+ * target and keep the solver's cached rates in step.  The temperature row is
+ * the only one T_ambient enters when T is a state, linearly (gain 1/T_lag or
+ * hA/C), so the cached rates are shifted; without a state every row depends
+ * on it and the cache is dropped. */
+static void drive_temperature(dl_params *Pl, dl_solver *S, double T_new) {
+  double T_old = Pl->s[DL_T_ambient], gain;
+  int N = Pl->n_nodes;
+  if (T_new == T_old) return;
+  Pl->s[DL_T_ambient] = T_new;
+  if (Pl->T_mode == 3) { dl_solver_invalidate(S); return; }
+  gain = (Pl->T_mode == 2) ? 1.0 / Pl->s[DL_T_lag_s] : Pl->s[DL_hA_thermal] / Pl->s[DL_C_thermal];
+  S->Fc[N + 1] += gain * (T_new - T_old);
+  S->f[N + 1] += gain * (T_new - T_old);
+}
+
 int dl_simulate(const dl_params *P, int n, const double *t, const double *x, const double *v,
-                const double *a, double rtol, double atol_p, dl_outputs *out) {
+                const double *a, const double *T_in, double rtol, double atol_p, dl_outputs *out) {
   dl_solver S;
+  dl_params Pl; /* a copy whose T_ambient follows T_in (with T_in only) */
+  const dl_params *Pu = P;
+  double tau = 0.0;
   int k, i, rc, nn, ne;
   if (!P || !t || !x || !v || !out || n < 1) return DL_ERR_ARG;
   nn = P->n_nodes; ne = P->n_elems;
   out->failed_index = -1;
   for (k = 1; k < n; ++k)
     if (!(t[k] > t[k - 1])) { out->failed_index = k; return DL_ERR_INPUT; }
-  rc = dl_solver_init(&S, P, t[0], x[0], v[0], rtol, atol_p);
+  if (T_in) {
+    if (!P->finalized || P->T_mode == 0) return DL_ERR_ARG; /* nothing would read it */
+    for (k = 0; k < n; ++k)
+      if (!(T_in[k] > 150.0 && T_in[k] < 600.0)) { out->failed_index = k; return DL_ERR_INPUT; }
+    Pl = *P;
+    Pu = &Pl;
+    tau = (P->T_mode == 2) ? P->s[DL_T_lag_s]
+          : (P->T_mode == 1 && P->s[DL_hA_thermal] > 0) ? P->s[DL_C_thermal] / P->s[DL_hA_thermal] : 0.0;
+    Pl.s[DL_T_ambient] = T_in[0];
+  }
+  rc = dl_solver_init(&S, Pu, t[0], x[0], v[0], rtol, atol_p);
   if (rc) { out->failed_index = 0; return rc; }
+  if (T_in && P->T_mode == 2) {
+    /* the measured temperature starts at its first sample, the oil masses at their fill */
+    S.y[nn + 1] = T_in[0];
+    rc = dl_model_eval(Pu, x[0], v[0], 0.0, S.y, S.f, &S.last, NULL, NULL, NULL, NULL);
+    if (rc) { out->failed_index = 0; return rc; }
+    S.P_last = S.last.P_diss;
+    S.p_min = S.last.p_min;
+    S.cavitated = S.last.cavitation;
+  }
   for (k = 0; k < n; ++k) {
     dl_point o;
+    if (k > 0 && T_in) drive_temperature(&Pl, &S, lag_target(T_in[k - 1], T_in[k], t[k] - t[k - 1], tau));
     if (k > 0) {
       double dt = t[k] - t[k - 1];
       double x0 = x[k - 1], x1 = x[k], v0 = v[k - 1], v1 = v[k];
@@ -37,7 +93,7 @@ int dl_simulate(const dl_params *P, int n, const double *t, const double *x, con
       /* first sample: include the inertia term of the given acceleration */
       dl_point o0;
       double fd[DL_MAX_STATES];
-      dl_model_eval(P, x[0], v[0], a[0], S.y, fd, &o0, NULL, NULL, NULL, NULL);
+      dl_model_eval(Pu, x[0], v[0], a[0], S.y, fd, &o0, NULL, NULL, NULL, NULL);
       S.last = o0;
     }
     o = S.last;

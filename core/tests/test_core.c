@@ -73,7 +73,7 @@ int main(void) {
   memset(&out, 0, sizeof out);
   out.F = F;
   out.oil_mass = m;
-  rc = dl_simulate(&P, N, t, x, v, NULL, 1e-3, 1e3, &out);
+  rc = dl_simulate(&P, N, t, x, v, NULL, NULL, 1e-3, 1e3, &out);
   printf("simulate %d\n", rc);
   for (k = 300; k < N; k += 10) printf("t %.6f F %.6e\n", t[k], F[k]);
   {
@@ -85,11 +85,11 @@ int main(void) {
   rc = dl_params_from_text(&Q, text, msg, sizeof msg);
   memset(&out2, 0, sizeof out2);
   out2.F = F2;
-  dl_simulate(&Q, N, t, x, v, NULL, 1e-3, 1e3, &out2);
+  dl_simulate(&Q, N, t, x, v, NULL, NULL, 1e-3, 1e3, &out2);
   printf("text round trip %d identical %s\n", rc, memcmp(F, F2, sizeof F) == 0 ? "yes" : "no");
   /* bad input: NaN displacement is an error, never a NaN force */
   x[5] = NAN;
-  rc = dl_simulate(&P, N, t, x, v, NULL, 1e-3, 1e3, &out);
+  rc = dl_simulate(&P, N, t, x, v, NULL, NULL, 1e-3, 1e3, &out);
   printf("NaN input -> %d at sample %d\n", rc, out.failed_index);
   return 0;
 }

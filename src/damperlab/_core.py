@@ -141,7 +141,7 @@ lib.dl_model_equilibrium.argtypes = [C.c_void_p, C.c_double, _dp]
 lib.dl_node_mass.argtypes = [C.c_void_p, C.c_int, C.c_double, C.c_double]
 lib.dl_node_mass.restype = C.c_double
 lib.dl_element_flow.argtypes = [C.c_void_p, C.c_int, C.c_double, C.c_double, C.c_double, _dp, _dp]
-lib.dl_simulate.argtypes = [C.c_void_p, C.c_int, _dp, _dp, _dp, _dp, C.c_double, C.c_double,
+lib.dl_simulate.argtypes = [C.c_void_p, C.c_int, _dp, _dp, _dp, _dp, _dp, C.c_double, C.c_double,
                             C.POINTER(Outputs)]
 
 lib.dl_solver_init.argtypes = [C.c_void_p, C.c_void_p, C.c_double, C.c_double, C.c_double, C.c_double,
@@ -461,7 +461,7 @@ class Solver:
         return dict(zip(self.STATS[:n], c))
 
 
-def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0):
+def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0, T_in=None):
     """Run the core's bulk call over a whole input series.
 
     Parameters
@@ -474,6 +474,10 @@ def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0):
         Acceleration (m/s^2) for the inertia of the moving mass.
     rtol, atol_p : float
         Relative tolerance and absolute pressure tolerance (Pa).
+    T_in : array_like, optional
+        Temperature (K) at the samples, linear between them: the measured oil
+        temperature (``thermal_mode`` 2) or the ambient of the self-heating model.
+        With the temperature fixed the core rejects it (``rc`` = DL_ERR_ARG).
 
     Returns
     -------
@@ -483,7 +487,10 @@ def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0):
     x = np.ascontiguousarray(x, dtype=float)
     v = np.ascontiguousarray(v, dtype=float)
     a = None if a is None else np.ascontiguousarray(a, dtype=float)
+    T_in = None if T_in is None else np.ascontiguousarray(T_in, dtype=float)
     n = len(t)
+    if T_in is not None and len(T_in) != n:
+        raise ValueError(f"T_in has {len(T_in)} samples, t has {n}")
     nn = lib.dl_params_node_count(params.handle)
     ne = lib.dl_params_elem_count(params.handle)
     arrays = {  # p: one column per node, lift and flow: one per element
@@ -497,7 +504,7 @@ def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0):
     for k, arr in arrays.items():
         setattr(out, k, _ptr(arr))
     out.cavitation = cav.ctypes.data_as(_ip)
-    rc = lib.dl_simulate(params.handle, n, _ptr(t), _ptr(x), _ptr(v), _ptr(a), rtol, atol_p,
+    rc = lib.dl_simulate(params.handle, n, _ptr(t), _ptr(x), _ptr(v), _ptr(a), _ptr(T_in), rtol, atol_p,
                          C.byref(out))
     arrays["cavitation"] = cav.astype(bool)
     stats = {"p_min": out.p_min, "n_steps": out.n_steps, "n_rejected": out.n_rejected,

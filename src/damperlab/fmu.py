@@ -49,7 +49,8 @@ VR_VGAS, VR_PDISS, VR_FFRIC, VR_PMIN, VR_TOIL, VR_FLOW0, VR_CAV = 30, 31, 32, 34
 VR_SCALAR0, VR_K0, VR_SCALE0, VR_GAP, VR_SREL, VR_PRELOAD = 100, 200, 210, 220, 221, 222
 VR_RTOL, VR_ATOL, VR_STATE0, VR_DER0 = 230, 231, 300, 310
 
-FIXED_SCALARS = {"x_min", "x_max", "T_gas_fill", "C_thermal"}  # C_thermal > 0 adds a state
+# C_thermal > 0, thermal_mode and T_lag_s > 0 set the state count; friction_node is structure
+FIXED_SCALARS = {"x_min", "x_max", "T_gas_fill", "C_thermal", "thermal_mode", "T_lag_s", "friction_node"}
 INPUT_SCALARS = {"T_ambient"}  # core scalars that the FMU exposes as inputs, not parameters
 TAMB_RANGE = (173.15, 473.15)  # K, accepted T_ambient input: keep in step with DLF_TAMB_MIN/MAX in fmu/dl_fmu.h
 
@@ -59,7 +60,7 @@ UNITS = {  # name -> base-unit exponents
     "m3/s": dict(m=3, s=-1), "kg": dict(kg=1), "kg/s": dict(kg=1, s=-1), "K": dict(K=1),
     "1/K": dict(K=-1), "Pa/K": dict(kg=1, m=-1, s=-2, K=-1), "kg/m3": dict(kg=1, m=-3),
     "m2/s": dict(m=2, s=-1), "N/m": dict(kg=1, s=-2), "N.s/m": dict(kg=1, s=-1), "s": dict(s=1),
-    "K/s": dict(K=1, s=-1), "J/K": dict(kg=1, m=2, s=-2, K=-1), "W/K": dict(kg=1, m=2, s=-3, K=-1),
+    "K/s": dict(K=1, s=-1), "N/Pa": dict(m=2), "J/K": dict(kg=1, m=2, s=-2, K=-1), "W/K": dict(kg=1, m=2, s=-3, K=-1),
 }
 
 _lib = _core.lib

@@ -95,7 +95,11 @@ extern "C" {
   X(C_thermal, "J/K", 0.0, "lumped heat capacity of oil and tubes for self-heating (0: temperature fixed)") \
   X(hA_thermal, "W/K", 5.0, "heat transfer conductance from the damper to ambient") \
   X(T_ambient, "K", 293.15, "ambient temperature of the self-heating model") \
-  X(solver_method, "1", 1.0, "integrator: 1 RODAS4 (Hairer-Wanner, order 4), 0 Rosenbrock 2(3) (Shampine), 2 BDF (orders 1-5, Newton)")
+  X(solver_method, "1", 1.0, "integrator: 1 RODAS4 (Hairer-Wanner, order 4), 0 Rosenbrock 2(3) (Shampine), 2 BDF (orders 1-5, Newton)") \
+  X(F_coulomb_per_Pa, "N/Pa", 0.0, "growth of the seal Coulomb level with the gauge pressure of friction_node") \
+  X(friction_node, "1", -1.0, "index of the node whose pressure loads the rod seal (-1: none)") \
+  X(thermal_mode, "1", 0.0, "oil temperature: 0 fixed at T_oil (self-heating when C_thermal > 0), 1 self-heating, 2 measured (follows T_ambient / the bulk call's T_in through the lag T_lag_s)") \
+  X(T_lag_s, "s", 0.0, "first-order lag of the measured oil temperature (thermal_mode 2; 0: T follows the input)")
 
 #define DL_SCALAR_ENUM(name, unit, def, desc) DL_##name,
 typedef enum { DL_SCALAR_LIST(DL_SCALAR_ENUM) DL_NSCALAR } dl_scalar;
@@ -162,7 +166,9 @@ typedef struct {
   unsigned long serial;          /* bumped by each finalize: solvers drop cached Jacobians */
   double rho0, beta, mu, nu;     /* oil at T_oil */
   dl_oil oil;                    /* the same as a property set */
-  int thermal;                   /* 1: the oil temperature is a state (C_thermal > 0) */
+  int thermal;                   /* 1: the oil temperature is a state (self-heating, or measured with a lag) */
+  int T_mode;                    /* 0 fixed, 1 self-heating, 2 measured with lag, 3 measured without lag */
+  int fric_node;                 /* node loading the seal friction, -1: the Coulomb level is constant */
   double gas_C[DL_MAX_NODES];    /* p * V^n constant of each gas node at T_oil */
   double m_ref[DL_MAX_NODES];    /* oil mass of each node at x = 0, equilibrium */
   double m_total;
@@ -284,7 +290,8 @@ DL_API int dl_params_finalize(dl_params *P, char *msg, size_t msg_len);
 DL_API int dl_params_node_count(const dl_params *P);
 DL_API int dl_params_elem_count(const dl_params *P);
 DL_API int dl_params_is_finalized(const dl_params *P);
-/* 1: the oil temperature is a state (C_thermal > 0; finalized block) */
+/* 1: the oil temperature is a state (self-heating, C_thermal > 0, or measured
+ * with a lag, thermal_mode 2 and T_lag_s > 0; finalized block) */
 DL_API int dl_params_is_thermal(const dl_params *P);
 /* bulk modulus (Pa) of the gas-free oil at T_oil (finalized block) */
 DL_API double dl_params_oil_beta(const dl_params *P);
@@ -366,9 +373,12 @@ DL_API int dl_solver_cosim_step(dl_solver *S, double t1, double x, double v, dou
                                 const double *dx, int dx_mask, const double *dv, int dv_mask);
 
 /* ---- bulk run: n samples, cubic Hermite input between samples ---- */
+/* T_in (K, n samples, NULL: none) drives the oil temperature, linear between
+ * samples: the measured oil temperature (thermal_mode 2) or the ambient of the
+ * self-heating model; DL_ERR_ARG with the temperature fixed. */
 DL_API int dl_simulate(const dl_params *P, int n, const double *t, const double *x,
-                       const double *v, const double *a, double rtol, double atol_p,
-                       dl_outputs *out);
+                       const double *v, const double *a, const double *T_in, double rtol,
+                       double atol_p, dl_outputs *out);
 
 
 /* ---- FMU accessors ---- (core/src/access.c) */
