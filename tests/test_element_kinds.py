@@ -167,17 +167,17 @@ def test_needle_matches_the_regularised_orifice_both_ways():
     q, lift = _flows(P, dps)
     want = NEEDLE["Cd"] * NEEDLE["area_m2"] * np.sqrt(2 / _rb(P, dps)) * _g(dps, NEEDLE["dp_transition_Pa"])
     err = np.max(np.abs(q - want)) / np.max(np.abs(want))
-    assert err < 1e-13, err                   # measured 2.4e-16 (the same formula, rounding only)
+    assert err < 1e-14, err                   # measured 4.3e-16 (the same formula, rounding only)
     assert np.all(lift == 0.0)
     # the limits the law is built for: laminar slope at 0, orifice law for |dp| >> dp_t
     rho = _rho(P, P_TO)
     slope = (P.element_flow(0, P_TO + 1.0, P_TO)[0] - P.element_flow(0, P_TO - 1.0, P_TO)[0]) / 2.0
     lam = NEEDLE["Cd"] * NEEDLE["area_m2"] * np.sqrt(2 / rho) / np.sqrt(NEEDLE["dp_transition_Pa"])
-    assert abs(slope / lam - 1) < 1e-8        # measured 1.3e-11
+    assert abs(slope / lam - 1) < 1e-10       # measured 4.0e-12
     big = 1e3 * NEEDLE["dp_transition_Pa"]
     q_big = P.element_flow(0, P_TO + big, P_TO)[0]
     orifice = NEEDLE["Cd"] * NEEDLE["area_m2"] * np.sqrt(2 * big / (0.5 * (_rho(P, P_TO + big) + rho)))
-    assert abs(q_big / orifice - 1) < 1e-6    # (1 + 1e-6)^(-1/4) - 1 = -2.5e-7
+    assert abs(q_big / orifice - 1) < 3e-7    # (1 + 1e-6)^(-1/4) - 1 = -2.5e-7; measured -2.5e-7
 
 
 def _poppet_lift(dps):
@@ -201,9 +201,9 @@ def test_poppet_matches_its_force_balance_and_orifice_law():
     y = _poppet_lift(dps)
     want = POPPET["Cd"] * np.pi * POPPET["seat_diameter_m"] * y * np.sqrt(2 / _rb(P, dps)) * \
         _g(dps, POPPET["dp_transition_Pa"])
-    assert np.max(np.abs(lift - y)) < 1e-15   # measured 2.2e-19 (m)
+    assert np.max(np.abs(lift - y)) < 1e-17   # measured 6.5e-19 (m)
     err = np.max(np.abs(q - want)) / np.max(np.abs(want))
-    assert err < 1e-13, err                   # measured 2.2e-16
+    assert err < 1e-14, err                   # measured 3.6e-16
     # one-way: shut below the cracking pressure less the ramp, full lift above p_full + ramp
     assert np.all(q[dps < (p_crack - POPPET["ramp_Pa"]) * (1 - 1e-12)] == 0.0)
     assert np.all(lift[dps >= p_full + POPPET["ramp_Pa"]] == POPPET["max_lift_m"])
@@ -220,9 +220,9 @@ def test_check_valve_opens_from_its_crack_pressure_over_the_ramp():
     f = np.where(s < 0.5, 2 * s * s, 1 - 2 * (1 - s) ** 2)
     want = CHECK["Cd"] * CHECK["area_m2"] * f * np.sqrt(2 / _rb(P, dps)) * _g(dps, w)
     err = np.max(np.abs(q - want)) / np.max(np.abs(want))
-    assert err < 1e-13, err                   # measured 2.3e-16
+    assert err < 1e-14, err                   # measured 4.4e-16
     D = np.sqrt(4 * CHECK["area_m2"] / np.pi)
-    assert np.max(np.abs(lift - f * D / 4)) < 1e-16   # measured 0 (m)
+    assert np.max(np.abs(lift - f * D / 4)) < 1e-18   # measured 6.8e-21 (m)
     assert np.all(q[dps <= pc] == 0.0)
 
 

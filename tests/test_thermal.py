@@ -97,3 +97,122 @@ def test_heated_damper_fmu_has_the_temperature_state(tmp_path):
     tamb = [v for v in md.modelVariables if v.name == "T_ambient"]
     assert [(v.causality, v.unit, float(v.start)) for v in tamb] == [("input", "K", 293.15)]
     assert "T_ambient" in {v.name for v in md.derivatives[-1].dependencies}
+
+
+# ---- measured oil temperature ([thermal] mode = "measured"; thermal_mode 2) ----------
+# dT/dt = (T_in(t) - T) / tau with T_in linear between the samples.  Over one interval
+# of length h, from T_in = a to b (slope s = (b - a)/h), the lag's exact solution is
+#   T(t0 + h) = b - s tau + (T(t0) - a + s tau) exp(-h / tau),
+# applied interval by interval below as the closed form at every sample.
+
+def measured(lag_s, **over):
+    return Damper.load("damper_b", {"thermal.mode": "measured", "thermal.lag_s": lag_s, **over})
+
+
+def lag_closed_form(t, T_in, tau):
+    T = np.empty_like(T_in)
+    T[0] = T_in[0]
+    for k in range(1, len(t)):
+        h = t[k] - t[k - 1]
+        a, b = T_in[k - 1], T_in[k]
+        s = (b - a) / h
+        T[k] = b - s * tau + (T[k - 1] - a + s * tau) * np.exp(-h / tau)
+    return T
+
+
+def test_measured_temperature_step_follows_the_first_order_closed_form():
+    tau = 0.02
+    d = measured(tau)
+    assert d.compile().n_states == 5                # the lag's temperature is a state
+    s = signals.sine(8, 30, 6)                      # 0.2 s: the damper works while the oil warms
+    T_in = np.where(s.t < s.t[len(s.t) // 4], 293.15, 313.15)   # a 20 K step
+    r = d.simulate(s.t, s.x, s.v, temperature_K=T_in)
+    want = lag_closed_form(s.t, T_in, tau)
+    err = np.max(np.abs(r.T - want))
+    # K; measured 2.1e-11: each interval's lag target (core/src/simulate.c) makes the
+    # held-constant forcing reach the linear input's exact end value
+    assert err < 1e-9, err
+    assert r.T[-1] == pytest.approx(313.15, abs=0.02)   # 7.5 tau after the step: 20 K exp(-7.5) = 0.011 K
+
+
+def test_measured_temperature_without_lag_is_the_input_itself():
+    d = measured(0.0)
+    assert d.compile().n_states == 4                # no lag: no temperature state
+    s = signals.sine(8, 30, 3)
+    T_in = 293.15 + 10.0 * s.t / s.t[-1]            # a 10 K ramp
+    r = d.simulate(s.t, s.x, s.v, temperature_K=T_in)
+    assert np.array_equal(r.T, T_in)                # each interval holds its end sample, as a[k]
+
+
+def test_constant_measured_temperature_at_T_oil_reproduces_the_fixed_run():
+    s = signals.sine(8, 30, 3)
+    fixed = Damper.load("damper_b").simulate(s.t, s.x, s.v)
+    T_oil = np.full_like(s.t, 293.15)
+    # no lag: the model evaluates the same oil properties in the same order: identical
+    same = measured(0.0).simulate(s.t, s.x, s.v, temperature_K=T_oil)
+    assert np.array_equal(same.F, fixed.F)
+    assert all(np.array_equal(same.pressure[n], fixed.pressure[n]) for n in fixed.pressure)
+    # with a lag T stays exactly T_oil, but the extra state enters the error norm, so
+    # the steps differ: the force agrees to the integrator's tolerance
+    lagged = measured(0.5).simulate(s.t, s.x, s.v, temperature_K=T_oil)
+    assert np.all(lagged.T == 293.15)
+    err = np.max(np.abs(lagged.F - fixed.F)) / np.max(np.abs(fixed.F))
+    assert err < 1e-4, err                          # measured 1.8e-5 ([solver] rtol 1e-3)
+
+
+def _walther_nu(nu1, T1, nu2, T2, T):
+    """Walther / ASTM D341 through two points: log10(log10(nu_cSt + 0.7)) = A - B log10(T)."""
+    w1, w2 = np.log10(np.log10(nu1 * 1e6 + 0.7)), np.log10(np.log10(nu2 * 1e6 + 0.7))
+    B = (w1 - w2) / (np.log10(T2) - np.log10(T1))
+    A = w1 + B * np.log10(T1)
+    return (10 ** (10 ** (A - B * np.log10(T))) - 0.7) * 1e-6
+
+
+def test_measured_temperature_sets_the_viscosity_of_the_walther_law():
+    """A laminar gap between two nodes, Q = pi D b^3 dp / (12 mu l) with
+    mu = rho0(T) nu(T), rho0 = rho_ref / (1 + alpha_T (T - T_ref)), nu from Walther:
+    the core's flow output at the temperature state T against that closed form."""
+    from damperlab import _core
+    P = _core.Params()
+    P.set("F_coulomb", 0.0)
+    P.set("thermal_mode", 2)
+    P.set("T_lag_s", 1.0)
+    P.add_node(1e-5, 0.0)
+    P.add_node(1e-5, 0.0)
+    D, b, l = 0.03, 20e-6, 0.01
+    P.add_gap(0, 1, D, b, l, 1.0)
+    P.finalize()
+    m0, m1 = P.node_mass(0, 30e5, 0.0), P.node_mass(1, 10e5, 0.0)
+    worst = 0.0
+    for T in np.linspace(273.15, 393.15, 25):
+        _, pt = P.rhs(0.0, 0.0, np.array([m0, m1, 0.0, T]))
+        assert pt.T == T
+        rho0 = P.get("rho_ref") / (1 + P.get("thermal_expansion") * (T - P.get("T_ref")))
+        mu = rho0 * _walther_nu(P.get("nu1"), P.get("T1"), P.get("nu2"), P.get("T2"), T)
+        want = np.pi * D * b ** 3 * (pt.p[0] - pt.p[1]) / (12 * mu * l)
+        worst = max(worst, abs(pt.flow[0] / want - 1))
+    assert worst < 1e-14, worst                     # measured 2.2e-16: the same law, rounding only
+
+
+def test_temperature_input_is_refused_with_the_temperature_fixed():
+    d = Damper.load("damper_b")
+    s = signals.sine(8, 30, 1)
+    with pytest.raises(ValueError, match='temperature_K given but the oil temperature is fixed; set '
+                                         r'\[thermal\] mode = "measured"'):
+        d.simulate(s.t, s.x, s.v, temperature_K=np.full_like(s.t, 300.0))
+    with pytest.raises(ValueError, match="temperature_K sample 3 .* is 30 K, outside"):
+        T = np.full_like(s.t, 300.0)
+        T[3] = 30.0
+        measured(0.1).simulate(s.t, s.x, s.v, temperature_K=T)
+
+
+@pytest.mark.parametrize("over, message", [
+    ({"thermal.mode": "hot"}, "unknown mode; choose one of"),
+    ({"thermal.mode": "self_heating"}, "self_heating needs thermal.heat_capacity_J_per_K > 0"),
+    ({"thermal.mode": "fixed", "thermal.heat_capacity_J_per_K": 50.0}, "fixed contradicts"),
+    ({"thermal.lag_s": -1.0}, "below the physical range"),
+])
+def test_thermal_mode_keys_are_checked(over, message):
+    from damperlab.definition import DefinitionError
+    with pytest.raises(DefinitionError, match=message):
+        Damper.load("damper_b", over)

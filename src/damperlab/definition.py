@@ -80,6 +80,9 @@ SCHEMA = {
     },
     "friction": {
         "coulomb_N": ("N", 30.0, 0.0, 2000.0, "seal Coulomb friction level"),
+        "coulomb_N_per_bar": ("N/bar", 0.0, 0.0, 100.0,
+                              "growth of the Coulomb level with the gauge pressure behind the rod seal "
+                              "(the node the template names; 0: constant)"),
         "presliding_stiffness_N_per_mm": ("N/mm", 200.0, 0.0, 1e5, "seal elastic presliding stiffness"),
         "presliding_damping_Ns_per_m": ("N.s/m", 0.0, 0.0, 1e5, "seal presliding damping"),
         "viscous_Ns_per_m": ("N.s/m", 0.0, 0.0, 1e5, "viscous seal friction"),
@@ -90,6 +93,11 @@ SCHEMA = {
                                   "lumped heat capacity of oil and tubes; 0 keeps the oil temperature fixed"),
         "heat_transfer_W_per_K": ("W/K", 5.0, 0.0, 1e4, "conductance from the damper to ambient"),
         "ambient_temperature_degC": ("degC", 20.0, -40.0, 80.0, "ambient temperature"),
+        "mode": ("", "", None, None,
+                 "oil temperature: fixed, self_heating or measured (follows the run's temperature "
+                 "series); empty: self_heating when heat_capacity_J_per_K > 0, else fixed"),
+        "lag_s": ("s", 0.0, 0.0, 1e5,
+                  "first-order lag of the oil temperature behind the measured one (mode measured; 0: none)"),
     },
     "solver": {
         "method": ("", "rodas4", None, None, "integrator: rodas4 (order 4, default), ros23 (order 2(3)) or bdf (orders 1-5, Newton)"),
@@ -153,6 +161,9 @@ VALVE_SCHEMA = {
 
 # Integrators of the core (the scalar solver_method).
 SOLVER_METHODS = {"ros23": 0, "rodas4": 1, "bdf": 2}
+
+# Oil temperature modes of the core (the scalar thermal_mode).
+THERMAL_MODES = {"fixed": 0, "self_heating": 1, "measured": 2}
 
 # Thesis calibration names (table 2) -> dotted key paths, numbered as the
 # twin-tube's valves.  A template's own valve numbers come first
@@ -465,6 +476,14 @@ class Definition:
         if d["oil"]["viscosity_100degC_cSt"] >= d["oil"]["viscosity_40degC_cSt"]:
             raise self.error("oil.viscosity_100degC_cSt", d["oil"]["viscosity_100degC_cSt"],
                              "viscosity must fall with temperature (below the 40 degC value)")
+        th = self.data["thermal"]
+        if th["mode"] not in ("", *THERMAL_MODES):
+            raise self.error("thermal.mode", th["mode"], f"unknown mode; choose one of {sorted(THERMAL_MODES)}")
+        if th["mode"] == "self_heating" and not th["heat_capacity_J_per_K"] > 0:
+            raise self.error("thermal.mode", th["mode"], "self_heating needs thermal.heat_capacity_J_per_K > 0")
+        if th["mode"] == "fixed" and th["heat_capacity_J_per_K"] > 0:
+            raise self.error("thermal.mode", th["mode"],
+                             f"fixed contradicts thermal.heat_capacity_J_per_K = {th['heat_capacity_J_per_K']:g} > 0")
         for key in ("method", "cosim_method"):
             if self.data["solver"][key] not in SOLVER_METHODS:
                 raise self.error(f"solver.{key}", self.data["solver"][key],

@@ -18,7 +18,7 @@ import numpy as np
 from . import _core
 from . import shimstack
 from . import templates
-from .definition import SOLVER_METHODS, Definition, resolve_path
+from .definition import SOLVER_METHODS, THERMAL_MODES, Definition, resolve_path
 from .errors import DefinitionError
 from .templates import Geometry, Network
 
@@ -348,6 +348,7 @@ class Damper:
         P.set("gas_n", gas["polytropic_exponent"])
         P.set("re_transition", oil["transition_reynolds"])
         P.set("F_coulomb", fr["coulomb_N"])
+        P.set("F_coulomb_per_Pa", fr["coulomb_N_per_bar"] * 1e-5)  # friction_node: the template's
         P.set("k_presliding", fr["presliding_stiffness_N_per_mm"] * 1e3)
         P.set("c_presliding", fr["presliding_damping_Ns_per_m"])
         P.set("c_viscous", fr["viscous_Ns_per_m"])
@@ -356,6 +357,9 @@ class Damper:
         P.set("C_thermal", th["heat_capacity_J_per_K"])
         P.set("hA_thermal", th["heat_transfer_W_per_K"])
         P.set("T_ambient", _kelvin(th["ambient_temperature_degC"]))
+        if th["mode"] == "measured":
+            P.set("thermal_mode", THERMAL_MODES["measured"])
+            P.set("T_lag_s", th["lag_s"])
         P.set("solver_method", SOLVER_METHODS[d["solver"]["method"]])
         P.set("x_min", g.x_min)
         P.set("x_max", g.x_max)
@@ -386,7 +390,7 @@ class Damper:
         r, a = (s["cosim_rtol"], s["cosim_atol_bar"]) if cosim else (s["rtol"], s["atol_bar"])
         return (r if rtol is None else rtol), (a if atol_bar is None else atol_bar)
 
-    def simulate(self, t, x, v, a=None, rtol=None, atol_bar=None, name="") -> Result:
+    def simulate(self, t, x, v, a=None, rtol=None, atol_bar=None, name="", temperature_K=None) -> Result:
         """Simulate the damper over an input series in one core call.
 
         Parameters
@@ -400,6 +404,12 @@ class Damper:
             Acceleration (m/s^2), only for the moving-mass inertia term.
         rtol, atol_bar : float, optional
             Integrator tolerances; default from the definition's ``[solver]``.
+        name : str, optional
+            Name of the run in the result.
+        temperature_K : array_like, optional
+            Temperature (K) at the samples, linear between them: the oil temperature
+            to follow with ``[thermal] mode = "measured"`` (through ``lag_s``), or the
+            ambient of the self-heating model.  Not accepted with the temperature fixed.
 
         Returns
         -------
@@ -409,6 +419,19 @@ class Damper:
         t = np.asarray(t, float)
         x = np.asarray(x, float)
         v = np.asarray(v, float)
+        T_in = None
+        if temperature_K is not None:
+            T_in = np.asarray(temperature_K, float)
+            if T_in.shape != t.shape:
+                raise ValueError(f"{self.name}: temperature_K has {T_in.size} samples, t has {t.size}")
+            if not P.get("thermal_mode") and not P.get("C_thermal") > 0:
+                raise ValueError(f"{self.name}: temperature_K given but the oil temperature is fixed; set "
+                                 f'[thermal] mode = "measured" (or a heat capacity for self-heating)')
+            bad = np.flatnonzero(~(T_in > 150.0) | ~(T_in < 600.0))
+            if bad.size:
+                i = bad[0]
+                raise ValueError(f"{self.name}: temperature_K sample {i} (t = {t[i]:.6g} s) is {T_in[i]:g} K, "
+                                 f"outside (150, 600) K (kelvin expected)")
         g = self.geometry
         bad = np.flatnonzero((x < g.x_min) | (x > g.x_max) | ~np.isfinite(x))
         if bad.size:
@@ -417,7 +440,7 @@ class Damper:
                              f"outside the stroke [{g.x_min * 1e3:.1f}, {g.x_max * 1e3:.1f}] mm")
         rt, at = self.tolerances(rtol, atol_bar)
         t0 = time.perf_counter()
-        arrays, stats = _core.simulate(P, t, x, v, a, rtol=rt, atol_p=at * 1e5)
+        arrays, stats = _core.simulate(P, t, x, v, a, rtol=rt, atol_p=at * 1e5, T_in=T_in)
         stats["wall_time_s"] = time.perf_counter() - t0
         if stats["rc"]:
             k = stats["failed_index"]
