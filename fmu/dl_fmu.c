@@ -666,8 +666,9 @@ int dlf_get_nominals(dlf *F, double *x, size_t n) {
 /* Directional derivative: unknowns are state derivatives (analytic, from the
  * core's Jacobian and input sensitivities) or outputs (central difference
  * along the seed direction); knowns are inputs x, v, a, T_ambient and ME
- * states.  T_ambient enters only dT/dt = (P_diss - hA (T - T_ambient)) / C:
- * d(dT/dt)/dT_ambient = hA / C when the self-heating model is on, and no
+ * states.  T_ambient enters only dT/dt = (P_diss - hA (T - T_ambient)) / C,
+ * or (measured temperature with a lag) dT/dt = (T_ambient - T) / T_lag:
+ * d(dT/dt)/dT_ambient = hA / C or 1 / T_lag, both -d(dT/dt)/dT, and no
  * output depends on it directly. */
 int dlf_directional(dlf *F, const unsigned *unknown, size_t nu, const unsigned *known, size_t nk,
                     const double *dknown, double *dunknown) {
@@ -705,7 +706,7 @@ int dlf_directional(dlf *F, const unsigned *unknown, size_t nu, const unsigned *
       i = (int)(r - VR_DER0);
       for (j = 0; j < n; ++j) s += J[i * n + j] * dy[j];
       if (dl_params_is_thermal(&d->P) && i == dl_params_node_count(&d->P) + 1)
-        s += dl_params_get(&d->P, DL_hA_thermal) / dl_params_get(&d->P, DL_C_thermal) * dti;
+        s -= J[i * n + i] * dti; /* dT/dt is linear in T_ambient with the gain -d(dT/dt)/dT */
       dunknown[k] = s;
     } else if (is_output_vr(F, r)) {
       need_fd = 1;

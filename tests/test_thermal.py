@@ -216,3 +216,11 @@ def test_thermal_mode_keys_are_checked(over, message):
     from damperlab.definition import DefinitionError
     with pytest.raises(DefinitionError, match=message):
         Damper.load("damper_b", over)
+
+
+def test_fmu_export_refuses_a_measured_temperature_without_lag(tmp_path):
+    # the FMU's input T_ambient drives the measured temperature through the lag state;
+    # without a lag every equation would depend on the input (not declared)
+    from damperlab import fmu
+    with pytest.raises(ValueError, match="thermal.lag_s = 0: an FMU follows the measured temperature"):
+        fmu.export(measured(0.0), tmp_path / "m.fmu")

@@ -438,6 +438,10 @@ def export(damper, path, fmi_version: int = 2, platforms=("linux64",), source: b
         damper = Damper.load(damper, overrides or None)
     elif overrides:
         damper = damper.with_overrides(overrides)
+    th = damper.definition.data["thermal"]
+    if th["mode"] == "measured" and not th["lag_s"] > 0:
+        raise ValueError(f"{damper.definition.file}: thermal.lag_s = {th['lag_s']:g}: an FMU follows the measured "
+                         "temperature (input T_ambient) through a lag; give lag_s > 0")
     # the co-simulation integrator and tolerances of the definition ([solver] cosim_*);
     # Model Exchange hands integration to the host, whose tolerance is the default
     # experiment's
