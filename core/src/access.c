@@ -3,7 +3,7 @@
  * the FMU wrappers (fmu/) and the FMU model description (src/damperlab/fmu.py).
  *
  * Names understood by dl_access_get / dl_access_set:
- *   every DL_SCALAR_LIST name (F_coulomb, gas_n, alpha0, ...);
+ *   every DL_SCALAR_LIST name (F_coulomb, F_coulomb_per_Pa, gas_n, alpha0, ...);
  *   each element kind's tunables (its dl_tunable list), today
  *   K<k>, ScaleAch<k>   area gain / channel-area scale of the k-th valve
  *                       element (1-based, in element order) and
