@@ -46,6 +46,10 @@
  * by eta in [0.1, 0.9] (0.2 at most from the second failure on) and, after
  * three, restarts at order 1.  Steps never pass t1: a remainder below 2 h is
  * split into two equal steps.
+ * Dissipated energy: E_diss += h (P_n + P_n+1) / 2 per accepted step, P_n+1
+ * the dissipated power of the last Newton iterate (within the iteration
+ * tolerance of y_n+1; at t1 the model at the state there), so the Newton
+ * evaluations carry the power (one pressure potential per node).
   *
  * The step is split into its parts: bdf_start (the history), bdf_predict,
  * bdf_matrix (J and the iteration matrix), bdf_newton (the corrector),
@@ -201,7 +205,7 @@ static int bdf_matrix(dl_solver *S, double x1, double v1, double a, const double
   int rc = 0;
   *freshj = 0;
   if (!S->bjvalid || S->bnj >= 20) {
-    rc = dl_model_eval_np(P, x1, v1, a, y1, F1, o1, S->bJ, NULL, NULL, dpdm1);
+    rc = dl_model_eval(P, x1, v1, a, y1, F1, o1, S->bJ, NULL, NULL, dpdm1);
     S->n_rhs++; S->n_jac++;
     if (!rc) {
       S->bnb = dl_coupled_size(S->n, P->n_nodes, S->bJ);
@@ -230,7 +234,7 @@ static int bdf_newton(dl_solver *S, double x1, double v1, double a, double gamma
   for (m = 0; m < 3; ++m) {
     double c = 2.0 / (1.0 + gamma / S->bgm);
     if (!(m == 0 && freshj)) {
-      rc = dl_model_eval_np(P, x1, v1, a, y1, F1, o1, NULL, NULL, NULL, dpdm1);
+      rc = dl_model_eval(P, x1, v1, a, y1, F1, o1, NULL, NULL, NULL, dpdm1);
       S->n_rhs++;
       if (rc) break;
     }
@@ -297,7 +301,12 @@ static int bdf_accept(dl_solver *S, const double *l, const double *e, int q, dou
     if (rc) return rc;
   }
   memcpy(S->f, F1, sizeof(double) * n);
-  S->last = *o1; /* inside the interval without P_diss; at t1 complete */
+  /* dissipated energy: the trapezoid over the step, the power at its end from
+   * the last Newton iterate (within the iteration tolerance of y_n+1) or, at
+   * t1, from the model at the state there */
+  S->E_diss += 0.5 * h * (S->P_last + o1->P_diss);
+  S->P_last = o1->P_diss;
+  S->last = *o1;
   if (o1->p_min < S->p_min) S->p_min = o1->p_min;
   if (o1->cavitation) S->cavitated = 1;
   S->n_steps++;
@@ -419,10 +428,6 @@ int dl_bdf_advance(dl_solver *S, double t1, const double xc[4], const double vc[
     bdf_choose(S, q, l, e, w, errn, h, cut, nef != 0 || ncf != 0);
     nef = 0; ncf = 0;
   }
-  /* dissipated energy: the trapezoid over the communication interval (the
-   * power is evaluated at its ends only; the steps inside skip its logs) */
-  S->E_diss += 0.5 * (t1 - t0seg) * (S->P_last + S->last.P_diss);
-  S->P_last = S->last.P_diss;
   S->x = dl_poly(xc, t1 - t0seg);
   S->v = dl_poly(vc, t1 - t0seg);
   S->a = a;
