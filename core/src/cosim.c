@@ -3,7 +3,8 @@
  * the Python Solver step through it): builds the input polynomials from the
  * host's x, v and the Taylor coefficients it gave, keeps x (and v) continuous
  * by spreading the host's mismatch over the step, and advances the solver.
- * See dl_solver_cosim_step in damperlab.h.  No allocation, no I/O.
+ * See dl_solver_cosim_step in damperlab.h; dl_solver_cosim_steps takes many
+ * steps in one call.  No allocation, no I/O.
  */
 #include "damperlab/damperlab.h"
 #include "internal.h"
@@ -62,4 +63,25 @@ int dl_solver_cosim_step(dl_solver *S, double t1, double x, double v, double a,
   S->h_prev = h;
   S->have_step = 1;
   return DL_SUCCESS;
+}
+
+int dl_solver_cosim_steps(dl_solver *S, int m, const double *t1, const double *x,
+                          const double *v, const double *a, const double *dx, int dx_mask,
+                          const double *dv, int dv_mask, dl_outputs *out) {
+  int k, rc = DL_SUCCESS;
+  if (!S || !t1 || !x || !v || !out || m < 0) return DL_ERR_ARG;
+  if (!S->initialized) return DL_ERR_STATE;
+  out->failed_index = -1;
+  for (k = 0; k < m; ++k) {
+    rc = dl_solver_cosim_step(S, t1[k], x[k], v[k], a ? a[k] : 0.0, dx ? dx + 3 * (size_t)k : NULL,
+                              dx_mask, dv ? dv + 3 * (size_t)k : NULL, dv_mask);
+    if (rc) { out->failed_index = k; break; }
+    dl_outputs_store(S->P, out, (size_t)k, &S->last, S->E_diss);
+  }
+  out->p_min = S->p_min;
+  out->n_steps = S->n_steps;
+  out->n_rejected = S->n_rejected;
+  out->n_rhs = S->n_rhs;
+  out->n_jac = S->n_jac;
+  return rc;
 }

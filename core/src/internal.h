@@ -79,6 +79,10 @@ int dl_ros23_advance(dl_solver *S, double t1, const double xc[4], const double v
 int dl_rodas4_advance(dl_solver *S, double t1, const double xc[4], const double vc[4], double a, double zscale);
 int dl_bdf_advance(dl_solver *S, double t1, const double xc[4], const double vc[4], double a, double zscale);
 
+/* Row k of every non-NULL array of out from the point o and the solver's
+ * dissipated energy E_diss (solver.c; the bulk run and the batched cosim) */
+void dl_outputs_store(const dl_params *P, dl_outputs *out, size_t k, const dl_point *o, double E_diss);
+
 /* ---- model (model.c) ---- */
 int dl_model_eval(const dl_params *P, double x, double v, double a, const double *y,
                   double *ydot, dl_point *out, double *J, double *fx, double *fv,

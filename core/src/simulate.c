@@ -11,9 +11,8 @@
 int dl_simulate(const dl_params *P, int n, const double *t, const double *x, const double *v,
                 const double *a, double rtol, double atol_p, dl_outputs *out) {
   dl_solver S;
-  int k, i, rc, nn, ne;
+  int k, rc;
   if (!P || !t || !x || !v || !out || n < 1) return DL_ERR_ARG;
-  nn = P->n_nodes; ne = P->n_elems;
   out->failed_index = -1;
   for (k = 1; k < n; ++k)
     if (!(t[k] > t[k - 1])) { out->failed_index = k; return DL_ERR_INPUT; }
@@ -41,19 +40,7 @@ int dl_simulate(const dl_params *P, int n, const double *t, const double *x, con
       S.last = o0;
     }
     o = S.last;
-    if (out->F) out->F[k] = o.F;
-    /* rows of the actual node and element counts: memory per sample does not grow with the limits */
-    if (out->p) for (i = 0; i < nn; ++i) out->p[(size_t)k * nn + i] = o.p[i];
-    if (out->lift) for (i = 0; i < ne; ++i) out->lift[(size_t)k * ne + i] = o.lift[i];
-    if (out->flow) for (i = 0; i < ne; ++i) out->flow[(size_t)k * ne + i] = o.flow[i];
-    if (out->V_gas) out->V_gas[k] = o.V_gas;
-    if (out->z) out->z[k] = o.z;
-    if (out->F_friction) out->F_friction[k] = o.F_friction;
-    if (out->P_diss) out->P_diss[k] = o.P_diss;
-    if (out->E_diss) out->E_diss[k] = S.E_diss;
-    if (out->oil_mass) out->oil_mass[k] = o.oil_mass;
-    if (out->T) out->T[k] = o.T;
-    if (out->cavitation) out->cavitation[k] = o.cavitation;
+    dl_outputs_store(P, out, (size_t)k, &o, S.E_diss);
   }
   out->p_min = S.p_min;
   out->n_steps = S.n_steps;

@@ -60,6 +60,24 @@ int dl_solver_stats(const dl_solver *S, long *counts, int n) {
   return n;
 }
 
+void dl_outputs_store(const dl_params *P, dl_outputs *out, size_t k, const dl_point *o, double E_diss) {
+  /* rows of the actual node and element counts: memory per sample does not grow with the limits */
+  const int nn = P->n_nodes, ne = P->n_elems;
+  int i;
+  if (out->F) out->F[k] = o->F;
+  if (out->p) for (i = 0; i < nn; ++i) out->p[k * nn + i] = o->p[i];
+  if (out->lift) for (i = 0; i < ne; ++i) out->lift[k * ne + i] = o->lift[i];
+  if (out->flow) for (i = 0; i < ne; ++i) out->flow[k * ne + i] = o->flow[i];
+  if (out->V_gas) out->V_gas[k] = o->V_gas;
+  if (out->z) out->z[k] = o->z;
+  if (out->F_friction) out->F_friction[k] = o->F_friction;
+  if (out->P_diss) out->P_diss[k] = o->P_diss;
+  if (out->E_diss) out->E_diss[k] = E_diss;
+  if (out->oil_mass) out->oil_mass[k] = o->oil_mass;
+  if (out->T) out->T[k] = o->T;
+  if (out->cavitation) out->cavitation[k] = o->cavitation;
+}
+
 int dl_solver_state_count(const dl_solver *S) { return (S && S->initialized) ? S->n : DL_ERR_ARG; }
 
 /* ---- accessors for hosts (the FMU layer) ---- */

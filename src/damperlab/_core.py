@@ -151,6 +151,8 @@ lib.dl_solver_output.argtypes = [C.c_void_p, C.POINTER(Point)]
 lib.dl_solver_stats.argtypes = [C.c_void_p, C.POINTER(C.c_long), C.c_int]
 lib.dl_solver_cosim_step.argtypes = [C.c_void_p, C.c_double, C.c_double, C.c_double, C.c_double, _dp,
                                      C.c_int, _dp, C.c_int]
+lib.dl_solver_cosim_steps.argtypes = [C.c_void_p, C.c_int, _dp, _dp, _dp, _dp, _dp, C.c_int, _dp, C.c_int,
+                                      C.POINTER(Outputs)]
 
 if lib.dl_point_sizeof() != C.sizeof(Point) or lib.dl_outputs_sizeof() != C.sizeof(Outputs):
     raise ImportError(f"{library_path}: dl_point/dl_outputs layout differs from damperlab._core")
@@ -440,6 +442,59 @@ class Solver:
         lib.dl_solver_output(self._buf, C.byref(self._pt))
         return self._pt.F
 
+    def step_many(self, t1, x, v, a=None, dx=None, dv=None, outputs=("F",)):
+        """Many co-simulation steps in one core call (``dl_solver_cosim_steps``).
+
+        Step ``k`` is :meth:`step` to ``t1[k]`` from ``x[k]``, ``v[k]``, ``a[k]`` with
+        the Taylor coefficients ``dx[k]``, ``dv[k]``: for a host whose inputs do not
+        depend on the outputs within the batch (a road or a recorded input, stepped
+        at its own sample times).  A rig that feeds the force back every step needs
+        :meth:`step`.
+
+        Parameters
+        ----------
+        t1, x, v : array_like, shape (m,)
+            Step ends (s, increasing, after the solver's time), and the inputs at
+            each step start: extension (m), velocity (m/s).
+        a : array_like, shape (m,), optional
+            Acceleration (m/s^2) for the inertia term; default 0.
+        dx, dv : array_like, shape (m, j), j <= 3, optional
+            The first j Taylor coefficients of x and v at each step start (as in :meth:`step`).
+        outputs : sequence of str
+            The outputs kept at each step end (names of :data:`OUTPUTS`; default the force).
+
+        Returns
+        -------
+        dict of ndarray
+            One row per step for each wanted output.
+        """
+        t1 = np.ascontiguousarray(t1, dtype=float)
+        m = len(t1)
+        x = np.ascontiguousarray(np.broadcast_to(np.asarray(x, float), (m,)))
+        v = np.ascontiguousarray(np.broadcast_to(np.asarray(v, float), (m,)))
+        a = None if a is None else np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), (m,)))
+
+        def coeffs(d):
+            if d is None:
+                return None, 0
+            d = np.asarray(d, float).reshape(m, -1)
+            j = d.shape[1]
+            if j > 3:
+                raise ValueError(f"step_many: at most 3 Taylor coefficients per step, got {j}")
+            full = np.zeros((m, 3))
+            full[:, :j] = d
+            return full, (1 << j) - 1
+
+        dxa, dxm = coeffs(dx)
+        dva, dvm = coeffs(dv)
+        arrays, out = _output_arrays(self.params, m, outputs)
+        rc = lib.dl_solver_cosim_steps(self._buf, m, _ptr(t1), _ptr(x), _ptr(v), _ptr(a), _ptr(dxa), dxm,
+                                       _ptr(dva), dvm, C.byref(out))
+        if rc:
+            k = out.failed_index
+            raise CoreError(rc, f"dl_solver_cosim_steps: step {k} (t1={t1[max(k, 0)]})")
+        return _finish(arrays, out, rc)[0]
+
     @property
     def point(self) -> Point:
         """All outputs at the current time (pressures, lifts, flows, ...)."""
@@ -461,7 +516,56 @@ class Solver:
         return dict(zip(self.STATS[:n], c))
 
 
-def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0):
+#: every output of a bulk run (``dl_outputs``), in the core's order
+OUTPUTS = ("F", "p", "lift", "flow", "V_gas", "z", "F_friction", "P_diss", "E_diss", "oil_mass",
+           "T", "cavitation")
+
+
+def output_bytes(params: Params, outputs=OUTPUTS) -> int:
+    """Bytes per sample of the arrays :func:`simulate` keeps for ``outputs``: 8 per float
+    (``p`` one per node, ``lift`` and ``flow`` one per element), 1 for ``cavitation``."""
+    nn = lib.dl_params_node_count(params.handle)
+    ne = lib.dl_params_elem_count(params.handle)
+    width = {"p": nn, "lift": ne, "flow": ne}
+    return sum(1 if k == "cavitation" else 8 * width.get(k, 1) for k in _check_outputs(outputs))
+
+
+def _check_outputs(outputs):
+    outputs = tuple(OUTPUTS if outputs is None else outputs)
+    bad = [k for k in outputs if k not in OUTPUTS]
+    if bad:
+        raise ValueError(f"outputs: unknown output {bad[0]!r}; known: {', '.join(OUTPUTS)}")
+    return outputs
+
+
+def _output_arrays(params: Params, n: int, outputs):
+    """Caller-owned arrays for the wanted outputs and the ``Outputs`` struct pointing at them
+    (NULL for the others: the core then skips them)."""
+    outputs = _check_outputs(outputs)
+    nn = lib.dl_params_node_count(params.handle)
+    ne = lib.dl_params_elem_count(params.handle)
+    shape = {"p": (n, nn), "lift": (n, ne), "flow": (n, ne)}  # p: one column per node, lift, flow: per element
+    arrays = {}
+    out = Outputs()
+    for k in outputs:
+        if k == "cavitation":
+            arrays[k] = np.zeros(n, dtype=np.intc)
+            out.cavitation = arrays[k].ctypes.data_as(_ip)
+        else:
+            arrays[k] = np.empty(shape.get(k, n))
+            setattr(out, k, _ptr(arrays[k]))
+    return arrays, out
+
+
+def _finish(arrays, out, rc):
+    if "cavitation" in arrays:
+        arrays["cavitation"] = arrays["cavitation"].astype(bool)
+    stats = {"p_min": out.p_min, "n_steps": out.n_steps, "n_rejected": out.n_rejected,
+             "n_rhs": out.n_rhs, "n_jac": out.n_jac, "rc": rc, "failed_index": out.failed_index}
+    return arrays, stats
+
+
+def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0, outputs=OUTPUTS):
     """Run the core's bulk call over a whole input series.
 
     Parameters
@@ -474,38 +578,25 @@ def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0):
         Acceleration (m/s^2) for the inertia of the moving mass.
     rtol, atol_p : float
         Relative tolerance and absolute pressure tolerance (Pa).
+    outputs : sequence of str, optional
+        The outputs to keep per sample (names of :data:`OUTPUTS`; default all of them).
+        The others are not stored: memory is :func:`output_bytes` per sample.
 
     Returns
     -------
-    dict of ndarray, and a stats dict.
+    dict of ndarray (the wanted outputs), and a stats dict.
     """
     t = np.ascontiguousarray(t, dtype=float)
     x = np.ascontiguousarray(x, dtype=float)
     v = np.ascontiguousarray(v, dtype=float)
     a = None if a is None else np.ascontiguousarray(a, dtype=float)
-    n = len(t)
-    nn = lib.dl_params_node_count(params.handle)
-    ne = lib.dl_params_elem_count(params.handle)
-    arrays = {  # p: one column per node, lift and flow: one per element
-        "F": np.empty(n), "p": np.empty((n, nn)), "lift": np.empty((n, ne)),
-        "flow": np.empty((n, ne)), "V_gas": np.empty(n), "z": np.empty(n),
-        "F_friction": np.empty(n), "P_diss": np.empty(n), "E_diss": np.empty(n),
-        "oil_mass": np.empty(n), "T": np.empty(n),
-    }
-    cav = np.zeros(n, dtype=np.intc)
-    out = Outputs()
-    for k, arr in arrays.items():
-        setattr(out, k, _ptr(arr))
-    out.cavitation = cav.ctypes.data_as(_ip)
-    rc = lib.dl_simulate(params.handle, n, _ptr(t), _ptr(x), _ptr(v), _ptr(a), rtol, atol_p,
+    arrays, out = _output_arrays(params, len(t), outputs)
+    rc = lib.dl_simulate(params.handle, len(t), _ptr(t), _ptr(x), _ptr(v), _ptr(a), rtol, atol_p,
                          C.byref(out))
-    arrays["cavitation"] = cav.astype(bool)
-    stats = {"p_min": out.p_min, "n_steps": out.n_steps, "n_rejected": out.n_rejected,
-             "n_rhs": out.n_rhs, "n_jac": out.n_jac, "rc": rc, "failed_index": out.failed_index}
-    return arrays, stats
+    return _finish(arrays, out, rc)
 
 
-__all__ = ["lib", "Params", "Solver", "Point", "Outputs", "simulate", "scalar_table", "SCALARS",
+__all__ = ["lib", "Params", "Solver", "Point", "Outputs", "simulate", "OUTPUTS", "output_bytes", "scalar_table", "SCALARS",
            "kind_table", "KINDS",
            "CoreError", "version", "library_path", "MAX_NODES", "MAX_ELEMS", "MAX_TABLE", "MAX_STATES"]
 _ = sys

@@ -158,6 +158,8 @@ class Result:
         power (W) and energy (J), total oil mass (kg), oil temperature (K; it
         changes only with the self-heating model, ``[thermal]``).
     cavitation : ndarray of bool
+        Outputs not asked for (``Damper.simulate(..., outputs=...)``) are ``None``
+        (``pressure``, ``lift``, ``flow``: empty, ``p_gas``: ``None``).
     p_min : float
         Lowest chamber pressure over the run (Pa, internal steps included).
     stats : dict
@@ -176,18 +178,21 @@ class Result:
     def __init__(self, t, x, v, arrays, stats, elem_names, name="", *, node_names, gas_node, lift_names=None):
         self.name = name
         self.t, self.x, self.v = t, x, v
-        self.F = arrays["F"]
+        self.outputs = tuple(arrays)
+        self.F = arrays.get("F")
         self.node_names = tuple(node_names)
         self.gas_node = gas_node
-        self.pressure = {n: arrays["p"][:, i] for i, n in enumerate(self.node_names)}
-        for n, p in self.pressure.items():
-            setattr(self, f"p_{n}", p)
-        self.p_gas = self.pressure[gas_node]
+        p = arrays.get("p")
+        self.pressure = {} if p is None else {n: p[:, i] for i, n in enumerate(self.node_names)}
+        for n in self.node_names:
+            setattr(self, f"p_{n}", self.pressure.get(n))
+        self.p_gas = self.pressure.get(gas_node)
         lifted = set(lift_names) if lift_names is not None else set(elem_names) - {"leakage"}
-        self.lift = {n: arrays["lift"][:, k] for k, n in enumerate(elem_names) if n in lifted}
-        self.flow = {n: arrays["flow"][:, k] for k, n in enumerate(elem_names)}
+        lift, flow = arrays.get("lift"), arrays.get("flow")
+        self.lift = {} if lift is None else {n: lift[:, k] for k, n in enumerate(elem_names) if n in lifted}
+        self.flow = {} if flow is None else {n: flow[:, k] for k, n in enumerate(elem_names)}
         for key in ("V_gas", "z", "F_friction", "P_diss", "E_diss", "oil_mass", "cavitation", "T"):
-            setattr(self, key, arrays[key])
+            setattr(self, key, arrays.get(key))
         self.p_min = stats["p_min"]
         self.stats = stats
 
@@ -207,13 +212,17 @@ class Result:
         """A DataFrame with one column per quantity (units in the names)."""
         import pandas as pd
 
+        def scaled(a, k=1.0, c=0.0):
+            return None if a is None else a * k + c
+
         cols = {
             "time_s": self.t, "displacement_mm": self.x * 1e3, "velocity_m_s": self.v, "force_N": self.F,
-            **self.pressure_columns(), "gas_volume_cm3": self.V_gas * 1e6,
+            **self.pressure_columns(), "gas_volume_cm3": scaled(self.V_gas, 1e6),
             "F_friction_N": self.F_friction, "P_diss_W": self.P_diss, "E_diss_J": self.E_diss,
-            "oil_temperature_degC": self.T - 273.15,
+            "oil_temperature_degC": scaled(self.T, 1.0, -273.15),
             "cavitation": self.cavitation,
         }
+        cols = {k: a for k, a in cols.items() if a is not None}  # outputs not kept
         for n, a in self.lift.items():
             cols[f"lift_{n}_mm"] = a * 1e3
         for n, a in self.flow.items():
@@ -386,7 +395,7 @@ class Damper:
         r, a = (s["cosim_rtol"], s["cosim_atol_bar"]) if cosim else (s["rtol"], s["atol_bar"])
         return (r if rtol is None else rtol), (a if atol_bar is None else atol_bar)
 
-    def simulate(self, t, x, v, a=None, rtol=None, atol_bar=None, name="") -> Result:
+    def simulate(self, t, x, v, a=None, rtol=None, atol_bar=None, name="", outputs=None) -> Result:
         """Simulate the damper over an input series in one core call.
 
         Parameters
@@ -400,10 +409,19 @@ class Damper:
             Acceleration (m/s^2), only for the moving-mass inertia term.
         rtol, atol_bar : float, optional
             Integrator tolerances; default from the definition's ``[solver]``.
+        outputs : sequence of str, optional
+            The outputs kept per sample, names of :data:`damperlab._core.OUTPUTS`
+            (``"F"``, ``"p"``, ``"lift"``, ``"flow"``, ``"V_gas"``, ``"z"``,
+            ``"F_friction"``, ``"P_diss"``, ``"E_diss"``, ``"oil_mass"``, ``"T"``,
+            ``"cavitation"``); default all of them.  Memory is
+            :meth:`output_bytes` per sample besides the inputs (24 bytes for t, x, v):
+            for ``damper_b`` (3 nodes, 5 elements) 169 bytes with all outputs, 8 with
+            ``("F",)``, 32 with ``("F", "p")``.
 
         Returns
         -------
         Result
+            The outputs not kept are ``None`` there.
         """
         P = self.compile()
         t = np.asarray(t, float)
@@ -417,7 +435,11 @@ class Damper:
                              f"outside the stroke [{g.x_min * 1e3:.1f}, {g.x_max * 1e3:.1f}] mm")
         rt, at = self.tolerances(rtol, atol_bar)
         t0 = time.perf_counter()
-        arrays, stats = _core.simulate(P, t, x, v, a, rtol=rt, atol_p=at * 1e5)
+        try:
+            arrays, stats = _core.simulate(P, t, x, v, a, rtol=rt, atol_p=at * 1e5,
+                                           outputs=_core.OUTPUTS if outputs is None else outputs)
+        except ValueError as e:
+            raise ValueError(f"{self.name}: {e}") from None
         stats["wall_time_s"] = time.perf_counter() - t0
         if stats["rc"]:
             k = stats["failed_index"]
@@ -426,6 +448,10 @@ class Damper:
         tpl = self.network_template
         return Result(t, x, v, arrays, stats, self.element_names, name=name, node_names=tpl.nodes,
                       gas_node=tpl.gas_node, lift_names=self.lift_names)
+
+    def output_bytes(self, outputs=None) -> int:
+        """Bytes per sample that :meth:`simulate` keeps for ``outputs`` (default all)."""
+        return _core.output_bytes(self.compile(), _core.OUTPUTS if outputs is None else outputs)
 
     def simulate_signal(self, sig, **kw) -> Result:
         """Simulate a :class:`damperlab.signals.Signal`."""

@@ -364,6 +364,17 @@ DL_API int dl_solver_bind(dl_solver *S, const dl_params *P);
 #define DL_COSIM_V_EXACT 8
 DL_API int dl_solver_cosim_step(dl_solver *S, double t1, double x, double v, double a,
                                 const double *dx, int dx_mask, const double *dv, int dv_mask);
+/* m co-simulation steps in one call (a batched host: a road or a recorded
+ * input stepped at its own sample times): step k is dl_solver_cosim_step to
+ * t1[k] from x[k], v[k], a[k] (a NULL: 0) and the coefficients dx + 3k,
+ * dv + 3k (NULL: none; dx_mask, dv_mask as there, one mask for every step).
+ * Row k of each non-NULL array of out is the output at t1[k] (as in
+ * dl_simulate: NULL means "not wanted"); out's counts are the solver's work
+ * since its init.  Stops at the first failing step and sets
+ * out->failed_index to it (else -1). */
+DL_API int dl_solver_cosim_steps(dl_solver *S, int m, const double *t1, const double *x,
+                                 const double *v, const double *a, const double *dx, int dx_mask,
+                                 const double *dv, int dv_mask, dl_outputs *out);
 
 /* ---- bulk run: n samples, cubic Hermite input between samples ---- */
 DL_API int dl_simulate(const dl_params *P, int n, const double *t, const double *x,

@@ -1,0 +1,81 @@
+"""Batched co-simulation (``Solver.step_many``) and output selection (``simulate(outputs=...)``).
+
+Expected numbers and their sources: the per-step path itself (``Solver.step``, the same
+``dl_solver_cosim_step`` called once per step from Python) and the full-output bulk run:
+a batch or a selection must reproduce them bit for bit, every sample; the bytes per sample
+are the closed form 8 per float (one per node for p, one per element for lift and flow)
+plus 1 for the cavitation flag.
+"""
+
+import numpy as np
+import pytest
+
+from damperlab import Damper, _core, signals
+
+
+@pytest.fixture(scope="module")
+def damper_b():
+    return Damper.load("damper_b")
+
+
+def _inputs(n=400, f=7.0, A=0.012):
+    t = np.arange(n + 1) * 1e-3
+    w = 2 * np.pi * f
+    return t, A * np.sin(w * t), A * w * np.cos(w * t), -A * w * w * np.sin(w * t)
+
+
+def test_step_many_is_the_per_step_path(damper_b):
+    P = damper_b.compile(cosim=True)
+    rt, at = damper_b.tolerances(cosim=True)
+    t, x, v, a = _inputs()
+    S1 = _core.Solver(P, t[0], x[0], v[0], rt, at * 1e5)
+    S2 = _core.Solver(P, t[0], x[0], v[0], rt, at * 1e5)
+    F1, p1 = [], []
+    for k in range(len(t) - 1):
+        F1.append(S1.step(t[k + 1], x[k], v[k], a[k], dx=(v[k],), dv=(a[k],)))
+        pt = S1.point
+        p1.append(list(pt.p[:3]))
+    o = S2.step_many(t[1:], x[:-1], v[:-1], a[:-1], dx=v[:-1, None], dv=a[:-1, None], outputs=("F", "p", "E_diss"))
+    assert np.array_equal(o["F"], np.array(F1))
+    assert np.array_equal(o["p"], np.array(p1))
+    assert S1.stats == S2.stats
+    assert set(o) == {"F", "p", "E_diss"}
+    # E_diss grows: the dissipated power of a damper is never negative
+    assert np.all(np.diff(o["E_diss"]) >= 0)
+
+
+def test_step_many_in_chunks_equals_one_batch(damper_b):
+    P = damper_b.compile(cosim=True)
+    rt, at = damper_b.tolerances(cosim=True)
+    t, x, v, a = _inputs()
+    S1 = _core.Solver(P, t[0], x[0], v[0], rt, at * 1e5)
+    S2 = _core.Solver(P, t[0], x[0], v[0], rt, at * 1e5)
+    whole = S1.step_many(t[1:], x[:-1], v[:-1], a[:-1], dx=v[:-1, None], dv=a[:-1, None])["F"]
+    parts = [S2.step_many(t[i + 1:i + 101], x[i:i + 100], v[i:i + 100], a[i:i + 100],
+                          dx=v[i:i + 100, None], dv=a[i:i + 100, None])["F"] for i in range(0, 400, 100)]
+    assert np.array_equal(whole, np.concatenate(parts))
+
+
+def test_step_many_bad_step_names_it(damper_b):
+    P = damper_b.compile(cosim=True)
+    S = _core.Solver(P, 0.0, 0.0, 0.0, 1e-4, 100.0)
+    with pytest.raises(_core.CoreError, match="step 2"):
+        S.step_many([1e-3, 2e-3, 1.5e-3], [0.0] * 3, [0.0] * 3)
+
+
+def test_outputs_selection_keeps_only_those(damper_b):
+    s = signals.sine(8, 30, 2)
+    full = damper_b.simulate(s.t, s.x, s.v)
+    few = damper_b.simulate(s.t, s.x, s.v, outputs=("F", "E_diss"))
+    assert np.array_equal(full.F, few.F) and np.array_equal(full.E_diss, few.E_diss)
+    assert few.p_gas is None and few.pressure == {} and few.V_gas is None and few.lift == {}
+    assert set(few.to_pandas().columns) == {"time_s", "displacement_mm", "velocity_m_s", "force_N", "E_diss_J"}
+    with pytest.raises(ValueError, match="unknown output 'Q'"):
+        damper_b.simulate(s.t, s.x, s.v, outputs=("Q",))
+
+
+def test_output_bytes_closed_form(damper_b):
+    nn, ne = len(damper_b.network_template.nodes), len(damper_b.element_names)
+    assert damper_b.output_bytes() == 8 * (1 + nn + 2 * ne + 7) + 1  # F, p, lift, flow, 7 scalars, the flag
+    assert damper_b.output_bytes(("F",)) == 8
+    assert damper_b.output_bytes(("F", "p")) == 8 * (1 + nn)
