@@ -36,14 +36,14 @@ def test_definition_selects_bdf(damper_a):
 
 def test_cosimulation_block_runs_bdf_at_its_own_tolerances(damper_a):
     # source: the schema defaults of [solver] (definition.py): cosim_method "bdf",
-    # cosim_rtol 1e-4, cosim_atol_bar 0.001; in-process: rodas4, 1e-3, 0.01.  The two
-    # blocks differ in the integrator scalar only.
-    assert damper_a.compile().get("solver_method") == SOLVER_METHODS["rodas4"]
+    # cosim_rtol 1e-4, cosim_atol_bar 0.001; in-process (damper_a.toml [solver]): bdf, 1e-5,
+    # 1e-4 bar.  With RODAS4 in process the two blocks differ in the integrator scalar only.
+    assert damper_a.compile().get("solver_method") == SOLVER_METHODS["bdf"]
     Pc = damper_a.compile(cosim=True)
     assert Pc.get("solver_method") == SOLVER_METHODS["bdf"]
     assert damper_a.tolerances(cosim=True) == (1e-4, 0.001)
-    assert damper_a.tolerances() == (1e-3, 0.01)
-    a = damper_a.compile().to_text().splitlines()
+    assert damper_a.tolerances() == (1e-5, 1e-4)
+    a = damper_a.with_overrides({"solver.method": "rodas4"}).compile().to_text().splitlines()
     b = Pc.to_text().splitlines()
     assert [x for x, y in zip(a, b) if x != y] == ["scalar solver_method 1"]
 
@@ -54,7 +54,7 @@ def test_bdf_agrees_with_rodas4_reference(damper_a):
     # last three cycles; measured 0.00013 %)
     t = np.arange(0.0, 4 / F_HZ + 1e-12, 1e-4)
     x, v, _ = sine_inputs(t)
-    ref = damper_a.simulate(t, x, v, rtol=1e-8, atol_bar=1e-5)
+    ref = damper_a.with_overrides({"solver.method": "rodas4"}).simulate(t, x, v, rtol=1e-8, atol_bar=1e-5)
     bdf = damper_a.with_overrides({"solver.method": "bdf"}).simulate(t, x, v, rtol=1e-6, atol_bar=1e-5)
     m = t >= 1 / F_HZ
     peak = np.abs(ref.F[m]).max()
@@ -108,7 +108,7 @@ def test_bdf_cosim_accuracy(damper_a):
     n = 100
     t = np.arange(0.0, (n + 1) * 1e-3 - 1e-12, 1e-4)
     x, v, _ = sine_inputs(t)
-    ref = damper_a.simulate(t, x, v, rtol=1e-8, atol_bar=1e-5)
+    ref = damper_a.with_overrides({"solver.method": "rodas4"}).simulate(t, x, v, rtol=1e-8, atol_bar=1e-5)
     P, S = cosim_solver(damper_a)
     Fc = np.array([cosim_step(S, k) for k in range(n)])
     tc = (np.arange(n) + 1) * 1e-3

@@ -614,7 +614,7 @@ def _uncertainty(space, J, e, lo_u, hi_u, u):
 def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None, columns=None,
               sample_rate_hz=None, trim_s=None, cutoff_hz=30.0, settle_cycles=1, radial_weight=0.0,
               fit_delay=True, max_delay_s=MAX_DELAY_S, fit_offset=False, max_offset_N=MAX_OFFSET_N, starts=1, seed=0, scheduler=None,
-              n_workers=None, rtol=1e-4, atol_bar=1e-3, max_nfev=None, out_dir=None, report=True,
+              n_workers=None, rtol=None, atol_bar=None, max_nfev=None, out_dir=None, report=True,
               x_scale=None, centre=True, progress=False) -> CalibrationResult:
     r"""Fit definition values to measured runs (see the module docstring for the method).
 
@@ -657,8 +657,9 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
     scheduler : None, str or dask.distributed.Client
         ``None``: a LocalCluster of processes; an address: that scheduler;
         ``"serial"``: in-process, no Dask.
-    rtol, atol_bar : float
-        Integrator tolerances used during the fit.
+    rtol, atol_bar : float, optional
+        Integrator tolerances used during the fit (default: the definition's
+        in-process ``[solver]`` tolerances, matched to its integrator).
     out_dir : str or Path, optional
         Where to write ``calibrated.toml``, ``calibration.json`` and (with
         ``report``) ``report.html`` plus PNGs.
@@ -728,6 +729,9 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
                    float(max_offset_N))
     lo_u, hi_u = space.bounds_u()
 
+    sv = defn.data["solver"]  # the in-process integrator's own tolerances unless given
+    rtol = sv["rtol"] if rtol is None else rtol
+    atol_bar = sv["atol_bar"] if atol_bar is None else atol_bar
     ev = _Evaluator(defn.data, defn.file, train, rtol, atol_bar, scheduler=scheduler, n_workers=n_workers)
     resid = _Residuals(train, radial_weight)
     npar = len(names)

@@ -92,9 +92,9 @@ SCHEMA = {
         "ambient_temperature_degC": ("degC", 20.0, -40.0, 80.0, "ambient temperature"),
     },
     "solver": {
-        "method": ("", "rodas4", None, None, "integrator: rodas4 (order 4, default), ros23 (order 2(3)) or bdf (orders 1-5, Newton)"),
-        "rtol": ("", 1e-3, 1e-10, 0.1, "relative tolerance"),
-        "atol_bar": ("bar", 0.01, 1e-9, 10.0, "absolute pressure tolerance"),
+        "method": ("", "bdf", None, None, "integrator: bdf (orders 1-5, Newton; default), rodas4 (order 4) or ros23 (order 2(3))"),
+        "rtol": ("", 1e-5, 1e-10, 0.1, "relative tolerance"),
+        "atol_bar": ("bar", 1e-4, 1e-9, 10.0, "absolute pressure tolerance"),
         "cosim_method": ("", "bdf", None, None,
                          "integrator of the co-simulation step (FMU doStep, rig): bdf (default), rodas4 or ros23"),
         "cosim_rtol": ("", 1e-4, 1e-10, 0.1, "relative tolerance of the co-simulation step"),
