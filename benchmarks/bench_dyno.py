@@ -3,18 +3,23 @@
 Prints (never asserts):
 - wall time and real-time factor of the whole 16-run program (3 settle + 5
   recorded cycles per run), and of the hardest run alone (8 mm @ 30 Hz);
+- the 30 Hz run over a long run (8 mm @ 30 Hz, ``LONG_CYCLES`` cycles = 300 s, as
+  ``damperlab simulate damper_b --sine 8@30 --cycles 9000``): real-time factor and
+  its RMS force error over peak against the rtol 1e-8 reference (measured on 8 cycles,
+  recorded from the 4th), for the definition's in-process integrator and, in the same
+  run, RODAS4 at rtol 1e-3 / atol 0.01 bar (the default before BDF);
 - the ratio against the FVC table model on the same inputs (the cost floor);
 - the ratio against scipy ``solve_ivp(method="BDF")`` integrating the same
   equations (the core's right-hand side and Jacobian through the binding) at
   the same accuracy, measured on runs 3 (8 mm @ 30 Hz) and 7 (15 mm @ 6 Hz).
 
 "Same accuracy": both integrators are scored by the RMS force error over the
-recorded cycles against a reference from the core at rtol 1e-8; scipy gets the
+recorded cycles against a reference from the core's RODAS4 at rtol 1e-8; scipy gets the
 loosest of rtol 1e-3 ... 1e-7 that reaches the core's error.
 
 Run: ``python benchmarks/bench_dyno.py [damper]`` (default damper_b).
-Targets (issue "Twin-tube damper model and virtual dyno"): >= 500x real time for
-the program, >= 100x for 8 mm @ 30 Hz alone, >= 50x faster than scipy BDF.
+Targets: >= 1000x real time for the program, >= 200x for the long 8 mm @ 30 Hz run,
+>= 50x faster than scipy BDF.
 """
 
 import math
@@ -25,6 +30,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from damperlab import Damper, dyno, signals
+
+LONG_CYCLES = 9000  # 300 s of 8 mm @ 30 Hz
 
 
 def best_of(fn, n=5):
@@ -60,6 +67,23 @@ def scipy_bdf(P, sig, rtol):
     return F, sol.nfev
 
 
+def per_run_errors(d, old, specs):
+    """RMS force error over peak of every table-1 run (8 cycles, recorded from the 4th) against
+    RODAS4 at rtol 1e-8, for the definition's integrator (d) and the old default (old)."""
+    stroke = d.definition.data["geometry"]["stroke_mm"]
+    rows = []
+    for s in specs:
+        sg = signals.sine(s.amplitude_mm, s.frequency_hz, 8, offset_mm=s.offset_mm(stroke, 5.0),
+                          samples_per_cycle=200)
+        rec = slice(3 * 200, None)
+        ref = old.simulate(sg.t, sg.x, sg.v, rtol=1e-8, atol_bar=1e-6).F[rec]
+        pk = np.abs(ref).max()
+        e = [np.sqrt(np.mean((m.simulate(sg.t, sg.x, sg.v, outputs=("F",)).F[rec] - ref) ** 2)) / pk
+             for m in (old, d)]
+        rows.append((s.name, *e))
+    return rows
+
+
 def main(name="damper_b"):
     d = Damper.load(name)
     d.compile()
@@ -70,12 +94,40 @@ def main(name="damper_b"):
     core_s = sum(r.summary["wall_time_s"] for r in res.runs)
     print(f"damper: {d.name}")
     print(f"table-1 program: {len(specs)} runs, {sim_s:.1f} s simulated, wall {wall * 1e3:.1f} ms "
-          f"(core {core_s * 1e3:.1f} ms) -> {sim_s / wall:.0f}x real time  [target >= 500x]")
+          f"(core {core_s * 1e3:.1f} ms) -> {sim_s / wall:.0f}x real time  [target >= 1000x]")
+
+    old_prog = d.with_overrides({"solver.method": "rodas4", "solver.rtol": 1e-3, "solver.atol_bar": 0.01})
+    wold, _ = best_of(lambda: dyno.run(old_prog, progress=False), n=5)
+    print(f"  the same program with RODAS4, rtol 1e-3, atol 0.01 bar (the old default): wall {wold * 1e3:.1f} ms "
+          f"-> {sim_s / wold:.0f}x real time; ratio {wold / wall:.2f}")
+
+    print("per-run RMS force error over peak against RODAS4 at rtol 1e-8 (old default -> default):")
+    worse = 0
+    for run, e_old, e_new in per_run_errors(d, old_prog, specs):
+        worse += e_new > e_old
+        print(f"  {run:22s} {e_old:.2e} -> {e_new:.2e}{'  (worse)' if e_new > e_old else ''}")
+    print(f"  runs where the default is less accurate than the old default: {worse} of {len(specs)}")
 
     hard = dyno.RunSpec(3, 8, 30)
     wh, rh = best_of(lambda: dyno.run_sine(d, hard), n=7)
     print(f"hardest run alone (8 mm @ 30 Hz, 8 cycles): wall {wh * 1e3:.2f} ms, "
-          f"{rh.summary['simulated_s'] / wh:.0f}x real time, {rh.summary['steps']} steps  [target >= 100x]")
+          f"{rh.summary['simulated_s'] / wh:.0f}x real time, {rh.summary['steps']} steps")
+
+    # the long 30 Hz run: the definition's integrator against RODAS4 (the old default)
+    long_sig = signals.sine(8, 30, LONG_CYCLES, samples_per_cycle=200)
+    short = signals.sine(8, 30, 8, samples_per_cycle=200)
+    rec = slice(3 * 200, None)
+    old = d.with_overrides({"solver.method": "rodas4", "solver.rtol": 1e-3, "solver.atol_bar": 0.01})
+    ref = old.simulate(short.t, short.x, short.v, rtol=1e-8, atol_bar=1e-6).F[rec]
+    sv = d.definition.data["solver"]
+    for label, dd in ((f"{sv['method']}, rtol {sv['rtol']:g}, atol {sv['atol_bar']:g} bar (default)", d),
+                      ("rodas4, rtol 0.001, atol 0.01 bar (old default)", old)):
+        wl, rl = best_of(lambda: dd.simulate(long_sig.t, long_sig.x, long_sig.v, outputs=("F",)), n=3)
+        err = np.sqrt(np.mean((dd.simulate(short.t, short.x, short.v).F[rec] - ref) ** 2)) / np.abs(ref).max()
+        print(f"8 mm @ 30 Hz, {LONG_CYCLES} cycles ({long_sig.t[-1]:.0f} s), {label}: wall {wl:.2f} s, "
+              f"{long_sig.t[-1] / wl:.0f}x real time, RMS error {err:.2e} of peak, "
+              f"{rl.stats['n_steps'] / LONG_CYCLES:.0f} steps and {rl.stats['n_rhs'] / LONG_CYCLES:.0f} model "
+              f"evaluations per cycle  [target >= 200x]")
 
     # FVC on the same inputs: the cost floor of any model
     fv = res.fvc
@@ -92,7 +144,7 @@ def main(name="damper_b"):
     for spec in (dyno.RunSpec(3, 8, 30), dyno.RunSpec(7, 15, 6)):
         sig = signals.sine(spec.amplitude_mm, spec.frequency_hz, 8, samples_per_cycle=200)
         rec = slice(3 * 200, None)
-        ref = d.simulate(sig.t, sig.x, sig.v, rtol=1e-8, atol_bar=1e-6).F
+        ref = old.simulate(sig.t, sig.x, sig.v, rtol=1e-8, atol_bar=1e-6).F
         peak = np.abs(ref[rec]).max()
         wo, ours = best_of(lambda: d.simulate(sig.t, sig.x, sig.v), n=5)
         e_ours = np.sqrt(np.mean((ours.F[rec] - ref[rec]) ** 2)) / peak
