@@ -129,9 +129,11 @@ def test_measured_temperature_step_follows_the_first_order_closed_form():
     r = d.simulate(s.t, s.x, s.v, temperature_K=T_in)
     want = lag_closed_form(s.t, T_in, tau)
     err = np.max(np.abs(r.T - want))
-    # K; measured 2.1e-11: each interval's lag target (core/src/simulate.c) makes the
-    # held-constant forcing reach the linear input's exact end value
-    assert err < 1e-9, err
+    # K; measured 1.5e-7 with the default BDF (2.1e-11 with RODAS4): each interval's
+    # lag target (core/src/simulate.c) makes the held-constant forcing reach the linear
+    # input's exact end value, and the BDF history is shifted with the forcing (without
+    # that shift the error is 0.024 K)
+    assert err < 1e-6, err
     assert r.T[-1] == pytest.approx(313.15, abs=0.02)   # 7.5 tau after the step: 20 K exp(-7.5) = 0.011 K
 
 

@@ -39,6 +39,20 @@ static void drive_temperature(dl_params *Pl, dl_solver *S, double T_new) {
   gain = (Pl->T_mode == 2) ? 1.0 / Pl->s[DL_T_lag_s] : Pl->s[DL_hA_thermal] / Pl->s[DL_C_thermal];
   S->Fc[N + 1] += gain * (T_new - T_old);
   S->f[N + 1] += gain * (T_new - T_old);
+  /* BDF keeps the temperature's derivatives in its Nordsieck history
+   * z_j = h^j T^(j) / j!.  A step of the forcing by dT changes the lag
+   * dT/dt = g (T_f - T) as T^(j) += g dT (-g)^(j-1), so each z_j is shifted
+   * by that amount: the history stays the exact one of the new forcing. */
+  if (S->bq > 0) {
+    double c = gain * (T_new - T_old), hj = 1.0, fact = 1.0;
+    int j;
+    for (j = 1; j <= S->bq; ++j) {
+      hj *= S->bh;
+      fact *= (double)j;
+      S->bz[j][N + 1] += hj * c / fact;
+      c *= -gain;
+    }
+  }
 }
 
 int dl_simulate(const dl_params *P, int n, const double *t, const double *x, const double *v,
@@ -47,9 +61,9 @@ int dl_simulate(const dl_params *P, int n, const double *t, const double *x, con
   dl_params Pl; /* a copy whose T_ambient follows T_in (with T_in only) */
   const dl_params *Pu = P;
   double tau = 0.0;
-  int k, i, rc, nn, ne;
+  int k, rc, nn;
   if (!P || !t || !x || !v || !out || n < 1) return DL_ERR_ARG;
-  nn = P->n_nodes; ne = P->n_elems;
+  nn = P->n_nodes;
   out->failed_index = -1;
   for (k = 1; k < n; ++k)
     if (!(t[k] > t[k - 1])) { out->failed_index = k; return DL_ERR_INPUT; }
@@ -97,19 +111,7 @@ int dl_simulate(const dl_params *P, int n, const double *t, const double *x, con
       S.last = o0;
     }
     o = S.last;
-    if (out->F) out->F[k] = o.F;
-    /* rows of the actual node and element counts: memory per sample does not grow with the limits */
-    if (out->p) for (i = 0; i < nn; ++i) out->p[(size_t)k * nn + i] = o.p[i];
-    if (out->lift) for (i = 0; i < ne; ++i) out->lift[(size_t)k * ne + i] = o.lift[i];
-    if (out->flow) for (i = 0; i < ne; ++i) out->flow[(size_t)k * ne + i] = o.flow[i];
-    if (out->V_gas) out->V_gas[k] = o.V_gas;
-    if (out->z) out->z[k] = o.z;
-    if (out->F_friction) out->F_friction[k] = o.F_friction;
-    if (out->P_diss) out->P_diss[k] = o.P_diss;
-    if (out->E_diss) out->E_diss[k] = S.E_diss;
-    if (out->oil_mass) out->oil_mass[k] = o.oil_mass;
-    if (out->T) out->T[k] = o.T;
-    if (out->cavitation) out->cavitation[k] = o.cavitation;
+    dl_outputs_store(P, out, (size_t)k, &o, S.E_diss);
   }
   out->p_min = S.p_min;
   out->n_steps = S.n_steps;
