@@ -481,16 +481,19 @@ class Damper:
         """Gas pressure at rest at extension ``x0`` (Pa, absolute)."""
         return self.rest_point(x0).p[self.gas_node]
 
-    def quasi_static_force(self, v, x: float = 0.0) -> np.ndarray:
+    def quasi_static_force(self, v, x: float = 0.0, friction: bool = True) -> np.ndarray:
         """Force in the incompressible, quasi-static limit, from the valve laws alone.
 
         In that limit the flows are fixed by the kinematics.  The template's flow
         graph (:attr:`damperlab.templates.Template.quasi_static`) lists the
         unknown pressures in order, each with the node it is fed from and the net
         flow ``area(g) v`` into it (twin-tube: from O to C ``A_rod v``, then from C
-        to R ``-A_annulus v``; mono-tube: C is at the gas pressure, then R).  Each
-        net flow is a monotone function of its one unknown pressure, found with a
-        bracketing root finder (never below the vapour pressure).  The force is then the core's own force law
+        to R ``-A_annulus v``; mono-tube: C is at the gas pressure, then R; TTX:
+        C and R each from the junction, their shim-poppet cavities solved inside
+        the step).  Each net flow is a monotone function of its one unknown
+        pressure, found with a bracketing root finder (never below the vapour
+        pressure); a step's series (``via``) node is found the same way for each
+        trial pressure, at zero net inflow.  The force is then the core's own force law
         evaluated at those pressures, with the friction in its sliding state
         ``z = sign(v) F_c / k``.  Every flow law used is the core's
         (``dl_element_flow``); nothing is re-implemented here.
@@ -501,6 +504,10 @@ class Damper:
             Velocities (m/s).
         x : float
             Extension (m), which sets the gas pressure.
+        friction : bool
+            Include the seal friction (default).  ``False`` gives the hydraulic
+            force alone, ``F - F_friction`` of the same evaluation: what a
+            manufacturer's chart shows once the gas force is subtracted.
 
         Returns
         -------
@@ -513,7 +520,7 @@ class Damper:
         g = self.geometry
         tpl = self.network_template
         idx = {n: i for i, n in enumerate(tpl.nodes)}
-        steps = [(idx[s.node], idx[s.known], s.area(g)) for s in tpl.quasi_static]
+        steps = [(idx[s.node], idx[s.known], s.area(g), tuple(idx[m] for m in s.via)) for s in tpl.quasi_static]
         p_gas = self.static_pressure(x)
         lo = P.get("p_vap") * (1 + 1e-6) + 1.0
 
@@ -525,6 +532,24 @@ class Damper:
                 elif (f, t) == (b, a):
                     q -= P.element_flow(k, pb, pa, vr)[0]
             return q
+
+        def cavity(node, known, m, pn, pk, vr):
+            # pressure of the cavity m between node and known: its own net inflow is zero
+            def inflow(pm):
+                return net(node, m, pn, pm, vr) + net(known, m, pk, pm, vr)
+            a, b = min(pn, pk), max(pn, pk)
+            fa, fb = inflow(a), inflow(b)
+            if fa <= 0.0:
+                pm = a
+            elif fb >= 0.0:
+                pm = b
+            else:
+                pm = brentq(inflow, a, b, xtol=1e-9, rtol=1e-13)
+            return pm
+
+        def balance(node, known, vias, pn, pk, vr):
+            return net(known, node, pk, pn, vr) + sum(
+                net(m, node, cavity(node, known, m, pn, pk, vr), pn, vr) for m in vias)
 
         def solve(fun):
             # fun falls as the unknown pressure rises
@@ -541,11 +566,13 @@ class Damper:
         out = []
         for vi in np.atleast_1d(np.asarray(v, float)):
             p = {tpl.gas_index: p_gas}
-            for node, known, area in steps:
-                p[node] = solve(lambda pn: net(known, node, p[known], pn, vi) - area * vi)
+            for node, known, area, vias in steps:
+                p[node] = solve(lambda pn: balance(node, known, vias, pn, p[known], vi) - area * vi)
+                for m in vias:  # the cavity's pressure at the solution, for the force and node masses
+                    p[m] = cavity(node, known, m, p[node], p[known], vi)
             masses = [P.node_mass(i, p[i], x) for i in range(len(tpl.nodes))]
             y = np.array(masses + [(np.sign(vi) * Fc / kz) if (Fc > 0 and kz > 0) else 0.0]
                          + [P.get("T_oil")] * (P.n_states - len(masses) - 1))
             _, pt = P.rhs(x, vi, y)
-            out.append(pt.F)
+            out.append(pt.F if friction else pt.F - pt.F_friction)
         return np.asarray(out)

@@ -72,11 +72,19 @@ class FlowStep:
         A node whose pressure is already known (the gas node or an earlier step's).
     area : callable
         ``area(geometry) -> float``: ``dV/dx`` (m2) of ``node`` and the nodes behind it.
+    via : tuple of str
+        Nodes without a volume change in series between ``node`` and ``known``
+        (the TTX's cavity between a shim valve and its poppet).  For each trial
+        pressure of ``node`` the pressure of a ``via`` node is the one at which
+        its net inflow from ``node`` and ``known`` is zero (it falls as that
+        pressure rises), and the flow from it into ``node`` counts toward
+        ``node``'s balance.
     """
 
     node: str
     known: str
     area: Callable
+    via: tuple = ()
 
 
 @dataclass
