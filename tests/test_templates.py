@@ -28,20 +28,20 @@ from damperlab.definition import SCHEMA_VERSION, Definition, DefinitionMigration
 
 ROOT = Path(__file__).resolve().parents[1]
 PINNED = json.loads((Path(__file__).parent / "data" / "twin_tube_interface.json").read_text())
-BUILTINS = ("damper_a", "damper_b", "ttx25_generic", "monotube_generic")
+BUILTINS = ("damper_a", "damper_b", "ttx25_generic", "monotube_generic", "ttx25", "ttx25_catalogue")
 
 
 # ---------------------------------------------------------------- registry
 def test_registry_lists_the_builtin_templates():
-    assert {"twin_tube", "mono_tube"} <= set(templates.names())
+    assert {"twin_tube", "mono_tube", "ttx"} <= set(templates.names())
     tt, mt = templates.get("twin_tube"), templates.get("mono_tube")
     assert tt.nodes == ("rebound", "compression", "reservoir") and tt.gas_node == "reservoir"
     assert mt.nodes == ("rebound", "compression") and mt.gas_node == "compression"
     # the thesis's numbering K1..K4 of the twin-tube valves
     assert [(v.number, v.name) for v in tt.valves] == [
         (1, "piston_rebound"), (2, "piston_compression"), (3, "base_compression"), (4, "base_intake")]
-    with pytest.raises(KeyError, match="no network template 'ttx'"):
-        templates.get("ttx")
+    with pytest.raises(KeyError, match="no network template 'ttx9'"):
+        templates.get("ttx9")
 
 
 def test_register_rejects_an_inconsistent_template():

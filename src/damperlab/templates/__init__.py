@@ -8,7 +8,7 @@ Examples
 --------
 >>> from damperlab import templates
 >>> templates.names()
-['mono_tube', 'twin_tube']
+['mono_tube', 'ttx', 'twin_tube']
 >>> templates.get("twin_tube").nodes
 ('rebound', 'compression', 'reservoir')
 >>> templates.get("mono_tube").gas_node
@@ -94,16 +94,18 @@ def _check(t: Template) -> None:
         if s.known not in known:
             raise ValueError(f"template {t.name!r}: quasi-static step for {s.node!r} starts from {s.known!r}, "
                              "whose pressure is not known yet")
-        if s.node in known or s.node not in nodes:
-            raise ValueError(f"template {t.name!r}: quasi-static step for {s.node!r}: not an unsolved node")
-        known.add(s.node)
+        for n in (s.node,) + tuple(s.via):
+            if n in known or n not in nodes:
+                raise ValueError(f"template {t.name!r}: quasi-static step for {s.node!r}: {n!r} is not an "
+                                 "unsolved node")
+            known.add(n)
     if known != set(nodes):
         raise ValueError(f"template {t.name!r}: the quasi-static steps leave {sorted(set(nodes) - known)} unsolved")
 
 
 def _register_builtins():
-    from . import mono_tube, twin_tube
-    for m in (twin_tube, mono_tube):
+    from . import mono_tube, ttx, twin_tube
+    for m in (twin_tube, mono_tube, ttx):
         register(m.TEMPLATE)
 
 
