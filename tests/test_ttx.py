@@ -81,21 +81,28 @@ def test_adjusters_move_the_force_the_right_way(ttx):
     assert np.all(hard > soft)
 
 
-@pytest.mark.parametrize("file", [UNIT, ROOT / "dampers" / "damper_a.toml", ROOT / "dampers" / "monotube_generic.toml"])
-def test_quasi_static_without_friction_drops_the_sliding_friction(file):
+@pytest.mark.parametrize("file,ov", [(UNIT, {"friction.coulomb_N_per_bar": 0.0}),
+                                     (ROOT / "dampers" / "damper_a.toml", {}),
+                                     (ROOT / "dampers" / "monotube_generic.toml", {})])
+def test_quasi_static_without_friction_drops_the_sliding_friction(file, ov):
     # closed form: in the sliding state z = sign(v) F_c / k the seal force is k z = sign(v) F_c
     # (+ c_v v); friction=False leaves exactly that out
-    d = Damper.load(file)
+    d = Damper.load(file, ov)
     fr = d.definition.data["friction"]
     v = np.array([-0.3, -0.02, 0.02, 0.3])
-    Fc = d.compile().get("F_coulomb")
     diff = d.quasi_static_force(v) - d.quasi_static_force(v, friction=False)
-    expected = np.sign(v) * Fc + fr["viscous_Ns_per_m"] * v
-    if "F_coulomb_per_Pa" in [r["name"] for r in __import__("damperlab")._core.scalar_table()] \
-            and d.compile().get("F_coulomb_per_Pa") > 0:
-        assert np.all(np.abs(diff) >= Fc - 1e-9)   # pressure-dependent: at least the level at rest
-    else:
-        assert diff == pytest.approx(expected, abs=1e-9)
+    assert diff == pytest.approx(np.sign(v) * fr["coulomb_N"] + fr["viscous_Ns_per_m"] * v, abs=1e-9)
+
+
+def test_quasi_static_friction_grows_with_the_rebound_pressure(ttx):
+    # the law: F_c = F_c0 + coulomb_N_per_bar (p_R - p_atm) at the rebound chamber's pressure,
+    # which is the gas pressure plus the rebound valve's drop in rebound (v > 0)
+    fr = ttx.definition.data["friction"]
+    v = np.array([-0.1, 0.1])
+    diff = ttx.quasi_static_force(v) - ttx.quasi_static_force(v, friction=False)
+    p_gauge_bar = ttx.definition.data["gas"]["preload_bar_gauge"]
+    assert abs(diff[0]) > fr["coulomb_N"] + fr["coulomb_N_per_bar"] * 0.9 * p_gauge_bar
+    assert diff[1] > abs(diff[0])          # rebound raises p_R above the gas pressure
 
 
 def test_invariants_over_a_cycle(ttx):

@@ -518,7 +518,8 @@ class Damper:
         pressure); a step's series (``via``) node is found the same way for each
         trial pressure, at zero net inflow.  The force is then the core's own force law
         evaluated at those pressures, with the friction in its sliding state
-        ``z = sign(v) F_c / k``.  Every flow law used is the core's
+        ``z = sign(v) F_c / k`` (``F_c`` at the seal node's pressure where the
+        Coulomb level is pressure-loaded).  Every flow law used is the core's
         (``dl_element_flow``); nothing is re-implemented here.
 
         Parameters
@@ -586,6 +587,8 @@ class Damper:
             return brentq(fun, lo, hi, xtol=1e-7, rtol=1e-13)
 
         Fc, kz = P.get("F_coulomb"), P.get("k_presliding")
+        # the pressure-loaded level F_c + F_coulomb_per_Pa (p_j - p_atm) of the template's seal node j
+        Fc_per_Pa, fn = P.get("F_coulomb_per_Pa"), int(P.get("friction_node"))
         out = []
         for vi in np.atleast_1d(np.asarray(v, float)):
             p = {tpl.gas_index: p_gas}
@@ -594,7 +597,8 @@ class Damper:
                 for m in vias:  # the cavity's pressure at the solution, for the force and node masses
                     p[m] = cavity(node, known, m, p[node], p[known], vi)
             masses = [P.node_mass(i, p[i], x) for i in range(len(tpl.nodes))]
-            y = np.array(masses + [(np.sign(vi) * Fc / kz) if (Fc > 0 and kz > 0) else 0.0]
+            Fc_p = Fc + (Fc_per_Pa * max(p[fn] - P_ATM, 0.0) if fn >= 0 else 0.0)
+            y = np.array(masses + [(np.sign(vi) * Fc_p / kz) if (Fc > 0 and kz > 0) else 0.0]
                          + [P.get("T_oil")] * (P.n_states - len(masses) - 1))
             _, pt = P.rhs(x, vi, y)
             out.append(pt.F if friction else pt.F - pt.F_friction)

@@ -244,8 +244,8 @@ _VALVE = {v.name: v for v in VALVES}
 
 def build(P, net):
     """R and C (inner tube, wall compliance), J (rigid, with the gas), M_c and M_r (rigid);
-    the eight valves in their numbers' order; the leakage.  Where the core has the
-    pressure-dependent seal friction, its node is R (the rod seal faces the rebound chamber)."""
+    the eight valves in their numbers' order; the leakage.  The seal friction's node is R
+    (the rod seal faces the rebound chamber): ``[friction] coulomb_N_per_bar`` loads it."""
     g = net.g
     net.node("rebound", g.V_rebound0, -g.A_annulus, g.c_wall)
     net.node("compression", g.V_compression0, g.A_piston, g.c_wall)
@@ -262,9 +262,7 @@ def build(P, net):
     _check(net, "check_c")
     _check(net, "check_r")
     piston_leakage(net)
-    from .. import _core
-    if any(r["name"] == "friction_node" for r in _core.scalar_table()):
-        P.set("friction_node", float(net.nodes["rebound"]))
+    P.set("friction_node", float(net.nodes["rebound"]))
 
 
 TEMPLATE = Template(
