@@ -173,3 +173,80 @@ def test_catalogue_reproduces_the_manufacturer_chart():
     assert len(curves) == 22
     errs = b.curve_errors(CATALOGUE, curves)
     assert max(errs.values()) <= b.TARGET_ALL, {k: round(v, 3) for k, v in errs.items() if v > b.TARGET_ALL}
+
+
+# ---------------------------------------------------------------- against the dyno runs
+PSI_BAR = 6894.757e-5
+
+
+def _run(name):
+    import warnings
+    from _paths import ttx_run
+    from damperlab.io.measured import read_measurement
+    path = ttx_run(name)
+    if path is None:
+        pytest.skip("needs the TTX25 dyno runs in the shared folder")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return read_measurement(path)
+
+
+def _drive(name, psi, hs, ls):
+    """The unit at a run's setting driven by the run's own displacement (centred)."""
+    m = _run(name)
+    d = Damper.load(UNIT, {"gas.preload_bar_gauge": psi * PSI_BAR, "adjusters.hsc_turns": hs,
+                           "adjusters.hsr_turns": hs, "adjusters.lsc_clicks": ls, "adjusters.lsr_clicks": ls})
+    return m, d, d.simulate(m.t, m.x - m.meta["x_mid_m"], m.v)
+
+
+def reversal_band(x, F):
+    """Half the difference of the forces at the largest and the smallest x of each whole cycle
+    (cycles between upward crossings of the stroke's middle), averaged over the cycles (N)."""
+    s = x - 0.5 * (x.max() + x.min())
+    up = np.flatnonzero((s[:-1] < 0) & (s[1:] >= 0))
+    halves = [0.5 * (F[a:b + 1][np.argmax(x[a:b + 1])] - F[a:b + 1][np.argmin(x[a:b + 1])])
+              for a, b in zip(up[:-1], up[1:])]
+    return float(np.mean(halves))
+
+
+@pytest.mark.parametrize("name,psi,target", [("t1_1_1_18_18_s5_n10_50psi.csv", 50, 27.0),
+                                             ("t1_1_1_18_18_s5_n10_150psi.csv", 150, 35.0)])
+def test_friction_band_at_the_reversals(name, psi, target):
+    # the dyno's reversal band, one estimator on model and data: quoted about +-27 / +-35 N;
+    # measured: model 26.6 / 34.6 N, data 24.8 / 34.8 N
+    m, d, r = _drive(name, psi, 1, 18)
+    model = reversal_band(m.x - m.meta["x_mid_m"], r.F)
+    assert model == pytest.approx(target, abs=3.0)
+    assert model == pytest.approx(reversal_band(m.x, m.F), abs=3.0)
+
+
+@pytest.mark.parametrize("name,psi,hs,ls", [("t1_1_1_18_18_s5_n10_50psi.csv", 50, 1, 18),
+                                            ("t1_1_1_18_18_s5_n10_150psi.csv", 150, 1, 18),
+                                            ("t1_2_2_24_24_s5_n10_100psi.csv", 100, 2, 24),
+                                            ("t1_3_3_18_18_s5_n100_50psi.csv", 50, 3, 18),
+                                            ("t1_3_3_24_24_s5_n10_100psi.csv", 100, 3, 24)])
+def test_positive_pressure_balance_on_the_dyno_runs(name, psi, hs, ls):
+    # the design rule of a gas-charged head-valve damper (positive pressure balance): each
+    # chamber is fed from the gas side through a nearly lossless check, so no chamber falls
+    # below 0.95 of the absolute gas pressure at the same instant, and nothing cavitates
+    # (measured lowest ratio: 0.979 at 50 psi, 0.991 at 150 psi, 0.988 at 100 psi)
+    _, d, r = _drive(name, psi, hs, ls)
+    ratio = np.minimum(r.pressure["rebound"], r.pressure["compression"]) / r.p_gas
+    assert ratio.min() >= 0.95, ratio.min()
+    assert not r.cavitation.any()
+
+
+@pytest.mark.xfail(strict=True, reason="the chart-fitted poppet laws respond to the HS turns differently "
+                                       "from the dyno unit (a later calibration refits per-direction laws)")
+@pytest.mark.parametrize("a,b,psi,ls", [(("t1_1_1_18_18_s5_n10_50psi.csv", 1), ("t1_3_3_18_18_s5_n100_50psi.csv", 3),
+                                         50, 18),
+                                        (("t1_2_2_24_24_s5_n10_100psi.csv", 2), ("t1_3_3_24_24_s5_n10_100psi.csv", 3),
+                                         100, 24)])
+def test_hs_turns_change_the_peak_force_as_measured(a, b, psi, ls):
+    # measured changes in the compression peak (cycle extremes): HS 1 -> 3 at LS 18, 50 psi:
+    # data -117 N, model -146 N (+24 %); HS 2 -> 3 at LS 24, 100 psi: data -174 N, model -129 N
+    # (-26 %).  Rebound HS 1 -> 3: data +25 N, model +103 N.  Target: within 20 % of the data.
+    (ma, _, ra), (mb, _, rb) = _drive(a[0], psi, a[1], ls), _drive(b[0], psi, b[1], ls)
+    d_model = rb.F.min() - ra.F.min()
+    d_data = mb.F.min() - ma.F.min()
+    assert d_model == pytest.approx(d_data, rel=0.2)
