@@ -61,6 +61,40 @@ class RunSpec:
         return room if self.position == "high" else -room
 
 
+def fit_to_stroke(specs, stroke_mm: float, margin_mm: float = 5.0, say=None) -> list[RunSpec]:
+    """The runs of a program that a damper's stroke can take, shortened or skipped where needed.
+
+    A mid-position run whose amplitude exceeds ``stroke/2 - margin`` is run at that
+    amplitude instead (a shorter stroke at the same frequency); a ``high``/``low`` run
+    or one with a fixed offset that does not fit is skipped.  Each change is said
+    through ``say`` (default: a :class:`UserWarning`), naming the run and why.
+    """
+    import warnings
+    say = say or (lambda msg: warnings.warn(msg, UserWarning, stacklevel=3))
+    half = stroke_mm / 2
+    out = []
+    for s in specs:
+        if s.position == "mid" and s.offset_override_mm is None:
+            room = half - margin_mm
+            if s.amplitude_mm > room:
+                if room <= 0:
+                    say(f"{s.name}: skipped, the stroke ({stroke_mm:g} mm) leaves no room with a {margin_mm:g} mm "
+                        "margin")
+                    continue
+                say(f"{s.name}: amplitude {s.amplitude_mm:g} mm shortened to {room:g} mm to fit the stroke "
+                    f"({stroke_mm:g} mm, {margin_mm:g} mm margin at each end)")
+                s = RunSpec(s.number, room, s.frequency_hz, s.position)
+            out.append(s)
+            continue
+        try:
+            s.offset_mm(stroke_mm, margin_mm)
+        except ValueError as exc:
+            say(f"{s.name}: skipped, {str(exc).split(': ', 1)[-1]}")
+            continue
+        out.append(s)
+    return out
+
+
 def program(name="table1") -> list[RunSpec]:
     """The runs of a named test program (``table1``: thesis table 1, 16 runs)."""
     if name not in PROGRAMS:
@@ -252,7 +286,7 @@ def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
     >>> len(res.runs)
     16
     """
-    specs = program(program_name)
+    specs = fit_to_stroke(program(program_name), damper.definition.data["geometry"]["stroke_mm"], margin_mm)
     if out_dir is not None:
         outputs.check_folder(out_dir, "dyno", force)  # refuse before the runs, not after
     damper.compile()  # shim stacks are solved once, before the runs are timed
