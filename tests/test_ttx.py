@@ -167,7 +167,7 @@ def _bench():
                     reason="needs the manufacturer's chart in the shared folder")
 def test_catalogue_reproduces_the_manufacturer_chart():
     # the manufacturer's chart (22 curves): every curve within 10 % of its largest force
-    # (RMS over v >= 1 in/s), the committed fit's measured worst is in the comment below
+    # (RMS over v >= 1 in/s); measured worst 9.0 % (rebound HS4 LS25)
     b = _bench()
     curves = b.read_chart(shared_file(*b.CHART))
     assert len(curves) == 22
@@ -250,3 +250,22 @@ def test_hs_turns_change_the_peak_force_as_measured(a, b, psi, ls):
     d_model = rb.F.min() - ra.F.min()
     d_data = mb.F.min() - ma.F.min()
     assert d_model == pytest.approx(d_data, rel=0.2)
+
+
+def test_dyno_program_fits_the_stroke_and_keeps_a_positive_pressure_balance(ttx):
+    # the 57 mm stroke takes table 1 only shortened: runs 10-12 (45 mm) at 23.5 mm, runs 15/16
+    # (30 mm high/low) skipped, each said in a warning.  Over the runs that are left, no chamber
+    # falls below 0.95 of the gas pressure at the same instant and nothing cavitates
+    # (measured lowest ratio 0.968, at 1.6 m/s; oil mass as in the other templates' table-1 tests)
+    with pytest.warns(UserWarning) as w:
+        res = dyno.run(ttx, progress=False, settle_cycles=1, cycles=1)
+    said = " ".join(str(x.message) for x in w)
+    assert [r.spec.number for r in res.runs] == list(range(1, 15))
+    assert all(f"run{n}_45mm@" in said and "shortened to 23.5 mm" in said for n in (10, 11, 12))
+    assert "run15_30mm@6Hz_high: skipped" in said and "run16_30mm@6Hz_low: skipped" in said
+    for r in res.runs:
+        rr = r.result
+        ratio = np.minimum(rr.pressure["rebound"], rr.pressure["compression"]) / rr.p_gas
+        assert ratio.min() >= 0.95, (r.name, ratio.min())
+        assert not r.summary["cavitation"], r.name
+        assert r.summary["oil_mass_drift_rel"] <= np.finfo(float).eps * rr.stats["n_steps"], r.name
