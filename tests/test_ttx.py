@@ -269,3 +269,19 @@ def test_dyno_program_fits_the_stroke_and_keeps_a_positive_pressure_balance(ttx)
         assert ratio.min() >= 0.95, (r.name, ratio.min())
         assert not r.summary["cavitation"], r.name
         assert r.summary["oil_mass_drift_rel"] <= np.finfo(float).eps * rr.stats["n_steps"], r.name
+
+
+@pytest.mark.skipif(__import__("shutil").which("cc") is None, reason="no C compiler to build the FMU")
+def test_fmu_has_the_adjusters_built_in(ttx, tmp_path):
+    # FMPy's validator: no problems; the adjusters set design-time areas and preloads (like
+    # geometry), so the FMU exports no parameter for them: a change is a new export
+    fmpy = pytest.importorskip("fmpy.validation")
+    import re
+    import zipfile
+    from damperlab import fmu
+    path = fmu.export(ttx, tmp_path / "ttx.fmu", fmi_version=2)
+    assert fmpy.validate_fmu(str(path)) == []
+    md = zipfile.ZipFile(path).read("modelDescription.xml").decode()
+    names = re.findall(r'<ScalarVariable[^>]*name="([^"]+)"', md)
+    assert "p_junction" in names and "lift_poppet_c" in names
+    assert not [n for n in names if "click" in n or "turn" in n]
