@@ -85,6 +85,60 @@ int dlf_uri_to_path(const char *uri, char *path, size_t len) {
   return 0;
 }
 
+/* FMI 3 resource path: a plain path, used as it is (no URI decoding). */
+int dlf_plain_path(const char *in, char *path, size_t len) {
+  size_t n;
+  if (!in || !path || len < 2) return -1;
+  n = strlen(in);
+  if (n == 0 || n + 2 > len) return -1;
+  memcpy(path, in, n);
+  if (path[n - 1] != '/' && path[n - 1] != '\\') path[n++] = '/';
+  path[n] = 0;
+  return 0;
+}
+
+/* Parameter ranges (name, min, max, min open, max open, integer), generated
+ * into dl_fmu_config.h from damperlab.fmu.PARAM_RANGES: the same numbers as
+ * the model description's min and max. */
+typedef struct {
+  const char *name;
+  double lo, hi;
+  int lo_open, hi_open, integer;
+} dlf_range;
+#ifndef DL_FMU_RANGES
+#define DL_FMU_RANGES
+#endif
+static const dlf_range RANGES[] = {DL_FMU_RANGES {NULL, 0, 0, 0, 0, 0}};
+
+static const dlf_range *range_of(const char *name) {
+  const dlf_range *r;
+  for (r = RANGES; r->name; ++r)
+    if (strcmp(r->name, name) == 0) return r;
+  return NULL;
+}
+
+static int range_check(dlf *F, const char *name, double v, const char *fn) {
+  const dlf_range *r = range_of(name);
+  if (!isfinite(v)) return err(F, "%s: %s is not finite", fn, name);
+  if (!r) return DLF_OK;
+  if ((r->lo_open ? !(v > r->lo) : !(v >= r->lo)) || (r->hi_open ? !(v < r->hi) : !(v <= r->hi)) ||
+      (r->integer && v != floor(v)))
+    return err(F, "%s: %s = %g is outside %s%g, %g%s%s", fn, name, v, r->lo_open ? "(" : "[", r->lo, r->hi,
+               r->hi_open ? ")" : "]", r->integer ? " (an integer)" : "");
+  return DLF_OK;
+}
+
+/* Every ranged parameter of the block P within its range. */
+int dlf_check_ranges(dlf *F, const dl_params *P, const char *fn) {
+  const dlf_range *r;
+  for (r = RANGES; r->name; ++r) {
+    double v;
+    if (dl_access_get(P, r->name, &v) != 0) continue; /* not in this damper (K4 of a 3-valve one) */
+    if (range_check(F, r->name, v, fn)) return DLF_ERROR;
+  }
+  return DLF_OK;
+}
+
 static void defaults(dlf *F) {
   dlf_data *d = &F->d;
   memset(d, 0, sizeof(*d));
@@ -128,6 +182,12 @@ dlf *dlf_new(const char *instance_name, int kind, const char *resource_dir, dlf_
   }
   fclose(fp);
   rc = dl_params_from_text(&F->P0, text, msg, sizeof msg);
+  {
+    unsigned long long hh = 14695981039346656037ull; /* FNV-1a 64 of the parameter text */
+    long j;
+    for (j = 0; j < n; ++j) { hh ^= (unsigned char)text[j]; hh *= 1099511628211ull; }
+    F->param_hash = hh;
+  }
   free_fn(text);
   if (rc) { err(F, "%s: %s (%s)", path, msg, rc_text(rc)); free_fn(F); return NULL; }
   defaults(F);
@@ -137,7 +197,12 @@ dlf *dlf_new(const char *instance_name, int kind, const char *resource_dir, dlf_
 }
 
 void dlf_free(dlf *F) {
-  if (F) F->free_fn(F);
+  if (!F) return;
+  while (F->states) { /* states the host did not free */
+    struct dlf_state *q = F->states;
+    dlf_state_free(F, q);
+  }
+  F->free_fn(F);
 }
 
 int dlf_mode_check(dlf *F, const char *fn, int allowed) {
@@ -332,6 +397,7 @@ int dlf_set_real(dlf *F, const unsigned *vr, size_t n, const double *value) {
         if (d->mode != DLF_STEP && d->mode != DLF_EVENT)
           return err(F, "setReal: tunable parameter %s can change only between steps or in event mode", pn);
       }
+      if (range_check(F, pn, v, "setReal")) return DLF_ERROR;
       rc = dl_access_set(&d->P, pn, v);
       if (rc) return err(F, "setReal: %s = %g rejected (%s)", pn, v, rc_text(rc));
       d->dirty = 1;
@@ -425,6 +491,7 @@ int dlf_exit_init(dlf *F) {
   int rc, i;
   if (dlf_mode_check(F, "exitInitializationMode", DLF_M(DLF_INIT))) return DLF_ERROR;
   d = &F->d;
+  if (dlf_check_ranges(F, &d->P, "exitInitializationMode")) return DLF_ERROR;
   if (finalize(F)) return DLF_ERROR;
   for (i = 0; i < dl_params_node_count(&d->P); ++i) d->mref[i] = dl_node_reference_mass(&d->P, i);
   if (F->kind == DLF_CS) {
@@ -739,58 +806,191 @@ int dlf_directional(dlf *F, const unsigned *unknown, size_t nu, const unsigned *
 }
 
 /* ---- FMU state ---- */
-dlf_data *dlf_state_get(dlf *F, dlf_data *reuse) {
-  dlf_data *s;
+/* A live state: the instance's list links them; magic marks a live one. */
+typedef struct dlf_state {
+  struct dlf_state *next;
+  dlf_data d;
+} dlf_state;
+
+unsigned dlf_fnv1a32(const unsigned char *p, size_t n, unsigned h) {
+  size_t i;
+  for (i = 0; i < n; ++i) { h ^= p[i]; h *= 16777619u; }
+  return h;
+}
+
+static dlf_state *live(dlf *F, const void *s) {
+  dlf_state *q;
+  for (q = F->states; q; q = q->next)
+    if ((const void *)q == s) return q;
+  return NULL;
+}
+
+static int flag01(int v) { return v == 0 || v == 1; }
+
+static int finite_n(const double *v, int n) {
+  int i;
+  for (i = 0; i < n; ++i) if (!isfinite(v[i])) return 0;
+  return 1;
+}
+
+/* Every field of a state from outside, before any of it is used: the
+ * parameter block (dl_params_validate: counts, indices, table lengths,
+ * finiteness, derived values; the same network as this FMU's; parameter
+ * ranges), the integrator (dl_solver_validate), the mode for this kind, the
+ * flags, and every number finite with x within the end stops. */
+int dlf_state_check(dlf *F, const dlf_data *s, const char *fn) {
+  char msg[256];
+  dl_params *scratch;
+  int rc, i, m = s->mode;
+  const dl_point *o = &s->out;
+  scratch = (dl_params *)F->calloc_fn(1, sizeof(dl_params));
+  if (!scratch) return err(F, "%s: out of memory", fn);
+  rc = dl_params_validate(&s->P, scratch, msg, sizeof msg);
+  F->free_fn(scratch);
+  if (rc) return err(F, "%s: the state's parameter block is not valid: %s", fn, msg);
+  if (dl_params_same_network(&s->P, &F->P0, msg, sizeof msg))
+    return err(F, "%s: the state is of another damper: %s", fn, msg);
+  if (dlf_check_ranges(F, &s->P, fn)) return DLF_ERROR;
+  {
+    double Ta = dl_params_get(&s->P, DL_T_ambient);
+    if (!(Ta >= DLF_TAMB_MIN && Ta <= DLF_TAMB_MAX)) return err(F, "%s: the state's T_ambient %g K is out of range", fn, Ta);
+  }
+  if (F->kind == DLF_ME ? !(m == DLF_INSTANTIATED || m == DLF_INIT || m == DLF_EVENT || m == DLF_CONT || m == DLF_TERMINATED)
+                        : !(m == DLF_INSTANTIATED || m == DLF_INIT || m == DLF_STEP || m == DLF_TERMINATED))
+    return err(F, "%s: the state's mode %d is not one of a %s instance", fn, m, F->kind == DLF_ME ? "Model Exchange" : "Co-Simulation");
+  if (dl_solver_validate(&s->S, &s->P, msg, sizeof msg)) return err(F, "%s: %s", fn, msg);
+  if (F->kind == DLF_CS && (m == DLF_STEP || m == DLF_TERMINATED) && !dl_solver_is_initialized(&s->S))
+    return err(F, "%s: a stepping Co-Simulation state without an initialized integrator", fn);
+  if (!flag01(s->dirty) || !flag01(s->out_valid) || !flag01(s->iu_have) || !flag01(s->dT_set) ||
+      !flag01(o->cavitation) || (!dl_params_is_finalized(&s->P) && !s->dirty))
+    return err(F, "%s: a flag of the state is neither 0 nor 1 (or parameters not finalized but not marked)", fn);
+  for (i = 0; i < 3; ++i)
+    if (!flag01(s->dx_set[i]) || !flag01(s->dv_set[i])) return err(F, "%s: an input-derivative flag is neither 0 nor 1", fn);
+  {
+    const double sc[] = {s->x, s->v, s->a, s->dx[0], s->dx[1], s->dx[2], s->dv[0], s->dv[1], s->dv[2], s->dT[0], s->dT[1],
+                         s->dT[2], s->t, s->t_start, s->rtol, s->atol_p, s->xd_end, s->vd_end, s->iu_t, s->iu_v,
+                         o->F, o->V_gas, o->z, o->F_friction, o->P_diss, o->oil_mass, o->T, o->p_min};
+    if (!finite_n(sc, (int)(sizeof sc / sizeof sc[0])) || !finite_n(s->y, DL_MAX_STATES) ||
+        !finite_n(s->mref, DL_MAX_STATES) || !finite_n(s->ydot, DL_MAX_STATES) || !finite_n(o->p, DL_MAX_NODES) ||
+        !finite_n(o->lift, DL_MAX_ELEMS) || !finite_n(o->flow, DL_MAX_ELEMS))
+      return err(F, "%s: a number in the state is not finite", fn);
+  }
+  for (i = 0; i < dl_params_node_count(&s->P); ++i)
+    if (s->mref[i] < 0) return err(F, "%s: reference mass of node %d is negative", fn, i);
+  if (!(s->rtol > 0 && s->rtol < 1) || !(s->atol_p > 0)) return err(F, "%s: the state's tolerances are out of range", fn);
+  if (s->x < dl_params_get(&s->P, DL_x_min) || s->x > dl_params_get(&s->P, DL_x_max))
+    return err(F, "%s: the state's x = %g m is beyond the end stops", fn, s->x);
+  return DLF_OK;
+}
+
+void *dlf_state_get(dlf *F, void *reuse) {
+  dlf_state *s;
   if (!F) return NULL;
-  s = reuse ? reuse : (dlf_data *)F->calloc_fn(1, sizeof(dlf_data));
-  if (!s) { err(F, "getFMUstate: out of memory"); return NULL; }
-  memcpy(s, &F->d, sizeof(dlf_data));
-  dl_solver_bind(&s->S, NULL); /* a snapshot does not point anywhere */
+  if (dlf_mode_check(F, "getFMUstate", ~0)) return NULL;
+  if (reuse) {
+    s = live(F, reuse);
+    if (!s) { err(F, "getFMUstate: the state to reuse is not a live state of this instance"); return NULL; }
+  } else {
+    s = (dlf_state *)F->calloc_fn(1, sizeof(dlf_state));
+    if (!s) { err(F, "getFMUstate: out of memory"); return NULL; }
+    s->next = F->states;
+    F->states = s;
+  }
+  memcpy(&s->d, &F->d, sizeof(dlf_data));
+  dl_solver_bind(&s->d.S, NULL); /* a snapshot does not point anywhere */
   return s;
 }
 
-int dlf_state_set(dlf *F, const dlf_data *s) {
-  if (!F || !s) return err(F, "setFMUstate: NULL state");
-  memcpy(&F->d, s, sizeof(dlf_data));
+int dlf_state_set(dlf *F, const void *state) {
+  dlf_state *s;
+  if (!F) return DLF_ERROR;
+  if (dlf_mode_check(F, "setFMUstate", ~0)) return DLF_ERROR;
+  if (!state) return err(F, "setFMUstate: NULL state");
+  s = live(F, state);
+  if (!s) return err(F, "setFMUstate: not a live state of this instance (freed, or another instance's)");
+  if (dlf_state_check(F, &s->d, "setFMUstate")) return DLF_ERROR;
+  memcpy(&F->d, &s->d, sizeof(dlf_data));
   dl_solver_bind(&F->d.S, &F->d.P);
   return DLF_OK;
 }
 
-void dlf_state_free(dlf *F, dlf_data *s) {
-  if (F && s) F->free_fn(s);
+int dlf_state_free(dlf *F, void *state) {
+  dlf_state **pp;
+  if (!F) return DLF_ERROR;
+  if (!state) return DLF_OK; /* freeing NULL: nothing to do */
+  for (pp = &F->states; *pp; pp = &(*pp)->next)
+    if ((void *)*pp == state) {
+      dlf_state *q = *pp;
+      *pp = q->next;
+      F->free_fn(q);
+      return DLF_OK;
+    }
+  return err(F, "freeFMUstate: not a live state of this instance (freed already, or another instance's)");
 }
 
-size_t dlf_serialized_size(void) { return 2 * sizeof(unsigned) + sizeof(dlf_data); }
+size_t dlf_serialized_size(void) { return DLF_HDR_WORDS * 4 + sizeof(dlf_data); }
 
-int dlf_serialize(dlf *F, const dlf_data *s, unsigned char *buf, size_t len) {
-  unsigned hdr[2];
-  if (!F || !s || !buf) return err(F, "serializeFMUstate: NULL argument");
-  if (len < dlf_serialized_size()) return err(F, "serializeFMUstate: buffer too small");
-  hdr[0] = STATE_MAGIC; hdr[1] = (unsigned)sizeof(dlf_data);
-  memcpy(buf, hdr, sizeof hdr);
-  memcpy(buf + sizeof hdr, s, sizeof(dlf_data));
+static void put32(unsigned char *b, unsigned v) { b[0] = (unsigned char)v; b[1] = (unsigned char)(v >> 8); b[2] = (unsigned char)(v >> 16); b[3] = (unsigned char)(v >> 24); }
+static unsigned get32(const unsigned char *b) { return b[0] | (unsigned)b[1] << 8 | (unsigned)b[2] << 16 | (unsigned)b[3] << 24; }
+
+int dlf_serialize(dlf *F, const void *state, unsigned char *buf, size_t len) {
+  dlf_state *s;
+  unsigned h;
+  if (!F) return DLF_ERROR;
+  if (!state || !buf) return err(F, "serializeFMUstate: NULL argument");
+  s = live(F, state);
+  if (!s) return err(F, "serializeFMUstate: not a live state of this instance");
+  if (len < dlf_serialized_size()) return err(F, "serializeFMUstate: buffer of %zu bytes, %zu needed", len, dlf_serialized_size());
+  put32(buf, STATE_MAGIC);
+  put32(buf + 4, DLF_STATE_FORMAT);
+  put32(buf + 8, (unsigned)sizeof(dlf_data));
+  put32(buf + 12, (unsigned)F->kind);
+  put32(buf + 16, (unsigned)F->fmi_version);
+  put32(buf + 20, (unsigned)(F->param_hash & 0xffffffffu));
+  put32(buf + 24, (unsigned)(F->param_hash >> 32));
+  memcpy(buf + DLF_HDR_WORDS * 4, &s->d, sizeof(dlf_data));
+  h = dlf_fnv1a32(buf, 28, 2166136261u);
+  h = dlf_fnv1a32(buf + DLF_HDR_WORDS * 4, sizeof(dlf_data), h);
+  put32(buf + 28, h);
   return DLF_OK;
 }
 
-dlf_data *dlf_deserialize(dlf *F, const unsigned char *buf, size_t len) {
-  unsigned hdr[2];
-  dlf_data *s;
-  if (!F || !buf || len != dlf_serialized_size()) { err(F, "deSerializeFMUstate: wrong size"); return NULL; }
-  memcpy(hdr, buf, sizeof hdr);
-  if (hdr[0] != STATE_MAGIC || hdr[1] != sizeof(dlf_data)) { err(F, "deSerializeFMUstate: not a state of this FMU"); return NULL; }
-  s = (dlf_data *)F->calloc_fn(1, sizeof(dlf_data));
-  if (!s) { err(F, "deSerializeFMUstate: out of memory"); return NULL; }
-  memcpy(s, buf + sizeof hdr, sizeof(dlf_data));
-  dl_solver_bind(&s->S, NULL);
-  return s;
-}
-
 int dlf_deserialize_into(dlf *F, const unsigned char *buf, size_t len, void **state) {
-  dlf_data *s;
-  if (!state) return DLF_ERROR;
-  s = dlf_deserialize(F, buf, len);
-  if (!s) return DLF_ERROR;
-  if (*state) dlf_state_free(F, (dlf_data *)*state);
+  const char *fn = "deSerializeFMUstate";
+  dlf_state *s;
+  dlf_data *tmp;
+  unsigned h;
+  if (!F) return DLF_ERROR;
+  if (!state || !buf) return err(F, "%s: NULL argument", fn);
+  if (dlf_mode_check(F, fn, ~0)) return DLF_ERROR;
+  if (len != dlf_serialized_size()) return err(F, "%s: %zu bytes, a state of this FMU has %zu", fn, len, dlf_serialized_size());
+  if (get32(buf) != STATE_MAGIC) return err(F, "%s: not a damperlab FMU state (magic number)", fn);
+  if (get32(buf + 4) != DLF_STATE_FORMAT) return err(F, "%s: state format %u, this FMU reads %u", fn, get32(buf + 4), DLF_STATE_FORMAT);
+  if (get32(buf + 8) != sizeof(dlf_data)) return err(F, "%s: payload of %u bytes, expected %zu", fn, get32(buf + 8), sizeof(dlf_data));
+  h = dlf_fnv1a32(buf, 28, 2166136261u);
+  h = dlf_fnv1a32(buf + DLF_HDR_WORDS * 4, sizeof(dlf_data), h);
+  if (h != get32(buf + 28)) return err(F, "%s: checksum mismatch (the state is corrupted)", fn);
+  if (get32(buf + 12) != (unsigned)F->kind)
+    return err(F, "%s: a %s state cannot be loaded into a %s instance", fn, get32(buf + 12) == DLF_CS ? "Co-Simulation" : "Model Exchange",
+               F->kind == DLF_CS ? "Co-Simulation" : "Model Exchange");
+  if (get32(buf + 16) != (unsigned)F->fmi_version)
+    return err(F, "%s: an FMI %u state cannot be loaded into an FMI %d instance", fn, get32(buf + 16), F->fmi_version);
+  if ((get32(buf + 20) | (unsigned long long)get32(buf + 24) << 32) != F->param_hash)
+    return err(F, "%s: the state is of another parameter block (resources/damper.params differs)", fn);
+  tmp = (dlf_data *)F->calloc_fn(1, sizeof(dlf_data));
+  if (!tmp) return err(F, "%s: out of memory", fn);
+  memcpy(tmp, buf + DLF_HDR_WORDS * 4, sizeof(dlf_data));
+  dl_solver_bind(&tmp->S, NULL);
+  if (dlf_state_check(F, tmp, fn)) { F->free_fn(tmp); return DLF_ERROR; }
+  s = *state ? live(F, *state) : NULL;
+  if (!s) {
+    s = (dlf_state *)F->calloc_fn(1, sizeof(dlf_state));
+    if (!s) { F->free_fn(tmp); return err(F, "%s: out of memory", fn); }
+    s->next = F->states;
+    F->states = s;
+  }
+  memcpy(&s->d, tmp, sizeof(dlf_data));
+  F->free_fn(tmp);
   *state = s;
   return DLF_OK;
 }

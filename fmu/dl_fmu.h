@@ -94,6 +94,7 @@ typedef struct {
   double ydot[DL_MAX_STATES];
 } dlf_data;
 
+struct dlf_state;
 typedef struct {
   int kind;                    /* DLF_ME or DLF_CS */
   char name[128];
@@ -110,10 +111,13 @@ typedef struct {
   void (*iu)(void *ctx, double t);
   void *iu_ctx;
   int in_iu;                   /* 1 while the host's callback runs */
+  int fmi_version;             /* 2 or 3: set by the wrapper, written into serialized states */
+  unsigned long long param_hash; /* FNV-1a 64 of the resource parameter text */
+  struct dlf_state *states;    /* live FMU states of this instance (linked list) */
   dlf_data d;
 } dlf;
 
-/* Decode a resource location (file:///, file:/, file://host/, plain path;
+/* Decode an FMI 2 resource URI (file:///, file:/, file://localhost/;
  * percent-decoding) into a path with a trailing '/'.  Returns 0 on success. */
 int dlf_uri_to_path(const char *uri, char *path, size_t len);
 
@@ -148,15 +152,33 @@ int dlf_get_nominals(dlf *F, double *x, size_t n);
 int dlf_directional(dlf *F, const unsigned *unknown, size_t nu, const unsigned *known, size_t nk,
                     const double *dknown, double *dunknown);
 int dlf_mode_check(dlf *F, const char *fn, int allowed_mask);
+/* Every parameter of P that has a range (DL_FMU_RANGES) within it; logs and
+ * returns DLF_ERROR naming the first one outside. */
+int dlf_check_ranges(dlf *F, const dl_params *P, const char *fn);
 #define DLF_M(m) (1 << (m))
 
-/* FMU state */
-dlf_data *dlf_state_get(dlf *F, dlf_data *reuse);
-int dlf_state_set(dlf *F, const dlf_data *s);
-void dlf_state_free(dlf *F, dlf_data *s);
+/* FMU state.  A state is an opaque dlf_state (dl_fmu.c) on the instance's
+ * list of live states: set, serialize and free refuse any pointer that is not
+ * on it (freed already, or another instance's).  A serialized state is a
+ * header of DLF_HDR_WORDS 32-bit words
+ *   magic "DLFS", format version, payload size, instance kind (ME 0 / CS 1),
+ *   FMI version, parameter hash (FNV-1a 64 of the resource parameter text:
+ *   low word, high word), checksum
+ * followed by the payload (the dlf_data bytes).  The checksum is FNV-1a 32 over
+ * header words 0..6 and the payload.  Every field of a state read back is
+ * validated before use (dlf_state_check). */
+#define DLF_HDR_WORDS 8
+#define DLF_STATE_FORMAT 2u
+unsigned dlf_fnv1a32(const unsigned char *p, size_t n, unsigned h);
+void *dlf_state_get(dlf *F, void *reuse);
+int dlf_state_set(dlf *F, const void *s);
+int dlf_state_free(dlf *F, void *s);
+int dlf_state_check(dlf *F, const dlf_data *s, const char *fn);
 size_t dlf_serialized_size(void);
-int dlf_serialize(dlf *F, const dlf_data *s, unsigned char *buf, size_t len);
-dlf_data *dlf_deserialize(dlf *F, const unsigned char *buf, size_t len);
-/* Deserialize into *state, replacing (and freeing) a state it already holds. */
+int dlf_serialize(dlf *F, const void *s, unsigned char *buf, size_t len);
+/* Deserialize into *state: reuses *state when it is a live state of F, else a new one. */
 int dlf_deserialize_into(dlf *F, const unsigned char *buf, size_t len, void **state);
+/* FMI 2 resource URI (file:///, file:/, file://localhost/; percent-decoded) and
+ * FMI 3 resource path (used as it is) -> a path with a trailing '/'. */
+int dlf_plain_path(const char *in, char *path, size_t len);
 #endif

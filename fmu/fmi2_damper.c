@@ -90,6 +90,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
   c->F = dlf_new(instanceName, fmuType == fmi2CoSimulation ? DLF_CS : DLF_ME, path, log_fmi2, c,
                  loggingOn ? 1 : 0, cal, fre);
   if (!c->F) { fre(c); return NULL; }
+  c->F->fmi_version = 2;
   return c;
 #undef EARLY
 }
@@ -182,10 +183,10 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 }
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
-  dlf_data *s;
+  void *s;
   INST(c);
   if (!state) return fmi2Error;
-  s = dlf_state_get(F, (dlf_data *)*state);
+  s = dlf_state_get(F, *state);
   if (!s) return fmi2Error;
   *state = s;
   return fmi2OK;
@@ -193,13 +194,13 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state) {
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state) {
   INST(c);
-  return (fmi2Status)dlf_state_set(F, (const dlf_data *)state);
+  return (fmi2Status)dlf_state_set(F, state);
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state) {
   INST(c);
   if (!state) return fmi2Error;
-  dlf_state_free(F, (dlf_data *)*state);
+  if (dlf_state_free(F, *state)) return fmi2Error;
   *state = NULL;
   return fmi2OK;
 }
@@ -214,7 +215,7 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte bytes[], size_t size) {
   INST(c);
-  return (fmi2Status)dlf_serialize(F, (const dlf_data *)state, (unsigned char *)bytes, size);
+  return (fmi2Status)dlf_serialize(F, state, (unsigned char *)bytes, size);
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *state) {

@@ -72,11 +72,16 @@ static fmi3Instance make(fmi3String name, int kind, fmi3String token, fmi3String
   c->env = env; c->log = log;
   {
     char path[4096];
-    /* FMI 3 passes a path; accept a file: URI too */
-    if (dlf_uri_to_path(resourcePath, path, sizeof path)) { free(c); return NULL; }
+    /* FMI 3 passes a plain path: used as it is, never percent-decoded */
+    if (dlf_plain_path(resourcePath, path, sizeof path)) {
+      if (log) log(env, fmi3Error, "logStatusError", "instantiate: resource path empty or too long");
+      free(c);
+      return NULL;
+    }
     c->F = dlf_new(name, kind, path, log_fmi3, c, loggingOn ? 1 : 0, NULL, NULL);
   }
   if (!c->F) { free(c); return NULL; }
+  c->F->fmi_version = 3;
   return c;
 }
 
@@ -227,19 +232,19 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueReference depend
 }
 
 fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *state) {
-  dlf_data *s;
+  void *s;
   INST(c);
   if (!state) return fmi3Error;
-  s = dlf_state_get(F, (dlf_data *)*state);
+  s = dlf_state_get(F, *state);
   if (!s) return fmi3Error;
   *state = s;
   return fmi3OK;
 }
-fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state) { INST(c); return (fmi3Status)dlf_state_set(F, (const dlf_data *)state); }
+fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state) { INST(c); return (fmi3Status)dlf_state_set(F, state); }
 fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *state) {
   INST(c);
   if (!state) return fmi3Error;
-  dlf_state_free(F, (dlf_data *)*state);
+  if (dlf_state_free(F, *state)) return fmi3Error;
   *state = NULL;
   return fmi3OK;
 }
@@ -251,7 +256,7 @@ fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState state, size_t
 }
 fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState state, fmi3Byte serializedState[], size_t size) {
   INST(c);
-  return (fmi3Status)dlf_serialize(F, (const dlf_data *)state, (unsigned char *)serializedState, size);
+  return (fmi3Status)dlf_serialize(F, state, (unsigned char *)serializedState, size);
 }
 fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte serializedState[], size_t size, fmi3FMUState *state) {
   INST(c);

@@ -53,6 +53,67 @@ FIXED_SCALARS = {"x_min", "x_max", "T_gas_fill", "C_thermal"}  # C_thermal > 0 a
 INPUT_SCALARS = {"T_ambient"}  # core scalars that the FMU exposes as inputs, not parameters
 TAMB_RANGE = (173.15, 473.15)  # K, accepted T_ambient input: keep in step with DLF_TAMB_MIN/MAX in fmu/dl_fmu.h
 
+#: Accepted range of every FMU parameter, SI units: name -> (min, max, min open, max open, integer).
+#: From the physics (a positive gain, a clearance of at most 1 mm, a non-negative
+#: mass, an oil fill strictly inside (0, 1), an integrator tag).  The model
+#: description states min/max from it; stage_sources writes the same rows into
+#: dl_fmu_config.h (DL_FMU_RANGES), where the C side checks them at
+#: exitInitializationMode, at every set of a parameter and for every saved FMU
+#: state.  ``K#``/``ScaleAch#`` stand for K1, K2, ... (one per valve).
+PARAM_RANGES: dict[str, tuple[float, float, bool, bool, bool]] = {
+    "p_atm": (0.0, 1e6, True, False, False),
+    "p_vap": (0.0, 1e5, True, False, False),
+    "rho_ref": (500.0, 1500.0, False, False, False),
+    "T_ref": (173.15, 473.15, False, False, False),
+    "thermal_expansion": (0.0, 1e-2, False, False, False),
+    "beta_ref": (1e7, 1e10, False, False, False),
+    "beta_dT": (-1e8, 1e8, False, False, False),
+    "alpha0": (0.0, 0.5, True, True, False),
+    "nu1": (0.0, 1e-2, True, False, False),
+    "T1": (173.15, 473.15, False, False, False),
+    "nu2": (0.0, 1e-2, True, False, False),
+    "T2": (173.15, 473.15, False, False, False),
+    "T_oil": (173.15, 473.15, False, False, False),
+    "T_gas_fill": (173.15, 473.15, False, False, False),
+    "gas_n": (1.0, 1.7, False, False, False),
+    "F_coulomb": (0.0, 1e4, False, False, False),
+    "k_presliding": (0.0, 1e9, False, False, False),
+    "c_presliding": (0.0, 1e6, False, False, False),
+    "c_viscous": (0.0, 1e6, False, False, False),
+    "v_eps": (0.0, 1.0, True, False, False),
+    "m_moving": (0.0, 100.0, False, False, False),
+    "x_min": (-1.0, 1.0, False, False, False),
+    "x_max": (-1.0, 1.0, False, False, False),
+    "p_cavitation": (0.0, 1e6, False, False, False),
+    "re_transition": (0.0, 1e5, True, False, False),
+    "C_thermal": (0.0, 1e7, False, False, False),
+    "hA_thermal": (0.0, 1e5, False, False, False),
+    "solver_method": (0.0, 2.0, False, False, True),
+    "K#": (0.0, 100.0, True, False, False),
+    "ScaleAch#": (0.0, 100.0, True, False, False),
+    "leakageGap": (0.0, 1e-3, True, False, False),
+    "s_rel": (0.0, 1.0, True, True, False),
+    "gas_preload": (0.0, 1e8, False, False, False),
+}
+MAX_ELEMS = 10  # DL_MAX_ELEMS of damperlab.h: K1..K10
+
+
+def param_range(name: str):
+    """(min, max, min open, max open, integer) of an FMU parameter, or None."""
+    m = re.fullmatch(r"(K|ScaleAch)(\d+)", name)
+    return PARAM_RANGES.get(m.group(1) + "#" if m else name)
+
+
+def ranges_c() -> str:
+    """The ``DL_FMU_RANGES`` initializer rows of dl_fmu_config.h."""
+    rows = []
+    for name, r in PARAM_RANGES.items():
+        names = [name.replace("#", str(k)) for k in range(1, MAX_ELEMS + 1)] if "#" in name else [name]
+        for n in names:
+            rows.append('{"%s", %r, %r, %d, %d, %d},' % (n, float(r[0]), float(r[1]), r[2], r[3], r[4]))
+    return " \\\n  ".join(rows)
+
+
 UNITS = {  # name -> base-unit exponents
     "m": dict(m=1), "m/s": dict(m=1, s=-1), "m/s2": dict(m=1, s=-2), "N": dict(kg=1, m=1, s=-2),
     "Pa": dict(kg=1, m=-1, s=-2), "W": dict(kg=1, m=2, s=-3), "m3": dict(m=3),
@@ -88,6 +149,8 @@ class Var:
     derivative_of: int | None = None  # vr of the state
     deps: tuple = ()  # vrs this output/derivative depends on
     state: bool = False
+    min: float | None = None
+    max: float | None = None
 
 
 def _g(x: float) -> str:
@@ -187,6 +250,16 @@ def variables(damper, params: _core.Params, rtol: float, atol_p: float) -> list[
                      derivative_of=VR_STATE0 + i,
                      deps=tuple(states) + inp + ((VR_TAMB,) if n == "T_state" else ()),
                      description=f"time derivative of {n}"))
+    for v in V:
+        r = param_range(v.name) if v.causality == "parameter" else None
+        if r is None:
+            continue
+        v.min, v.max = r[0], r[1]
+        lo_ok = v.start > r[0] if r[2] else v.start >= r[0]
+        hi_ok = v.start < r[1] if r[3] else v.start <= r[1]
+        if not (lo_ok and hi_ok):
+            raise ValueError(f"{damper.name}: FMU parameter {v.name} = {v.start:g} is outside its range "
+                             f"{'(' if r[2] else '['}{r[0]:g}, {r[1]:g}{')' if r[3] else ']'}")
     return V
 
 
@@ -259,6 +332,8 @@ def model_description(name, ident, token, V, fmi_version, rtol, source_files=Non
                 a.append(f"unit={quoteattr(v.unit)}")
             if v.derivative_of is not None:
                 a.append(f'derivative="{v.derivative_of}"')
+            if v.min is not None:
+                a.append(f'min="{_g(v.min)}" max="{_g(v.max)}"')
             if v.start is not None:
                 a.append(f'start="{_g(v.start)}"')
             L.append(f"    <{typ} " + " ".join(a) + "/>")
@@ -267,6 +342,8 @@ def model_description(name, ident, token, V, fmi_version, rtol, source_files=Non
             if v.type == "Real":
                 if v.unit:
                     inner.append(f"unit={quoteattr(v.unit)}")
+                if v.min is not None:
+                    inner.append(f'min="{_g(v.min)}" max="{_g(v.max)}"')
                 if v.start is not None:
                     inner.append(f'start="{_g(v.start)}"')
                 if v.derivative_of is not None:
@@ -371,7 +448,9 @@ def stage_sources(dest: Path, fmi_version: int, token: str, rtol: float, atol_p:
     (dest / "dl_fmu_config.h").write_text(
         "/* generated by damperlab.fmu.export: ties this source to its model description */\n"
         "#ifndef DL_FMU_CONFIG_H\n#define DL_FMU_CONFIG_H\n"
-        f'#define DL_FMU_GUID "{token}"\n#define DL_FMU_RTOL {rtol!r}\n#define DL_FMU_ATOL {atol_p!r}\n#endif\n')
+        f'#define DL_FMU_GUID "{token}"\n#define DL_FMU_RTOL {rtol!r}\n#define DL_FMU_ATOL {atol_p!r}\n'
+        "/* parameter ranges: name, min, max, min open, max open, integer (damperlab.fmu.PARAM_RANGES) */\n"
+        f"#define DL_FMU_RANGES \\\n  {ranges_c()}\n#endif\n")
     return files
 
 
@@ -488,4 +567,4 @@ def export(damper, path, fmi_version: int = 2, platforms=("linux64",), source: b
     return path
 
 
-__all__ = ["export", "variables", "model_description", "param_value", "source_dirs", "fmi_headers"]
+__all__ = ["export", "variables", "PARAM_RANGES", "param_range", "model_description", "param_value", "source_dirs", "fmi_headers"]

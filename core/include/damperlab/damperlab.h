@@ -383,6 +383,17 @@ DL_API int dl_model_sensitivities(const dl_params *P, double x, double v, double
                                   const double *y, double *ydot, dl_point *out, double *J,
                                   double *fx, double *fv);
 DL_API double dl_node_reference_mass(const dl_params *P, int i);
+/* Consistency of a block or solver read back from outside (a host's saved FMU
+ * state): counts, indices, table lengths, orders and pivots in range, every
+ * number finite, derived values as finalize gives them (core/src/validate.c).
+ * scratch: a caller-owned block for the check's finalized copy.  0 or
+ * DL_ERR_PARAM with a one-line reason in msg. */
+DL_API int dl_params_validate(const dl_params *P, dl_params *scratch, char *msg, size_t msg_len);
+DL_API int dl_solver_validate(const dl_solver *S, const dl_params *P, char *msg, size_t msg_len);
+/* A and B have the same network (counts, kinds, node indices, geometry, lift
+ * tables); the values FMU parameters change are not compared. */
+DL_API int dl_solver_is_initialized(const dl_solver *S);
+DL_API int dl_params_same_network(const dl_params *A, const dl_params *B, char *msg, size_t msg_len);
 /* ---- end FMU accessors ---- */
 
 #ifdef __cplusplus
