@@ -611,7 +611,7 @@ int dlf_do_step(dlf *F, double t, double h) {
   if (finalize(F)) return DLF_ERROR;
   t1 = t + h; /* the host's grid: no drift from summing steps inside the FMU */
   if (!(t1 > dl_solver_time(&d->S))) return err(F, "doStep: step %g s too small at t = %g s", h, t);
-  backup = d->S;
+  memcpy(&backup, &d->S, sizeof backup); /* every byte, padding too: a saved state is checksummed */
   dl_solver_set_tolerances(&d->S, d->rtol, d->atol_p);
   /* T_ambient with input derivatives (FMI 2 CS): the step runs at the mean of
    * its polynomial over the step, T0 + c1 h/2 + c2 h^2/3 + c3 h^3/4, and it
@@ -634,7 +634,7 @@ int dlf_do_step(dlf *F, double t, double h) {
   }
   rc = F->iu ? step_with_intermediate_updates(F, t1) : step_inputs(F, t1);
   if (rc) {
-    d->S = backup;
+    memcpy(&d->S, &backup, sizeof backup);
     d->x = x0; d->v = v0; d->a = a0;
     d->iu_t = iu_t0; d->iu_v = iu_v0; d->iu_have = iu_have0;
     dl_params_set_ambient(&d->P, T_amb0);
@@ -883,6 +883,14 @@ int dlf_state_check(dlf *F, const dlf_data *s, const char *fn) {
   return DLF_OK;
 }
 
+/* The trailing padding of a dl_point (after the int cavitation), which struct
+ * assignment from a stack temporary leaves undefined: zeroed, so that every
+ * byte of a saved state is defined (it is checksummed). */
+static void clear_point_pad(dl_point *o) {
+  size_t off = offsetof(dl_point, cavitation) + sizeof(int);
+  if (off < sizeof(dl_point)) memset((char *)o + off, 0, sizeof(dl_point) - off);
+}
+
 void *dlf_state_get(dlf *F, void *reuse) {
   dlf_state *s;
   if (!F) return NULL;
@@ -897,6 +905,8 @@ void *dlf_state_get(dlf *F, void *reuse) {
     F->states = s;
   }
   memcpy(&s->d, &F->d, sizeof(dlf_data));
+  clear_point_pad(&s->d.out);
+  clear_point_pad(&s->d.S.last);
   dl_solver_bind(&s->d.S, NULL); /* a snapshot does not point anywhere */
   return s;
 }

@@ -11,6 +11,7 @@ Expected numbers and their sources:
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -663,3 +664,217 @@ def test_fmi3_intermediate_update_allows_inputs_only(fmus):
     t, F, _ = fmi3_cs(Opened(fmus[(3, False)]), xf, vf, 0.01, sample=True, on_iu=on_iu)
     assert np.isfinite(seen["F"]) and seen["parameter"] == "error" and seen["doStep"] == "error"
     assert np.all(np.isfinite(F))
+
+
+# ---------------------------------------------------------------- hostile hosts
+def _hostile(tmp_path, extra=()):
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if not cc:
+        pytest.skip("no C compiler")
+    exe = tmp_path / ("hostile" + ("_asan" if extra else ""))
+    subprocess.run([cc, "-O1", "-g", "-std=gnu99", *extra, "-I", str(fmu.fmi_headers()),
+                    str(ROOT / "fmu" / "tests" / "hostile.c"), "-o", str(exe), "-ldl", "-lm"], check=True)
+    return exe
+
+
+def _asan_ok(cc, tmp_path):
+    """True when cc builds and runs an AddressSanitizer program here."""
+    src = tmp_path / "asan_probe.c"
+    src.write_text("int main(void){return 0;}\n")
+    exe = tmp_path / "asan_probe"
+    r = subprocess.run([cc, "-fsanitize=address", str(src), "-o", str(exe)], capture_output=True)
+    return r.returncode == 0 and subprocess.run([str(exe)], capture_output=True).returncode == 0
+
+
+def _counts(out):
+    m = re.search(r"tried (\d+) refused (\d+) accepted_finite (\d+) crash (\d+)", out)
+    assert m, out
+    return tuple(int(g) for g in m.groups())
+
+
+@pytest.mark.parametrize("kind", ["cs", "me"])
+def test_corrupted_states_are_refused_or_finite(fmus, tmp_path, kind):
+    """Every 4-byte word of a serialized state, flipped, one bit flipped, 0x7fffffff
+    and -1, as it is (the checksum must refuse each) and with the checksum
+    recomputed (the field validation must refuse it or give finite results): no
+    crash.  With AddressSanitizer where the compiler has it, so an out-of-bounds
+    access that happens not to crash still fails the run."""
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if not cc:
+        pytest.skip("no C compiler")
+    op = Opened(fmus[(2, True)])
+    src = Path(op.dir) / "sources"
+    flags = ["-fsanitize=address", "-fno-omit-frame-pointer"] if cc and _asan_ok(cc, tmp_path) else []
+    so = tmp_path / "damper_a.so"
+    subprocess.run([cc, "-shared", "-fPIC", "-O1", "-g", "-std=c99", *flags, "-I", str(src), "-I", str(fmu.fmi_headers()),
+                    *[str(f) for f in sorted(src.glob("*.c"))], "-o", str(so), "-lm"], check=True)
+    exe = _hostile(tmp_path, flags)
+    uri = "file://" + str(Path(op.dir) / "resources")
+    r = subprocess.run([str(exe), str(so), uri, op.md.guid, kind], capture_output=True, text=True,
+                       env=dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=0"))
+    print(r.stdout, "asan" if flags else "no asan")
+    assert r.returncode == 0, r.stdout + r.stderr[-3000:]
+    tried, refused, accepted, crash = _counts(r.stdout)
+    # four corruptions of each word, minus those equal to the word, twice; minus the checksum word re-signed
+    nw = int(re.search(r"words (\d+)", r.stdout).group(1))
+    assert 2 * 3 * nw - 4 <= tried <= 2 * 4 * nw
+    assert crash == 0 and refused + accepted == tried
+    assert refused >= tried // 2  # at least every raw corruption (the checksum) is refused
+
+
+@pytest.mark.skipif(not shutil.which("valgrind"), reason="valgrind not installed")
+@pytest.mark.parametrize("kind", ["cs"])  # Model Exchange: the full sweep above, under ASan
+def test_corrupted_states_under_valgrind(fmus, tmp_path, kind):
+    """The hostile sweep under valgrind, over the words that hold the header, the
+    counts and scalars of the parameter block, and everything after the node and
+    element tables (the integrator, inputs, outputs): no invalid access, no leak."""
+    import ctypes as C
+    from damperlab import _core
+    exe = _hostile(tmp_path)
+    so, uri, guid = _unpacked(fmus[(2, False)], tmp_path)
+    _core.lib.dl_params_sizeof.restype = C.c_size_t
+    p_words = _core.lib.dl_params_sizeof() // 4
+    r = subprocess.run(["valgrind", "-q", "--leak-check=full", "--errors-for-leak-kinds=definite,indirect",
+                        "--error-exitcode=9", str(exe), str(so), uri, guid, kind,
+                        "0", "72", str(8 + p_words - 16), str(10 ** 6)], capture_output=True, text=True)
+    print(r.stdout)
+    assert r.returncode == 0, r.stdout + r.stderr[-3000:]
+    tried, refused, accepted, crash = _counts(r.stdout)
+    assert tried > 1000 and crash == 0 and refused + accepted == tried
+
+
+def _fmi_error():
+    from fmpy.fmi1 import FMICallException
+    return FMICallException
+
+
+@pytest.mark.parametrize("ver", [2, 3])
+def test_double_free_of_a_state_is_an_error(fmus, ver):
+    """A second FreeFMUstate of the same pointer (the standard forbids it) is an
+    error, not "double free or corruption"; so are set and free of a state of
+    another instance."""
+    import ctypes as C
+    op = Opened(fmus[(ver, False)])
+    a, b = op.slave("a"), op.slave("b")
+    op.initialized(a)
+    op.initialized(b)
+    st = a.getFMUState()
+    kept = type(st)(st.value)         # the host keeps a copy of the pointer
+    a.freeFMUState(st)
+    assert not st.value               # the FMU cleared the host's handle
+    with pytest.raises(_fmi_error()):
+        a.freeFMUState(kept)          # freed already
+    with pytest.raises(_fmi_error()):
+        a.setFMUState(kept)
+    sb = b.getFMUState()
+    with pytest.raises(_fmi_error()):
+        a.setFMUState(sb)             # another instance's
+    with pytest.raises(_fmi_error()):
+        a.freeFMUState(type(sb)(sb.value))
+    b.freeFMUState(sb)
+    assert C.c_void_p(sb.value).value is None
+    for s in (a, b):
+        s.terminate()
+        s.freeInstance()
+
+
+def _serialized(op, kind):
+    inst = op.slave("s") if kind == "cs" else op.model("s")
+    op.initialized(inst)
+    st = inst.getFMUState()
+    data = inst.serializeFMUState(st) if op.version == 3 else inst.serializeFMUstate(st)
+    inst.freeFMUState(st)
+    inst.terminate()
+    inst.freeInstance()
+    return data
+
+
+def _deserialize(inst, op, data):
+    return inst.deserializeFMUState(data) if op.version == 3 else inst.deSerializeFMUstate(data)
+
+
+def test_foreign_states_are_refused(fmus, hot_fmus, capfd):
+    """A Co-Simulation state into a Model Exchange instance, an FMI 3 state into
+    an FMI 2 instance and a state of another damper (another parameter block)
+    are each refused with an error naming what is wrong; the own state loads."""
+    op2, op3, oph = Opened(fmus[(2, False)]), Opened(fmus[(3, False)]), Opened(hot_fmus[(2, False)])
+    cs2 = _serialized(op2, "cs")
+    me = op2.model("me")
+    op2.initialized(me)
+    cases = [(cs2, "Co-Simulation state cannot be loaded into a Model Exchange"),
+             (_serialized(op3, "me"), "FMI 3 state cannot be loaded into an FMI 2"),
+             (_serialized(oph, "me"), "another parameter block")]
+    for data, why in cases:
+        with pytest.raises(_fmi_error()):
+            _deserialize(me, op2, data)
+    st = _deserialize(me, op2, _serialized(op2, "me"))
+    me.setFMUState(st)
+    me.freeFMUState(st)
+    me.terminate()
+    me.freeInstance()
+    err = capfd.readouterr()
+    text = err.out + err.err
+    for _, why in cases:
+        assert why in text, why
+
+
+@pytest.mark.parametrize("ver", [2, 3])
+def test_instantiates_from_a_folder_named_100_percent_41_done(fmus, tmp_path, ver):
+    """FMI 2 gets a URI (percent-decoded), FMI 3 a plain path (used as it is):
+    both load the resources of a folder whose name holds '%41'."""
+    d = tmp_path / "100%41done"
+    shutil.copytree(Opened(fmus[(ver, False)]).dir, d)
+    r = fmpy.simulate_fmu(str(d), fmi_type="CoSimulation", stop_time=0.01, output_interval=1e-3,
+                          output=["F"])
+    assert len(r) == 11 and np.all(np.isfinite(r["F"]))
+
+
+def test_every_parameter_has_a_range(fmus):
+    """min <= start <= max for every parameter, in both FMI versions, and the
+    ranges are those of damperlab.fmu.PARAM_RANGES."""
+    for ver in (2, 3):
+        md = fmpy.read_model_description(str(fmus[(ver, False)]))
+        params = [v for v in md.modelVariables if v.causality == "parameter"]
+        assert len(params) > 30
+        for v in params:
+            r = fmu.param_range(v.name)
+            if v.name in ("rtol", "atol_p"):
+                continue  # solver tolerances, checked by their own rule in dl_fmu.c
+            assert r is not None, v.name
+            assert float(v.min) == r[0] and float(v.max) == r[1], v.name
+            assert r[0] <= float(v.start) <= r[1], v.name
+
+
+@pytest.mark.parametrize("ver", [2, 3])
+def test_out_of_range_parameters_are_errors(fmus, ver, capfd):
+    """leakageGap = 1 m, m_moving = -1 kg, solver_method = 7 or 1.5, K1 = 0 and
+    s_rel = 1 are refused before initialization and (the tunable ones) between
+    steps; the FMU steps on afterwards."""
+    op = Opened(fmus[(ver, False)])
+    s = op.slave("r")
+    logged = []
+    s.instantiate(**({} if ver == 2 else {"logMessage": lambda env, status, cat, msg: logged.append(msg.decode())}))
+    set_r = s.setReal if ver == 2 else s.setFloat64
+    bad = [("leakageGap", 1.0), ("m_moving", -1.0), ("solver_method", 7.0), ("solver_method", 1.5),
+           ("K1", 0.0), ("s_rel", 1.0), ("gas_preload", -1e5)]
+    for name, val in bad:
+        with pytest.raises(_fmi_error()):
+            set_r([op.vr[name]], [val])
+    if ver == 2:
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+    else:
+        s.enterInitializationMode(startTime=0.0)
+    s.exitInitializationMode()
+    for name, val in bad:
+        if name == "s_rel":
+            continue  # fixed after initialization anyway
+        with pytest.raises(_fmi_error()):
+            set_r([op.vr[name]], [val])
+    s.doStep(0.0, 1e-3)
+    F = (s.getReal if ver == 2 else s.getFloat64)([op.vr["F"]])[0]
+    assert np.isfinite(F)
+    s.terminate()
+    s.freeInstance()
+    text = "\n".join(logged) + capfd.readouterr().out
+    assert "leakageGap = 1 is outside (0, 0.001]" in text
