@@ -107,8 +107,10 @@ def test_quasi_static_friction_grows_with_the_rebound_pressure(ttx):
 
 def test_invariants_over_a_cycle(ttx):
     # invariants: oil mass conserved, loop work equals dissipated energy
-    # (15 mm at 1.5 Hz, 0.14 m/s: measured drift 4.3e-15 after 2577 steps, energy error 9.7e-5)
-    r = dyno.run_sine(ttx, dyno.RunSpec(0, 15, 1.5), settle_cycles=1, cycles=1, samples_per_cycle=400)
+    # (15 mm at 1.5 Hz, 0.14 m/s, at rtol 1e-5: measured energy error -4.0e-5 with RODAS4; at the
+    # file's rtol 1e-4 it is 7.8e-4, the integrator's tolerance, not the model)
+    r = dyno.run_sine(ttx, dyno.RunSpec(0, 15, 1.5), settle_cycles=1, cycles=1, samples_per_cycle=400,
+                      rtol=1e-5, atol_bar=1e-4)
     assert r.summary["oil_mass_drift_rel"] <= np.finfo(float).eps * r.result.stats["n_steps"]
     assert abs(r.summary["energy_balance_rel_error"]) < 5e-4
 

@@ -95,6 +95,10 @@ PARAM_RANGES: dict[str, tuple[float, float, bool, bool, bool]] = {
     "leakageGap": (0.0, 1e-3, True, False, False),
     "s_rel": (0.0, 1.0, True, True, False),
     "gas_preload": (0.0, 1e8, False, False, False),
+    "F_coulomb_per_Pa": (0.0, 1e-3, False, False, False),   # 1e-3 N/Pa = 100 N/bar
+    "friction_node": (-1.0, 5.0, False, False, True),      # a node index (DL_MAX_NODES - 1), or -1: none
+    "thermal_mode": (0.0, 2.0, False, False, True),
+    "T_lag_s": (0.0, 1e5, False, False, False),
 }
 MAX_ELEMS = 10  # DL_MAX_ELEMS of damperlab.h: K1..K10
 
