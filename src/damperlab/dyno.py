@@ -20,30 +20,65 @@ from . import metrics, outputs, signals
 from .fvc import FVC
 from .io.measured import write_run_csv
 
-# Thesis table 1: (run, amplitude mm, frequency Hz, position)
-TABLE1 = [
-    (1, 2, 30, "mid"), (2, 4, 30, "mid"), (3, 8, 30, "mid"), (4, 8, 15, "mid"),
-    (5, 8, 5, "mid"), (6, 15, 1, "mid"), (7, 15, 6, "mid"), (8, 15, 10, "mid"),
-    (9, 15, 17, "mid"), (10, 45, 0.5, "mid"), (11, 45, 3, "mid"), (12, 45, 6, "mid"),
-    (13, 15, 6, "high"), (14, 15, 6, "low"), (15, 30, 6, "high"), (16, 30, 6, "low"),
-]
-PROGRAMS = {"table1": TABLE1}
+KINDS = ("sine", "triangle", "velocity_points", "frequency_response")
+POSITIONS = ("mid", "high", "low")
+DEFAULT_ROUNDING_FRACTION = 0.1
+
+
+def programs_dir() -> Path:
+    """Folder of the built-in programs (``damperlab/programs/*.toml``, shipped in the wheel)."""
+    return Path(__file__).resolve().parent / "programs"
+
+
+def builtin_programs() -> list[str]:
+    """Names of the built-in programs (``table1``, ``low_speed``, ``velocity_points``, ...)."""
+    return sorted(p.stem for p in programs_dir().glob("*.toml"))
 
 
 @dataclass
 class RunSpec:
-    """One sine run: amplitude (mm), frequency (Hz), position ``mid|high|low``."""
+    """One dyno run.
+
+    ``kind`` is ``sine`` (amplitude, frequency), ``triangle`` (constant plateau
+    velocity ``velocity_m_s`` between rounded reversals, ``rounding_fraction`` of
+    the stroke; ``frequency_hz`` is then 1 / period) or ``frequency_response``
+    (a small sine of a frequency-response sweep, ``group`` names the sweep).
+    ``position`` is ``mid|high|low``; ``offset_override_mm`` sets the mean
+    position instead; ``temperature_degC`` sets the definition's oil temperature
+    for this run (None: the definition's own).
+    """
 
     number: int
     amplitude_mm: float
     frequency_hz: float
     position: str = "mid"
     offset_override_mm: float | None = None
+    kind: str = "sine"
+    velocity_m_s: float | None = None
+    rounding_fraction: float = DEFAULT_ROUNDING_FRACTION
+    temperature_degC: float | None = None
+    group: str | None = None
 
     @property
     def name(self) -> str:
         pos = "" if self.position == "mid" else f"_{self.position}"
-        return f"run{self.number:02d}_{self.amplitude_mm:g}mm@{self.frequency_hz:g}Hz{pos}"
+        if self.offset_override_mm is not None and self.offset_override_mm != 0:
+            pos += f"_off{self.offset_override_mm:+g}mm"
+        temp = "" if self.temperature_degC is None else f"_{self.temperature_degC:g}degC"
+        if self.kind == "triangle":
+            body = f"tri{self.amplitude_mm:g}mm@{self.velocity_m_s * 1e3:g}mm_s"
+        elif self.kind == "frequency_response":
+            body = f"fr{self.amplitude_mm:g}mm@{self.frequency_hz:.4g}Hz"
+        else:
+            body = f"{self.amplitude_mm:g}mm@{self.frequency_hz:.4g}Hz"
+        return f"run{self.number:02d}_{body}{pos}{temp}"
+
+    @property
+    def peak_velocity_m_s(self) -> float:
+        """Nominal peak speed: ``2 pi f A`` (sine), the plateau speed (triangle)."""
+        if self.kind == "triangle":
+            return float(self.velocity_m_s)
+        return 2 * math.pi * self.frequency_hz * self.amplitude_mm * 1e-3
 
     def offset_mm(self, stroke_mm: float, margin_mm: float) -> float:
         """Mean position: 0 at mid; high/low sit ``margin_mm`` short of the end stop."""
@@ -61,11 +96,214 @@ class RunSpec:
         return room if self.position == "high" else -room
 
 
+@dataclass
+class Program:
+    """A dyno program: its name, the file it came from and its runs (expanded)."""
+
+    name: str
+    runs: list
+    file: str = ""
+
+
+# ------------------------------------------------------------ program files
+_RUN_KEYS = {
+    "sine": {"amplitude_mm", "frequency_hz", "peak_velocity_m_s"},
+    "triangle": {"amplitude_mm", "velocity_m_s", "rounding_fraction"},
+    "velocity_points": {"amplitude_mm", "velocities_m_s"},
+    "frequency_response": {"amplitude_mm", "frequencies_hz", "frequency_start_hz", "frequency_end_hz",
+                           "count"},
+}
+_COMMON_KEYS = {"kind", "offset_mm", "position", "temperature_degC", "name"}
+#: Oil temperatures a run may set, degC (the definition's own range for oil.temperature_degC).
+TEMPERATURE_RANGE_DEGC = (-40.0, 150.0)
+
+
+def _num(file, key, v, lo=None, hi=None, lo_open=True, why=""):
+    """A finite number within bounds, or DefinitionError(file, key, value, why)."""
+    from .errors import DefinitionError
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise DefinitionError(file, key, v, "must be a finite number" + (f" ({why})" if why else ""))
+    if lo is not None and (v < lo or (lo_open and v == lo)):
+        raise DefinitionError(file, key, v, f"must be {'>' if lo_open else '>='} {lo:g}" + (f" ({why})" if why else ""))
+    if hi is not None and v > hi:
+        raise DefinitionError(file, key, v, f"must be <= {hi:g}" + (f" ({why})" if why else ""))
+    return float(v)
+
+
+def _num_list(file, key, v, lo=0.0, hi=None, why=""):
+    from .errors import DefinitionError
+    if not isinstance(v, list) or not v:
+        raise DefinitionError(file, key, v, "must be a non-empty list of numbers")
+    return [_num(file, f"{key}[{i}]", x, lo, hi, why=why) for i, x in enumerate(v)]
+
+
+def parse_program(data: dict, file: str = "<dict>") -> Program:
+    """Validate a program table (as read from TOML) and expand it into runs.
+
+    Every problem raises :class:`~damperlab.errors.DefinitionError` naming the
+    file, the key (``runs[2].frequency_hz``), the value and why.  The rules:
+
+    - ``[program] name`` (a string; default: the file name) and a non-empty
+      ``[[runs]]`` list;
+    - each run has ``kind`` (``sine``, ``triangle``, ``velocity_points``,
+      ``frequency_response``), ``amplitude_mm > 0`` and only the keys of its kind
+      plus ``offset_mm``, ``position`` (``mid|high|low``) and
+      ``temperature_degC`` (-40..150);
+    - ``sine``: exactly one of ``frequency_hz`` and ``peak_velocity_m_s``
+      (then ``f = v / (2 pi A)``);
+    - ``triangle``: ``velocity_m_s`` and optional ``rounding_fraction``
+      (0 < r < 1, default 0.1);
+    - ``velocity_points``: ``velocities_m_s``, one sine per point at
+      ``f = v / (2 pi A)``;
+    - ``frequency_response``: ``frequencies_hz`` or ``frequency_start_hz``,
+      ``frequency_end_hz`` and ``count`` (log-spaced, ends included);
+    - every run's peak speed is at most 10 m/s.
+    """
+    from .errors import DefinitionError
+    if not isinstance(data, dict):
+        raise DefinitionError(file, "<file>", type(data).__name__, "a program is a TOML table")
+    unknown = sorted(set(data) - {"program", "runs"})
+    if unknown:
+        raise DefinitionError(file, unknown[0], data[unknown[0]], "unknown table; a program has [program] "
+                              "and [[runs]]")
+    head = data.get("program", {})
+    if not isinstance(head, dict):
+        raise DefinitionError(file, "program", head, "must be a table ([program] name = ...)")
+    bad = sorted(set(head) - {"name", "description"})
+    if bad:
+        raise DefinitionError(file, f"program.{bad[0]}", head[bad[0]], "unknown key; [program] has name "
+                              "and description")
+    name = head.get("name", Path(file).stem)
+    if not isinstance(name, str) or not name.strip():
+        raise DefinitionError(file, "program.name", name, "must be a non-empty string")
+    runs = data.get("runs")
+    if not isinstance(runs, list) or not runs:
+        raise DefinitionError(file, "runs", runs, "a program lists its runs as [[runs]] tables")
+    specs = []
+    for k, r in enumerate(runs):
+        key = f"runs[{k}]"
+        if not isinstance(r, dict):
+            raise DefinitionError(file, key, r, "each run is a table")
+        kind = r.get("kind")
+        if kind not in KINDS:
+            raise DefinitionError(file, key + ".kind", kind, "must be one of " + ", ".join(KINDS))
+        extra = sorted(set(r) - _RUN_KEYS[kind] - _COMMON_KEYS)
+        if extra:
+            raise DefinitionError(file, f"{key}.{extra[0]}", r[extra[0]], f"not a key of a {kind} run; "
+                                  "allowed: " + ", ".join(sorted(_RUN_KEYS[kind] | _COMMON_KEYS - {"name"})))
+        if "amplitude_mm" not in r:
+            raise DefinitionError(file, key + ".amplitude_mm", None, "every run needs an amplitude (mm)")
+        amp = _num(file, key + ".amplitude_mm", r["amplitude_mm"], 0.0)
+        pos = r.get("position", "mid")
+        if pos not in POSITIONS:
+            raise DefinitionError(file, key + ".position", pos, "must be mid, high or low")
+        off = r.get("offset_mm")
+        if off is not None:
+            off = _num(file, key + ".offset_mm", off)
+            if pos != "mid":
+                raise DefinitionError(file, key + ".offset_mm", off, "give either offset_mm or position, not both")
+        temp = r.get("temperature_degC")
+        if temp is not None:
+            temp = _num(file, key + ".temperature_degC", temp, TEMPERATURE_RANGE_DEGC[0],
+                        TEMPERATURE_RANGE_DEGC[1], lo_open=False, why="the oil's range")
+        common = dict(position=pos, offset_override_mm=off, temperature_degC=temp)
+
+        def vmax(kk, v_pk, f=None):
+            if v_pk > MAX_PEAK_VELOCITY_M_S:
+                raise DefinitionError(file, kk, f if f is not None else v_pk,
+                                      f"peak velocity {v_pk:.3g} m/s is above {MAX_PEAK_VELOCITY_M_S:g} m/s "
+                                      "(beyond any dyno and the valve data)")
+
+        n0 = len(specs)
+        if kind == "sine":
+            has_f, has_v = "frequency_hz" in r, "peak_velocity_m_s" in r
+            if has_f == has_v:
+                raise DefinitionError(file, key + ".frequency_hz", r.get("frequency_hz"),
+                                      "a sine run gives exactly one of frequency_hz and peak_velocity_m_s")
+            if has_f:
+                f = _num(file, key + ".frequency_hz", r["frequency_hz"], 0.0)
+                vmax(key + ".frequency_hz", 2 * math.pi * f * amp * 1e-3, f)
+            else:
+                v = _num(file, key + ".peak_velocity_m_s", r["peak_velocity_m_s"], 0.0)
+                vmax(key + ".peak_velocity_m_s", v)
+                f = v / (2 * math.pi * amp * 1e-3)
+            specs.append(RunSpec(n0 + 1, amp, f, **common))
+        elif kind == "triangle":
+            if "velocity_m_s" not in r:
+                raise DefinitionError(file, key + ".velocity_m_s", None, "a triangle run needs its plateau "
+                                      "velocity (m/s)")
+            v = _num(file, key + ".velocity_m_s", r["velocity_m_s"], 0.0)
+            vmax(key + ".velocity_m_s", v)
+            rf = _num(file, key + ".rounding_fraction", r.get("rounding_fraction", DEFAULT_ROUNDING_FRACTION),
+                      0.0, why="the fraction of the stroke the two reversals take, 0 < r < 1")
+            if rf >= 1:
+                raise DefinitionError(file, key + ".rounding_fraction", rf, "must be below 1 (the fraction of "
+                                      "the stroke the two reversals take)")
+            T = signals.rounded_triangle_period_s(amp, v, rf)
+            specs.append(RunSpec(n0 + 1, amp, 1.0 / T, kind="triangle", velocity_m_s=v,
+                                 rounding_fraction=rf, **common))
+        elif kind == "velocity_points":
+            if "velocities_m_s" not in r:
+                raise DefinitionError(file, key + ".velocities_m_s", None, "list the peak velocities (m/s)")
+            vs = _num_list(file, key + ".velocities_m_s", r["velocities_m_s"])
+            for i, v in enumerate(vs):
+                vmax(f"{key}.velocities_m_s[{i}]", v)
+                specs.append(RunSpec(len(specs) + 1, amp, v / (2 * math.pi * amp * 1e-3), **common))
+        else:
+            if "frequencies_hz" in r:
+                if any(kk in r for kk in ("frequency_start_hz", "frequency_end_hz", "count")):
+                    raise DefinitionError(file, key + ".frequencies_hz", r["frequencies_hz"],
+                                          "give frequencies_hz or a range (frequency_start_hz, "
+                                          "frequency_end_hz, count), not both")
+                fs = _num_list(file, key + ".frequencies_hz", r["frequencies_hz"])
+            else:
+                for kk in ("frequency_start_hz", "frequency_end_hz", "count"):
+                    if kk not in r:
+                        raise DefinitionError(file, f"{key}.{kk}", None, "a frequency_response run gives "
+                                              "frequencies_hz, or frequency_start_hz, frequency_end_hz and count")
+                f0 = _num(file, key + ".frequency_start_hz", r["frequency_start_hz"], 0.0)
+                f1 = _num(file, key + ".frequency_end_hz", r["frequency_end_hz"], 0.0)
+                if f1 <= f0:
+                    raise DefinitionError(file, key + ".frequency_end_hz", f1, "must be above frequency_start_hz")
+                cnt = r["count"]
+                if isinstance(cnt, bool) or not isinstance(cnt, int) or not 2 <= cnt <= 200:
+                    raise DefinitionError(file, key + ".count", cnt, "must be an integer in [2, 200]")
+                fs = [float(x) for x in np.geomspace(f0, f1, cnt)]
+            group = f"fr{k}"
+            for i, f in enumerate(fs):
+                vmax(f"{key}.frequencies_hz[{i}]", 2 * math.pi * f * amp * 1e-3, f)
+                specs.append(RunSpec(len(specs) + 1, amp, f, kind="frequency_response", group=group, **common))
+    return Program(name.strip(), specs, file)
+
+
+def load_program(path_or_name) -> Program:
+    """A program from a TOML file, or a built-in by name (:func:`builtin_programs`)."""
+    import tomllib
+
+    from .definition import read_text
+    from .errors import DefinitionError
+    if isinstance(path_or_name, Program):
+        return path_or_name
+    p = Path(str(path_or_name))
+    if not p.is_file():
+        if p.suffix == "" and not p.parent.parts:
+            q = programs_dir() / f"{p.name}.toml"
+            if not q.is_file():
+                raise DefinitionError(str(p), "<file>", str(path_or_name), "no such file and no built-in program "
+                                      "of that name; built-in: " + ", ".join(builtin_programs()))
+            p = q
+        else:
+            raise DefinitionError(str(p), "<file>", None, "no such program file")
+    try:
+        data = tomllib.loads(read_text(p))
+    except tomllib.TOMLDecodeError as e:
+        raise DefinitionError(str(p), "<file>", None, f"not valid TOML: {e}") from None
+    return parse_program(data, str(p))
+
+
 def program(name="table1") -> list[RunSpec]:
-    """The runs of a named test program (``table1``: thesis table 1, 16 runs)."""
-    if name not in PROGRAMS:
-        raise ValueError(f"unknown program {name!r}; available: {sorted(PROGRAMS)}")
-    return [RunSpec(*r) for r in PROGRAMS[name]]
+    """The runs of a program: a built-in name (``table1``: thesis table 1, 16 runs) or a file."""
+    return load_program(name).runs
 
 
 @dataclass
@@ -117,15 +355,15 @@ def check_run_options(spec, settle_cycles, cycles, samples_per_cycle):
     for name, v in (("amplitude_mm", spec.amplitude_mm), ("frequency_hz", spec.frequency_hz)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ValueError(f"{spec.name}: {name} must be a finite number > 0, got {v!r}")
-    v_pk = 2 * math.pi * spec.frequency_hz * spec.amplitude_mm * 1e-3
-    if v_pk > MAX_PEAK_VELOCITY_M_S:
-        raise ValueError(f"{spec.name}: peak velocity 2 pi f A = {v_pk:.3g} m/s is above "
+    v_pk = spec.peak_velocity_m_s
+    if not math.isfinite(v_pk) or v_pk > MAX_PEAK_VELOCITY_M_S:
+        raise ValueError(f"{spec.name}: peak velocity {v_pk:.3g} m/s is above "
                          f"{MAX_PEAK_VELOCITY_M_S:g} m/s")
 
 
 def run_sine(damper, spec: RunSpec, settle_cycles=3, cycles=5, samples_per_cycle=200,
              margin_mm=5.0, rtol=None, atol_bar=None) -> RunResult:
-    """Simulate one sine run and compute its figures of merit.
+    """Simulate one run (sine, triangle or frequency-response sine) and compute its figures of merit.
 
     Parameters
     ----------
@@ -145,14 +383,24 @@ def run_sine(damper, spec: RunSpec, settle_cycles=3, cycles=5, samples_per_cycle
         ``peak_velocity_m_s``, ``gas_force_N`` (at rest at the mean position),
         ``min_pressure_bar``, ``cavitation``, ``oil_mass_drift_rel``,
         ``loop_work_J`` (the loop integral of F dx over the recorded cycles),
-        ``dissipated_J``, ``energy_balance_rel_error`` and ``wall_time_s``.
+        ``dissipated_J``, ``energy_balance_rel_error`` and ``wall_time_s``;
+        a triangle run adds ``plateau_force_rebound_N`` and
+        ``plateau_force_compression_N`` (the mean force over the samples at the
+        plateau speed, see :func:`plateau_forces`), a frequency-response run
+        ``dynamic_stiffness_N_per_mm`` and ``loss_angle_deg`` of its last cycle
+        (:func:`fundamental_stiffness`).
     """
     check_run_options(spec, settle_cycles, cycles, samples_per_cycle)
     stroke = damper.definition.data["geometry"]["stroke_mm"]
     off = spec.offset_mm(stroke, margin_mm)
     total = settle_cycles + cycles
-    sig = signals.sine(spec.amplitude_mm, spec.frequency_hz, total, offset_mm=off,
-                       samples_per_cycle=samples_per_cycle, name=spec.name)
+    if spec.kind == "triangle":
+        sig = signals.rounded_triangle(spec.amplitude_mm, spec.velocity_m_s, total, offset_mm=off,
+                                       samples_per_cycle=samples_per_cycle,
+                                       rounding_fraction=spec.rounding_fraction, name=spec.name)
+    else:
+        sig = signals.sine(spec.amplitude_mm, spec.frequency_hz, total, offset_mm=off,
+                           samples_per_cycle=samples_per_cycle, name=spec.name)
     t0 = time.perf_counter()
     res = damper.simulate(sig.t, sig.x, sig.v, rtol=rtol, atol_bar=atol_bar, name=spec.name)
     wall = time.perf_counter() - t0
@@ -163,6 +411,7 @@ def run_sine(damper, spec: RunSpec, settle_cycles=3, cycles=5, samples_per_cycle
     E = float(res.E_diss[-1] - res.E_diss[k0])
     run.summary = {
         "name": spec.name,
+        "kind": spec.kind,
         "amplitude_mm": spec.amplitude_mm,
         "frequency_hz": spec.frequency_hz,
         "offset_mm": off,
@@ -178,10 +427,73 @@ def run_sine(damper, spec: RunSpec, settle_cycles=3, cycles=5, samples_per_cycle
         "dissipated_J": E,
         "energy_balance_rel_error": float((W - E) / E) if E > 0 else float("nan"),
         "steps": int(res.stats["n_steps"]),
+        "samples_per_cycle": int(samples_per_cycle),
         "wall_time_s": wall,
         "simulated_s": float(sig.t[-1]),
+        "temperature_degC": float(damper.definition.data["oil"]["temperature_degC"]),
     }
+    if spec.kind == "triangle":
+        run.summary["velocity_m_s"] = spec.velocity_m_s
+        run.summary["rounding_fraction"] = spec.rounding_fraction
+        run.summary.update(plateau_forces(run.v, run.F, spec.velocity_m_s))
+    if spec.kind == "frequency_response":
+        run.summary["group"] = spec.group
+        last = slice(-(samples_per_cycle + 1), -1)   # one settled period, N equally spaced samples
+        run.summary.update(fundamental_stiffness(run.t[last], run.x[last], run.F[last], spec.frequency_hz))
     return run
+
+
+def plateau_forces(v, F, velocity_m_s, rel_tol=1e-9) -> dict:
+    """Mean force over the samples at the plateau speed of a triangle run, N.
+
+    The samples with ``|v - V| <= rel_tol V`` (rebound) and ``|v + V| <= rel_tol V``
+    (compression): the constant-velocity force, the force-velocity point a
+    triangle run measures directly.
+    """
+    V = float(velocity_m_s)
+    reb = np.abs(v - V) <= rel_tol * V
+    com = np.abs(v + V) <= rel_tol * V
+    if not (reb.any() and com.any()):
+        raise ValueError("the run has no samples at its plateau speed in both directions")
+    return {"plateau_force_rebound_N": float(F[reb].mean()),
+            "plateau_force_compression_N": float(F[com].mean()),
+            "plateau_samples": int(reb.sum() + com.sum())}
+
+
+def fundamental_stiffness(t, x, F, frequency_hz) -> dict:
+    r"""Dynamic stiffness and loss angle at the fundamental of one period.
+
+    Least-squares fit of ``y = c_0 + a \cos\omega t + b \sin\omega t`` to the
+    displacement and to the force (for ``N`` equally spaced samples over one
+    period this is the first DFT coefficient), phasors ``Y = a - i b``, and
+
+    .. math::
+
+        K = \frac{\hat F}{\hat x}, \qquad |K| \;(\mathrm{N/mm}), \qquad
+        \delta = \arg K \;(\mathrm{deg}).
+
+    A spring ``F = k x`` gives ``delta = 0``; a dashpot ``F = c v`` gives
+    ``|K| = c omega`` and ``delta = 90``; a spring and dashpot in parallel
+    ``|K| = sqrt(k^2 + (c omega)^2)``, ``tan delta = c omega / k``.  A table
+    force ``F(v)`` driven by a sine is even in ``omega t`` about the velocity
+    peak, so its fundamental is in phase with ``v``: 90 degrees at every frequency.
+
+    Returns
+    -------
+    dict
+        ``dynamic_stiffness_N_per_mm``, ``loss_angle_deg``, ``storage_stiffness_N_per_mm``
+        (``Re K``), ``loss_stiffness_N_per_mm`` (``Im K``).
+    """
+    w = 2 * math.pi * float(frequency_hz)
+    t = np.asarray(t, float)
+    M = np.column_stack((np.ones_like(t), np.cos(w * t), np.sin(w * t)))
+    cx = np.linalg.lstsq(M, np.asarray(x, float), rcond=None)[0]
+    cf = np.linalg.lstsq(M, np.asarray(F, float), rcond=None)[0]
+    X = complex(cx[1], -cx[2])
+    Fh = complex(cf[1], -cf[2])
+    K = Fh / X / 1e3                               # N/mm
+    return {"dynamic_stiffness_N_per_mm": float(abs(K)), "loss_angle_deg": float(np.degrees(np.angle(K))),
+            "storage_stiffness_N_per_mm": float(K.real), "loss_stiffness_N_per_mm": float(K.imag)}
 
 
 def _progress(i, n, name, enabled):
@@ -199,24 +511,65 @@ class DynoResult:
     out_dir: Path | None = None
     report: Path | None = None
     wall_time_s: float = 0.0
+    program: str = "table1"
+    frequency_response: list = field(default_factory=list)
 
     def summary(self) -> dict:
         return {
             "damper": self.damper_name,
+            "program": self.program,
             "runs": [r.summary for r in self.runs],
+            "frequency_response": self.frequency_response,
             "report": str(self.report) if self.report else None,
             "wall_time_s": self.wall_time_s,
         }
 
 
 def fvc_from_runs(runs, gas_force_N: float) -> FVC:
-    """FVC by the peak-velocity method from the recorded cycles of mid-position runs."""
-    mids = [r for r in runs if r.spec.position == "mid"]
+    """FVC by the peak-velocity method from the recorded cycles of mid-position runs.
+
+    The sine runs at mid position (not those of a frequency-response sweep)
+    make the table; a program without such runs uses all its mid-position runs.
+    """
+    mids = [r for r in runs if r.spec.position == "mid" and r.spec.offset_override_mm in (None, 0)]
+    sines = [r for r in mids if r.spec.kind == "sine"]
+    mids = sines or mids
+    if not mids:
+        raise ValueError("the program has no mid-position run to build the FVC from")
     fv = FVC.from_peak_velocity([{"name": r.name, "t": r.t, "x": r.x, "v": r.v, "F": r.F,
                                   "gas_force_N": r.summary.get("gas_force_N", gas_force_N)} for r in mids],
                                 gas_force_N=gas_force_N)
     fv.meta["gas_force_source"] = "model gas_force() at each run's mean position (dyno summary gas_force_N)"
     return fv
+
+
+def frequency_response(runs, fvc) -> list:
+    """Dynamic stiffness and loss angle against frequency, the model and its FVC side by side.
+
+    For each frequency-response sweep (runs sharing ``spec.group``), each run's
+    last recorded period gives the model's values (:func:`fundamental_stiffness`)
+    and the FVC's, from the table force on the same displacement.
+    """
+    groups = {}
+    for r in runs:
+        if r.spec.kind == "frequency_response":
+            groups.setdefault(r.spec.group, []).append(r)
+    out = []
+    for g, rs in groups.items():
+        rs = sorted(rs, key=lambda r: r.spec.frequency_hz)
+        model, table = [], []
+        for r in rs:
+            last = slice(-(r.summary["samples_per_cycle"] + 1), -1)
+            model.append(fundamental_stiffness(r.t[last], r.x[last], r.F[last], r.spec.frequency_hz))
+            table.append(fundamental_stiffness(r.t[last], r.x[last], fvc.force(r.v[last]), r.spec.frequency_hz))
+        out.append({
+            "group": g, "amplitude_mm": rs[0].spec.amplitude_mm,
+            "offset_mm": rs[0].offset_mm, "temperature_degC": rs[0].summary["temperature_degC"],
+            "frequency_hz": [r.spec.frequency_hz for r in rs],
+            "model": {k: [m[k] for m in model] for k in ("dynamic_stiffness_N_per_mm", "loss_angle_deg")},
+            "fvc": {k: [m[k] for m in table] for k in ("dynamic_stiffness_N_per_mm", "loss_angle_deg")},
+        })
+    return out
 
 
 def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
@@ -227,8 +580,10 @@ def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
     Parameters
     ----------
     damper : damperlab.Damper
-    program_name : str
-        ``"table1"``: the thesis's 16 sine runs.
+    program_name : str, path or Program
+        A built-in program (``table1``: the thesis's 16 sine runs; ``low_speed``,
+        ``velocity_points``, ``frequency_response``: :func:`builtin_programs`)
+        or a program TOML file (:func:`parse_program`).
     out_dir : str or Path, optional
         Where to write ``<run>.csv``, loop PNGs, ``summary.json`` and ``report.html``.
     settle_cycles, cycles, samples_per_cycle, margin_mm
@@ -244,6 +599,9 @@ def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
     Returns
     -------
     DynoResult
+        With a program that has ``frequency_response`` runs,
+        :attr:`DynoResult.frequency_response` holds the model's and the FVC's
+        dynamic stiffness and loss angle (:func:`frequency_response`).
 
     Examples
     --------
@@ -252,24 +610,50 @@ def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
     >>> len(res.runs)
     16
     """
-    specs = program(program_name)
+    prog = load_program(program_name)
+    specs = prog.runs
     if out_dir is not None:
         outputs.check_folder(out_dir, "dyno", force)  # refuse before the runs, not after
-    damper.compile()  # shim stacks are solved once, before the runs are timed
+    for spec in specs:   # refuse a bad run before any is simulated
+        check_run_options(spec, settle_cycles, cycles, samples_per_cycle)
+    at = {None: damper}
+    for spec in specs:
+        if spec.temperature_degC not in at:
+            at[spec.temperature_degC] = damper.with_overrides(
+                {"oil.temperature_degC": float(spec.temperature_degC)})
+    for d in at.values():
+        d.compile()  # shim stacks are solved once, before the runs are timed
     t0 = time.perf_counter()
     runs = []
     for i, spec in enumerate(specs, 1):
         _progress(i, len(specs), spec.name, progress)
-        runs.append(run_sine(damper, spec, settle_cycles, cycles, samples_per_cycle, margin_mm,
-                             rtol=rtol, atol_bar=atol_bar))
+        runs.append(run_sine(at[spec.temperature_degC], spec, settle_cycles, cycles, samples_per_cycle,
+                             margin_mm, rtol=rtol, atol_bar=atol_bar))
     fvc = fvc_from_runs(runs, damper.gas_force(0.0))
     for r in runs:
         F_fvc = fvc.force(r.v)
         r.summary["fvc_vs_model"] = metrics.compare(r.x, F_fvc, r.x, r.F)
-    res = DynoResult(damper.name, runs, fvc, wall_time_s=time.perf_counter() - t0)
+    res = DynoResult(damper.name, runs, fvc, wall_time_s=time.perf_counter() - t0, program=prog.name,
+                     frequency_response=frequency_response(runs, fvc))
     if out_dir is not None:
         write(res, damper, Path(out_dir), plots=plots, force=force)
     return res
+
+
+def fvc_from_program(damper, program_name="velocity_points", settle_cycles=3, cycles=5,
+                     samples_per_cycle=200, progress=False) -> FVC:
+    """The model's own F-v table by the peak-velocity method over a program's runs.
+
+    Each run's gas force (the model's :meth:`~damperlab.Damper.gas_force` at its
+    mean position, at that run's temperature) is removed; ``fvc build --damper
+    FILE --program P`` calls this.
+    """
+    res = run(damper, program_name, settle_cycles=settle_cycles, cycles=cycles,
+              samples_per_cycle=samples_per_cycle, progress=progress)
+    fv = res.fvc
+    fv.meta["program"] = res.program
+    fv.meta["damper"] = damper.name
+    return fv
 
 
 def write(res: DynoResult, damper, out: Path, plots=True, force=False):

@@ -25,6 +25,7 @@ __all__ = [
     "Signal",
     "sine",
     "triangle",
+    "rounded_triangle",
     "sweep",
     "from_displacement",
     "savgol_derivatives",
@@ -239,6 +240,99 @@ def triangle(amplitude_mm, velocity_m_s, cycles, offset_mm=0.0, samples_per_cycl
                 period_s=T, corner_time_s=tau, corner_fraction=float(corner_fraction),
                 peak_velocity_m_s=V)
     return Signal(t, offset_mm * 1e-3 + x, v, a, name, meta)
+
+
+
+def rounded_triangle(amplitude_mm, velocity_m_s, cycles, offset_mm=0.0, samples_per_cycle=400,
+                     rounding_fraction=0.1, name=None) -> Signal:
+    r"""Constant-velocity triangle wave whose reversals are quarter-sine arcs (C1 velocity).
+
+    Each stroke end is rounded over ``d = r A`` of travel (``r`` =
+    ``rounding_fraction``), so ``(1 - r)`` of the stroke ``2A`` is at the
+    plateau speed ``V``.  Across a reversal of half-width ``tau = pi d / (2 V)``
+    (time ``u`` from the turning point) the velocity is a quarter sine on each
+    side, so velocity *and* acceleration are continuous (the acceleration is
+    zero where the arc meets the plateau):
+
+    .. math::
+
+        v = \mp V \sin\frac{\pi u}{2\tau}, \qquad
+        x - x_0 = \pm\Bigl(A - \frac{2 V \tau}{\pi}\bigl(1 - \cos\frac{\pi u}{2\tau}\bigr)\Bigr),
+        \qquad |u| \le \tau,
+
+    (upper signs at the top of the stroke), and on the plateaus
+    ``x - x_0 = \pm(A - d) + V (\ldots)`` at ``v = \pm V``.  The period is
+
+    .. math::  T = 2 \Bigl(2\tau + \frac{2 (A - d)}{V}\Bigr),
+
+    the peaks are exactly ``x_0 +- A`` and the wave starts at mid-stroke moving
+    out, like :func:`sine`.
+
+    Parameters
+    ----------
+    amplitude_mm : float
+        Amplitude ``A``, mm.
+    velocity_m_s : float
+        Plateau speed ``V``, m/s.
+    cycles : float
+        Number of periods.
+    offset_mm : float, optional
+        Mean position ``x_0``, mm.
+    samples_per_cycle : int, optional
+        Samples per period (end point included).
+    rounding_fraction : float, optional
+        ``r``, the fraction of the stroke taken by the two rounded ends
+        together (0 < r < 1; default 0.1: 90 % of the stroke at constant speed).
+    name : str, optional
+
+    Returns
+    -------
+    Signal
+        ``meta`` has ``period_s``, ``reversal_half_time_s`` (``tau``),
+        ``rounding_fraction`` and ``peak_velocity_m_s`` (``= V``).
+    """
+    _check_positive(amplitude_mm=amplitude_mm, velocity_m_s=velocity_m_s, cycles=cycles,
+                    samples_per_cycle=samples_per_cycle, rounding_fraction=rounding_fraction)
+    if rounding_fraction >= 1:
+        raise ValueError(f"rounding_fraction must be below 1, got {rounding_fraction!r}")
+    A = amplitude_mm * 1e-3
+    V = float(velocity_m_s)
+    d = rounding_fraction * A
+    tau = math.pi * d / (2.0 * V)
+    h = 2.0 * tau + 2.0 * (A - d) / V            # half period
+    T = 2.0 * h
+    n = int(round(cycles * samples_per_cycle))
+    t = np.arange(n + 1) * (T / samples_per_cycle)
+    s = np.mod(t + T / 4.0, T)                   # s = 0: bottom turning point
+    k = math.pi / (2.0 * tau)
+    R = 2.0 * V * tau / math.pi                  # = d
+    u_top = s - h
+    u_bot = np.where(s < h, s, s - T)
+    conds = [s < tau, s < h - tau, s < h + tau, s < T - tau]
+    x = np.select(conds, [-A + R * (1 - np.cos(k * u_bot)),
+                          -A + d + V * (s - tau),
+                          A - R * (1 - np.cos(k * u_top)),
+                          A - d - V * (s - h - tau)],
+                  default=-A + R * (1 - np.cos(k * u_bot)))
+    v = np.select(conds, [V * np.sin(k * u_bot), np.full_like(s, V), -V * np.sin(k * u_top),
+                          np.full_like(s, -V)], default=V * np.sin(k * u_bot))
+    a = np.select(conds, [V * k * np.cos(k * u_bot), np.zeros_like(s), -V * k * np.cos(k * u_top),
+                          np.zeros_like(s)], default=V * k * np.cos(k * u_bot))
+    if name is None:
+        name = f"triangle_{amplitude_mm:g}mm_{velocity_m_s:g}m_s"
+    meta = dict(kind="rounded_triangle", amplitude_mm=float(amplitude_mm), velocity_m_s=V,
+                offset_mm=float(offset_mm), cycles=float(cycles), period_s=T,
+                reversal_half_time_s=tau, rounding_fraction=float(rounding_fraction),
+                peak_velocity_m_s=V)
+    return Signal(t, offset_mm * 1e-3 + x, v, a, name, meta)
+
+
+def rounded_triangle_period_s(amplitude_mm, velocity_m_s, rounding_fraction=0.1) -> float:
+    """Period of :func:`rounded_triangle`, s: ``T = 2 (2 tau + 2 (A - d) / V)``."""
+    A = amplitude_mm * 1e-3
+    d = rounding_fraction * A
+    tau = math.pi * d / (2.0 * velocity_m_s)
+    return 2.0 * (2.0 * tau + 2.0 * (A - d) / velocity_m_s)
 
 
 def sweep(f_start_hz=1.0, f_end_hz=25.0, peak_velocity_m_s=0.1, duration_s=60.0,
