@@ -171,28 +171,49 @@ def cmd_simulate(args):
     return 0
 
 
+_DYNO_KEYS = ["name", "kind", "amplitude_mm", "frequency_hz", "offset_mm", "temperature_degC",
+              "peak_force_rebound_N", "peak_force_compression_N", "peak_velocity_m_s",
+              "plateau_force_rebound_N", "plateau_force_compression_N",
+              "dynamic_stiffness_N_per_mm", "loss_angle_deg", "csv"]
+
+
+def _dyno_json(d, res):
+    """The JSON of one damper's dyno run (one variant)."""
+    return {"damper": d.name, "file": d.file, "program": res.program,
+            "runs": [{k: r.summary[k] for k in _DYNO_KEYS if k in r.summary} | {
+                "energy_balance_rel_error": r.summary["energy_balance_rel_error"],
+                "oil_mass_drift_rel": r.summary["oil_mass_drift_rel"],
+                "min_pressure_bar": r.summary["min_pressure_bar"], "cavitation": r.summary["cavitation"],
+                "fvc_vs_model": r.summary["fvc_vs_model"]} for r in res.runs],
+            "frequency_response": res.frequency_response,
+            "fvc": {"velocity_mm_s": res.fvc.velocity_mm_s, "force_N": res.fvc.force_N,
+                    "gas_force_N": res.fvc.gas_force_N},
+            "report": str(res.report) if res.report else None, "wall_time_s": res.wall_time_s}
+
+
 def cmd_dyno(args):
     from . import dyno
-    d = _load(args)
-    res = dyno.run(d, args.program, out_dir=args.out, settle_cycles=args.settle_cycles, cycles=args.cycles,
-                   samples_per_cycle=args.samples_per_cycle, plots=not args.no_plots, progress=True,
-                   rtol=args.rtol, atol_bar=args.atol_bar, force=args.force)
-    keys = ["name", "amplitude_mm", "frequency_hz", "offset_mm", "peak_force_rebound_N",
-            "peak_force_compression_N", "peak_velocity_m_s", "csv"]
-    out = {"damper": d.name, "runs": [{k: r.summary.get(k) for k in keys} | {
-        "energy_balance_rel_error": r.summary["energy_balance_rel_error"],
-        "oil_mass_drift_rel": r.summary["oil_mass_drift_rel"],
-        "min_pressure_bar": r.summary["min_pressure_bar"], "cavitation": r.summary["cavitation"],
-        "fvc_vs_model": r.summary["fvc_vs_model"]} for r in res.runs],
-        "report": str(res.report) if res.report else None, "wall_time_s": res.wall_time_s}
-    _eprint(f"{'run':28s} {'v_pk m/s':>9s} {'F_reb N':>8s} {'F_comp N':>9s} {'FVC rSD':>8s}")
-    for r in res.runs:
-        s = r.summary
-        _eprint(f"{s['name']:28s} {s['peak_velocity_m_s']:9.3f} {s['peak_force_rebound_N']:8.0f} "
-                f"{s['peak_force_compression_N']:9.0f} {s['fvc_vs_model']['radial_sd']:8.4f}")
-    _eprint(f"{len(res.runs)} runs in {res.wall_time_s:.2f} s; report: {res.report}")
+    from .model import Damper
+    files = args.file
+    dampers = [Damper.load(f, getattr(args, "set", None) or None) for f in files]
+    kw = dict(settle_cycles=args.settle_cycles, cycles=args.cycles, samples_per_cycle=args.samples_per_cycle,
+              plots=not args.no_plots, progress=True, rtol=args.rtol, atol_bar=args.atol_bar, force=args.force)
+    if len(dampers) == 1:
+        results = [dyno.run(dampers[0], args.program, out_dir=args.out, **kw)]
+    else:
+        results = dyno.run_variants(dampers, args.program, out_dir=args.out, **kw)
+    _eprint(f"{'run':34s} {'v_pk m/s':>9s} {'F_reb N':>8s} {'F_comp N':>9s} {'FVC rSD':>8s}")
+    for d, res in zip(dampers, results):
+        if len(dampers) > 1:
+            _eprint(f"-- {d.name} ({d.file})")
+        for r in res.runs:
+            s = r.summary
+            _eprint(f"{s['name']:34s} {s['peak_velocity_m_s']:9.3f} {s['peak_force_rebound_N']:8.0f} "
+                    f"{s['peak_force_compression_N']:9.0f} {s['fvc_vs_model']['radial_sd']:8.4f}")
+        _eprint(f"{len(res.runs)} runs of {res.program} in {res.wall_time_s:.2f} s; report: {res.report}")
     if args.json:
-        _json(out)
+        out = [_dyno_json(d, res) for d, res in zip(dampers, results)]
+        _json(out[0] if len(out) == 1 else {"variants": out})
     return 0
 
 
@@ -219,6 +240,14 @@ def cmd_stack(args):
 
 def cmd_fvc_build(args):
     from . import fvc
+    if args.program:
+        if not args.damper or args.measured or args.from_dyno or args.curves or args.gas_force_N is not None:
+            raise DamperlabError("--program runs the model of --damper FILE through a dyno program; give "
+                                 "--damper and no measured runs, --from-dyno, --curves or --gas-force-N")
+        from . import dyno
+        from .model import Damper
+        return _fvc_out(dyno.fvc_from_program(Damper.load(args.damper, args.set or None), args.program,
+                                              progress=True), args)
     if not (args.measured or args.from_dyno or args.curves or args.damper):
         raise DamperlabError("give --measured RUN.csv ..., --from-dyno DIR, --damper CAMPAIGN.toml "
                              "or --curves FILE")
@@ -232,6 +261,19 @@ def cmd_fvc_build(args):
 def cmd_fvc_import(args):
     from .fvc import FVC
     return _fvc_out(FVC.from_curves(args.curves, args.setting), args)
+
+
+def cmd_fvc_export(args):
+    from .io import fvc_export
+    outputs.check_file(args.out, "fvc", args.force)
+    with outputs.output_file(args.out, "fvc", args.force) as tmp:
+        fvc_export.export(args.fvc, args.to, tmp)
+    res = {"fvc": args.fvc, "to": args.to, "out": args.out}
+    if args.json:
+        _json(res)
+    else:
+        _eprint(f"{args.fvc} written as {args.to} to {args.out}")
+    return 0
 
 
 def _fvc_out(fv, args):
@@ -425,10 +467,18 @@ def build_parser():
     p.add_argument("--plot", help="PNG of the force-displacement and force-velocity loops")
     _solver(p)
 
-    p = _sub(sp, "dyno", "run a dyno test program: CSV per run, loop plots, summary.json, report.html",
-             cmd_dyno)
-    _common_damper(p)
-    p.add_argument("--program", default="table1", help="test program (table1: thesis table 1, 16 runs)")
+    p = _sub(sp, "dyno", "run a dyno test program: CSV per run, loop plots, summary.json, report.html; "
+                         "several definitions overlay as design variants", cmd_dyno)
+    p.add_argument("file", nargs="+", help="damper definition(s) (TOML) or built-in names; several: design "
+                                           "variants overlaid in one report")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a definition value by dotted key path (repeatable, every variant), e.g. "
+                        "gas.preload_bar_gauge=6.9 or K1=1.1")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout ({\"variants\": [...]} "
+                                                       "with several files)")
+    p.add_argument("--program", default="table1",
+                   help="program TOML file or built-in name: table1 (thesis table 1, 16 runs), low_speed "
+                        "(5-94 mm/s), velocity_points (0.01-1 m/s), frequency_response (1 mm, 0.5-50 Hz)")
     p.add_argument("--out", required=True, help="output folder")
     _force(p)
     p.add_argument("--cycles", type=_CYCLES, default=5, help="recorded cycles (1-1000)")
@@ -445,7 +495,8 @@ def build_parser():
     p.add_argument("--plot", help="PNG of the lift curve and deflected shapes")
     p.add_argument("--json", action="store_true")
 
-    p = _sub(sp, "fvc", "force-velocity curve (FVC) tables: build from runs", lambda a: a.fvc_func(a))
+    p = _sub(sp, "fvc", "force-velocity curve (FVC) tables: build from runs, import curves, export for "
+                        "Adams, CarSim, Simulink", lambda a: a.fvc_func(a))
     fsp = p.add_subparsers(dest="fvc_command", required=True)
     b = fsp.add_parser("build", help="build an FVC by the peak-velocity method (several runs) or from the "
                                      "continuous velocity curve (one run)",
@@ -463,6 +514,8 @@ def build_parser():
     b.add_argument("--curves", help="external force-velocity curves CSV (direction, velocity, force)")
     b.add_argument("--setting", help="the curve to take from --curves")
     b.add_argument("--columns", help="column mapping, e.g. time=Timestamp,displacement_mm=Pos,force_N=-Load")
+    b.add_argument("--program", help="with --damper FILE: the model's own F-v through this dyno program "
+                                     "(file or built-in name, e.g. velocity_points), each run's gas force removed")
     b.add_argument("--out", required=True, help="FVC CSV to write")
     _force(b)
     b.add_argument("--json", action="store_true")
@@ -472,6 +525,18 @@ def build_parser():
     b.add_argument("curves", help="CSV with direction, velocity (in/s, m/s, mm/s) and force (lbf, N, kN)")
     b.add_argument("--setting", help="the curve to take when the file holds several")
     b.add_argument("--out", required=True, help="FVC CSV to write")
+    b.add_argument("--json", action="store_true")
+    b = fsp.add_parser("export", help="write an FVC CSV for a vehicle tool: Adams damper property file (dpr), "
+                                      "CarSim table (carsim), Simulink 1-D lookup .mat (simulink)",
+                       epilog="example:\n  damperlab fvc export fvc.csv --to dpr --out damper.dpr",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
+    b.set_defaults(fvc_func=cmd_fvc_export)
+    b.add_argument("fvc", help="FVC CSV (from fvc build or dyno)")
+    b.add_argument("--to", required=True, choices=["dpr", "carsim", "simulink"],
+                   help="dpr: TeimOrbit [MDI_HEADER]/[UNITS]/[CURVE], mm/s and N; carsim: compression rate mm/s, "
+                        "force N, compression positive; simulink: MAT v5 breakpoints (m/s) and table (N)")
+    b.add_argument("--out", required=True, help="file to write")
+    _force(b)
     b.add_argument("--json", action="store_true")
 
     p = _sub(sp, "compare", "drive the model with a measured run; metrics for the model and an FVC",

@@ -656,6 +656,55 @@ def fvc_from_program(damper, program_name="velocity_points", settle_cycles=3, cy
     return fv
 
 
+def run_variants(dampers, program_name="table1", out_dir=None, plots=True, force=False, **kw) -> list:
+    """Run one program on several design variants and overlay them in one report.
+
+    Each damper runs as in :func:`run` (``**kw``: its options).  With
+    ``out_dir``, each variant's files carry the prefix ``v<k>_<name>_``
+    (``v1_damper_a_report.html``, ...), and ``report.html`` overlays the variants'
+    peak curves, FVCs and frequency responses; ``summary.json`` is
+    ``{"variants": [each variant's summary]}``.
+
+    Returns
+    -------
+    list of DynoResult
+        In the order of ``dampers``.
+    """
+    if out_dir is not None:
+        outputs.check_folder(out_dir, "dyno", force)
+    results = [run(d, program_name, out_dir=None, plots=False, **kw) for d in dampers]
+    if out_dir is not None:
+        out = Path(out_dir)
+        with outputs.OutputFolder(out, "dyno", force=force) as of:
+            for k, (res, d) in enumerate(zip(results, dampers), 1):
+                _write_staged(res, d, out, of.stage, plots, prefix=variant_prefix(k, d.name))
+            figures = {}
+            if plots:
+                from .report.plot import loops
+                figures = loops.variant_figures(results, of.stage)
+            from . import report
+            report.variants_report(results, dampers, figures, of.stage / "report.html")
+            (of.stage / "summary.json").write_text(json.dumps({"variants": [r.summary() for r in results]},
+                                                              indent=2, default=_jsonable))
+        for res in results:
+            res.out_dir = out
+    return results
+
+
+def variant_prefix(k: int, name: str) -> str:
+    """File-name prefix of variant ``k`` (1-based): ``v<k>_<name>_`` with unsafe characters as ``_``."""
+    import re
+    return f"v{k}_" + re.sub(r"[^A-Za-z0-9._-]+", "_", name)[:40] + "_"
+
+
+def _jsonable(o):
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return str(o)
+
+
 def write(res: DynoResult, damper, out: Path, plots=True, force=False):
     """Write run CSVs, figures, ``summary.json``, ``fvc.csv`` and ``report.html``.
 
@@ -668,9 +717,9 @@ def write(res: DynoResult, damper, out: Path, plots=True, force=False):
     return res
 
 
-def _write_staged(res, damper, out: Path, stage: Path, plots):
+def _write_staged(res, damper, out: Path, stage: Path, plots, prefix=""):
     for r in res.runs:
-        csv = stage / f"{r.name}.csv"
+        csv = stage / f"{prefix}{r.name}.csv"
         rr = r.result
         k = r.rec
         write_run_csv(csv, r.t, r.x, r.v, r.F, extra={
@@ -678,13 +727,13 @@ def _write_staged(res, damper, out: Path, stage: Path, plots):
             **{f"lift_{n}_mm": a[k] * 1e3 for n, a in rr.lift.items()},
         })
         r.summary["csv"] = str(out / csv.name)
-    res.fvc.to_csv(stage / "fvc.csv")
+    res.fvc.to_csv(stage / f"{prefix}fvc.csv")
     figures = {}
     if plots:
         from .report.plot import loops
-        figures = loops.dyno_figures(res, stage)
+        figures = loops.dyno_figures(res, stage, prefix=prefix)
     from . import report
     res.out_dir = out
-    report.dyno_report(res, damper, figures, stage / "report.html")
-    res.report = out / "report.html"
-    (stage / "summary.json").write_text(json.dumps(res.summary(), indent=2))
+    report.dyno_report(res, damper, figures, stage / f"{prefix}report.html")
+    res.report = out / f"{prefix}report.html"
+    (stage / f"{prefix}summary.json").write_text(json.dumps(res.summary(), indent=2, default=_jsonable))

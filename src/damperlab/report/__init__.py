@@ -1,7 +1,7 @@
 """HTML reports and the plots they embed."""
 
 from .html import (
-    dyno_report, img, page, simple_report, table,
+    dyno_report, img, page, simple_report, table, variants_report,
 )
 
 __all__ = [
@@ -10,4 +10,5 @@ __all__ = [
     "page",
     "simple_report",
     "table",
+    "variants_report",
 ]

@@ -73,16 +73,71 @@ def peak_curve(runs, fvc, path, title="peak force vs peak velocity"):
     return save(fig, path)
 
 
-def dyno_figures(res, out: Path) -> dict:
-    """All dyno figures: one loop pair per run (model and its FVC) and the peak curve."""
+def dyno_figures(res, out: Path, prefix: str = "") -> dict:
+    """All dyno figures: one loop pair per run (model and its FVC), the peak curve and,
+    for a program with a frequency-response sweep, its stiffness and loss-angle plot."""
     figs = {}
     for r in res.runs:
         Ff = res.fvc.force(r.v)
-        figs[r.name] = loop_pair(r.x, r.F, r.v, out / f"{r.name}.png",
+        figs[r.name] = loop_pair(r.x, r.F, r.v, out / f"{prefix}{r.name}.png",
                                  title=f"{res.damper_name}: {r.name}",
                                  overlays=[("FVC + gas", r.x, Ff, r.v, "C3--")])
-    figs["peak_curve"] = peak_curve(res.runs, res.fvc, out / "peak_curve.png",
+    figs["peak_curve"] = peak_curve(res.runs, res.fvc, out / f"{prefix}peak_curve.png",
                                     title=f"{res.damper_name}: peak force vs peak velocity")
+    if res.frequency_response:
+        figs["frequency_response"] = frequency_response(
+            [(res.damper_name, fr) for fr in res.frequency_response], out / f"{prefix}frequency_response.png",
+            title=f"{res.damper_name}: dynamic stiffness and loss angle")
+    return figs
+
+
+def frequency_response(sweeps, path, title="dynamic stiffness and loss angle"):
+    """Dynamic stiffness |F|/|x| (log-log) and loss angle against frequency, model and FVC.
+
+    ``sweeps`` is ``[(label, sweep), ...]`` with each sweep as
+    :func:`damperlab.dyno.frequency_response` returns it.
+    """
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
+    for i, (label, fr) in enumerate(sweeps):
+        f = fr["frequency_hz"]
+        tag = f"{label}, {fr['amplitude_mm']:g} mm"
+        a1.loglog(f, fr["model"]["dynamic_stiffness_N_per_mm"], f"C{i}o-", lw=1.3, ms=4, label=f"model ({tag})")
+        a1.loglog(f, fr["fvc"]["dynamic_stiffness_N_per_mm"], f"C{i}--", lw=1.1, label=f"FVC ({tag})")
+        a2.semilogx(f, fr["model"]["loss_angle_deg"], f"C{i}o-", lw=1.3, ms=4, label=f"model ({tag})")
+        a2.semilogx(f, fr["fvc"]["loss_angle_deg"], f"C{i}--", lw=1.1, label=f"FVC ({tag})")
+    a1.set_ylabel("dynamic stiffness |F|/|x| (N/mm)")
+    a2.set_ylabel("loss angle (deg; 90: a pure damper)")
+    a2.set_ylim(0, 95)
+    for a in (a1, a2):
+        a.set_xlabel("frequency (Hz)")
+        a.grid(alpha=0.3, which="both")
+    a2.legend(fontsize=7)
+    fig.suptitle(title)
+    return save(fig, path)
+
+
+def variant_figures(results, out: Path) -> dict:
+    """Overlay of design variants: peak force against peak velocity with each FVC, and
+    the frequency responses when the program has a sweep."""
+    figs = {}
+    fig, ax = plt.subplots(figsize=(7, 4.8))
+    for i, res in enumerate(results):
+        vp = [r.summary["peak_velocity_m_s"] for r in res.runs]
+        ax.plot(vp, [r.summary["peak_force_rebound_N"] for r in res.runs], f"C{i}o", ms=4)
+        ax.plot([-v for v in vp], [r.summary["peak_force_compression_N"] for r in res.runs], f"C{i}o", ms=4)
+        vv = np.linspace(res.fvc.velocity_mm_s.min(), res.fvc.velocity_mm_s.max(), 200) * 1e-3
+        ax.plot(vv, res.fvc.force(vv), f"C{i}-", lw=1, label=f"v{i + 1} {res.damper_name}: FVC + gas")
+    ax.set_xlabel("peak velocity (m/s)")
+    ax.set_ylabel("peak force (N)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("design variants: peak force vs peak velocity")
+    figs["variants_peak_curve"] = save(fig, out / "variants_peak_curve.png")
+    sweeps = [(f"v{i + 1} {res.damper_name}", fr) for i, res in enumerate(results) for fr in res.frequency_response]
+    if sweeps:
+        figs["variants_frequency_response"] = frequency_response(sweeps, out / "variants_frequency_response.png",
+                                                                 title="design variants: dynamic stiffness "
+                                                                       "and loss angle")
     return figs
 
 
