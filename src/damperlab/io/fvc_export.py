@@ -56,12 +56,12 @@ def write_dpr(fvc, path, comment: str = "damperlab force-velocity table") -> Pat
     Rows are ``velocity force`` in mm/s and N, extension (rebound) positive,
     sorted by velocity, one per table point.  Returns the path.
     """
-    from damperlab import __version__
+    from .. import _core
 
     v, f = np.asarray(fvc.velocity_mm_s, float), np.asarray(fvc.force_N, float)
     lines = [_bar("MDI_HEADER"), "[MDI_HEADER]", "FILE_TYPE = 'dpr'", "FILE_VERSION = 4.0",
              "FILE_FORMAT = 'ASCII'",
-             f"$ {comment.replace(chr(10), ' ')}", f"$ written by damperlab {__version__}"]
+             f"$ {comment.replace(chr(10), ' ')}", f"$ written by damperlab {_core.version}"]
     lines += ["$ " + s for s in _provenance(fvc)]
     lines += ["$ signs: velocity > 0 in extension (rebound), force > 0 in tension",
               _bar("UNITS"), "[UNITS]", "LENGTH = 'mm'", "ANGLE = 'degrees'", "FORCE = 'newton'",
