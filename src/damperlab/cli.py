@@ -525,6 +525,7 @@ def build_parser():
     b.add_argument("curves", help="CSV with direction, velocity (in/s, m/s, mm/s) and force (lbf, N, kN)")
     b.add_argument("--setting", help="the curve to take when the file holds several")
     b.add_argument("--out", required=True, help="FVC CSV to write")
+    _force(b)
     b.add_argument("--json", action="store_true")
     b = fsp.add_parser("export", help="write an FVC CSV for a vehicle tool: Adams damper property file (dpr), "
                                       "CarSim table (carsim), Simulink 1-D lookup .mat (simulink)",
