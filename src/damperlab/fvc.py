@@ -496,20 +496,43 @@ from_curves = FVC.from_curves
 
 
 # ------------------------------------------------------------ building from files
-def read_campaign(path) -> dict | None:
-    """A campaign TOML (``[campaign] damper = ...`` and ``[[runs]]``), or None for a definition.
+def read_campaign(path, data_dir=None) -> dict | None:
+    r"""A campaign TOML (``[campaign] damper = ...`` and ``[[runs]]``), or None for a definition.
 
     A TOML file with a ``[campaign]`` table is a campaign; anything else is a
-    damper definition.  Each run has ``file`` (relative to the campaign file),
-    optional ``columns`` (that run's column mapping, e.g. its force sign) and
-    ``[runs.set]`` (definition overrides at that run, e.g.
-    ``"gas.preload_bar_gauge" = 3.447``).
+    damper definition.  ``campaign.damper`` is a built-in name or a path
+    relative to the campaign file; ``campaign.data_dir`` (optional, relative
+    to the campaign file; default its folder; the argument ``data_dir``
+    overrides it) is where run files are looked up.  Each run has ``file``
+    (relative to the data folder, or absolute), optional ``columns`` (that
+    run's column mapping, e.g. its force sign) and ``[runs.set]`` (definition
+    overrides at that run, e.g. ``"gas.preload_bar_gauge" = 3.447``).
+    ``campaign.glob`` (optional) adds every matching file of the data folder
+    that ``[[runs]]`` does not list.
+
+    **Pattern.**  ``[campaign.pattern]`` with ``regex`` (named groups) and
+    ``[campaign.pattern.fields.NAME]`` tables fills ``set`` from each file
+    name: for a group ``NAME`` read as the number :math:`r`,
+
+    .. math::  value = offset + direction \cdot scale \cdot r
+
+    (``key`` required; ``scale`` 1, ``offset`` 0, ``direction`` +1 or -1 by
+    default).  Groups without a field table are kept as metadata (``meta``);
+    a field table with ``setting = true`` and no ``key`` is metadata that
+    still tells settings apart (an adjuster the definition has no key for).
+    A run's ``setting`` is its ``set`` without the ``gas.*`` keys plus those
+    fields: runs with equal ``setting`` differ at most in gas charge.
+    A run's own ``[runs.set]`` wins over the pattern.
 
     Returns
     -------
     dict or None
-        ``damper`` (path) and ``runs`` (list of ``file``, ``overrides``, ``columns``).
+        ``damper`` (path or built-in name), ``file``, ``data_dir`` and
+        ``runs``: a list of dicts with ``file`` (absolute), ``name`` (stem),
+        ``set`` (dict), ``setting`` (dict), ``overrides`` (``set`` as ``KEY=VALUE`` strings),
+        ``columns`` and ``meta``.
     """
+    import re
     import tomllib
 
     from .errors import DefinitionError
@@ -527,18 +550,61 @@ def read_campaign(path) -> dict | None:
     if not isinstance(camp, dict) or not isinstance(camp.get("damper"), str):
         raise DefinitionError(str(p), "campaign.damper", camp.get("damper") if isinstance(camp, dict)
                               else camp, "a campaign names its damper definition (a path or a built-in name)")
-    runs = data.get("runs")
-    if not isinstance(runs, list) or not runs:
-        raise DefinitionError(str(p), "runs", runs, "a campaign lists its runs as [[runs]] tables")
-    out = []
     base = p.parent
-    dam = camp["damper"]
-    dam_path = base / dam
+    dd = data_dir if data_dir is not None else camp.get("data_dir")
+    if dd is not None and not isinstance(dd, (str, Path)):
+        raise DefinitionError(str(p), "campaign.data_dir", dd, "must be a folder path")
+    ddir = base if dd is None else (Path(dd) if Path(dd).is_absolute() or data_dir is not None else base / dd)
+    if not ddir.is_dir():
+        raise DefinitionError(str(p), "campaign.data_dir", str(dd), f"folder {ddir} does not exist")
+    pat = camp.get("pattern")
+    rx, fields = None, {}
+    if pat is not None:
+        if not isinstance(pat, dict) or not isinstance(pat.get("regex"), str):
+            raise DefinitionError(str(p), "campaign.pattern.regex", pat.get("regex") if isinstance(pat, dict)
+                                  else pat, "a pattern needs regex = '...' with named groups")
+        try:
+            rx = re.compile(pat["regex"])
+        except re.error as e:
+            raise DefinitionError(str(p), "campaign.pattern.regex", pat["regex"], f"not a regular expression: {e}")
+        fields = pat.get("fields", {})
+        if not isinstance(fields, dict):
+            raise DefinitionError(str(p), "campaign.pattern.fields", fields, "must be a table of field tables")
+        for name, fd in fields.items():
+            k = f"campaign.pattern.fields.{name}"
+            if name not in rx.groupindex:
+                raise DefinitionError(str(p), k, name, "the regex has no group of that name")
+            if isinstance(fd, dict) and fd.get("key") is None and fd.get("setting") is True:
+                continue  # an adjuster position the definition has no key for: metadata, but a setting
+            if not isinstance(fd, dict) or not isinstance(fd.get("key"), str):
+                raise DefinitionError(str(p), k + ".key", fd.get("key") if isinstance(fd, dict) else fd,
+                                      "each field maps to a definition key: key = \"gas.preload_bar_gauge\"")
+            for opt in ("scale", "offset"):
+                if not isinstance(fd.get(opt, 0.0), (int, float)) or isinstance(fd.get(opt), bool):
+                    raise DefinitionError(str(p), f"{k}.{opt}", fd.get(opt), "must be a number")
+            if fd.get("direction", 1) not in (1, -1):
+                raise DefinitionError(str(p), k + ".direction", fd.get("direction"), "must be 1 or -1")
+    runs = data.get("runs", [])
+    if not isinstance(runs, list):
+        raise DefinitionError(str(p), "runs", runs, "a campaign lists its runs as [[runs]] tables")
+    items = []
     for k, r in enumerate(runs):
         key = f"runs[{k}]"
         if not isinstance(r, dict) or not isinstance(r.get("file"), str):
             raise DefinitionError(str(p), key + ".file", r.get("file") if isinstance(r, dict) else r,
                                   "each run needs file = \"RUN.csv\"")
+        items.append((key, r))
+    if camp.get("glob") is not None:
+        if not isinstance(camp["glob"], str):
+            raise DefinitionError(str(p), "campaign.glob", camp["glob"], "must be a file pattern, e.g. \"*.csv\"")
+        listed = {(ddir / r["file"]).resolve() for _, r in items}
+        for f in sorted(ddir.glob(camp["glob"])):
+            if f.resolve() not in listed:
+                items.append((f"campaign.glob ({f.name})", {"file": str(f)}))
+    if not items:
+        raise DefinitionError(str(p), "runs", runs, "a campaign lists its runs as [[runs]] tables")
+    out = []
+    for key, r in items:
         st = r.get("set", {})
         if not isinstance(st, dict):
             raise DefinitionError(str(p), key + ".set", st, "must be a table of key = value")
@@ -546,11 +612,38 @@ def read_campaign(path) -> dict | None:
         if cols is not None and not isinstance(cols, (str, dict)):
             raise DefinitionError(str(p), key + ".columns", cols, "must be a mapping string or table")
         f = Path(r["file"])
-        out.append(dict(file=str(f if f.is_absolute() else base / f),
+        f = f if f.is_absolute() else ddir / f
+        settings, meta, setting_meta = {}, {}, {}
+        if rx is not None:
+            m = rx.search(f.stem)
+            if m is None:
+                raise DefinitionError(str(p), "campaign.pattern.regex", rx.pattern,
+                                      f"does not match the file name {f.name!r} ({key})")
+            for g, raw in m.groupdict().items():
+                if g in fields and fields[g].get("key") is None:
+                    meta[g] = raw
+                    setting_meta[g] = raw
+                elif g in fields and raw is not None:
+                    fd = fields[g]
+                    try:
+                        num = float(raw)
+                    except ValueError:
+                        raise DefinitionError(str(p), f"campaign.pattern.fields.{g}", raw,
+                                              f"{f.name}: the group is not a number") from None
+                    val = float(fd.get("offset", 0.0)) + int(fd.get("direction", 1)) * float(fd.get("scale", 1.0)) * num
+                    settings[fd["key"]] = int(val) if val == int(val) and "scale" not in fd else val
+                else:
+                    meta[g] = raw
+        settings.update(st)
+        ident = {k: v for k, v in settings.items() if not k.startswith("gas.")}
+        ident.update({f"meta.{k}": v for k, v in setting_meta.items()})
+        out.append(dict(file=str(f), name=f.stem, set=settings, setting=ident,
                         overrides=[f"{kk}={vv!r}" if not isinstance(vv, str) else f"{kk}={vv}"
-                                   for kk, vv in st.items()],
-                        columns=cols))
-    return dict(damper=str(dam_path) if dam_path.is_file() else dam, runs=out, file=str(p))
+                                   for kk, vv in settings.items()],
+                        columns=cols, meta=meta))
+    dam = camp["damper"]
+    dam_path = base / dam
+    return dict(damper=str(dam_path) if dam_path.is_file() else dam, runs=out, file=str(p), data_dir=str(ddir))
 
 
 def _dyno_runs(folder):
