@@ -103,7 +103,9 @@ from .io.toml import toml_dumps
 from .io.measured import Measurement, cycle_bounds, parse_columns, read_measurement
 
 __all__ = ["DEFAULT_PARAMS", "FIT_BOUNDS", "F_SCALE", "REL_WIDTH_FLAG", "CORR_FLAG", "FD_STEP",
-           "Run", "prepare_run", "calibrate", "synthetic_runs", "fit_bounds", "CalibrationResult", "write_definition"]
+           "Run", "prepare_run", "calibrate", "synthetic_runs", "fit_bounds", "CalibrationResult", "write_definition",
+           "Calibration", "ReadOptions", "FitOptions", "OutputOptions", "validate", "read_campaign_runs",
+           "repeatability_floor"]
 
 #: The thesis's ten calibration values (table 2), as aliases of :data:`damperlab.definition.ALIASES`.
 DEFAULT_PARAMS = ("K1", "K2", "K3", "K4", "ScaleAch1", "ScaleAch2", "ScaleAch3", "ScaleAch4",
@@ -207,7 +209,7 @@ class Run:
 
 
 def prepare_run(meas, settle_cycles=1, overrides=None, name=None, columns=None, sample_rate_hz=None,
-                trim_s=None, cutoff_hz=30.0, centre=True) -> Run:
+                trim_s=None, cutoff_hz=30.0, centre=True, max_cycles=None) -> Run:
     """Turn a measurement (or a CSV path) into a :class:`Run`.
 
     Parameters
@@ -224,6 +226,8 @@ def prepare_run(meas, settle_cycles=1, overrides=None, name=None, columns=None, 
         Centre the measured displacement on mid-stroke (a dyno's sensor zero is
         arbitrary).  ``False`` keeps it as measured from mid-stroke, which
         keeps the "high"/"low" positions of a program.
+    max_cycles : int, optional
+        Score at most this many whole cycles (the rest of a long record is dropped).
 
     Raises
     ------
@@ -252,9 +256,13 @@ def prepare_run(meas, settle_cycles=1, overrides=None, name=None, columns=None, 
     i0 = int(cyc[0])
     tt, xx, vv, n_pre = preroll(t[i0:], x[i0:], v[i0:], cyc - i0)
     k0 = int(cyc[settle_cycles]) - i0
+    k1 = len(tt) - n_pre
+    if max_cycles is not None and settle_cycles + int(max_cycles) < len(cyc):
+        k1 = int(cyc[settle_cycles + int(max_cycles)]) - i0 + 1
+        tt, xx, vv = tt[:n_pre + k1], xx[:n_pre + k1], vv[:n_pre + k1]
     scored = slice(n_pre + k0, len(tt))
-    Fs = np.asarray(F[i0:], float)[k0:]
-    ok = np.asarray(meas.valid[i0:], bool)[k0:]
+    Fs = np.asarray(F[i0:], float)[k0:k1]
+    ok = np.asarray(meas.valid[i0:], bool)[k0:k1]
     return Run(label, tt, xx, vv, Fs, scored, dict(overrides or {}), meas.file, meas, ok)
 
 
@@ -285,6 +293,13 @@ def fit_bounds(key: str, p0: float):
 
 @dataclass
 class _Space:
+    r"""The fitted vector ``u``: ``ln(p/p0)`` of each value, then the nuisance values.
+
+    The nuisance values come in ``n_groups`` groups (one for the whole
+    campaign, or one per run): ``G`` delays :math:`\tau_g = u\,`
+    :data:`DELAY_SCALE` and ``G`` offsets :math:`c_g = u\,` :data:`OFFSET_SCALE`.
+    """
+
     names: list          # as given (aliases kept)
     paths: list          # resolved key paths
     p0: np.ndarray       # nominal values
@@ -294,42 +309,46 @@ class _Space:
     max_delay_s: float
     fit_offset: bool = False
     max_offset_N: float = MAX_OFFSET_N
+    n_groups: int = 1
 
     @property
     def n(self):
-        return len(self.names) + int(self.fit_delay) + int(self.fit_offset)
+        return len(self.names) + self.n_groups * (int(self.fit_delay) + int(self.fit_offset))
 
     @property
     def i_delay(self):
-        """Index of the delay in ``u`` (None when not fitted)."""
+        """Index of the first delay in ``u`` (None when not fitted)."""
         return len(self.names) if self.fit_delay else None
 
     @property
     def i_offset(self):
-        """Index of the force offset in ``u`` (None when not fitted)."""
-        return len(self.names) + int(self.fit_delay) if self.fit_offset else None
+        """Index of the first force offset in ``u`` (None when not fitted)."""
+        return len(self.names) + self.n_groups * int(self.fit_delay) if self.fit_offset else None
 
     def bounds_u(self):
         lo = list(np.log(self.lo / self.p0))
         hi = list(np.log(self.hi / self.p0))
         if self.fit_delay:
-            lo.append(-self.max_delay_s / DELAY_SCALE)
-            hi.append(self.max_delay_s / DELAY_SCALE)
+            lo += [-self.max_delay_s / DELAY_SCALE] * self.n_groups
+            hi += [self.max_delay_s / DELAY_SCALE] * self.n_groups
         if self.fit_offset:
-            lo.append(-self.max_offset_N / OFFSET_SCALE)
-            hi.append(self.max_offset_N / OFFSET_SCALE)
+            lo += [-self.max_offset_N / OFFSET_SCALE] * self.n_groups
+            hi += [self.max_offset_N / OFFSET_SCALE] * self.n_groups
         return np.array(lo), np.array(hi)
 
     def values(self, u):
-        """Fitted values ``p`` and the delay ``tau`` (s) at ``u``."""
+        """Fitted values ``p`` and the delays ``tau_g`` (s, one per group) at ``u``."""
         u = np.asarray(u, float)
         p = self.p0 * np.exp(u[:len(self.names)])
-        tau = float(u[self.i_delay]) * DELAY_SCALE if self.fit_delay else 0.0
+        G = self.n_groups
+        tau = u[self.i_delay:self.i_delay + G] * DELAY_SCALE if self.fit_delay else np.zeros(G)
         return p, tau
 
     def offset(self, u):
-        """The force-channel offset ``c`` (N) at ``u``; 0 when not fitted."""
-        return float(np.asarray(u, float)[self.i_offset]) * OFFSET_SCALE if self.fit_offset else 0.0
+        """The force-channel offsets ``c_g`` (N, one per group) at ``u``; zeros when not fitted."""
+        G = self.n_groups
+        return (np.asarray(u, float)[self.i_offset:self.i_offset + G] * OFFSET_SCALE if self.fit_offset
+                else np.zeros(G))
 
     def overrides(self, u):
         p, _ = self.values(u)
@@ -486,7 +505,12 @@ class _Evaluator:
 # --------------------------------------------------------------------------
 
 class _Residuals:
-    def __init__(self, runs, radial_weight=0.0):
+    """Residual vector of a campaign (module docstring, "Residuals").
+
+    ``group[j]`` is the nuisance group of run ``j`` (its delay and offset).
+    """
+
+    def __init__(self, runs, radial_weight=0.0, group=None):
         self.runs = runs
         self.radial_weight = float(radial_weight)
         n = np.array([len(r.F) for r in runs], float)
@@ -495,12 +519,16 @@ class _Residuals:
         self.R = np.array([max(np.ptp(r.F), 1e-9) for r in runs])
         self.sizes = [len(r.F) * (2 if self.radial_weight > 0 else 1) for r in runs]
         self.m = int(sum(self.sizes))
+        self.group = list(group) if group is not None else [0] * len(runs)
+        self.n_groups = max(self.group) + 1 if self.group else 1
 
-    def shifted(self, r, F_full, tau, deriv=False, c=0.0):
+    @staticmethod
+    def shifted(r, F_full, tau, deriv=False, c=0.0):
         r"""What the force channel reads: :math:`F_{model}(t - \tau) + c` on the scored samples.
 
         Returns the force and, with ``deriv``, its time derivative.
         """
+        tau, c = float(tau), float(c)
         ts = r.t_scored - tau
         if tau == 0.0 and not deriv:
             return F_full[r.scored] + c, None
@@ -511,20 +539,35 @@ class _Residuals:
         return cs(ts) + c, (cs(ts, 1) if deriv else None)
 
     def vector(self, F_list, tau, c=0.0, with_derivs=False):
-        """Residual vector; with ``with_derivs`` also its derivatives in tau and in c."""
+        """Residual vector; with ``with_derivs`` also its derivatives in each group's tau and c.
+
+        ``tau`` and ``c`` are per group (scalars broadcast).  The derivatives are
+        ``(m, n_groups)`` arrays.
+        """
+        G = self.n_groups
+        tau = np.broadcast_to(np.asarray(tau, float), (G,))
+        c = np.broadcast_to(np.asarray(c, float), (G,))
         parts, dparts, cparts = [], [], []
+
+        def put(store, j, vec):
+            if with_derivs:
+                blk = np.zeros((vec.size, G))
+                blk[:, self.group[j]] = vec
+                store.append(blk)
+
         for j, (r, F_full) in enumerate(zip(self.runs, F_list)):
+            g = self.group[j]
             if F_full is None:
                 parts.append(np.full(self.sizes[j], 10.0))  # failed: a large, finite penalty
-                dparts.append(np.zeros(self.sizes[j]))
-                cparts.append(np.zeros(self.sizes[j]))
+                put(dparts, j, np.zeros(self.sizes[j]))
+                put(cparts, j, np.zeros(self.sizes[j]))
                 continue
-            Fm, dF = self.shifted(r, F_full, tau, deriv=with_derivs, c=c)
+            Fm, dF = self.shifted(r, F_full, tau[g], deriv=with_derivs, c=c[g])
             sc = self.w[j] / self.R[j] * r.ok      # saturated samples carry no weight
             parts.append((Fm - r.F) * sc)
             if with_derivs:
-                dparts.append(-dF * sc)
-                cparts.append(np.full(Fm.size, sc))
+                put(dparts, j, -dF * sc)
+                put(cparts, j, np.full(Fm.size, 1.0) * sc)
             if self.radial_weight > 0:
                 x = r.x_scored
                 rw = math.sqrt(self.radial_weight) * self.w[j]
@@ -535,10 +578,12 @@ class _Residuals:
                     Rx, RF = np.ptp(x), np.ptp(r.F)
                     rad = np.hypot((x - cx) / Rx, (Fm - cF) / RF)
                     drdF = (Fm - cF) / (RF * RF * np.maximum(rad, 1e-9))
-                    dparts.append(-dF * drdF * rw)
-                    cparts.append(drdF * rw)
+                    put(dparts, j, -dF * drdF * rw)
+                    put(cparts, j, drdF * rw)
         e = np.concatenate(parts)
-        return (e, np.concatenate(dparts), np.concatenate(cparts)) if with_derivs else e
+        if with_derivs:
+            return e, np.concatenate(dparts), np.concatenate(cparts)
+        return e
 
 
 # --------------------------------------------------------------------------
@@ -611,21 +656,576 @@ def _uncertainty(space, J, e, lo_u, hi_u, u):
     return s2, sd, corr
 
 
-def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None, columns=None,
-              sample_rate_hz=None, trim_s=None, cutoff_hz=30.0, settle_cycles=1, radial_weight=0.0,
-              fit_delay=True, max_delay_s=MAX_DELAY_S, fit_offset=False, max_offset_N=MAX_OFFSET_N, starts=1, seed=0, scheduler=None,
-              n_workers=None, rtol=1e-4, atol_bar=1e-3, max_nfev=None, out_dir=None, report=True,
-              x_scale=None, centre=True, progress=False) -> CalibrationResult:
-    r"""Fit definition values to measured runs (see the module docstring for the method).
+# --------------------------------------------------------------------------
+# Options (shared with compare and validate)
+# --------------------------------------------------------------------------
+
+@dataclass
+class ReadOptions:
+    """How measured runs are read and cut (:func:`prepare_run`).
+
+    Attributes
+    ----------
+    columns : str or dict, optional
+        Column mapping for every run (a campaign run's own ``columns`` wins).
+    sample_rate_hz, trim_s, cutoff_hz
+        Passed to :func:`damperlab.io.measured.read_measurement`.
+    settle_cycles : int
+        Whole cycles driven but not scored at the start of each run.
+    centre : bool
+        Centre the measured displacement on mid-stroke.
+    max_cycles : int, optional
+        Score at most this many whole cycles of each run (long records).
+    """
+
+    columns: object = None
+    sample_rate_hz: float | None = None
+    trim_s: float | None = None
+    cutoff_hz: float = 30.0
+    settle_cycles: int = 1
+    centre: bool = True
+    max_cycles: int | None = None
+
+
+@dataclass
+class FitOptions:
+    """What is fitted and how (module docstring).
+
+    Attributes
+    ----------
+    params : sequence of str
+        Shared values, by key path or thesis alias, fitted once over all runs.
+    fit_rod : bool or None
+        Fit ``geometry.rod_diameter_mm`` too; ``None`` (default): when the
+        training runs have two or more gas preloads (they identify the rod area:
+        the gas force :math:`-(p_{gas} - p_{atm}) A_{rod}` changes by
+        :math:`\\Delta p\\,A_{rod}` between them and nothing else does).
+    nuisance : {"campaign", "run"}
+        One delay and one offset for the whole campaign, or one per run.
+    radial_weight, fit_delay, max_delay_s, fit_offset, max_offset_N, starts, seed,
+    scheduler, n_workers, rtol, atol_bar, max_nfev, x_scale
+        See :func:`calibrate`.
+    progress : bool or None
+        A progress line on stderr; ``None``: when stderr is a terminal.
+    """
+
+    params: tuple = DEFAULT_PARAMS
+    fit_rod: bool | None = None
+    nuisance: str = "campaign"
+    radial_weight: float = 0.0
+    fit_delay: bool = True
+    max_delay_s: float = MAX_DELAY_S
+    fit_offset: bool = False
+    max_offset_N: float = MAX_OFFSET_N
+    starts: int = 1
+    seed: int = 0
+    scheduler: object = None
+    n_workers: int | None = None
+    rtol: float = 1e-4
+    atol_bar: float = 1e-3
+    max_nfev: int | None = None
+    x_scale: object = None
+    progress: bool | None = None
+
+
+@dataclass
+class OutputOptions:
+    """What is written: ``out_dir`` (None: nothing) and the HTML ``report``."""
+
+    out_dir: object = None
+    report: bool = True
+
+
+#: The key of the rod diameter, fitted when the runs have two gas preloads.
+ROD_KEY = "geometry.rod_diameter_mm"
+#: The key of the gas preload (a run's gas setting; not an adjuster setting).
+PRELOAD_KEY = "gas.preload_bar_gauge"
+
+
+class _Progress:
+    """One progress line on stderr: evaluations done, best cost, ETA.
+
+    The ETA is the evaluation budget left (``starts x max_nfev`` Jacobians of
+    ``n + 1`` points) times the mean time of one evaluation so far: an upper
+    bound, since least squares usually stops before its budget.
+    """
+
+    def __init__(self, enabled, budget):
+        self.on = bool(sys.stderr.isatty()) if enabled is None else bool(enabled)
+        self.tty = sys.stderr.isatty()
+        self.budget = max(int(budget), 1)
+        self.best = math.inf
+        self.t0 = time.perf_counter()
+
+    def update(self, n_done, cost=None):
+        if cost is not None and cost < self.best:
+            self.best = float(cost)
+        if not self.on:
+            return
+        el = time.perf_counter() - self.t0
+        eta = el / max(n_done, 1) * max(self.budget - n_done, 0)
+        line = (f"calibrate: {n_done} evaluations, best cost {self.best:.5g}, {el:.0f} s, "
+                f"ETA <= {eta:.0f} s")
+        print(("\r" + line) if self.tty else line, end="" if self.tty else "\n", file=sys.stderr, flush=True)
+
+    def done(self):
+        if self.on and self.tty:
+            print(file=sys.stderr, flush=True)
+
+
+def _as_runs(items, read: ReadOptions):
+    """Training or holdout items (paths, Measurements, Runs, ``(item, overrides)`` pairs,
+    or campaign-run dicts with ``file``, ``set``, ``columns``) as :class:`Run` objects."""
+    out = []
+    for it in items:
+        ov, cols = {}, read.columns
+        if isinstance(it, dict):
+            ov, cols = dict(it.get("set") or {}), it.get("columns") or read.columns
+            it = it["file"]
+        elif isinstance(it, tuple):
+            it, ov = it
+        if isinstance(it, Run):
+            r = it
+            r.overrides = {**r.overrides, **(ov or {})}
+        else:
+            r = prepare_run(it, settle_cycles=read.settle_cycles, overrides=ov, columns=cols,
+                            sample_rate_hz=read.sample_rate_hz, trim_s=read.trim_s,
+                            cutoff_hz=read.cutoff_hz, centre=read.centre, max_cycles=read.max_cycles)
+        r.overrides = {Definition.resolve(k): v for k, v in r.overrides.items()}
+        out.append(r)
+    names = [r.name for r in out]
+    for k, r in enumerate(out):
+        if names.count(r.name) > 1:
+            r.name = f"{r.name}#{k}"
+    return out
+
+
+class Calibration:
+    """A calibration: ``prepare`` the runs, ``fit`` the shared values, ``predict`` runs, ``write``.
+
+    Shared values (``fit.params``: geometry nobody measured, friction, leakage,
+    entrained gas, the thesis's K and ScaleAch, and the parameters of a
+    definition's adjuster laws) are fitted once over all training runs; each
+    run's settings (gas preload, adjuster positions) are plain definition
+    overrides of that run, so a setting-dependent value reaches the model
+    through the definition's own laws.  Nuisance values (force-channel delay
+    and load-cell zero) are fitted per campaign or per run
+    (``fit.nuisance``).
 
     Parameters
     ----------
     file : str or Path
-        Damper definition (or a built-in name): the nominal values and start point.
+        Damper definition or built-in name.
+    overrides : dict or list of str, optional
+        Changes to the definition before fitting (``--set``).
+    read, fit, output : ReadOptions, FitOptions, OutputOptions
+    """
+
+    def __init__(self, file, overrides=None, read=None, fit=None, output=None):
+        from .model import Damper
+
+        self.file = file
+        self.overrides = overrides
+        self.read = read or ReadOptions()
+        self.opts = fit or FitOptions()
+        self.output = output or OutputOptions()
+        self.base = Damper.load(file, overrides or None)
+        self.defn = self.base.definition
+        self.train, self.hold = [], []
+        self.result = None
+
+    # ------------------------------------------------------------------ prepare
+    def prepare(self, measured, holdout=()):
+        """Read the training and holdout runs (see :func:`calibrate` for the forms)."""
+        self.train = _as_runs(list(measured), self.read)
+        if not self.train:
+            raise DamperlabError("calibrate: give at least one measured run to fit")
+        self.hold = _as_runs(list(holdout or ()), self.read)
+        return self
+
+    # ------------------------------------------------------------------ space
+    def _names(self):
+        names = list(self.opts.params)
+        rod_why = None
+        pre = {r.overrides.get(PRELOAD_KEY, self.defn.get(PRELOAD_KEY)) for r in self.train}
+        paths = [Definition.resolve(k) for k in names]
+        if ROD_KEY not in paths:
+            if self.opts.fit_rod or (self.opts.fit_rod is None and len(pre) >= 2):
+                names.append(ROD_KEY)
+                rod_why = (f"fitted: the training runs have {len(pre)} gas preloads "
+                           f"({', '.join(f'{p:g}' for p in sorted(pre))} bar gauge), which identify the rod "
+                           "area through the gas force")
+        elif len(pre) < 2:
+            rod_why = "fitted on request, from one gas preload: separable only through the loop shape"
+        else:
+            rod_why = f"fitted on request, from {len(pre)} gas preloads"
+        return names, rod_why
+
+    def _space(self, names):
+        defn = self.defn
+        paths = [Definition.resolve(k) for k in names]
+        if len(set(paths)) != len(paths):
+            raise DamperlabError(f"calibrate: a value is named twice in params {names}")
+        p0 = []
+        for k, pth in zip(names, paths):
+            v = defn.get(pth)
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise DamperlabError(f"{defn.file}: {pth}: cannot calibrate {k!r}: it is not a number "
+                                     f"in the definition (got {v!r})")
+            if v <= 0:
+                raise DamperlabError(f"{defn.file}: {pth} = {v!r}: calibration fits ln(value); "
+                                     "give a positive nominal value")
+            p0.append(float(v))
+        p0 = np.array(p0)
+        bl = [fit_bounds(k, v) for k, v in zip(names, p0)]
+        lo = np.array([b[0] for b in bl])
+        hi = np.array([b[1] for b in bl])
+        for k, v, a, b in zip(names, p0, lo, hi):
+            if not (a <= v <= b):
+                raise DamperlabError(f"{defn.file}: {k} = {v:g} is outside its fit range [{a:g}, {b:g}]")
+        if self.opts.nuisance not in ("campaign", "run"):
+            raise DamperlabError(f"calibrate: nuisance={self.opts.nuisance!r}: must be 'campaign' or 'run'")
+        G = len(self.train) if self.opts.nuisance == "run" else 1
+        return _Space(names, paths, p0, lo, hi, bool(self.opts.fit_delay), float(self.opts.max_delay_s),
+                      bool(self.opts.fit_offset), float(self.opts.max_offset_N), G)
+
+    # ------------------------------------------------------------------ fit
+    def fit(self) -> "CalibrationResult":
+        """Fit the shared and nuisance values to the training runs; score every run."""
+        from scipy.optimize import least_squares
+        from scipy.stats import qmc
+
+        from .model import Damper
+
+        o = self.opts
+        t_start = time.perf_counter()
+        defn, train = self.defn, self.train
+        names, rod_why = self._names()
+        space = self._space(names)
+        self.space = space
+        lo_u, hi_u = space.bounds_u()
+        npar = len(names)
+        G = space.n_groups
+        ev = _Evaluator(defn.data, defn.file, train, o.rtol, o.atol_bar, scheduler=o.scheduler,
+                        n_workers=o.n_workers)
+        resid = _Residuals(train, o.radial_weight, group=list(range(len(train))) if G > 1 else None)
+        cache = _ModelCache(lambda us: ev.evaluate([space.overrides(u) for u in us]), npar)
+        n_starts = max(1, int(o.starts))
+        prog = _Progress(o.progress, n_starts * (o.max_nfev or 60) * (npar + 1))
+
+        def fun(u):
+            F = cache.get([u])[0]
+            e = resid.vector(F, space.values(u)[1], space.offset(u))
+            prog.update(ev.n_points, 0.5 * float(np.sum(2 * (np.sqrt(1 + (e / F_SCALE) ** 2) - 1))) * F_SCALE ** 2)
+            return e
+
+        def jac(u, *_):
+            u = np.asarray(u, float)
+            pts, steps = [u], []
+            for a in range(npar):
+                h = FD_STEP if u[a] + FD_STEP <= hi_u[a] else -FD_STEP
+                ua = u.copy()
+                ua[a] += h
+                pts.append(ua)
+                steps.append(h)
+            Fs = cache.get(pts)
+            tau, c = space.values(u)[1], space.offset(u)
+            e0, de_dtau, de_dc = resid.vector(Fs[0], tau, c, with_derivs=True)
+            J = np.empty((e0.size, space.n))
+            for a in range(npar):
+                J[:, a] = (resid.vector(Fs[a + 1], tau, c) - e0) / steps[a]
+            if space.fit_delay:
+                J[:, space.i_delay:space.i_delay + G] = de_dtau * DELAY_SCALE
+            if space.fit_offset:
+                J[:, space.i_offset:space.i_offset + G] = de_dc * OFFSET_SCALE
+            prog.update(ev.n_points)
+            return J
+
+        u_starts = [np.zeros(space.n)]
+        if n_starts > 1:
+            lhs = qmc.LatinHypercube(d=npar, seed=o.seed).random(n_starts - 1)
+            for row in lhs:
+                u = np.clip((2 * row - 1) * math.log(2.0), lo_u[:npar] + 1e-9, hi_u[:npar] - 1e-9)
+                u_starts.append(np.concatenate([u, np.zeros(space.n - npar)]))
+        grp = resid.group
+        if space.fit_offset:
+            # start each offset at the median force residual of its runs (no extra model runs)
+            for u in u_starts:
+                F = cache.get([u])[0]
+                for g in range(G):
+                    dF = np.concatenate([r.F - resid.shifted(r, Fr, 0.0)[0] for j, (r, Fr) in
+                                         enumerate(zip(train, F)) if Fr is not None and grp[j] == g]
+                                        or [np.zeros(1)])
+                    k = space.i_offset + g
+                    u[k] = float(np.clip(np.median(dF) / OFFSET_SCALE, lo_u[k], hi_u[k]))
+        if space.fit_delay:
+            # a coarse scan of each delay at each start point (no extra model runs)
+            for u in u_starts:
+                F = cache.get([u])[0]
+                for g in range(G):
+                    k = space.i_delay + g
+                    grid = np.linspace(lo_u[k], hi_u[k], 61)
+                    costs = []
+                    for gv in grid:
+                        uu = u.copy()
+                        uu[k] = gv
+                        e = resid.vector(F, space.values(uu)[1], space.offset(uu))
+                        costs.append(float(np.sum(2 * (np.sqrt(1 + (e / F_SCALE) ** 2) - 1))))
+                    u[k] = grid[int(np.argmin(costs))]
+        start_log = []
+        best = None
+        try:
+            for s, u0 in enumerate(u_starts):
+                t0 = time.perf_counter()
+                n0 = ev.n_points
+                sol = least_squares(fun, u0, jac=jac, bounds=(lo_u, hi_u), method="trf", loss="soft_l1",
+                                    f_scale=F_SCALE, x_scale=o.x_scale if o.x_scale is not None else 1.0,
+                                    max_nfev=o.max_nfev or 60, xtol=1e-8, ftol=1e-10, gtol=1e-10)
+                p, tau = space.values(sol.x)
+                entry = {"start": s, "u0": list(map(float, u0)), "cost": float(sol.cost), "nfev": int(sol.nfev),
+                         "njev": int(sol.njev or 0), "status": int(sol.status), "message": str(sol.message),
+                         "values": {k: float(v) for k, v in zip(names, p)},
+                         "delay_s": self._nuis(tau) if o.fit_delay else None,
+                         "offset_N": self._nuis(space.offset(sol.x)) if o.fit_offset else None,
+                         "model_evaluations": ev.n_points - n0, "wall_time_s": time.perf_counter() - t0}
+                start_log.append(entry)
+                prog.update(ev.n_points, sol.cost)
+                if best is None or sol.cost < best.cost:
+                    best = sol
+            prog.done()
+            u_best = best.x
+            J = jac(u_best)
+            e = fun(u_best)
+            s2, sd, corr = _uncertainty(space, J, e, lo_u, hi_u, u_best)
+            F_train = cache.get([u_best])[0]
+        finally:
+            ev.close()
+
+        self.u, self.sd, self.s2 = u_best, sd, s2
+        # covariance of u (for force bands): C = s^2 (J^T J)^+ on the shared values
+        Jp = J[:, :npar]
+        self.cov_p = np.linalg.pinv(Jp.T @ Jp) * s2 if npar else np.zeros((0, 0))
+        p_fit, tau = space.values(u_best)
+        c_off = space.offset(u_best)
+        self.tau, self.c = tau, c_off
+        labels = names + ([f"delay_s[{r.name}]" for r in train] if G > 1 else ["delay_s"]) * o.fit_delay \
+            + ([f"offset_N[{r.name}]" for r in train] if G > 1 else ["offset_N"]) * o.fit_offset
+        parameters = {k: float(v) for k, v in zip(names, p_fit)}
+        intervals, flags = self._intervals(names, labels, p_fit, sd, corr, u_best, lo_u, hi_u, space)
+        for g in range(G) if o.fit_delay else ():
+            sig = float(sd[space.i_delay + g]) * DELAY_SCALE
+            intervals[labels[npar + g]] = {"value": float(tau[g]), "low": tau[g] - Z95 * sig,
+                                           "high": tau[g] + Z95 * sig, "stderr": sig}
+        for g in range(G) if o.fit_offset else ():
+            sig = float(sd[space.i_offset + g]) * OFFSET_SCALE
+            intervals[labels[space.i_offset + g]] = {"value": float(c_off[g]), "low": c_off[g] - Z95 * sig,
+                                                     "high": c_off[g] + Z95 * sig, "stderr": sig}
+
+        calibrated = defn.copy()
+        calibrated.apply({pth: float(v) for pth, v in zip(space.paths, p_fit)})
+        self.calibrated = calibrated
+        self.cal_damper = Damper(calibrated)
+        self.table = self.fvc_from(train)
+
+        Fm_train = [resid.shifted(r, F, tau[grp[j]], c=c_off[grp[j]])[0] if F is not None else None
+                    for j, (r, F) in enumerate(zip(train, F_train))]
+        Fm_hold = self.predict(self.hold) if self.hold else []
+        m_train, f_train = self._score(train, Fm_train)
+        m_hold, f_hold = self._score(self.hold, Fm_hold)
+        series = {"train": [(r, F, self.fvc_predict(r)) for r, F in zip(train, Fm_train)],
+                  "holdout": [(r, F, self.fvc_predict(r)) for r, F in zip(self.hold, Fm_hold)]}
+        tab = self.table
+        res = CalibrationResult(
+            parameters=parameters, nominal={k: float(v) for k, v in zip(names, space.p0)},
+            bounds={k: [float(a), float(b)] for k, a, b in zip(names, space.lo, space.hi)},
+            intervals=intervals,
+            correlation={"names": labels, "matrix": [[float(c) for c in row] for row in corr]},
+            flags=flags, delay_s=self._nuis(tau) if o.fit_delay else None,
+            offset_N=self._nuis(c_off) if o.fit_offset else None,
+            metrics={"train": m_train, "holdout": m_hold},
+            fvc_metrics={"train": f_train, "holdout": f_hold,
+                         "table": {"velocity_mm_s": tab.velocity_mm_s.tolist(), "force_N": tab.force_N.tolist()}},
+            starts=start_log, n_evaluations=ev.n_points, n_model_runs=ev.n_model_runs,
+            wall_time_s=0.0, eval_time_s=ev.eval_time_s, scheduler=ev.scheduler_desc, definition=calibrated,
+            settings={"loss": "soft_l1", "f_scale": F_SCALE, "radial_weight": o.radial_weight,
+                      "settle_cycles": self.read.settle_cycles, "fit_delay": o.fit_delay,
+                      "fit_offset": o.fit_offset, "nuisance": o.nuisance, "fd_step_ln": FD_STEP,
+                      "rel_width_flag": REL_WIDTH_FLAG, "corr_flag": CORR_FLAG, "rtol": o.rtol,
+                      "atol_bar": o.atol_bar, "residual_sd": math.sqrt(s2), "n_residuals": int(e.size),
+                      "file": str(defn.file), "overrides": self.overrides or {}, "rod": rod_why},
+            series=series)
+        res.wall_time_s = time.perf_counter() - t_start
+        self.result = res
+        return res
+
+    def _nuis(self, arr):
+        """A nuisance value as the result reports it: a float (campaign) or ``{run: value}``."""
+        arr = np.asarray(arr, float)
+        if self.space.n_groups == 1:
+            return float(arr[0])
+        return {r.name: float(v) for r, v in zip(self.train, arr)}
+
+    def _intervals(self, names, labels, p_fit, sd, corr, u_best, lo_u, hi_u, space):
+        """95 % intervals and identifiability flags of the shared values (module docstring)."""
+        intervals, flags = {}, {}
+        for a, k in enumerate(names):
+            sig = float(sd[a])
+            if math.isfinite(sig) and Z95 * sig < 50:
+                low, high = p_fit[a] * math.exp(-Z95 * sig), p_fit[a] * math.exp(Z95 * sig)
+                rel = math.exp(Z95 * sig) - 1
+            else:
+                low, high, rel = 0.0, math.inf, math.inf
+            intervals[k] = {"value": float(p_fit[a]), "low": low, "high": high, "rel_halfwidth": rel,
+                            "stderr_ln": sig}
+            why = []
+            if rel > REL_WIDTH_FLAG:
+                why.append(f"95% interval +-{rel * 100:.3g}% exceeds {REL_WIDTH_FLAG * 100:g}%")
+            if high - low > space.hi[a] - space.lo[a]:
+                why.append("95% interval wider than the fit range")
+            for b, k2 in enumerate(labels):
+                if b != a and abs(corr[a, b]) > CORR_FLAG:
+                    why.append(f"correlation {corr[a, b]:+.3f} with {k2}")
+            if abs(u_best[a] - lo_u[a]) < 1e-6 or abs(u_best[a] - hi_u[a]) < 1e-6:
+                why.append("ends on a bound of its fit range")
+            flags[k] = why
+        return intervals, flags
+
+    # ------------------------------------------------------------------ predict
+    def _nuisance_for(self, r):
+        """Delay and offset for run ``r``: its own when it was trained on, else the campaign's (mean)."""
+        j = next((i for i, t in enumerate(self.train) if t is r), None)
+        if j is not None and self.space.n_groups > 1:
+            return float(self.tau[j]), float(self.c[j])
+        return float(np.mean(self.tau)), float(np.mean(self.c))
+
+    def predict(self, runs, band=False):
+        """Model force on the scored samples of each run (calibrated values, each run's settings).
+
+        With ``band``, also the 95 % force band of each run: with :math:`G_i =
+        \\partial F_i/\\partial u` (forward differences, one model run per
+        shared value) and :math:`C` the covariance of the shared values,
+        :math:`\\pm 1.96 \\sqrt{(G C G^T)_{ii}}`.
+
+        Returns
+        -------
+        list of ndarray, or (list of ndarray, list of ndarray) with ``band``
+        """
+        if self.result is None and not hasattr(self, "calibrated"):
+            raise DamperlabError("calibrate: fit() before predict()")
+        runs = _as_runs(list(runs), self.read) if runs and not isinstance(runs[0], Run) else list(runs)
+        o = self.opts
+        F_full = simulate_runs(self.calibrated.data, self.calibrated.file, {}, runs, o.rtol, o.atol_bar)
+        bad = [r.name for r, f in zip(runs, F_full) if f is None]
+        if bad:
+            raise DamperlabError(f"calibrate: the calibrated model fails on run(s) {bad}")
+        out = []
+        for r, F in zip(runs, F_full):
+            tau, c = self._nuisance_for(r)
+            out.append(_Residuals.shifted(r, F, tau, c=c)[0])
+        if not band:
+            return out
+        bands = []
+        names, space = self.space.names, self.space
+        p_fit = space.values(self.u)[0]
+        for r, F0, Fs in zip(runs, F_full, out):
+            tau, c = self._nuisance_for(r)
+            Gm = np.zeros((len(Fs), len(names)))
+            for a in range(len(names)):
+                uu = np.array(self.u, float)
+                uu[a] += FD_STEP
+                ov = space.overrides(uu)
+                Fa = simulate_runs(self.defn.data, self.defn.file, ov, [r], o.rtol, o.atol_bar)[0]
+                if Fa is None:
+                    Gm[:, a] = np.nan
+                    continue
+                Gm[:, a] = (_Residuals.shifted(r, Fa, tau, c=c)[0] - Fs) / FD_STEP
+            var = np.einsum("ia,ab,ib->i", Gm, self.cov_p, Gm) if len(names) else np.zeros(len(Fs))
+            bands.append(Z95 * np.sqrt(np.maximum(np.where(np.isfinite(var), var, 0.0), 0.0)))
+        del p_fit
+        return out, bands
+
+    def gas(self, r):
+        """The calibrated model's gas force (N) at run ``r``'s settings (mid-stroke)."""
+        d = self.cal_damper.with_overrides(r.overrides) if r.overrides else self.cal_damper
+        return float(d.gas_force(0.0))
+
+    def fvc_from(self, runs):
+        """FVC by the peak-velocity method from ``runs``, each with its own gas force removed."""
+        from .fvc import FVC
+
+        fvc_runs = [{"name": r.name, "t": r.t_scored, "x": r.x_scored, "v": r.v_scored, "F": r.F - self.gas(r),
+                     "valid": r.ok} for r in runs]
+        return FVC.from_peak_velocity(fvc_runs, gas_force_N=0.0)
+
+    def fvc_predict(self, r, table=None):
+        """FVC force on run ``r``: ``table`` (default: from the training runs) plus ``r``'s gas force,
+        with the same measurement-chain delay as the physical model."""
+        from .fvc import FVC
+
+        table = table if table is not None else self.table
+        fv = FVC(table.velocity_mm_s, table.force_N, gas_force_N=self.gas(r))
+        tau, _ = self._nuisance_for(r)
+        if tau:
+            from scipy.interpolate import CubicSpline
+            v = CubicSpline(r.t, r.v)(np.clip(r.t_scored - tau, r.t[0], r.t[-1]))
+        else:
+            v = r.v_scored
+        return fv.force(v)
+
+    def _score(self, runs, Fm):
+        out, fout = [], []
+        for r, F in zip(runs, Fm):
+            k = r.ok
+            x = r.x_scored[k]
+            mm = metrics.compare(x, F[k], x, r.F[k])
+            Ff = self.fvc_predict(r)
+            fm = metrics.compare(x, Ff[k], x, r.F[k])
+            ratio = mm["radial_sd"] / fm["radial_sd"] if fm["radial_sd"] > 0 else math.nan
+            out.append({"run": r.name, "file": r.file, **mm, "radial_sd_ratio_to_fvc": ratio,
+                        "overrides": r.overrides})
+            fout.append({"run": r.name, **fm, "gas_force_N": self.gas(r)})
+        return out, fout
+
+    # ------------------------------------------------------------------ write
+    def write(self, out_dir=None, report=None):
+        """Write ``calibrated.toml``, ``calibration.json`` and (with ``report``) ``report.html``."""
+        res = self.result
+        if res is None:
+            raise DamperlabError("calibrate: fit() before write()")
+        out_dir = out_dir if out_dir is not None else self.output.out_dir
+        report = self.output.report if report is None else report
+        o = Path(out_dir)
+        o.mkdir(parents=True, exist_ok=True)
+        res.calibrated_file = str(write_definition(self.calibrated, o / "calibrated.toml", res))
+        if report:
+            res.report = str(write_report(res, o))
+        (o / "calibration.json").write_text(json.dumps(jsonable(res.to_dict()), indent=2))
+        return res
+
+
+def calibrate(file, measured=(), holdout=(), params=DEFAULT_PARAMS, overrides=None, columns=None,
+              sample_rate_hz=None, trim_s=None, cutoff_hz=30.0, settle_cycles=1, radial_weight=0.0,
+              fit_delay=True, max_delay_s=MAX_DELAY_S, fit_offset=False, max_offset_N=MAX_OFFSET_N, starts=1,
+              seed=0, scheduler=None, n_workers=None, rtol=1e-4, atol_bar=1e-3, max_nfev=None, out_dir=None,
+              report=True, x_scale=None, centre=True, progress=None, fit_rod=None, nuisance="campaign",
+              max_cycles=None, data_dir=None) -> CalibrationResult:
+    r"""Fit definition values to measured runs (see the module docstring for the method).
+
+    A thin wrapper over :class:`Calibration` (the CLI's ``calibrate``).
+
+    Parameters
+    ----------
+    file : str or Path
+        Damper definition (or a built-in name): the nominal values and start
+        point; or a campaign TOML (:func:`damperlab.fvc.read_campaign`), whose
+        runs are trained on (before ``measured``) and whose damper is used.
+    data_dir : str or Path, optional
+        Overrides a campaign's ``data_dir``.
     measured : sequence
         Training runs: CSV paths, :class:`~damperlab.io.measured.Measurement` or
-        :class:`Run` objects, or ``(path_or_measurement, {overrides})`` pairs
-        for runs measured at other settings (e.g. another gas preload).
+        :class:`Run` objects, ``(path_or_measurement, {overrides})`` pairs
+        for runs measured at other settings (e.g. another gas preload), or
+        campaign-run dicts (``file``, ``set``, ``columns``).
     holdout : sequence
         Runs the fit never sees, in the same forms; predicted with the
         calibrated values (plus their own overrides) and scored.
@@ -633,24 +1233,23 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
         Values to fit, by key path or thesis alias; default the thesis's ten.
     overrides : dict or list of str
         ``KEY=VALUE`` changes to the definition before fitting (``--set``).
-    columns, sample_rate_hz, trim_s, cutoff_hz
-        How CSV files are read (:func:`damperlab.io.measured.read_measurement`).
-    settle_cycles : int
-        Whole measured cycles driven but not scored at the start of each run.
-    centre : bool
-        Centre each measured displacement on mid-stroke (see :func:`prepare_run`).
+    columns, sample_rate_hz, trim_s, cutoff_hz, settle_cycles, centre, max_cycles
+        How runs are read (:class:`ReadOptions`).
     radial_weight : float
         Weight ``w`` of the loop-shape (radial) residuals; 0 = force only.
     fit_delay : bool
         Fit a pure time delay of the force channel (nuisance parameter).
     fit_offset : bool
         Fit a constant offset ``c`` (N) of the force channel (nuisance
-        parameter: the load-cell zero of the rig), shared by all runs and
-        carried over to the holdout runs, which were measured on the same
-        rig.  The model's gas force stays physical; ``c`` is what the
-        measurement adds to it.
+        parameter: the load-cell zero of the rig), carried over to the holdout
+        runs, which were measured on the same rig.  The model's gas force
+        stays physical; ``c`` is what the measurement adds to it.
     max_offset_N : float
         Bound on ``|c|``, N.
+    nuisance : {"campaign", "run"}
+        One delay and offset for all runs, or one per run (holdout runs get the mean).
+    fit_rod : bool or None
+        Fit the rod diameter; ``None``: when the training runs have two gas preloads.
     starts : int
         Number of least-squares starts (the nominal point plus ``starts - 1``
         Latin-hypercube points).
@@ -659,6 +1258,8 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
         ``"serial"``: in-process, no Dask.
     rtol, atol_bar : float
         Integrator tolerances used during the fit.
+    progress : bool or None
+        Progress line on stderr (``None``: when stderr is a terminal).
     out_dir : str or Path, optional
         Where to write ``calibrated.toml``, ``calibration.json`` and (with
         ``report``) ``report.html`` plus PNGs.
@@ -667,279 +1268,24 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
     -------
     CalibrationResult
     """
-    from scipy.optimize import least_squares
-    from scipy.stats import qmc
+    from .fvc import read_campaign
 
-    from .fvc import FVC
-    from .model import Damper
-
-    t_start = time.perf_counter()
-    base = Damper.load(file, overrides or None)
-    defn = base.definition
-
-    def as_runs(items, role):
-        out = []
-        for i, it in enumerate(items):
-            ov = {}
-            if isinstance(it, tuple):
-                it, ov = it
-            if isinstance(it, Run):
-                r = it
-                r.overrides = {**r.overrides, **(ov or {})}
-            else:
-                r = prepare_run(it, settle_cycles=settle_cycles, overrides=ov, columns=columns,
-                                sample_rate_hz=sample_rate_hz, trim_s=trim_s, cutoff_hz=cutoff_hz,
-                                centre=centre)
-            r.overrides = {Definition.resolve(k): v for k, v in r.overrides.items()}
-            out.append(r)
-        names = [r.name for r in out]
-        for k, r in enumerate(out):
-            if names.count(r.name) > 1:
-                r.name = f"{r.name}#{k}"
-        return out
-
-    train = as_runs(list(measured), "train")
-    if not train:
-        raise DamperlabError("calibrate: give at least one measured run to fit")
-    hold = as_runs(list(holdout or ()), "holdout")
-
-    names = list(params)
-    paths = [Definition.resolve(k) for k in names]
-    if len(set(paths)) != len(paths):
-        raise DamperlabError(f"calibrate: a value is named twice in params {names}")
-    p0 = []
-    for k, pth in zip(names, paths):
-        v = defn.get(pth)
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise DamperlabError(f"{defn.file}: {pth}: cannot calibrate {k!r}: it is not a number "
-                                 f"in the definition (got {v!r})")
-        if v <= 0:
-            raise DamperlabError(f"{defn.file}: {pth} = {v!r}: calibration fits ln(value); "
-                                 "give a positive nominal value")
-        p0.append(float(v))
-    p0 = np.array(p0)
-    bl = [fit_bounds(k, v) for k, v in zip(names, p0)]
-    lo = np.array([b[0] for b in bl])
-    hi = np.array([b[1] for b in bl])
-    for k, v, a, b in zip(names, p0, lo, hi):
-        if not (a <= v <= b):
-            raise DamperlabError(f"{defn.file}: {k} = {v:g} is outside its fit range [{a:g}, {b:g}]")
-    space = _Space(names, paths, p0, lo, hi, bool(fit_delay), float(max_delay_s), bool(fit_offset),
-                   float(max_offset_N))
-    lo_u, hi_u = space.bounds_u()
-
-    ev = _Evaluator(defn.data, defn.file, train, rtol, atol_bar, scheduler=scheduler, n_workers=n_workers)
-    resid = _Residuals(train, radial_weight)
-    npar = len(names)
-    cache = _ModelCache(lambda us: ev.evaluate([space.overrides(u) for u in us]), npar)
-
-    def model_at(u_list):
-        return cache.get(u_list)
-
-    def fun(u):
-        F = model_at([u])[0]
-        return resid.vector(F, space.values(u)[1], space.offset(u))
-
-    def jac(u, *_):
-        if progress:
-            print(f"  iteration: {ev.n_points} model evaluations, {ev.eval_time_s:.1f} s in the model",
-                  file=sys.stderr, flush=True)
-        u = np.asarray(u, float)
-        pts = [u]
-        steps = []
-        for a in range(npar):
-            h = FD_STEP if u[a] + FD_STEP <= hi_u[a] else -FD_STEP
-            ua = u.copy()
-            ua[a] += h
-            pts.append(ua)
-            steps.append(h)
-        Fs = model_at(pts)
-        tau, c = space.values(u)[1], space.offset(u)
-        e0, de_dtau, de_dc = resid.vector(Fs[0], tau, c, with_derivs=True)
-        J = np.empty((e0.size, space.n))
-        for a in range(npar):
-            J[:, a] = (resid.vector(Fs[a + 1], tau, c) - e0) / steps[a]
-        if space.fit_delay:
-            J[:, space.i_delay] = de_dtau * DELAY_SCALE
-        if space.fit_offset:
-            J[:, space.i_offset] = de_dc * OFFSET_SCALE
-        return J
-
-    # ---- starts
-    n_starts = max(1, int(starts))
-    u_starts = [np.zeros(space.n)]
-    if n_starts > 1:
-        lhs = qmc.LatinHypercube(d=npar, seed=seed).random(n_starts - 1)
-        for row in lhs:
-            u = np.clip((2 * row - 1) * math.log(2.0), lo_u[:npar] + 1e-9, hi_u[:npar] - 1e-9)
-            u_starts.append(np.concatenate([u, np.zeros(space.n - npar)]))
-    if space.fit_offset:
-        # start the offset at the mean force residual (no extra model runs)
-        for u in u_starts:
-            F = model_at([u])[0]
-            dF = np.concatenate([r.F - resid.shifted(r, Fr, 0.0)[0] for r, Fr in zip(train, F)
-                                 if Fr is not None] or [np.zeros(1)])
-            u[space.i_offset] = float(np.clip(np.median(dF) / OFFSET_SCALE, lo_u[space.i_offset],
-                                              hi_u[space.i_offset]))
-    if space.fit_delay:
-        # a coarse scan of the delay at each start point (no extra model runs)
-        k = space.i_delay
-        for u in u_starts:
-            F = model_at([u])[0]
-            grid = np.linspace(lo_u[k], hi_u[k], 61)
-            costs = []
-            for g in grid:
-                e = resid.vector(F, g * DELAY_SCALE, space.offset(u))
-                costs.append(float(np.sum(2 * (np.sqrt(1 + (e / F_SCALE) ** 2) - 1))))
-            u[k] = grid[int(np.argmin(costs))]
-    start_log = []
-    best = None
-    try:
-        for s, u0 in enumerate(u_starts):
-            t0 = time.perf_counter()
-            n0 = ev.n_points
-            sol = least_squares(fun, u0, jac=jac, bounds=(lo_u, hi_u), method="trf", loss="soft_l1",
-                                f_scale=F_SCALE, x_scale=x_scale if x_scale is not None else 1.0,
-                                max_nfev=max_nfev or 60, xtol=1e-8, ftol=1e-10, gtol=1e-10)
-            p, tau = space.values(sol.x)
-            entry = {"start": s, "u0": list(map(float, u0)), "cost": float(sol.cost), "nfev": int(sol.nfev),
-                     "njev": int(sol.njev or 0), "status": int(sol.status), "message": str(sol.message),
-                     "values": {k: float(v) for k, v in zip(names, p)}, "delay_s": tau if fit_delay else None,
-                     "offset_N": space.offset(sol.x) if fit_offset else None,
-                     "model_evaluations": ev.n_points - n0, "wall_time_s": time.perf_counter() - t0}
-            start_log.append(entry)
-            if progress:
-                print(f"start {s}: cost {sol.cost:.6g} after {sol.nfev} evaluations "
-                      f"({entry['wall_time_s']:.1f} s)", file=sys.stderr, flush=True)
-            if best is None or sol.cost < best.cost:
-                best = sol
-        u_best = best.x
-        J = jac(u_best)
-        e = fun(u_best)
-        s2, sd, corr = _uncertainty(space, J, e, lo_u, hi_u, u_best)
-        F_train = model_at([u_best])[0]
-    finally:
-        ev.close()
-
-    p_fit, tau = space.values(u_best)
-    c_off = space.offset(u_best)
-    labels = names + (["delay_s"] if fit_delay else []) + (["offset_N"] if fit_offset else [])
-    parameters = {k: float(v) for k, v in zip(names, p_fit)}
-    intervals, flags = {}, {}
-    for a, k in enumerate(names):
-        sig = float(sd[a])
-        if math.isfinite(sig) and Z95 * sig < 50:
-            low, high = p_fit[a] * math.exp(-Z95 * sig), p_fit[a] * math.exp(Z95 * sig)
-            rel = math.exp(Z95 * sig) - 1
-        else:
-            low, high, rel = 0.0, math.inf, math.inf
-        intervals[k] = {"value": float(p_fit[a]), "low": low, "high": high, "rel_halfwidth": rel,
-                        "stderr_ln": sig}
-        why = []
-        if rel > REL_WIDTH_FLAG:
-            why.append(f"95% interval +-{rel * 100:.3g}% exceeds {REL_WIDTH_FLAG * 100:g}%")
-        if high - low > hi[a] - lo[a]:
-            why.append("95% interval wider than the fit range")
-        for b, k2 in enumerate(labels):
-            if b != a and abs(corr[a, b]) > CORR_FLAG:
-                why.append(f"correlation {corr[a, b]:+.3f} with {k2}")
-        if abs(u_best[a] - lo_u[a]) < 1e-6 or abs(u_best[a] - hi_u[a]) < 1e-6:
-            why.append("ends on a bound of its fit range")
-        flags[k] = why
-    if fit_delay:
-        sig = float(sd[space.i_delay]) * DELAY_SCALE
-        intervals["delay_s"] = {"value": tau, "low": tau - Z95 * sig, "high": tau + Z95 * sig,
-                                "stderr": sig}
-    if fit_offset:
-        sig = float(sd[space.i_offset]) * OFFSET_SCALE
-        intervals["offset_N"] = {"value": c_off, "low": c_off - Z95 * sig, "high": c_off + Z95 * sig,
-                                 "stderr": sig}
-
-    calibrated = defn.copy()
-    calibrated.apply({pth: float(v) for pth, v in zip(paths, p_fit)})
-    cal_damper = Damper(calibrated)
-
-    # ---- metrics on training and holdout runs, physical model and FVC
-    def scored_F(runs, F_list):
-        return [resid.shifted(r, F, tau, c=c_off)[0] if F is not None else None
-                for r, F in zip(runs, F_list)]
-
-    Fm_train = scored_F(train, F_train)
-    if hold:
-        F_hold = simulate_runs(calibrated.data, calibrated.file, {}, hold, rtol, atol_bar)
-        if any(f is None for f in F_hold):
-            bad = [r.name for r, f in zip(hold, F_hold) if f is None]
-            raise DamperlabError(f"calibrate: the calibrated model fails on holdout run(s) {bad}")
-        Fm_hold = scored_F(hold, F_hold)
-    else:
-        Fm_hold = []
-
-    def gas(r):
-        return cal_damper.with_overrides(r.overrides).gas_force(0.0) if r.overrides else cal_damper.gas_force(0.0)
-
-    # FVC by the peak-velocity method from the training runs, each with its own gas force removed
-    fvc_runs = []
-    for r in train:
-        g = gas(r)
-        fvc_runs.append({"name": r.name, "t": r.t_scored, "x": r.x_scored, "v": r.v_scored, "F": r.F - g,
-                         "valid": r.ok})
-    table = FVC.from_peak_velocity(fvc_runs, gas_force_N=0.0)
-
-    def fvc_pred(r):
-        fv = FVC(table.velocity_mm_s, table.force_N, gas_force_N=gas(r))
-        # the same measurement-chain delay as the physical model (both see it equally)
-        if tau:
-            from scipy.interpolate import CubicSpline
-            v = CubicSpline(r.t, r.v)(np.clip(r.t_scored - tau, r.t[0], r.t[-1]))
-        else:
-            v = r.v_scored
-        return fv.force(v)
-
-    def score(runs, Fm):
-        out, fout = [], []
-        for r, F in zip(runs, Fm):
-            k = r.ok
-            x = r.x_scored[k]
-            mm = metrics.compare(x, F[k], x, r.F[k])
-            Ff = fvc_pred(r)
-            fm = metrics.compare(x, Ff[k], x, r.F[k])
-            ratio = mm["radial_sd"] / fm["radial_sd"] if fm["radial_sd"] > 0 else math.nan
-            out.append({"run": r.name, "file": r.file, **mm, "radial_sd_ratio_to_fvc": ratio,
-                        "overrides": r.overrides})
-            fout.append({"run": r.name, **fm, "gas_force_N": gas(r)})
-        return out, fout
-
-    m_train, f_train = score(train, Fm_train)
-    m_hold, f_hold = score(hold, Fm_hold)
-    series = {"train": [(r, F, fvc_pred(r)) for r, F in zip(train, Fm_train)],
-              "holdout": [(r, F, fvc_pred(r)) for r, F in zip(hold, Fm_hold)]}
-
-    res = CalibrationResult(
-        parameters=parameters, nominal={k: float(v) for k, v in zip(names, p0)},
-        bounds={k: [float(a), float(b)] for k, a, b in zip(names, lo, hi)},
-        intervals=intervals,
-        correlation={"names": labels, "matrix": [[float(c) for c in row] for row in corr]},
-        flags=flags, delay_s=tau if fit_delay else None, offset_N=c_off if fit_offset else None,
-        metrics={"train": m_train, "holdout": m_hold},
-        fvc_metrics={"train": f_train, "holdout": f_hold,
-                     "table": {"velocity_mm_s": table.velocity_mm_s.tolist(), "force_N": table.force_N.tolist()}},
-        starts=start_log, n_evaluations=ev.n_points, n_model_runs=ev.n_model_runs,
-        wall_time_s=0.0, eval_time_s=ev.eval_time_s, scheduler=ev.scheduler_desc, definition=calibrated,
-        settings={"loss": "soft_l1", "f_scale": F_SCALE, "radial_weight": radial_weight,
-                  "settle_cycles": settle_cycles, "fit_delay": fit_delay, "fit_offset": fit_offset, "fd_step_ln": FD_STEP,
-                  "rel_width_flag": REL_WIDTH_FLAG, "corr_flag": CORR_FLAG, "rtol": rtol,
-                  "atol_bar": atol_bar, "residual_sd": math.sqrt(s2), "n_residuals": int(e.size),
-                  "file": str(defn.file), "overrides": overrides or {}},
-        series=series)
+    camp = read_campaign(file, data_dir=data_dir)
+    if camp is not None:
+        file, measured = camp["damper"], list(camp["runs"]) + list(measured)
+    read = ReadOptions(columns=columns, sample_rate_hz=sample_rate_hz, trim_s=trim_s, cutoff_hz=cutoff_hz,
+                       settle_cycles=settle_cycles, centre=centre, max_cycles=max_cycles)
+    fit = FitOptions(params=tuple(params), fit_rod=fit_rod, nuisance=nuisance, radial_weight=radial_weight,
+                     fit_delay=fit_delay, max_delay_s=max_delay_s, fit_offset=fit_offset,
+                     max_offset_N=max_offset_N, starts=starts, seed=seed, scheduler=scheduler,
+                     n_workers=n_workers, rtol=rtol, atol_bar=atol_bar, max_nfev=max_nfev, x_scale=x_scale,
+                     progress=progress)
+    t0 = time.perf_counter()
+    cal = Calibration(file, overrides, read=read, fit=fit, output=OutputOptions(out_dir, report))
+    res = cal.prepare(measured, holdout).fit()
     if out_dir is not None:
-        o = Path(out_dir)
-        o.mkdir(parents=True, exist_ok=True)
-        res.calibrated_file = str(write_definition(calibrated, o / "calibrated.toml", res))
-        if report:
-            res.report = str(write_report(res, o))
-    res.wall_time_s = time.perf_counter() - t_start
-    if out_dir is not None:
-        (Path(out_dir) / "calibration.json").write_text(json.dumps(jsonable(res.to_dict()), indent=2))
+        cal.write(out_dir, report)
+    res.wall_time_s = time.perf_counter() - t0
     return res
 
 
@@ -1133,4 +1479,320 @@ def write_report(res: CalibrationResult, out: Path) -> Path:
     sections += [(Path(f).stem, rep.img(f)) for f in figs]
     path = out / "report.html"
     path.write_text(rep.page("damperlab calibration report", sections))
+    return path
+
+
+# --------------------------------------------------------------------------
+# Campaigns and validation
+# --------------------------------------------------------------------------
+
+def read_campaign_runs(campaign, data_dir=None) -> dict:
+    """A campaign TOML (:func:`damperlab.fvc.read_campaign`), or a clear error when it is not one."""
+    from .fvc import read_campaign
+
+    camp = read_campaign(campaign, data_dir=data_dir)
+    if camp is None:
+        raise DamperlabError(f"{campaign}: not a campaign (a TOML file with a [campaign] table and [[runs]])")
+    return camp
+
+
+def _setting_label(setting: dict) -> str:
+    return ", ".join(f"{k}={v:g}" if isinstance(v, (int, float)) else f"{k}={v}"
+                     for k, v in sorted(setting.items())) or "(the definition's own)"
+
+
+def _setting_of(item) -> dict:
+    """Adjuster setting of a campaign-run dict: its ``setting``, else ``set`` without ``gas.*``."""
+    if "setting" in item:
+        return dict(item["setting"])
+    return {k: v for k, v in (item.get("set") or {}).items() if not k.startswith("gas.")}
+
+
+def repeatability_floor(run: Run) -> dict:
+    r"""How well the run's own mean cycle predicts it: the floor no model can beat.
+
+    The scored record is cut into whole cycles at the displacement's rising
+    mid-stroke crossings (:func:`damperlab.io.measured.cycle_bounds`).  Cycle
+    ``c`` with samples :math:`k = b_c \ldots b_{c+1}-1` gets the phase
+    :math:`\phi_k = (k - b_c)/(b_{c+1} - b_c)`; each cycle's force is
+    interpolated onto a common phase grid of ``M`` points (``M`` = the
+    median cycle length), the grid values are averaged over cycles (saturated
+    samples left out) into the mean cycle :math:`\bar F(\phi)`, which is
+    interpolated back (periodically) to every sample.  Then
+
+    .. math::
+
+        \mathrm{RMS}_{floor} = \sqrt{\tfrac1N \sum_k (F_k - \bar F(\phi_k))^2}
+
+    and the radial SD of the measured loop with :math:`\bar F` as the model
+    (:func:`damperlab.metrics.radial_sd`).  With ``n`` cycles the RMS is
+    :math:`\sqrt{(n-1)/n}` of the cycle-to-cycle scatter (the mean includes
+    each cycle).
+
+    Returns
+    -------
+    dict
+        ``rmse_N``, ``radial_sd``, ``n_cycles``; the values are None with fewer
+        than two whole cycles.
+    """
+    x, F, ok = run.x_scored, run.F, run.ok
+    b = cycle_bounds(x)
+    if len(b) < 3:
+        return {"rmse_N": None, "radial_sd": None, "n_cycles": max(len(b) - 1, 0)}
+    lens = np.diff(b)
+    M = int(np.median(lens))
+    grid = np.arange(M) / M
+    rows = []
+    for c in range(len(b) - 1):
+        k = np.arange(b[c], b[c + 1])
+        ph = (k - b[c]) / (b[c + 1] - b[c])
+        good = ok[k]
+        if good.sum() < 0.5 * len(k):
+            rows.append(np.full(M, np.nan))
+            continue
+        fk = np.where(good, F[k], np.nan)
+        row = np.interp(grid, ph[good], fk[good], period=1.0)
+        # phases of the grid with no valid sample nearby stay unknown
+        near = np.interp(grid, ph, good.astype(float), period=1.0) > 0.5
+        rows.append(np.where(near, row, np.nan))
+    with np.errstate(all="ignore"):
+        mean = np.nanmean(np.array(rows), axis=0)
+    okg = np.isfinite(mean)
+    sel = np.arange(b[0], b[-1])
+    cidx = np.searchsorted(b, sel, side="right") - 1
+    ph = (sel - b[cidx]) / (b[cidx + 1] - b[cidx])
+    Fbar = np.interp(ph, grid[okg], mean[okg], period=1.0)
+    k = ok[sel]
+    x_s, F_s, Fb = x[sel][k], F[sel][k], Fbar[k]
+    return {"rmse_N": metrics.rmse(Fb, F_s), "radial_sd": metrics.radial_sd(x_s, Fb, x_s, F_s),
+            "n_cycles": int(len(b) - 1)}
+
+
+def _resolve_holdout(f, camp):
+    p = Path(f)
+    if not p.is_absolute() and not p.is_file():
+        q = Path(camp["data_dir"]) / p
+        if q.is_file():
+            return q
+    return p
+
+
+def validate(campaign, holdout=(), mode="run", data_dir=None, overrides=None, read=None, fit=None,
+             out_dir=None, report=True, bands=True, temperature=None) -> dict:
+    r"""Validate the physical model against the FVC on runs it was not fitted to.
+
+    Folds:
+
+    - without ``holdout``, ``mode="run"``: leave one run out; ``mode="setting"``:
+      leave out all runs of one adjuster setting (runs that differ only in gas
+      charge share a setting);
+    - with ``holdout`` (``[(file, {settings}), ...]``): train once on the whole
+      campaign and predict each holdout run at the settings given for it; a
+      holdout that is also in the campaign is removed from training
+      (``removed_from_training``).
+
+    For each held-out run, the physical model (:class:`Calibration` fitted to
+    the training runs, the run's own settings) and the FVC built by the peak-
+    velocity method from the training runs *with the same setting*, each with
+    its own gas force removed and the held-out run's added (the calibrated
+    model's ``gas_force()`` at the held-out run's preload), are scored against
+    the measured force, with the repeatability floor
+    (:func:`repeatability_floor`) beside them.  Without a training run of that
+    setting the FVC is ``None`` and ``fvc_source`` says why.
+
+    Parameters
+    ----------
+    campaign : str or Path
+        Campaign TOML (:func:`damperlab.fvc.read_campaign`).
+    holdout : sequence of (path, dict)
+    mode : {"run", "setting"}
+    data_dir : str or Path, optional
+        Overrides the campaign's ``data_dir``.
+    overrides : dict or list of str, optional
+        Changes to the campaign's definition for every run (``--set``).
+    read, fit : ReadOptions, FitOptions
+    out_dir : str or Path, optional
+        Writes ``validation.json``, ``validation.csv`` and (``report``) ``report.html``.
+    bands : bool
+        Draw the 95 % force band of the physical prediction (one model run
+        per shared value and held-out run).
+    temperature : None
+        Reserved: the oil temperature is taken from the definition; a measured
+        temperature column is not yet used.
+
+    Returns
+    -------
+    dict
+        ``{"runs": [{"file", "settings", "physical", "fvc", "floor", "fvc_source", ...}], ...}``
+    """
+    camp = read_campaign_runs(campaign, data_dir)
+    items = camp["runs"]
+    read = read or ReadOptions()
+    fit = fit or FitOptions()
+    if mode not in ("run", "setting"):
+        raise DamperlabError(f"validate: mode={mode!r}: must be 'run' or 'setting'")
+    folds = []  # (train items, held-out items, removed names)
+    if holdout:
+        hold = []
+        for f, st in holdout:
+            p = _resolve_holdout(f, camp)
+            if not p.is_file():
+                raise DamperlabError(f"--holdout {f}: no such file")
+            hold.append(dict(file=str(p), name=p.stem, set=dict(st or {}),
+                             setting={k: v for k, v in (st or {}).items() if not k.startswith("gas.")}))
+        held = {Path(h["file"]).resolve() for h in hold}
+        train = [it for it in items if Path(it["file"]).resolve() not in held]
+        removed = [it["name"] for it in items if Path(it["file"]).resolve() in held]
+        # a holdout that is in the campaign keeps the campaign's setting identity for the FVC
+        for h in hold:
+            same = [it for it in items if Path(it["file"]).resolve() == Path(h["file"]).resolve()]
+            if same and not h["set"]:
+                h["set"], h["setting"] = dict(same[0]["set"]), _setting_of(same[0])
+        folds.append((train, hold, removed))
+    elif mode == "run":
+        for i, it in enumerate(items):
+            folds.append(([x for j, x in enumerate(items) if j != i], [it], []))
+    else:
+        keys = []
+        for it in items:
+            s = json.dumps(_setting_of(it), sort_keys=True, default=str)
+            if s not in keys:
+                keys.append(s)
+        for s in keys:
+            inn = [it for it in items if json.dumps(_setting_of(it), sort_keys=True, default=str) == s]
+            folds.append(([it for it in items if it not in inn], inn, []))
+    for train, _, _ in folds:
+        if not train:
+            raise DamperlabError(f"{campaign}: a fold has no training run left (the campaign needs "
+                                 "at least two runs, or two settings with --mode setting)")
+    rows, plots = [], []
+    for train, hold, removed in folds:
+        cal = Calibration(camp["damper"], overrides, read=read, fit=fit)
+        cal.prepare(train)
+        res = cal.fit()
+        hruns = _as_runs(hold, read)
+        if bands:
+            Fp, Bp = cal.predict(hruns, band=True)
+        else:
+            Fp, Bp = cal.predict(hruns), [None] * len(hruns)
+        for h, r, F, B in zip(hold, hruns, Fp, Bp):
+            k = r.ok
+            x = r.x_scored[k]
+            phys = metrics.compare(x, F[k], x, r.F[k])
+            st = _setting_of(h)
+            same = [(it, tr) for it, tr in zip(train, cal.train)
+                    if json.dumps(_setting_of(it), sort_keys=True, default=str) ==
+                    json.dumps(st, sort_keys=True, default=str)]
+            if same:
+                table = cal.fvc_from([tr for _, tr in same])
+                Ff = cal.fvc_predict(r, table)
+                fvc = metrics.compare(x, Ff[k], x, r.F[k])
+                src = (f"peak-velocity FVC from training run(s) {', '.join(it['name'] for it, _ in same)} "
+                       f"(setting {_setting_label(st)}), each with its own gas force removed; this run's "
+                       f"gas force {cal.gas(r):.2f} N added (model gas_force() at its preload)")
+            else:
+                Ff, fvc = None, None
+                src = f"no training run has the setting {_setting_label(st)}: no FVC can be built for it"
+            fl = repeatability_floor(r)
+            rows.append({
+                "file": r.file, "run": r.name, "settings": dict(h.get("set") or {}), "setting": st,
+                "physical": phys, "fvc": fvc, "floor": {"rmse_N": fl["rmse_N"], "radial_sd": fl["radial_sd"]},
+                "floor_cycles": fl["n_cycles"], "fvc_source": src, "force_range_N": float(np.ptp(r.F[k])),
+                "training": [it["name"] for it in train], "removed_from_training": r.name in removed,
+                "parameters": res.parameters, "flags": {n: bool(v) for n, v in res.flags.items()},
+                "rod": res.settings.get("rod"), "delay_s": res.delay_s, "offset_N": res.offset_N,
+                "band_rms_N": float(np.sqrt(np.mean(B[k] ** 2))) if B is not None else None,
+            })
+            plots.append((r, F, Ff, B))
+    out = {"campaign": str(campaign), "damper": camp["damper"], "mode": "holdout" if holdout else mode,
+           "runs": rows,
+           "temperature": "the definition's oil temperature (a measured temperature column is not used yet)"}
+    if out_dir is not None:
+        write_validation(out, plots, out_dir, report)
+    return out
+
+
+def write_validation(out: dict, plots, out_dir, report=True):
+    """``validation.json``, ``validation.csv`` and (``report``) ``report.html`` with loops per held-out run."""
+    import csv
+
+    o = Path(out_dir)
+    o.mkdir(parents=True, exist_ok=True)
+    (o / "validation.json").write_text(json.dumps(jsonable(out), indent=2))
+    cols = ["run", "file", "settings", "physical_mae_N", "physical_rmse_N", "physical_radial_sd",
+            "fvc_mae_N", "fvc_rmse_N", "fvc_radial_sd", "floor_rmse_N", "floor_radial_sd", "force_range_N",
+            "fvc_source"]
+    with open(o / "validation.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(cols)
+        for r in out["runs"]:
+            f = r["fvc"] or {}
+            w.writerow([r["run"], r["file"], json.dumps(r["settings"]), r["physical"]["mae_N"],
+                        r["physical"]["rmse_N"], r["physical"]["radial_sd"], f.get("mae_N", ""),
+                        f.get("rmse_N", ""), f.get("radial_sd", ""), r["floor"]["rmse_N"],
+                        r["floor"]["radial_sd"], r["force_range_N"], r["fvc_source"]])
+    if report:
+        out["report"] = str(_validation_report(out, plots, o))
+        (o / "validation.json").write_text(json.dumps(jsonable(out), indent=2))
+    return o
+
+
+def _validation_report(out, plots, o: Path) -> Path:
+    import html
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from . import report as rep
+
+    sections = []
+
+    def fmt(v, f=".1f"):
+        return "-" if v is None else format(v, f)
+
+    rows = out["runs"]
+    tab = rep.table(rows, [("run", lambda r: html.escape(r["run"])),
+                           ("settings", lambda r: html.escape(_setting_label(r["settings"]))),
+                           ("physical RMSE N", lambda r: fmt(r["physical"]["rmse_N"])),
+                           ("physical radial SD", lambda r: fmt(r["physical"]["radial_sd"], ".4f")),
+                           ("FVC RMSE N", lambda r: fmt((r["fvc"] or {}).get("rmse_N"))),
+                           ("FVC radial SD", lambda r: fmt((r["fvc"] or {}).get("radial_sd"), ".4f")),
+                           ("floor RMSE N", lambda r: fmt(r["floor"]["rmse_N"])),
+                           ("floor radial SD", lambda r: fmt(r["floor"]["radial_sd"], ".4f")),
+                           ("95% band RMS N", lambda r: fmt(r["band_rms_N"])),
+                           ("FVC source", lambda r: html.escape(r["fvc_source"]))])
+    intro = (f"<p>Campaign <code>{html.escape(out['campaign'])}</code>, damper "
+             f"<code>{html.escape(str(out['damper']))}</code>, mode {out['mode']}. Each held-out run is predicted "
+             "by the physical model fitted to the other runs and by the FVC built from the training runs of the "
+             "same setting (gas force removed per run, the held-out run's added). The floor is the run's own "
+             "mean cycle. The shaded band is the 95% force band of the physical model from the intervals of the "
+             f"shared values. Oil temperature: {html.escape(out['temperature'])}.</p>")
+    sections += [("Summary", intro), ("Held-out runs", tab)]
+    for row, (r, F, Ff, B) in zip(rows, plots):
+        k = r.ok
+        fig, axs = plt.subplots(1, 2, figsize=(11, 4.2))
+        x = r.x_scored * 1e3
+        v = r.v_scored
+        for ax, abscissa, lab in ((axs[0], x, "displacement (mm)"), (axs[1], v, "velocity (m/s)")):
+            ax.plot(abscissa[k], r.F[k], "k.", ms=1.5, label="measured")
+            if B is not None:
+                ax.plot(abscissa, F + B, "C0:", lw=0.6)
+                ax.plot(abscissa, F - B, "C0:", lw=0.6, label="95% band")
+            ax.plot(abscissa, F, "C0-", lw=0.9, label="physical")
+            if Ff is not None:
+                ax.plot(abscissa, Ff, "C3--", lw=0.9, label="FVC + gas")
+            ax.set_xlabel(lab)
+            ax.set_ylabel("force (N)")
+            ax.grid(alpha=0.3)
+        axs[0].legend(fontsize=8)
+        fig.suptitle(f"held out: {r.name}")
+        fig.tight_layout()
+        png = o / f"holdout_{r.name}.png".replace("#", "_")
+        fig.savefig(png, dpi=100)
+        plt.close(fig)
+        sections.append((r.name, rep.img(png)))
+    path = o / "report.html"
+    path.write_text(rep.page("damperlab validation report", sections))
     return path

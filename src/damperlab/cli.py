@@ -272,29 +272,64 @@ def cmd_road(args):
     return 0
 
 
-def cmd_calibrate(args):
-    from . import calibrate
+class _RunAction(argparse.Action):
+    """``--measured``/``--holdout FILE`` (one file each) and ``--run-set``/``--holdout-set KEY=VALUE``,
+    which applies to the nearest file flag of its kind before it."""
+
+    def __call__(self, parser, ns, value, option_string=None):
+        dest = self.const  # "measured_runs" or "holdout_runs"
+        runs = getattr(ns, dest, None) or []
+        if self.dest.endswith("_set"):
+            if not runs:
+                file_flag = "--measured" if dest == "measured_runs" else "--holdout"
+                parser.error(f"{option_string} {value}: give it after the {file_flag} RUN it applies to")
+            if "=" not in value:
+                parser.error(f"{option_string} {value!r}: must read KEY=VALUE")
+            from .definition import parse_value
+            k, v = value.split("=", 1)
+            runs[-1][1][k.strip()] = parse_value(v.strip())
+        else:
+            runs.append((value, {}))
+        setattr(ns, dest, runs)
+
+
+def _run_flags(p, file_flag, set_flag, dest, help_file, help_set):
+    p.add_argument(file_flag, action=_RunAction, const=dest, dest=dest.replace("_runs", "_file"),
+                   metavar="RUN.csv", help=help_file)
+    p.add_argument(set_flag, action=_RunAction, const=dest, dest=dest.replace("_runs", "_set"),
+                   metavar="KEY=VALUE", help=help_set)
+
+
+def _fit_options(args, calibrate):
     params = [p.strip() for p in args.params.split(",") if p.strip()] if args.params else \
         list(calibrate.DEFAULT_PARAMS)
-    hold_ov = {}
-    for item in args.holdout_set or []:
-        if "=" not in item:
-            raise DamperlabError(f"--holdout-set {item!r}: must read KEY=VALUE")
-        from .definition import parse_value
-        k, v = item.split("=", 1)
-        hold_ov[k.strip()] = parse_value(v.strip())
+    return dict(params=params, radial_weight=args.radial_weight, fit_delay=not args.no_delay,
+                fit_offset=args.fit_offset, nuisance=args.nuisance, starts=args.starts, seed=args.seed,
+                scheduler=args.scheduler, n_workers=args.workers, max_nfev=args.max_nfev,
+                progress=True if args.progress else None,
+                fit_rod={"auto": None, "yes": True, "no": False}[args.fit_rod])
+
+
+def cmd_calibrate(args):
+    from . import calibrate
+    fo = _fit_options(args, calibrate)
+    measured = getattr(args, "measured_runs", None) or []
+    from .fvc import read_campaign
+    if not measured and read_campaign(args.file, data_dir=args.data_dir) is None:
+        raise DamperlabError("calibrate: give --measured RUN.csv (one file per flag), or a campaign TOML as FILE")
     res = calibrate.calibrate(
-        args.file, [(p, {}) for p in args.measured], holdout=[(p, dict(hold_ov)) for p in args.holdout or []],
-        params=params, overrides=args.set, columns=args.columns, sample_rate_hz=args.sample_rate_hz,
-        cutoff_hz=args.cutoff_hz, settle_cycles=args.settle_cycles, radial_weight=args.radial_weight,
-        fit_delay=not args.no_delay, fit_offset=args.fit_offset, starts=args.starts, seed=args.seed, scheduler=args.scheduler,
-        n_workers=args.workers, out_dir=args.out, report=not args.no_report, progress=True)
+        args.file, measured, holdout=getattr(args, "holdout_runs", None) or [],
+        overrides=args.set, columns=args.columns, sample_rate_hz=args.sample_rate_hz,
+        cutoff_hz=args.cutoff_hz, settle_cycles=args.settle_cycles, max_cycles=args.max_cycles,
+        data_dir=args.data_dir, out_dir=args.out, report=not args.no_report, **fo)
     out = res.to_dict()
     _eprint(f"{'value':12s} {'nominal':>9s} {'fitted':>10s} {'95% interval':>23s}  status")
     for k, v in res.parameters.items():
         iv = res.intervals[k]
         _eprint(f"{k:12s} {res.nominal[k]:9.4g} {v:10.5g} [{iv['low']:9.4g}, {iv['high']:9.4g}]  "
                 + ("; ".join(res.flags[k]) or "identifiable"))
+    if res.settings.get("rod"):
+        _eprint(f"rod diameter: {res.settings['rod']}")
     for role in ("train", "holdout"):
         for m, f in zip(res.metrics[role], res.fvc_metrics[role]):
             _eprint(f"{role:8s} {m['run']:32s} model RMSE {m['rmse_N']:7.1f} N rSD {m['radial_sd']:.4f} | "
@@ -303,6 +338,27 @@ def cmd_calibrate(args):
             f"calibrated file {res.calibrated_file}; report {res.report}")
     if args.json:
         _json(calibrate.jsonable(out))
+    return 0
+
+
+def cmd_validate(args):
+    from . import calibrate
+    fo = _fit_options(args, calibrate)
+    read = calibrate.ReadOptions(columns=args.columns, sample_rate_hz=args.sample_rate_hz,
+                                 cutoff_hz=args.cutoff_hz, settle_cycles=args.settle_cycles,
+                                 max_cycles=args.max_cycles)
+    fo["params"] = tuple(fo["params"])
+    res = calibrate.validate(args.campaign, holdout=getattr(args, "holdout_runs", None) or [], mode=args.mode,
+                             data_dir=args.data_dir, overrides=args.set, read=read,
+                             fit=calibrate.FitOptions(**fo), out_dir=args.out, report=not args.no_report,
+                             bands=not args.no_bands)
+    for r in res["runs"]:
+        f = r["fvc"]
+        _eprint(f"{r['run']:34s} physical RMSE {r['physical']['rmse_N']:7.1f} N rSD {r['physical']['radial_sd']:.4f} | "
+                + (f"FVC RMSE {f['rmse_N']:7.1f} N rSD {f['radial_sd']:.4f}" if f else "FVC none")
+                + (f" | floor RMSE {r['floor']['rmse_N']:.1f} N" if r["floor"]["rmse_N"] is not None else ""))
+    if args.json:
+        _json(calibrate.jsonable(res))
     return 0
 
 
@@ -366,7 +422,9 @@ EXAMPLES = {
                "--measured RUN.csv --fvc fvc.csv --out cmp --json",
     "road": "damperlab road damper_b --input road.csv --out road_b --json",
     "calibrate": "damperlab calibrate dampers/ttx25_generic.toml --measured RUN_50psi.csv "
-                 "--holdout RUN_150psi.csv --holdout-set gas.preload_bar_gauge=10.342 --out cal --json",
+                 "--run-set gas.preload_bar_gauge=3.447 --holdout RUN_150psi.csv "
+                 "--holdout-set gas.preload_bar_gauge=10.342 --out cal --json",
+    "validate": "damperlab validate campaign.toml --mode run --out val --json",
     "export-fmu": "damperlab export-fmu damper_a --fmi 2 --platforms linux64,win64 --source --out damper_a.fmu",
     "rig": "damperlab rig vehicles/passenger_car.toml --damper damper_a,damper_b --coupling native "
            "--input crg:../shared/data/road/belgian_block.crg@3 --duration-s 20 --out rig_bb --json",
@@ -490,32 +548,67 @@ def build_parser():
     p.add_argument("--columns", help="column mapping")
     p.add_argument("--cutoff-hz", type=_positive, default=30.0, help="cut-off of the zero-phase velocity filter")
     p.add_argument("--out", required=True, help="output folder")
-    p = _sub(sp, "calibrate", "fit definition values (default: the thesis's 10) to measured runs; intervals, "
-                              "correlations, holdout metrics, calibrated TOML, report.html", cmd_calibrate)
+    def fit_flags(p):
+        p.add_argument("--params", help="comma-separated key paths or thesis names to fit, shared by all runs "
+                                        "(default K1..K4,ScaleAch1..4,leakageGap,s_rel)")
+        p.add_argument("--columns", help="column mapping, e.g. time=Timestamp,displacement_mm=Pos,force_N=-Load")
+        p.add_argument("--sample-rate-hz", type=_positive, default=None, help="derive time from the row index")
+        p.add_argument("--cutoff-hz", type=_positive, default=30.0, help="cut-off of the zero-phase velocity filter")
+        p.add_argument("--settle-cycles", type=_SETTLE, default=1, help="leading whole cycles driven but not scored")
+        p.add_argument("--max-cycles", type=_int_range(1, 100000), default=None,
+                       help="score at most this many whole cycles of each run")
+        p.add_argument("--data-dir", default=None, help="folder of a campaign's run files (overrides its data_dir)")
+        p.add_argument("--radial-weight", type=_float_range(0.0), default=0.0,
+                       help="weight of the loop-shape (radial) residuals")
+        p.add_argument("--no-delay", action="store_true", help="do not fit the force-channel time delay")
+        p.add_argument("--fit-offset", action="store_true",
+                       help="fit the force channel's zero offset (N, the load-cell zero)")
+        p.add_argument("--nuisance", choices=("campaign", "run"), default="campaign",
+                       help="one delay and offset for all runs, or one per run")
+        p.add_argument("--fit-rod", choices=("auto", "yes", "no"), default="auto",
+                       help="fit geometry.rod_diameter_mm (auto: when the runs have two gas preloads)")
+        p.add_argument("--starts", type=_int_range(1, 1000), default=1,
+                       help="least-squares starts (nominal + Latin hypercube)")
+        p.add_argument("--max-nfev", type=_int_range(1, 100000), default=None,
+                       help="least-squares evaluations per start (default 60)")
+        p.add_argument("--seed", type=_integer, default=0)
+        p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="dask scheduler address (default: a LocalCluster of processes; 'serial': no Dask)")
+        p.add_argument("--workers", type=_int_range(1, 1024), default=None, help="worker processes of the LocalCluster")
+        p.add_argument("--progress", action="store_true",
+                       help="progress line on stderr even when it is not a terminal")
+        p.add_argument("--no-report", action="store_true", help="skip report.html and the PNGs")
+
+    p = _sub(sp, "calibrate", "fit definition values (default: the thesis's 10) to measured runs or a campaign; "
+                              "intervals, correlations, holdout metrics, calibrated TOML, report.html", cmd_calibrate)
     _common_damper(p)
-    p.add_argument("--measured", nargs="+", required=True, metavar="RUN.csv", help="training runs (CSV)")
-    p.add_argument("--holdout", nargs="+", metavar="RUN.csv", help="runs the fit never sees, only scored")
-    p.add_argument("--holdout-set", action="append", metavar="KEY=VALUE",
-                   help="definition value that differs on the holdout runs (repeatable), e.g. "
-                        "gas.preload_bar_gauge=10.342")
-    p.add_argument("--params", help="comma-separated key paths or thesis names to fit "
-                                    "(default K1..K4,ScaleAch1..4,leakageGap,s_rel)")
-    p.add_argument("--columns", help="column mapping, e.g. time=Timestamp,displacement_mm=Pos,force_N=-Load")
-    p.add_argument("--sample-rate-hz", type=_positive, default=None, help="derive time from the row index")
-    p.add_argument("--cutoff-hz", type=_positive, default=30.0, help="cut-off of the zero-phase velocity filter")
-    p.add_argument("--settle-cycles", type=_SETTLE, default=1, help="leading whole cycles driven but not scored")
-    p.add_argument("--radial-weight", type=_float_range(0.0), default=0.0, help="weight of the loop-shape (radial) residuals")
-    p.add_argument("--no-delay", action="store_true", help="do not fit the force-channel time delay")
-    p.add_argument("--fit-offset", action="store_true",
-                   help="fit the force channel's zero offset (N, the load-cell zero; shared by all runs, "
-                        "carried over to the holdout runs)")
-    p.add_argument("--starts", type=_int_range(1, 1000), default=1, help="least-squares starts (nominal + Latin hypercube)")
-    p.add_argument("--seed", type=_integer, default=0)
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="dask scheduler address (default: a LocalCluster of processes; 'serial': no Dask)")
-    p.add_argument("--workers", type=_int_range(1, 1024), default=None, help="worker processes of the LocalCluster")
-    p.add_argument("--no-report", action="store_true", help="skip report.html and the PNGs")
+    _run_flags(p, "--measured", "--run-set", "measured_runs",
+               "training run (CSV), one per flag (repeatable)",
+               "definition value at the nearest --measured run before it (repeatable), e.g. "
+               "gas.preload_bar_gauge=3.447")
+    _run_flags(p, "--holdout", "--holdout-set", "holdout_runs",
+               "run the fit never sees, only scored; one per flag (repeatable)",
+               "definition value at the nearest --holdout run before it (repeatable), e.g. "
+               "gas.preload_bar_gauge=10.342")
+    fit_flags(p)
     p.add_argument("--out", required=True, help="output folder: calibrated.toml, calibration.json, report.html")
+
+    p = _sub(sp, "validate", "physical model against the FVC on held-out runs of a campaign (leave one run or "
+                             "setting out, or given holdouts); validation.json, .csv, report.html", cmd_validate)
+    p.add_argument("campaign", help="campaign TOML ([campaign] damper = ..., [[runs]])")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a definition value for every run (repeatable)")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    p.add_argument("--mode", choices=("run", "setting"), default="run",
+                   help="without --holdout: leave one run out, or one adjuster setting out")
+    _run_flags(p, "--holdout", "--holdout-set", "holdout_runs",
+               "run to predict after training on the whole campaign (repeatable; removed from training "
+               "when it is in the campaign)",
+               "definition value at the nearest --holdout run before it (repeatable)")
+    fit_flags(p)
+    p.add_argument("--no-bands", action="store_true", help="skip the 95%% force bands (one model run per "
+                                                           "fitted value and held-out run)")
+    p.add_argument("--out", required=True, help="output folder: validation.json, validation.csv, report.html")
 
     p = _sub(sp, "export-fmu", "export an FMU (Model Exchange + Co-Simulation) of a damper definition",
              cmd_export_fmu)
