@@ -1,0 +1,113 @@
+"""Benchmark: leave-one-run-out validation on the six Öhlins TTX25 dyno runs.
+
+Reads the runs from ../shared/data/dyno/ohlins_ttx25/runs (never copied into
+the repository; the benchmark exits with a message when they are absent).  A
+campaign is written to a temporary folder: the gas preload comes from the psi
+in each file name (gauge psi, 1 psi = 0.0689476 bar), the high- and low-speed
+adjuster positions are settings (metadata with ``setting = true`` for a
+definition without an ``[adjusters]`` table, or ``adjusters.*`` keys with
+``--adjusters``).  Each run is held out in turn; the physical model is fitted
+to the other five (shared values; the rod diameter too, since the training
+runs have two or more gas preloads) and predicts it; the FVC is built from the
+training runs with the same adjuster setting.
+
+Prints per run: physical and FVC RMSE and radial SD, their ratios, the run's
+repeatability floor (its own mean cycle) and the physical RMSE as a fraction
+of the run's force range.  Targets: on the three HS 1/1 LS 18/18 runs,
+physical radial SD <= 0.6 x the FVC's and a lower RMSE on each; on the three
+runs whose setting is unique, physical RMSE within 15 % of the run's force
+range.  It prints whether each is met; it never asserts.
+
+    python benchmarks/bench_validate.py [--damper dampers/ttx25_generic.toml] [--max-nfev N]
+        [--params K1,K2,...] [--max-cycles N] [--scheduler serial|ADDRESS]
+"""
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+from _paths import ttx_runs  # noqa: E402
+
+from damperlab import calibrate as cal  # noqa: E402
+
+PSI_BAR = 0.0689476
+PARAMS = ("K1", "K2", "K3", "K4", "ScaleAch1", "ScaleAch2", "leakageGap", "friction.coulomb_N",
+          "friction.presliding_stiffness_N_per_mm")
+
+
+def campaign_text(damper, data_dir, adjusters):
+    hs = 'key = "adjusters.hsc_turns"' if adjusters else "setting = true"
+    ls = 'key = "adjusters.lsc_clicks"' if adjusters else "setting = true"
+    hr = 'key = "adjusters.hsr_turns"' if adjusters else "setting = true"
+    lr = 'key = "adjusters.lsr_clicks"' if adjusters else "setting = true"
+    return "\n".join([
+        "[campaign]", f'damper = "{damper}"', f'data_dir = "{data_dir}"', 'glob = "*.csv"', "",
+        "[campaign.pattern]",
+        r"regex = 't(?P<trial>\d+)_(?P<hsc>\d+)_(?P<hsr>\d+)_(?P<lsc>\d+)_(?P<lsr>\d+)_s(?P<speed>\d+)_n(?P<n>\d+)_(?P<psi>\d+)psi'",
+        "[campaign.pattern.fields.psi]", 'key = "gas.preload_bar_gauge"', f"scale = {PSI_BAR}",
+        "[campaign.pattern.fields.hsc]", hs, "[campaign.pattern.fields.hsr]", hr,
+        "[campaign.pattern.fields.lsc]", ls, "[campaign.pattern.fields.lsr]", lr, ""])
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--damper", default=str(ROOT / "dampers" / "ttx25_generic.toml"))
+    ap.add_argument("--adjusters", action="store_true", help="the damper has an [adjusters] table")
+    ap.add_argument("--params", default=",".join(PARAMS))
+    ap.add_argument("--max-nfev", type=int, default=10)
+    ap.add_argument("--max-cycles", type=int, default=4)
+    ap.add_argument("--scheduler", default="serial")
+    ap.add_argument("--out", default=None)
+    a = ap.parse_args()
+    runs = ttx_runs()
+    if not runs:
+        print("TTX25 runs not found (../shared/data/dyno/ohlins_ttx25/runs): nothing to do")
+        return 0
+    with tempfile.TemporaryDirectory() as tmp:
+        c = Path(tmp) / "campaign.toml"
+        c.write_text(campaign_text(Path(a.damper).resolve(), runs[0].parent, a.adjusters))
+        fit = cal.FitOptions(params=tuple(p for p in a.params.split(",") if p), fit_offset=True,
+                             scheduler=None if a.scheduler == "dask" else a.scheduler, max_nfev=a.max_nfev,
+                             progress=True)
+        t0 = time.perf_counter()
+        res = cal.validate(c, mode="run", read=cal.ReadOptions(max_cycles=a.max_cycles), fit=fit,
+                           out_dir=a.out, report=bool(a.out), bands=False)
+        wall = time.perf_counter() - t0
+    print(f"\n{a.damper}; params {a.params}; max_nfev {a.max_nfev}; max_cycles {a.max_cycles}; "
+          f"{wall:.0f} s\n")
+    hdr = (f"{'run':32s} {'phys RMSE':>9s} {'FVC RMSE':>9s} {'ratio':>6s} {'phys rSD':>9s} {'FVC rSD':>9s} "
+           f"{'ratio':>6s} {'floor RMSE':>10s} {'floor rSD':>9s} {'phys/range':>10s}")
+    print(hdr)
+    met = []
+    for r in res["runs"]:
+        p, f, fl = r["physical"], r["fvc"], r["floor"]
+        rr = p["rmse_N"] / f["rmse_N"] if f else None
+        rs = p["radial_sd"] / f["radial_sd"] if f else None
+        rel = p["rmse_N"] / r["force_range_N"]
+        print(f"{r['run']:32s} {p['rmse_N']:9.1f} {f['rmse_N'] if f else float('nan'):9.1f} "
+              f"{rr if rr else float('nan'):6.2f} {p['radial_sd']:9.4f} "
+              f"{f['radial_sd'] if f else float('nan'):9.4f} {rs if rs else float('nan'):6.2f} "
+              f"{fl['rmse_N'] if fl['rmse_N'] is not None else float('nan'):10.1f} "
+              f"{fl['radial_sd'] if fl['radial_sd'] is not None else float('nan'):9.4f} {rel:10.3f}")
+        base = "_1_1_18_18_" in r["run"]
+        if base:
+            ok = f is not None and rs <= 0.6 and rr < 1.0
+            met.append((r["run"], "rSD <= 0.6 x FVC and lower RMSE", ok))
+        else:
+            met.append((r["run"], "RMSE <= 15 % of range", rel <= 0.15))
+        print(f"{'':32s} fvc: {r['fvc_source']}")
+    print()
+    for run, what, ok in met:
+        print(f"target {what:34s} {run:32s} {'met' if ok else 'NOT met'}")
+    print(json.dumps({"rod": res["runs"][0]["rod"]}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
