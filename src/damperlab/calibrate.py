@@ -1149,12 +1149,20 @@ class Calibration:
         d = self.cal_damper.with_overrides(r.overrides) if r.overrides else self.cal_damper
         return float(d.gas_force(0.0))
 
-    def fvc_from(self, runs):
-        """FVC by the peak-velocity method from ``runs``, each with its own gas force removed."""
+    def fvc_from(self, runs, method="peak"):
+        """FVC from ``runs``, each with its own gas force removed.
+
+        ``method="peak"``: the peak-velocity method; ``"build"``: the rule of
+        :func:`damperlab.fvc.build` (one run: both branches of its F-v loop
+        averaged, :meth:`FVC.from_continuous`; several: peak velocity).
+        """
         from .fvc import FVC
 
         fvc_runs = [{"name": r.name, "t": r.t_scored, "x": r.x_scored, "v": r.v_scored, "F": r.F - self.gas(r),
                      "valid": r.ok} for r in runs]
+        if method == "build" and len(fvc_runs) == 1:
+            r = fvc_runs[0]
+            return FVC.from_continuous(r["t"], r["x"], r["v"], r["F"], gas_force_N=0.0, valid=r["valid"])
         return FVC.from_peak_velocity(fvc_runs, gas_force_N=0.0)
 
     def fvc_predict(self, r, table=None):
@@ -1512,9 +1520,10 @@ def repeatability_floor(run: Run) -> dict:
     r"""How well the run's own mean cycle predicts it: the floor no model can beat.
 
     The scored record is cut into whole cycles at the displacement's rising
-    mid-stroke crossings (:func:`damperlab.io.measured.cycle_bounds`).  Cycle
-    ``c`` with samples :math:`k = b_c \ldots b_{c+1}-1` gets the phase
-    :math:`\phi_k = (k - b_c)/(b_{c+1} - b_c)`; each cycle's force is
+    mid-stroke crossings (:func:`damperlab.io.measured.cycle_bounds`, refined
+    to crossing times :math:`t_c` by linear interpolation).  A sample at
+    :math:`t_k` in cycle ``c`` gets the phase
+    :math:`\phi_k = (t_k - t_c)/(t_{c+1} - t_c)`; each cycle's force is
     interpolated onto a common phase grid of ``M`` points (``M`` = the
     median cycle length), the grid values are averaged over cycles (saturated
     samples left out) into the mean cycle :math:`\bar F(\phi)`, which is
@@ -1535,37 +1544,47 @@ def repeatability_floor(run: Run) -> dict:
         ``rmse_N``, ``radial_sd``, ``n_cycles``; the values are None with fewer
         than two whole cycles.
     """
-    x, F, ok = run.x_scored, run.F, run.ok
+    x, F, ok, t = run.x_scored, run.F, run.ok, run.t_scored
     b = cycle_bounds(x)
     if len(b) < 3:
         return {"rmse_N": None, "radial_sd": None, "n_cycles": max(len(b) - 1, 0)}
-    lens = np.diff(b)
-    M = int(np.median(lens))
-    grid = np.arange(M) / M
+    # crossing times to a fraction of a sample (a whole-sample phase error is
+    # dF/dt / f_s, far above the noise at a few hundred samples per cycle)
+    mid = 0.5 * (x.max() + x.min())
+    tc = []
+    for i in b:
+        tci = float(t[i])
+        for k in (i - 1, i, i + 1):
+            if 0 <= k < len(x) - 1 and x[k] <= mid < x[k + 1]:
+                tci = float(t[k] + (mid - x[k]) / (x[k + 1] - x[k]) * (t[k + 1] - t[k]))
+                break
+        tc.append(tci)
+    tc = np.array(tc)
+    M = int(np.median(np.diff(b)))
+    grid = (np.arange(M) + 0.5) / M
+    sel = np.flatnonzero((t >= tc[0]) & (t < tc[-1]))
+    cidx = np.clip(np.searchsorted(tc, t[sel], side="right") - 1, 0, len(tc) - 2)
+    ph = (t[sel] - tc[cidx]) / (tc[cidx + 1] - tc[cidx])
     rows = []
-    for c in range(len(b) - 1):
-        k = np.arange(b[c], b[c + 1])
-        ph = (k - b[c]) / (b[c + 1] - b[c])
-        good = ok[k]
-        if good.sum() < 0.5 * len(k):
-            rows.append(np.full(M, np.nan))
+    for c in range(len(tc) - 1):
+        k = cidx == c
+        good = ok[sel][k]
+        if good.sum() < 0.5 * k.sum():
             continue
-        fk = np.where(good, F[k], np.nan)
-        row = np.interp(grid, ph[good], fk[good], period=1.0)
+        row = np.interp(grid, ph[k][good], F[sel][k][good], period=1.0)
         # phases of the grid with no valid sample nearby stay unknown
-        near = np.interp(grid, ph, good.astype(float), period=1.0) > 0.5
+        near = np.interp(grid, ph[k], good.astype(float), period=1.0) > 0.5
         rows.append(np.where(near, row, np.nan))
+    if len(rows) < 2:
+        return {"rmse_N": None, "radial_sd": None, "n_cycles": len(rows)}
     with np.errstate(all="ignore"):
         mean = np.nanmean(np.array(rows), axis=0)
     okg = np.isfinite(mean)
-    sel = np.arange(b[0], b[-1])
-    cidx = np.searchsorted(b, sel, side="right") - 1
-    ph = (sel - b[cidx]) / (b[cidx + 1] - b[cidx])
     Fbar = np.interp(ph, grid[okg], mean[okg], period=1.0)
     k = ok[sel]
     x_s, F_s, Fb = x[sel][k], F[sel][k], Fbar[k]
     return {"rmse_N": metrics.rmse(Fb, F_s), "radial_sd": metrics.radial_sd(x_s, Fb, x_s, F_s),
-            "n_cycles": int(len(b) - 1)}
+            "n_cycles": int(len(tc) - 1)}
 
 
 def _resolve_holdout(f, camp):
@@ -1684,10 +1703,11 @@ def validate(campaign, holdout=(), mode="run", data_dir=None, overrides=None, re
                     if json.dumps(_setting_of(it), sort_keys=True, default=str) ==
                     json.dumps(st, sort_keys=True, default=str)]
             if same:
-                table = cal.fvc_from([tr for _, tr in same])
+                table = cal.fvc_from([tr for _, tr in same], method="build")
                 Ff = cal.fvc_predict(r, table)
                 fvc = metrics.compare(x, Ff[k], x, r.F[k])
-                src = (f"peak-velocity FVC from training run(s) {', '.join(it['name'] for it, _ in same)} "
+                how = "peak-velocity" if len(same) > 1 else "loop-averaged (one run)"
+                src = (f"{how} FVC from training run(s) {', '.join(it['name'] for it, _ in same)} "
                        f"(setting {_setting_label(st)}), each with its own gas force removed; this run's "
                        f"gas force {cal.gas(r):.2f} N added (model gas_force() at its preload)")
             else:
