@@ -168,6 +168,9 @@ class Run:
         Definition values that differ for this run (e.g. its gas preload).
     file : str
     meas : Measurement or None
+    T : ndarray or None
+        Measured temperature over the drive (K, pre-roll included), when the
+        file has a temperature column.
     valid : ndarray of bool or None
         Per scored sample: False where the measured force is not trusted
         (load-cell saturation); such samples get zero weight in the fit and
@@ -184,6 +187,7 @@ class Run:
     file: str = ""
     meas: Measurement | None = None
     valid: np.ndarray | None = None
+    T: np.ndarray | None = None
 
     @property
     def ok(self):
@@ -263,7 +267,11 @@ def prepare_run(meas, settle_cycles=1, overrides=None, name=None, columns=None, 
     scored = slice(n_pre + k0, len(tt))
     Fs = np.asarray(F[i0:], float)[k0:k1]
     ok = np.asarray(meas.valid[i0:], bool)[k0:k1]
-    return Run(label, tt, xx, vv, Fs, scored, dict(overrides or {}), meas.file, meas, ok)
+    T = None
+    if getattr(meas, "temperature", None) is not None:
+        Tr = np.asarray(meas.temperature[i0:], float)
+        T = np.concatenate([Tr[:n_pre], Tr])[:len(tt)]  # the pre-roll repeats the first cycle
+    return Run(label, tt, xx, vv, Fs, scored, dict(overrides or {}), meas.file, meas, ok, T)
 
 
 # --------------------------------------------------------------------------
@@ -394,7 +402,8 @@ def simulate_runs(data, file, overrides, runs, rtol=None, atol_bar=None):
     for r in runs:
         try:
             d = base.with_overrides({**overrides, **r.overrides})
-            res = d.simulate(r.t, r.x, r.v, rtol=rtol, atol_bar=atol_bar, name=r.name)
+            kw = {"temperature_K": r.T} if getattr(r, "T", None) is not None else {}
+            res = d.simulate(r.t, r.x, r.v, rtol=rtol, atol_bar=atol_bar, name=r.name, **kw)
             F = res.F
             out.append(F if np.all(np.isfinite(F)) else None)
         except (DamperlabError, ValueError, RuntimeError):
@@ -676,6 +685,9 @@ class ReadOptions:
         Centre the measured displacement on mid-stroke.
     max_cycles : int, optional
         Score at most this many whole cycles of each run (long records).
+    measured_temperature : bool
+        Where a run has a temperature column, drive the oil temperature from
+        it (``[thermal] mode = "measured"`` for that run).
     """
 
     columns: object = None
@@ -685,6 +697,7 @@ class ReadOptions:
     settle_cycles: int = 1
     centre: bool = True
     max_cycles: int | None = None
+    measured_temperature: bool = True
 
 
 @dataclass
@@ -792,6 +805,11 @@ def _as_runs(items, read: ReadOptions):
                             sample_rate_hz=read.sample_rate_hz, trim_s=read.trim_s,
                             cutoff_hz=read.cutoff_hz, centre=read.centre, max_cycles=read.max_cycles)
         r.overrides = {Definition.resolve(k): v for k, v in r.overrides.items()}
+        if r.T is not None and read.measured_temperature:
+            # the oil temperature follows the run's temperature column ([thermal] mode = "measured")
+            r.overrides.setdefault("thermal.mode", "measured")
+        elif r.overrides.get("thermal.mode") != "measured":
+            r.T = None
         out.append(r)
     names = [r.name for r in out]
     for k, r in enumerate(out):
@@ -1216,7 +1234,7 @@ def calibrate(file, measured=(), holdout=(), params=DEFAULT_PARAMS, overrides=No
               fit_delay=True, max_delay_s=MAX_DELAY_S, fit_offset=False, max_offset_N=MAX_OFFSET_N, starts=1,
               seed=0, scheduler=None, n_workers=None, rtol=1e-4, atol_bar=1e-3, max_nfev=None, out_dir=None,
               report=True, x_scale=None, centre=True, progress=None, fit_rod=None, nuisance="campaign",
-              max_cycles=None, data_dir=None) -> CalibrationResult:
+              max_cycles=None, data_dir=None, measured_temperature=True) -> CalibrationResult:
     r"""Fit definition values to measured runs (see the module docstring for the method).
 
     A thin wrapper over :class:`Calibration` (the CLI's ``calibrate``).
@@ -1241,8 +1259,9 @@ def calibrate(file, measured=(), holdout=(), params=DEFAULT_PARAMS, overrides=No
         Values to fit, by key path or thesis alias; default the thesis's ten.
     overrides : dict or list of str
         ``KEY=VALUE`` changes to the definition before fitting (``--set``).
-    columns, sample_rate_hz, trim_s, cutoff_hz, settle_cycles, centre, max_cycles
-        How runs are read (:class:`ReadOptions`).
+    columns, sample_rate_hz, trim_s, cutoff_hz, settle_cycles, centre, max_cycles, measured_temperature
+        How runs are read (:class:`ReadOptions`); with ``measured_temperature``
+        a run's temperature column drives its oil temperature.
     radial_weight : float
         Weight ``w`` of the loop-shape (radial) residuals; 0 = force only.
     fit_delay : bool
@@ -1282,7 +1301,8 @@ def calibrate(file, measured=(), holdout=(), params=DEFAULT_PARAMS, overrides=No
     if camp is not None:
         file, measured = camp["damper"], list(camp["runs"]) + list(measured)
     read = ReadOptions(columns=columns, sample_rate_hz=sample_rate_hz, trim_s=trim_s, cutoff_hz=cutoff_hz,
-                       settle_cycles=settle_cycles, centre=centre, max_cycles=max_cycles)
+                       settle_cycles=settle_cycles, centre=centre, max_cycles=max_cycles,
+                       measured_temperature=measured_temperature)
     fit = FitOptions(params=tuple(params), fit_rod=fit_rod, nuisance=nuisance, radial_weight=radial_weight,
                      fit_delay=fit_delay, max_delay_s=max_delay_s, fit_offset=fit_offset,
                      max_offset_N=max_offset_N, starts=starts, seed=seed, scheduler=scheduler,
@@ -1597,7 +1617,7 @@ def _resolve_holdout(f, camp):
 
 
 def validate(campaign, holdout=(), mode="run", data_dir=None, overrides=None, read=None, fit=None,
-             out_dir=None, report=True, bands=True, temperature=None) -> dict:
+             out_dir=None, report=True, bands=True) -> dict:
     r"""Validate the physical model against the FVC on runs it was not fitted to.
 
     Folds:
@@ -1635,9 +1655,6 @@ def validate(campaign, holdout=(), mode="run", data_dir=None, overrides=None, re
     bands : bool
         Draw the 95 % force band of the physical prediction (one model run
         per shared value and held-out run).
-    temperature : None
-        Reserved: the oil temperature is taken from the definition; a measured
-        temperature column is not yet used.
 
     Returns
     -------
@@ -1715,7 +1732,7 @@ def validate(campaign, holdout=(), mode="run", data_dir=None, overrides=None, re
                 src = f"no training run has the setting {_setting_label(st)}: no FVC can be built for it"
             fl = repeatability_floor(r)
             rows.append({
-                "file": r.file, "run": r.name, "settings": dict(h.get("set") or {}), "setting": st,
+                "file": r.file, "run": r.name, "measured_temperature": r.T is not None, "settings": dict(h.get("set") or {}), "setting": st,
                 "physical": phys, "fvc": fvc, "floor": {"rmse_N": fl["rmse_N"], "radial_sd": fl["radial_sd"]},
                 "floor_cycles": fl["n_cycles"], "fvc_source": src, "force_range_N": float(np.ptp(r.F[k])),
                 "training": [it["name"] for it in train], "removed_from_training": r.name in removed,
@@ -1726,7 +1743,8 @@ def validate(campaign, holdout=(), mode="run", data_dir=None, overrides=None, re
             plots.append((r, F, Ff, B))
     out = {"campaign": str(campaign), "damper": camp["damper"], "mode": "holdout" if holdout else mode,
            "runs": rows,
-           "temperature": "the definition's oil temperature (a measured temperature column is not used yet)"}
+           "temperature": ("each run's temperature column where it has one (thermal.mode = measured), "
+                           "else the definition's" if read.measured_temperature else "the definition's")}
     if out_dir is not None:
         write_validation(out, plots, out_dir, report)
     return out

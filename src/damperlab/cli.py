@@ -321,7 +321,7 @@ def cmd_calibrate(args):
         args.file, measured, holdout=getattr(args, "holdout_runs", None) or [],
         overrides=args.set, columns=args.columns, sample_rate_hz=args.sample_rate_hz,
         cutoff_hz=args.cutoff_hz, settle_cycles=args.settle_cycles, max_cycles=args.max_cycles,
-        data_dir=args.data_dir, out_dir=args.out, report=not args.no_report, **fo)
+        measured_temperature=not args.no_measured_temperature, data_dir=args.data_dir, out_dir=args.out, report=not args.no_report, **fo)
     out = res.to_dict()
     _eprint(f"{'value':12s} {'nominal':>9s} {'fitted':>10s} {'95% interval':>23s}  status")
     for k, v in res.parameters.items():
@@ -346,7 +346,8 @@ def cmd_validate(args):
     fo = _fit_options(args, calibrate)
     read = calibrate.ReadOptions(columns=args.columns, sample_rate_hz=args.sample_rate_hz,
                                  cutoff_hz=args.cutoff_hz, settle_cycles=args.settle_cycles,
-                                 max_cycles=args.max_cycles)
+                                 max_cycles=args.max_cycles,
+                                 measured_temperature=not args.no_measured_temperature)
     fo["params"] = tuple(fo["params"])
     res = calibrate.validate(args.campaign, holdout=getattr(args, "holdout_runs", None) or [], mode=args.mode,
                              data_dir=args.data_dir, overrides=args.set, read=read,
@@ -557,6 +558,8 @@ def build_parser():
         p.add_argument("--settle-cycles", type=_SETTLE, default=1, help="leading whole cycles driven but not scored")
         p.add_argument("--max-cycles", type=_int_range(1, 100000), default=None,
                        help="score at most this many whole cycles of each run")
+        p.add_argument("--no-measured-temperature", action="store_true",
+                       help="keep the definition's oil temperature even where a run has a temperature column")
         p.add_argument("--data-dir", default=None, help="folder of a campaign's run files (overrides its data_dir)")
         p.add_argument("--radial-weight", type=_float_range(0.0), default=0.0,
                        help="weight of the loop-shape (radial) residuals")
