@@ -224,3 +224,17 @@ def test_real_campaign_reads_all_runs(tmp_path):
     assert len(got) == 6
     # PROVENANCE.md: three runs at HS 1/1 LS 18/18
     assert sum(r["setting"] == {"meta.hsc": "1", "meta.lsc": "18"} for r in got) == 3
+
+
+def test_per_run_offsets(campaign):
+    # one load-cell zero per run (nuisance="run"): every run was written with the
+    # same 15 N zero, so each run's own offset interval must hold it (measured 15.09
+    # [11.89, 18.28] N and 15.27 [10.92, 19.62] N)
+    items = read_campaign(campaign)["runs"][:2]
+    fit = FitOptions(params=PARAMS, fit_offset=True, fit_delay=False, nuisance="run", scheduler="serial")
+    res = cal.Calibration("damper_b", START, fit=fit).prepare(items).fit()
+    assert isinstance(res.offset_N, dict) and len(res.offset_N) == 2
+    for name in res.offset_N:
+        iv = res.intervals[f"offset_N[{name}]"]
+        print(f"{name}: {iv['value']:.3f} [{iv['low']:.3f}, {iv['high']:.3f}]")
+        assert iv["low"] <= OFFSET_N <= iv["high"]
