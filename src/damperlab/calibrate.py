@@ -1163,8 +1163,13 @@ class Calibration:
         return out, bands
 
     def gas(self, r):
-        """The calibrated model's gas force (N) at run ``r``'s settings (mid-stroke)."""
-        d = self.cal_damper.with_overrides(r.overrides) if r.overrides else self.cal_damper
+        """The calibrated model's gas force (N) at run ``r``'s settings (mid-stroke, fill temperature).
+
+        The run's ``thermal.mode`` is left out: the static gas force is the
+        charge at its fill temperature, whatever drives the oil temperature.
+        """
+        ov = {k: v for k, v in r.overrides.items() if k != "thermal.mode"}
+        d = self.cal_damper.with_overrides(ov) if ov else self.cal_damper
         return float(d.gas_force(0.0))
 
     def fvc_from(self, runs, method="peak"):
