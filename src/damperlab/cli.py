@@ -147,7 +147,6 @@ def _load(args):
 # ---------------------------------------------------------------- commands
 def cmd_simulate(args):
     from . import dyno
-    from .report.plot import loops
     for path in (args.out, args.plot):
         if path:
             outputs.check_file(path, "simulate", args.force)  # refuse before the run, not after
@@ -164,6 +163,7 @@ def cmd_simulate(args):
             write_run_csv(tmp, run.t, run.x, run.v, run.F, extra=run.result.pressure_columns(run.rec))
         s["csv"] = args.out
     if args.plot:
+        from .report.plot import loops   # matplotlib only when a plot is asked for
         with outputs.output_file(args.plot, "simulate", args.force) as tmp:
             loops.loop_pair(run.x, run.F, run.v, tmp, title=f"{d.name}: {amp:g} mm @ {freq:g} Hz")
         s["plot"] = args.plot
@@ -411,6 +411,9 @@ def build_parser():
             """),
         formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--debug", action="store_true", help="show the traceback of an error (any position)")
+    ap.add_argument("--no-cache", action="store_true",
+                    help="solve every shim stack again instead of reading the lift-table cache "
+                         "($DAMPERLAB_CACHE, default ~/.cache/damperlab; any position; env DAMPERLAB_NO_CACHE=1)")
     sp = ap.add_subparsers(dest="command", required=True)
 
     p = _sub(sp, "simulate", "simulate one sine run and print its figures of merit", cmd_simulate)
@@ -566,6 +569,10 @@ def main(argv=None):
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
+    if "--no-cache" in argv:
+        from .shimstack import cache
+        cache.set_enabled(False)
+        argv = [a for a in argv if a != "--no-cache"]
     ap = build_parser()
     args = ap.parse_args(argv)
     try:

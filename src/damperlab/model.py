@@ -118,7 +118,7 @@ def _solve_stack(table: dict, file: str, key: str, max_od_mm: float | None = Non
     hit = _STACK_CACHE.get(sig)
     if hit is None:
         stack = shimstack.parse_stack(table, file=file, key=key, max_od_mm=max_od_mm)
-        hit = (stack, shimstack.lift_table(stack))
+        hit = (stack, shimstack.cached_lift_table(stack))
         if len(_STACK_CACHE) > 256:
             _STACK_CACHE.clear()
         _STACK_CACHE[sig] = hit

@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import freqz, savgol_coeffs, savgol_filter
 
 __all__ = [
     "Signal",
@@ -327,6 +326,7 @@ def _savgol_cutoff(window: int, polyorder: int) -> float:
     The first-derivative filter has the response ``j w G(w)`` with G real
     (antisymmetric taps), so the cut-off is where ``|G| = 1/sqrt(2)``.
     """
+    from scipy.signal import freqz, savgol_coeffs   # scipy.signal costs ~1 s to import: only where used
     c = savgol_coeffs(window, polyorder, deriv=1, use="dot")
     w = np.linspace(1e-4, np.pi, 4096)
     _, h = freqz(c[::-1], worN=w)
@@ -441,6 +441,7 @@ def savgol_derivatives(t, x, cutoff_hz=DEFAULT_CUTOFF_HZ, polyorder=DEFAULT_POLY
         xu = np.interp(tu, t, x)
     else:
         xu = x
+    from scipy.signal import savgol_filter
     v = savgol_filter(xu, window, polyorder, deriv=1, delta=dt, mode="interp")
     a = savgol_filter(xu, window, polyorder, deriv=2, delta=dt, mode="interp")
     if resampled:

@@ -8,6 +8,7 @@
 The public names of all four are re-exported here (``shimstack.lift_table(...)``).
 """
 
+from .cache import cached_lift_table
 from .contact import LiftTable, lift_table
 from .plate import DEFAULT_ELEMENTS, PlateModel, closed_form_annular_plate, flexural_rigidity, plate_model
 from .stack import (MAX_SHIMS, MAX_STACK_DIAMETER_MM, Shim, Spring, Stack, load_stack_file, parse_stack,
@@ -27,6 +28,7 @@ __all__ = [
     "parse_stack",
     "load_stack_file",
     "lift_table",
+    "cached_lift_table",
     "deflected_shapes",
     "bending_stresses",
     "max_stress",

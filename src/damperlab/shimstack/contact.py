@@ -32,9 +32,6 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import cholesky, solve_triangular
-from scipy.linalg.lapack import dpotrf as _dpotrf, dtrtrs as _dtrtrs
-from scipy.optimize import nnls
 
 from .plate import DEFAULT_ELEMENTS, PlateModel, plate_model
 from .stack import Stack
@@ -51,6 +48,10 @@ def _lcp(G, q, shift=1e-13):
     """
     if len(q) == 0:
         return np.zeros(0)
+    # scipy is imported where it is used: a cached lift table needs none of it
+    from scipy.linalg import cholesky, solve_triangular
+    from scipy.linalg.lapack import dpotrf as _dpotrf, dtrtrs as _dtrtrs
+    from scipy.optimize import nnls
     # the seat and stop rows are +-the same DOF, so G is only semi-definite
     # when a stop exists; a relative 1e-13 shift keeps the factor regular
     eps = shift * float(np.max(np.diag(G)))
@@ -364,8 +365,6 @@ def _trace_reference(M: PlateModel, dp_max: float):
 # machine a threaded BLAS call on matrices this small can cost milliseconds,
 # so the tracer makes none (no LAPACK factorisation of an m x m matrix).
 
-from scipy.linalg.blas import dger as _dger
-
 _BLAS_SERIAL = 6144
 """Elements per BLAS level-2 call: OpenBLAS runs ``dger`` threaded from about
 8192 elements (measured here; ``interface/ger.c``), 3/4 of that is safe."""
@@ -375,6 +374,8 @@ class _Tableau:
     """The pivoting tableau ``T`` (Fortran order) and its active set ``A``."""
 
     def __init__(self, M: PlateModel, dp, q_start=None):
+        from scipy.linalg.blas import dger   # imported where used (a cached lift table needs no scipy)
+        self.dger = dger
         m = len(M.q0)
         self.m = m
         T = np.empty((m + 1, m + 3), order="F")
@@ -405,8 +406,9 @@ class _Tableau:
         p = T[k, k]
         col = T[:, k].copy()
         row = T[k] / p
+        dger = self.dger
         for a, b, blk in self.blocks:
-            _dger(-1.0, col, row[a:b], a=blk, overwrite_a=1)
+            dger(-1.0, col, row[a:b], a=blk, overwrite_a=1)
         col /= p
         T[:, k] = col
         T[k] = -row

@@ -16,7 +16,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-from scipy import sparse
 
 from .stack import Stack
 
@@ -279,6 +278,7 @@ def plate_model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> PlateModel:
         Ci = C[:, o:o + n2]
         ri = np.flatnonzero(np.any(Ci != 0.0, axis=1))   # the rows that touch shim i
         Y[o:o + n2, ri] = Kblocks[i] @ Ci[ri].T
+    from scipy import sparse   # imported where used (a cached lift table needs no scipy)
     G = sparse.csr_matrix(C) @ Y
     G = 0.5 * (G + G.T)
     u0 = np.concatenate([Kb @ f0[int(o):int(o) + Kb.shape[0]] for Kb, o in zip(Kblocks, offset)])
