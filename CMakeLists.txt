@@ -43,6 +43,7 @@ if(SKBUILD)
 endif()
 if(SKBUILD)
   install(DIRECTORY dampers/ DESTINATION damperlab/dampers FILES_MATCHING PATTERN "*.toml")
+  install(DIRECTORY vehicles/ DESTINATION damperlab/vehicles FILES_MATCHING PATTERN "*.toml")
 endif()
 
 # FMU wrappers (fmu/): the FMUs themselves are compiled by damperlab.fmu.export;

@@ -13,6 +13,7 @@ import math
 import re
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
@@ -146,6 +147,7 @@ def _load(args):
 
 # ---------------------------------------------------------------- commands
 def cmd_simulate(args):
+    t0 = time.perf_counter()
     from . import dyno
     for path in (args.out, args.plot):
         if path:
@@ -167,6 +169,7 @@ def cmd_simulate(args):
         with outputs.output_file(args.plot, "simulate", args.force) as tmp:
             loops.loop_pair(run.x, run.F, run.v, tmp, title=f"{d.name}: {amp:g} mm @ {freq:g} Hz")
         s["plot"] = args.plot
+    s["command_time_s"] = time.perf_counter() - t0      # wall_time_s stays the integrator's
     _emit(s, args.json)
     return 0
 
@@ -198,10 +201,10 @@ def cmd_dyno(args):
 
 def cmd_stack(args):
     from . import shimstack
-    res = shimstack.evaluate(args.file, valve=args.valve, dp_bar=args.dp_bar)
+    res = shimstack.evaluate(args.file, valve=args.valve, dp_bar=args.dp_bar, overrides=args.set)
     if args.plot:
         from .report.plot import stack as pstack
-        st = shimstack.select_stack(args.file, args.valve)
+        st = shimstack.select_stack(args.file, args.valve, args.set)
         pstack.plot_stack(st, shimstack.lift_table(st), args.plot, args.dp_bar)
         res["plot"] = args.plot
     if args.json:
@@ -324,11 +327,12 @@ def cmd_export_fmu(args):
 
 
 def cmd_rig(args):
+    t0 = time.perf_counter()
     from .vehicle import Vehicle, rig, road
     from .model import Damper
-    car = Vehicle.load(args.vehicle)
+    car = Vehicle.load(args.vehicle, args.vehicle_set)
     names = [n.strip() for n in args.damper.split(",") if n.strip()]
-    dampers = [Damper.load(n) for n in names]
+    dampers = [Damper.load(n, args.set) for n in names]
     inp = road.parse_input(args.input, car, duration_s=args.duration_s, seed=args.seed)
     results = {args.coupling: rig.run(car, dampers, inp, coupling=args.coupling, comm_step_ms=args.comm_step_ms,
                                       input_derivatives=not args.no_input_derivatives,
@@ -349,7 +353,8 @@ def cmd_rig(args):
         _eprint(f"{c:7s} body acc RMS {m['body_acceleration_rms_m_s2']:.3f} m/s2, Wk {m['body_acceleration_weighted_rms_m_s2']:.3f}"
                 f" m/s2, wheel load rel RMS " + " ".join(f"{k} {v:.3f}" for k, v in m["dynamic_wheel_load_rel_rms"].items())
                 + f", {m['wall_time_s']:.2f} s")
-    _eprint(f"report: {report}")
+    out["command_time_s"] = time.perf_counter() - t0     # wall_time_s stays the co-simulation's
+    _eprint(f"report: {report}; command time {out['command_time_s']:.2f} s")
     if args.json:
         _json(out)
     return 0
@@ -359,7 +364,8 @@ def cmd_rig(args):
 EXAMPLES = {
     "simulate": "damperlab simulate damper_a --sine 15@6 --cycles 5 --plot loop.png --json",
     "dyno": "damperlab dyno damper_b --program table1 --out dyno_b --json",
-    "stack": "damperlab stack dampers/damper_a.toml --valve piston_rebound --dp-bar 0.5,1,2,5,10 --json",
+    "stack": "damperlab stack damper_a --valve piston_rebound --dp-bar 1,5 "
+             "--set valves.piston_rebound.stack.shims[0].thickness_mm=0.25 --json",
     "fvc": "damperlab fvc build --measured RUN.csv --damper dampers/ttx25_generic.toml "
            "--set gas.preload_bar_gauge=3.447 --out fvc.csv",
     "compare": "damperlab compare dampers/ttx25_generic.toml --set gas.preload_bar_gauge=3.447 "
@@ -368,7 +374,7 @@ EXAMPLES = {
     "calibrate": "damperlab calibrate dampers/ttx25_generic.toml --measured RUN_50psi.csv "
                  "--holdout RUN_150psi.csv --holdout-set gas.preload_bar_gauge=10.342 --out cal --json",
     "export-fmu": "damperlab export-fmu damper_a --fmi 2 --platforms linux64,win64 --source --out damper_a.fmu",
-    "rig": "damperlab rig vehicles/passenger_car.toml --damper damper_a,damper_b --coupling native "
+    "rig": "damperlab rig passenger_car --damper damper_a,damper_b --coupling native "
            "--input crg:../shared/data/road/belgian_block.crg@3 --duration-s 20 --out rig_bb --json",
 }
 
@@ -380,23 +386,43 @@ def _sub(sp, name, help_, func):
     return p
 
 
-def _common_damper(p):
-    p.add_argument("file", help="damper definition (TOML) or a built-in name: damper_a, damper_b")
+def _set(p, what="a definition value"):
     p.add_argument("--set", action="append", metavar="KEY=VALUE",
-                   help="override a definition value by dotted key path (repeatable), e.g. "
-                        "gas.preload_bar_gauge=6.9 or K1=1.1")
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+                   help=f"override {what} by dotted key path (repeatable; default: none), e.g. "
+                        "gas.preload_bar_gauge=6.9 or K1=1.1; `damperlab schema` lists the keys")
+
+
+def _json_flag(p):
+    p.add_argument("--json", action="store_true",
+                   help="print one JSON object on stdout (tables and progress go to stderr; default: off)")
+
+
+def _common_damper(p):
+    p.add_argument("file", help="damper definition (TOML) or a built-in name: damper_a, damper_b, ...")
+    _set(p)
+    _json_flag(p)
 
 
 def _force(p):
     p.add_argument("--force", action="store_true",
                    help="write even where files exist that damperlab did not write (they are kept, "
-                        "or replaced when they are the output file itself)")
+                        "or replaced when they are the output file itself; default: off)")
+
+
+def _cycle_options(p, settle=3):
+    p.add_argument("--cycles", type=_CYCLES, default=5,
+                   help="recorded cycles of each run, 1 to 1000 (default: %(default)s)")
+    p.add_argument("--settle-cycles", type=_SETTLE, default=settle,
+                   help="cycles run before recording, 0 to 1000 (default: %(default)s)")
+    p.add_argument("--samples-per-cycle", type=_SPC, default=200,
+                   help=f"output samples a cycle, {MIN_SAMPLES_PER_CYCLE} to 100000 (default: %(default)s)")
 
 
 def _solver(p):
-    p.add_argument("--rtol", type=_rtol, default=None, help="relative tolerance (default: the definition's)")
-    p.add_argument("--atol-bar", type=_float_range(0.0, 10.0, lo_open=True), default=None, help="absolute pressure tolerance, bar")
+    p.add_argument("--rtol", type=_rtol, default=None,
+                   help="integrator relative tolerance, 1 (in (0, 0.1); default: the definition's [solver] rtol)")
+    p.add_argument("--atol-bar", type=_float_range(0.0, 10.0, lo_open=True), default=None,
+                   help="integrator absolute pressure tolerance, bar (in (0, 10]; default: the definition's)")
 
 
 def build_parser():
@@ -418,14 +444,15 @@ def build_parser():
 
     p = _sub(sp, "simulate", "simulate one sine run and print its figures of merit", cmd_simulate)
     _common_damper(p)
-    p.add_argument("--sine", type=_sine, required=True, metavar="AMP_MM@FREQ_HZ")
-    p.add_argument("--offset-mm", type=_number, default=0.0, help="mean position, mm (+ extended)")
-    p.add_argument("--cycles", type=_CYCLES, default=5, help="recorded cycles (1-1000)")
-    p.add_argument("--settle-cycles", type=_SETTLE, default=3, help="cycles run before recording (0-1000)")
-    p.add_argument("--samples-per-cycle", type=_SPC, default=200, help="output samples a cycle (20-100000)")
-    p.add_argument("--out", help="CSV of the recorded cycles")
+    p.add_argument("--sine", type=_sine, required=True, metavar="AMP_MM@FREQ_HZ",
+                   help="sine stroke: amplitude in mm (half the stroke) @ frequency in Hz, e.g. 15@6 "
+                        f"(required; peak velocity 2 pi f A at most {MAX_PEAK_VELOCITY_M_S:g} m/s)")
+    p.add_argument("--offset-mm", type=_number, default=0.0,
+                   help="mean position, mm (+ extended; default: %(default)s)")
+    _cycle_options(p)
+    p.add_argument("--out", help="CSV of the recorded cycles (default: none)")
     _force(p)
-    p.add_argument("--plot", help="PNG of the force-displacement and force-velocity loops")
+    p.add_argument("--plot", help="PNG of the force-displacement and force-velocity loops (default: none)")
     _solver(p)
 
     p = _sub(sp, "dyno", "run a dyno test program: CSV per run, loop plots, summary.json, report.html",
@@ -434,19 +461,23 @@ def build_parser():
     p.add_argument("--program", default="table1", help="test program (table1: thesis table 1, 16 runs)")
     p.add_argument("--out", required=True, help="output folder")
     _force(p)
-    p.add_argument("--cycles", type=_CYCLES, default=5, help="recorded cycles (1-1000)")
-    p.add_argument("--settle-cycles", type=_SETTLE, default=3, help="cycles run before recording (0-1000)")
-    p.add_argument("--samples-per-cycle", type=_SPC, default=200, help="output samples a cycle (20-100000)")
-    p.add_argument("--no-plots", action="store_true")
+    _cycle_options(p)
+    p.add_argument("--no-plots", action="store_true",
+                   help="skip the loop PNGs and the report's figures (default: off, plots are drawn)")
     _solver(p)
 
     p = _sub(sp, "stack", "solve a shim stack: lift, flow area and stress at each pressure difference",
              cmd_stack)
-    p.add_argument("file", help="stack file ([stack]) or damper definition ([valves.<name>.stack])")
-    p.add_argument("--valve", help="valve name in a damper definition, e.g. piston_rebound")
-    p.add_argument("--dp-bar", type=_dp_list, default=[0.5, 1, 2, 5, 10], help="comma-separated list, bar")
-    p.add_argument("--plot", help="PNG of the lift curve and deflected shapes")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("file", help="stack file ([stack]), damper definition ([valves.<name>.stack]) "
+                                "or a built-in damper name: damper_a, damper_b, ...")
+    p.add_argument("--valve", help="valve name in a damper definition, e.g. piston_rebound "
+                                   "(default: the only valve with a stack)")
+    p.add_argument("--dp-bar", type=_dp_list, default=[0.5, 1, 2, 5, 10],
+                   help="pressure differences across the stack, bar, comma-separated (default: 0.5,1,2,5,10)")
+    _set(p, "a value of the stack file or damper definition (e.g. stack.max_lift_mm=0.5, "
+            "valves.piston_rebound.stack.shims[0].thickness_mm=0.25)")
+    p.add_argument("--plot", help="PNG of the lift curve and deflected shapes (default: none)")
+    _json_flag(p)
 
     p = _sub(sp, "fvc", "force-velocity curve (FVC) tables: build from runs", lambda a: a.fvc_func(a))
     fsp = p.add_subparsers(dest="fvc_command", required=True)
@@ -531,22 +562,29 @@ def build_parser():
 
     p = _sub(sp, "rig", "four-post rig: 7-DOF car (or quarter car) with co-simulated dampers; comfort and "
                         "road-holding figures, report.html", cmd_rig)
-    p.add_argument("vehicle", help="vehicle definition TOML, e.g. vehicles/passenger_car.toml")
+    p.add_argument("vehicle", help="vehicle definition TOML or a built-in name: passenger_car")
     p.add_argument("--damper", required=True, metavar="FRONT.toml,REAR.toml",
-                   help="damper definitions or built-in names: one for all corners, or front,rear")
-    p.add_argument("--coupling", default="native", choices=["native", "fmu", "fvc", "linear"])
-    p.add_argument("--comm-step-ms", type=_positive, default=1.0, help="co-simulation communication step, ms")
+                   help="damper definitions or built-in names: one for all corners, or front,rear (required)")
+    _set(p, "a value of every damper definition")
+    p.add_argument("--vehicle-set", action="append", metavar="KEY=VALUE",
+                   help="override a vehicle value by dotted key path (repeatable; default: none), "
+                        "e.g. body.sprung_mass_kg=1500")
+    p.add_argument("--coupling", default="native", choices=["native", "fmu", "fvc", "linear"],
+                   help="how the dampers are coupled to the car (default: %(default)s)")
+    p.add_argument("--comm-step-ms", type=_positive, default=1.0,
+                   help="co-simulation communication step, ms (default: %(default)s)")
     p.add_argument("--no-input-derivatives", action="store_true",
-                   help="fmu coupling: hold x and v over each step (no fmi2SetRealInputDerivatives)")
+                   help="fmu coupling: hold x and v over each step (no fmi2SetRealInputDerivatives; default: off)")
     p.add_argument("--input", required=True, metavar="SPEC",
-                   help="sweep | sweep:F0-F1@V_M_S | sine:AMP_MM@FREQ_HZ | iso8608:CLASS@SPEED_M_S | "
-                        "crg:PATH@SPEED_M_S | rsp:PATH | csv:PATH")
-    p.add_argument("--duration-s", type=_positive, default=None, help="run length for generated and CRG inputs")
-    p.add_argument("--seed", type=_integer, default=0, help="random seed of iso8608 roads")
+                   help="post input (required): sweep | sweep:F0-F1@V_M_S | sine:AMP_MM@FREQ_HZ | "
+                        "iso8608:CLASS@SPEED_M_S | crg:PATH@SPEED_M_S | rsp:PATH | csv:PATH")
+    p.add_argument("--duration-s", type=_positive, default=None,
+                   help="run length for generated and CRG inputs, s (default: the input's own)")
+    p.add_argument("--seed", type=_integer, default=0, help="random seed of iso8608 roads (default: %(default)s)")
     p.add_argument("--compare", default="fvc", help="other couplings run on the same input for the report "
-                                                   "(comma-separated; '' for none)")
-    p.add_argument("--out", required=True, help="output folder: report.html, summary.json, PNGs")
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+                                                   "(comma-separated; '' for none; default: %(default)s)")
+    p.add_argument("--out", required=True, help="output folder: report.html, summary.json, PNGs (required)")
+    _json_flag(p)
     return ap
 
 

@@ -602,24 +602,87 @@ def _check_table(defn: Definition, prefix: str, section: dict, schema: dict):
         section[key] = value
 
 
-def builtin(name: str) -> Path:
-    """Path of a built-in definition shipped in the package (``damper_a``, ``damper_b``, ...)."""
+BUILTIN_KINDS = {"dampers": "damper", "vehicles": "vehicle"}
+"""Folders of built-in definitions shipped in the package, and what each holds."""
+
+
+def builtin(name: str, kind: str = "dampers") -> Path:
+    """Path of a built-in definition shipped in the package.
+
+    ``kind`` is ``"dampers"`` (``damper_a``, ``damper_b``, ...) or
+    ``"vehicles"`` (``passenger_car``).
+    """
     pkg = Path(__file__).resolve().parent
-    here = pkg / "dampers"
-    if not here.is_dir():  # a source tree: <repo>/src/damperlab -> <repo>/dampers
-        here = pkg.parent.parent / "dampers"
+    here = pkg / kind
+    if not here.is_dir():  # a source tree: <repo>/src/damperlab -> <repo>/<kind>
+        here = pkg.parent.parent / kind
     p = here / f"{name}.toml"
     if not p.is_file():
         avail = sorted(x.stem for x in here.glob("*.toml"))
-        raise DefinitionError(str(p), "<file>", name, f"no built-in damper of that name; available: {avail}")
+        raise DefinitionError(str(p), "<file>", name,
+                              f"no built-in {BUILTIN_KINDS.get(kind, kind)} of that name; available: {avail}")
     return p
 
 
-def resolve_path(path_or_name) -> Path:
-    """A file path, or the name of a built-in damper."""
+def resolve_path(path_or_name, kind: str = "dampers") -> Path:
+    """A file path, or the name of a built-in definition (a damper by default, see :func:`builtin`)."""
     p = Path(path_or_name)
     if p.is_file():
         return p
+    if p.suffix == "" and not p.parent.parts:
+        return builtin(str(path_or_name), kind)
+    return p
+
+
+def set_dotted(data: dict, key: str, value, file: str = "<dict>") -> None:
+    """Set ``data[a][b]...`` from the dotted path ``key`` (``a.b.c``; ``shims[0]`` picks a list item).
+
+    Used for ``--set`` on files that are not damper definitions (stack files,
+    vehicles); a damper definition's own :meth:`Definition.set` also checks
+    the key against the schema.  Intermediate tables are created; a path
+    through a value that is not a table (or a list index out of range) is a
+    :class:`DefinitionError` naming the key.
+    """
+    parts = []
+    for k in str(key).strip().split("."):
+        m = re.match(r"^(.*)\[(\d+)\]$", k)
+        parts += [m.group(1), m.group(2)] if m else [k]
+    if not parts or any(not k for k in parts):
+        raise DefinitionError(file, key, value, "an override key is a dotted path such as stack.max_lift_mm")
+    node = data
+    for i, k in enumerate(parts):
+        last = i == len(parts) - 1
+        if isinstance(node, list):
+            if not k.isdigit() or int(k) >= len(node):
+                raise DefinitionError(file, key, value, f"{'.'.join(parts[:i]) or '<root>'} is a list of "
+                                                        f"{len(node)}: give an index 0..{len(node) - 1}")
+            k = int(k)
+            if last:
+                node[k] = value
+            else:
+                node = node[k]
+            continue
+        if not isinstance(node, dict):
+            raise DefinitionError(file, key, value, f"{'.'.join(parts[:i])} is a value, not a table")
+        if last:
+            node[k] = value
+        else:
+            node = node.setdefault(k, {})
+
+
+def parse_overrides(overrides, file: str = "<dict>"):
+    """``KEY=VALUE`` strings (or a dict) as a list of ``(key, value)`` with TOML-typed values."""
+    if not overrides:
+        return []
+    if isinstance(overrides, dict):
+        return list(overrides.items())
+    items = []
+    for item in overrides:
+        if "=" not in item:
+            raise DefinitionError(file, item, None, "an override must read KEY=VALUE")
+        k, v = item.split("=", 1)
+        items.append((k.strip(), parse_value(v.strip())))
+    return items
     if p.suffix == "" and not p.parent.parts:
         return builtin(str(path_or_name))
     return p

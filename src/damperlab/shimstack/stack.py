@@ -379,15 +379,29 @@ def load_stack_file(path) -> Stack:
 # ---------------------------------------------------------------------------
 
 
-def select_stack(path, valve=None) -> Stack:
-    """The stack of a standalone stack file, or of valve ``valve`` of a damper definition."""
+def select_stack(path, valve=None, overrides=None) -> Stack:
+    """The stack of a standalone stack file, or of valve ``valve`` of a damper definition.
+
+    ``path`` may be a built-in damper name (``damper_a``); ``overrides``
+    (``KEY=VALUE`` strings or a dict of dotted keys, e.g.
+    ``stack.max_lift_mm=0.5`` or ``valves.piston_rebound.stack.shims.0.thickness_mm=0.2``)
+    are applied to the file's tables before the stack is read.
+    """
+    from ..definition import Definition, parse_overrides, resolve_path, set_dotted
+    path = resolve_path(path)
     data = _read_toml(path)
     file = str(path)
+    if overrides and "stack" in data:
+        for k, v in parse_overrides(overrides, file):
+            set_dotted(data, k, v, file)
+    elif overrides:       # a damper definition: the same --set as every other command (schema, aliases)
+        data = Definition.load(path, overrides).data
     if "stack" in data:
         if valve is not None:
             raise DefinitionError(file, "stack", valve,
                                   "a standalone stack file has no valves; drop --valve")
-        return load_stack_file(path)
+        _check_keys(data, {"stack"}, file, "<top level>")
+        return parse_stack(data["stack"], file=file, key="stack")
     valves = data.get("valves")
     if not isinstance(valves, dict):
         raise DefinitionError(file, "stack", None,

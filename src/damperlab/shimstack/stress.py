@@ -125,7 +125,7 @@ def max_stress(stack: Stack, dp_Pa: float, n_elements: int = DEFAULT_ELEMENTS, r
     return (peaks, msgs) if return_warnings else peaks
 
 
-def evaluate(path, valve=None, dp_bar=(0.5, 1, 2, 5, 10)) -> dict:
+def evaluate(path, valve=None, dp_bar=(0.5, 1, 2, 5, 10), overrides=None) -> dict:
     """Lift, flow area and stresses of a stack at given pressure drops.
 
     Parameters
@@ -137,6 +137,9 @@ def evaluate(path, valve=None, dp_bar=(0.5, 1, 2, 5, 10)) -> dict:
         Which valve of a damper definition; needed when several have a stack.
     dp_bar : sequence of float
         Pressure drops, bar.
+    overrides : list of str or dict, optional
+        ``KEY=VALUE`` overrides of the file's tables by dotted key (see
+        :func:`~damperlab.shimstack.stack.select_stack`).
 
     Returns
     -------
@@ -146,7 +149,7 @@ def evaluate(path, valve=None, dp_bar=(0.5, 1, 2, 5, 10)) -> dict:
         (peak over the stack, per dp), ``max_stress_per_shim_MPa`` (per dp,
         per shim), ``warnings`` (list of str).
     """
-    stack = select_stack(path, valve)
+    stack = select_stack(path, valve, overrides)
     dp = np.asarray([float(x) for x in dp_bar]) * 1e5
     dp_max = max(200e5, float(dp.max(initial=0.0)))
     table = lift_table(stack, dp_max)

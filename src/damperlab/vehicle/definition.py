@@ -98,8 +98,15 @@ class Vehicle:
         return float(np.mean([2 * abs(c.y_m) for c in self.corners])) if self.kind == "full" else 1.55
 
     @classmethod
-    def load(cls, path) -> "Vehicle":
-        """Read and validate a vehicle definition TOML.
+    def load(cls, path, overrides=None) -> "Vehicle":
+        """Read and validate a vehicle definition TOML, or a built-in vehicle by name.
+
+        Parameters
+        ----------
+        path : str or Path
+            A TOML file, or a built-in name (``passenger_car``).
+        overrides : list of str or dict, optional
+            ``KEY=VALUE`` overrides by dotted key, e.g. ``body.mass_kg=1500``.
 
         Raises
         ------
@@ -107,13 +114,16 @@ class Vehicle:
             A missing or impossible value (negative mass, motion ratio 0, ...), naming
             the file and the key.
         """
-        path = Path(path)
+        from ..definition import parse_overrides, resolve_path, set_dotted
+        path = resolve_path(path, "vehicles")
         try:
             data = tomllib.loads(path.read_text())
         except OSError as exc:
             raise DefinitionError(str(path), "", None, f"cannot read: {exc.strerror}") from None
         except tomllib.TOMLDecodeError as exc:
             raise DefinitionError(str(path), "", None, f"not valid TOML: {exc}") from None
+        for k, v in parse_overrides(overrides, str(path)):
+            set_dotted(data, k, v, str(path))
         return cls.from_dict(data, str(path))
 
     @classmethod
