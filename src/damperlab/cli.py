@@ -360,6 +360,22 @@ def cmd_rig(args):
     return 0
 
 
+def cmd_schema(args):
+    from . import definition
+    if args.markdown:
+        print(definition.schema_markdown(args.template), end="")
+        return 0
+    rows = definition.schema_rows(args.template)
+    if args.json:
+        _json({"template": args.template, "keys": rows})
+    else:
+        for r in rows:
+            default = "required" if r["required"] else repr(r["default"])
+            rng = "" if r["min"] is None and r["max"] is None else f"[{r['min']}, {r['max']}]"
+            print(f"{r['key']:44s} {r['unit']:7s} {default:>10s} {rng:18s} {r['meaning']}")
+    return 0
+
+
 # ---------------------------------------------------------------- parser
 EXAMPLES = {
     "simulate": "damperlab simulate damper_a --sine 15@6 --cycles 5 --plot loop.png --json",
@@ -374,6 +390,7 @@ EXAMPLES = {
     "calibrate": "damperlab calibrate dampers/ttx25_generic.toml --measured RUN_50psi.csv "
                  "--holdout RUN_150psi.csv --holdout-set gas.preload_bar_gauge=10.342 --out cal --json",
     "export-fmu": "damperlab export-fmu damper_a --fmi 2 --platforms linux64,win64 --source --out damper_a.fmu",
+    "schema": "damperlab schema twin_tube --json",
     "rig": "damperlab rig passenger_car --damper damper_a,damper_b --coupling native "
            "--input crg:../shared/data/road/belgian_block.crg@3 --duration-s 20 --out rig_bb --json",
 }
@@ -585,6 +602,14 @@ def build_parser():
                                                    "(comma-separated; '' for none; default: %(default)s)")
     p.add_argument("--out", required=True, help="output folder: report.html, summary.json, PNGs (required)")
     _json_flag(p)
+
+    p = _sub(sp, "schema", "list every definition key with its unit, default, range and meaning", cmd_schema)
+    p.add_argument("template", nargs="?", default=None,
+                   help="network template, e.g. twin_tube or mono_tube (default: every template)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--json", action="store_true", help="one JSON object on stdout (default: a table on stdout)")
+    g.add_argument("--markdown", action="store_true",
+                   help="the Markdown table of docs/user-manual.md's key reference (default: off)")
     return ap
 
 

@@ -686,3 +686,65 @@ def parse_overrides(overrides, file: str = "<dict>"):
     if p.suffix == "" and not p.parent.parts:
         return builtin(str(path_or_name))
     return p
+
+
+# ---- the key reference (``damperlab schema``) ------------------------------------
+def _fmt_num(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float) and math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v)
+
+
+def schema_rows(template: str | None = None) -> list:
+    """Every definition key with its unit, range, default and meaning.
+
+    Parameters
+    ----------
+    template : str, optional
+        A network template name; default: every registered template, each
+        key listed once with the templates that take it.
+
+    Returns
+    -------
+    list of dict
+        ``key`` (dotted, ``valves.<name>.<key>`` for valve tables), ``unit``,
+        ``default`` (None when required), ``required``, ``min``, ``max``,
+        ``meaning``, ``templates`` (names, sorted), in table order.
+    """
+    tpl = _templates()
+    names = tpl.names()
+    if template is not None and template not in names:
+        raise DefinitionError("<schema>", "template", template,
+                              "unknown network template" + (_suggest(template, names) or f"; registered: {names}"))
+    rows: dict = {}
+    for name in ([template] if template else names):
+        t = tpl.get(name)
+        schemas, _ = template_schema(name)
+        entries = [(f"{table}.{k}", e) for table, keys in schemas.items() for k, e in keys.items()]
+        for v in t.valves:
+            entries += [(f"valves.{v.name}.{k}", e) for k, e in valve_schema(t, v.kind).items()]
+        for key, (unit, default, lo, hi, meaning) in entries:
+            row = rows.get(key)
+            if row is None:
+                rows[key] = {"key": key, "unit": unit, "required": default is REQUIRED,
+                             "default": None if default is REQUIRED else default,
+                             "min": lo, "max": hi, "meaning": meaning, "templates": [name]}
+            else:
+                row["templates"].append(name)
+    return list(rows.values())
+
+
+def schema_markdown(template: str | None = None) -> str:
+    """The key reference as a Markdown table (the user manual's reference is this text)."""
+    head = ("| key | unit | default | range | meaning | templates |\n"
+            "| --- | --- | --- | --- | --- | --- |\n")
+    lines = []
+    for r in schema_rows(template):
+        default = "required" if r["required"] else (f'"{r["default"]}"' if isinstance(r["default"], str)
+                                                      else _fmt_num(r["default"]))
+        rng = f"[{_fmt_num(r['min'])}, {_fmt_num(r['max'])}]" if r["min"] is not None or r["max"] is not None else ""
+        meaning = r["meaning"].replace("|", "\\|")
+        lines.append(f"| `{r['key']}` | {r['unit']} | {default} | {rng} | {meaning} | {', '.join(r['templates'])} |")
+    return head + "\n".join(lines) + "\n"
