@@ -313,7 +313,17 @@ def _resolve_roles(file, header, columns):
 # --------------------------------------------------------------------------
 
 def read_table(path):
-    """Header, cell matrix (str) and the 1-based file line of each data row."""
+    """Header, cell matrix (str) and the 1-based file line of each data row.
+
+    MAT (v4-v7.3) and ASAM MDF 4 files (``.mat``, ``.mf4``, ``.mdf``) are read
+    by :mod:`damperlab.io.binary` into the same table (the row is then the
+    sample number), so every rule below applies to them unchanged.
+    """
+    from .binary import is_binary, read_binary_table
+    if is_binary(path):
+        if not Path(path).is_file():
+            raise MeasurementError(str(path), None, None, "cannot read file: no such file")
+        return read_binary_table(path)
     path = Path(path)
     file = str(path)
     try:
