@@ -99,7 +99,7 @@ import numpy as np
 from . import metrics
 from .definition import Definition, schema_entry
 from .errors import DamperlabError
-from .io.toml import toml_dumps
+from .io.toml import toml_dumps, toml_update
 from .io.measured import Measurement, cycle_bounds, parse_columns, read_measurement
 
 __all__ = ["DEFAULT_PARAMS", "FIT_BOUNDS", "F_SCALE", "REL_WIDTH_FLAG", "CORR_FLAG", "FD_STEP",
@@ -1039,7 +1039,12 @@ def write_definition(defn: Definition, path, result: CalibrationResult | None = 
         src = data.get("damper", {}).get("source", "")
         data.setdefault("damper", {})["source"] = (src + "; " if src else "") + \
             "calibrated values: damperlab calibrate (see header)"
-    text = toml_dumps(data, "\n".join(hdr))
+    try:  # the source file's comments carry the provenance of its numbers: keep them
+        text = toml_update(Path(defn.file).read_text(encoding="utf-8"), data, "\n".join(hdr))
+        if tomllib.loads(text) != data:
+            raise ValueError("not round-tripped")
+    except (OSError, ValueError):
+        text = toml_dumps(data, "\n".join(hdr))
     back = tomllib.loads(text)
     if back != data:
         raise RuntimeError("internal error: the TOML writer does not round-trip this definition")

@@ -2,7 +2,9 @@
 
 :mod:`tomllib` reads TOML but does not write it; :func:`toml_dumps` writes
 nested tables, arrays of tables and scalars/arrays of scalars, in an order
-that parses back into the same dict.
+that parses back into the same dict.  :func:`toml_update` writes new values
+into the parsed text of a source file instead (:mod:`tomlkit`), so that its
+comments, which carry the provenance of the numbers, and its layout are kept.
 """
 
 from __future__ import annotations
@@ -10,7 +12,7 @@ from __future__ import annotations
 import json
 import math
 
-__all__ = ["toml_dumps"]
+__all__ = ["toml_dumps", "toml_update"]
 
 
 def _toml_key(k):
@@ -63,3 +65,45 @@ def toml_dumps(data: dict, header: str = "") -> str:
 
     emit(data, "")
     return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def _merge(node, data: dict) -> None:
+    """Make the tomlkit table *node* hold *data*, touching only the values that differ."""
+    for k in [k for k in node.keys() if k not in data]:
+        del node[k]
+    for k, v in data.items():
+        old = node.get(k) if k in node else None
+        if isinstance(v, dict) and old is not None and hasattr(old, "keys"):
+            _merge(old, v)
+        elif (isinstance(v, list) and v and all(isinstance(x, dict) for x in v) and isinstance(old, list)
+              and len(old) == len(v) and all(hasattr(x, "keys") for x in old)):
+            for o, x in zip(old, v):
+                _merge(o, x)
+        elif old is None or old != v or type(old) is not type(v) and not isinstance(old, type(v)):
+            node[k] = v
+
+
+def toml_update(source_text: str, data: dict, header: str = "") -> str:
+    """The TOML text *source_text* with its values replaced by *data*, comments kept.
+
+    Keys of the source that *data* lacks are removed and new keys are added
+    to their table; a value equal to the source's keeps its original text
+    (and trailing comment).  ``header`` lines are prepended as ``#`` comments.
+
+    Parameters
+    ----------
+    source_text : str
+        The file the definition was read from.
+    data : dict
+        The values to write (as :mod:`tomllib` would read them back).
+    header : str
+        Comment lines put above the source's own comments.
+    """
+    import tomlkit
+
+    doc = tomlkit.parse(source_text)
+    _merge(doc, data)
+    text = tomlkit.dumps(doc)
+    if header:
+        text = "\n".join("# " + ln if ln else "#" for ln in header.splitlines()) + "\n#\n" + text
+    return text
