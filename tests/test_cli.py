@@ -58,7 +58,8 @@ def test_dyno_json_and_files(capsys, tmp_path):
         assert Path(r["csv"]).is_file()
     assert Path(s["report"]).is_file() and (out_dir / "summary.json").is_file()
     assert (out_dir / "peak_curve.png").is_file()
-    assert "[16/16]" in err  # progress on stderr
+    assert "16/16" not in err and "run/s" not in err   # no progress bar when stderr is not a terminal
+    assert s["command_time_s"] >= s["wall_time_s"] > 0   # the whole command vs the runs alone
     # an FVC from the dyno folder
     rc, out, _ = run_cli(capsys, "fvc", "build", "--from-dyno", str(out_dir), "--out", str(tmp_path / "f.csv"),
                          "--json")

@@ -175,6 +175,7 @@ def cmd_simulate(args):
 
 
 def cmd_dyno(args):
+    t0 = time.perf_counter()
     from . import dyno
     d = _load(args)
     res = dyno.run(d, args.program, out_dir=args.out, settle_cycles=args.settle_cycles, cycles=args.cycles,
@@ -187,13 +188,15 @@ def cmd_dyno(args):
         "oil_mass_drift_rel": r.summary["oil_mass_drift_rel"],
         "min_pressure_bar": r.summary["min_pressure_bar"], "cavitation": r.summary["cavitation"],
         "fvc_vs_model": r.summary["fvc_vs_model"]} for r in res.runs],
-        "report": str(res.report) if res.report else None, "wall_time_s": res.wall_time_s}
+        "report": str(res.report) if res.report else None, "wall_time_s": res.wall_time_s,
+        "command_time_s": time.perf_counter() - t0}
     _eprint(f"{'run':28s} {'v_pk m/s':>9s} {'F_reb N':>8s} {'F_comp N':>9s} {'FVC rSD':>8s}")
     for r in res.runs:
         s = r.summary
         _eprint(f"{s['name']:28s} {s['peak_velocity_m_s']:9.3f} {s['peak_force_rebound_N']:8.0f} "
                 f"{s['peak_force_compression_N']:9.0f} {s['fvc_vs_model']['radial_sd']:8.4f}")
-    _eprint(f"{len(res.runs)} runs in {res.wall_time_s:.2f} s; report: {res.report}")
+    _eprint(f"{len(res.runs)} runs: {res.wall_time_s:.2f} s simulating, {out['command_time_s']:.2f} s in all "
+            f"(files and plots included); report: {res.report}")
     if args.json:
         _json(out)
     return 0
@@ -336,10 +339,10 @@ def cmd_rig(args):
     inp = road.parse_input(args.input, car, duration_s=args.duration_s, seed=args.seed)
     results = {args.coupling: rig.run(car, dampers, inp, coupling=args.coupling, comm_step_ms=args.comm_step_ms,
                                       input_derivatives=not args.no_input_derivatives,
-                                      fmu_dir=Path(args.out) / "fmu")}
+                                      fmu_dir=Path(args.out) / "fmu", progress=True)}
     for c in [c.strip() for c in (args.compare or "").split(",") if c.strip() and c.strip() != args.coupling]:
         results[c] = rig.run(car, dampers, inp, coupling=c, comm_step_ms=args.comm_step_ms,
-                             fmu_dir=Path(args.out) / "fmu")
+                             fmu_dir=Path(args.out) / "fmu", progress=True)
     report = rig.write(results, args.out)
     out = dict(results[args.coupling].metrics)
     out["report"] = str(report)

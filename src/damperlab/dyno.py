@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -19,6 +18,7 @@ import numpy as np
 from . import metrics, outputs, signals
 from .fvc import FVC
 from .io.measured import write_run_csv
+from .progress import bar as progress_bar
 
 # Thesis table 1: (run, amplitude mm, frequency Hz, position)
 TABLE1 = [
@@ -184,11 +184,6 @@ def run_sine(damper, spec: RunSpec, settle_cycles=3, cycles=5, samples_per_cycle
     return run
 
 
-def _progress(i, n, name, enabled):
-    if enabled:
-        print(f"[{i:2d}/{n}] {name}", file=sys.stderr, flush=True)
-
-
 @dataclass
 class DynoResult:
     """All runs of a program, the FVC built from them, and where files went."""
@@ -236,7 +231,7 @@ def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
     plots : bool
         Draw the figures (only with ``out_dir``).
     progress : bool
-        One progress line per run on stderr.
+        A progress bar of the runs (count, ETA) on stderr when it is a terminal.
     force : bool
         Write into an ``out_dir`` that holds files damperlab did not write
         (they are kept; see :mod:`damperlab.outputs`).
@@ -258,10 +253,12 @@ def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
     damper.compile()  # shim stacks are solved once, before the runs are timed
     t0 = time.perf_counter()
     runs = []
-    for i, spec in enumerate(specs, 1):
-        _progress(i, len(specs), spec.name, progress)
-        runs.append(run_sine(damper, spec, settle_cycles, cycles, samples_per_cycle, margin_mm,
-                             rtol=rtol, atol_bar=atol_bar))
+    with progress_bar(len(specs), "dyno", unit="run", enabled=progress) as bar:
+        for spec in specs:
+            bar.set_postfix_str(spec.name)
+            runs.append(run_sine(damper, spec, settle_cycles, cycles, samples_per_cycle, margin_mm,
+                                 rtol=rtol, atol_bar=atol_bar))
+            bar.update(1)
     fvc = fvc_from_runs(runs, damper.gas_force(0.0))
     for r in runs:
         F_fvc = fvc.force(r.v)

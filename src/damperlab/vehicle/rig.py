@@ -256,8 +256,13 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
     vd_prev = None
     steps = [cp.step for cp in couplings]
     t0w = time.perf_counter()
+    from ..progress import bar as progress_bar
+    shown = progress_bar(N - 1, "rig", unit="step", enabled=progress)
+    every = max(1, (N - 1) // 200)          # update the bar ~200 times, not once a step
     try:
         for k in range(N - 1):
+            if k % every == 0 and k:
+                shown.update(every)
             xdam = xd0 + Cx @ X
             vdam = CxA @ X + CxB @ u
             adam = CvA @ X + CvB @ u
@@ -282,6 +287,7 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
     except CoreError as exc:
         raise RigError(f"damper step failed at t = {t[k]:.3f} s: {exc}") from None
     finally:
+        shown.close()
         for cp in couplings:
             cp.close()
     wall = time.perf_counter() - t0w
@@ -304,7 +310,7 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
 
 
 def run(vehicle, dampers, inp, coupling="native", comm_step_ms=1.0, input_derivatives=True, fmu_dir=None,
-        linear_rate_N_s_m=None) -> RigResult:
+        linear_rate_N_s_m=None, progress=False) -> RigResult:
     """Convenience: build the couplings and :func:`simulate`.
 
     Examples
@@ -320,7 +326,7 @@ def run(vehicle, dampers, inp, coupling="native", comm_step_ms=1.0, input_deriva
         vehicle = Vehicle.load(vehicle)
     h = float(comm_step_ms) * 1e-3
     cps = make_couplings(dampers, coupling, vehicle, h, input_derivatives, fmu_dir, linear_rate_N_s_m)
-    res = simulate(vehicle, cps, inp, h)
+    res = simulate(vehicle, cps, inp, h, progress=progress)
     res.metrics["input_derivatives"] = bool(input_derivatives) if coupling == "fmu" else None
     return res
 
