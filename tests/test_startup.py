@@ -126,7 +126,10 @@ def test_warm_simulate_imports_no_heavy_module(tmp_path):
     assert "scipy.optimize" in cold                       # the stacks were solved
     warm, p2 = _imported_after(argv, tmp_path)
     assert not [m for m in warm if m.startswith(HEAVY)], p2.stderr[-2000:]
-    assert json.loads(p1.stdout) == json.loads(p2.stdout) | {"wall_time_s": json.loads(p1.stdout)["wall_time_s"]}
+    times = ("wall_time_s", "command_time_s")            # the only values a cache may change
+    cold_out, warm_out = json.loads(p1.stdout), json.loads(p2.stdout)
+    assert {k: v for k, v in cold_out.items() if k not in times} == \
+        {k: v for k, v in warm_out.items() if k not in times}
 
 
 def test_no_cache_flag_anywhere_leaves_the_cache_empty(tmp_path):
