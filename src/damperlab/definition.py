@@ -621,24 +621,149 @@ def _check_table(defn: Definition, prefix: str, section: dict, schema: dict):
         section[key] = value
 
 
-def builtin(name: str) -> Path:
-    """Path of a built-in definition shipped in the package (``damper_a``, ``damper_b``, ...)."""
+BUILTIN_KINDS = {"dampers": "damper", "vehicles": "vehicle"}
+"""Folders of built-in definitions shipped in the package, and what each holds."""
+
+
+def builtin(name: str, kind: str = "dampers") -> Path:
+    """Path of a built-in definition shipped in the package.
+
+    ``kind`` is ``"dampers"`` (``damper_a``, ``damper_b``, ...) or
+    ``"vehicles"`` (``passenger_car``).
+    """
     pkg = Path(__file__).resolve().parent
-    here = pkg / "dampers"
-    if not here.is_dir():  # a source tree: <repo>/src/damperlab -> <repo>/dampers
-        here = pkg.parent.parent / "dampers"
+    here = pkg / kind
+    if not here.is_dir():  # a source tree: <repo>/src/damperlab -> <repo>/<kind>
+        here = pkg.parent.parent / kind
     p = here / f"{name}.toml"
     if not p.is_file():
         avail = sorted(x.stem for x in here.glob("*.toml"))
-        raise DefinitionError(str(p), "<file>", name, f"no built-in damper of that name; available: {avail}")
+        raise DefinitionError(str(p), "<file>", name,
+                              f"no built-in {BUILTIN_KINDS.get(kind, kind)} of that name; available: {avail}")
     return p
 
 
-def resolve_path(path_or_name) -> Path:
-    """A file path, or the name of a built-in damper."""
+def resolve_path(path_or_name, kind: str = "dampers") -> Path:
+    """A file path, or the name of a built-in definition (a damper by default, see :func:`builtin`)."""
     p = Path(path_or_name)
     if p.is_file():
         return p
     if p.suffix == "" and not p.parent.parts:
+        return builtin(str(path_or_name), kind)
+    return p
+
+
+def set_dotted(data: dict, key: str, value, file: str = "<dict>") -> None:
+    """Set ``data[a][b]...`` from the dotted path ``key`` (``a.b.c``; ``shims[0]`` picks a list item).
+
+    Used for ``--set`` on files that are not damper definitions (stack files,
+    vehicles); a damper definition's own :meth:`Definition.set` also checks
+    the key against the schema.  Intermediate tables are created; a path
+    through a value that is not a table (or a list index out of range) is a
+    :class:`DefinitionError` naming the key.
+    """
+    parts = []
+    for k in str(key).strip().split("."):
+        m = re.match(r"^(.*)\[(\d+)\]$", k)
+        parts += [m.group(1), m.group(2)] if m else [k]
+    if not parts or any(not k for k in parts):
+        raise DefinitionError(file, key, value, "an override key is a dotted path such as stack.max_lift_mm")
+    node = data
+    for i, k in enumerate(parts):
+        last = i == len(parts) - 1
+        if isinstance(node, list):
+            if not k.isdigit() or int(k) >= len(node):
+                raise DefinitionError(file, key, value, f"{'.'.join(parts[:i]) or '<root>'} is a list of "
+                                                        f"{len(node)}: give an index 0..{len(node) - 1}")
+            k = int(k)
+            if last:
+                node[k] = value
+            else:
+                node = node[k]
+            continue
+        if not isinstance(node, dict):
+            raise DefinitionError(file, key, value, f"{'.'.join(parts[:i])} is a value, not a table")
+        if last:
+            node[k] = value
+        else:
+            node = node.setdefault(k, {})
+
+
+def parse_overrides(overrides, file: str = "<dict>"):
+    """``KEY=VALUE`` strings (or a dict) as a list of ``(key, value)`` with TOML-typed values."""
+    if not overrides:
+        return []
+    if isinstance(overrides, dict):
+        return list(overrides.items())
+    items = []
+    for item in overrides:
+        if "=" not in item:
+            raise DefinitionError(file, item, None, "an override must read KEY=VALUE")
+        k, v = item.split("=", 1)
+        items.append((k.strip(), parse_value(v.strip())))
+    return items
+    if p.suffix == "" and not p.parent.parts:
         return builtin(str(path_or_name))
     return p
+
+
+# ---- the key reference (``damperlab schema``) ------------------------------------
+def _fmt_num(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float) and math.isinf(v):
+        return "inf" if v > 0 else "-inf"
+    return f"{v:g}" if isinstance(v, (int, float)) and not isinstance(v, bool) else str(v)
+
+
+def schema_rows(template: str | None = None) -> list:
+    """Every definition key with its unit, range, default and meaning.
+
+    Parameters
+    ----------
+    template : str, optional
+        A network template name; default: every registered template, each
+        key listed once with the templates that take it.
+
+    Returns
+    -------
+    list of dict
+        ``key`` (dotted, ``valves.<name>.<key>`` for valve tables), ``unit``,
+        ``default`` (None when required), ``required``, ``min``, ``max``,
+        ``meaning``, ``templates`` (names, sorted), in table order.
+    """
+    tpl = _templates()
+    names = tpl.names()
+    if template is not None and template not in names:
+        raise DefinitionError("<schema>", "template", template,
+                              "unknown network template" + (_suggest(template, names) or f"; registered: {names}"))
+    rows: dict = {}
+    for name in ([template] if template else names):
+        t = tpl.get(name)
+        schemas, _ = template_schema(name)
+        entries = [(f"{table}.{k}", e) for table, keys in schemas.items() for k, e in keys.items()]
+        for v in t.valves:
+            entries += [(f"valves.{v.name}.{k}", e) for k, e in valve_schema(t, v.kind).items()]
+        for key, (unit, default, lo, hi, meaning) in entries:
+            row = rows.get(key)
+            if row is None:
+                rows[key] = {"key": key, "unit": unit, "required": default is REQUIRED,
+                             "default": None if default is REQUIRED else default,
+                             "min": lo, "max": hi, "meaning": meaning, "templates": [name]}
+            else:
+                row["templates"].append(name)
+    return list(rows.values())
+
+
+def schema_markdown(template: str | None = None) -> str:
+    """The key reference as a Markdown table (the user manual's reference is this text)."""
+    head = ("| key | unit | default | range | meaning | templates |\n"
+            "| --- | --- | --- | --- | --- | --- |\n")
+    lines = []
+    for r in schema_rows(template):
+        default = "required" if r["required"] else (f'"{r["default"]}"' if isinstance(r["default"], str)
+                                                      else _fmt_num(r["default"]))
+        rng = f"[{_fmt_num(r['min'])}, {_fmt_num(r['max'])}]" if r["min"] is not None or r["max"] is not None else ""
+        meaning = r["meaning"].replace("|", "\\|")
+        lines.append(f"| `{r['key']}` | {r['unit']} | {default} | {rng} | {meaning} | {', '.join(r['templates'])} |")
+    return head + "\n".join(lines) + "\n"
