@@ -15,12 +15,11 @@ at one parameter point) and the mean time per evaluation.  Target:
 """
 
 import argparse
-import sys
 import tempfile
 import time
-from pathlib import Path
 
-from damperlab import Damper, calibrate as cal, dyno
+from damperlab import Damper, dyno
+from damperlab import calibrate as cal
 
 TRUTH = {"K1": 1.15, "K2": 0.88, "K3": 1.10, "K4": 0.90, "ScaleAch1": 0.85, "ScaleAch2": 1.20,
          "ScaleAch3": 0.90, "ScaleAch4": 1.15, "leakageGap": 0.018, "s_rel": 0.50}

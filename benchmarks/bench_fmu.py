@@ -73,12 +73,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 
-from fmu_drivers import CSRun, Opened, build_cvode_host, c_cvode, cvode_host_args, me_cvode, sine  # noqa: E402
-
 import fmpy  # noqa: E402
+
 from damperlab import _core, fmu  # noqa: E402
 from damperlab.model import Damper  # noqa: E402
-
+from fmu_drivers import CSRun, Opened, build_cvode_host, c_cvode, cvode_host_args, me_cvode, sine  # noqa: E402
 
 #: each timing is repeated; the ratios use the fastest run of each (the least disturbed
 #: one: on a shared machine single runs vary by tens of per cent), the median is printed

@@ -17,8 +17,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 from damperlab import vehicle
-from damperlab.vehicle import road
 from damperlab.model import Damper
+from damperlab.vehicle import road
 
 
 def crg_path():

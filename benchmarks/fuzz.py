@@ -202,7 +202,7 @@ def _nonsense(stdout: str) -> bool:
     except ValueError:
         return False
     e = obj.get("energy_balance_rel_error") if isinstance(obj, dict) else None
-    return e is None and "energy_balance_rel_error" in obj or (isinstance(e, float) and abs(e) > 0.5)
+    return (e is None and "energy_balance_rel_error" in obj) or (isinstance(e, float) and abs(e) > 0.5)
 
 
 def classify(proc_rc, stdout, stderr, physical):

@@ -11,8 +11,8 @@ through the callback. It compares both with the in-process model
 
 import sys
 
-import numpy as np
 import fmpy
+import numpy as np
 from fmpy.fmi3 import FMU3Slave
 
 from damperlab import Damper, fmu

@@ -7,10 +7,10 @@ import sys
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from damperlab import shimstack  # noqa: E402
+from damperlab import shimstack
 
 BASE = {"clamp_diameter_mm": 9.0, "seat_diameter_mm": 19.0, "port_inner_diameter_mm": 12.0,
         "port_outer_diameter_mm": 19.0, "young_modulus_GPa": 206.0, "poisson_ratio": 0.3,

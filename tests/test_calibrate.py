@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 
 from _paths import ttx_run
-from damperlab import Damper, calibrate as cal, dyno
+from damperlab import Damper, dyno
+from damperlab import calibrate as cal
 from damperlab.definition import Definition
 from damperlab.errors import DamperlabError, MeasurementError
 from damperlab.io.toml import toml_dumps
-
 
 RUN50 = ttx_run("t1_1_1_18_18_s5_n10_50psi.csv")
 RUN150 = ttx_run("t1_1_1_18_18_s5_n10_150psi.csv")

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from _paths import shared_file, ttx_run
+from _paths import ttx_run
 from damperlab import Damper, cli, compare, fvc
 from damperlab.calibrate import prepare_run
 from damperlab.io.measured import read_measurement, write_run_csv

@@ -17,10 +17,9 @@ import pytest
 
 pytest.importorskip("fmpy")
 sys.path.insert(0, str(Path(__file__).parent))
-from fmu_drivers import Opened, build_cvode_host, c_cvode, sine, sundials_flags  # noqa: E402
-
-from damperlab import fmu  # noqa: E402
-from damperlab.model import Damper  # noqa: E402
+from damperlab import fmu
+from damperlab.model import Damper
+from fmu_drivers import Opened, build_cvode_host, c_cvode, sine, sundials_flags
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -11,7 +11,6 @@ with beta_eff = -v / (dv/dp) from the oil law
 (linearised: rho dp/dm = beta_eff / V for a rigid node, and mdot = rho Q).
 """
 
-import math
 
 import numpy as np
 import pytest

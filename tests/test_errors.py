@@ -5,9 +5,7 @@ a traceback, a message without the file or flag, a hang or silently accepted
 nonsense.
 """
 
-import json
 import os
-from pathlib import Path
 
 import numpy as np
 import pytest

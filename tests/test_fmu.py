@@ -24,10 +24,9 @@ fmpy = pytest.importorskip("fmpy")
 from fmpy.validation import validate_fmu  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
-from fmu_drivers import CSRun, Opened, fmi3_cs, me_cvode, sine  # noqa: E402
-
 from damperlab import fmu  # noqa: E402
 from damperlab.model import Damper  # noqa: E402
+from fmu_drivers import CSRun, Opened, fmi3_cs, me_cvode, sine  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 DEF = ROOT / "dampers" / "damper_a.toml"
@@ -249,6 +248,7 @@ def test_bad_calls(fmus):
 def test_null_logger_and_uri_forms(fmus, tmp_path):
     """A NULL logger must not crash; file:/ and percent-encoded URIs must load."""
     import ctypes as C
+
     from fmpy.fmi2 import fmi2CallbackFunctions
     op = Opened(fmus[(2, False)])
     weird = tmp_path / "with space"

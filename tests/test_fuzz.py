@@ -93,7 +93,7 @@ def test_stack_reader_values(key, value):
     try:
         s = shimstack.parse_stack(table, file="s.toml")
     except DefinitionError as exc:
-        assert "s.toml" in str(exc) and key in str(exc) or "seat" in str(exc) or "port" in str(exc)
+        assert ("s.toml" in str(exc) and key in str(exc)) or "seat" in str(exc) or "port" in str(exc)
     else:
         assert len(s.shims) <= shimstack.MAX_SHIMS
         for sh in s.shims:

@@ -127,6 +127,7 @@ def test_fvc_from_a_models_own_run_has_no_gas_offset_at_another_preload(name, tm
     # predicts the model's mean force at another preload; the defect kept the gas force in the
     # table and was off by the whole gas force (-27 N for ttx25_generic at 50 psi)
     from pathlib import Path
+
     from damperlab import Damper
     from damperlab.io.measured import write_run_csv
 

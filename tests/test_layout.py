@@ -172,8 +172,7 @@ def _private_uses():
     bad = []
     for name, tree in TREES.items():
         for target, imported, line in _edges(name, tree):
-            if target != name and imported and imported.startswith("_") and not (
-                    f"{target}.{imported}" in MODULES):
+            if target != name and imported and imported.startswith("_") and f"{target}.{imported}" not in MODULES:
                 bad.append(f"{name}:{line}: imports {target}.{imported}")
         for node in ast.walk(tree):
             if (isinstance(node, ast.Attribute) and node.attr.startswith("_")

@@ -11,7 +11,6 @@ from damperlab import metrics, signals
 from damperlab.errors import MeasurementError
 from damperlab.io.measured import parse_columns, read_measurement, write_run_csv
 
-
 # ---------------------------------------------------------------- helpers
 
 def synthetic_run(tmp_path, header="Time (s),Displacement (mm),Force (kN),Force (V)",

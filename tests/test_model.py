@@ -218,8 +218,8 @@ def test_long_lift_table_is_simplified_with_a_stated_error():
     # a lift table longer than the core holds (DL_MAX_TABLE) is simplified by Douglas-Peucker;
     # the warning states the largest lift error, which the test recomputes (closed form: the
     # interpolation error of the kept rows against the full table)
-    from damperlab.model import _table_for_core
     from damperlab import _core
+    from damperlab.model import _table_for_core
     dp = np.linspace(0, 100e5, 1001)
     y = 1e-3 * np.sqrt(dp / 100e5)
     with pytest.warns(UserWarning, match="simplified") as w:

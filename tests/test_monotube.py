@@ -5,6 +5,7 @@ Every expected number names its source: the gas law (closed form), the invariant
 """
 
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,8 +13,6 @@ import pytest
 from damperlab import Damper, DefinitionError, dyno
 from damperlab.definition import Definition
 from damperlab.model import P_ATM
-
-from pathlib import Path
 
 MONO = Path(__file__).resolve().parents[1] / "dampers" / "monotube_generic.toml"
 

@@ -12,9 +12,9 @@ import pytest
 
 from _paths import shared_file
 from damperlab import vehicle
-from damperlab.vehicle import road
 from damperlab.errors import DefinitionError, MeasurementError
 from damperlab.model import Damper
+from damperlab.vehicle import road
 
 ROOT = Path(__file__).resolve().parents[1]
 CAR = ROOT / "vehicles" / "passenger_car.toml"

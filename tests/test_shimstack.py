@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from damperlab import shimstack as ss
-from damperlab.shimstack import contact, plate
 from damperlab.errors import DefinitionError
+from damperlab.shimstack import contact, plate
 
 DATA = Path(__file__).parent / "data" / "timoshenko_table3_cases7_8.csv"
 EXAMPLE = Path(__file__).parents[1] / "dampers" / "stacks" / "example_stack.toml"

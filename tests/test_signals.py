@@ -12,7 +12,6 @@ from damperlab import signals
 from damperlab.errors import MeasurementError
 from damperlab.io.measured import read_displacement
 
-
 # ---------------------------------------------------------------- generators
 
 def test_sine_closed_form():

@@ -24,7 +24,7 @@ SPRING = {"rate_N_per_mm": 20.0, "preload_N": 30.0, "diameter_mm": 12.0}
 @pytest.mark.parametrize("n", [2, 3, 4, 5])
 @pytest.mark.parametrize("spring", [False, True])
 def test_pack_of_n_bends_as_one_plate_of_rigidity_nD(n, spring):
-    """n identical shims == one shim of thickness t n^(1/3) (D ~ t^3, so rigidity n D).
+    """N identical shims == one shim of thickness t n^(1/3) (D ~ t^3, so rigidity n D).
 
     The reference is the same solver on a stack with no identical neighbours,
     so nothing is packed there.  Measured: max relative lift difference

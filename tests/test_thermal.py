@@ -86,6 +86,7 @@ def test_heated_damper_fmu_has_the_temperature_state(tmp_path):
         pytest.skip("no C compiler to build the FMU")
     validation = pytest.importorskip("fmpy.validation")
     from fmpy import read_model_description
+
     from damperlab import fmu
     path = fmu.export(heated(500.0, 5.0), tmp_path / "hot.fmu", fmi_version=2)
     assert validation.validate_fmu(str(path)) == []

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+
 class CoreError(RuntimeError):
     """A failure reported by the C core, with its named return code."""
 
@@ -326,7 +327,7 @@ class Params:
         return buf.value.decode()
 
     @classmethod
-    def from_text(cls, text: str) -> "Params":
+    def from_text(cls, text: str) -> Params:
         self = cls.__new__(cls)
         self._buf = C.create_string_buffer(lib.dl_params_sizeof())
         msg = C.create_string_buffer(512)

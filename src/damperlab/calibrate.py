@@ -99,8 +99,8 @@ import numpy as np
 from . import metrics
 from .definition import Definition, schema_entry
 from .errors import DamperlabError
-from .io.toml import toml_dumps
 from .io.measured import Measurement, cycle_bounds, parse_columns, read_measurement
+from .io.toml import toml_dumps
 
 __all__ = ["DEFAULT_PARAMS", "FIT_BOUNDS", "F_SCALE", "REL_WIDTH_FLAG", "CORR_FLAG", "FD_STEP",
            "Run", "prepare_run", "calibrate", "synthetic_runs", "fit_bounds", "CalibrationResult", "write_definition"]

@@ -52,6 +52,7 @@ def _emit(res: dict, as_json: bool):
 # Each option value is checked against its physical meaning here, so a bad flag
 # fails before any work with a message that names the flag (argparse adds it).
 from .dyno import MAX_PEAK_VELOCITY_M_S, MIN_SAMPLES_PER_CYCLE  # noqa: E402  (one place for the bounds)
+
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _INTEGER = re.compile(r"[+-]?\d{1,9}")
 
@@ -324,8 +325,8 @@ def cmd_export_fmu(args):
 
 
 def cmd_rig(args):
-    from .vehicle import Vehicle, rig, road
     from .model import Damper
+    from .vehicle import Vehicle, rig, road
     car = Vehicle.load(args.vehicle)
     names = [n.strip() for n in args.damper.split(",") if n.strip()]
     dampers = [Damper.load(n) for n in names]

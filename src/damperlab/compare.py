@@ -163,8 +163,8 @@ def road(file, input_path, overrides=None, out_dir=None, columns=None, cutoff_hz
     Velocity and acceleration come from the zero-phase Savitzky-Golay filter of
     :func:`damperlab.signals.from_displacement` with the given cut-off.
     """
-    from .model import Damper
     from .io.measured import read_displacement, write_run_csv
+    from .model import Damper
 
     d = Damper.load(file, overrides)
     sig = read_displacement(input_path, columns=parse_columns(columns) if isinstance(columns, str)

@@ -18,8 +18,8 @@ the format; older files are migrated on reading (:data:`MIGRATIONS`).
 from __future__ import annotations
 
 import copy
-import math
 import difflib
+import math
 import re
 import tomllib
 import warnings
@@ -244,7 +244,7 @@ class Definition:
 
     # ---- construction ---------------------------------------------------------
     @classmethod
-    def load(cls, path, overrides=None) -> "Definition":
+    def load(cls, path, overrides=None) -> Definition:
         """Read a definition file and apply ``KEY=VALUE`` overrides.
 
         Parameters
@@ -310,7 +310,7 @@ class Definition:
             f"(set [damper] schema_version = {SCHEMA_VERSION} and template = \"{dam['template']}\")"),
             stacklevel=3)
 
-    def copy(self) -> "Definition":
+    def copy(self) -> Definition:
         new = Definition.__new__(Definition)
         new.data, new.file, new.text = copy.deepcopy(self.data), self.file, self.text
         return new

@@ -217,7 +217,7 @@ def _attrs(v: Var, fmi3: bool):
 def model_description(name, ident, token, V, fmi_version, rtol, source_files=None, description="",
                       stop_time=1.0):
     fmi3 = fmi_version == 3
-    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    now = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     common = ('canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivative="true"'
               if fmi3 else
               'canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"')

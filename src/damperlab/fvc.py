@@ -282,7 +282,7 @@ class FVC:
 
     # ------------------------------------------------------------ builders
     @classmethod
-    def from_peak_velocity(cls, runs, gas_force_N=0.0, **kw) -> "FVC":
+    def from_peak_velocity(cls, runs, gas_force_N=0.0, **kw) -> FVC:
         r"""Build a table by the peak-velocity method from sine runs.
 
         For each run and each direction (rebound ``v > 0``, compression
@@ -361,7 +361,7 @@ class FVC:
         return vm, fm
 
     @classmethod
-    def from_continuous(cls, t, x, v, F, gas_force_N=0.0, n_bins=40, valid=None, **kw) -> "FVC":
+    def from_continuous(cls, t, x, v, F, gas_force_N=0.0, n_bins=40, valid=None, **kw) -> FVC:
         r"""Build a table from one continuous run: the mean of the two F-v branches.
 
         Each sample is on the *accelerating* branch (``v a > 0``, speed rising)
@@ -442,7 +442,7 @@ class FVC:
         return cls(vb, fb, gas_force_N, meta=meta, **kw)
 
     @classmethod
-    def from_curves(cls, path, setting=None, **kw) -> "FVC":
+    def from_curves(cls, path, setting=None, **kw) -> FVC:
         """An FVC from external force-velocity curves (:func:`read_curves`).
 
         Such curves exclude the gas force (a chart shows the damping force),
@@ -471,7 +471,7 @@ class FVC:
                              removed=self.meta.get("gas_removed"))
 
     @classmethod
-    def from_csv(cls, path) -> "FVC":
+    def from_csv(cls, path) -> FVC:
         """Read a table written by :meth:`to_csv` (or any CSV with those two columns).
 
         The comment line ``# gas_force_N = <value>`` sets the gas force (0 when
@@ -606,11 +606,11 @@ def build(measured=None, from_dyno=None, damper=None, overrides=None, gas_force_
     CSV header states it.  Saturated samples (``Measurement.valid``) are
     skipped.  ``warn`` (a callable) receives the readers' warnings.
     """
-    from .io.measured import read_measurement, parse_columns
+    from .io.measured import parse_columns, read_measurement
 
     warn = warn or (lambda w: None)
     given = [n for n, v in (("measured", measured), ("from_dyno", from_dyno), ("curves", curves)) if v]
-    if len(given) > 1 or (from_dyno or curves) and (damper or gas_force_N is not None):
+    if len(given) > 1 or ((from_dyno or curves) and (damper or gas_force_N is not None)):
         raise ValueError("give one source: measured runs (with damper or gas_force_N), from_dyno, "
                          "a campaign as damper, or curves; got " + ", ".join(
                              given + [n for n, v in (("damper", damper), ("gas_force_N", gas_force_N))

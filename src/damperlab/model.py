@@ -15,9 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _core
-from . import shimstack
-from . import templates
+from . import _core, shimstack, templates
 from .definition import SOLVER_METHODS, Definition, resolve_path
 from .errors import DefinitionError
 from .templates import Geometry, Network
@@ -278,7 +276,7 @@ class Damper:
         self._valves = None
 
     @classmethod
-    def load(cls, path, overrides=None) -> "Damper":
+    def load(cls, path, overrides=None) -> Damper:
         """Read a definition (a path, or a built-in name such as ``"damper_a"``)."""
         return cls(Definition.load(resolve_path(path), overrides))
 
@@ -290,7 +288,7 @@ class Damper:
     def file(self) -> str:
         return self.definition.file
 
-    def with_overrides(self, overrides) -> "Damper":
+    def with_overrides(self, overrides) -> Damper:
         d = self.definition.copy()
         d.apply(overrides)
         return Damper(d)

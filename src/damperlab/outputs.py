@@ -137,7 +137,7 @@ class OutputFolder:
                 with contextlib.suppress(FileNotFoundError):
                     (self.folder / name).unlink()
                 del ours[name]
-        ours.update({n: self.command for n in written})
+        ours.update(dict.fromkeys(written, self.command))
         _write_marker(self.folder, ours)
         shutil.rmtree(self.stage, ignore_errors=True)
         return [self.folder / n for n in written]

@@ -1,7 +1,11 @@
 """HTML reports and the plots they embed."""
 
 from .html import (
-    dyno_report, img, page, simple_report, table,
+    dyno_report,
+    img,
+    page,
+    simple_report,
+    table,
 )
 
 __all__ = [

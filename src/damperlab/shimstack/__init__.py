@@ -10,8 +10,7 @@ The public names of all four are re-exported here (``shimstack.lift_table(...)``
 
 from .contact import LiftTable, lift_table
 from .plate import DEFAULT_ELEMENTS, PlateModel, closed_form_annular_plate, flexural_rigidity, plate_model
-from .stack import (MAX_SHIMS, MAX_STACK_DIAMETER_MM, Shim, Spring, Stack, load_stack_file, parse_stack,
-                    select_stack)
+from .stack import MAX_SHIMS, MAX_STACK_DIAMETER_MM, Shim, Spring, Stack, load_stack_file, parse_stack, select_stack
 from .stress import bending_stresses, deflected_shapes, evaluate, max_stress
 
 __all__ = [

@@ -33,7 +33,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg import cholesky, solve_triangular
-from scipy.linalg.lapack import dpotrf as _dpotrf, dtrtrs as _dtrtrs
+from scipy.linalg.lapack import dpotrf as _dpotrf
+from scipy.linalg.lapack import dtrtrs as _dtrtrs
 from scipy.optimize import nnls
 
 from .plate import DEFAULT_ELEMENTS, PlateModel, plate_model

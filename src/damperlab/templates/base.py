@@ -10,8 +10,8 @@ flow graph.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 #: Schema default of a key that a definition must give.  It lives here, not in
 #: :mod:`damperlab.definition`, so that template modules need not import the

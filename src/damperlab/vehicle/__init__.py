@@ -9,11 +9,19 @@
 The public names of the first four are re-exported here (``vehicle.run(...)``).
 """
 
-from .comfort import (BANDS_HZ, band_rms, compare_bands, frequency_response, metrics, spectra,
-                      transmissibility, weighted, wk_weighting)
-from .coupling import (Coupling, FMUDamper, FVCDamper, LinearDamper, NativeDamper,
-                       equivalent_linear_rate, make_couplings)
-from .definition import CORNERS, G, RigError, Corner, Vehicle
+from .comfort import (
+                      BANDS_HZ,
+                      band_rms,
+                      compare_bands,
+                      frequency_response,
+                      metrics,
+                      spectra,
+                      transmissibility,
+                      weighted,
+                      wk_weighting,
+)
+from .coupling import Coupling, FMUDamper, FVCDamper, LinearDamper, NativeDamper, equivalent_linear_rate, make_couplings
+from .definition import CORNERS, Corner, G, RigError, Vehicle
 from .rig import RigResult, discretise, equilibrium, run, simulate, write
 
 __all__ = ["Vehicle", "Corner", "RigResult", "RigError", "Coupling", "simulate", "run", "equilibrium",

@@ -147,7 +147,7 @@ class FMUDamper(Coupling):
         try:
             self.fmu.terminate()
             self.fmu.freeInstance()
-        except Exception:  # noqa: BLE001 - best effort on teardown
+        except Exception:
             pass
         import shutil
         shutil.rmtree(self._dir, ignore_errors=True)
@@ -230,8 +230,9 @@ def make_couplings(dampers, coupling="native", vehicle=None, comm_step_s=1e-3, i
         if coupling == "native":
             out.append(NativeDamper(d))
         elif coupling == "fmu":
-            from .. import fmu as fmu_mod
             import tempfile
+
+            from .. import fmu as fmu_mod
             if key not in cache:
                 folder = Path(fmu_dir) if fmu_dir else Path(tempfile.mkdtemp(prefix="damperlab_rig_"))
                 folder.mkdir(parents=True, exist_ok=True)

@@ -98,7 +98,7 @@ class Vehicle:
         return float(np.mean([2 * abs(c.y_m) for c in self.corners])) if self.kind == "full" else 1.55
 
     @classmethod
-    def load(cls, path) -> "Vehicle":
+    def load(cls, path) -> Vehicle:
         """Read and validate a vehicle definition TOML.
 
         Raises
@@ -117,7 +117,7 @@ class Vehicle:
         return cls.from_dict(data, str(path))
 
     @classmethod
-    def from_dict(cls, data: dict, file="<dict>") -> "Vehicle":
+    def from_dict(cls, data: dict, file="<dict>") -> Vehicle:
         body = data.get("body", {})
         b = {}
         for k, rule in _BODY_KEYS.items():
@@ -166,7 +166,7 @@ class Vehicle:
         return cls(meta.get("name", Path(file).stem), "full", m, b["pitch_inertia_kg_m2"],
                    b["roll_inertia_kg_m2"], L, a, corners, file, meta.get("source", ""))
 
-    def quarter(self, corner="RL") -> "Vehicle":
+    def quarter(self, corner="RL") -> Vehicle:
         """The quarter car of one corner: its static sprung-mass share and its suspension
         (the anti-roll bar does not act in a quarter car)."""
         c = next((c for c in self.corners if c.name == corner.upper()), None)
@@ -180,7 +180,7 @@ class Vehicle:
     @classmethod
     def quarter_car(cls, sprung_mass_kg, unsprung_mass_kg, spring_rate_N_m, tyre_stiffness_N_m,
                     tyre_damping_N_s_m=0.0, damper_motion_ratio=1.0, top_mount_stiffness_N_m=None,
-                    top_mount_damping_N_s_m=None) -> "Vehicle":
+                    top_mount_damping_N_s_m=None) -> Vehicle:
         """A quarter car from numbers (wheel rate ``spring_rate_N_m`` at the wheel)."""
         for k, val in dict(sprung_mass_kg=sprung_mass_kg, unsprung_mass_kg=unsprung_mass_kg,
                            spring_rate_N_m=spring_rate_N_m, tyre_stiffness_N_m=tyre_stiffness_N_m,

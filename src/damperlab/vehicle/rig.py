@@ -331,6 +331,7 @@ def write(results: dict, out_dir, title=None, corner="RL"):
     The first run is the reference; each other run gets a band table against it.
     """
     import json
+
     from .. import report
     from ..report.plot import rig as prig
     out = Path(out_dir)

@@ -8,10 +8,10 @@ from __future__ import annotations
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from .loops import save  # noqa: E402
+from .loops import save
 
 _STYLES = ("-", "--", ":", "-.")
 

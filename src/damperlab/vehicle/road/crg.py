@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 
-
 from .posts import PostInput, RoadError, fade_in, positive
 
 __all__ = ["CRG", "read_crg", "crg_tracks", "from_crg"]

@@ -13,7 +13,6 @@ import math
 
 import numpy as np
 
-
 from .posts import PostInput, RoadError, fade_in, positive
 
 __all__ = ["ISO8608_GD_N0", "ISO8608_N0", "iso8608", "spatial_psd_class"]
