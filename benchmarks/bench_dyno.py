@@ -102,10 +102,10 @@ def main(name="damper_b"):
         rec = slice(3 * 200, None)
         ref = d.simulate(sig.t, sig.x, sig.v, rtol=1e-8, atol_bar=1e-6).F
         peak = np.abs(ref[rec]).max()
-        wo, ours = best_of(lambda: d.simulate(sig.t, sig.x, sig.v), n=5)
+        wo, ours = best_of(lambda: d.simulate(sig.t, sig.x, sig.v), n=5)  # noqa: B023 - called in this iteration
         e_ours = np.sqrt(np.mean((ours.F[rec] - ref[rec]) ** 2)) / peak
         rt, e_s, nfev, njev = equal_accuracy_rtol(P, sig, ref, rec, peak, e_ours)
-        ws, _ = best_of(lambda: scipy_bdf(P, sig, rt), n=3)
+        ws, _ = best_of(lambda: scipy_bdf(P, sig, rt), n=3)  # noqa: B023 - called in this iteration
         tot_ours += wo
         tot_scipy += ws
         print(f"  {spec.name}: core {wo * 1e3:.1f} ms (RMS error {e_ours:.2e} of peak; "

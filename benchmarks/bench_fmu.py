@@ -173,7 +173,7 @@ def callgrind_ir(cmd, toggle, td):
                     *map(str, cmd)], capture_output=True, text=True, check=True,
                    env=dict(os.environ, HOST_QUIET="1"))
     lines = out.read_text().splitlines()
-    total = next(int(x.split()[-1]) for x in lines if x.startswith("summary:") or x.startswith("totals:"))
+    total = next(int(x.split()[-1]) for x in lines if x.startswith(("summary:", "totals:")))
     ids = {x.split()[0][4:] for x in lines if x.startswith("cfn=(") and x.split()[-1] == toggle}
     sites = []
     for i, x in enumerate(lines):
@@ -243,7 +243,7 @@ def main(damper="damper_a", repeat=REPEAT):
                   "or under /usr/include/cvode)")
         else:
             for jac in ("fd", "dd"):
-                res = equal_accuracy_rtol(lambda r: err(*c_cvode(cvh, op, r, jac=jac)[:2]), e_cs)
+                res = equal_accuracy_rtol(lambda r: err(*c_cvode(cvh, op, r, jac=jac)[:2]), e_cs)  # noqa: B023 - called here
                 if res is None:
                     print(f"  CVODE in C ({jac}): no rtol down to {RTOLS[-1]:.0e} reaches the CS error")
                     continue

@@ -14,11 +14,11 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-
 from damperlab import vehicle
 from damperlab.model import Damper
 from damperlab.vehicle import road
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def crg_path():

@@ -121,7 +121,7 @@ def test_recovery_outputs(recovery):
     # the fit gets close to the noise: RMSE of each run below 1 % of its force range
     # (the added noise is 0.2 %; measured: up to about 0.85 % on the 1 Hz run at
     # 300 Hz, a systematic residual of the filtered-velocity drive, see the report)
-    for m, (run, F, _) in zip(r.metrics["train"], r.series["train"]):
+    for m, (run, _F, _) in zip(r.metrics["train"], r.series["train"]):
         assert m["rmse_N"] < 0.01 * np.ptp(run.F), m
 
 

@@ -81,7 +81,7 @@ def _graph():
         trees[name] = tree
         graph[name] = {}
         aliases[name] = {}
-        for target, imported, line in _edges(name, tree):
+        for target, _imported, line in _edges(name, tree):
             if target != name:
                 graph[name].setdefault(target, line)
         for node in ast.walk(tree):

@@ -127,7 +127,7 @@ def test_identical_shims_lift_one_nth(n):
     assert float(lt.lift(10e5)) == pytest.approx(one / n, rel=1e-9)
     assert len(lt.breakpoints_Pa) == 0           # no contact change
     shapes = ss.deflected_shapes(mk([{"od_mm": 22, "thickness_mm": 0.2, "count": n}]), 10e5)
-    for r, w in shapes[1:]:                       # all edges move together (eq. 20)
+    for _r, w in shapes[1:]:                       # all edges move together (eq. 20)
         assert np.allclose(w, shapes[0][1], rtol=1e-9, atol=1e-15)
 
 

@@ -55,7 +55,7 @@ def test_pack_stress_is_per_shim():
     s = stack([{"od_mm": 22.0, "thickness_mm": 0.2, "count": n}])
     sig = shimstack.bending_stresses(s, 20e5)
     assert len(sig) == n
-    for r, sr, st_ in sig[1:]:
+    for _r, sr, _st in sig[1:]:
         np.testing.assert_array_equal(sr, sig[0][1])
 
 

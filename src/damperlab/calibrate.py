@@ -679,7 +679,7 @@ def calibrate(file, measured, holdout=(), params=DEFAULT_PARAMS, overrides=None,
 
     def as_runs(items, role):
         out = []
-        for i, it in enumerate(items):
+        for it in items:
             ov = {}
             if isinstance(it, tuple):
                 it, ov = it

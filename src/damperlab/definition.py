@@ -504,6 +504,7 @@ def _suggest(word, options) -> str:
 
 
 def parse_value(text: str):
+    """A ``--set`` value read as a TOML value (number, bool, array, table), else the text itself."""
     try:
         v = tomllib.loads(f"v = {text}")["v"]
     except (tomllib.TOMLDecodeError, RecursionError, ValueError):

@@ -216,6 +216,7 @@ def _attrs(v: Var, fmi3: bool):
 
 def model_description(name, ident, token, V, fmi_version, rtol, source_files=None, description="",
                       stop_time=1.0):
+    """The modelDescription.xml text of an FMI 2 or FMI 3 FMU for the variables ``V``."""
     fmi3 = fmi_version == 3
     now = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     common = ('canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivative="true"'

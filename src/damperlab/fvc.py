@@ -328,7 +328,7 @@ class FVC:
             g = float(gas_force_N if g is None else g)
             gases.append(dict(run=str(name), gas_force_N=g))
             valid = _opt(run, "valid")
-            for d, (vp, fp) in _stroke_peaks(v, F, valid).items():
+            for vp, fp in _stroke_peaks(v, F, valid).values():
                 if vp.size:
                     pts.append((float(vp.mean()) * 1e3, float(fp.mean()) - g,
                                 str(name), int(vp.size)))

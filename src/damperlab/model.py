@@ -80,7 +80,7 @@ def _table_for_core(dp, y, max_rows=_core.MAX_TABLE, name=""):
         tol *= 1.5
     err = float(np.max(np.abs(np.interp(dp, dp[idx], y[idx]) - y)))
     warnings.warn(f"{name}: lift table of {len(dp)} breakpoints simplified to {len(idx)} rows for the core "
-                  f"(largest lift error {err * 1e6:.3f} um)")
+                  f"(largest lift error {err * 1e6:.3f} um)", stacklevel=2)
     return dp[idx], y[idx]
 
 
@@ -540,7 +540,7 @@ class Damper:
         for vi in np.atleast_1d(np.asarray(v, float)):
             p = {tpl.gas_index: p_gas}
             for node, known, area in steps:
-                p[node] = solve(lambda pn: net(known, node, p[known], pn, vi) - area * vi)
+                p[node] = solve(lambda pn: net(known, node, p[known], pn, vi) - area * vi)  # noqa: B023 - solved here
             masses = [P.node_mass(i, p[i], x) for i in range(len(tpl.nodes))]
             y = np.array(masses + [(np.sign(vi) * Fc / kz) if (Fc > 0 and kz > 0) else 0.0]
                          + [P.get("T_oil")] * (P.n_states - len(masses) - 1))

@@ -31,6 +31,7 @@ def table(rows, cols) -> str:
 
 
 def page(title: str, sections: list[tuple[str, str]]) -> str:
+    """A self-contained HTML page: a title and ``(heading, html)`` sections."""
     parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
              f"<style>{_CSS}</style></head><body><h1>{html.escape(title)}</h1>"]
     for h, content in sections:

@@ -365,7 +365,7 @@ def _trace_reference(M: PlateModel, dp_max: float):
 # machine a threaded BLAS call on matrices this small can cost milliseconds,
 # so the tracer makes none (no LAPACK factorisation of an m x m matrix).
 
-from scipy.linalg.blas import dger as _dger
+from scipy.linalg.blas import dger as _dger  # noqa: E402 - beside the note that explains it
 
 _BLAS_SERIAL = 6144
 """Elements per BLAS level-2 call: OpenBLAS runs ``dger`` threaded from about

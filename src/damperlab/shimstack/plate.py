@@ -120,6 +120,8 @@ def hermite(xi, h):
 
 @dataclass
 class PlateModel:
+    """The assembled axisymmetric plate model of a stack: grid, reduced flexibility and contact pairs."""
+
     stack: Stack
     nodes: np.ndarray          # common radial grid, nodes[0] = clamp radius
     n_nodes: np.ndarray        # per shim: index of its outer node
@@ -181,6 +183,7 @@ def _packs(shims):
 
 @lru_cache(maxsize=64)
 def plate_model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> PlateModel:
+    """Assemble the Kirchhoff plate finite elements of ``stack`` and condense them onto its contacts (cached)."""
     nu = stack.poisson_ratio
     E = stack.young_modulus_Pa
     nodes = _grid(stack, n_elements)

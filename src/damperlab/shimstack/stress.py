@@ -111,7 +111,7 @@ def max_stress(stack: Stack, dp_Pa: float, n_elements: int = DEFAULT_ELEMENTS, r
         ``(stresses, list_of_warning_strings)``.
     """
     peaks = []
-    for r, sr, st in bending_stresses(stack, dp_Pa, n_elements):
+    for _r, sr, st in bending_stresses(stack, dp_Pa, n_elements):
         peaks.append(float(np.max(np.sqrt(sr**2 - sr * st + st**2))))
     peaks = np.array(peaks)
     msgs = []

@@ -16,6 +16,7 @@ import numpy as np
 
 
 def save(fig, path):
+    """Write ``fig`` to ``path`` (PNG, 110 dpi), close it and return the path."""
     path = Path(path)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

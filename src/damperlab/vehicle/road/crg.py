@@ -194,7 +194,7 @@ def _garbage(data, rec, dt, nrec, ls):
 
 
 def _repair_crlf(data, rec, dt, nrec, ls, path):
-    """Put back the ``\\r`` before ``\\n`` bytes that a text transfer removed (see :func:`read_crg`)."""
+    r"""Put back the ``\r`` before ``\n`` bytes that a text transfer removed (see :func:`read_crg`)."""
     buf = bytearray(data)
     restored = 0
 

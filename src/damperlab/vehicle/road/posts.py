@@ -75,6 +75,7 @@ class PostInput:
 
 
 def positive(what, value):
+    """``value`` as a float when it is a positive finite number, else a :class:`RoadError` naming ``what``."""
     if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value) and value > 0):
         raise RoadError(f"{what} must be a positive finite number, got {value!r}")
     return float(value)
@@ -190,6 +191,7 @@ _ALIASES = {"FL": ("fl", "lf", "front_left", "frontleft"), "FR": ("fr", "rf", "f
 
 
 def post_of(name):
+    """The post (FL, FR, RL, RR) a channel name refers to, or None."""
     s = re.sub(r"[^a-z_]", "", name.lower().replace(" ", "_").replace("-", "_"))
     for p, al in _ALIASES.items():
         for a in al:
@@ -199,6 +201,7 @@ def post_of(name):
 
 
 def from_post_displacement(t, r, name, meta, cutoff_hz, fade_s):
+    """Post displacements ``r`` (m) as a :class:`PostInput`: low-pass filtered, zeroed, differentiated, faded in."""
     from scipy.interpolate import CubicSpline
     from scipy.signal import butter, sosfiltfilt
     fs = 1.0 / float(np.median(np.diff(t)))
@@ -211,6 +214,7 @@ def from_post_displacement(t, r, name, meta, cutoff_hz, fade_s):
 
 
 def map_channels(names, file):
+    """Column index of each post in :data:`POSTS` order, by channel name or, with four channels, by position."""
     idx = {}
     for i, nm in enumerate(names):
         p = post_of(nm)
