@@ -13,9 +13,12 @@ from __future__ import annotations
 import ctypes as C
 import os
 import sys
+from collections.abc import Iterator, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 class CoreError(RuntimeError):
@@ -26,7 +29,7 @@ class CoreError(RuntimeError):
         super().__init__(f"{what}: {RC_NAMES.get(rc, rc)}")
 
 
-def _candidates():
+def _candidates() -> Iterator[Path]:
     env = os.environ.get("DAMPERLAB_CORE_LIB")
     if env:
         yield Path(env)
@@ -40,7 +43,7 @@ def _candidates():
         yield here.parent.parent / "build" / n
 
 
-def _load():
+def _load() -> tuple[C.CDLL, Path]:
     for path in _candidates():
         if path.is_file():
             return C.CDLL(str(path)), path
@@ -159,7 +162,7 @@ if lib.dl_point_sizeof() != C.sizeof(Point) or lib.dl_outputs_sizeof() != C.size
 version = lib.dl_version().decode()
 
 
-def scalar_table():
+def scalar_table() -> list[dict[str, Any]]:
     """Names, units, defaults and descriptions of the core's scalar parameters.
 
     Returns
@@ -182,7 +185,7 @@ def scalar_table():
 SCALARS = {s["name"]: s for s in scalar_table()}
 
 
-def kind_table():
+def kind_table() -> list[dict[str, Any]]:
     """The flow-element kinds of the core, with the names and units of their spec values.
 
     Returns
@@ -207,7 +210,7 @@ def kind_table():
 KINDS = {k["name"]: k for k in kind_table()}
 
 
-def _ptr(a):
+def _ptr(a: np.ndarray | None) -> Any:
     return a.ctypes.data_as(_dp) if a is not None else None
 
 
@@ -218,17 +221,17 @@ class Params:
     shorthands :meth:`add_valve`, :meth:`add_gap`), then call :meth:`finalize`.
     """
 
-    def __init__(self):
+    def __init__(self) -> None:
         self._buf = C.create_string_buffer(lib.dl_params_sizeof())
         lib.dl_params_init(self._buf)
         self.n_nodes = 0
         self.n_elems = 0
 
     @property
-    def handle(self):
+    def handle(self) -> C.Array[C.c_char]:
         return self._buf
 
-    def set(self, name: str, value: float):
+    def set(self, name: str, value: float) -> None:
         if name not in SCALARS:
             raise KeyError(f"unknown core scalar {name!r}")
         rc = lib.dl_params_set(self._buf, SCALARS[name]["index"], float(value))
@@ -238,14 +241,16 @@ class Params:
     def get(self, name: str) -> float:
         return lib.dl_params_get(self._buf, SCALARS[name]["index"])
 
-    def add_node(self, V0, dVdx, c_wall=0.0, has_gas=False, gas_V0=0.0, gas_p0=0.0) -> int:
+    def add_node(self, V0: float, dVdx: float, c_wall: float = 0.0, has_gas: bool = False, gas_V0: float = 0.0,
+                 gas_p0: float = 0.0) -> int:
         i = lib.dl_params_add_node(self._buf, V0, dVdx, c_wall, int(bool(has_gas)), gas_V0, gas_p0)
         if i < 0:
             raise CoreError(i, "dl_params_add_node")
         self.n_nodes += 1
         return i
 
-    def add_element(self, frm, to, kind_name: str, spec: dict, table=None) -> int:
+    def add_element(self, frm: int, to: int, kind_name: str, spec: dict[str, float],
+                    table: tuple[ArrayLike, ArrayLike] | None = None) -> int:
         """Add a flow element of any kind the core knows, its spec values by name.
 
         Parameters
@@ -294,8 +299,8 @@ class Params:
         self.n_elems += 1
         return i
 
-    def add_valve(self, frm, to, Cd, A_bleed, D_seat, A_channel, K, scale_channel, y_max, d_h,
-                  dp_table, y_table) -> int:
+    def add_valve(self, frm: int, to: int, Cd: float, A_bleed: float, D_seat: float, A_channel: float, K: float,
+                  scale_channel: float, y_max: float, d_h: float, dp_table: ArrayLike, y_table: ArrayLike) -> int:
         """A valve element (:meth:`add_element` with kind ``"valve"``)."""
         dp = np.ascontiguousarray(dp_table, dtype=float)
         yy = np.ascontiguousarray(y_table, dtype=float)
@@ -305,11 +310,11 @@ class Params:
                     scale_channel=scale_channel, y_max=y_max, d_h=d_h)
         return self.add_element(frm, to, "valve", spec, (dp, yy))
 
-    def add_gap(self, frm, to, D, b, l, wall_sign) -> int:
+    def add_gap(self, frm: int, to: int, D: float, b: float, l: float, wall_sign: float) -> int:
         """A leakage gap element (:meth:`add_element` with kind ``"gap"``)."""
         return self.add_element(frm, to, "gap", dict(D=D, b=b, l=l, wall_sign=wall_sign))
 
-    def finalize(self):
+    def finalize(self) -> Params:
         msg = C.create_string_buffer(512)
         rc = lib.dl_params_finalize(self._buf, msg, 512)
         if rc:
@@ -339,7 +344,7 @@ class Params:
         return self
 
     # ---- model access for independent integrators -------------------------
-    def rhs(self, x, v, y, a=0.0):
+    def rhs(self, x: float, v: float, y: ArrayLike, a: float = 0.0) -> tuple[np.ndarray, Point]:
         """Right-hand side dy/dt of the core at inputs (x, v, a).
 
         Returns
@@ -355,7 +360,7 @@ class Params:
             raise CoreError(rc, "dl_model_rhs")
         return yd, pt
 
-    def jacobian(self, x, v, y, a=0.0):
+    def jacobian(self, x: float, v: float, y: ArrayLike, a: float = 0.0) -> np.ndarray:
         y = np.ascontiguousarray(y, dtype=float)
         n = len(y)
         J = np.empty((n, n))
@@ -364,7 +369,7 @@ class Params:
             raise CoreError(rc, "dl_model_jacobian")
         return J
 
-    def element_flow(self, k, p_from, p_to, v=0.0):
+    def element_flow(self, k: int, p_from: float, p_to: float, v: float = 0.0) -> tuple[float, float]:
         """Volume flow (m3/s) and lift (m) of element ``k`` at the given pressures (Pa)."""
         q, lift = C.c_double(), C.c_double()
         rc = lib.dl_element_flow(self._buf, k, p_from, p_to, v, C.byref(q), C.byref(lift))
@@ -372,11 +377,11 @@ class Params:
             raise CoreError(rc, "dl_element_flow")
         return q.value, lift.value
 
-    def node_mass(self, i, p, x):
+    def node_mass(self, i: int, p: float, x: float) -> float:
         """Oil mass (kg) node ``i`` holds at pressure ``p`` (Pa) and extension ``x`` (m)."""
         return lib.dl_node_mass(self._buf, i, p, x)
 
-    def equilibrium(self, x0):
+    def equilibrium(self, x0: float) -> np.ndarray:
         y = np.empty(self.n_states)
         rc = lib.dl_model_equilibrium(self._buf, x0, _ptr(y))
         if rc:
@@ -391,7 +396,8 @@ class Solver:
     given as polynomials in ``(t - t_now)``: ``x(t) = x0 + xd*tau + ...``.
     """
 
-    def __init__(self, params: Params, t0=0.0, x0=0.0, v0=0.0, rtol=1e-3, atol_p=1e3):
+    def __init__(self, params: Params, t0: float = 0.0, x0: float = 0.0, v0: float = 0.0, rtol: float = 1e-3,
+                 atol_p: float = 1e3) -> None:
         self.params = params  # keep the block alive: the solver points into it
         self._buf = C.create_string_buffer(lib.dl_solver_sizeof())
         rc = lib.dl_solver_init(self._buf, params.handle, t0, x0, v0, rtol, atol_p)
@@ -401,7 +407,7 @@ class Solver:
         self._vc = (C.c_double * 4)()
         self._pt = Point()
 
-    def advance(self, t1, x, xd=0.0, v=0.0, vd=0.0, a=0.0):
+    def advance(self, t1: float, x: float, xd: float = 0.0, v: float = 0.0, vd: float = 0.0, a: float = 0.0) -> float:
         """Integrate to ``t1`` with linear inputs ``x + xd tau`` and ``v + vd tau``; return the force (N)."""
         xc, vc = self._xc, self._vc
         xc[0], xc[1] = x, xd
@@ -412,7 +418,8 @@ class Solver:
         lib.dl_solver_output(self._buf, C.byref(self._pt))
         return self._pt.F
 
-    def step(self, t1, x, v, a=0.0, dx=(), dv=()):
+    def step(self, t1: float, x: float, v: float, a: float = 0.0, dx: Sequence[float] = (),
+             dv: Sequence[float] = ()) -> float:
         """One co-simulation step the way the FMUs take it (``dl_solver_cosim_step``).
 
         Parameters
@@ -462,7 +469,8 @@ class Solver:
         return dict(zip(self.STATS[:n], c))
 
 
-def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0):
+def simulate(params: Params, t: ArrayLike, x: ArrayLike, v: ArrayLike, a: ArrayLike | None = None, rtol: float = 1e-4,
+             atol_p: float = 100.0) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Run the core's bulk call over a whole input series.
 
     Parameters

@@ -23,10 +23,17 @@ import math
 import re
 import tomllib
 import warnings
+from collections.abc import Iterable, Mapping
+from collections.abc import Set as AbstractSet
 from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
 from .errors import DefinitionError
 from .templates.base import REQUIRED
+
+if TYPE_CHECKING:
+    from .templates.base import Template
 
 #: The definition format's version, ``[damper] schema_version``.  A file without
 #: one (written before versions existed) is version 1 and is migrated on reading,
@@ -37,7 +44,7 @@ INF = float("inf")
 
 # The shared tables.  Each network template (damperlab.templates) adds its own
 # geometry and gas keys to these; damperlab.templates.<name>.SCHEMA lists them.
-SCHEMA = {
+SCHEMA: dict[str, dict[str, tuple[Any, ...]]] = {
     "damper": {
         "name": ("", REQUIRED, None, None, "display name"),
         "schema_version": ("", SCHEMA_VERSION, 1, SCHEMA_VERSION,
@@ -103,13 +110,13 @@ SCHEMA = {
     },
 }
 
-def _templates():
+def _templates() -> ModuleType:
     """The template registry (imported late: the template modules import this one)."""
     from . import templates
     return templates
 
 
-def template_schema(template: str):
+def template_schema(template: str) -> tuple[dict[str, dict[str, Any]], dict[str, tuple[Any, ...]]]:
     """The table schemas and the valves of a network template: the shared
     :data:`SCHEMA` tables with the template's keys added, and
     ``name -> (number, from, to, description)``."""
@@ -120,12 +127,12 @@ def template_schema(template: str):
     return schemas, t.valve_set
 
 
-def valve_schema(template, kind: str) -> dict:
+def valve_schema(template: Template, kind: str) -> dict:
     """The keys of a ``[valves.<name>]`` table of that kind (``shim_stack``: :data:`VALVE_SCHEMA`)."""
     return VALVE_SCHEMA if kind == "shim_stack" else template.valve_kinds[kind]
 
 
-def schema_entry(path: str):
+def schema_entry(path: str) -> tuple[Any, ...] | None:
     """``(unit, default, low, high, description)`` of a dotted key in any template, or None."""
     parts = path.split(".")
     tpl = _templates()
@@ -172,7 +179,7 @@ ALIASES = {
 }
 
 
-def template_aliases(template) -> dict:
+def template_aliases(template: Template) -> dict:
     """Short names of a template: ``K<i>`` (``area_gain``) and ``ScaleAch<i>``
     (``channel_scale``) of its valve ``i``, ``leakageGap`` and the template's own."""
     out = {"leakageGap": "leakage.gap_mm"}
@@ -199,7 +206,7 @@ def _v1_to_v2(data: dict) -> None:
 MIGRATIONS = {1: _v1_to_v2}
 
 
-def _line_of(text: str, path: str):
+def _line_of(text: str, path: str) -> int | None:
     """Line number (1-based) of a dotted key in TOML text, best effort."""
     if not text:
         return None
@@ -244,7 +251,7 @@ class Definition:
 
     # ---- construction ---------------------------------------------------------
     @classmethod
-    def load(cls, path, overrides=None) -> Definition:
+    def load(cls, path: str | Path, overrides: Mapping[str, Any] | Iterable[str] | None = None) -> Definition:
         """Read a definition file and apply ``KEY=VALUE`` overrides.
 
         Parameters
@@ -275,7 +282,7 @@ class Definition:
         self.validate()
         return self
 
-    def _migrate(self):
+    def _migrate(self) -> None:
         """Bring data of an older ``schema_version`` to :data:`SCHEMA_VERSION`, with a
         one-line :class:`DefinitionMigrationWarning` naming the file."""
         if not isinstance(self.data, dict):
@@ -316,13 +323,13 @@ class Definition:
         return new
 
     # ---- access -----------------------------------------------------------------
-    def error(self, key: str, value, reason: str) -> DefinitionError:
+    def error(self, key: str, value: Any, reason: str) -> DefinitionError:
         line = _line_of(self.text, key)
         file = f"{self.file}:{line}" if line else self.file
         return DefinitionError(file, key, value, reason)
 
     @staticmethod
-    def resolve(key: str, template=None) -> str:
+    def resolve(key: str, template: str | None = None) -> str:
         """The dotted key path of a key or alias (``K1`` -> ``valves.piston_rebound.area_gain``).
 
         Parameters
@@ -341,11 +348,11 @@ class Definition:
                     return hit
         return ALIASES.get(key, key)
 
-    def _template_name(self):
+    def _template_name(self) -> str | None:
         dam = self.data.get("damper") if isinstance(self.data, dict) else None
         return dam.get("template") if isinstance(dam, dict) else None
 
-    def get(self, key: str, default=None):
+    def get(self, key: str, default: Any = None) -> Any:
         node = self.data
         for part in self.resolve(key, self._template_name()).split("."):
             m = re.match(r"^(.*)\[(\d+)\]$", part)
@@ -361,7 +368,7 @@ class Definition:
                 return default
         return node
 
-    def set(self, key: str, value, validate=True):
+    def set(self, key: str, value: Any, validate: bool = True) -> None:
         """Set a value by dotted key path (``valves.piston_rebound.stack.shims[0].thickness_mm``)."""
         path = self.resolve(key, self._template_name())
         parts = path.split(".")
@@ -394,16 +401,16 @@ class Definition:
         if validate:
             self.validate()
 
-    def _known_tables(self):
+    def _known_tables(self) -> AbstractSet[str]:
         """The shared tables and those the file's template adds."""
         name = self._template_name()
         extra = _templates().get(name).schema if name in _templates().names() else {}
         return set(SCHEMA) | set(extra)
 
-    def _known_leaf(self, path):
+    def _known_leaf(self, path: str) -> bool:
         return schema_entry(path) is not None
 
-    def apply(self, overrides, validate=True):
+    def apply(self, overrides: Mapping[str, Any] | Iterable[str], validate: bool = True) -> None:
         """Apply overrides given as a dict or as ``KEY=VALUE`` strings."""
         if isinstance(overrides, dict):
             items = list(overrides.items())
@@ -420,7 +427,7 @@ class Definition:
             self.validate()
 
     # ---- validation -------------------------------------------------------------
-    def validate(self):
+    def validate(self) -> Definition:
         """Check every table against the schema and the geometry for consistency."""
         d = self.data
         if not isinstance(d, dict):
@@ -484,7 +491,7 @@ class Definition:
         return self.data["damper"]["template"]
 
     @property
-    def network_template(self):
+    def network_template(self) -> Template:
         """The :class:`damperlab.templates.Template` of this definition."""
         return _templates().get(self.template)
 
@@ -498,12 +505,12 @@ class Definition:
         return self.data["damper"]["name"]
 
 
-def _suggest(word, options) -> str:
+def _suggest(word: object, options: Iterable[object]) -> str:
     m = difflib.get_close_matches(str(word), [str(o) for o in options], n=1, cutoff=0.5)
     return f" (did you mean {m[0]!r}?)" if m else ""
 
 
-def parse_value(text: str):
+def parse_value(text: str) -> Any:
     """A ``--set`` value read as a TOML value (number, bool, array, table), else the text itself."""
     try:
         v = tomllib.loads(f"v = {text}")["v"]
@@ -516,7 +523,7 @@ MAX_FILE_BYTES = 16 * 2**20   # definitions are a few kB; a larger file is not o
 MAX_NESTING = 32              # tables and arrays nested deeper than this are not a definition
 
 
-def read_text(path, error=DefinitionError) -> str:
+def read_text(path: str | Path, error: type[DefinitionError] = DefinitionError) -> str:
     """The text of a UTF-8 definition file, or a :class:`DefinitionError` naming the file and why not."""
     path = Path(path)
     try:
@@ -534,7 +541,7 @@ def read_text(path, error=DefinitionError) -> str:
                     "UTF-8") from None
 
 
-def _depth(node, limit, depth=0) -> int:
+def _depth(node: Any, limit: int, depth: int = 0) -> int:
     """Nesting depth of parsed TOML (iterative, so it never recurses past ``limit``)."""
     stack = [(node, depth)]
     deepest = 0
@@ -550,7 +557,7 @@ def _depth(node, limit, depth=0) -> int:
     return deepest
 
 
-def parse_toml(text: str, path) -> dict:
+def parse_toml(text: str, path: str | Path) -> dict:
     """Parse TOML text; any failure (syntax, nesting, huge numbers) is a :class:`DefinitionError`."""
     try:
         data = tomllib.loads(text)
@@ -566,7 +573,7 @@ def parse_toml(text: str, path) -> dict:
     return data
 
 
-def _check_table(defn: Definition, prefix: str, section: dict, schema: dict):
+def _check_table(defn: Definition, prefix: str, section: dict, schema: dict) -> None:
     for key in list(section):
         if key not in schema:
             raise defn.error(f"{prefix}.{key}", section[key], "unknown key" + _suggest(key, schema))
@@ -616,7 +623,7 @@ def builtin(name: str) -> Path:
     return p
 
 
-def resolve_path(path_or_name) -> Path:
+def resolve_path(path_or_name: str | Path) -> Path:
     """A file path, or the name of a built-in damper."""
     p = Path(path_or_name)
     if p.is_file():

@@ -36,11 +36,16 @@ import shutil
 import subprocess
 import tempfile
 import zipfile
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 from xml.sax.saxutils import quoteattr
 
 from . import _core
+
+if TYPE_CHECKING:
+    from .model import Damper
 
 # value references: keep in step with fmu/dl_fmu.h
 VR_TIME, VR_X, VR_V, VR_A, VR_TAMB = 0, 1, 2, 3, 4
@@ -99,7 +104,7 @@ def _ident(text: str) -> str:
     return ("d_" + s) if s[0].isdigit() else s
 
 
-def variables(damper, params: _core.Params, rtol: float, atol_p: float) -> list[Var]:
+def variables(damper: Damper, params: _core.Params, rtol: float, atol_p: float) -> list[Var]:
     """The FMU's variables in model-description order."""
     nodes = list(damper.node_names)  # the network template's, in core order
     nn = params.n_nodes
@@ -190,7 +195,7 @@ def variables(damper, params: _core.Params, rtol: float, atol_p: float) -> list[
     return V
 
 
-def _unit_defs(V, fmi3):
+def _unit_defs(V: Sequence[Var], fmi3: bool) -> str:
     used = sorted({v.unit for v in V if v.unit} | ({"s"} if fmi3 else set()))
     out = ["  <UnitDefinitions>"]
     for u in used:
@@ -200,7 +205,7 @@ def _unit_defs(V, fmi3):
     return "\n".join(out)
 
 
-def _attrs(v: Var, fmi3: bool):
+def _attrs(v: Var, fmi3: bool) -> list[str]:
     a = [f"name={quoteattr(v.name)}", f'valueReference="{v.vr}"']
     if v.description:
         a.append(f"description={quoteattr(v.description)}")
@@ -214,8 +219,8 @@ def _attrs(v: Var, fmi3: bool):
     return a
 
 
-def model_description(name, ident, token, V, fmi_version, rtol, source_files=None, description="",
-                      stop_time=1.0):
+def model_description(name: str, ident: str, token: str, V: Sequence[Var], fmi_version: int, rtol: float,
+                      source_files: Sequence[str] | None = None, description: str = "", stop_time: float = 1.0) -> str:
     """The modelDescription.xml text of an FMI 2 or FMI 3 FMU for the variables ``V``."""
     fmi3 = fmi_version == 3
     now = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
@@ -287,7 +292,7 @@ def model_description(name, ident, token, V, fmi_version, rtol, source_files=Non
         for v in sorted(outputs + states + ders, key=lambda v: index[v.vr]):
             L.append(f'    <InitialUnknown valueReference="{v.vr}"/>')
     else:
-        def dep(v):
+        def dep(v: Var) -> str:
             return " ".join(str(j) for j in sorted(index[d] for d in v.deps))
         L.append("    <Outputs>")
         for v in outputs:
@@ -330,7 +335,7 @@ def fmi_headers() -> Path:
 _C_NAME = re.compile(r"\b((?:dl|dlf)_[A-Za-z0-9_]+)\s*\(")
 
 
-def symbol_renames(headers, prefix: str) -> str:
+def symbol_renames(headers: Iterable[str | Path], prefix: str) -> str:
     """The text of ``dl_symbols.h``: ``#define dl_name <prefix>dl_name`` for every
     function the given headers declare.
 
@@ -376,7 +381,8 @@ def stage_sources(dest: Path, fmi_version: int, token: str, rtol: float, atol_p:
     return files
 
 
-def build_binary(src: Path, files, ident: str, platform: str, out_dir: Path, cc: str | None = None) -> Path:
+def build_binary(src: Path, files: Iterable[str], ident: str, platform: str, out_dir: Path,
+                 cc: str | None = None) -> Path:
     """Compile the staged sources into ``out_dir/<ident>.so|.dll``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     inc = ["-I", str(src), "-I", str(fmi_headers())]
@@ -404,8 +410,9 @@ PLATFORM_DIRS = {2: {"linux64": "linux64", "win64": "win64"},
                  3: {"linux64": "x86_64-linux", "win64": "x86_64-windows"}}
 
 
-def export(damper, path, fmi_version: int = 2, platforms=("linux64",), source: bool = False,
-           overrides=None, stop_time: float = 1.0) -> Path:
+def export(damper: Damper | str | Path, path: str | Path, fmi_version: int = 2,
+           platforms: str | Sequence[str] = ("linux64",), source: bool = False,
+           overrides: Any = None, stop_time: float = 1.0) -> Path:
     """Export a damper as an FMU (ME + CS in one archive).
 
     Parameters

@@ -11,14 +11,23 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _core, shimstack, templates
 from .definition import SOLVER_METHODS, Definition, resolve_path
 from .errors import DefinitionError
 from .templates import Geometry, Network
+
+if TYPE_CHECKING:
+    import pandas
+
+    from .signals import Signal
 
 P_ATM = 101325.0
 
@@ -49,7 +58,8 @@ class ValveTable:
     breakpoints_Pa: np.ndarray | None = None
 
 
-def _table_for_core(dp, y, max_rows=_core.MAX_TABLE, name=""):
+def _table_for_core(dp: ArrayLike, y: ArrayLike, max_rows: int = _core.MAX_TABLE,
+                    name: str = "") -> tuple[np.ndarray, np.ndarray]:
     """Fit an exact piecewise-linear table into the core's capacity.
 
     Collinear interior points are dropped first, which is exact. A table that
@@ -84,7 +94,7 @@ def _table_for_core(dp, y, max_rows=_core.MAX_TABLE, name=""):
     return dp[idx], y[idx]
 
 
-def _douglas_peucker(x, y, tol):
+def _douglas_peucker(x: np.ndarray, y: np.ndarray, tol: float) -> np.ndarray:
     """Indices of a Douglas-Peucker simplification with vertical tolerance ``tol``."""
     keep = np.zeros(len(x), bool)
     keep[0] = keep[-1] = True
@@ -106,7 +116,7 @@ def _douglas_peucker(x, y, tol):
 _STACK_CACHE: dict = {}
 
 
-def _solve_stack(table: dict, file: str, key: str, max_od_mm: float | None = None):
+def _solve_stack(table: dict, file: str, key: str, max_od_mm: float | None = None) -> tuple[Any, Any]:
     """Parse and solve a stack table, memoised on its content.
 
     Calibration changes gains and gaps, not shims, so the same stacks are
@@ -123,7 +133,7 @@ def _solve_stack(table: dict, file: str, key: str, max_od_mm: float | None = Non
     return hit
 
 
-def _freeze(obj):
+def _freeze(obj: Any) -> Any:
     if isinstance(obj, dict):
         return tuple(sorted((k, _freeze(v)) for k, v in obj.items()))
     if isinstance(obj, list):
@@ -171,7 +181,18 @@ class Result:
         The elements that have a lift (default: all but ``"leakage"``).
     """
 
-    def __init__(self, t, x, v, arrays, stats, elem_names, name="", *, node_names, gas_node, lift_names=None):
+    V_gas: np.ndarray
+    z: np.ndarray
+    F_friction: np.ndarray
+    P_diss: np.ndarray
+    E_diss: np.ndarray
+    oil_mass: np.ndarray
+    cavitation: np.ndarray
+    T: np.ndarray
+
+    def __init__(self, t: np.ndarray, x: np.ndarray, v: np.ndarray, arrays: Mapping[str, np.ndarray],
+                 stats: dict[str, Any], elem_names: Iterable[str], name: str = "", *, node_names: Iterable[str],
+                 gas_node: str, lift_names: Iterable[str] | None = None) -> None:
         self.name = name
         self.t, self.x, self.v = t, x, v
         self.F = arrays["F"]
@@ -195,13 +216,13 @@ class Result:
         m = self.oil_mass
         return float((m.max() - m.min()) / m[0])
 
-    def pressure_columns(self, index=slice(None)) -> dict:
+    def pressure_columns(self, index: Any = slice(None)) -> dict:
         """``{"p_<node>_bar": p[index] / 1e5}`` in node order: the pressure columns of
         the CSV files (twin-tube: ``p_rebound_bar``, ``p_compression_bar``,
         ``p_reservoir_bar``)."""
         return {f"p_{n}_bar": p[index] / 1e5 for n, p in self.pressure.items()}
 
-    def to_pandas(self):
+    def to_pandas(self) -> pandas.DataFrame:
         """A DataFrame with one column per quantity (units in the names)."""
         import pandas as pd
 
@@ -219,7 +240,8 @@ class Result:
         return pd.DataFrame(cols)
 
 
-def _check_series(t, x, v, a=None):
+def _check_series(t: ArrayLike, x: ArrayLike, v: ArrayLike,
+                  a: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """The input series of :meth:`Damper.simulate` as float arrays, or a ValueError saying why not.
 
     Each of ``t, x, v`` (and ``a`` when given) must be 1-D, finite and of one
@@ -271,12 +293,12 @@ class Damper:
 
     def __init__(self, definition: Definition):
         self.definition = definition
-        self._params = None
-        self._params_cosim = None
-        self._valves = None
+        self._params: _core.Params | None = None
+        self._params_cosim: _core.Params | None = None
+        self._valves: list[ValveTable] | None = None
 
     @classmethod
-    def load(cls, path, overrides=None) -> Damper:
+    def load(cls, path: str | Path, overrides: Mapping[str, Any] | Iterable[str] | None = None) -> Damper:
         """Read a definition (a path, or a built-in name such as ``"damper_a"``)."""
         return cls(Definition.load(resolve_path(path), overrides))
 
@@ -288,7 +310,7 @@ class Damper:
     def file(self) -> str:
         return self.definition.file
 
-    def with_overrides(self, overrides) -> Damper:
+    def with_overrides(self, overrides: Mapping[str, Any] | Iterable[str]) -> Damper:
         d = self.definition.copy()
         d.apply(overrides)
         return Damper(d)
@@ -414,7 +436,8 @@ class Damper:
         return P
 
     # ---- run time -----------------------------------------------------------
-    def tolerances(self, rtol=None, atol_bar=None, cosim: bool = False):
+    def tolerances(self, rtol: float | None = None, atol_bar: float | None = None,
+                   cosim: bool = False) -> tuple[float, float]:
         """The integrator tolerances ``(rtol, atol_bar)`` of the definition's ``[solver]``:
         of in-process runs, or with ``cosim=True`` of the co-simulation step
         (``cosim_rtol``, ``cosim_atol_bar``); a given value overrides."""
@@ -422,7 +445,8 @@ class Damper:
         r, a = (s["cosim_rtol"], s["cosim_atol_bar"]) if cosim else (s["rtol"], s["atol_bar"])
         return (r if rtol is None else rtol), (a if atol_bar is None else atol_bar)
 
-    def simulate(self, t, x, v, a=None, rtol=None, atol_bar=None, name="") -> Result:
+    def simulate(self, t: ArrayLike, x: ArrayLike, v: ArrayLike, a: ArrayLike | None = None, rtol: float | None = None,
+                 atol_bar: float | None = None, name: str = "") -> Result:
         """Simulate the damper over an input series in one core call.
 
         Parameters
@@ -461,12 +485,12 @@ class Damper:
         return Result(t, x, v, arrays, stats, self.element_names, name=name, node_names=tpl.nodes,
                       gas_node=tpl.gas_node, lift_names=self.lift_names)
 
-    def simulate_signal(self, sig, **kw) -> Result:
+    def simulate_signal(self, sig: Signal, **kw: Any) -> Result:
         """Simulate a :class:`damperlab.signals.Signal`."""
         return self.simulate(sig.t, sig.x, sig.v, getattr(sig, "a", None), name=sig.name, **kw)
 
     # ---- closed forms ---------------------------------------------------------
-    def rest_point(self, x0: float = 0.0):
+    def rest_point(self, x0: float = 0.0) -> _core.Point:
         """The core's outputs at rest at extension ``x0`` (m): the static equilibrium."""
         P = self.compile()
         return P.rhs(x0, 0.0, P.equilibrium(x0))[1]
@@ -479,7 +503,7 @@ class Damper:
         """Gas pressure at rest at extension ``x0`` (Pa, absolute)."""
         return self.rest_point(x0).p[self.gas_node]
 
-    def quasi_static_force(self, v, x: float = 0.0) -> np.ndarray:
+    def quasi_static_force(self, v: ArrayLike, x: float = 0.0) -> np.ndarray:
         """Force in the incompressible, quasi-static limit, from the valve laws alone.
 
         In that limit the flows are fixed by the kinematics.  The template's flow
@@ -515,7 +539,7 @@ class Damper:
         p_gas = self.static_pressure(x)
         lo = P.get("p_vap") * (1 + 1e-6) + 1.0
 
-        def net(a, b, pa, pb, vr):
+        def net(a: int, b: int, pa: float, pb: float, vr: float) -> float:
             q = 0.0
             for k, (f, t) in enumerate(self.element_nodes):
                 if (f, t) == (a, b):
@@ -524,7 +548,7 @@ class Damper:
                     q -= P.element_flow(k, pb, pa, vr)[0]
             return q
 
-        def solve(fun):
+        def solve(fun: Callable[[float], float]) -> float:
             # fun falls as the unknown pressure rises
             if fun(lo) < 0:
                 return lo

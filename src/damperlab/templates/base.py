@@ -12,6 +12,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .._core import Params
 
 #: Schema default of a key that a definition must give.  It lives here, not in
 #: :mod:`damperlab.definition`, so that template modules need not import the
@@ -138,7 +142,7 @@ class Network:
         but a gap has a lift (``Result.lift``, the FMU's ``lift_<name>``).
     """
 
-    def __init__(self, P, definition, geometry, p_gas0, valves):
+    def __init__(self, P: Params, definition: Any, geometry: Geometry, p_gas0: float, valves: dict[str, Any]) -> None:
         self.P = P
         self.definition = definition
         self.g = geometry
@@ -150,7 +154,8 @@ class Network:
         self.element_nodes: list = []
         self.element_kinds: list = []
 
-    def node(self, name, V0, dVdx, c_wall=0.0, gas=False, gas_V0=0.0) -> int:
+    def node(self, name: str, V0: float, dVdx: float, c_wall: float = 0.0, gas: bool = False,
+             gas_V0: float = 0.0) -> int:
         """Add a chamber of volume ``V0 + dVdx x`` (m3); a gas node holds ``gas_V0`` (m3)
         of gas at ``p_gas0`` at mid-stroke."""
         if gas:
@@ -161,7 +166,7 @@ class Network:
         self.dVdx[name] = dVdx
         return i
 
-    def element(self, name, frm, to, index, kind="valve") -> int:
+    def element(self, name: str, frm: str, to: str, index: int, kind: str = "valve") -> int:
         """Record an element that ``build`` added itself (``index`` is what the core's adder returned;
         ``kind`` ``"gap"`` for an element without a lift)."""
         if index != len(self.element_names):
@@ -171,7 +176,7 @@ class Network:
         self.element_kinds.append(kind)
         return index
 
-    def valve(self, name) -> int:
+    def valve(self, name: str) -> int:
         """Add the shim-stack valve ``name`` between its nodes (``P.add_valve``)."""
         vt = self.valves[name]
         a, b = self.nodes[vt.frm], self.nodes[vt.to]
@@ -179,7 +184,7 @@ class Network:
                              vt.area_gain, vt.channel_scale, vt.max_lift_m, vt.d_h, vt.dp_Pa, vt.lift_m)
         return self.element(name, vt.frm, vt.to, k)
 
-    def gap(self, name, frm, to, D, b, l, wall_sign) -> int:
+    def gap(self, name: str, frm: str, to: str, D: float, b: float, l: float, wall_sign: float) -> int:
         """Add an annular gap of diameter ``D``, clearance ``b`` and length ``l`` (m) (``P.add_gap``)."""
         k = self.P.add_gap(self.nodes[frm], self.nodes[to], D, b, l, wall_sign)
         return self.element(name, frm, to, k, kind="gap")

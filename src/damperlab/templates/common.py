@@ -4,19 +4,22 @@ wall compliance, the rod and chamber checks, and the piston leakage gap."""
 from __future__ import annotations
 
 import math
+from typing import Any
+
+from .base import Network
 
 
-def annulus_mm2(g) -> float:
+def annulus_mm2(g: dict[str, Any]) -> float:
     """Annulus area (mm2) from a ``[geometry]`` table: ``pi/4 (D^2 - d^2)``."""
     return 3.141592653589793 / 4 * (g["bore_diameter_mm"] ** 2 - g["rod_diameter_mm"] ** 2)
 
 
-def bore_mm2(g) -> float:
+def bore_mm2(g: dict[str, Any]) -> float:
     """Bore area (mm2) from a ``[geometry]`` table: ``pi/4 D^2``."""
     return 3.141592653589793 / 4 * g["bore_diameter_mm"] ** 2
 
 
-def piston_and_rebound(g):
+def piston_and_rebound(g: dict[str, Any]) -> tuple[float, float, float, float, float]:
     """Bore (m), piston, rod and annulus areas (m2) and the rebound chamber volume at mid-stroke (m3).
 
     ``A_p = pi D^2/4``, ``A_r = pi d^2/4``, ``A_a = A_p - A_r``, ``V_R0 = A_a L_R + V_dead,R``.
@@ -29,12 +32,12 @@ def piston_and_rebound(g):
     return D, Ap, Ar, Aa, Aa * g["rebound_chamber_length_mm"] * mm + g["dead_volume_rebound_cm3"] * cm3
 
 
-def wall_compliance(D, t, g) -> float:
+def wall_compliance(D: float, t: float, g: dict[str, Any]) -> float:
     """Thin closed tube (thesis eq. 7 with hoop and axial strain): ``dV/V = (D / (t E)) (5/4 - nu) dp``."""
     return D / (t * g["wall_young_modulus_GPa"] * 1e9) * (1.25 - g["wall_poisson_ratio"])
 
 
-def check_rod_and_chambers(defn, g, compression_reason):
+def check_rod_and_chambers(defn: Any, g: dict[str, Any], compression_reason: str) -> None:
     """The rod fits the bore, and neither chamber reaches zero volume within the stroke.
 
     ``L_R + V_dead,R / A_a > s/2`` and ``L_C + V_dead,C / A_p > s/2``.
@@ -52,7 +55,7 @@ def check_rod_and_chambers(defn, g, compression_reason):
                          f"{compression_reason} (half stroke {half} mm)")
 
 
-def piston_leakage(net, frm="rebound", to="compression"):
+def piston_leakage(net: Network, frm: str = "rebound", to: str = "compression") -> int:
     """Leakage past the piston (thesis eq. 5), element ``leakage``: the ``[leakage]`` gap
     between the bore and the piston; the piston wall moves toward ``frm`` when v > 0."""
     lk = net.definition.data["leakage"]

@@ -9,8 +9,13 @@ piston leakage gap runs R -> C.
 
 from __future__ import annotations
 
-from .base import REQUIRED, FlowStep, Geometry, Template, Valve
+from typing import TYPE_CHECKING, Any
+
+from .base import REQUIRED, FlowStep, Geometry, Network, Template, Valve
 from .common import bore_mm2, check_rod_and_chambers, piston_and_rebound, piston_leakage, wall_compliance
+
+if TYPE_CHECKING:
+    from .._core import Params
 
 SCHEMA = {
     "geometry": {
@@ -27,7 +32,7 @@ VALVES = (
 )
 
 
-def geometry(d) -> Geometry:
+def geometry(d: Any) -> Geometry:
     """Geometry of the mono-tube template (floating piston, gas below it).
 
     One node of volume ``A_p (L_C + L_G) + V_dead`` that grows by ``A_p x``,
@@ -43,7 +48,7 @@ def geometry(d) -> Geometry:
     return Geometry(Ap, Ar, Aa, Vr, Vc, 0.0, Vg, -half, half, c_wall, D)
 
 
-def check(defn):
+def check(defn: Any) -> None:
     """The floating piston, moving by ``(d/D)^2 s/2`` over half a stroke, leaves gas:
     ``L_G + V_dead,gas / A_p > (d/D)^2 s/2``."""
     g = defn.data["geometry"]
@@ -57,7 +62,7 @@ def check(defn):
                          "would be squeezed to nothing")
 
 
-def build(P, net):
+def build(P: Params, net: Network) -> None:
     """R (wall compliance) and C (oil and gas, rigid); the two piston valves; the leakage."""
     g = net.g
     net.node("rebound", g.V_rebound0, -g.A_annulus, g.c_wall)

@@ -9,9 +9,13 @@ the base valves between C and O; the piston leakage gap runs R -> C.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, Any
 
-from .base import REQUIRED, FlowStep, Geometry, Template, Valve
+from .base import REQUIRED, FlowStep, Geometry, Network, Template, Valve
 from .common import check_rod_and_chambers, piston_and_rebound, piston_leakage, wall_compliance
+
+if TYPE_CHECKING:
+    from .._core import Params
 
 SCHEMA = {
     "geometry": {
@@ -36,7 +40,7 @@ VALVES = (
 )
 
 
-def geometry(d) -> Geometry:
+def geometry(d: Any) -> Geometry:
     """Geometry of the twin-tube template.
 
     ``V_C0 = A_p L_C + V_dead,C``; the reservoir annulus
@@ -54,7 +58,7 @@ def geometry(d) -> Geometry:
     return Geometry(Ap, Ar, Aa, Vr, Vc, Vo, (1 - s_rel) * Vo, -half, half, c_wall, D)
 
 
-def check(defn):
+def check(defn: Any) -> None:
     """The tubes nest, and the gas is not squeezed out at full compression:
     ``(1 - s_rel) V_O > A_r s/2``."""
     g = defn.data["geometry"]
@@ -79,7 +83,7 @@ def check(defn):
                          f"entering on half a stroke ({rod_vol_cm3:.1f} cm3): the reservoir would overfill")
 
 
-def build(P, net):
+def build(P: Params, net: Network) -> None:
     """R and C (inner tube, wall compliance), O (rigid, with the gas); the four valves; the leakage."""
     g = net.g
     net.node("rebound", g.V_rebound0, -g.A_annulus, g.c_wall)
