@@ -130,7 +130,7 @@ def main(name="damper_b"):
     sv = d.definition.data["solver"]
     for label, dd in ((f"{sv['method']}, rtol {sv['rtol']:g}, atol {sv['atol_bar']:g} bar (default)", d),
                       ("rodas4, rtol 0.001, atol 0.01 bar (old default)", old)):
-        wl, rl = best_of(lambda: dd.simulate(long_sig.t, long_sig.x, long_sig.v, outputs=("F",)), n=3)
+        wl, rl = best_of(lambda: dd.simulate(long_sig.t, long_sig.x, long_sig.v, outputs=("F",)), n=3)  # noqa: B023 - timed in this iteration
         err = np.sqrt(np.mean((dd.simulate(short.t, short.x, short.v).F[rec] - ref) ** 2)) / np.abs(ref).max()
         print(f"8 mm @ 30 Hz, {LONG_CYCLES} cycles ({long_sig.t[-1]:.0f} s), {label}: wall {wl:.2f} s, "
               f"{long_sig.t[-1] / wl:.0f}x real time, RMS error {err:.2e} of peak, "
@@ -154,10 +154,10 @@ def main(name="damper_b"):
         rec = slice(3 * 200, None)
         ref = old.simulate(sig.t, sig.x, sig.v, rtol=1e-8, atol_bar=1e-6).F
         peak = np.abs(ref[rec]).max()
-        wo, ours = best_of(lambda: d.simulate(sig.t, sig.x, sig.v), n=5)
+        wo, ours = best_of(lambda: d.simulate(sig.t, sig.x, sig.v), n=5)  # noqa: B023 - called in this iteration
         e_ours = np.sqrt(np.mean((ours.F[rec] - ref[rec]) ** 2)) / peak
         rt, e_s, nfev, njev = equal_accuracy_rtol(P, sig, ref, rec, peak, e_ours)
-        ws, _ = best_of(lambda: scipy_bdf(P, sig, rt), n=3)
+        ws, _ = best_of(lambda: scipy_bdf(P, sig, rt), n=3)  # noqa: B023 - called in this iteration
         tot_ours += wo
         tot_scipy += ws
         print(f"  {spec.name}: core {wo * 1e3:.1f} ms (RMS error {e_ours:.2e} of peak; "

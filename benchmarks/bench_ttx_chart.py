@@ -158,6 +158,7 @@ def bounds():
 def fit(file, curves, p0, max_nfev):
     """Least squares over the curves' points, the model on 10 speeds per curve."""
     from scipy.optimize import least_squares
+
     from damperlab.model import Damper
 
     grids = {}
@@ -201,7 +202,7 @@ def write_back(file, ov):
         nxt = re.compile(r"^\[", re.M).search(text, sec.end())
         end = nxt.start() if nxt else len(text)
         body = text[sec.end():end]
-        new, n = re.subn(rf"^({re.escape(key)}\s*=\s*)[-+0-9.eE]+", lambda m: m.group(1) + f"{val:.5g}", body,
+        new, n = re.subn(rf"^({re.escape(key)}\s*=\s*)[-+0-9.eE]+", lambda m: m.group(1) + f"{val:.5g}", body,  # noqa: B023 - used at once
                          count=1, flags=re.M)
         if n != 1:
             raise KeyError(f"{file}: [valves.{tbl}] has no {key}")
@@ -220,6 +221,7 @@ def figure(file, curves, out):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     from damperlab.model import Damper
     fig, axes = plt.subplots(1, 2, figsize=(12, 5))
     for ax, group in zip(axes, ("LS0_", "HS4_")):
@@ -282,7 +284,7 @@ def main(argv=None):
     if a.write:
         write_back(a.file, ov_all)
         print(f"wrote the all-curve fit into {a.file}")
-    figure(a.file if a.write else a.file, curves, a.out)
+    figure(a.file, curves, a.out)
     return 0
 
 

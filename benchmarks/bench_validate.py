@@ -33,7 +33,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 from _paths import ttx_runs  # noqa: E402
-
 from damperlab import calibrate as cal  # noqa: E402
 
 PSI_BAR = 0.0689476

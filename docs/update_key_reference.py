@@ -14,6 +14,7 @@ MANUAL = Path(__file__).resolve().parent / "user-manual.md"
 
 
 def generated() -> str:
+    """The key reference as ``damperlab schema --markdown`` prints it."""
     from damperlab.definition import schema_markdown
     return schema_markdown()
 
@@ -25,6 +26,7 @@ def committed(text: str) -> str:
 
 
 def main():
+    """Write the generated reference between the markers of docs/user-manual.md."""
     text = MANUAL.read_text(encoding="utf-8")
     i, j = text.index(BEGIN) + len(BEGIN), text.index(END)
     new = text[:i] + generated() + text[j:]

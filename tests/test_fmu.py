@@ -25,10 +25,9 @@ fmpy = pytest.importorskip("fmpy")
 from fmpy.validation import validate_fmu  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
-from fmu_drivers import CSRun, Opened, fmi3_cs, me_cvode, sine  # noqa: E402
-
 from damperlab import fmu  # noqa: E402
 from damperlab.model import Damper  # noqa: E402
+from fmu_drivers import CSRun, Opened, fmi3_cs, me_cvode, sine  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 DEF = ROOT / "dampers" / "damper_a.toml"
@@ -250,6 +249,7 @@ def test_bad_calls(fmus):
 def test_null_logger_and_uri_forms(fmus, tmp_path):
     """A NULL logger must not crash; file:/ and percent-encoded URIs must load."""
     import ctypes as C
+
     from fmpy.fmi2 import fmi2CallbackFunctions
     op = Opened(fmus[(2, False)])
     weird = tmp_path / "with space"
@@ -729,6 +729,7 @@ def test_corrupted_states_under_valgrind(fmus, tmp_path, kind):
     counts and scalars of the parameter block, and everything after the node and
     element tables (the integrator, inputs, outputs): no invalid access, no leak."""
     import ctypes as C
+
     from damperlab import _core
     exe = _hostile(tmp_path)
     so, uri, guid = _unpacked(fmus[(2, False)], tmp_path)
@@ -804,7 +805,7 @@ def test_foreign_states_are_refused(fmus, hot_fmus, capfd):
     cases = [(cs2, "Co-Simulation state cannot be loaded into a Model Exchange"),
              (_serialized(op3, "me"), "FMI 3 state cannot be loaded into an FMI 2"),
              (_serialized(oph, "me"), "another parameter block")]
-    for data, why in cases:
+    for data, _why in cases:
         with pytest.raises(_fmi_error()):
             _deserialize(me, op2, data)
     st = _deserialize(me, op2, _serialized(op2, "me"))
@@ -830,7 +831,7 @@ def test_instantiates_from_a_folder_named_100_percent_41_done(fmus, tmp_path, ve
 
 
 def test_every_parameter_has_a_range(fmus):
-    """min <= start <= max for every parameter, in both FMI versions, and the
+    """Min <= start <= max for every parameter, in both FMI versions, and the
     ranges are those of damperlab.fmu.PARAM_RANGES."""
     for ver in (2, 3):
         md = fmpy.read_model_description(str(fmus[(ver, False)]))
@@ -847,7 +848,7 @@ def test_every_parameter_has_a_range(fmus):
 
 @pytest.mark.parametrize("ver", [2, 3])
 def test_out_of_range_parameters_are_errors(fmus, ver, capfd):
-    """leakageGap = 1 m, m_moving = -1 kg, solver_method = 7 or 1.5, K1 = 0 and
+    """LeakageGap = 1 m, m_moving = -1 kg, solver_method = 7 or 1.5, K1 = 0 and
     s_rel = 1 are refused before initialization and (the tunable ones) between
     steps; the FMU steps on afterwards."""
     op = Opened(fmus[(ver, False)])

@@ -120,7 +120,7 @@ count = 3
      "runs[0].velocities_m_s[1]", "finite number"),
     ('[[runs]]\nkind = "sine"\namplitude_mm = 1.0\nfrequency_hz = 1.0\ntemperature_degC = 400.0',
      "runs[0].temperature_degC", "<= 150"),
-    ('[[runs]]\nkind = "frequency_response"\namplitude_mm = 1.0\nfrequency_start_hz = 5.0', 
+    ('[[runs]]\nkind = "frequency_response"\namplitude_mm = 1.0\nfrequency_start_hz = 5.0',
      "runs[0].frequency_end_hz", "frequency_response run gives"),
     ('[program]\nname = "x"', "runs", "[[runs]]"),
 ])
@@ -296,7 +296,7 @@ def test_simulink_mat_round_trip_through_loadmat(tmp_path):
 
 
 def test_model_fvc_at_a_temperature_exported_by_the_cli(tmp_path):
-    """fvc build --damper --program --set, then fvc export: the .mat holds the model's own table."""
+    """Fvc build --damper --program --set, then fvc export: the .mat holds the model's own table."""
     fcsv, mat = tmp_path / "hot.csv", tmp_path / "hot.mat"
     r = _cli("fvc", "build", "--damper", "damper_a", "--program", "velocity_points",
              "--set", "oil.temperature_degC=80", "--out", str(fcsv), "--json")

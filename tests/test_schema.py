@@ -9,8 +9,6 @@ import json
 import runpy
 from pathlib import Path
 
-import pytest
-
 from damperlab import cli, templates
 from damperlab.definition import REQUIRED, schema_markdown, schema_rows, template_schema, valve_schema
 

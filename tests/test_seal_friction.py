@@ -1,5 +1,6 @@
-"""Seal friction whose Coulomb level grows with the pressure behind the seal
-(docs/theory.md, "Seal friction"):
+"""Seal friction whose Coulomb level grows with the pressure behind the seal.
+
+See docs/theory.md, "Seal friction":
 
     F_c(p) = F_coulomb + F_coulomb_per_Pa smax(p_j - p_atm),
     smax(g) = 0 (g <= -w), (g + w)^2 / (4 w) (|g| < w), g (g >= w),   w = 1e4 Pa,
@@ -34,7 +35,7 @@ def _params(node="rebound", per_pa=MU, f0=F0):
 
 
 def test_at_the_sliding_limit_the_deflection_rate_and_force_are_the_closed_form():
-    """z at its limit z_c(p) = F_c(p)/k: F_friction = +-F_c(p) and
+    """Z at its limit z_c(p) = F_c(p)/k: F_friction = +-F_c(p) and
     dz/dt = v -+ |v|_e, which holds only if the core's z_c is F_c(p)/k."""
     d, P = _params()
     j = int(P.get("friction_node"))

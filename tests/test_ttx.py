@@ -183,6 +183,7 @@ PSI_BAR = 6894.757e-5
 
 def _run(name):
     import warnings
+
     from _paths import ttx_run
     from damperlab.io.measured import read_measurement
     path = ttx_run(name)
@@ -280,6 +281,7 @@ def test_fmu_has_the_adjusters_built_in(ttx, tmp_path):
     fmpy = pytest.importorskip("fmpy.validation")
     import re
     import zipfile
+
     from damperlab import fmu
     path = fmu.export(ttx, tmp_path / "ttx.fmu", fmi_version=2)
     assert fmpy.validate_fmu(str(path)) == []

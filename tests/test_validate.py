@@ -25,7 +25,8 @@ import numpy as np
 import pytest
 
 from _paths import ttx_runs
-from damperlab import Damper, calibrate as cal, cli, dyno
+from damperlab import Damper, cli, dyno
+from damperlab import calibrate as cal
 from damperlab.calibrate import FitOptions, ReadOptions, Run
 from damperlab.errors import DamperlabError, DefinitionError
 from damperlab.fvc import read_campaign

@@ -99,8 +99,8 @@ import numpy as np
 from . import metrics
 from .definition import Definition, schema_entry
 from .errors import DamperlabError
-from .io.toml import toml_dumps, toml_update
 from .io.measured import Measurement, cycle_bounds, parse_columns, read_measurement
+from .io.toml import toml_dumps, toml_update
 
 __all__ = ["DEFAULT_PARAMS", "FIT_BOUNDS", "F_SCALE", "REL_WIDTH_FLAG", "CORR_FLAG", "FD_STEP",
            "Run", "prepare_run", "calibrate", "synthetic_runs", "fit_bounds", "CalibrationResult", "write_definition",
@@ -702,7 +702,7 @@ class ReadOptions:
 
 @dataclass
 class FitOptions:
-    """What is fitted and how (module docstring).
+    r"""What is fitted and how (module docstring).
 
     Attributes
     ----------
@@ -908,7 +908,7 @@ class Calibration:
                       bool(self.opts.fit_offset), float(self.opts.max_offset_N), G)
 
     # ------------------------------------------------------------------ fit
-    def fit(self) -> "CalibrationResult":
+    def fit(self) -> CalibrationResult:
         """Fit the shared and nuisance values to the training runs; score every run."""
         from scipy.optimize import least_squares
         from scipy.stats import qmc
@@ -1117,7 +1117,7 @@ class Calibration:
         return float(np.mean(self.tau)), float(np.mean(self.c))
 
     def predict(self, runs, band=False):
-        """Model force on the scored samples of each run (calibrated values, each run's settings).
+        r"""Model force on the scored samples of each run (calibrated values, each run's settings).
 
         With ``band``, also the 95 % force band of each run: with :math:`G_i =
         \\partial F_i/\\partial u` (forward differences, one model run per
@@ -1145,7 +1145,7 @@ class Calibration:
         bands = []
         names, space = self.space.names, self.space
         p_fit = space.values(self.u)[0]
-        for r, F0, Fs in zip(runs, F_full, out):
+        for r, _F0, Fs in zip(runs, F_full, out):
             tau, c = self._nuisance_for(r)
             Gm = np.zeros((len(Fs), len(names)))
             for a in range(len(names)):
@@ -1818,7 +1818,7 @@ def _validation_report(out, plots, o: Path) -> Path:
              "mean cycle. The shaded band is the 95% force band of the physical model from the intervals of the "
              f"shared values. Oil temperature: {html.escape(out['temperature'])}.</p>")
     sections += [("Summary", intro), ("Held-out runs", tab)]
-    for row, (r, F, Ff, B) in zip(rows, plots):
+    for _row, (r, F, Ff, B) in zip(rows, plots):
         k = r.ok
         fig, axs = plt.subplots(1, 2, figsize=(11, 4.2))
         x = r.x_scored * 1e3

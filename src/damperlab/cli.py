@@ -53,6 +53,7 @@ def _emit(res: dict, as_json: bool):
 # Each option value is checked against its physical meaning here, so a bad flag
 # fails before any work with a message that names the flag (argparse adds it).
 from .dyno import MAX_PEAK_VELOCITY_M_S, MIN_SAMPLES_PER_CYCLE  # noqa: E402  (one place for the bounds)
+
 _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _INTEGER = re.compile(r"[+-]?\d{1,9}")
 
@@ -165,7 +166,7 @@ def cmd_simulate(args):
             write_run_csv(tmp, run.t, run.x, run.v, run.F, extra=run.result.pressure_columns(run.rec))
         s["csv"] = args.out
     if args.plot:
-        from .report.plot import loops   # matplotlib only when a plot is asked for
+        from .report.plot import loops  # matplotlib only when a plot is asked for
         with outputs.output_file(args.plot, "simulate", args.force) as tmp:
             loops.loop_pair(run.x, run.F, run.v, tmp, title=f"{d.name}: {amp:g} mm @ {freq:g} Hz")
         s["plot"] = args.plot
@@ -431,8 +432,8 @@ def cmd_export_fmu(args):
 
 def cmd_rig(args):
     t0 = time.perf_counter()
-    from .vehicle import Vehicle, rig, road
     from .model import Damper
+    from .vehicle import Vehicle, rig, road
     car = Vehicle.load(args.vehicle, args.vehicle_set)
     names = [n.strip() for n in args.damper.split(",") if n.strip()]
     dampers = [Damper.load(n, args.set) for n in names]

@@ -7,10 +7,10 @@ periodic state and records ``cycles`` more.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
-import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 

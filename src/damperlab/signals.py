@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
@@ -420,7 +419,7 @@ def _savgol_cutoff(window: int, polyorder: int) -> float:
     The first-derivative filter has the response ``j w G(w)`` with G real
     (antisymmetric taps), so the cut-off is where ``|G| = 1/sqrt(2)``.
     """
-    from scipy.signal import freqz, savgol_coeffs   # scipy.signal costs ~1 s to import: only where used
+    from scipy.signal import freqz, savgol_coeffs  # scipy.signal costs ~1 s to import: only where used
     c = savgol_coeffs(window, polyorder, deriv=1, use="dot")
     w = np.linspace(1e-4, np.pi, 4096)
     _, h = freqz(c[::-1], worN=w)

@@ -79,7 +79,7 @@ def _merge(node, data: dict) -> None:
               and len(old) == len(v) and all(hasattr(x, "keys") for x in old)):
             for o, x in zip(old, v):
                 _merge(o, x)
-        elif old is None or old != v or type(old) is not type(v) and not isinstance(old, type(v)):
+        elif old is None or old != v or (type(old) is not type(v) and not isinstance(old, type(v))):
             node[k] = v
 
 

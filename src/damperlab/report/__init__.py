@@ -1,7 +1,12 @@
 """HTML reports and the plots they embed."""
 
 from .html import (
-    dyno_report, img, page, simple_report, table, variants_report,
+    dyno_report,
+    img,
+    page,
+    simple_report,
+    table,
+    variants_report,
 )
 
 __all__ = [

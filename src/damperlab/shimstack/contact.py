@@ -50,7 +50,8 @@ def _lcp(G, q, shift=1e-13):
         return np.zeros(0)
     # scipy is imported where it is used: a cached lift table needs none of it
     from scipy.linalg import cholesky, solve_triangular
-    from scipy.linalg.lapack import dpotrf as _dpotrf, dtrtrs as _dtrtrs
+    from scipy.linalg.lapack import dpotrf as _dpotrf
+    from scipy.linalg.lapack import dtrtrs as _dtrtrs
     from scipy.optimize import nnls
     # the seat and stop rows are +-the same DOF, so G is only semi-definite
     # when a stop exists; a relative 1e-13 shift keeps the factor regular
@@ -374,7 +375,7 @@ class _Tableau:
     """The pivoting tableau ``T`` (Fortran order) and its active set ``A``."""
 
     def __init__(self, M: PlateModel, dp, q_start=None):
-        from scipy.linalg.blas import dger   # imported where used (a cached lift table needs no scipy)
+        from scipy.linalg.blas import dger  # imported where used (a cached lift table needs no scipy)
         self.dger = dger
         m = len(M.q0)
         self.m = m

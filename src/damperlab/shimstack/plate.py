@@ -119,6 +119,8 @@ def hermite(xi, h):
 
 @dataclass
 class PlateModel:
+    """The assembled axisymmetric plate model of a stack: grid, reduced flexibility and contact pairs."""
+
     stack: Stack
     nodes: np.ndarray          # common radial grid, nodes[0] = clamp radius
     n_nodes: np.ndarray        # per shim: index of its outer node
@@ -180,6 +182,7 @@ def _packs(shims):
 
 @lru_cache(maxsize=64)
 def plate_model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> PlateModel:
+    """Assemble the Kirchhoff plate finite elements of ``stack`` and condense them onto its contacts (cached)."""
     nu = stack.poisson_ratio
     E = stack.young_modulus_Pa
     nodes = _grid(stack, n_elements)
@@ -278,7 +281,7 @@ def plate_model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> PlateModel:
         Ci = C[:, o:o + n2]
         ri = np.flatnonzero(np.any(Ci != 0.0, axis=1))   # the rows that touch shim i
         Y[o:o + n2, ri] = Kblocks[i] @ Ci[ri].T
-    from scipy import sparse   # imported where used (a cached lift table needs no scipy)
+    from scipy import sparse  # imported where used (a cached lift table needs no scipy)
     G = sparse.csr_matrix(C) @ Y
     G = 0.5 * (G + G.T)
     u0 = np.concatenate([Kb @ f0[int(o):int(o) + Kb.shape[0]] for Kb, o in zip(Kblocks, offset)])

@@ -11,11 +11,12 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
 
 def save(fig, path):
+    """Write ``fig`` to ``path`` (PNG, 110 dpi), close it and return the path."""
     path = Path(path)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

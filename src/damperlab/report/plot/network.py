@@ -73,6 +73,7 @@ def network_figure(template, layout, path, extra=(("leakage", "rebound", "compre
 
 
 def main(argv=None):
+    """Draw the ttx template's network schematic (the figure in docs/theory.md)."""
     from damperlab import templates
     argv = sys.argv[1:] if argv is None else argv
     name, path = (argv + ["ttx", "ttx_network.svg"][len(argv):])[:2]
