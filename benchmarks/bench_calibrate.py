@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark: a 10-parameter calibration on the 16-run synthetic thesis program.
 
 Damper B at perturbed values (the ground truth of tests/test_calibrate.py) runs
@@ -21,8 +22,18 @@ import time
 from damperlab import Damper, dyno
 from damperlab import calibrate as cal
 
-TRUTH = {"K1": 1.15, "K2": 0.88, "K3": 1.10, "K4": 0.90, "ScaleAch1": 0.85, "ScaleAch2": 1.20,
-         "ScaleAch3": 0.90, "ScaleAch4": 1.15, "leakageGap": 0.018, "s_rel": 0.50}
+TRUTH = {
+    "K1": 1.15,
+    "K2": 0.88,
+    "K3": 1.10,
+    "K4": 0.90,
+    "ScaleAch1": 0.85,
+    "ScaleAch2": 1.20,
+    "ScaleAch3": 0.90,
+    "ScaleAch4": 1.15,
+    "leakageGap": 0.018,
+    "s_rel": 0.50,
+}
 
 
 def main():
@@ -36,23 +47,30 @@ def main():
         slow = [s for s in specs if s.frequency_hz <= 6]
         fast = [s for s in specs if s.frequency_hz > 6]
         t0 = time.perf_counter()
-        runs = cal.synthetic_runs(truth, slow, tmp, 300.0, cycles=3, noise_force_rel=0.002,
-                                  noise_x_mm=0.005, delay_s=0.004, seed=1)
-        runs += cal.synthetic_runs(truth, fast, tmp, 5000.0, cycles=3, noise_force_rel=0.002,
-                                   noise_x_mm=0.002, delay_s=0.004, seed=2)
+        runs = cal.synthetic_runs(
+            truth, slow, tmp, 300.0, cycles=3, noise_force_rel=0.002, noise_x_mm=0.005, delay_s=0.004, seed=1
+        )
+        runs += cal.synthetic_runs(
+            truth, fast, tmp, 5000.0, cycles=3, noise_force_rel=0.002, noise_x_mm=0.002, delay_s=0.004, seed=2
+        )
         print(f"generated {len(runs)} runs in {time.perf_counter() - t0:.2f} s")
         t0 = time.perf_counter()
-        r = cal.calibrate("damper_b", runs, scheduler=a.scheduler, starts=a.starts, cutoff_hz=100.0,
-                          centre=False, report=False)
+        r = cal.calibrate(
+            "damper_b", runs, scheduler=a.scheduler, starts=a.starts, cutoff_hz=100.0, centre=False, report=False
+        )
         wall = time.perf_counter() - t0
     print(f"scheduler: {r.scheduler}")
     print(f"wall time {wall:.1f} s (target <= 60 s on 2 cores)")
-    print(f"model evaluations {r.n_evaluations} (x {len(runs)} runs = {r.n_model_runs} simulations), "
-          f"mean time per evaluation {r.eval_time_s / r.n_evaluations * 1e3:.1f} ms")
+    print(
+        f"model evaluations {r.n_evaluations} (x {len(runs)} runs = {r.n_model_runs} simulations), "
+        f"mean time per evaluation {r.eval_time_s / r.n_evaluations * 1e3:.1f} ms"
+    )
     for k, v in r.parameters.items():
         err = v / TRUTH[k] - 1
-        print(f"  {k:11s} {v:9.5g} (true {TRUTH[k]:g}, {err:+.2%}) +-{r.intervals[k]['rel_halfwidth']:.2%} "
-              f"{'FLAG: ' + '; '.join(r.flags[k]) if r.flags[k] else 'identifiable'}")
+        print(
+            f"  {k:11s} {v:9.5g} (true {TRUTH[k]:g}, {err:+.2%}) +-{r.intervals[k]['rel_halfwidth']:.2%} "
+            f"{'FLAG: ' + '; '.join(r.flags[k]) if r.flags[k] else 'identifiable'}"
+        )
     print(f"  delay {r.delay_s * 1e3:.3f} ms (true 4 ms)")
 
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark: the thesis table-1 dyno program on one core.
 
 Prints (never asserts):
@@ -69,8 +70,7 @@ def scipy_bdf(P, sig, rtol):
     def jac(t, z):
         return P.jacobian(*xin(t), z * sc) * sc[None, :] / sc[:, None]
 
-    sol = solve_ivp(f, (sig.t[0], sig.t[-1]), y0 / sc, method="BDF", t_eval=sig.t, rtol=rtol,
-                    atol=rtol * 1e-3, jac=jac)
+    sol = solve_ivp(f, (sig.t[0], sig.t[-1]), y0 / sc, method="BDF", t_eval=sig.t, rtol=rtol, atol=rtol * 1e-3, jac=jac)
     F = np.array([P.rhs(*xin(t), sol.y[:, k] * sc)[1].F for k, t in enumerate(sig.t)])
     return F, sol.nfev, sol.njev
 
@@ -81,13 +81,11 @@ def per_run_errors(d, old, specs):
     stroke = d.definition.data["geometry"]["stroke_mm"]
     rows = []
     for s in specs:
-        sg = signals.sine(s.amplitude_mm, s.frequency_hz, 8, offset_mm=s.offset_mm(stroke, 5.0),
-                          samples_per_cycle=200)
+        sg = signals.sine(s.amplitude_mm, s.frequency_hz, 8, offset_mm=s.offset_mm(stroke, 5.0), samples_per_cycle=200)
         rec = slice(3 * 200, None)
         ref = old.simulate(sg.t, sg.x, sg.v, rtol=1e-8, atol_bar=1e-6).F[rec]
         pk = np.abs(ref).max()
-        e = [np.sqrt(np.mean((m.simulate(sg.t, sg.x, sg.v, outputs=("F",)).F[rec] - ref) ** 2)) / pk
-             for m in (old, d)]
+        e = [np.sqrt(np.mean((m.simulate(sg.t, sg.x, sg.v, outputs=("F",)).F[rec] - ref) ** 2)) / pk for m in (old, d)]
         rows.append((s.name, *e))
     return rows
 
@@ -101,13 +99,17 @@ def main(name="damper_b"):
     sim_s = sum(r.summary["simulated_s"] for r in res.runs)
     core_s = sum(r.summary["wall_time_s"] for r in res.runs)
     print(f"damper: {d.name}")
-    print(f"table-1 program: {len(specs)} runs, {sim_s:.1f} s simulated, wall {wall * 1e3:.1f} ms "
-          f"(core {core_s * 1e3:.1f} ms) -> {sim_s / wall:.0f}x real time  [target >= 1000x]")
+    print(
+        f"table-1 program: {len(specs)} runs, {sim_s:.1f} s simulated, wall {wall * 1e3:.1f} ms "
+        f"(core {core_s * 1e3:.1f} ms) -> {sim_s / wall:.0f}x real time  [target >= 1000x]"
+    )
 
     old_prog = d.with_overrides({"solver.method": "rodas4", "solver.rtol": 1e-3, "solver.atol_bar": 0.01})
     wold, _ = best_of(lambda: dyno.run(old_prog, progress=False), n=5)
-    print(f"  the same program with RODAS4, rtol 1e-3, atol 0.01 bar (the old default): wall {wold * 1e3:.1f} ms "
-          f"-> {sim_s / wold:.0f}x real time; ratio {wold / wall:.2f}")
+    print(
+        f"  the same program with RODAS4, rtol 1e-3, atol 0.01 bar (the old default): wall {wold * 1e3:.1f} ms "
+        f"-> {sim_s / wold:.0f}x real time; ratio {wold / wall:.2f}"
+    )
 
     print("per-run RMS force error over peak against RODAS4 at rtol 1e-8 (old default -> default):")
     worse = 0
@@ -118,8 +120,10 @@ def main(name="damper_b"):
 
     hard = dyno.RunSpec(3, 8, 30)
     wh, rh = best_of(lambda: dyno.run_sine(d, hard), n=7)
-    print(f"hardest run alone (8 mm @ 30 Hz, 8 cycles): wall {wh * 1e3:.2f} ms, "
-          f"{rh.summary['simulated_s'] / wh:.0f}x real time, {rh.summary['steps']} steps")
+    print(
+        f"hardest run alone (8 mm @ 30 Hz, 8 cycles): wall {wh * 1e3:.2f} ms, "
+        f"{rh.summary['simulated_s'] / wh:.0f}x real time, {rh.summary['steps']} steps"
+    )
 
     # the long 30 Hz run: the definition's integrator against RODAS4 (the old default)
     long_sig = signals.sine(8, 30, LONG_CYCLES, samples_per_cycle=200)
@@ -128,14 +132,18 @@ def main(name="damper_b"):
     old = d.with_overrides({"solver.method": "rodas4", "solver.rtol": 1e-3, "solver.atol_bar": 0.01})
     ref = old.simulate(short.t, short.x, short.v, rtol=1e-8, atol_bar=1e-6).F[rec]
     sv = d.definition.data["solver"]
-    for label, dd in ((f"{sv['method']}, rtol {sv['rtol']:g}, atol {sv['atol_bar']:g} bar (default)", d),
-                      ("rodas4, rtol 0.001, atol 0.01 bar (old default)", old)):
+    for label, dd in (
+        (f"{sv['method']}, rtol {sv['rtol']:g}, atol {sv['atol_bar']:g} bar (default)", d),
+        ("rodas4, rtol 0.001, atol 0.01 bar (old default)", old),
+    ):
         wl, rl = best_of(lambda: dd.simulate(long_sig.t, long_sig.x, long_sig.v, outputs=("F",)), n=3)  # noqa: B023 - timed in this iteration
         err = np.sqrt(np.mean((dd.simulate(short.t, short.x, short.v).F[rec] - ref) ** 2)) / np.abs(ref).max()
-        print(f"8 mm @ 30 Hz, {LONG_CYCLES} cycles ({long_sig.t[-1]:.0f} s), {label}: wall {wl:.2f} s, "
-              f"{long_sig.t[-1] / wl:.0f}x real time, RMS error {err:.2e} of peak, "
-              f"{rl.stats['n_steps'] / LONG_CYCLES:.0f} steps and {rl.stats['n_rhs'] / LONG_CYCLES:.0f} model "
-              f"evaluations per cycle  [target >= 200x]")
+        print(
+            f"8 mm @ 30 Hz, {LONG_CYCLES} cycles ({long_sig.t[-1]:.0f} s), {label}: wall {wl:.2f} s, "
+            f"{long_sig.t[-1] / wl:.0f}x real time, RMS error {err:.2e} of peak, "
+            f"{rl.stats['n_steps'] / LONG_CYCLES:.0f} steps and {rl.stats['n_rhs'] / LONG_CYCLES:.0f} model "
+            f"evaluations per cycle  [target >= 200x]"
+        )
 
     # FVC on the same inputs: the cost floor of any model
     fv = res.fvc
@@ -160,13 +168,17 @@ def main(name="damper_b"):
         ws, _ = best_of(lambda: scipy_bdf(P, sig, rt), n=3)  # noqa: B023 - called in this iteration
         tot_ours += wo
         tot_scipy += ws
-        print(f"  {spec.name}: core {wo * 1e3:.1f} ms (RMS error {e_ours:.2e} of peak; "
-              f"{ours.stats['n_rhs']} RHS, {ours.stats['n_jac']} Jacobians, {ours.stats['n_steps']} steps); "
-              f"scipy BDF rtol {rt:.3g} {ws * 1e3:.0f} ms ({e_s:.2e}; {nfev} RHS, {njev} Jacobians) "
-              f"-> {ws / wo:.0f}x; per model evaluation {ws / (nfev + njev) / (wo / (ours.stats['n_rhs'] + ours.stats['n_jac'])):.0f}x")
+        print(
+            f"  {spec.name}: core {wo * 1e3:.1f} ms (RMS error {e_ours:.2e} of peak; "
+            f"{ours.stats['n_rhs']} RHS, {ours.stats['n_jac']} Jacobians, {ours.stats['n_steps']} steps); "
+            f"scipy BDF rtol {rt:.3g} {ws * 1e3:.0f} ms ({e_s:.2e}; {nfev} RHS, {njev} Jacobians) "
+            f"-> {ws / wo:.0f}x; per model evaluation {ws / (nfev + njev) / (wo / (ours.stats['n_rhs'] + ours.stats['n_jac'])):.0f}x"
+        )
     print(f"ratio against scipy BDF at equal accuracy (runs 3 and 7): {tot_scipy / tot_ours:.0f}x  [target >= 50x]")
-    print("  (the per-call cost of the C model stepping in C against a Python right-hand side calling it: "
-          "compare the evaluation counts above)")
+    print(
+        "  (the per-call cost of the C model stepping in C against a Python right-hand side calling it: "
+        "compare the evaluation counts above)"
+    )
 
 
 def equal_accuracy_rtol(P, sig, ref, rec, peak, target, lo=1e-9, hi=1e-2, iters=8):
@@ -174,6 +186,7 @@ def equal_accuracy_rtol(P, sig, ref, rec, peak, target, lo=1e-9, hi=1e-2, iters=
 
     Returns ``(rtol, error, nfev, njev)`` of that rtol (``lo`` when even it misses).
     """
+
     def err(rt):
         F, nfev, njev = scipy_bdf(P, sig, rt)
         return np.sqrt(np.mean((F[rec] - ref[rec]) ** 2)) / peak, nfev, njev
@@ -182,9 +195,9 @@ def equal_accuracy_rtol(P, sig, ref, rec, peak, target, lo=1e-9, hi=1e-2, iters=
     a, b = math.log10(lo), math.log10(hi)
     for _ in range(iters):
         m = 0.5 * (a + b)
-        e, nfev, njev = err(10 ** m)
+        e, nfev, njev = err(10**m)
         if e <= target:
-            best, a = (10 ** m, e, nfev, njev), m
+            best, a = (10**m, e, nfev, njev), m
         else:
             b = m
     return best

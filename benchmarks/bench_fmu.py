@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark of the damper FMU: prints figures and ratios, never asserts time.
 
 The case: 8 mm @ 30 Hz sine, 1 ms communication / output steps, the definition's damper
@@ -111,8 +112,11 @@ def equal_accuracy_rtol(error_of, e_ref):
         return None
     bumps = [f"{b[0]:.3g}" for a, b in zip(seen, seen[1:]) if b[1] > a[1]]
     if bumps:
-        notes.append("error not monotone in rtol in the scan (larger than at the looser rtol at " + ", ".join(bumps)
-                     + "); the loosest crossing is used")
+        notes.append(
+            "error not monotone in rtol in the scan (larger than at the looser rtol at "
+            + ", ".join(bumps)
+            + "); the loosest crossing is used"
+        )
     if prev is None:
         notes.append("the loosest rtol scanned already meets the CS error: an upper bound on the cost")
         return dict(rtol=r, e=e, loose=None, e_loose=None, evals=len(seen), notes=notes)
@@ -133,8 +137,9 @@ def steady(walls_full, walls_half, t_full, t_half):
     its median twin and the fixed part (s) of the full-length run."""
     d = t_full - t_half
     slope = (min(walls_full) - min(walls_half)) / d
-    return dict(cost=slope, median=(np.median(walls_full) - np.median(walls_half)) / d,
-                fixed=min(walls_full) - slope * t_full)
+    return dict(
+        cost=slope, median=(np.median(walls_full) - np.median(walls_half)) / d, fixed=min(walls_full) - slope * t_full
+    )
 
 
 def cs_fmpy_run(op, xf, vf, af, T):
@@ -155,11 +160,18 @@ def me_fmpy_run(op, xf, vf, T, rtol):
 
 def host_cs_us(exe, so, uri, guid):
     """One run of fmu/tests/host.c --bench: mean fmi2DoStep (us) and a failure text or None."""
-    r = subprocess.run([str(exe), str(so), uri, guid, "3000", "--bench"], capture_output=True, text=True,
-                       env=dict(os.environ, HOST_QUIET="1"))
+    r = subprocess.run(
+        [str(exe), str(so), uri, guid, "3000", "--bench"],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, HOST_QUIET="1"),
+    )
     us = float(r.stdout.split("doStep_us")[1].split()[0])
-    bad = None if r.returncode == 0 and "fails 0" in r.stdout else \
-        (r.stdout.split("fails")[-1].strip() or "?") + " " + r.stderr.strip()[:200]
+    bad = (
+        None
+        if r.returncode == 0 and "fails 0" in r.stdout
+        else (r.stdout.split("fails")[-1].strip() or "?") + " " + r.stderr.strip()[:200]
+    )
     return us, bad
 
 
@@ -169,9 +181,13 @@ def callgrind_ir(cmd, toggle, td):
     if not shutil.which("valgrind"):
         return None
     out = Path(td) / "cg.out"
-    subprocess.run(["valgrind", "--tool=callgrind", f"--toggle-collect={toggle}", f"--callgrind-out-file={out}",
-                    *map(str, cmd)], capture_output=True, text=True, check=True,
-                   env=dict(os.environ, HOST_QUIET="1"))
+    subprocess.run(
+        ["valgrind", "--tool=callgrind", f"--toggle-collect={toggle}", f"--callgrind-out-file={out}", *map(str, cmd)],
+        capture_output=True,
+        text=True,
+        check=True,
+        env=dict(os.environ, HOST_QUIET="1"),
+    )
     lines = out.read_text().splitlines()
     total = next(int(x.split()[-1]) for x in lines if x.startswith(("summary:", "totals:")))
     ids = {x.split()[0][4:] for x in lines if x.startswith("cfn=(") and x.split()[-1] == toggle}
@@ -190,9 +206,11 @@ def load():
 def counters_text(g, T):
     """CVODE's counters of a cvode_host.c run per simulated second."""
     n = {k: g[k] / T for k in ("steps", "model_rhs", "rhs_fd_jac", "jac", "newton", "err_fail", "newton_fail")}
-    return (f"{n['steps']:.0f} steps/s ({n['err_fail']:.0f} error-test and {n['newton_fail']:.0f} Newton failures), "
-            f"{n['model_rhs']:.0f} model evaluations/s ({n['rhs_fd_jac']:.0f} of them for difference-quotient "
-            f"Jacobians), {n['jac']:.0f} Jacobians/s, {n['newton']:.0f} Newton iterations/s")
+    return (
+        f"{n['steps']:.0f} steps/s ({n['err_fail']:.0f} error-test and {n['newton_fail']:.0f} Newton failures), "
+        f"{n['model_rhs']:.0f} model evaluations/s ({n['rhs_fd_jac']:.0f} of them for difference-quotient "
+        f"Jacobians), {n['jac']:.0f} Jacobians/s, {n['newton']:.0f} Newton iterations/s"
+    )
 
 
 def main(damper="damper_a", repeat=REPEAT):
@@ -207,8 +225,21 @@ def main(damper="damper_a", repeat=REPEAT):
         guid = fmpy.read_model_description(str(path)).guid
         so, uri = td / "u" / "binaries" / "linux64" / f"{damper}.so", "file://" + str(td / "u" / "resources")
         host = td / "host"
-        subprocess.run(["cc", "-O2", "-std=gnu99", "-I", str(fmu.fmi_headers()), str(ROOT / "fmu/tests/host.c"),
-                        "-o", str(host), "-ldl", "-lm"], check=True)
+        subprocess.run(
+            [
+                "cc",
+                "-O2",
+                "-std=gnu99",
+                "-I",
+                str(fmu.fmi_headers()),
+                str(ROOT / "fmu/tests/host.c"),
+                "-o",
+                str(host),
+                "-ldl",
+                "-lm",
+            ],
+            check=True,
+        )
         cvh = build_cvode_host(td / "cvode_host", fmu.fmi_headers())
 
         tr = np.arange(0, T + 1e-9, 1e-4)
@@ -224,23 +255,29 @@ def main(damper="damper_a", repeat=REPEAT):
         tc, Fc = CSRun(op, xf, vf, af).run(T)
         e_cs = err(tc, Fc)
         rtol, atol_bar = d.tolerances(cosim=True)
-        print(f"CS 1 ms with input derivatives ({d.definition.data['solver']['cosim_method']}, "
-              f"rtol {rtol:g}, atol {atol_bar:g} bar): RMS error {100 * e_cs:.4f} % of peak")
+        print(
+            f"CS 1 ms with input derivatives ({d.definition.data['solver']['cosim_method']}, "
+            f"rtol {rtol:g}, atol {atol_bar:g} bar): RMS error {100 * e_cs:.4f} % of peak"
+        )
         S = _core.Solver(d.compile(cosim=True), 0.0, xf(0.0), vf(0.0), rtol=rtol, atol_p=atol_bar * 1e5)
         n = len(tc)
         for k in range(n):
             tk = k * 1e-3
             S.step(tk + 1e-3, xf(tk), vf(tk), dx=[vf(tk)], dv=[af(tk)])
         w = {k: v / n for k, v in S.stats.items()}
-        print(f"CS work per doStep: {w['n_steps']:.2f} steps + {w['n_rejected']:.2f} rejected, "
-              f"{w['n_rhs']:.1f} model evaluations ({w['n_jac']:.1f} with Jacobian)")
+        print(
+            f"CS work per doStep: {w['n_steps']:.2f} steps + {w['n_rejected']:.2f} rejected, "
+            f"{w['n_rhs']:.1f} model evaluations ({w['n_jac']:.1f} with Jacobian)"
+        )
         rows = {}
 
         # ---- row "C host": host.c doStep vs cvode_host.c ----------------------------------
         peers = {}
         if cvh is None:
-            print("C host row: skipped: libsundials-dev not installed (no SUNDIALS CVODE found by pkg-config "
-                  "or under /usr/include/cvode)")
+            print(
+                "C host row: skipped: libsundials-dev not installed (no SUNDIALS CVODE found by pkg-config "
+                "or under /usr/include/cvode)"
+            )
         else:
             for jac in ("fd", "dd"):
                 res = equal_accuracy_rtol(lambda r: err(*c_cvode(cvh, op, r, jac=jac)[:2]), e_cs)  # noqa: B023 - called here
@@ -260,31 +297,43 @@ def main(damper="damper_a", repeat=REPEAT):
                 cs_bad.append(bad)
             for jac, res in peers.items():
                 _, _, g = c_cvode(cvh, op, res["rtol"], jac=jac, repeat=1)
-                for k, key in (("full", "full_s"), ("half", "half_s"), ("cfull", "cpu_full_s"),
-                               ("chalf", "cpu_half_s")):
+                for k, key in (
+                    ("full", "full_s"),
+                    ("half", "half_s"),
+                    ("cfull", "cpu_full_s"),
+                    ("chalf", "cpu_half_s"),
+                ):
                     walls[jac][k].append(g[key])
                 figs[jac] = g
         us = min(cs_us)
         cs_c = us * 1e-6 / 1e-3
-        print(f"C host CS: mean fmi2DoStep {us:.2f} us at h = 1 ms (fastest of {repeat}; median "
-              f"{np.median(cs_us):.2f}) -> {cs_c:.5f} s per simulated s, {1 / cs_c:.0f}x real time; host checks "
-              + ("all passed" if not cs_bad else f"FAILED in {len(cs_bad)} of {repeat} runs: fails {cs_bad[0]}"))
+        print(
+            f"C host CS: mean fmi2DoStep {us:.2f} us at h = 1 ms (fastest of {repeat}; median "
+            f"{np.median(cs_us):.2f}) -> {cs_c:.5f} s per simulated s, {1 / cs_c:.0f}x real time; host checks "
+            + ("all passed" if not cs_bad else f"FAILED in {len(cs_bad)} of {repeat} runs: fails {cs_bad[0]}")
+        )
         for jac, res in peers.items():
             g, W = figs[jac], walls[jac]
             c = steady(W["full"], W["half"], g["t_end_full"], g["t_end_half"])
             cpu = steady(W["cfull"], W["chalf"], g["t_end_full"], g["t_end_half"])
             res.update(cost=c["cost"], cpu=cpu["cost"])
-            loose = (f", rtol {res['loose']:.4g} gives {100 * res['e_loose']:.4f} %" if res["loose"] else "")
-            print(f"C host CVODE, Jacobian {'difference quotient (CVODE)' if jac == 'fd' else 'directional derivatives (FMU)'}:"
-                  f" rtol {res['rtol']:.4g} (atol = rtol * nominal), error {100 * res['e']:.4f} %{loose}; "
-                  f"{res['evals']} runs to find it")
-            print(f"    {c['cost']:.5f} s per simulated s (median {c['median']:.5f}; fixed part "
-                  f"{1e3 * c['fixed']:.2f} ms, not in the ratio); thread CPU {cpu['cost']:.5f} s/s")
+            loose = f", rtol {res['loose']:.4g} gives {100 * res['e_loose']:.4f} %" if res["loose"] else ""
+            print(
+                f"C host CVODE, Jacobian {'difference quotient (CVODE)' if jac == 'fd' else 'directional derivatives (FMU)'}:"
+                f" rtol {res['rtol']:.4g} (atol = rtol * nominal), error {100 * res['e']:.4f} %{loose}; "
+                f"{res['evals']} runs to find it"
+            )
+            print(
+                f"    {c['cost']:.5f} s per simulated s (median {c['median']:.5f}; fixed part "
+                f"{1e3 * c['fixed']:.2f} ms, not in the ratio); thread CPU {cpu['cost']:.5f} s/s"
+            )
             print("    " + counters_text(g, g["t_end_full"]))
         if peers:
             best = min(peers, key=lambda j: peers[j]["cost"])
-            print(f"C host CVODE peer: the {'difference-quotient' if best == 'fd' else 'directional-derivative'} "
-                  f"Jacobian (the faster at equal accuracy; SUNDIALS {figs[best]['sundials']})")
+            print(
+                f"C host CVODE peer: the {'difference-quotient' if best == 'fd' else 'directional-derivative'} "
+                f"Jacobian (the faster at equal accuracy; SUNDIALS {figs[best]['sundials']})"
+            )
             rows["C host"] = (cs_c, peers[best]["cost"], peers[best]["rtol"], peers[best]["e"])
             # the same comparison in executed instructions (callgrind): independent of the machine's load
             n_cg = 500
@@ -295,14 +344,19 @@ def main(damper="damper_a", repeat=REPEAT):
                 ir_step = next(ir / c for c, ir in cg[1] if c == 4 * n_cg)
                 ir_s = {}
                 for jac, res in peers.items():
-                    ir = [callgrind_ir([cvh, *cvode_host_args(op, res["rtol"], jac=jac, periods=L)], "CVode", td)[0]
-                          for L in (PERIODS / 2, PERIODS)]
+                    ir = [
+                        callgrind_ir([cvh, *cvode_host_args(op, res["rtol"], jac=jac, periods=L)], "CVode", td)[0]
+                        for L in (PERIODS / 2, PERIODS)
+                    ]
                     ir_s[jac] = (ir[1] - ir[0]) / (PERIODS / 2 / F_HZ)
                 jb = min(ir_s, key=ir_s.get)
                 rows["C host, instructions"] = (ir_step * 1e3, ir_s[jb], peers[jb]["rtol"], peers[jb]["e"])
-                print(f"C host instructions (callgrind): {ir_step:.0f} per fmi2DoStep (the timed loop's calls); "
-                      f"inside CVode per simulated ms (steady: slope between {PERIODS} and {PERIODS // 2} periods): "
-                      + ", ".join(f"{ir_s[j] / 1e3:.0f} ({j} Jacobian)" for j in ir_s) + f"; the row uses {jb}")
+                print(
+                    f"C host instructions (callgrind): {ir_step:.0f} per fmi2DoStep (the timed loop's calls); "
+                    f"inside CVode per simulated ms (steady: slope between {PERIODS} and {PERIODS // 2} periods): "
+                    + ", ".join(f"{ir_s[j] / 1e3:.0f} ({j} Jacobian)" for j in ir_s)
+                    + f"; the row uses {jb}"
+                )
 
         # ---- row "FMPy host": FMPy-stepped CS vs FMPy's CVODE ------------------------------
         res = equal_accuracy_rtol(lambda r: err(*me_cvode(op, xf, vf, T, rtol=r, dt_out=1e-3)), e_cs)
@@ -321,27 +375,37 @@ def main(damper="damper_a", repeat=REPEAT):
                     W[km].append(wall)
             cs = steady(W["csf"], W["csh"], t_end["csf"], t_end["csh"])
             me = steady(W["mef"], W["meh"], t_end["mef"], t_end["meh"])
-            print(f"FMPy host CS: {cs['cost']:.5f} s per simulated s (median {cs['median']:.5f}; fixed part "
-                  f"{1e3 * cs['fixed']:.1f} ms)")
-            loose = (f", rtol {res['loose']:.4g} gives {100 * res['e_loose']:.4f} %" if res["loose"] else "")
-            print(f"FMPy host CVODE (difference-quotient Jacobian, Python callbacks): rtol {res['rtol']:.4g}, error "
-                  f"{100 * res['e']:.4f} %{loose}; {me['cost']:.5f} s per simulated s (median {me['median']:.5f}; "
-                  f"fixed part {1e3 * me['fixed']:.1f} ms, not in the ratio)")
+            print(
+                f"FMPy host CS: {cs['cost']:.5f} s per simulated s (median {cs['median']:.5f}; fixed part "
+                f"{1e3 * cs['fixed']:.1f} ms)"
+            )
+            loose = f", rtol {res['loose']:.4g} gives {100 * res['e_loose']:.4f} %" if res["loose"] else ""
+            print(
+                f"FMPy host CVODE (difference-quotient Jacobian, Python callbacks): rtol {res['rtol']:.4g}, error "
+                f"{100 * res['e']:.4f} %{loose}; {me['cost']:.5f} s per simulated s (median {me['median']:.5f}; "
+                f"fixed part {1e3 * me['fixed']:.1f} ms, not in the ratio)"
+            )
             rows["FMPy host"] = (cs["cost"], me["cost"], res["rtol"], res["e"])
 
-        print(f"\nratios at equal accuracy (CS error {100 * e_cs:.4f} %), CVODE cost / CS cost (instructions: "
-              f"per simulated s), both sides hosted the same way in each row ({load()}):")
-        what = {"C host": "fmi2DoStep called from C (host.c) vs CVODE called from C on the ME FMU "
-                          "(cvode_host.c): the FMU's own speed against CVODE's, as a C vehicle tool sees it",
-                "C host, instructions": "the same two programs counted in executed instructions per "
-                                        "simulated s (callgrind): the C-host ratio free of the machine's load",
-                "FMPy host": "CS stepped by FMPy vs FMPy's CVODE with Python callbacks: both pay FMPy's "
-                             "per-call cost, which dominates the CVODE side"}
+        print(
+            f"\nratios at equal accuracy (CS error {100 * e_cs:.4f} %), CVODE cost / CS cost (instructions: "
+            f"per simulated s), both sides hosted the same way in each row ({load()}):"
+        )
+        what = {
+            "C host": "fmi2DoStep called from C (host.c) vs CVODE called from C on the ME FMU "
+            "(cvode_host.c): the FMU's own speed against CVODE's, as a C vehicle tool sees it",
+            "C host, instructions": "the same two programs counted in executed instructions per "
+            "simulated s (callgrind): the C-host ratio free of the machine's load",
+            "FMPy host": "CS stepped by FMPy vs FMPy's CVODE with Python callbacks: both pay FMPy's "
+            "per-call cost, which dominates the CVODE side",
+        }
         print(f"  {'row':20s} {'CS s/s':>9s} {'CVODE s/s':>10s} {'CVODE rtol':>10s} {'ratio':>7s}  what it measures")
         for name in ("C host", "C host, instructions", "FMPy host"):
             if name not in rows:
-                why = {"C host": ": libsundials-dev not installed",
-                       "C host, instructions": ": needs libsundials-dev and valgrind"}.get(name, "")
+                why = {
+                    "C host": ": libsundials-dev not installed",
+                    "C host, instructions": ": needs libsundials-dev and valgrind",
+                }.get(name, "")
                 print(f"  {name:20s} skipped{why}")
                 continue
             c_cs, c_me, r, _ = rows[name]

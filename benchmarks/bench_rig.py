@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark: 20 s Belgian-block run of the 7-DOF car with four physical dampers.
 
 Native coupling (target <= 5 s of wall time on one core), against the ``fvc`` table and
@@ -52,9 +53,11 @@ def main():
             total = time.perf_counter() - t0
             wall[c] = res.wall_time_s
             m = res.metrics
-            print(f"{c:7s} stepping {res.wall_time_s:6.2f} s (with set-up {total:6.2f} s), "
-                  f"{res.wall_time_s / m['steps'] * 1e6:6.1f} us/step; body acc RMS "
-                  f"{m['body_acceleration_rms_m_s2']:.3f} m/s2, Wk {m['body_acceleration_weighted_rms_m_s2']:.3f}")
+            print(
+                f"{c:7s} stepping {res.wall_time_s:6.2f} s (with set-up {total:6.2f} s), "
+                f"{res.wall_time_s / m['steps'] * 1e6:6.1f} us/step; body acc RMS "
+                f"{m['body_acceleration_rms_m_s2']:.3f} m/s2, Wk {m['body_acceleration_weighted_rms_m_s2']:.3f}"
+            )
     print(f"native target <= 5 s: {'met' if wall['native'] <= 5 else 'NOT met'} ({wall['native']:.2f} s)")
     print(f"ratio native / fvc = {wall['native'] / wall['fvc']:.2f}, native / fmu = {wall['native'] / wall['fmu']:.2f}")
     return 0

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark: a 1-hour road at 1 kHz on one damper, three ways.
 
 The input: the front-left post of an ISO 8608 class C road at 20 m/s
@@ -68,7 +69,7 @@ def batched(damper, t, x, v, a):
     F = np.empty(len(t) - 1)
     for i in range(0, len(t) - 1, m):
         j = min(i + m, len(t) - 1)
-        o = S.step_many(t[i + 1:j + 1], x[i:j], v[i:j], a[i:j], dx=v[i:j, None], dv=a[i:j, None])
+        o = S.step_many(t[i + 1 : j + 1], x[i:j], v[i:j], a[i:j], dx=v[i:j, None], dv=a[i:j, None])
         F[i:j] = o["F"]
     return F
 
@@ -89,33 +90,47 @@ def main(name="damper_b", duration_s="3600"):
     t, x, v, a = road_input(d, duration_s)
     sim = t[-1] - t[0]
     s = d.definition.data["solver"]
-    print(f"damper: {d.name}; ISO 8608 class C at 20 m/s, {sim:.0f} s at 1 kHz ({len(t)} samples), "
-          f"stroke [{x.min() * 1e3:.1f}, {x.max() * 1e3:.1f}] mm")
-    print("bytes kept per sample (besides the inputs): " + ", ".join(
-        f"{'+'.join(o) if o else 'all'} {d.output_bytes(o or None)}"
-        for o in ((), ("F",), ("F", "p"), ("F", "p", "E_diss"))))
+    print(
+        f"damper: {d.name}; ISO 8608 class C at 20 m/s, {sim:.0f} s at 1 kHz ({len(t)} samples), "
+        f"stroke [{x.min() * 1e3:.1f}, {x.max() * 1e3:.1f}] mm"
+    )
+    print(
+        "bytes kept per sample (besides the inputs): "
+        + ", ".join(
+            f"{'+'.join(o) if o else 'all'} {d.output_bytes(o or None)}"
+            for o in ((), ("F",), ("F", "p"), ("F", "p", "E_diss"))
+        )
+    )
 
     w1, r1 = best_of(lambda: d.simulate(t, x, v, outputs=("F",)))
-    print(f"one call ({s['method']}, rtol {s['rtol']:g}, atol {s['atol_bar']:g} bar, outputs F): "
-          f"wall {w1:.2f} s, {sim / w1:.0f}x real time, {d.output_bytes(('F',))} B/sample, "
-          f"{r1.stats['n_steps']} steps  [target <= 10 s for the hour]")
+    print(
+        f"one call ({s['method']}, rtol {s['rtol']:g}, atol {s['atol_bar']:g} bar, outputs F): "
+        f"wall {w1:.2f} s, {sim / w1:.0f}x real time, {d.output_bytes(('F',))} B/sample, "
+        f"{r1.stats['n_steps']} steps  [target <= 10 s for the hour]"
+    )
 
     wb, Fb = best_of(lambda: batched(d, t, x, v, a))
-    print(f"batched co-simulation ({s['cosim_method']}, rtol {s['cosim_rtol']:g}, "
-          f"atol {s['cosim_atol_bar']:g} bar, step_many in {CHUNK_S:.0f} s chunks, outputs F): "
-          f"wall {wb:.2f} s, {sim / wb:.0f}x real time, 8 B/sample  [target <= 20 s for the hour]")
+    print(
+        f"batched co-simulation ({s['cosim_method']}, rtol {s['cosim_rtol']:g}, "
+        f"atol {s['cosim_atol_bar']:g} bar, step_many in {CHUNK_S:.0f} s chunks, outputs F): "
+        f"wall {wb:.2f} s, {sim / wb:.0f}x real time, 8 B/sample  [target <= 20 s for the hour]"
+    )
 
     n_peer = min(len(t), int(round(PEER_S * 1000)) + 1)
     wp, Fp = best_of(lambda: per_step(d, t[:n_peer], x[:n_peer], v[:n_peer], a[:n_peer]), n=1)
     sim_p = t[n_peer - 1] - t[0]
-    diff = np.abs(Fp - Fb[:n_peer - 1]).max()
-    print(f"peer: Solver.step per ms from Python over the first {sim_p:.0f} s: wall {wp:.2f} s, "
-          f"{sim_p / wp:.0f}x real time, {wp / (n_peer - 1) * 1e6:.1f} us/step "
-          f"(the hour at this rate: {wp * sim / sim_p:.0f} s); largest |F| difference to the batched path "
-          f"{diff:.3g} N")
+    diff = np.abs(Fp - Fb[: n_peer - 1]).max()
+    print(
+        f"peer: Solver.step per ms from Python over the first {sim_p:.0f} s: wall {wp:.2f} s, "
+        f"{sim_p / wp:.0f}x real time, {wp / (n_peer - 1) * 1e6:.1f} us/step "
+        f"(the hour at this rate: {wp * sim / sim_p:.0f} s); largest |F| difference to the batched path "
+        f"{diff:.3g} N"
+    )
     rt_peer = sim_p / wp
-    print(f"ratios against the peer (real-time factor): batched co-simulation {sim / wb / rt_peer:.1f}x, "
-          f"one call {sim / w1 / rt_peer:.1f}x")
+    print(
+        f"ratios against the peer (real-time factor): batched co-simulation {sim / wb / rt_peer:.1f}x, "
+        f"one call {sim / w1 / rt_peer:.1f}x"
+    )
 
 
 if __name__ == "__main__":

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark: time for the full y(dp) table of 10-shim stacks (not a test).
 
 Run: ``PYTHONPATH=src python benchmarks/bench_shimstack.py``.
@@ -27,8 +28,7 @@ STACKS = {
 def main(repeat=7, reference=False):
     tracers = [("", ss.lift_table)]
     if reference:
-        tracers.append((" [reference tracer]",
-                        lambda st, dp: contact._trace_reference(plate.plate_model(st), dp)))
+        tracers.append((" [reference tracer]", lambda st, dp: contact._trace_reference(plate.plate_model(st), dp)))
     for name, table in STACKS.items():
         stack = ss.load_stack_file(STACK_DIR / table)
         for label, fn in tracers:
@@ -38,8 +38,10 @@ def main(repeat=7, reference=False):
                 t0 = time.perf_counter()
                 lt = fn(stack, 200e5)
                 best = min(best, time.perf_counter() - t0)
-            print(f"{name + label:56s} shims={len(stack.shims):2d}  time={best * 1e3:7.1f} ms  "
-                  f"breakpoints={len(lt.breakpoints_Pa):4d}  active-set events={len(lt.events_Pa):4d}")
+            print(
+                f"{name + label:56s} shims={len(stack.shims):2d}  time={best * 1e3:7.1f} ms  "
+                f"breakpoints={len(lt.breakpoints_Pa):4d}  active-set events={len(lt.events_Pa):4d}"
+            )
 
 
 if __name__ == "__main__":

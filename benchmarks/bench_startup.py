@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark: start-up cost of the command line, as CPU time beyond a bare interpreter.
 
 Prints (never asserts), for each command, the best of N runs of the CPU time
@@ -45,12 +46,11 @@ def main(n=5):
         env = dict(os.environ, DAMPERLAB_CACHE=cache)
         env.pop("DAMPERLAB_NO_CACHE", None)
         bare = best([sys.executable, "-c", "pass"], env, n)
-        subprocess.run(cli + SIMULATE, env=env, check=True, stdout=subprocess.DEVNULL)   # fill the cache
+        subprocess.run(cli + SIMULATE, env=env, check=True, stdout=subprocess.DEVNULL)  # fill the cache
         cases = [
             ("damperlab --help", cli + ["--help"], env, 0.5),
             ("simulate damper_b, 1 cycle, warm cache", cli + SIMULATE, env, 0.5),
-            ("simulate damper_b, 1 cycle, no cache", cli + SIMULATE,
-             dict(env, DAMPERLAB_NO_CACHE="1"), None),
+            ("simulate damper_b, 1 cycle, no cache", cli + SIMULATE, dict(env, DAMPERLAB_NO_CACHE="1"), None),
         ]
         print(f"bare interpreter (python -c pass): {bare:.3f} s CPU, best of {n}")
         print(f"{'command':42s} {'CPU s beyond bare':>18s} {'target':>8s}")

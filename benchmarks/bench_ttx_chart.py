@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The TTX template against the manufacturer's damping chart (Öhlins' digitised curves).
 
 Reads ``data/dyno/ohlins_ttx25/manufacturer/ohlins_digitized_curves_long.csv`` from
@@ -44,21 +45,34 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 FILE = HERE.parent / "dampers" / "ttx25_catalogue.toml"
 CHART = ("data", "dyno", "ohlins_ttx25", "manufacturer", "ohlins_digitized_curves_long.csv")
-LBF = 4.4482216152605   # N per lbf
-INS = 0.0254            # m/s per in/s
+LBF = 4.4482216152605  # N per lbf
+INS = 0.0254  # m/s per in/s
 HELD_OUT = ("LS0_HS2", "HS4_LS10")
 V_MIN_IN_S = 1.0
 TARGET_ALL, TARGET_HELD = 0.10, 0.15
 
 # (key, transform): "log" keys are fitted in log space.  The last three are shared:
 # each is written to both directions' tables.
-PER_DIR = (("needle_{d}", "area_per_click_mm2", "log"), ("needle_{d}", "area_exponent", "lin"),
-           ("poppet_{d}", "preload_N", "log"), ("poppet_{d}", "preload_per_turn_N", "log"))
-SHARED = (("needle", "transition_pressure_bar", "log"), ("poppet", "spring_rate_N_per_mm", "log"),
-          ("poppet", "spring_rate_growth_per_turn", "lin"))
-BOUNDS = {"area_per_click_mm2": (1e-4, 20.0), "area_exponent": (0.3, 2.0), "preload_N": (0.2, 500.0),
-          "preload_per_turn_N": (0.01, 500.0), "transition_pressure_bar": (0.01, 50.0),
-          "spring_rate_N_per_mm": (0.05, 1e4), "spring_rate_growth_per_turn": (0.0, 3.0)}
+PER_DIR = (
+    ("needle_{d}", "area_per_click_mm2", "log"),
+    ("needle_{d}", "area_exponent", "lin"),
+    ("poppet_{d}", "preload_N", "log"),
+    ("poppet_{d}", "preload_per_turn_N", "log"),
+)
+SHARED = (
+    ("needle", "transition_pressure_bar", "log"),
+    ("poppet", "spring_rate_N_per_mm", "log"),
+    ("poppet", "spring_rate_growth_per_turn", "lin"),
+)
+BOUNDS = {
+    "area_per_click_mm2": (1e-4, 20.0),
+    "area_exponent": (0.3, 2.0),
+    "preload_N": (0.2, 500.0),
+    "preload_per_turn_N": (0.01, 500.0),
+    "transition_pressure_bar": (0.01, 50.0),
+    "spring_rate_N_per_mm": (0.05, 1e4),
+    "spring_rate_growth_per_turn": (0.0, 3.0),
+}
 
 
 def shared_dir():
@@ -86,20 +100,28 @@ def read_chart(path):
         if not m:
             raise ValueError(f"{path}: setting {s!r} is not LS<n>_HS<n> or HS<n>_LS<n>")
         vals = {m.group(1): int(m.group(2)), m.group(3): int(m.group(4))}
-        out.append(dict(direction=direction, setting=s, ls=vals["LS"], hs=vals["HS"],
-                        v=np.asarray(c["v"]), F=np.asarray(c["F"])))
+        out.append(
+            dict(
+                direction=direction, setting=s, ls=vals["LS"], hs=vals["HS"], v=np.asarray(c["v"]), F=np.asarray(c["F"])
+            )
+        )
     return out
 
 
 def setting_overrides(ls, hs):
     """The chart's setting as adjuster overrides: LS clicks on both needles, HS turns on both poppets."""
-    return {"adjusters.lsc_clicks": ls, "adjusters.lsr_clicks": ls,
-            "adjusters.hsc_turns": hs, "adjusters.hsr_turns": hs}
+    return {
+        "adjusters.lsc_clicks": ls,
+        "adjusters.lsr_clicks": ls,
+        "adjusters.hsc_turns": hs,
+        "adjusters.hsr_turns": hs,
+    }
 
 
 def chart_force(damper, direction, v):
     """``|quasi_static_force(-v or +v, friction=False) - gas_force()|`` (N) at speeds ``v`` (m/s)."""
     from damperlab.model import Damper  # noqa: F401  (the caller passes a Damper)
+
     s = -1.0 if direction == "compression" else 1.0
     return np.abs(damper.quasi_static_force(s * np.asarray(v), friction=False) - damper.gas_force())
 
@@ -107,6 +129,7 @@ def chart_force(damper, direction, v):
 def curve_errors(file, curves, overrides=None):
     """``{(direction, setting): e}`` of a definition file at every chart point with v >= 1 in/s."""
     from damperlab.model import Damper
+
     out = {}
     for c in curves:
         d = Damper.load(file, {**(overrides or {}), **setting_overrides(c["ls"], c["hs"])})
@@ -137,6 +160,7 @@ def to_overrides(p):
 
 def initial(file):
     from damperlab.definition import Definition
+
     data = Definition.load(file).data
     p = []
     for name, tr in param_names():
@@ -186,8 +210,15 @@ def fit(file, curves, p0, max_nfev):
         return np.concatenate(r)
 
     lo, hi = bounds()
-    res = least_squares(residuals, np.clip(p0, lo + 1e-9, hi - 1e-9), bounds=(lo, hi), method="trf",
-                        x_scale=1.0, diff_step=1e-3, max_nfev=max_nfev)
+    res = least_squares(
+        residuals,
+        np.clip(p0, lo + 1e-9, hi - 1e-9),
+        bounds=(lo, hi),
+        method="trf",
+        x_scale=1.0,
+        diff_step=1e-3,
+        max_nfev=max_nfev,
+    )
     return res.x, res
 
 
@@ -201,12 +232,17 @@ def write_back(file, ov):
             raise KeyError(f"{file}: no [valves.{tbl}] table")
         nxt = re.compile(r"^\[", re.M).search(text, sec.end())
         end = nxt.start() if nxt else len(text)
-        body = text[sec.end():end]
-        new, n = re.subn(rf"^({re.escape(key)}\s*=\s*)[-+0-9.eE]+", lambda m: m.group(1) + f"{val:.5g}", body,  # noqa: B023 - used at once
-                         count=1, flags=re.M)
+        body = text[sec.end() : end]
+        new, n = re.subn(
+            rf"^({re.escape(key)}\s*=\s*)[-+0-9.eE]+",
+            lambda m: m.group(1) + f"{val:.5g}",  # noqa: B023 - used at once
+            body,
+            count=1,
+            flags=re.M,
+        )
         if n != 1:
             raise KeyError(f"{file}: [valves.{tbl}] has no {key}")
-        text = text[:sec.end()] + new + text[end:]
+        text = text[: sec.end()] + new + text[end:]
     Path(file).write_text(text, encoding="utf-8")
 
 
@@ -219,10 +255,12 @@ def print_errors(tag, errs, held=()):
 
 def figure(file, curves, out):
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     from damperlab.model import Damper
+
     fig, axes = plt.subplots(1, 2, figsize=(12, 5))
     for ax, group in zip(axes, ("LS0_", "HS4_")):
         for c in curves:
@@ -231,9 +269,14 @@ def figure(file, curves, out):
             s = -1 if c["direction"] == "compression" else 1
             d = Damper.load(file, setting_overrides(c["ls"], c["hs"]))
             vg = np.linspace(0.0, c["v"].max(), 40)[1:]
-            line, = ax.plot(s * c["v"] / INS, s * c["F"] / LBF, ".", ms=3)
-            ax.plot(s * vg / INS, s * chart_force(d, c["direction"], vg) / LBF, "-", color=line.get_color(),
-                    label=c["setting"] if c["direction"] == "rebound" else None)
+            (line,) = ax.plot(s * c["v"] / INS, s * c["F"] / LBF, ".", ms=3)
+            ax.plot(
+                s * vg / INS,
+                s * chart_force(d, c["direction"], vg) / LBF,
+                "-",
+                color=line.get_color(),
+                label=c["setting"] if c["direction"] == "rebound" else None,
+            )
         ax.set_xlabel("velocity (in/s, + rebound)")
         ax.set_ylabel("force (lbf, + rebound)")
         ax.set_title(f"{group.rstrip('_')} sweep: chart (dots), model (lines)")
@@ -277,10 +320,14 @@ def main(argv=None):
     print_errors(f"fit without {', '.join(HELD_OUT)} ({res_ho.nfev} evaluations)", e_ho, HELD_OUT)
     worst_all = max(e_all.values())
     worst_held = max(e for (d, s), e in e_ho.items() if s in HELD_OUT)
-    print(f"all curves: worst {100 * worst_all:.1f} % (target {100 * TARGET_ALL:.0f} %): "
-          f"{'met' if worst_all <= TARGET_ALL else 'MISSED'}")
-    print(f"held out: worst {100 * worst_held:.1f} % (target {100 * TARGET_HELD:.0f} %): "
-          f"{'met' if worst_held <= TARGET_HELD else 'MISSED'}")
+    print(
+        f"all curves: worst {100 * worst_all:.1f} % (target {100 * TARGET_ALL:.0f} %): "
+        f"{'met' if worst_all <= TARGET_ALL else 'MISSED'}"
+    )
+    print(
+        f"held out: worst {100 * worst_held:.1f} % (target {100 * TARGET_HELD:.0f} %): "
+        f"{'met' if worst_held <= TARGET_HELD else 'MISSED'}"
+    )
     if a.write:
         write_back(a.file, ov_all)
         print(f"wrote the all-curve fit into {a.file}")

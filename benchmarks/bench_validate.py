@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark: leave-one-run-out validation on the six Öhlins TTX25 dyno runs.
 
 Reads the runs from ../shared/data/dyno/ohlins_ttx25/runs (never copied into
@@ -36,8 +37,17 @@ from _paths import ttx_runs  # noqa: E402
 from damperlab import calibrate as cal  # noqa: E402
 
 PSI_BAR = 0.0689476
-PARAMS = ("K1", "K2", "K3", "K4", "ScaleAch1", "ScaleAch2", "leakageGap", "friction.coulomb_N",
-          "friction.presliding_stiffness_N_per_mm")
+PARAMS = (
+    "K1",
+    "K2",
+    "K3",
+    "K4",
+    "ScaleAch1",
+    "ScaleAch2",
+    "leakageGap",
+    "friction.coulomb_N",
+    "friction.presliding_stiffness_N_per_mm",
+)
 
 
 def campaign_text(damper, data_dir, adjusters):
@@ -45,13 +55,29 @@ def campaign_text(damper, data_dir, adjusters):
     ls = 'key = "adjusters.lsc_clicks"' if adjusters else "setting = true"
     hr = 'key = "adjusters.hsr_turns"' if adjusters else "setting = true"
     lr = 'key = "adjusters.lsr_clicks"' if adjusters else "setting = true"
-    return "\n".join([
-        "[campaign]", f'damper = "{damper}"', f'data_dir = "{data_dir}"', 'glob = "*.csv"', "",
-        "[campaign.pattern]",
-        r"regex = 't(?P<trial>\d+)_(?P<hsc>\d+)_(?P<hsr>\d+)_(?P<lsc>\d+)_(?P<lsr>\d+)_s(?P<speed>\d+)_n(?P<n>\d+)_(?P<psi>\d+)psi'",
-        "[campaign.pattern.fields.psi]", 'key = "gas.preload_bar_gauge"', f"scale = {PSI_BAR}",
-        "[campaign.pattern.fields.hsc]", hs, "[campaign.pattern.fields.hsr]", hr,
-        "[campaign.pattern.fields.lsc]", ls, "[campaign.pattern.fields.lsr]", lr, ""])
+    return "\n".join(
+        [
+            "[campaign]",
+            f'damper = "{damper}"',
+            f'data_dir = "{data_dir}"',
+            'glob = "*.csv"',
+            "",
+            "[campaign.pattern]",
+            r"regex = 't(?P<trial>\d+)_(?P<hsc>\d+)_(?P<hsr>\d+)_(?P<lsc>\d+)_(?P<lsr>\d+)_s(?P<speed>\d+)_n(?P<n>\d+)_(?P<psi>\d+)psi'",
+            "[campaign.pattern.fields.psi]",
+            'key = "gas.preload_bar_gauge"',
+            f"scale = {PSI_BAR}",
+            "[campaign.pattern.fields.hsc]",
+            hs,
+            "[campaign.pattern.fields.hsr]",
+            hr,
+            "[campaign.pattern.fields.lsc]",
+            ls,
+            "[campaign.pattern.fields.lsr]",
+            lr,
+            "",
+        ]
+    )
 
 
 def main():
@@ -71,17 +97,29 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         c = Path(tmp) / "campaign.toml"
         c.write_text(campaign_text(Path(a.damper).resolve(), runs[0].parent, a.adjusters))
-        fit = cal.FitOptions(params=tuple(p for p in a.params.split(",") if p), fit_offset=True,
-                             scheduler=None if a.scheduler == "dask" else a.scheduler, max_nfev=a.max_nfev,
-                             progress=True)
+        fit = cal.FitOptions(
+            params=tuple(p for p in a.params.split(",") if p),
+            fit_offset=True,
+            scheduler=None if a.scheduler == "dask" else a.scheduler,
+            max_nfev=a.max_nfev,
+            progress=True,
+        )
         t0 = time.perf_counter()
-        res = cal.validate(c, mode="run", read=cal.ReadOptions(max_cycles=a.max_cycles), fit=fit,
-                           out_dir=a.out, report=bool(a.out), bands=False)
+        res = cal.validate(
+            c,
+            mode="run",
+            read=cal.ReadOptions(max_cycles=a.max_cycles),
+            fit=fit,
+            out_dir=a.out,
+            report=bool(a.out),
+            bands=False,
+        )
         wall = time.perf_counter() - t0
-    print(f"\n{a.damper}; params {a.params}; max_nfev {a.max_nfev}; max_cycles {a.max_cycles}; "
-          f"{wall:.0f} s\n")
-    hdr = (f"{'run':32s} {'phys RMSE':>9s} {'FVC RMSE':>9s} {'ratio':>6s} {'phys rSD':>9s} {'FVC rSD':>9s} "
-           f"{'ratio':>6s} {'floor RMSE':>10s} {'floor rSD':>9s} {'phys/range':>10s}")
+    print(f"\n{a.damper}; params {a.params}; max_nfev {a.max_nfev}; max_cycles {a.max_cycles}; {wall:.0f} s\n")
+    hdr = (
+        f"{'run':32s} {'phys RMSE':>9s} {'FVC RMSE':>9s} {'ratio':>6s} {'phys rSD':>9s} {'FVC rSD':>9s} "
+        f"{'ratio':>6s} {'floor RMSE':>10s} {'floor rSD':>9s} {'phys/range':>10s}"
+    )
     print(hdr)
     met = []
     for r in res["runs"]:
@@ -89,11 +127,13 @@ def main():
         rr = p["rmse_N"] / f["rmse_N"] if f else None
         rs = p["radial_sd"] / f["radial_sd"] if f else None
         rel = p["rmse_N"] / r["force_range_N"]
-        print(f"{r['run']:32s} {p['rmse_N']:9.1f} {f['rmse_N'] if f else float('nan'):9.1f} "
-              f"{rr if rr else float('nan'):6.2f} {p['radial_sd']:9.4f} "
-              f"{f['radial_sd'] if f else float('nan'):9.4f} {rs if rs else float('nan'):6.2f} "
-              f"{fl['rmse_N'] if fl['rmse_N'] is not None else float('nan'):10.1f} "
-              f"{fl['radial_sd'] if fl['radial_sd'] is not None else float('nan'):9.4f} {rel:10.3f}")
+        print(
+            f"{r['run']:32s} {p['rmse_N']:9.1f} {f['rmse_N'] if f else float('nan'):9.1f} "
+            f"{rr if rr else float('nan'):6.2f} {p['radial_sd']:9.4f} "
+            f"{f['radial_sd'] if f else float('nan'):9.4f} {rs if rs else float('nan'):6.2f} "
+            f"{fl['rmse_N'] if fl['rmse_N'] is not None else float('nan'):10.1f} "
+            f"{fl['radial_sd'] if fl['radial_sd'] is not None else float('nan'):9.4f} {rel:10.3f}"
+        )
         base = "_1_1_18_18_" in r["run"]
         if base:
             ok = f is not None and rs <= 0.6 and rr < 1.0

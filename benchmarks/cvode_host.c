@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * cvode_host.c: a C host that integrates an FMI 2 Model Exchange FMU with
  * SUNDIALS CVODE (BDF, Newton, dense direct linear solver), the peer of the

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Hostile-input campaign against the ``damperlab`` command line, for long runs.
 
 Each case is a command line with files made for it (a mutated damper
@@ -44,8 +45,24 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 DAMPER = REPO / "dampers" / "damper_a.toml"
 
-HOSTILE_NUMBERS = ["nan", "inf", "-inf", "-1.0", "0", "1e30", "1e306", "-1e306", "1" + "0" * 400,
-                   '"12"', "[1.0]", "[[[[1]]]]", "{a = 1}", "true", "1e-300", "\"\u0661\u0662\""]
+HOSTILE_NUMBERS = [
+    "nan",
+    "inf",
+    "-inf",
+    "-1.0",
+    "0",
+    "1e30",
+    "1e306",
+    "-1e306",
+    "1" + "0" * 400,
+    '"12"',
+    "[1.0]",
+    "[[[[1]]]]",
+    "{a = 1}",
+    "true",
+    "1e-300",
+    '"\u0661\u0662"',
+]
 
 STACK = """[stack]
 clamp_diameter_mm = 8.0
@@ -65,8 +82,7 @@ thickness_mm = 0.15
 
 
 def _numeric_lines(text):
-    return [i for i, ln in enumerate(text.splitlines())
-            if re.match(r"^\s*[A-Za-z_0-9]+\s*=\s*[-+0-9.]", ln)]
+    return [i for i, ln in enumerate(text.splitlines()) if re.match(r"^\s*[A-Za-z_0-9]+\s*=\s*[-+0-9.]", ln)]
 
 
 def _mutate_value(text, rng, value=None):
@@ -88,14 +104,15 @@ def definition_case(rng, tmp):
     elif kind == "bytes":
         data = bytearray(text.encode())
         for _ in range(rng.randint(1, 4)):
-            data[rng.randrange(len(data))] = rng.choice([0xff, 0xfe, 0xc3, 0x80, 0xe2])
+            data[rng.randrange(len(data))] = rng.choice([0xFF, 0xFE, 0xC3, 0x80, 0xE2])
         data, what = bytes(data), "non-UTF-8 bytes"
     elif kind == "nesting":
         n = rng.choice([200, 2000, 20000])
         data, what = (text + f"\n[solver]\nrtol = {'[' * n}{']' * n}\n").encode(), f"nesting {n}"
     elif kind == "template":
-        data = re.sub(r'(?m)^template = .*$', f'template = {rng.choice(["[1, 2]", "{a = 1}", "3"])}', text,
-                      count=1).encode()
+        data = re.sub(
+            r"(?m)^template = .*$", f"template = {rng.choice(['[1, 2]', '{a = 1}', '3'])}", text, count=1
+        ).encode()
         what = "template not a string"
     elif kind == "count":
         c = rng.choice([1000, 10**6, 10**12])
@@ -106,15 +123,33 @@ def definition_case(rng, tmp):
         data = re.sub(r"thickness_mm = [0-9.]+", f"thickness_mm = {t}", text, count=1).encode()
         what = f"thickness {t}"
     else:
-        what = rng.choice(["valves.piston_rebound=1", "valves.piston_rebound.stack.shims[0].od_mm=1e30",
-                           "valves.piston_rebound.stack.shims[99].od_mm=20", "geometry=[1]",
-                           "gas.preload_bar_gauge=" + "9" * 400, "valves.piston_rebound.stack.shims[0]=1"])
+        what = rng.choice(
+            [
+                "valves.piston_rebound=1",
+                "valves.piston_rebound.stack.shims[0].od_mm=1e30",
+                "valves.piston_rebound.stack.shims[99].od_mm=20",
+                "geometry=[1]",
+                "gas.preload_bar_gauge=" + "9" * 400,
+                "valves.piston_rebound.stack.shims[0]=1",
+            ]
+        )
         data = text.encode()
         extra = ["--set", what]
     f = tmp / "def.toml"
     f.write_bytes(data)
-    argv = ["simulate", str(f), "--sine", "5@1", "--cycles", "1", "--settle-cycles", "1",
-            "--samples-per-cycle", "40", "--json"] + extra
+    argv = [
+        "simulate",
+        str(f),
+        "--sine",
+        "5@1",
+        "--cycles",
+        "1",
+        "--settle-cycles",
+        "1",
+        "--samples-per-cycle",
+        "40",
+        "--json",
+    ] + extra
     return argv, f"definition {kind}: {what}", False
 
 
@@ -126,8 +161,12 @@ def stack_case(rng, tmp):
         text, what = _mutate_value(text, rng)
     elif kind == "od":
         v = rng.choice([3e13, 1e6, 500.0])
-        text, what = text.replace("od_mm = 22.0", f"od_mm = {v}").replace("seat_diameter_mm = 20.0",
-                                                                           f"seat_diameter_mm = {v / 2}"), f"od {v}"
+        text, what = (
+            text.replace("od_mm = 22.0", f"od_mm = {v}").replace(
+                "seat_diameter_mm = 20.0", f"seat_diameter_mm = {v / 2}"
+            ),
+            f"od {v}",
+        )
     elif kind == "count":
         c = rng.choice([101, 300, 10**9])
         text, what = text.replace("count = 2", f"count = {c}"), f"count {c}"
@@ -146,6 +185,7 @@ def stack_case(rng, tmp):
 def measured_case(rng, tmp):
     """A hostile measured CSV driven through ``fvc build``."""
     import math
+
     n = 400
     rows = ["Time (s),Displacement (mm),Force (N)"]
     for k in range(n):
@@ -174,14 +214,40 @@ def measured_case(rng, tmp):
 
 def flag_case(rng, tmp):
     """A bad option value of ``simulate`` / ``stack`` / ``dyno``."""
-    base = ["simulate", "damper_a", "--sine", "5@1", "--cycles", "1", "--settle-cycles", "1",
-            "--samples-per-cycle", "40", "--json"]
-    flag, val = rng.choice([("--rtol", "nan"), ("--rtol", "0"), ("--rtol", "-1"), ("--rtol", "inf"),
-                            ("--cycles", "0"), ("--cycles", "-3"), ("--samples-per-cycle", "1"),
-                            ("--samples-per-cycle", "2"), ("--sine", "8@1e9"), ("--sine", "nan@1"),
-                            ("--sine", "\u0668@\u0661"), ("--atol-bar", "-1"), ("--offset-mm", "inf"),
-                            ("--cycles", "9" * 400), ("--out", "/proc/damperlab.csv"), ("--out", str(tmp)),
-                            ("--plot", "/proc/x.png")])
+    base = [
+        "simulate",
+        "damper_a",
+        "--sine",
+        "5@1",
+        "--cycles",
+        "1",
+        "--settle-cycles",
+        "1",
+        "--samples-per-cycle",
+        "40",
+        "--json",
+    ]
+    flag, val = rng.choice(
+        [
+            ("--rtol", "nan"),
+            ("--rtol", "0"),
+            ("--rtol", "-1"),
+            ("--rtol", "inf"),
+            ("--cycles", "0"),
+            ("--cycles", "-3"),
+            ("--samples-per-cycle", "1"),
+            ("--samples-per-cycle", "2"),
+            ("--sine", "8@1e9"),
+            ("--sine", "nan@1"),
+            ("--sine", "\u0668@\u0661"),
+            ("--atol-bar", "-1"),
+            ("--offset-mm", "inf"),
+            ("--cycles", "9" * 400),
+            ("--out", "/proc/damperlab.csv"),
+            ("--out", str(tmp)),
+            ("--plot", "/proc/x.png"),
+        ]
+    )
     argv = list(base)
     if flag in argv:
         argv[argv.index(flag) + 1] = val
@@ -220,23 +286,34 @@ def classify(proc_rc, stdout, stderr, physical):
     return "traceback"
 
 
-MEMORY_LIMIT = 2 * 2**30   # bytes of address space per case: a blow-up fails fast instead of swapping
+MEMORY_LIMIT = 2 * 2**30  # bytes of address space per case: a blow-up fails fast instead of swapping
 
 
 def _limits(cpu_s):
     """Address space and CPU time of a case: a hang is CPU time spent, so a loaded machine is no hang."""
+
     def apply():
         import resource
+
         resource.setrlimit(resource.RLIMIT_AS, (MEMORY_LIMIT, MEMORY_LIMIT))
         resource.setrlimit(resource.RLIMIT_CPU, (int(cpu_s), int(cpu_s) + 1))
+
     return apply
 
 
 def run_case(argv, env, timeout, cwd):
     code = "import sys; from damperlab.cli import main; sys.exit(main(sys.argv[1:]))"
     try:
-        p = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True, env=env,
-                           timeout=20 * timeout, cwd=cwd, errors="replace", preexec_fn=_limits(timeout))
+        p = subprocess.run(
+            [sys.executable, "-c", code, *argv],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=20 * timeout,
+            cwd=cwd,
+            errors="replace",
+            preexec_fn=_limits(timeout),
+        )
     except subprocess.TimeoutExpired:
         return None, "", ""
     if p.returncode in (-signal.SIGXCPU, -signal.SIGKILL):

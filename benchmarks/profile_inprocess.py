@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Profile of the in-process run (``Damper.simulate``, the definition's in-process
 integrator and tolerances) on an 8 mm @ 30 Hz sine: where the steps and the time go.
 
@@ -56,9 +57,11 @@ def main(name="damper_b"):
     F0, st, wall = timed(base, t, x, v, rt, at)
     per = {k: st[k] / CYCLES for k in ("n_steps", "n_rejected", "n_rhs", "n_jac")}
     print(f"{name}, 8 mm @ 30 Hz, {CYCLES} cycles at 1 ms samples, in-process rtol {rt:g}, atol {at:g} bar")
-    print(f"  per cycle: {per['n_steps']:.1f} steps + {per['n_rejected']:.1f} rejected, {per['n_rhs']:.0f} model "
-          f"evaluations, {per['n_jac']:.1f} Jacobians; {T / wall:.0f}x real time; {1e6 * wall / st['n_steps']:.2f} us "
-          f"per step, {1e9 * wall / st['n_rhs']:.0f} ns per evaluation (the whole run over the count)")
+    print(
+        f"  per cycle: {per['n_steps']:.1f} steps + {per['n_rejected']:.1f} rejected, {per['n_rhs']:.0f} model "
+        f"evaluations, {per['n_jac']:.1f} Jacobians; {T / wall:.0f}x real time; {1e6 * wall / st['n_steps']:.2f} us "
+        f"per step, {1e9 * wall / st['n_rhs']:.0f} ns per evaluation (the whole run over the count)"
+    )
 
     # where the rejections fall
     S = _core.Solver(base, 0.0, x[0], v[0], rtol=rt, atol_p=at * 1e5)
@@ -67,22 +70,27 @@ def main(name="damper_b"):
         a = -A_M * w * w * np.sin(w * t[k])
         S.step(t[k + 1], x[k], v[k], dx=[v[k]], dv=[a])
         s, pt = S.stats, S.point
-        rows.append([s["n_steps"] - prev["n_steps"], s["n_rejected"] - prev["n_rejected"]]
-                    + [pt.lift[i] for i in range(len(d.element_names))] + [pt.p[i] for i in range(3)])
+        rows.append(
+            [s["n_steps"] - prev["n_steps"], s["n_rejected"] - prev["n_rejected"]]
+            + [pt.lift[i] for i in range(len(d.element_names))]
+            + [pt.p[i] for i in range(3)]
+        )
         prev = s
     R = np.array(rows)[t[1:] > SETTLE / F_HZ]
     tt = t[1:][t[1:] > SETTLE / F_HZ]
     nc = CYCLES - SETTLE
     ne = len(d.element_names)
-    L, p = R[:, 2:2 + ne], R[:, 2 + ne:]
+    L, p = R[:, 2 : 2 + ne], R[:, 2 + ne :]
     print(f"  stepped 1 ms at a time: {R[:, 0].sum() / nc:.1f} steps + {R[:, 1].sum() / nc:.1f} rejected per cycle")
 
     def changes(b):
         return np.flatnonzero(b[1:] != b[:-1]) + 1
 
-    events = {"velocity reversal": changes(np.cos(w * tt) > 0),
-              "dp across the piston changes sign": changes(p[:, 0] > p[:, 1]),
-              "dp across the base valve changes sign": changes(p[:, 1] > p[:, 2])}
+    events = {
+        "velocity reversal": changes(np.cos(w * tt) > 0),
+        "dp across the piston changes sign": changes(p[:, 0] > p[:, 1]),
+        "dp across the base valve changes sign": changes(p[:, 1] > p[:, 2]),
+    }
     for i, el in enumerate(d.element_names):
         if el == "leakage" or L[:, i].max() <= 0:
             continue
@@ -91,10 +99,12 @@ def main(name="damper_b"):
     for k, idx in events.items():
         win = np.zeros(len(R), bool)
         for i in idx:
-            win[max(i - 1, 0):i + 2] = True
+            win[max(i - 1, 0) : i + 2] = True
         ph = sorted({int(round(((tt[i] * F_HZ) % 1) * 360 / 5) * 5) for i in idx})
-        print(f"  {k:44s} {len(idx) / nc:3.1f}/cycle at {ph[:6]} deg: {R[win, 1].sum() / nc:5.2f} rejected/cycle "
-              f"within one step ({100 * win.mean():.0f} % of the time)")
+        print(
+            f"  {k:44s} {len(idx) / nc:3.1f}/cycle at {ph[:6]} deg: {R[win, 1].sum() / nc:5.2f} rejected/cycle "
+            f"within one step ({100 * win.mean():.0f} % of the time)"
+        )
 
     # candidates, each against its own block's reference
     def err(F, Fr):
@@ -106,10 +116,12 @@ def main(name="damper_b"):
     for r, a in ((1e-3, 1e-2), (3e-4, 3e-3), (1e-4, 1e-3)):
         F1, s1, w1 = timed(bdf, t, x, v, r, a)
         w0 = timed(base, t, x, v, rt, at, 3)[2]
-        print(f"  BDF in process, rtol {r:g}, atol {a:g} bar: error {100 * err(F1, Fr):.4f} %, "
-              f"{s1['n_steps'] / CYCLES:.1f} + {s1['n_rejected'] / CYCLES:.1f} steps, {s1['n_rhs'] / CYCLES:.0f} "
-              f"evaluations, {s1['n_jac'] / CYCLES:.1f} Jacobians per cycle; {T / w1:.0f}x real time "
-              f"(RODAS4 {T / w0:.0f}x in the same run)")
+        print(
+            f"  BDF in process, rtol {r:g}, atol {a:g} bar: error {100 * err(F1, Fr):.4f} %, "
+            f"{s1['n_steps'] / CYCLES:.1f} + {s1['n_rejected'] / CYCLES:.1f} steps, {s1['n_rhs'] / CYCLES:.0f} "
+            f"evaluations, {s1['n_jac'] / CYCLES:.1f} Jacobians per cycle; {T / w1:.0f}x real time "
+            f"(RODAS4 {T / w0:.0f}x in the same run)"
+        )
     for re_t in (100.0, 200.0, 400.0):
         Pq = _core.Params.from_text(base.to_text())
         Pq.set("re_transition", re_t)
@@ -117,9 +129,11 @@ def main(name="damper_b"):
         Fq_r = timed(Pq, t, x, v, 1e-8, 1e-5, 1)[0]
         Fq, sq, wq = timed(Pq, t, x, v, rt, at)
         w0 = timed(base, t, x, v, rt, at, 3)[2]
-        print(f"  re_transition {re_t:g} (default {base.get('re_transition'):g}): model change "
-              f"{100 * err(Fq_r, Fr):.4f} %, error {100 * err(Fq, Fq_r):.4f} %, {sq['n_steps'] / CYCLES:.1f} + "
-              f"{sq['n_rejected'] / CYCLES:.1f} steps per cycle; {T / wq:.0f}x real time (default {T / w0:.0f}x)")
+        print(
+            f"  re_transition {re_t:g} (default {base.get('re_transition'):g}): model change "
+            f"{100 * err(Fq_r, Fr):.4f} %, error {100 * err(Fq, Fq_r):.4f} %, {sq['n_steps'] / CYCLES:.1f} + "
+            f"{sq['n_rejected'] / CYCLES:.1f} steps per cycle; {T / wq:.0f}x real time (default {T / w0:.0f}x)"
+        )
 
 
 if __name__ == "__main__":

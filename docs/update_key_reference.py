@@ -16,6 +16,7 @@ MANUAL = Path(__file__).resolve().parent / "user-manual.md"
 def generated() -> str:
     """The key reference as ``damperlab schema --markdown`` prints it."""
     from damperlab.definition import schema_markdown
+
     return schema_markdown()
 
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Run the thesis's table-1 dyno program on the built-in damper B.
 
 Writes a CSV and a loop plot per run, summary.json and report.html to OUT_DIR
@@ -17,8 +18,10 @@ def main(out_dir="dyno_b"):
     print(f"{'run':26s} {'v peak m/s':>10s} {'F reb N':>8s} {'F comp N':>9s} {'FVC radial SD':>14s}")
     for r in res.runs:
         s = r.summary
-        print(f"{s['name']:26s} {s['peak_velocity_m_s']:10.3f} {s['peak_force_rebound_N']:8.0f} "
-              f"{s['peak_force_compression_N']:9.0f} {s['fvc_vs_model']['radial_sd']:14.4f}")
+        print(
+            f"{s['name']:26s} {s['peak_velocity_m_s']:10.3f} {s['peak_force_rebound_N']:8.0f} "
+            f"{s['peak_force_compression_N']:9.0f} {s['fvc_vs_model']['radial_sd']:14.4f}"
+        )
     print(f"report: {res.report}")
     return res
 

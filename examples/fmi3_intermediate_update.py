@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Co-simulate damper A as an FMI 3.0 FMU whose host samples x and v inside each step.
 
 FMI 3 has no input derivatives. This FMU offers intermediate update instead: during
@@ -32,12 +33,17 @@ def cosimulate(path, sample_inside_steps):
     """Step the FMU at H; return the force at the step ends (N) and callbacks per step."""
     md = fmpy.read_model_description(path)
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    s = FMU3Slave(guid=md.guid, unzipDirectory=fmpy.extract(path),
-                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="damper")
+    s = FMU3Slave(
+        guid=md.guid,
+        unzipDirectory=fmpy.extract(path),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="damper",
+    )
     calls = [0]
 
-    def intermediate_update(env, t, set_requested, get_allowed, step_finished, can_return_early,
-                            early_return_requested, early_return_time):
+    def intermediate_update(
+        env, t, set_requested, get_allowed, step_finished, can_return_early, early_return_requested, early_return_time
+    ):
         # the host's own signals at the FMU's intermediate time t
         calls[0] += 1
         s.setFloat64([vr["x"], vr["v"]], [x_of(t), v_of(t)])
@@ -68,8 +74,10 @@ def main(path="damper_a_fmi3.fmu"):
     for label, sample in (("inputs held over each step", False), ("inputs sampled by intermediate update", True)):
         F, per_step = cosimulate(path, sample)
         errors[label] = np.sqrt(np.mean((F[last] - F_ref[last]) ** 2)) / np.abs(F_ref[last]).max()
-        print(f"{label:40s}: RMS difference {100 * errors[label]:.3f} % of peak"
-              + (f" ({per_step:.1f} callbacks per step)" if sample else ""))
+        print(
+            f"{label:40s}: RMS difference {100 * errors[label]:.3f} % of peak"
+            + (f" ({per_step:.1f} callbacks per step)" if sample else "")
+        )
     return errors
 
 

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * dl_fmu.c: FMI-version-independent instance logic of the damperlab FMUs
  * (see dl_fmu.h for the value references).  No globals; every instance owns
@@ -61,12 +62,12 @@ int dlf_uri_to_path(const char *uri, char *path, size_t len) {
   if (strncmp(p, "file:", 5) == 0) {
     p += 5;
     if (strncmp(p, "//", 2) == 0) {
-      p += 2;                                     /* authority */
+      p += 2; /* authority */
       if (strncmp(p, "localhost/", 10) == 0) p += 9;
-      else if (*p != '/') return -1;              /* remote host: not supported */
+      else if (*p != '/') return -1; /* remote host: not supported */
     }
 #ifdef _WIN32
-    if (p[0] == '/' && p[1] && p[2] == ':') ++p;  /* /C:/dir -> C:/dir */
+    if (p[0] == '/' && p[1] && p[2] == ':') ++p; /* /C:/dir -> C:/dir */
 #endif
   }
   while (*p) {
@@ -108,7 +109,7 @@ typedef struct {
 #ifndef DL_FMU_RANGES
 #define DL_FMU_RANGES
 #endif
-static const dlf_range RANGES[] = {DL_FMU_RANGES {NULL, 0, 0, 0, 0, 0}};
+static const dlf_range RANGES[] = {DL_FMU_RANGES{NULL, 0, 0, 0, 0, 0}};
 
 static const dlf_range *range_of(const char *name) {
   const dlf_range *r;
@@ -163,33 +164,68 @@ dlf *dlf_new(const char *instance_name, int kind, const char *resource_dir, dlf_
   F = (dlf *)calloc_fn(1, sizeof(dlf));
   if (!F) return NULL;
   F->kind = kind;
-  F->log = log; F->log_ctx = log_ctx; F->logging_on = logging_on;
-  F->calloc_fn = calloc_fn; F->free_fn = free_fn;
+  F->log = log;
+  F->log_ctx = log_ctx;
+  F->logging_on = logging_on;
+  F->calloc_fn = calloc_fn;
+  F->free_fn = free_fn;
   snprintf(F->name, sizeof F->name, "%s", instance_name ? instance_name : "damper");
-  if (!resource_dir) { err(F, "no resource location given"); free_fn(F); return NULL; }
-  if (strlen(resource_dir) + 32 > sizeof path) { err(F, "resource path too long"); free_fn(F); return NULL; }
+  if (!resource_dir) {
+    err(F, "no resource location given");
+    free_fn(F);
+    return NULL;
+  }
+  if (strlen(resource_dir) + 32 > sizeof path) {
+    err(F, "resource path too long");
+    free_fn(F);
+    return NULL;
+  }
   snprintf(path, sizeof path, "%sdamper.params", resource_dir);
   fp = fopen(path, "rb");
-  if (!fp) { err(F, "cannot open %s", path); free_fn(F); return NULL; }
+  if (!fp) {
+    err(F, "cannot open %s", path);
+    free_fn(F);
+    return NULL;
+  }
   fseek(fp, 0, SEEK_END);
   n = ftell(fp);
   fseek(fp, 0, SEEK_SET);
-  if (n <= 0 || n > 16L * 1024 * 1024) { fclose(fp); err(F, "%s: bad size", path); free_fn(F); return NULL; }
+  if (n <= 0 || n > 16L * 1024 * 1024) {
+    fclose(fp);
+    err(F, "%s: bad size", path);
+    free_fn(F);
+    return NULL;
+  }
   text = (char *)calloc_fn((size_t)n + 1, 1);
-  if (!text) { fclose(fp); free_fn(F); return NULL; }
+  if (!text) {
+    fclose(fp);
+    free_fn(F);
+    return NULL;
+  }
   if (fread(text, 1, (size_t)n, fp) != (size_t)n) {
-    fclose(fp); free_fn(text); err(F, "%s: read error", path); free_fn(F); return NULL;
+    fclose(fp);
+    free_fn(text);
+    err(F, "%s: read error", path);
+    free_fn(F);
+    return NULL;
   }
   fclose(fp);
   rc = dl_params_from_text(&F->P0, text, msg, sizeof msg);
   {
     unsigned long long hh = 14695981039346656037ull; /* FNV-1a 64 of the parameter text */
     long j;
-    for (j = 0; j < n; ++j) { hh ^= (unsigned char)text[j]; hh *= 1099511628211ull; }
+    for (j = 0; j < n; ++j) {
+      hh ^= (unsigned char)text[j];
+      hh *= 1099511628211ull;
+    }
     F->param_hash = hh;
   }
   free_fn(text);
-  if (rc) { err(F, "%s: %s (%s)", path, msg, rc_text(rc)); free_fn(F); return NULL; }
+  if (rc) {
+    err(F, "%s: %s (%s)", path, msg, rc_text(rc));
+    free_fn(F);
+    return NULL;
+  }
   defaults(F);
   dlf_logf(F, DLF_OK, CAT_INFO, "loaded %s (%d nodes, %d elements)", path, dl_params_node_count(&F->P0),
            dl_params_elem_count(&F->P0));
@@ -248,8 +284,14 @@ static int ensure_outputs(dlf *F) {
 static const char *param_name(unsigned vr, char *buf, size_t len) {
   if (vr == VR_SCALAR0 + DL_T_ambient) return NULL;
   if (vr >= VR_SCALAR0 && vr < VR_SCALAR0 + (unsigned)DL_NSCALAR) return dl_scalar_name((int)(vr - VR_SCALAR0));
-  if (vr >= VR_K0 && vr < VR_K0 + DL_MAX_ELEMS) { snprintf(buf, len, "K%u", vr - VR_K0 + 1); return buf; }
-  if (vr >= VR_SCALE0 && vr < VR_SCALE0 + DL_MAX_ELEMS) { snprintf(buf, len, "ScaleAch%u", vr - VR_SCALE0 + 1); return buf; }
+  if (vr >= VR_K0 && vr < VR_K0 + DL_MAX_ELEMS) {
+    snprintf(buf, len, "K%u", vr - VR_K0 + 1);
+    return buf;
+  }
+  if (vr >= VR_SCALE0 && vr < VR_SCALE0 + DL_MAX_ELEMS) {
+    snprintf(buf, len, "ScaleAch%u", vr - VR_SCALE0 + 1);
+    return buf;
+  }
   if (vr == VR_GAP) return "leakageGap";
   if (vr == VR_SREL) return "s_rel";
   if (vr == VR_PRELOAD) return "gas_preload";
@@ -263,9 +305,9 @@ static const char *param_name(unsigned vr, char *buf, size_t len) {
 static int param_fixed(unsigned vr) {
   return vr == VR_SREL || vr == VR_SCALAR0 + DL_x_min || vr == VR_SCALAR0 + DL_x_max ||
          vr == VR_SCALAR0 + DL_T_gas_fill ||
-         vr == VR_SCALAR0 + DL_C_thermal || /* C_thermal > 0 adds the T state: the state count is fixed */
+         vr == VR_SCALAR0 + DL_C_thermal ||                                     /* C_thermal > 0 adds the T state: the state count is fixed */
          vr == VR_SCALAR0 + DL_thermal_mode || vr == VR_SCALAR0 + DL_T_lag_s || /* likewise */
-         vr == VR_SCALAR0 + DL_friction_node; /* which node loads the seal: structure */
+         vr == VR_SCALAR0 + DL_friction_node;                                   /* which node loads the seal: structure */
 }
 
 static int point_value(dlf *F, const dl_point *o, const double *ydot, unsigned vr, double *v) {
@@ -384,13 +426,17 @@ int dlf_set_real(dlf *F, const unsigned *vr, size_t n, const double *value) {
          * finalize only checks it, so no re-finalize; with the heating model on,
          * drop the integrator's cached f(t, y).  Off, nothing reads it. */
         dl_params_set_ambient(&d->P, v);
-        if (dl_params_is_thermal(&d->P) || d->dirty) { dl_solver_invalidate(&d->S); d->out_valid = 0; }
+        if (dl_params_is_thermal(&d->P) || d->dirty) {
+          dl_solver_invalidate(&d->S);
+          d->out_valid = 0;
+        }
       }
     } else if (r == VR_RTOL || r == VR_ATOL) {
       if (r == VR_RTOL && !(v > 0 && v < 1)) return err(F, "setReal: rtol must be in (0, 1)");
       if (r == VR_ATOL && !(v > 0)) return err(F, "setReal: atol_p must be positive");
       if (d->mode == DLF_CONT) return err(F, "setReal: parameters cannot change in continuous-time mode");
-      if (r == VR_RTOL) d->rtol = v; else d->atol_p = v;
+      if (r == VR_RTOL) d->rtol = v;
+      else d->atol_p = v;
       if (d->mode == DLF_STEP) dl_solver_set_tolerances(&d->S, d->rtol, d->atol_p);
     } else if ((pn = param_name(r, buf, sizeof buf)) != NULL) {
       int rc;
@@ -429,11 +475,17 @@ int dlf_set_input_derivatives(dlf *F, const unsigned *vr, size_t n, const int *o
     /* the polynomial coefficient of the Taylor series: d^o u / dt^o / o! */
     if (o == 2) f = 0.5;
     if (o == 3) f = 1.0 / 6.0;
-    if (vr[k] == VR_X) { F->d.dx[o - 1] = v * f; F->d.dx_set[o - 1] = 1; }
-    else if (vr[k] == VR_V) { F->d.dv[o - 1] = v * f; F->d.dv_set[o - 1] = 1; }
-    else if (vr[k] == VR_A) { /* held constant over the step: accepted, ignored */ }
-    else if (vr[k] == VR_TAMB) { F->d.dT[o - 1] = v * f; F->d.dT_set = 1; }
-    else return err(F, "setRealInputDerivatives: value reference %u is not a continuous input", vr[k]);
+    if (vr[k] == VR_X) {
+      F->d.dx[o - 1] = v * f;
+      F->d.dx_set[o - 1] = 1;
+    } else if (vr[k] == VR_V) {
+      F->d.dv[o - 1] = v * f;
+      F->d.dv_set[o - 1] = 1;
+    } else if (vr[k] == VR_A) { /* held constant over the step: accepted, ignored */
+    } else if (vr[k] == VR_TAMB) {
+      F->d.dT[o - 1] = v * f;
+      F->d.dT_set = 1;
+    } else return err(F, "setRealInputDerivatives: value reference %u is not a continuous input", vr[k]);
   }
   return DLF_OK;
 }
@@ -528,7 +580,10 @@ int dlf_reset(dlf *F) {
 static int step_inputs(dlf *F, double t1) {
   dlf_data *d = &F->d;
   int k, mx = 0, mv = 0;
-  for (k = 0; k < 3; ++k) { mx |= d->dx_set[k] ? 1 << k : 0; mv |= d->dv_set[k] ? 1 << k : 0; }
+  for (k = 0; k < 3; ++k) {
+    mx |= d->dx_set[k] ? 1 << k : 0;
+    mv |= d->dv_set[k] ? 1 << k : 0;
+  }
   return dl_solver_cosim_step(&d->S, t1, d->x, d->v, d->a, d->dx, mx, d->dv, mv);
 }
 
@@ -549,8 +604,8 @@ static int step_inputs(dlf *F, double t1) {
 static int step_with_intermediate_updates(dlf *F, double t1) {
   dlf_data *d = &F->d;
   double t0 = dl_solver_time(&d->S), h = t1 - t0, dx = 0.0, dv = 0.0, Sx, Sv, Sxd, Svd;
-  int mx = 0, mv = 0, rc, first = 1;  /* FMI 3 only: no input derivatives reach here */
-  if (d->iu_have && t0 > d->iu_t) {       /* the communication point's v is a sample too */
+  int mx = 0, mv = 0, rc, first = 1; /* FMI 3 only: no input derivatives reach here */
+  if (d->iu_have && t0 > d->iu_t) {  /* the communication point's v is a sample too */
     dv = (d->v - d->iu_v) / (t0 - d->iu_t);
     mv = isfinite(dv) ? 1 | DL_COSIM_V_EXACT : 0;
     d->iu_t = t0;
@@ -576,15 +631,18 @@ static int step_with_intermediate_updates(dlf *F, double t1) {
     F->in_iu = 1;
     F->iu(F->iu_ctx, ts);
     F->in_iu = 0;
-    if (d->v != vs) {                      /* a new sample of v: extrapolate it */
-      if (!d->iu_have) { d->iu_t = t0; d->iu_v = vs; }
+    if (d->v != vs) { /* a new sample of v: extrapolate it */
+      if (!d->iu_have) {
+        d->iu_t = t0;
+        d->iu_v = vs;
+      }
       dv = (d->v - d->iu_v) / (ts - d->iu_t);
       mv = isfinite(dv) ? 1 | DL_COSIM_V_EXACT : 0;
-      mx = 0;                              /* x moves at the new v */
+      mx = 0; /* x moves at the new v */
       d->iu_t = ts;
       d->iu_v = d->v;
       d->iu_have = 1;
-    } else {                               /* continue the step's own v and, if not set, x */
+    } else { /* continue the step's own v and, if not set, x */
       dv = Svd;
       mv = 1 | DL_COSIM_V_EXACT;
       mx = (d->x == xs);
@@ -602,8 +660,12 @@ int dlf_do_step(dlf *F, double t, double h) {
   int rc, iu_have0;
   if (dlf_mode_check(F, "doStep", DLF_M(DLF_STEP))) return DLF_ERROR;
   d = &F->d;
-  x0 = d->x; v0 = d->v; a0 = d->a;
-  iu_t0 = d->iu_t; iu_v0 = d->iu_v; iu_have0 = d->iu_have;
+  x0 = d->x;
+  v0 = d->v;
+  a0 = d->a;
+  iu_t0 = d->iu_t;
+  iu_v0 = d->iu_v;
+  iu_have0 = d->iu_have;
   if (!isfinite(t) || !isfinite(h)) return err(F, "doStep: non-finite time or step");
   if (h < 0) return err(F, "doStep: negative communication step %g s", h);
   if (fabs(t - dl_solver_time(&d->S)) > 1e-9 * (1.0 + fabs(t)) + 1e-6 * h)
@@ -637,8 +699,12 @@ int dlf_do_step(dlf *F, double t, double h) {
   rc = F->iu ? step_with_intermediate_updates(F, t1) : step_inputs(F, t1);
   if (rc) {
     memcpy(&d->S, &backup, sizeof backup);
-    d->x = x0; d->v = v0; d->a = a0;
-    d->iu_t = iu_t0; d->iu_v = iu_v0; d->iu_have = iu_have0;
+    d->x = x0;
+    d->v = v0;
+    d->a = a0;
+    d->iu_t = iu_t0;
+    d->iu_v = iu_v0;
+    d->iu_have = iu_have0;
     dl_params_set_ambient(&d->P, T_amb0);
     return err(F, "doStep from t = %g s, h = %g s (x = %g m, dx/dt = %g m/s): %s", t, h, d->x, d->dx[0], rc_text(rc));
   }
@@ -653,7 +719,10 @@ int dlf_do_step(dlf *F, double t, double h) {
   if (d->dT_set) {
     /* the input at the step end; der(T_state) and the next step's start follow it */
     dl_params_set_ambient(&d->P, T_amb1);
-    if (dl_params_is_thermal(&d->P)) { dl_solver_invalidate(&d->S); d->out_valid = 0; }
+    if (dl_params_is_thermal(&d->P)) {
+      dl_solver_invalidate(&d->S);
+      d->out_valid = 0;
+    }
     memset(d->dT, 0, sizeof d->dT);
     d->dT_set = 0;
   }
@@ -678,7 +747,8 @@ int dlf_set_states(dlf *F, const double *x, size_t n) {
   N = dl_params_node_count(&F->d.P);
   if (!x || n != (size_t)dl_state_count(&F->d.P))
     return err(F, "setContinuousStates: expected %d states", dl_state_count(&F->d.P));
-  for (i = 0; i < n; ++i) if (!isfinite(x[i])) return err(F, "setContinuousStates: state %d is not finite", (int)i);
+  for (i = 0; i < n; ++i)
+    if (!isfinite(x[i])) return err(F, "setContinuousStates: state %d is not finite", (int)i);
   for (i = 0; i < n; ++i) F->d.y[i] = ((int)i < N ? F->d.mref[i] : 0.0) + x[i];
   F->d.out_valid = 0;
   return DLF_OK;
@@ -788,7 +858,10 @@ int dlf_directional(dlf *F, const unsigned *unknown, size_t nu, const unsigned *
     sc = fmax(fabs(dxi) / 1e-3, fmax(fabs(dvi) / 1e-2, fabs(dai)));
     for (j = 0; j < n; ++j) sc = fmax(sc, fabs(dy[j]) / nom[j]);
     eps = sc > 0 ? 1e-4 / sc : 0.0;
-    for (j = 0; j < n; ++j) { yp[j] = y[j] + eps * dy[j]; ym[j] = y[j] - eps * dy[j]; }
+    for (j = 0; j < n; ++j) {
+      yp[j] = y[j] + eps * dy[j];
+      ym[j] = y[j] - eps * dy[j];
+    }
     if (eps > 0) {
       rc = dl_model_rhs(&d->P, d->x + eps * dxi, d->v + eps * dvi, d->a + eps * dai, yp, fp, &op);
       if (!rc) rc = dl_model_rhs(&d->P, d->x - eps * dxi, d->v - eps * dvi, d->a - eps * dai, ym, fm, &om);
@@ -798,13 +871,17 @@ int dlf_directional(dlf *F, const unsigned *unknown, size_t nu, const unsigned *
       double a = 0, b = 0;
       unsigned r = unknown[k];
       if (!is_output_vr(F, r) || (r >= VR_DER0 && r < VR_DER0 + (unsigned)n && F->kind == DLF_ME)) continue;
-      if (eps == 0) { dunknown[k] = 0; continue; }
+      if (eps == 0) {
+        dunknown[k] = 0;
+        continue;
+      }
       point_value(F, &op, fp, r, &a);
       point_value(F, &om, fm, r, &b);
       dunknown[k] = (a - b) / (2 * eps);
     }
   }
-  for (k = 0; k < nu; ++k) if (!isfinite(dunknown[k])) return err(F, "getDirectionalDerivative: not finite");
+  for (k = 0; k < nu; ++k)
+    if (!isfinite(dunknown[k])) return err(F, "getDirectionalDerivative: not finite");
   return DLF_OK;
 }
 
@@ -817,7 +894,10 @@ typedef struct dlf_state {
 
 unsigned dlf_fnv1a32(const unsigned char *p, size_t n, unsigned h) {
   size_t i;
-  for (i = 0; i < n; ++i) { h ^= p[i]; h *= 16777619u; }
+  for (i = 0; i < n; ++i) {
+    h ^= p[i];
+    h *= 16777619u;
+  }
   return h;
 }
 
@@ -832,7 +912,8 @@ static int flag01(int v) { return v == 0 || v == 1; }
 
 static int finite_n(const double *v, int n) {
   int i;
-  for (i = 0; i < n; ++i) if (!isfinite(v[i])) return 0;
+  for (i = 0; i < n; ++i)
+    if (!isfinite(v[i])) return 0;
   return 1;
 }
 
@@ -900,10 +981,16 @@ void *dlf_state_get(dlf *F, void *reuse) {
   if (dlf_mode_check(F, "getFMUstate", ~0)) return NULL;
   if (reuse) {
     s = live(F, reuse);
-    if (!s) { err(F, "getFMUstate: the state to reuse is not a live state of this instance"); return NULL; }
+    if (!s) {
+      err(F, "getFMUstate: the state to reuse is not a live state of this instance");
+      return NULL;
+    }
   } else {
     s = (dlf_state *)F->calloc_fn(1, sizeof(dlf_state));
-    if (!s) { err(F, "getFMUstate: out of memory"); return NULL; }
+    if (!s) {
+      err(F, "getFMUstate: out of memory");
+      return NULL;
+    }
     s->next = F->states;
     F->states = s;
   }
@@ -943,7 +1030,12 @@ int dlf_state_free(dlf *F, void *state) {
 
 size_t dlf_serialized_size(void) { return DLF_HDR_WORDS * 4 + sizeof(dlf_data); }
 
-static void put32(unsigned char *b, unsigned v) { b[0] = (unsigned char)v; b[1] = (unsigned char)(v >> 8); b[2] = (unsigned char)(v >> 16); b[3] = (unsigned char)(v >> 24); }
+static void put32(unsigned char *b, unsigned v) {
+  b[0] = (unsigned char)v;
+  b[1] = (unsigned char)(v >> 8);
+  b[2] = (unsigned char)(v >> 16);
+  b[3] = (unsigned char)(v >> 24);
+}
 static unsigned get32(const unsigned char *b) { return b[0] | (unsigned)b[1] << 8 | (unsigned)b[2] << 16 | (unsigned)b[3] << 24; }
 
 int dlf_serialize(dlf *F, const void *state, unsigned char *buf, size_t len) {
@@ -994,11 +1086,17 @@ int dlf_deserialize_into(dlf *F, const unsigned char *buf, size_t len, void **st
   if (!tmp) return err(F, "%s: out of memory", fn);
   memcpy(tmp, buf + DLF_HDR_WORDS * 4, sizeof(dlf_data));
   dl_solver_bind(&tmp->S, NULL);
-  if (dlf_state_check(F, tmp, fn)) { F->free_fn(tmp); return DLF_ERROR; }
+  if (dlf_state_check(F, tmp, fn)) {
+    F->free_fn(tmp);
+    return DLF_ERROR;
+  }
   s = *state ? live(F, *state) : NULL;
   if (!s) {
     s = (dlf_state *)F->calloc_fn(1, sizeof(dlf_state));
-    if (!s) { F->free_fn(tmp); return err(F, "%s: out of memory", fn); }
+    if (!s) {
+      F->free_fn(tmp);
+      return err(F, "%s: out of memory", fn);
+    }
     s->next = F->states;
     F->states = s;
   }

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * dl_fmu.h: the FMI-version-independent part of the damperlab FMUs.
  *
@@ -31,7 +32,12 @@
 #define DLF_ME 0
 #define DLF_CS 1
 
-enum { DLF_INSTANTIATED = 1, DLF_INIT, DLF_STEP, DLF_EVENT, DLF_CONT, DLF_TERMINATED };
+enum { DLF_INSTANTIATED = 1,
+       DLF_INIT,
+       DLF_STEP,
+       DLF_EVENT,
+       DLF_CONT,
+       DLF_TERMINATED };
 
 #define VR_X 1
 #define VR_V 2
@@ -74,46 +80,46 @@ typedef void (*dlf_log_fn)(void *ctx, const char *instance, int status, const ch
 
 /* Everything that get/set FMU state copies: plain values only. */
 typedef struct {
-  dl_params P;                 /* working block (parameters as set by the host) */
-  dl_solver S;                 /* co-simulation integrator (S.P -> P of this copy's owner) */
-  double x, v, a;              /* inputs as set */
-  double dx[3], dv[3];         /* input Taylor coefficients (orders 1..3) for the next step */
+  dl_params P;         /* working block (parameters as set by the host) */
+  dl_solver S;         /* co-simulation integrator (S.P -> P of this copy's owner) */
+  double x, v, a;      /* inputs as set */
+  double dx[3], dv[3]; /* input Taylor coefficients (orders 1..3) for the next step */
   int dx_set[3], dv_set[3];
-  double dT[3];                /* T_ambient Taylor coefficients (FMI 2 CS) for the next step */
+  double dT[3]; /* T_ambient Taylor coefficients (FMI 2 CS) for the next step */
   int dT_set;
-  double y[DL_MAX_STATES];     /* model-exchange states (absolute core states) */
-  double mref[DL_MAX_STATES];  /* reference node masses of the run (ME state offset) */
-  double t;                    /* time (ME: set by host; CS: S.t) */
+  double y[DL_MAX_STATES];    /* model-exchange states (absolute core states) */
+  double mref[DL_MAX_STATES]; /* reference node masses of the run (ME state offset) */
+  double t;                   /* time (ME: set by host; CS: S.t) */
   double t_start;
   double rtol, atol_p;
-  double xd_end, vd_end;       /* input rates at the end of the last step */
-  double iu_t, iu_v;           /* FMI 3 intermediate update: the host's last sample of v */
-  int iu_have;                 /* 1 once the host has set v in an intermediate update */
+  double xd_end, vd_end; /* input rates at the end of the last step */
+  double iu_t, iu_v;     /* FMI 3 intermediate update: the host's last sample of v */
+  int iu_have;           /* 1 once the host has set v in an intermediate update */
   int mode, dirty, out_valid;
-  dl_point out;                /* outputs at the current time and inputs */
+  dl_point out; /* outputs at the current time and inputs */
   double ydot[DL_MAX_STATES];
 } dlf_data;
 
 struct dlf_state;
 typedef struct {
-  int kind;                    /* DLF_ME or DLF_CS */
+  int kind; /* DLF_ME or DLF_CS */
   char name[128];
   dlf_log_fn log;
   void *log_ctx;
   int logging_on;
   void *(*calloc_fn)(size_t, size_t);
   void (*free_fn)(void *);
-  dl_params P0;                /* the block as loaded from resources (for reset) */
+  dl_params P0; /* the block as loaded from resources (for reset) */
   /* FMI 3 intermediate update (co-simulation): when set, a doStep ends each of
    * the integrator's own steps at an intermediate point and calls iu(iu_ctx, t)
    * there; the host may read the outputs and set the inputs x, v, a and
    * T_ambient at t (dl_fmu.c, dlf_do_step).  Not part of the FMU state. */
   void (*iu)(void *ctx, double t);
   void *iu_ctx;
-  int in_iu;                   /* 1 while the host's callback runs */
-  int fmi_version;             /* 2 or 3: set by the wrapper, written into serialized states */
+  int in_iu;                     /* 1 while the host's callback runs */
+  int fmi_version;               /* 2 or 3: set by the wrapper, written into serialized states */
   unsigned long long param_hash; /* FNV-1a 64 of the resource parameter text */
-  struct dlf_state *states;    /* live FMU states of this instance (linked list) */
+  struct dlf_state *states;      /* live FMU states of this instance (linked list) */
   dlf_data d;
 } dlf;
 

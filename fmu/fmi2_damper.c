@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * fmi2_damper.c: FMI 2.0 Model Exchange + Co-Simulation entry points of a
  * damperlab damper.  A thin translation layer onto dl_fmu.c; the FMI headers
@@ -48,14 +49,18 @@ static void log_fmi2(void *ctx, const char *instance, int status, const char *ca
   c->cb.logger(c->cb.componentEnvironment, instance, (fmi2Status)status, category, esc);
 }
 
-#define INST(c) ctx2 *C_ = (ctx2 *)(c); dlf *F = C_ ? C_->F : NULL; if (!F) return fmi2Error
+#define INST(c) \
+  ctx2 *C_ = (ctx2 *)(c); \
+  dlf *F = C_ ? C_->F : NULL; \
+  if (!F) return fmi2Error
 
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n, const fmi2String categories[]) {
   INST(c);
-  (void)n; (void)categories;
+  (void)n;
+  (void)categories;
   F->logging_on = loggingOn ? 1 : 0;
   return fmi2OK;
 }
@@ -69,14 +74,20 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
   void (*fre)(void *) = free;
   (void)visible;
   memset(&tmp, 0, sizeof tmp);
-  if (functions) { tmp.cb = *functions; tmp.has_cb = 1; }
-  if (tmp.has_cb && tmp.cb.allocateMemory && tmp.cb.freeMemory) { cal = tmp.cb.allocateMemory; fre = tmp.cb.freeMemory; }
-#define EARLY(msg_)                                                                        \
-  do {                                                                                     \
-    if (tmp.has_cb && tmp.cb.logger)                                                       \
+  if (functions) {
+    tmp.cb = *functions;
+    tmp.has_cb = 1;
+  }
+  if (tmp.has_cb && tmp.cb.allocateMemory && tmp.cb.freeMemory) {
+    cal = tmp.cb.allocateMemory;
+    fre = tmp.cb.freeMemory;
+  }
+#define EARLY(msg_) \
+  do { \
+    if (tmp.has_cb && tmp.cb.logger) \
       tmp.cb.logger(tmp.cb.componentEnvironment, instanceName ? instanceName : "?", fmi2Error, \
-                    "logStatusError", msg_);                                               \
-    return NULL;                                                                           \
+                    "logStatusError", msg_); \
+    return NULL; \
   } while (0)
   if (!instanceName || !instanceName[0]) EARLY("fmi2Instantiate: missing instance name");
   if (fmuType != fmi2ModelExchange && fmuType != fmi2CoSimulation) EARLY("fmi2Instantiate: unknown FMU type");
@@ -89,7 +100,10 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
   *c = tmp;
   c->F = dlf_new(instanceName, fmuType == fmi2CoSimulation ? DLF_CS : DLF_ME, path, log_fmi2, c,
                  loggingOn ? 1 : 0, cal, fre);
-  if (!c->F) { fre(c); return NULL; }
+  if (!c->F) {
+    fre(c);
+    return NULL;
+  }
   c->F->fmi_version = 2;
   return c;
 #undef EARLY
@@ -107,16 +121,29 @@ void fmi2FreeInstance(fmi2Component c) {
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime) {
   INST(c);
-  (void)stopTimeDefined; (void)stopTime;
+  (void)stopTimeDefined;
+  (void)stopTime;
   if (dlf_mode_check(F, "fmi2SetupExperiment", DLF_M(DLF_INSTANTIATED))) return fmi2Error;
   if (toleranceDefined && isfinite(tolerance) && tolerance > 0 && tolerance < 1) F->d.rtol = tolerance;
   return (fmi2Status)dlf_setup(F, startTime);
 }
 
-fmi2Status fmi2EnterInitializationMode(fmi2Component c) { INST(c); return (fmi2Status)dlf_enter_init(F); }
-fmi2Status fmi2ExitInitializationMode(fmi2Component c) { INST(c); return (fmi2Status)dlf_exit_init(F); }
-fmi2Status fmi2Terminate(fmi2Component c) { INST(c); return (fmi2Status)dlf_terminate(F); }
-fmi2Status fmi2Reset(fmi2Component c) { INST(c); return (fmi2Status)dlf_reset(F); }
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) {
+  INST(c);
+  return (fmi2Status)dlf_enter_init(F);
+}
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) {
+  INST(c);
+  return (fmi2Status)dlf_exit_init(F);
+}
+fmi2Status fmi2Terminate(fmi2Component c) {
+  INST(c);
+  return (fmi2Status)dlf_terminate(F);
+}
+fmi2Status fmi2Reset(fmi2Component c) {
+  INST(c);
+  return (fmi2Status)dlf_reset(F);
+}
 
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real value[]) {
   INST(c);
@@ -147,7 +174,8 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String value[]) {
   INST(c);
-  (void)vr; (void)value;
+  (void)vr;
+  (void)value;
   if (n == 0) return fmi2OK;
   dlf_logf(F, DLF_ERROR, "logStatusError", "fmi2GetString: the FMU has no String variables");
   return fmi2Error;
@@ -160,7 +188,8 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n,
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer value[]) {
   INST(c);
-  (void)vr; (void)value;
+  (void)vr;
+  (void)value;
   if (n == 0) return fmi2OK;
   dlf_logf(F, DLF_ERROR, "logStatusError", "fmi2SetInteger: the FMU has no Integer variables");
   return fmi2Error;
@@ -168,7 +197,8 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean value[]) {
   INST(c);
-  (void)vr; (void)value;
+  (void)vr;
+  (void)value;
   if (n == 0) return fmi2OK;
   dlf_logf(F, DLF_ERROR, "logStatusError", "fmi2SetBoolean: the FMU has no settable Boolean variables");
   return fmi2Error;
@@ -176,7 +206,8 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String value[]) {
   INST(c);
-  (void)vr; (void)value;
+  (void)vr;
+  (void)value;
   if (n == 0) return fmi2OK;
   dlf_logf(F, DLF_ERROR, "logStatusError", "fmi2SetString: the FMU has no String variables");
   return fmi2Error;
@@ -268,7 +299,10 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStat
   return fmi2OK;
 }
 
-fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) { INST(c); return (fmi2Status)dlf_set_time(F, time); }
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time) {
+  INST(c);
+  return (fmi2Status)dlf_set_time(F, time);
+}
 
 fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx) {
   INST(c);
@@ -283,7 +317,10 @@ fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real derivatives[], size_t nx
 fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real eventIndicators[], size_t ni) {
   INST(c);
   (void)eventIndicators;
-  if (ni != 0) { dlf_logf(F, DLF_ERROR, "logStatusError", "fmi2GetEventIndicators: the FMU has no event indicators"); return fmi2Error; }
+  if (ni != 0) {
+    dlf_logf(F, DLF_ERROR, "logStatusError", "fmi2GetEventIndicators: the FMU has no event indicators");
+    return fmi2Error;
+  }
   return fmi2OK;
 }
 
@@ -314,7 +351,10 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2R
                       fmi2Boolean noSetFMUStatePriorToCurrentPoint) {
   INST(c);
   (void)noSetFMUStatePriorToCurrentPoint;
-  if (F->kind != DLF_CS) { dlf_logf(F, DLF_ERROR, "logStatusError", "fmi2DoStep: instantiated for Model Exchange"); return fmi2Error; }
+  if (F->kind != DLF_CS) {
+    dlf_logf(F, DLF_ERROR, "logStatusError", "fmi2DoStep: instantiated for Model Exchange");
+    return fmi2Error;
+  }
   return (fmi2Status)dlf_do_step(F, currentCommunicationPoint, communicationStepSize);
 }
 
@@ -335,25 +375,33 @@ fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *va
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value) {
   INST(c);
   if (!value) return fmi2Error;
-  if (s == fmi2LastSuccessfulTime) { *value = dl_solver_time(&F->d.S); return fmi2OK; }
+  if (s == fmi2LastSuccessfulTime) {
+    *value = dl_solver_time(&F->d.S);
+    return fmi2OK;
+  }
   return fmi2Discard;
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) {
   INST(c);
-  (void)s; (void)value;
+  (void)s;
+  (void)value;
   return fmi2Discard;
 }
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value) {
   INST(c);
   if (!value) return fmi2Error;
-  if (s == fmi2Terminated) { *value = fmi2False; return fmi2OK; }
+  if (s == fmi2Terminated) {
+    *value = fmi2False;
+    return fmi2OK;
+  }
   return fmi2Discard;
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) {
   INST(c);
-  (void)s; (void)value;
+  (void)s;
+  (void)value;
   return fmi2Discard;
 }

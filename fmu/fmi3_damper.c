@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * fmi3_damper.c: FMI 3.0 Model Exchange + Co-Simulation entry points of a
  * damperlab damper (a thin layer onto dl_fmu.c).  Compiling with
@@ -47,13 +48,17 @@ static void log_fmi3(void *ctx, const char *instance, int status, const char *ca
   if (c && c->log) c->log(c->env, (fmi3Status)status, category, msg);
 }
 
-#define INST(c) ctx3 *C_ = (ctx3 *)(c); dlf *F = C_ ? C_->F : NULL; if (!F) return fmi3Error
+#define INST(c) \
+  ctx3 *C_ = (ctx3 *)(c); \
+  dlf *F = C_ ? C_->F : NULL; \
+  if (!F) return fmi3Error
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
 
 fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean loggingOn, size_t n, const fmi3String categories[]) {
   INST(c);
-  (void)n; (void)categories;
+  (void)n;
+  (void)categories;
   F->logging_on = loggingOn ? 1 : 0;
   return fmi3OK;
 }
@@ -61,15 +66,22 @@ fmi3Status fmi3SetDebugLogging(fmi3Instance c, fmi3Boolean loggingOn, size_t n, 
 static fmi3Instance make(fmi3String name, int kind, fmi3String token, fmi3String resourcePath,
                          fmi3Boolean loggingOn, fmi3InstanceEnvironment env, fmi3LogMessageCallback log) {
   ctx3 *c;
-  if (!name || !name[0]) { if (log) log(env, fmi3Error, "logStatusError", "instantiate: missing instance name"); return NULL; }
+  if (!name || !name[0]) {
+    if (log) log(env, fmi3Error, "logStatusError", "instantiate: missing instance name");
+    return NULL;
+  }
   if (!token || strcmp(token, DL_FMU_GUID) != 0) {
     if (log) log(env, fmi3Error, "logStatusError", "instantiate: instantiationToken does not match this binary");
     return NULL;
   }
-  if (!resourcePath) { if (log) log(env, fmi3Error, "logStatusError", "instantiate: no resource path"); return NULL; }
+  if (!resourcePath) {
+    if (log) log(env, fmi3Error, "logStatusError", "instantiate: no resource path");
+    return NULL;
+  }
   c = (ctx3 *)calloc(1, sizeof(ctx3));
   if (!c) return NULL;
-  c->env = env; c->log = log;
+  c->env = env;
+  c->log = log;
   {
     char path[4096];
     /* FMI 3 passes a plain path: used as it is, never percent-decoded */
@@ -80,7 +92,10 @@ static fmi3Instance make(fmi3String name, int kind, fmi3String token, fmi3String
     }
     c->F = dlf_new(name, kind, path, log_fmi3, c, loggingOn ? 1 : 0, NULL, NULL);
   }
-  if (!c->F) { free(c); return NULL; }
+  if (!c->F) {
+    free(c);
+    return NULL;
+  }
   c->F->fmi_version = 3;
   return c;
 }
@@ -98,7 +113,10 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                                          size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
                                          fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate) {
   ctx3 *c;
-  (void)visible; (void)eventModeUsed; (void)earlyReturnAllowed; (void)requiredIntermediateVariables;
+  (void)visible;
+  (void)eventModeUsed;
+  (void)earlyReturnAllowed;
+  (void)requiredIntermediateVariables;
   (void)nRequiredIntermediateVariables;
   c = (ctx3 *)make(instanceName, DLF_CS, instantiationToken, resourcePath, loggingOn, instanceEnvironment, logMessage);
   if (c && intermediateUpdate) {
@@ -113,8 +131,14 @@ fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3Stri
                                                fmi3Boolean visible, fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
                                                fmi3LogMessageCallback logMessage, fmi3ClockUpdateCallback clockUpdate,
                                                fmi3LockPreemptionCallback lockPreemption, fmi3UnlockPreemptionCallback unlockPreemption) {
-  (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
-  (void)clockUpdate; (void)lockPreemption; (void)unlockPreemption;
+  (void)instanceName;
+  (void)instantiationToken;
+  (void)resourcePath;
+  (void)visible;
+  (void)loggingOn;
+  (void)clockUpdate;
+  (void)lockPreemption;
+  (void)unlockPreemption;
   if (logMessage) logMessage(instanceEnvironment, fmi3Error, "logStatusError", "scheduled execution is not supported");
   return NULL;
 }
@@ -129,32 +153,48 @@ void fmi3FreeInstance(fmi3Instance c) {
 fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
                                        fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
   INST(c);
-  (void)stopTimeDefined; (void)stopTime;
+  (void)stopTimeDefined;
+  (void)stopTime;
   if (dlf_mode_check(F, "fmi3EnterInitializationMode", DLF_M(DLF_INSTANTIATED))) return fmi3Error;
   if (toleranceDefined && isfinite(tolerance) && tolerance > 0 && tolerance < 1) F->d.rtol = tolerance;
   if (dlf_setup(F, startTime)) return fmi3Error;
   return (fmi3Status)dlf_enter_init(F);
 }
 
-fmi3Status fmi3ExitInitializationMode(fmi3Instance c) { INST(c); return (fmi3Status)dlf_exit_init(F); }
+fmi3Status fmi3ExitInitializationMode(fmi3Instance c) {
+  INST(c);
+  return (fmi3Status)dlf_exit_init(F);
+}
 fmi3Status fmi3EnterEventMode(fmi3Instance c) {
   INST(c);
   if (F->kind != DLF_ME || dlf_mode_check(F, "fmi3EnterEventMode", DLF_M(DLF_EVENT) | DLF_M(DLF_CONT))) return fmi3Error;
   F->d.mode = DLF_EVENT;
   return fmi3OK;
 }
-fmi3Status fmi3Terminate(fmi3Instance c) { INST(c); return (fmi3Status)dlf_terminate(F); }
-fmi3Status fmi3Reset(fmi3Instance c) { INST(c); return (fmi3Status)dlf_reset(F); }
+fmi3Status fmi3Terminate(fmi3Instance c) {
+  INST(c);
+  return (fmi3Status)dlf_terminate(F);
+}
+fmi3Status fmi3Reset(fmi3Instance c) {
+  INST(c);
+  return (fmi3Status)dlf_reset(F);
+}
 
 fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[], size_t nValues) {
   INST(c);
-  if (nValues != nvr) { dlf_logf(F, DLF_ERROR, "logStatusError", "fmi3GetFloat64: scalar variables only"); return fmi3Error; }
+  if (nValues != nvr) {
+    dlf_logf(F, DLF_ERROR, "logStatusError", "fmi3GetFloat64: scalar variables only");
+    return fmi3Error;
+  }
   return (fmi3Status)dlf_get_real(F, vr, nvr, values);
 }
 
 fmi3Status fmi3SetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 values[], size_t nValues) {
   INST(c);
-  if (nValues != nvr) { dlf_logf(F, DLF_ERROR, "logStatusError", "fmi3SetFloat64: scalar variables only"); return fmi3Error; }
+  if (nValues != nvr) {
+    dlf_logf(F, DLF_ERROR, "logStatusError", "fmi3SetFloat64: scalar variables only");
+    return fmi3Error;
+  }
   return (fmi3Status)dlf_set_real(F, vr, nvr, values);
 }
 
@@ -171,18 +211,24 @@ fmi3Status fmi3GetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t 
 }
 
 /* types this FMU does not have */
-#define NO_TYPE(Name, T)                                                                                      \
+#define NO_TYPE(Name, T) \
   fmi3Status fmi3Get##Name(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, T values[], size_t nValues) { \
-    INST(c); (void)vr; (void)values; (void)nValues;                                                           \
-    if (nvr == 0) return fmi3OK;                                                                              \
-    dlf_logf(F, DLF_ERROR, "logStatusError", "fmi3Get" #Name ": the FMU has no such variables");             \
-    return fmi3Error;                                                                                         \
-  }                                                                                                           \
+    INST(c); \
+    (void)vr; \
+    (void)values; \
+    (void)nValues; \
+    if (nvr == 0) return fmi3OK; \
+    dlf_logf(F, DLF_ERROR, "logStatusError", "fmi3Get" #Name ": the FMU has no such variables"); \
+    return fmi3Error; \
+  } \
   fmi3Status fmi3Set##Name(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const T values[], size_t nValues) { \
-    INST(c); (void)vr; (void)values; (void)nValues;                                                           \
-    if (nvr == 0) return fmi3OK;                                                                              \
-    dlf_logf(F, DLF_ERROR, "logStatusError", "fmi3Set" #Name ": the FMU has no such variables");             \
-    return fmi3Error;                                                                                         \
+    INST(c); \
+    (void)vr; \
+    (void)values; \
+    (void)nValues; \
+    if (nvr == 0) return fmi3OK; \
+    dlf_logf(F, DLF_ERROR, "logStatusError", "fmi3Set" #Name ": the FMU has no such variables"); \
+    return fmi3Error; \
   }
 NO_TYPE(Float32, fmi3Float32)
 NO_TYPE(Int8, fmi3Int8)
@@ -196,37 +242,61 @@ NO_TYPE(UInt64, fmi3UInt64)
 NO_TYPE(String, fmi3String)
 
 fmi3Status fmi3SetBoolean(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Boolean values[], size_t nValues) {
-  INST(c); (void)vr; (void)values; (void)nValues;
+  INST(c);
+  (void)vr;
+  (void)values;
+  (void)nValues;
   if (nvr == 0) return fmi3OK;
   dlf_logf(F, DLF_ERROR, "logStatusError", "fmi3SetBoolean: no settable Boolean variables");
   return fmi3Error;
 }
 
 fmi3Status fmi3GetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, size_t valueSizes[], fmi3Binary values[], size_t nValues) {
-  INST(c); (void)vr; (void)valueSizes; (void)values; (void)nValues;
+  INST(c);
+  (void)vr;
+  (void)valueSizes;
+  (void)values;
+  (void)nValues;
   return nvr ? fmi3Error : fmi3OK;
 }
 fmi3Status fmi3SetBinary(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const size_t valueSizes[], const fmi3Binary values[], size_t nValues) {
-  INST(c); (void)vr; (void)valueSizes; (void)values; (void)nValues;
+  INST(c);
+  (void)vr;
+  (void)valueSizes;
+  (void)values;
+  (void)nValues;
   return nvr ? fmi3Error : fmi3OK;
 }
 fmi3Status fmi3GetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Clock values[]) {
-  INST(c); (void)vr; (void)values; return nvr ? fmi3Error : fmi3OK;
+  INST(c);
+  (void)vr;
+  (void)values;
+  return nvr ? fmi3Error : fmi3OK;
 }
 fmi3Status fmi3SetClock(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, const fmi3Clock values[]) {
-  INST(c); (void)vr; (void)values; return nvr ? fmi3Error : fmi3OK;
+  INST(c);
+  (void)vr;
+  (void)values;
+  return nvr ? fmi3Error : fmi3OK;
 }
 
 fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance c, fmi3ValueReference vr, size_t *n) {
-  INST(c); (void)vr; (void)n;
+  INST(c);
+  (void)vr;
+  (void)n;
   dlf_logf(F, DLF_ERROR, "logStatusError", "fmi3GetNumberOfVariableDependencies: not provided");
   return fmi3Error;
 }
 fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueReference dependent, size_t elementIndicesOfDependent[],
                                        fmi3ValueReference independents[], size_t elementIndicesOfIndependents[],
                                        fmi3DependencyKind dependencyKinds[], size_t nDependencies) {
-  INST(c); (void)dependent; (void)elementIndicesOfDependent; (void)independents; (void)elementIndicesOfIndependents;
-  (void)dependencyKinds; (void)nDependencies;
+  INST(c);
+  (void)dependent;
+  (void)elementIndicesOfDependent;
+  (void)independents;
+  (void)elementIndicesOfIndependents;
+  (void)dependencyKinds;
+  (void)nDependencies;
   dlf_logf(F, DLF_ERROR, "logStatusError", "fmi3GetVariableDependencies: not provided");
   return fmi3Error;
 }
@@ -240,7 +310,10 @@ fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *state) {
   *state = s;
   return fmi3OK;
 }
-fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state) { INST(c); return (fmi3Status)dlf_state_set(F, state); }
+fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state) {
+  INST(c);
+  return (fmi3Status)dlf_state_set(F, state);
+}
 fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *state) {
   INST(c);
   if (!state) return fmi3Error;
@@ -249,7 +322,8 @@ fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *state) {
   return fmi3OK;
 }
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState state, size_t *size) {
-  INST(c); (void)state;
+  INST(c);
+  (void)state;
   if (!size) return fmi3Error;
   *size = dlf_serialized_size();
   return fmi3OK;
@@ -273,22 +347,93 @@ fmi3Status fmi3GetDirectionalDerivative(fmi3Instance c, const fmi3ValueReference
 fmi3Status fmi3GetAdjointDerivative(fmi3Instance c, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                     const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[],
                                     size_t nSeed, fmi3Float64 sensitivity[], size_t nSensitivity) {
-  INST(c); (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity; (void)nSensitivity;
+  INST(c);
+  (void)unknowns;
+  (void)nUnknowns;
+  (void)knowns;
+  (void)nKnowns;
+  (void)seed;
+  (void)nSeed;
+  (void)sensitivity;
+  (void)nSensitivity;
   dlf_logf(F, DLF_ERROR, "logStatusError", "fmi3GetAdjointDerivative: not provided");
   return fmi3Error;
 }
 
-fmi3Status fmi3EnterConfigurationMode(fmi3Instance c) { INST(c); return fmi3Error; }
-fmi3Status fmi3ExitConfigurationMode(fmi3Instance c) { INST(c); return fmi3Error; }
-fmi3Status fmi3GetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float64 i[], fmi3IntervalQualifier q[]) { INST(c); (void)vr; (void)n; (void)i; (void)q; return fmi3Error; }
-fmi3Status fmi3GetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3UInt64 a[], fmi3UInt64 b[], fmi3IntervalQualifier q[]) { INST(c); (void)vr; (void)n; (void)a; (void)b; (void)q; return fmi3Error; }
-fmi3Status fmi3GetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float64 s[]) { INST(c); (void)vr; (void)n; (void)s; return fmi3Error; }
-fmi3Status fmi3GetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3UInt64 a[], fmi3UInt64 b[]) { INST(c); (void)vr; (void)n; (void)a; (void)b; return fmi3Error; }
-fmi3Status fmi3SetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Float64 i[]) { INST(c); (void)vr; (void)n; (void)i; return fmi3Error; }
-fmi3Status fmi3SetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3UInt64 a[], const fmi3UInt64 b[]) { INST(c); (void)vr; (void)n; (void)a; (void)b; return fmi3Error; }
-fmi3Status fmi3SetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Float64 s[]) { INST(c); (void)vr; (void)n; (void)s; return fmi3Error; }
-fmi3Status fmi3SetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3UInt64 a[], const fmi3UInt64 b[]) { INST(c); (void)vr; (void)n; (void)a; (void)b; return fmi3Error; }
-fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance c) { INST(c); return fmi3OK; }
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance c) {
+  INST(c);
+  return fmi3Error;
+}
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance c) {
+  INST(c);
+  return fmi3Error;
+}
+fmi3Status fmi3GetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float64 i[], fmi3IntervalQualifier q[]) {
+  INST(c);
+  (void)vr;
+  (void)n;
+  (void)i;
+  (void)q;
+  return fmi3Error;
+}
+fmi3Status fmi3GetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3UInt64 a[], fmi3UInt64 b[], fmi3IntervalQualifier q[]) {
+  INST(c);
+  (void)vr;
+  (void)n;
+  (void)a;
+  (void)b;
+  (void)q;
+  return fmi3Error;
+}
+fmi3Status fmi3GetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3Float64 s[]) {
+  INST(c);
+  (void)vr;
+  (void)n;
+  (void)s;
+  return fmi3Error;
+}
+fmi3Status fmi3GetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n, fmi3UInt64 a[], fmi3UInt64 b[]) {
+  INST(c);
+  (void)vr;
+  (void)n;
+  (void)a;
+  (void)b;
+  return fmi3Error;
+}
+fmi3Status fmi3SetIntervalDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Float64 i[]) {
+  INST(c);
+  (void)vr;
+  (void)n;
+  (void)i;
+  return fmi3Error;
+}
+fmi3Status fmi3SetIntervalFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3UInt64 a[], const fmi3UInt64 b[]) {
+  INST(c);
+  (void)vr;
+  (void)n;
+  (void)a;
+  (void)b;
+  return fmi3Error;
+}
+fmi3Status fmi3SetShiftDecimal(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3Float64 s[]) {
+  INST(c);
+  (void)vr;
+  (void)n;
+  (void)s;
+  return fmi3Error;
+}
+fmi3Status fmi3SetShiftFraction(fmi3Instance c, const fmi3ValueReference vr[], size_t n, const fmi3UInt64 a[], const fmi3UInt64 b[]) {
+  INST(c);
+  (void)vr;
+  (void)n;
+  (void)a;
+  (void)b;
+  return fmi3Error;
+}
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance c) {
+  INST(c);
+  return fmi3OK;
+}
 
 fmi3Status fmi3UpdateDiscreteStates(fmi3Instance c, fmi3Boolean *discreteStatesNeedUpdate, fmi3Boolean *terminateSimulation,
                                     fmi3Boolean *nominalsOfContinuousStatesChanged, fmi3Boolean *valuesOfContinuousStatesChanged,
@@ -322,14 +467,43 @@ fmi3Status fmi3CompletedIntegratorStep(fmi3Instance c, fmi3Boolean noSetFMUState
   return fmi3OK;
 }
 
-fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time) { INST(c); return (fmi3Status)dlf_set_time(F, time); }
-fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 x[], size_t n) { INST(c); return (fmi3Status)dlf_set_states(F, x, n); }
-fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 dx[], size_t n) { INST(c); return (fmi3Status)dlf_get_derivatives(F, dx, n); }
-fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 z[], size_t n) { INST(c); (void)z; return n ? fmi3Error : fmi3OK; }
-fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 x[], size_t n) { INST(c); return (fmi3Status)dlf_get_states(F, x, n); }
-fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 x[], size_t n) { INST(c); return (fmi3Status)dlf_get_nominals(F, x, n); }
-fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *n) { INST(c); if (!n) return fmi3Error; *n = 0; return fmi3OK; }
-fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *n) { INST(c); if (!n) return fmi3Error; *n = (size_t)dlf_n_states(F); return fmi3OK; }
+fmi3Status fmi3SetTime(fmi3Instance c, fmi3Float64 time) {
+  INST(c);
+  return (fmi3Status)dlf_set_time(F, time);
+}
+fmi3Status fmi3SetContinuousStates(fmi3Instance c, const fmi3Float64 x[], size_t n) {
+  INST(c);
+  return (fmi3Status)dlf_set_states(F, x, n);
+}
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance c, fmi3Float64 dx[], size_t n) {
+  INST(c);
+  return (fmi3Status)dlf_get_derivatives(F, dx, n);
+}
+fmi3Status fmi3GetEventIndicators(fmi3Instance c, fmi3Float64 z[], size_t n) {
+  INST(c);
+  (void)z;
+  return n ? fmi3Error : fmi3OK;
+}
+fmi3Status fmi3GetContinuousStates(fmi3Instance c, fmi3Float64 x[], size_t n) {
+  INST(c);
+  return (fmi3Status)dlf_get_states(F, x, n);
+}
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance c, fmi3Float64 x[], size_t n) {
+  INST(c);
+  return (fmi3Status)dlf_get_nominals(F, x, n);
+}
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance c, size_t *n) {
+  INST(c);
+  if (!n) return fmi3Error;
+  *n = 0;
+  return fmi3OK;
+}
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance c, size_t *n) {
+  INST(c);
+  if (!n) return fmi3Error;
+  *n = (size_t)dlf_n_states(F);
+  return fmi3OK;
+}
 
 fmi3Status fmi3EnterStepMode(fmi3Instance c) {
   INST(c);
@@ -353,7 +527,10 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint, fmi
   int rc;
   INST(c);
   (void)noSetFMUStatePriorToCurrentPoint;
-  if (F->kind != DLF_CS) { dlf_logf(F, DLF_ERROR, "logStatusError", "fmi3DoStep: instantiated for Model Exchange"); return fmi3Error; }
+  if (F->kind != DLF_CS) {
+    dlf_logf(F, DLF_ERROR, "logStatusError", "fmi3DoStep: instantiated for Model Exchange");
+    return fmi3Error;
+  }
   rc = dlf_do_step(F, currentCommunicationPoint, communicationStepSize);
   if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
   if (terminateSimulation) *terminateSimulation = fmi3False;
@@ -363,5 +540,8 @@ fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunicationPoint, fmi
 }
 
 fmi3Status fmi3ActivateModelPartition(fmi3Instance c, fmi3ValueReference clockReference, fmi3Float64 activationTime) {
-  INST(c); (void)clockReference; (void)activationTime; return fmi3Error;
+  INST(c);
+  (void)clockReference;
+  (void)activationTime;
+  return fmi3Error;
 }

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Where the tests find data that is not in the repository.
 
 The project's shared folder holds real dyno runs and a measured road that must

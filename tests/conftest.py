@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Test-wide settings: the lift-table cache lives in a temporary folder, never the user's."""
 
 import os

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """FMPy-based drivers for the FMU tests and the benchmark.
 
 FMPy's ``simulate_fmu`` applies continuous inputs of a Model Exchange FMU only at
@@ -39,13 +40,21 @@ class Opened:
 
     def slave(self, name="cs"):
         cls = FMU2Slave if self.version == 2 else FMU3Slave
-        return cls(guid=self.md.guid, unzipDirectory=self.dir,
-                   modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        return cls(
+            guid=self.md.guid,
+            unzipDirectory=self.dir,
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=name,
+        )
 
     def model(self, name="me"):
         cls = FMU2Model if self.version == 2 else FMU3Model
-        return cls(guid=self.md.guid, unzipDirectory=self.dir,
-                   modelIdentifier=self.md.modelExchange.modelIdentifier, instanceName=name)
+        return cls(
+            guid=self.md.guid,
+            unzipDirectory=self.dir,
+            modelIdentifier=self.md.modelExchange.modelIdentifier,
+            instanceName=name,
+        )
 
     def initialized(self, inst, x=None, v=None, **instantiate):
         """Instantiate ``inst`` and take it through initialization at t = 0 (FMI 2 or 3),
@@ -66,8 +75,7 @@ class Opened:
 
 def sine(A_m, f_hz):
     w = 2 * np.pi * f_hz
-    return (lambda t: A_m * np.sin(w * t), lambda t: A_m * w * np.cos(w * t),
-            lambda t: -A_m * w * w * np.sin(w * t))
+    return (lambda t: A_m * np.sin(w * t), lambda t: A_m * w * np.cos(w * t), lambda t: -A_m * w * w * np.sin(w * t))
 
 
 class CSRun:
@@ -145,6 +153,7 @@ def fmi3_cs(op: Opened, xf, vf, T, h=1e-3, sample=None, on_iu=None):
 def me_cvode(op: Opened, xf, vf, T, rtol=1e-6, dt_out=1e-4, params=None):
     """ME under FMPy's CVODE (BDF, dense Newton), the inputs set at every rhs call."""
     from fmpy.sundials import CVodeSolver
+
     m = op.model()
     m.instantiate()
     m.setupExperiment(startTime=0.0)
@@ -167,10 +176,20 @@ def me_cvode(op: Opened, xf, vf, T, rtol=1e-6, dt_out=1e-4, params=None):
             pass
 
     nx = op.md.numberOfContinuousStates
-    solver = CVodeSolver(set_time=set_time, startTime=0.0, maxStep=1e-3, relativeTolerance=rtol,
-                         nx=nx, nz=0, get_x=m.getContinuousStates, set_x=m.setContinuousStates,
-                         get_dx=m.getDerivatives, get_z=m.getEventIndicators,
-                         get_nominals=m.getNominalsOfContinuousStates, input=NoInput())
+    solver = CVodeSolver(
+        set_time=set_time,
+        startTime=0.0,
+        maxStep=1e-3,
+        relativeTolerance=rtol,
+        nx=nx,
+        nz=0,
+        get_x=m.getContinuousStates,
+        set_x=m.setContinuousStates,
+        get_dx=m.getDerivatives,
+        get_z=m.getEventIndicators,
+        get_nominals=m.getNominalsOfContinuousStates,
+        input=NoInput(),
+    )
     n = int(round(T / dt_out))
     ts, Fs = [], []
     t = 0.0
@@ -219,13 +238,28 @@ def build_cvode_host(exe, fmi_headers):
     flags = sundials_flags()
     if flags is None:
         return None
-    subprocess.run(["cc", "-O2", "-std=gnu99", "-I", str(fmi_headers), str(CVODE_HOST_C), "-o", str(exe),
-                    *flags, "-ldl", "-lm"], check=True, capture_output=True, text=True)
+    subprocess.run(
+        ["cc", "-O2", "-std=gnu99", "-I", str(fmi_headers), str(CVODE_HOST_C), "-o", str(exe), *flags, "-ldl", "-lm"],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
     return Path(exe)
 
 
-def cvode_host_args(op: Opened, rtol, jac="fd", amp_mm=8.0, f_hz=30.0, periods=10.0, repeat=0, max_step=1e-3,
-                    atol_factor=1.0, params=None, out=None):
+def cvode_host_args(
+    op: Opened,
+    rtol,
+    jac="fd",
+    amp_mm=8.0,
+    f_hz=30.0,
+    periods=10.0,
+    repeat=0,
+    max_step=1e-3,
+    atol_factor=1.0,
+    params=None,
+    out=None,
+):
     """The command-line arguments of benchmarks/cvode_host.c for the ME binary of ``op``
     (value references from its model description); see :func:`c_cvode`."""
     md = op.md
@@ -233,14 +267,43 @@ def cvode_host_args(op: Opened, rtol, jac="fd", amp_mm=8.0, f_hz=30.0, periods=1
         raise RuntimeError("cvode_host has no event iteration; the FMU declares event indicators")
     ders = [d.variable for d in md.derivatives]
     lib = Path(op.dir) / "binaries" / "linux64" / (md.modelExchange.modelIdentifier + ".so")
-    cmd = [str(lib), Path(op.dir, "resources").as_uri(), md.guid,
-           "--nx", str(len(ders)), "--nz", "0",
-           "--vr-states", ",".join(str(d.derivative.valueReference) for d in ders),
-           "--vr-ders", ",".join(str(d.valueReference) for d in ders),
-           "--vr-x", str(op.vr["x"]), "--vr-v", str(op.vr["v"]), "--vr-a", str(op.vr["a"]),
-           "--vr-F", str(op.vr["F"]), "--amp-mm", repr(amp_mm), "--freq-hz", repr(f_hz),
-           "--periods", repr(periods), "--rtol", repr(rtol), "--atol-factor", repr(atol_factor),
-           "--jac", jac, "--max-step", repr(max_step), "--repeat", str(repeat)]
+    cmd = [
+        str(lib),
+        Path(op.dir, "resources").as_uri(),
+        md.guid,
+        "--nx",
+        str(len(ders)),
+        "--nz",
+        "0",
+        "--vr-states",
+        ",".join(str(d.derivative.valueReference) for d in ders),
+        "--vr-ders",
+        ",".join(str(d.valueReference) for d in ders),
+        "--vr-x",
+        str(op.vr["x"]),
+        "--vr-v",
+        str(op.vr["v"]),
+        "--vr-a",
+        str(op.vr["a"]),
+        "--vr-F",
+        str(op.vr["F"]),
+        "--amp-mm",
+        repr(amp_mm),
+        "--freq-hz",
+        repr(f_hz),
+        "--periods",
+        repr(periods),
+        "--rtol",
+        repr(rtol),
+        "--atol-factor",
+        repr(atol_factor),
+        "--jac",
+        jac,
+        "--max-step",
+        repr(max_step),
+        "--repeat",
+        str(repeat),
+    ]
     if out is not None:
         cmd += ["--out", str(out)]
     for k, v in (params or {}).items():
@@ -248,8 +311,19 @@ def cvode_host_args(op: Opened, rtol, jac="fd", amp_mm=8.0, f_hz=30.0, periods=1
     return cmd
 
 
-def c_cvode(exe, op: Opened, rtol, jac="fd", amp_mm=8.0, f_hz=30.0, periods=10.0, repeat=0, max_step=1e-3,
-            atol_factor=1.0, params=None):
+def c_cvode(
+    exe,
+    op: Opened,
+    rtol,
+    jac="fd",
+    amp_mm=8.0,
+    f_hz=30.0,
+    periods=10.0,
+    repeat=0,
+    max_step=1e-3,
+    atol_factor=1.0,
+    params=None,
+):
     """Run the C host ``exe`` (benchmarks/cvode_host.c) on the ME binary of ``op``.
 
     ``params``: {name: value} set before initialization.  Returns (t, F, figures):
@@ -257,8 +331,9 @@ def c_cvode(exe, op: Opened, rtol, jac="fd", amp_mm=8.0, f_hz=30.0, periods=10.0
     printed figures (CVODE's counters; with ``repeat`` >= 1 the costs, s)."""
     with tempfile.TemporaryDirectory() as td:
         out = Path(td) / "F.txt"
-        cmd = [str(exe)] + cvode_host_args(op, rtol, jac, amp_mm, f_hz, periods, repeat, max_step, atol_factor,
-                                           params, out)
+        cmd = [str(exe)] + cvode_host_args(
+            op, rtol, jac, amp_mm, f_hz, periods, repeat, max_step, atol_factor, params, out
+        )
         r = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, HOST_QUIET="1"))
         if r.returncode != 0:
             raise RuntimeError(f"cvode_host failed ({r.returncode}): {r.stderr.strip()[:300]}")

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Batched co-simulation (``Solver.step_many``) and output selection (``simulate(outputs=...)``).
 
 Expected numbers and their sources: the per-step path itself (``Solver.step``, the same
@@ -51,8 +52,17 @@ def test_step_many_in_chunks_equals_one_batch(damper_b):
     S1 = _core.Solver(P, t[0], x[0], v[0], rt, at * 1e5)
     S2 = _core.Solver(P, t[0], x[0], v[0], rt, at * 1e5)
     whole = S1.step_many(t[1:], x[:-1], v[:-1], a[:-1], dx=v[:-1, None], dv=a[:-1, None])["F"]
-    parts = [S2.step_many(t[i + 1:i + 101], x[i:i + 100], v[i:i + 100], a[i:i + 100],
-                          dx=v[i:i + 100, None], dv=a[i:i + 100, None])["F"] for i in range(0, 400, 100)]
+    parts = [
+        S2.step_many(
+            t[i + 1 : i + 101],
+            x[i : i + 100],
+            v[i : i + 100],
+            a[i : i + 100],
+            dx=v[i : i + 100, None],
+            dv=a[i : i + 100, None],
+        )["F"]
+        for i in range(0, 400, 100)
+    ]
     assert np.array_equal(whole, np.concatenate(parts))
 
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The BDF integrator (solver_method 2, ``[solver] method = "bdf"``).
 
 Every expected number names its source: the core's RODAS4 at a tight tolerance

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Tests of damperlab.calibrate: recovery with ground truth, intervals and flags,
 the Dask path, the calibrated file, the CLI, bad input and the real TTX25 runs.
 
@@ -30,8 +31,18 @@ TTX_PARAMS = list(cal.DEFAULT_PARAMS) + ["friction.coulomb_N", "friction.preslid
 # Ground truth for the recovery test: damper B (dampers/damper_b.toml, nominal
 # values 1.0 / 1.0 / 0.015 mm / 0.55) moved by 10-20 % in both directions, so the
 # fit has to travel from the nominal file to reach them.
-TRUTH = {"K1": 1.15, "K2": 0.88, "K3": 1.10, "K4": 0.90, "ScaleAch1": 0.85, "ScaleAch2": 1.20,
-         "ScaleAch3": 0.90, "ScaleAch4": 1.15, "leakageGap": 0.018, "s_rel": 0.50}
+TRUTH = {
+    "K1": 1.15,
+    "K2": 0.88,
+    "K3": 1.10,
+    "K4": 0.90,
+    "ScaleAch1": 0.85,
+    "ScaleAch2": 1.20,
+    "ScaleAch3": 0.90,
+    "ScaleAch4": 1.15,
+    "leakageGap": 0.018,
+    "s_rel": 0.50,
+}
 # Thesis 5.2.3 / 6: "a slight time delay of the measurement compared to the
 # simulations"; 4 ms is more than one sample at 300 Hz and a non-integer number
 # of samples at 5 kHz.
@@ -51,10 +62,28 @@ def synthetic(tmp_path_factory):
     out = tmp_path_factory.mktemp("synthetic")
     truth = Damper.load("damper_b", TRUTH)
     prog = {s.number: s for s in dyno.program("table1")}
-    slow_runs = cal.synthetic_runs(truth, [prog[i] for i in (6, 7, 11, 13, 14)], out, 300.0, cycles=3,
-                                   noise_force_rel=0.002, noise_x_mm=0.005, delay_s=DELAY_S, seed=1)
-    fast_runs = cal.synthetic_runs(truth, [prog[i] for i in (1, 3, 9)], out, 5000.0, cycles=3,
-                                   noise_force_rel=0.002, noise_x_mm=0.002, delay_s=DELAY_S, seed=2)
+    slow_runs = cal.synthetic_runs(
+        truth,
+        [prog[i] for i in (6, 7, 11, 13, 14)],
+        out,
+        300.0,
+        cycles=3,
+        noise_force_rel=0.002,
+        noise_x_mm=0.005,
+        delay_s=DELAY_S,
+        seed=1,
+    )
+    fast_runs = cal.synthetic_runs(
+        truth,
+        [prog[i] for i in (1, 3, 9)],
+        out,
+        5000.0,
+        cycles=3,
+        noise_force_rel=0.002,
+        noise_x_mm=0.002,
+        delay_s=DELAY_S,
+        seed=2,
+    )
     return slow_runs + fast_runs
 
 
@@ -64,15 +93,24 @@ def recovery(synthetic, tmp_path_factory):
     # below a third of it (signals.savgol_derivatives: gain 1 to 1e-3 there); the
     # high/low runs keep their position (centre=False: the synthetic sensor's zero
     # is mid-stroke)
-    return cal.calibrate("damper_b", synthetic, scheduler="serial", cutoff_hz=100.0, centre=False,
-                         out_dir=tmp_path_factory.mktemp("recovery"))
+    return cal.calibrate(
+        "damper_b",
+        synthetic,
+        scheduler="serial",
+        cutoff_hz=100.0,
+        centre=False,
+        out_dir=tmp_path_factory.mktemp("recovery"),
+    )
 
 
 def test_recovery_identifiable_within_2_percent(recovery):
     r = recovery
     errors = {k: r.parameters[k] / TRUTH[k] - 1 for k in TRUTH}
-    table = "\n".join(f"{k:11s} fit {r.parameters[k]:.5g} true {TRUTH[k]:.5g} err {100 * e:+.3f}% "
-                      f"+-{100 * r.intervals[k]['rel_halfwidth']:.3g}% {r.flags[k]}" for k, e in errors.items())
+    table = "\n".join(
+        f"{k:11s} fit {r.parameters[k]:.5g} true {TRUTH[k]:.5g} err {100 * e:+.3f}% "
+        f"+-{100 * r.intervals[k]['rel_halfwidth']:.3g}% {r.flags[k]}"
+        for k, e in errors.items()
+    )
     print(table)
     ident = r.identifiable
     assert ident, "no parameter is identifiable from the thesis program: \n" + table
@@ -132,12 +170,15 @@ def test_force_offset_is_recovered_and_keeps_the_fit_unbiased(tmp_path):
     OFFSET_N = 25.0
     truth = Damper.load("damper_b", {"K1": 1.15, "K2": 0.88})
     prog = {s.number: s for s in dyno.program("table1")}
-    runs = cal.synthetic_runs(truth, [prog[i] for i in (6, 13)], tmp_path, 300.0, cycles=3,
-                              noise_force_rel=0.002, offset_N=OFFSET_N, seed=3)
+    runs = cal.synthetic_runs(
+        truth, [prog[i] for i in (6, 13)], tmp_path, 300.0, cycles=3, noise_force_rel=0.002, offset_N=OFFSET_N, seed=3
+    )
     kw = dict(params=["K1", "K2"], scheduler="serial", centre=False, fit_delay=False, report=False)
     with_c = cal.calibrate("damper_b", runs, fit_offset=True, **kw)
-    print(f"offset {with_c.offset_N:.3f} N +-{cal.Z95 * with_c.intervals['offset_N']['stderr']:.3f}; "
-          f"K1 {with_c.parameters['K1']:.4f} K2 {with_c.parameters['K2']:.4f}")
+    print(
+        f"offset {with_c.offset_N:.3f} N +-{cal.Z95 * with_c.intervals['offset_N']['stderr']:.3f}; "
+        f"K1 {with_c.parameters['K1']:.4f} K2 {with_c.parameters['K2']:.4f}"
+    )
     assert with_c.offset_N == pytest.approx(OFFSET_N, abs=0.5)
     assert with_c.parameters["K1"] == pytest.approx(1.15, rel=0.02)
     assert with_c.parameters["K2"] == pytest.approx(0.88, rel=0.02)
@@ -159,14 +200,15 @@ def test_model_cache_keeps_the_points_of_a_call():
         return [float(u[0]) for u in us]
 
     c = cal._ModelCache(evaluate, npar=1, size=4)
-    assert c.get([[0.0], [1.0], [2.0], [3.0]]) == [0.0, 1.0, 2.0, 3.0]   # full
-    assert c.get([[3.0], [4.0], [5.0]]) == [3.0, 4.0, 5.0]               # a hit and two new
-    assert calls == [4, 2]                                              # 3.0 was not rerun
-    assert c.get([[4.0, 9.0]]) == [4.0] and calls == [4, 2]             # nuisance entries ignored
+    assert c.get([[0.0], [1.0], [2.0], [3.0]]) == [0.0, 1.0, 2.0, 3.0]  # full
+    assert c.get([[3.0], [4.0], [5.0]]) == [3.0, 4.0, 5.0]  # a hit and two new
+    assert calls == [4, 2]  # 3.0 was not rerun
+    assert c.get([[4.0, 9.0]]) == [4.0] and calls == [4, 2]  # nuisance entries ignored
 
 
 def test_toml_writer_round_trips_builtin_dampers(tmp_path):
     import tomllib
+
     for name in ("damper_a", "damper_b"):
         d = Damper.load(name)
         text = toml_dumps(d.definition.data, "header")
@@ -177,6 +219,7 @@ def test_toml_writer_round_trips_builtin_dampers(tmp_path):
 
 def test_calibrated_file_accepted_by_cli_simulate(recovery, capsys):
     from damperlab import cli
+
     rc = cli.main(["simulate", recovery.calibrated_file, "--sine", "15@6", "--cycles", "2", "--json"])
     assert rc == 0
     s = json.loads(capsys.readouterr().out)
@@ -185,14 +228,17 @@ def test_calibrated_file_accepted_by_cli_simulate(recovery, capsys):
 
 # ---------------------------------------------------------------- Dask
 
+
 def test_dask_local_cluster_matches_serial(synthetic):
     from dask.distributed import Client, LocalCluster
 
-    runs = synthetic[:2]   # two 300 Hz runs, two values: small on purpose
+    runs = synthetic[:2]  # two 300 Hz runs, two values: small on purpose
     kw = dict(params=["K1", "ScaleAch1"], cutoff_hz=100.0, centre=False, report=False, starts=2)
     serial = cal.calibrate("damper_b", runs, scheduler="serial", **kw)
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as lc, \
-            Client(lc) as client:
+    with (
+        LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as lc,
+        Client(lc) as client,
+    ):
         dist = cal.calibrate("damper_b", runs, scheduler=client, **kw)
         assert len(client.scheduler_info()["workers"]) == 2
     assert "dask" in dist.scheduler
@@ -207,11 +253,28 @@ def test_dask_local_cluster_matches_serial(synthetic):
 
 # ---------------------------------------------------------------- CLI
 
+
 def test_cli_calibrate_json(synthetic, tmp_path, capsys):
     from damperlab import cli
-    rc = cli.main(["calibrate", "damper_b", "--measured", str(synthetic[0]), "--holdout", str(synthetic[1]),
-                   "--params", "K1,ScaleAch1", "--scheduler", "serial", "--no-report",
-                   "--out", str(tmp_path), "--json"])
+
+    rc = cli.main(
+        [
+            "calibrate",
+            "damper_b",
+            "--measured",
+            str(synthetic[0]),
+            "--holdout",
+            str(synthetic[1]),
+            "--params",
+            "K1,ScaleAch1",
+            "--scheduler",
+            "serial",
+            "--no-report",
+            "--out",
+            str(tmp_path),
+            "--json",
+        ]
+    )
     assert rc == 0
     js = json.loads(capsys.readouterr().out)
     assert set(js["parameters"]) == {"K1", "ScaleAch1"}
@@ -220,18 +283,35 @@ def test_cli_calibrate_json(synthetic, tmp_path, capsys):
     assert {"mae_N", "rmse_N", "radial_sd"} <= set(js["metrics"]["holdout"][0])
     assert {"train", "holdout"} <= set(js["fvc_metrics"])
     Damper.load(js["calibrated_file"])
-    assert js["offset_N"] is None                      # not asked for
+    assert js["offset_N"] is None  # not asked for
 
 
 def test_cli_calibrate_fit_offset(tmp_path, capsys):
     # --fit-offset: the injected load-cell zero (25 N) comes back in the JSON, with its
     # interval, and stays out of the calibrated damper file
     from damperlab import cli
+
     truth = Damper.load("damper_b", {"K1": 1.15})
     prog = {s.number: s for s in dyno.program("table1")}
     run = cal.synthetic_runs(truth, [prog[6]], tmp_path, 300.0, cycles=3, offset_N=25.0, seed=5)[0]
-    rc = cli.main(["calibrate", "damper_b", "--measured", str(run), "--params", "K1", "--fit-offset",
-                   "--no-delay", "--scheduler", "serial", "--no-report", "--out", str(tmp_path / "o"), "--json"])
+    rc = cli.main(
+        [
+            "calibrate",
+            "damper_b",
+            "--measured",
+            str(run),
+            "--params",
+            "K1",
+            "--fit-offset",
+            "--no-delay",
+            "--scheduler",
+            "serial",
+            "--no-report",
+            "--out",
+            str(tmp_path / "o"),
+            "--json",
+        ]
+    )
     assert rc == 0
     js = json.loads(capsys.readouterr().out)
     assert js["offset_N"] == pytest.approx(25.0, abs=0.5) and "offset_N" in js["intervals"]
@@ -241,6 +321,7 @@ def test_cli_calibrate_fit_offset(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------- bad input
+
 
 def _good_rows(n=600, fs=300.0, f=2.0):
     t = np.arange(n) / fs
@@ -257,13 +338,16 @@ def _write(path, t, x, F, header="time_s,displacement_mm,force_N", cells=None):
     return path
 
 
-@pytest.mark.parametrize("case, row, column, reason", [
-    ("nan", 12, "force_N", "NaN"),               # data row 10 -> file row 12 (header is row 1)
-    ("gap", 102, "time_s", "gap in time"),
-    ("duplicate", 52, "time_s", "duplicated time"),
-    ("backwards", 52, "time_s", "not monotonic"),
-    ("unit", 1, "Force (furlong)", "unrecognised unit"),
-])
+@pytest.mark.parametrize(
+    "case, row, column, reason",
+    [
+        ("nan", 12, "force_N", "NaN"),  # data row 10 -> file row 12 (header is row 1)
+        ("gap", 102, "time_s", "gap in time"),
+        ("duplicate", 52, "time_s", "duplicated time"),
+        ("backwards", 52, "time_s", "not monotonic"),
+        ("unit", 1, "Force (furlong)", "unrecognised unit"),
+    ],
+)
 def test_bad_input_names_row_and_column(tmp_path, case, row, column, reason):
     t, x, F = _good_rows()
     cells, header = {}, "time_s,displacement_mm,force_N"
@@ -289,7 +373,7 @@ def test_bad_input_names_row_and_column(tmp_path, case, row, column, reason):
 
 
 def test_run_too_short_for_settle_cycles(tmp_path):
-    t, x, F = _good_rows(n=900)      # 6 cycles of 2 Hz at 300 Hz: 4 whole cycles after trimming
+    t, x, F = _good_rows(n=900)  # 6 cycles of 2 Hz at 300 Hz: 4 whole cycles after trimming
     p = _write(tmp_path / "short.csv", t, x, F)
     with pytest.raises(DamperlabError, match=r"has 4 whole cycle\(s\).*settle_cycles=4 needs at least 5"):
         cal.calibrate("damper_b", [p], params=["K1"], settle_cycles=4, scheduler="serial", report=False)
@@ -305,6 +389,7 @@ def test_unknown_parameter_is_an_error(synthetic):
 
 # ---------------------------------------------------------------- real TTX25 data (slow)
 
+
 @pytest.fixture(scope="module")
 def real_50_to_150(tmp_path_factory):
     if RUN50 is None or RUN150 is None:
@@ -312,18 +397,25 @@ def real_50_to_150(tmp_path_factory):
     # train at 50 psi, predict 150 psi by changing only the gas preload; the thesis's
     # ten values plus the seal friction (the loops show a +-20 N band) and the rig's
     # load-cell zero (docs/calibration.md, "A worked case")
-    return cal.calibrate(TTX, [(RUN50, {"gas.preload_bar_gauge": 50 * PSI})],
-                         holdout=[(RUN150, {"gas.preload_bar_gauge": 150 * PSI})],
-                         params=TTX_PARAMS, fit_offset=True,
-                         scheduler="serial", out_dir=tmp_path_factory.mktemp("ttx_50_150"))
+    return cal.calibrate(
+        TTX,
+        [(RUN50, {"gas.preload_bar_gauge": 50 * PSI})],
+        holdout=[(RUN150, {"gas.preload_bar_gauge": 150 * PSI})],
+        params=TTX_PARAMS,
+        fit_offset=True,
+        scheduler="serial",
+        out_dir=tmp_path_factory.mktemp("ttx_50_150"),
+    )
 
 
 @pytest.mark.slow
 def test_real_calibration_beats_fvc_on_training_run(real_50_to_150):
     r = real_50_to_150
     m, f = r.metrics["train"][0], r.fvc_metrics["train"][0]
-    print(f"50 psi (train): model MAE {m['mae_N']:.1f} RMSE {m['rmse_N']:.1f} rSD {m['radial_sd']:.4f}; "
-          f"FVC MAE {f['mae_N']:.1f} RMSE {f['rmse_N']:.1f} rSD {f['radial_sd']:.4f}")
+    print(
+        f"50 psi (train): model MAE {m['mae_N']:.1f} RMSE {m['rmse_N']:.1f} rSD {m['radial_sd']:.4f}; "
+        f"FVC MAE {f['mae_N']:.1f} RMSE {f['rmse_N']:.1f} rSD {f['radial_sd']:.4f}"
+    )
     # the fitted model reproduces the run it was fitted to better than the FVC
     # built from the same run
     assert m["radial_sd"] < f["radial_sd"] and m["rmse_N"] < f["rmse_N"]
@@ -349,18 +441,25 @@ REAL_RATIO_MEASURED = 0.88  # see the xfail reason; updated from the measured ru
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(raises=AssertionError, strict=True, reason=(
-    "the target is radial SD(model) <= 0.6 radial SD(FVC) on the predicted 150 psi run; "
-    f"measured ratio {REAL_RATIO_MEASURED} with dampers/ttx25_generic.toml. The limit is the "
-    "gas-force change: measured 40 N from 50 to 150 psi, 54 N from the generic 10 mm rod, and "
-    "both models get the model's gas force; the TTX25's rod diameter is not in the data "
-    "(PROVENANCE.md) and cannot be fitted from one gas pressure (docs/calibration.md)."))
+@pytest.mark.xfail(
+    raises=AssertionError,
+    strict=True,
+    reason=(
+        "the target is radial SD(model) <= 0.6 radial SD(FVC) on the predicted 150 psi run; "
+        f"measured ratio {REAL_RATIO_MEASURED} with dampers/ttx25_generic.toml. The limit is the "
+        "gas-force change: measured 40 N from 50 to 150 psi, 54 N from the generic 10 mm rod, and "
+        "both models get the model's gas force; the TTX25's rod diameter is not in the data "
+        "(PROVENANCE.md) and cannot be fitted from one gas pressure (docs/calibration.md)."
+    ),
+)
 def test_real_prediction_150psi_ratio_to_fvc(real_50_to_150):
     r = real_50_to_150
     m, f = r.metrics["holdout"][0], r.fvc_metrics["holdout"][0]
     ratio = m["radial_sd"] / f["radial_sd"]
-    print(f"150 psi (predicted): model MAE {m['mae_N']:.1f} RMSE {m['rmse_N']:.1f} rSD {m['radial_sd']:.4f}; "
-          f"FVC MAE {f['mae_N']:.1f} RMSE {f['rmse_N']:.1f} rSD {f['radial_sd']:.4f}; ratio {ratio:.3f}")
+    print(
+        f"150 psi (predicted): model MAE {m['mae_N']:.1f} RMSE {m['rmse_N']:.1f} rSD {m['radial_sd']:.4f}; "
+        f"FVC MAE {f['mae_N']:.1f} RMSE {f['rmse_N']:.1f} rSD {f['radial_sd']:.4f}; ratio {ratio:.3f}"
+    )
     # thesis 5: 116/198 = 0.59 (its Dymola model), 75/198 = 0.38 (improved)
     assert ratio <= 0.6
 
@@ -376,11 +475,19 @@ def test_real_100psi_adjuster_runs(k, tmp_path):
     run = RUNS100[k]
     if run is None:
         pytest.skip("shared TTX25 dyno data not found (../shared/data/dyno/ohlins_ttx25)")
-    r = cal.calibrate(TTX, [(run, {"gas.preload_bar_gauge": 100 * PSI})], params=TTX_PARAMS,
-                      scheduler="serial", report=False, out_dir=tmp_path)
+    r = cal.calibrate(
+        TTX,
+        [(run, {"gas.preload_bar_gauge": 100 * PSI})],
+        params=TTX_PARAMS,
+        scheduler="serial",
+        report=False,
+        out_dir=tmp_path,
+    )
     m, f = r.metrics["train"][0], r.fvc_metrics["train"][0]
-    print(f"{run.name}: model RMSE {m['rmse_N']:.1f} N rSD {m['radial_sd']:.4f}; FVC RMSE {f['rmse_N']:.1f} N "
-          f"rSD {f['radial_sd']:.4f}; ratio {m['radial_sd_ratio_to_fvc']:.3f}")
+    print(
+        f"{run.name}: model RMSE {m['rmse_N']:.1f} N rSD {m['radial_sd']:.4f}; FVC RMSE {f['rmse_N']:.1f} N "
+        f"rSD {f['radial_sd']:.4f}; ratio {m['radial_sd_ratio_to_fvc']:.3f}"
+    )
     print("  " + ", ".join(f"{n} {v:.4g}{'!' if r.flags[n] else ''}" for n, v in r.parameters.items()))
     # the physical model reproduces the run it was fitted to better than its own-run FVC
     assert m["radial_sd"] < f["radial_sd"] and m["rmse_N"] < f["rmse_N"]

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The command line: the documented contract (JSON keys, files written, help)."""
 
 import json
@@ -24,13 +25,33 @@ def test_help_has_examples(capsys):
 
 
 def test_simulate_json(capsys, tmp_path):
-    rc, out, _ = run_cli(capsys, "simulate", "damper_a", "--sine", "15@6", "--cycles", "2",
-                         "--out", str(tmp_path / "r.csv"), "--plot", str(tmp_path / "r.png"), "--json")
+    rc, out, _ = run_cli(
+        capsys,
+        "simulate",
+        "damper_a",
+        "--sine",
+        "15@6",
+        "--cycles",
+        "2",
+        "--out",
+        str(tmp_path / "r.csv"),
+        "--plot",
+        str(tmp_path / "r.png"),
+        "--json",
+    )
     assert rc == 0
     s = json.loads(out)
-    for k in ("peak_force_rebound_N", "peak_force_compression_N", "peak_velocity_m_s", "gas_force_N",
-              "min_pressure_bar", "cavitation", "oil_mass_drift_rel", "energy_balance_rel_error",
-              "wall_time_s"):
+    for k in (
+        "peak_force_rebound_N",
+        "peak_force_compression_N",
+        "peak_velocity_m_s",
+        "gas_force_N",
+        "min_pressure_bar",
+        "cavitation",
+        "oil_mass_drift_rel",
+        "energy_balance_rel_error",
+        "wall_time_s",
+    ):
         assert k in s
     # closed form: peak velocity of a sine is 2 pi f A
     assert s["peak_velocity_m_s"] == pytest.approx(2 * np.pi * 6 * 0.015, rel=1e-3)
@@ -38,8 +59,9 @@ def test_simulate_json(capsys, tmp_path):
 
 
 def test_simulate_offset(capsys):
-    rc, out, _ = run_cli(capsys, "simulate", "damper_a", "--sine", "15@6", "--offset-mm", "40",
-                         "--cycles", "1", "--json")
+    rc, out, _ = run_cli(
+        capsys, "simulate", "damper_a", "--sine", "15@6", "--offset-mm", "40", "--cycles", "1", "--json"
+    )
     assert rc == 0 and json.loads(out)["offset_mm"] == 40.0
     rc, _, err = run_cli(capsys, "simulate", "damper_a", "--sine", "45@6", "--offset-mm", "60", "--json")
     assert rc == 2 and "leaves the stroke" in err
@@ -52,17 +74,26 @@ def test_dyno_json_and_files(capsys, tmp_path):
     s = json.loads(out)
     assert len(s["runs"]) == 16  # thesis table 1
     for r in s["runs"]:
-        for k in ("name", "amplitude_mm", "frequency_hz", "offset_mm", "peak_force_rebound_N",
-                  "peak_force_compression_N", "peak_velocity_m_s", "csv"):
+        for k in (
+            "name",
+            "amplitude_mm",
+            "frequency_hz",
+            "offset_mm",
+            "peak_force_rebound_N",
+            "peak_force_compression_N",
+            "peak_velocity_m_s",
+            "csv",
+        ):
             assert k in r
         assert Path(r["csv"]).is_file()
     assert Path(s["report"]).is_file() and (out_dir / "summary.json").is_file()
     assert (out_dir / "peak_curve.png").is_file()
-    assert "16/16" not in err and "run/s" not in err   # no progress bar when stderr is not a terminal
-    assert s["command_time_s"] >= s["wall_time_s"] > 0   # the whole command vs the runs alone
+    assert "16/16" not in err and "run/s" not in err  # no progress bar when stderr is not a terminal
+    assert s["command_time_s"] >= s["wall_time_s"] > 0  # the whole command vs the runs alone
     # an FVC from the dyno folder
-    rc, out, _ = run_cli(capsys, "fvc", "build", "--from-dyno", str(out_dir), "--out", str(tmp_path / "f.csv"),
-                         "--json")
+    rc, out, _ = run_cli(
+        capsys, "fvc", "build", "--from-dyno", str(out_dir), "--out", str(tmp_path / "f.csv"), "--json"
+    )
     assert rc == 0 and Path(json.loads(out)["fvc"]).is_file()
 
 
@@ -79,8 +110,16 @@ def test_compare_model_against_its_own_run(capsys, tmp_path):
 
 
 def test_stack_json(capsys):
-    rc, out, _ = run_cli(capsys, "stack", str(Path(__file__).parents[1] / "dampers" / "damper_a.toml"),
-                         "--valve", "piston_compression", "--dp-bar", "0.5,1,2,5", "--json")
+    rc, out, _ = run_cli(
+        capsys,
+        "stack",
+        str(Path(__file__).parents[1] / "dampers" / "damper_a.toml"),
+        "--valve",
+        "piston_compression",
+        "--dp-bar",
+        "0.5,1,2,5",
+        "--json",
+    )
     assert rc == 0
     s = json.loads(out)
     for k in ("dp_bar", "lift_mm", "breakpoints_bar", "max_stress_MPa", "warnings"):
@@ -99,15 +138,17 @@ def test_bad_definition_is_a_clean_error(capsys, tmp_path):
 def test_compare_and_fvc_on_a_real_dyno_run(capsys, tmp_path):
     # the real TTX25 runs read without options (PROVENANCE.md); skip when the shared data is absent
     from _paths import ttx_run
+
     run = ttx_run("t1_1_1_18_18_s5_n10_50psi.csv")
     if run is None:
         pytest.skip("shared TTX25 dyno data not found")
     fvc = tmp_path / "fvc.csv"
     rc, _, err = run_cli(capsys, "fvc", "build", "--measured", str(run), "--out", str(fvc))
-    assert rc == 0 and fvc.is_file() and "flip" in err     # the reader flips this file's force sign
+    assert rc == 0 and fvc.is_file() and "flip" in err  # the reader flips this file's force sign
     ttx = Path(__file__).resolve().parents[1] / "dampers" / "ttx25_generic.toml"
-    rc, out, _ = run_cli(capsys, "compare", str(ttx), "--measured", str(run), "--fvc", str(fvc),
-                         "--out", str(tmp_path / "cmp"), "--json")
+    rc, out, _ = run_cli(
+        capsys, "compare", str(ttx), "--measured", str(run), "--fvc", str(fvc), "--out", str(tmp_path / "cmp"), "--json"
+    )
     assert rc == 0
     s = json.loads(out)
     for model in ("physical", "fvc"):

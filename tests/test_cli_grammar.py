@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """One CLI grammar: built-in names and --set in every command, help that gives units and defaults.
 
 Expected values are invariants: a built-in name reads the same file as its
@@ -30,13 +31,22 @@ def test_stack_takes_a_builtin_name_and_set(capsys, tmp_path):
     rc, out, err = run_cli(capsys, "stack", "damper_a", "--valve", "piston_rebound", "--dp-bar", "1,5,20", "--json")
     assert rc == 0 and err == ""
     by_name = json.loads(out)
-    rc, out, _ = run_cli(capsys, "stack", str(REPO / "dampers" / "damper_a.toml"), "--valve", "piston_rebound",
-                         "--dp-bar", "1,5,20", "--json")
+    rc, out, _ = run_cli(
+        capsys,
+        "stack",
+        str(REPO / "dampers" / "damper_a.toml"),
+        "--valve",
+        "piston_rebound",
+        "--dp-bar",
+        "1,5,20",
+        "--json",
+    )
     assert json.loads(out) == by_name
     # --set equals the same edit made in a copy of the file
     key = "valves.piston_rebound.stack.shims[0].thickness_mm"
-    rc, out, _ = run_cli(capsys, "stack", "damper_a", "--valve", "piston_rebound", "--dp-bar", "1,5,20",
-                         "--set", f"{key}=0.3", "--json")
+    rc, out, _ = run_cli(
+        capsys, "stack", "damper_a", "--valve", "piston_rebound", "--dp-bar", "1,5,20", "--set", f"{key}=0.3", "--json"
+    )
     overridden = json.loads(out)
     d = damperlab.Definition.load(REPO / "dampers" / "damper_a.toml")
     old = d.data["valves"]["piston_rebound"]["stack"]["shims"][0]["thickness_mm"]
@@ -108,7 +118,7 @@ def _options(parser, path=()):
             yield path, a
 
 
-OWN = {("simulate",), ("stack",), ("rig",), ("schema",)}   # the commands this grammar covers so far
+OWN = {("simulate",), ("stack",), ("rig",), ("schema",)}  # the commands this grammar covers so far
 
 
 def test_every_option_of_these_commands_states_its_default():
@@ -131,6 +141,6 @@ def test_run_options_name_their_unit_or_count(capsys, opt):
         cli.main(["simulate", "--help"])
     out = re.sub(r"\s+", " ", capsys.readouterr().out)
     i = out.index(opt + " ", out.index("options:"))
-    seg = out[i:i + 220]
+    seg = out[i : i + 220]
     assert re.search(r"\b(mm|Hz|cycles|samples)\b", seg), seg
     assert "default" in seg or "required" in seg, seg

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Tests of damperlab.compare and of the fair FVC baseline through the command line."""
 
 import json
@@ -12,7 +13,7 @@ from damperlab.calibrate import prepare_run
 from damperlab.io.measured import read_measurement, write_run_csv
 
 TTX = str(Path(__file__).resolve().parents[1] / "dampers" / "ttx25_generic.toml")
-P50, P150 = 3.447, 10.342            # bar gauge: 50 and 150 psi (PROVENANCE.md of the TTX runs)
+P50, P150 = 3.447, 10.342  # bar gauge: 50 and 150 psi (PROVENANCE.md of the TTX runs)
 
 
 def run_cli(capsys, *argv):
@@ -27,11 +28,17 @@ def slider_crank(tmp_path, r_mm=18.65, l_mm=60.0, f=1.06, cycles=3, fs=300.0, na
     r^2 / (4 l) = 1.45 mm here), written as a measured file with a made-up force."""
     t = np.arange(int(cycles * fs / f) + 1) / fs
     w = 2 * np.pi * f * t
-    x = r_mm * np.cos(w) + np.sqrt(l_mm ** 2 - (r_mm * np.sin(w)) ** 2) - l_mm
+    x = r_mm * np.cos(w) + np.sqrt(l_mm**2 - (r_mm * np.sin(w)) ** 2) - l_mm
     F = 800.0 * np.gradient(x, t) * 1e-3
     p = tmp_path / name
-    np.savetxt(p, np.column_stack([t, x, F]), delimiter=",", header="Time (s),Displacement (mm),Force (N)",
-               comments="", fmt="%.12g")
+    np.savetxt(
+        p,
+        np.column_stack([t, x, F]),
+        delimiter=",",
+        header="Time (s),Displacement (mm),Force (N)",
+        comments="",
+        fmt="%.12g",
+    )
     return p, t, x * 1e-3
 
 
@@ -41,15 +48,21 @@ def test_the_model_is_driven_by_the_measured_slider_crank_displacement(tmp_path)
     p, t, x = slider_crank(tmp_path)
     m = read_measurement(p)
     F, res = compare.drive(Damper.load("damper_b"), m)
-    n0 = res.x.size - m.x.size                              # the pre-roll cycle comes first
+    n0 = res.x.size - m.x.size  # the pre-roll cycle comes first
     assert np.array_equal(res.x[n0:], compare.model_input(m))
     assert np.array_equal(compare.model_input(m), m.x - 0.5 * (m.x.max() + m.x.min()))
-    xs = 0.5 * np.ptp(m.x) * np.cos(2 * np.pi * 1.06 * (m.t - m.t[0]) + np.angle(
-        np.sum(compare.model_input(m) * np.exp(-2j * np.pi * 1.06 * (m.t - m.t[0])))))
+    xs = (
+        0.5
+        * np.ptp(m.x)
+        * np.cos(
+            2 * np.pi * 1.06 * (m.t - m.t[0])
+            + np.angle(np.sum(compare.model_input(m) * np.exp(-2j * np.pi * 1.06 * (m.t - m.t[0]))))
+        )
+    )
     assert np.max(np.abs(compare.model_input(m) - xs)) > 1e-3  # it is not a sine
     # calibrate drives the same way: its scored samples are the measured ones
     run = prepare_run(m, settle_cycles=0)
-    assert np.array_equal(run.x[-m.x.size:], compare.model_input(m))
+    assert np.array_equal(run.x[-m.x.size :], compare.model_input(m))
 
 
 def test_compare_says_which_gas_force_it_added(capsys, tmp_path):
@@ -57,15 +70,38 @@ def test_compare_says_which_gas_force_it_added(capsys, tmp_path):
     # compared at 150 psi: compare adds the 150 psi gas force and says so
     d = Damper.load(TTX, [f"gas.preload_bar_gauge={P50}"])
     from damperlab import signals
+
     s = signals.sine(15, 1.5, cycles=3, samples_per_cycle=300)
     csv = write_run_csv(tmp_path / "own.csv", s.t[300:], s.x[300:], s.v[300:], d.simulate(s.t, s.x, s.v).F[300:])
-    rc, out, _ = run_cli(capsys, "fvc", "build", "--measured", str(csv), "--damper", TTX, "--set",
-                         f"gas.preload_bar_gauge={P50}", "--out", str(tmp_path / "f.csv"), "--json")
+    rc, out, _ = run_cli(
+        capsys,
+        "fvc",
+        "build",
+        "--measured",
+        str(csv),
+        "--damper",
+        TTX,
+        "--set",
+        f"gas.preload_bar_gauge={P50}",
+        "--out",
+        str(tmp_path / "f.csv"),
+        "--json",
+    )
     b = json.loads(out)
     assert rc == 0 and b["gas_removed"][0]["gas_force_N"] == d.gas_force(0.0)
     assert b["gas_force_source"].startswith("model gas_force()")
-    rc, out, _ = run_cli(capsys, "compare", TTX, "--set", f"gas.preload_bar_gauge={P150}", "--measured", str(csv),
-                         "--fvc", str(tmp_path / "f.csv"), "--json")
+    rc, out, _ = run_cli(
+        capsys,
+        "compare",
+        TTX,
+        "--set",
+        f"gas.preload_bar_gauge={P150}",
+        "--measured",
+        str(csv),
+        "--fvc",
+        str(tmp_path / "f.csv"),
+        "--json",
+    )
     c = json.loads(out)
     g150 = Damper.load(TTX, [f"gas.preload_bar_gauge={P150}"]).gas_force(0.0)
     assert rc == 0 and c["fvc_gas_force_N"] == g150
@@ -77,20 +113,30 @@ def test_campaign_removes_each_runs_gas_force(capsys, tmp_path):
     # two runs of the model at 50 and 150 psi in a campaign TOML: each run's gas force at its
     # own preload is removed (the model's gas_force(), the source compare adds back)
     from damperlab import signals
+
     runs = []
     for i, (p, (A, f)) in enumerate(zip((P50, P150), ((15, 1.5), (10, 3.0)))):
         d = Damper.load(TTX, [f"gas.preload_bar_gauge={p}"])
         s = signals.sine(A, f, cycles=3, samples_per_cycle=300)
-        runs.append((write_run_csv(tmp_path / f"r{i}.csv", s.t[300:], s.x[300:], s.v[300:],
-                                   d.simulate(s.t, s.x, s.v).F[300:]), p, d.gas_force(0.0)))
+        runs.append(
+            (
+                write_run_csv(
+                    tmp_path / f"r{i}.csv", s.t[300:], s.x[300:], s.v[300:], d.simulate(s.t, s.x, s.v).F[300:]
+                ),
+                p,
+                d.gas_force(0.0),
+            )
+        )
     camp = tmp_path / "campaign.toml"
-    camp.write_text(f'[campaign]\ndamper = "{TTX}"\n' + "".join(
-        f'[[runs]]\nfile = "{r.name}"\n[runs.set]\n"gas.preload_bar_gauge" = {p}\n' for r, p, _ in runs))
+    camp.write_text(
+        f'[campaign]\ndamper = "{TTX}"\n'
+        + "".join(f'[[runs]]\nfile = "{r.name}"\n[runs.set]\n"gas.preload_bar_gauge" = {p}\n' for r, p, _ in runs)
+    )
     rc, out, _ = run_cli(capsys, "fvc", "build", "--damper", str(camp), "--out", str(tmp_path / "f.csv"), "--json")
     assert rc == 0
     s = json.loads(out)
     assert [r["gas_force_N"] for r in s["gas_removed"]] == [g for _, _, g in runs]
-    assert runs[0][2] - runs[1][2] > 30          # 6.9 bar more on the rod: tens of N apart
+    assert runs[0][2] - runs[1][2] > 30  # 6.9 bar more on the rod: tens of N apart
     head = (tmp_path / "f.csv").read_text()
     assert head.count("# gas_force_removed_N = ") == 2
     bad = tmp_path / "bad.toml"
@@ -104,6 +150,7 @@ def test_fvc_from_dyno_uses_the_summary_gas_force(capsys, tmp_path):
     d = tmp_path / "dyno"
     d.mkdir()
     from damperlab import signals
+
     dm = Damper.load("damper_b")
     summ = []
     for i, (A, f) in enumerate(((15, 1.0), (15, 6.0))):
@@ -141,12 +188,24 @@ def test_real_fair_baseline_on_the_50psi_ttx_run(capsys, tmp_path):
         pytest.skip("shared TTX25 dyno data not found")
     g = Damper.load(TTX, [f"gas.preload_bar_gauge={P50}"]).gas_force(0.0)
     res = {}
-    for how, extra in (("fair", ["--damper", TTX, "--set", f"gas.preload_bar_gauge={P50}"]),
-                       ("defect", ["--gas-force-N", "0"])):
+    for how, extra in (
+        ("fair", ["--damper", TTX, "--set", f"gas.preload_bar_gauge={P50}"]),
+        ("defect", ["--gas-force-N", "0"]),
+    ):
         f = tmp_path / f"{how}.csv"
         assert run_cli(capsys, "fvc", "build", "--measured", str(run), "--out", str(f), *extra)[0] == 0
-        rc, out, _ = run_cli(capsys, "compare", TTX, "--set", f"gas.preload_bar_gauge={P50}", "--measured", str(run),
-                             "--fvc", str(f), "--json")
+        rc, out, _ = run_cli(
+            capsys,
+            "compare",
+            TTX,
+            "--set",
+            f"gas.preload_bar_gauge={P50}",
+            "--measured",
+            str(run),
+            "--fvc",
+            str(f),
+            "--json",
+        )
         res[how] = (json.loads(out), fvc.FVC.from_csv(f))
     fair, defect = res["fair"][1], res["defect"][1]
     # same loop, tables differ by exactly the removed gas force (continuous builder is linear in F;
@@ -173,9 +232,10 @@ def test_real_clipped_looking_run_is_not_saturated():
         pytest.skip("shared TTX25 dyno data not found")
     m = read_measurement(run)
     from damperlab.io.measured import cycle_bounds
+
     c = cycle_bounds(m.x)
     peaks = np.array([m.F[a:b].max() for a, b in zip(c[:-1], c[1:])])
-    assert np.ptp(peaks) > 2 * m.meta["clipped"]["noise_N"]   # measured 2.25 N vs 2 x 0.91 N
+    assert np.ptp(peaks) > 2 * m.meta["clipped"]["noise_N"]  # measured 2.25 N vs 2 x 0.91 N
     assert m.meta["clipped"]["rows"] == [] and m.valid.all()
 
 
@@ -184,12 +244,13 @@ def test_calibrate_and_compare_skip_saturated_samples(tmp_path):
     # calibration run carries the reader's mask to its scored samples, and compare's metrics
     # count only the valid ones
     from test_measured import clipped_run
+
     p, Fn = clipped_run(tmp_path, 150.0)
     m = read_measurement(p)
     assert (~m.valid).sum() > 0
     run = prepare_run(m, settle_cycles=0)
     assert run.ok.size == run.F.size and np.array_equal(run.F[~run.ok], np.full((~run.ok).sum(), 150.0))
-    assert (~run.ok).sum() == (~m.valid).sum()      # the record starts on a crossing: all scored
+    assert (~run.ok).sum() == (~m.valid).sum()  # the record starts on a crossing: all scored
     res = compare.compare("damper_b", p)
     assert res["n_excluded_samples"] == (~m.valid).sum()
     assert any("saturated" in w for w in res["warnings"])

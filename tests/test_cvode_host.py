@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Smoke test of benchmarks/cvode_host.c, the C host that integrates the ME FMU with
 SUNDIALS CVODE (the peer of the benchmark's "C host" row).
 

@@ -1,5 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
 """Definition files: bad input gets the file, the line, the key, the value and the reason."""
-
 
 import pytest
 
@@ -52,19 +52,34 @@ def test_unknown_table_suggests(tmp_path):
         Definition.load(p)
 
 
-@pytest.mark.parametrize("old,new,key,reason", [
-    ("rod_diameter_mm = 12.5", "rod_diameter_mm = 31.0", "geometry.rod_diameter_mm", "thinner than the bore"),
-    ("reservoir_outer_diameter_mm = 44.0", "reservoir_outer_diameter_mm = 30.0",
-     "geometry.reservoir_outer_diameter_mm", "reservoir volume would be negative"),
-    ("rebound_chamber_length_mm = 100.0", "rebound_chamber_length_mm = 80.0",
-     "geometry.rebound_chamber_length_mm", "zero or negative volume"),
-    ("oil_level_rel = 0.55", "oil_level_rel = 0.95", "gas.oil_level_rel", "reservoir would overfill"),
-    ("gap_mm = 0.015", "gap_mm = -0.01", "leakage.gap_mm", "below the physical range"),
-    ("preload_bar_gauge = 6.0", 'preload_bar_gauge = "six"', "gas.preload_bar_gauge", "must be a number"),
-    ("od_mm = 20.0", "od_mm = 8.0", "valves.piston_rebound.stack.shims[0].od_mm", "inside the clamp"),
-    ("thickness_mm = 0.12", "thickness_mm = 0.0", "valves.piston_compression.stack.shims[0].thickness_mm",
-     "thickness must be > 0"),
-])
+@pytest.mark.parametrize(
+    "old,new,key,reason",
+    [
+        ("rod_diameter_mm = 12.5", "rod_diameter_mm = 31.0", "geometry.rod_diameter_mm", "thinner than the bore"),
+        (
+            "reservoir_outer_diameter_mm = 44.0",
+            "reservoir_outer_diameter_mm = 30.0",
+            "geometry.reservoir_outer_diameter_mm",
+            "reservoir volume would be negative",
+        ),
+        (
+            "rebound_chamber_length_mm = 100.0",
+            "rebound_chamber_length_mm = 80.0",
+            "geometry.rebound_chamber_length_mm",
+            "zero or negative volume",
+        ),
+        ("oil_level_rel = 0.55", "oil_level_rel = 0.95", "gas.oil_level_rel", "reservoir would overfill"),
+        ("gap_mm = 0.015", "gap_mm = -0.01", "leakage.gap_mm", "below the physical range"),
+        ("preload_bar_gauge = 6.0", 'preload_bar_gauge = "six"', "gas.preload_bar_gauge", "must be a number"),
+        ("od_mm = 20.0", "od_mm = 8.0", "valves.piston_rebound.stack.shims[0].od_mm", "inside the clamp"),
+        (
+            "thickness_mm = 0.12",
+            "thickness_mm = 0.0",
+            "valves.piston_compression.stack.shims[0].thickness_mm",
+            "thickness must be > 0",
+        ),
+    ],
+)
 def test_impossible_values(tmp_path, old, new, key, reason):
     p = edited(tmp_path, old, new)
     with pytest.raises(DefinitionError) as e:

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Bad input gets one line naming the file and key, the row and column, or the flag; exit code 2.
 
 Each case here is a finding of a hostile-input campaign: before the fix it gave
@@ -82,24 +83,31 @@ def test_deep_nesting_names_the_file(capsys, tmp_path):
 
 
 def test_set_on_a_table_is_a_clean_error(capsys):
-    assert_clean(*rc_err(capsys, "simulate", "damper_a", *FAST, "--set", "valves.piston_rebound=1"),
-                 "valves.piston_rebound", "table")
+    assert_clean(
+        *rc_err(capsys, "simulate", "damper_a", *FAST, "--set", "valves.piston_rebound=1"),
+        "valves.piston_rebound",
+        "table",
+    )
 
 
 def test_set_on_a_list_entry_is_a_clean_error(capsys):
-    assert_clean(*rc_err(capsys, "simulate", "damper_a", *FAST, "--set",
-                          "valves.piston_rebound.stack.shims[0]=1"), "shims[0]")
+    assert_clean(
+        *rc_err(capsys, "simulate", "damper_a", *FAST, "--set", "valves.piston_rebound.stack.shims[0]=1"), "shims[0]"
+    )
 
 
 def test_set_out_of_range_od_is_a_clean_error(capsys):
-    rc, _, err = run_cli(capsys, "simulate", "damper_a", *FAST, "--set",
-                         "valves.piston_rebound.stack.shims[0].od_mm=1e30")
+    rc, _, err = run_cli(
+        capsys, "simulate", "damper_a", *FAST, "--set", "valves.piston_rebound.stack.shims[0].od_mm=1e30"
+    )
     assert_clean(rc, err, "shims[0].od_mm")
 
 
 def test_set_missing_index_is_a_clean_error(capsys):
-    assert_clean(*rc_err(capsys, "simulate", "damper_a", *FAST, "--set",
-                          "valves.piston_rebound.stack.shims[99].od_mm=20"), "shims[99]")
+    assert_clean(
+        *rc_err(capsys, "simulate", "damper_a", *FAST, "--set", "valves.piston_rebound.stack.shims[99].od_mm=20"),
+        "shims[99]",
+    )
 
 
 def test_definition_error_api():
@@ -149,12 +157,24 @@ def test_finiteness_is_checked_after_unit_scaling(tmp_path):
 
 
 # ---------------------------------------------------------------- flags
-@pytest.mark.parametrize("flag,value", [
-    ("--rtol", "nan"), ("--rtol", "0"), ("--rtol", "-1"), ("--rtol", "0.5"),
-    ("--cycles", "0"), ("--samples-per-cycle", "1"), ("--samples-per-cycle", "19"),
-    ("--sine", "8@1e9"), ("--sine", "nan@1"), ("--sine", "\u0668@\u0661"), ("--offset-mm", "inf"),
-    ("--atol-bar", "-1"), ("--cycles", "9" * 400),
-])
+@pytest.mark.parametrize(
+    "flag,value",
+    [
+        ("--rtol", "nan"),
+        ("--rtol", "0"),
+        ("--rtol", "-1"),
+        ("--rtol", "0.5"),
+        ("--cycles", "0"),
+        ("--samples-per-cycle", "1"),
+        ("--samples-per-cycle", "19"),
+        ("--sine", "8@1e9"),
+        ("--sine", "nan@1"),
+        ("--sine", "\u0668@\u0661"),
+        ("--offset-mm", "inf"),
+        ("--atol-bar", "-1"),
+        ("--cycles", "9" * 400),
+    ],
+)
 def test_bad_flag_values_name_the_flag(capsys, flag, value):
     argv = ["simulate", "damper_a", *FAST]
     if flag in argv:
@@ -168,17 +188,20 @@ def test_bad_flag_values_name_the_flag(capsys, flag, value):
 def test_flag_checks_are_physical():
     assert cli._sine("15@6") == (15.0, 6.0)
     with pytest.raises(Exception, match="peak velocity"):
-        cli._sine("100@20")   # 2 pi 20 Hz 0.1 m = 12.6 m/s > 10 m/s
+        cli._sine("100@20")  # 2 pi 20 Hz 0.1 m = 12.6 m/s > 10 m/s
     assert cli._rtol("1e-4") == 1e-4
     assert cli._SPC("20") == 20
 
 
-@pytest.mark.parametrize("cmd", [
-    ["simulate", "damper_a", *FAST, "--out"],
-    ["simulate", "damper_a", *FAST, "--plot"],
-    ["dyno", "damper_a", "--out"],
-    ["export-fmu", "damper_a", "--out"],
-])
+@pytest.mark.parametrize(
+    "cmd",
+    [
+        ["simulate", "damper_a", *FAST, "--out"],
+        ["simulate", "damper_a", *FAST, "--plot"],
+        ["dyno", "damper_a", "--out"],
+        ["export-fmu", "damper_a", "--out"],
+    ],
+)
 def test_unwritable_out_is_a_clean_error(capsys, tmp_path, cmd):
     if os.geteuid() == 0:
         target = "/proc/damperlab-out" + (".csv" if cmd[0] == "simulate" else "")  # even root cannot write here
@@ -221,17 +244,20 @@ def _series(n=50):
     return t, x, 0.005 * 2 * np.pi * 10 * np.cos(2 * np.pi * 10 * t)
 
 
-@pytest.mark.parametrize("case,match", [
-    ("short_v", "v has 49 samples but t has 50"),
-    ("short_x", "x has 49 samples but t has 50"),
-    ("2d", "1-D"),
-    ("empty", "at least 2 samples"),
-    ("one", "at least 2 samples"),
-    ("nan_v", r"v\[3\] = nan is not finite"),
-    ("t_back", "strictly increasing"),
-    ("t_dup", "strictly increasing"),
-    ("short_a", "a has 10 samples"),
-])
+@pytest.mark.parametrize(
+    "case,match",
+    [
+        ("short_v", "v has 49 samples but t has 50"),
+        ("short_x", "x has 49 samples but t has 50"),
+        ("2d", "1-D"),
+        ("empty", "at least 2 samples"),
+        ("one", "at least 2 samples"),
+        ("nan_v", r"v\[3\] = nan is not finite"),
+        ("t_back", "strictly increasing"),
+        ("t_dup", "strictly increasing"),
+        ("short_a", "a has 10 samples"),
+    ],
+)
 def test_simulate_checks_its_inputs(damper, case, match):
     t, x, v = _series()
     a = None
@@ -266,18 +292,24 @@ def test_simulate_accepts_a_plain_series(damper):
     assert r.F.shape == t.shape and np.isfinite(r.F).all()
 
 
-@pytest.mark.parametrize("kw,match", [
-    ({"cycles": 0}, "cycles"), ({"samples_per_cycle": 1}, "samples_per_cycle"),
-    ({"settle_cycles": -1}, "settle_cycles"),
-])
+@pytest.mark.parametrize(
+    "kw,match",
+    [
+        ({"cycles": 0}, "cycles"),
+        ({"samples_per_cycle": 1}, "samples_per_cycle"),
+        ({"settle_cycles": -1}, "settle_cycles"),
+    ],
+)
 def test_run_sine_refuses_meaningless_options(damper, kw, match):
     """samples_per_cycle 1 gave a positive 'compression' peak, cycles 0 an energy error of NaN."""
     from damperlab import dyno
+
     with pytest.raises(ValueError, match=match):
         dyno.run_sine(damper, dyno.RunSpec(0, 5, 1), **kw)
 
 
 def test_run_sine_refuses_impossible_velocity(damper):
     from damperlab import dyno
+
     with pytest.raises(ValueError, match="peak velocity"):
         dyno.run_sine(damper, dyno.RunSpec(0, 8, 1e9))

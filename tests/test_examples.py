@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The scripts in examples/ run and give what their docstrings promise."""
 
 import importlib.util
@@ -18,7 +19,7 @@ def load(name):
 
 def test_dyno_example(tmp_path, capsys):
     res = load("dyno_damper_b").main(str(tmp_path / "dyno_b"))
-    assert len(res.runs) == 16 and Path(res.report).is_file()   # thesis table 1
+    assert len(res.runs) == 16 and Path(res.report).is_file()  # thesis table 1
     assert "run03_8mm@30Hz" in capsys.readouterr().out
 
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """FMU export checks with FMPy, the independent importer.
 
 Expected numbers and their sources:
@@ -69,8 +70,13 @@ def test_validate(fmus, ver, src):
 def test_contents(fmus):
     with zipfile.ZipFile(fmus[(2, True)]) as z:
         names = set(z.namelist())
-    assert {"binaries/linux64/damper_a.so", "resources/damper.params", "resources/damper_a.toml",
-            "sources/fmi2_damper.c", "sources/model.c"} <= names
+    assert {
+        "binaries/linux64/damper_a.so",
+        "resources/damper.params",
+        "resources/damper_a.toml",
+        "sources/fmi2_damper.c",
+        "sources/model.c",
+    } <= names
     with zipfile.ZipFile(fmus[(3, True)]) as z:
         names = set(z.namelist())
     assert {"binaries/x86_64-linux/damper_a.so", "sources/buildDescription.xml"} <= names
@@ -80,8 +86,26 @@ def test_contents(fmus):
     assert cs.maxOutputDerivativeOrder >= 1 and cs.canGetAndSetFMUstate
     assert md2.modelExchange.providesDirectionalDerivative
     names = {v.name for v in md2.modelVariables}
-    assert {"x", "v", "a", "F", "p_rebound", "p_compression", "p_reservoir", "V_gas", "P_dissipated", "cavitation",
-            "K1", "K4", "ScaleAch1", "leakageGap", "s_rel", "gas_preload", "F_coulomb", "T_oil"} <= names
+    assert {
+        "x",
+        "v",
+        "a",
+        "F",
+        "p_rebound",
+        "p_compression",
+        "p_reservoir",
+        "V_gas",
+        "P_dissipated",
+        "cavitation",
+        "K1",
+        "K4",
+        "ScaleAch1",
+        "leakageGap",
+        "s_rel",
+        "gas_preload",
+        "F_coulomb",
+        "T_oil",
+    } <= names
     # the CS integrator's tolerances start at the definition's [solver] cosim_rtol and
     # cosim_atol_bar (schema defaults 1e-4 and 0.001 bar), and the embedded block runs BDF
     start = {v.name: v.start for v in md2.modelVariables}
@@ -112,8 +136,10 @@ def test_agreement(fmus, damper, A, f):
     e_cs = rms_rel(tc, Fc, tr, Fr, settle / f)
     tn, Fn = CSRun(op, xf, vf, af, h=1e-3, derivatives=False).run(T)
     e_no = rms_rel(tn, Fn, tr, Fr, settle / f)
-    print(f"\n{A} mm @ {f} Hz: RMS error / peak force: ME+CVODE {100 * e_me:.3f} %, "
-          f"CS 1 ms with input derivatives {100 * e_cs:.3f} %, without {100 * e_no:.3f} %")
+    print(
+        f"\n{A} mm @ {f} Hz: RMS error / peak force: ME+CVODE {100 * e_me:.3f} %, "
+        f"CS 1 ms with input derivatives {100 * e_cs:.3f} %, without {100 * e_no:.3f} %"
+    )
     # ME under CVODE (the independent integrator) and CS at 1 ms with input derivatives
     # match the in-process model within 0.5 % of the peak force (RMS)
     assert e_me < 0.005
@@ -124,6 +150,7 @@ def test_agreement(fmus, damper, A, f):
 
 def test_fmi3_cs_and_me(fmus, damper):
     from fmpy import simulate_fmu
+
     f, A = 6, 15
     T = 0.5
     t = np.arange(0, T + 1e-9, 1e-3)
@@ -131,8 +158,9 @@ def test_fmi3_cs_and_me(fmus, damper):
     sig = np.zeros(len(t), dtype=[("time", float), ("x", float), ("v", float)])
     sig["time"], sig["x"], sig["v"] = t, xf(t), vf(t)
     tr, Fr = reference(damper, A, f, T)
-    r = simulate_fmu(str(fmus[(3, False)]), fmi_type="CoSimulation", input=sig, output=["F"], stop_time=T,
-                     output_interval=1e-3)
+    r = simulate_fmu(
+        str(fmus[(3, False)]), fmi_type="CoSimulation", input=sig, output=["F"], stop_time=T, output_interval=1e-3
+    )
     # FMPy sets the inputs at t_k and reads F at t_k + h: compare at the step ends
     e = rms_rel(r["time"][1:], r["F"][1:], tr, Fr, 2 / f)
     print(f"\nFMI 3 CS, 1 ms, held v: {100 * e:.3f} %")
@@ -166,6 +194,7 @@ def test_source_fmu_builds_and_matches(fmus, tmp_path):
     if not shutil.which("cmake"):
         pytest.skip("cmake not available")
     from fmpy.build import build_platform_binary
+
     unz = tmp_path / "src_fmu"
     with zipfile.ZipFile(fmus[(2, True)]) as z:
         z.extractall(unz)
@@ -221,6 +250,7 @@ def test_gas_preload_is_tunable_as_a_recharge(fmus, damper):
 
 def test_bad_calls(fmus):
     from fmpy.fmi1 import FMICallException
+
     op = Opened(fmus[(2, False)])
     s = op.slave("bad")
     s.instantiate()
@@ -228,15 +258,17 @@ def test_bad_calls(fmus):
     s.enterInitializationMode()
     s.exitInitializationMode()
     vr = op.vr
-    for call in (lambda: s.setReal([vr["x"]], [float("nan")]),
-                 lambda: s.setReal([vr["v"]], [float("inf")]),
-                 lambda: s.setReal([vr["x"]], [1.0]),               # beyond the end stops
-                 lambda: s.doStep(0.0, -1e-3),                      # negative step
-                 lambda: s.doStep(5.0, 1e-3),                       # wrong communication point
-                 lambda: s.enterInitializationMode(),               # out of order
-                 lambda: s.setReal([vr["s_rel"]], [0.5]),           # fixed parameter after init
-                 lambda: s.setReal([vr["C_thermal"]], [25.0]),      # fixed: it adds the T state
-                 lambda: s.setReal([vr["F"]], [1.0])):              # an output
+    for call in (
+        lambda: s.setReal([vr["x"]], [float("nan")]),
+        lambda: s.setReal([vr["v"]], [float("inf")]),
+        lambda: s.setReal([vr["x"]], [1.0]),  # beyond the end stops
+        lambda: s.doStep(0.0, -1e-3),  # negative step
+        lambda: s.doStep(5.0, 1e-3),  # wrong communication point
+        lambda: s.enterInitializationMode(),  # out of order
+        lambda: s.setReal([vr["s_rel"]], [0.5]),  # fixed parameter after init
+        lambda: s.setReal([vr["C_thermal"]], [25.0]),  # fixed: it adds the T state
+        lambda: s.setReal([vr["F"]], [1.0]),
+    ):  # an output
         with pytest.raises(FMICallException):
             call()
     s.doStep(0.0, 1e-3)  # still usable after rejected calls
@@ -251,6 +283,7 @@ def test_null_logger_and_uri_forms(fmus, tmp_path):
     import ctypes as C
 
     from fmpy.fmi2 import fmi2CallbackFunctions
+
     op = Opened(fmus[(2, False)])
     weird = tmp_path / "with space"
     shutil.copytree(Path(op.dir) / "resources", weird)
@@ -274,8 +307,21 @@ def _host(tmp_path):
     if not cc:
         pytest.skip("no C compiler")
     exe = tmp_path / "host"
-    subprocess.run([cc, "-O2", "-std=gnu99", "-I", str(fmu.fmi_headers()), str(ROOT / "fmu" / "tests" / "host.c"),
-                    "-o", str(exe), "-ldl", "-lm"], check=True)
+    subprocess.run(
+        [
+            cc,
+            "-O2",
+            "-std=gnu99",
+            "-I",
+            str(fmu.fmi_headers()),
+            str(ROOT / "fmu" / "tests" / "host.c"),
+            "-o",
+            str(exe),
+            "-ldl",
+            "-lm",
+        ],
+        check=True,
+    )
     return exe
 
 
@@ -290,8 +336,9 @@ def _unpacked(path, tmp_path):
 def test_c_host(fmus, tmp_path):
     exe = _host(tmp_path)
     so, uri, guid = _unpacked(fmus[(2, False)], tmp_path)
-    r = subprocess.run([str(exe), str(so), uri, guid, "200"], capture_output=True, text=True,
-                       env=dict(os.environ, HOST_QUIET="1"))
+    r = subprocess.run(
+        [str(exe), str(so), uri, guid, "200"], capture_output=True, text=True, env=dict(os.environ, HOST_QUIET="1")
+    )
     assert r.returncode == 0, r.stdout + r.stderr
     assert "fails 0" in r.stdout
 
@@ -300,10 +347,23 @@ def test_c_host(fmus, tmp_path):
 def test_c_host_valgrind(fmus, tmp_path):
     exe = _host(tmp_path)
     so, uri, guid = _unpacked(fmus[(2, False)], tmp_path)
-    r = subprocess.run(["valgrind", "--leak-check=full", "--show-leak-kinds=definite,indirect,possible",
-                        "--errors-for-leak-kinds=definite,indirect,possible", "--error-exitcode=9",
-                        str(exe), str(so), uri, guid, "60"], capture_output=True, text=True,
-                       env=dict(os.environ, HOST_QUIET="1"))
+    r = subprocess.run(
+        [
+            "valgrind",
+            "--leak-check=full",
+            "--show-leak-kinds=definite,indirect,possible",
+            "--errors-for-leak-kinds=definite,indirect,possible",
+            "--error-exitcode=9",
+            str(exe),
+            str(so),
+            uri,
+            guid,
+            "60",
+        ],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, HOST_QUIET="1"),
+    )
     assert r.returncode == 0, r.stderr[-3000:]
     assert "ERROR SUMMARY: 0 errors" in r.stderr
 
@@ -314,17 +374,20 @@ def test_win64_dll_imports(tmp_path, damper):
     with zipfile.ZipFile(p) as z:
         z.extract("binaries/win64/damper_a.dll", tmp_path)
     objdump = shutil.which("x86_64-w64-mingw32-objdump") or shutil.which("objdump")
-    out = subprocess.run([objdump, "-p", str(tmp_path / "binaries/win64/damper_a.dll")], capture_output=True,
-                         text=True, check=True).stdout
+    out = subprocess.run(
+        [objdump, "-p", str(tmp_path / "binaries/win64/damper_a.dll")], capture_output=True, text=True, check=True
+    ).stdout
     dlls = {line.split(":", 1)[1].strip().lower() for line in out.splitlines() if "DLL Name:" in line}
     assert dlls and dlls <= {"kernel32.dll", "msvcrt.dll", "ucrtbase.dll"} | {
-        d for d in dlls if d.startswith("api-ms-win-crt-")}, dlls
+        d for d in dlls if d.startswith("api-ms-win-crt-")
+    }, dlls
     assert "fmi2DoStep" in out
     assert validate_fmu(str(p)) == []
 
 
 def test_cli_export(tmp_path):
     from damperlab.cli import main
+
     out = tmp_path / "c.fmu"
     rc = main(["export-fmu", str(DEF), "--fmi", "3", "--set", "K1=1.1", "--out", str(out), "--json"])
     assert rc == 0 and out.is_file()
@@ -348,13 +411,17 @@ def hot_damper():
 @pytest.fixture(scope="module")
 def hot_fmus(tmp_path_factory, hot_damper):
     d = tmp_path_factory.mktemp("hot")
-    return {(ver, src): fmu.export(hot_damper, d / f"h{ver}{'s' if src else ''}.fmu", fmi_version=ver, source=src)
-            for ver in (2, 3) for src in (False, True)}
+    return {
+        (ver, src): fmu.export(hot_damper, d / f"h{ver}{'s' if src else ''}.fmu", fmi_version=ver, source=src)
+        for ver in (2, 3)
+        for src in (False, True)
+    }
 
 
 def _derivatives(m, nx):
     """State derivatives of an FMPy FMU2Model / FMU3Model as a numpy array."""
     import ctypes as C
+
     buf = (C.c_double * nx)()
     (m.getDerivatives if hasattr(m, "getDerivatives") else m.getContinuousStateDerivatives)(buf, nx)
     return np.array(buf)
@@ -371,6 +438,7 @@ def _at_rest_with_tamb(rows):
 def test_value_references_agree_with_the_c_header():
     # invariant: src/damperlab/fmu.py mirrors fmu/dl_fmu.h (value references, T_ambient range)
     import re
+
     h = (ROOT / "fmu" / "dl_fmu.h").read_text()
     defs = dict(re.findall(r"^#define (VR_\w+|DLF_TAMB_\w+) ([0-9.]+)$", h, re.M))
     vrs = {k: int(v) for k, v in defs.items() if k.startswith("VR_") and hasattr(fmu, k)}
@@ -390,7 +458,7 @@ def test_t_ambient_is_a_continuous_input(fmus, hot_fmus, ver, src):
         assert len(tv) == 1, "one quantity, one variable: no T_ambient parameter besides the input"
         tv = tv[0]
         assert (tv.causality, tv.variability, tv.unit) == ("input", "continuous", "K")
-        assert float(tv.start) == pytest.approx(T_DEF)   # both definitions: ambient_temperature_degC = 20
+        assert float(tv.start) == pytest.approx(T_DEF)  # both definitions: ambient_temperature_degC = 20
         assert tv.description and tv.valueReference == fmu.VR_TAMB
     md = fmpy.read_model_description(str(hot_fmus[(ver, src)]))
     deps = {d.variable.name: {q.name for q in d.dependencies} for d in md.derivatives}
@@ -406,11 +474,18 @@ def test_t_ambient_step_relaxes_the_oil_temperature(hot_fmus, ver, kind):
     """A 40 K step of the T_ambient input at 0.2 s, damper at rest, through FMPy's own loop
     (ME: CVODE; CS: the FMU's integrator at 10 ms steps, the input held over each step)."""
     from fmpy import simulate_fmu
+
     T1, ts = 333.15, 0.2
     sig = _at_rest_with_tamb([(0.0, T_DEF), (ts, T_DEF), (ts, T1), (3.0, T1)])  # repeated time: a step event
-    r = simulate_fmu(str(hot_fmus[(ver, False)]), fmi_type=kind, input=sig, stop_time=2.0, output_interval=0.01,
-                     output=["oil_temperature", "P_dissipated"],
-                     relative_tolerance=1e-8 if kind == "ModelExchange" else None)
+    r = simulate_fmu(
+        str(hot_fmus[(ver, False)]),
+        fmi_type=kind,
+        input=sig,
+        stop_time=2.0,
+        output_interval=0.01,
+        output=["oil_temperature", "P_dissipated"],
+        relative_tolerance=1e-8 if kind == "ModelExchange" else None,
+    )
     t, T = r["time"], r["oil_temperature"]
     # closed form of C dT/dt = -hA (T - T_amb) with T(ts) = T_DEF (T_oil = T_amb before the step):
     # T = T1 + (T_DEF - T1) exp(-(t - ts) / tau)
@@ -420,9 +495,11 @@ def test_t_ambient_step_relaxes_the_oil_temperature(hot_fmus, ver, kind):
     # expansion: a first-order lag driven by P_diss <= P_max stays within P_max / hA of the
     # unheated closed form (plus 1 mK for the integrators)
     p_max = np.abs(r["P_dissipated"]).max()
-    print(f"\nFMI {ver} {kind}: T_ambient step 40 K: max |T - closed form| = {1e3 * err:.2f} mK, "
-          f"max P_diss = {p_max:.2f} W (bound {1e3 * p_max / HOT_HA:.1f} mK)")
-    assert p_max < 0.01 * HOT_HA * (T1 - T_DEF)   # 'at rest': P_diss is under 1 % of the cooling power
+    print(
+        f"\nFMI {ver} {kind}: T_ambient step 40 K: max |T - closed form| = {1e3 * err:.2f} mK, "
+        f"max P_diss = {p_max:.2f} W (bound {1e3 * p_max / HOT_HA:.1f} mK)"
+    )
+    assert p_max < 0.01 * HOT_HA * (T1 - T_DEF)  # 'at rest': P_diss is under 1 % of the cooling power
     assert err <= p_max / HOT_HA + 1e-3
     assert T[t >= 1.99][0] == pytest.approx(T1 + (T_DEF - T1) * np.exp(-1.79 / HOT_TAU), abs=0.05)
 
@@ -453,15 +530,17 @@ def _cs_ramp(op, r, h, derivatives, T_end=2.0):
 def test_t_ambient_ramp_with_input_derivatives_fmi2_cs(hot_fmus):
     """fmi2SetRealInputDerivatives on T_ambient: the step runs at the ramp's mean over the step."""
     op = Opened(hot_fmus[(2, False)])
-    r, h = 20.0, 0.1   # 20 K/s, 100 ms steps (h = tau / 5: a coarse grid on purpose)
+    r, h = 20.0, 0.1  # 20 K/s, 100 ms steps (h = tau / 5: a coarse grid on purpose)
     t, Td, T_end = _cs_ramp(op, r, h, True)
     _, Th, T_end_held = _cs_ramp(op, r, h, False)
     # closed form of tau dT/dt = T_amb - T, T_amb = T0 + r t, T(0) = T0:
     # T = T0 + r t - r tau (1 - exp(-t / tau))
     ref = T_DEF + r * t - r * HOT_TAU * (1 - np.exp(-t / HOT_TAU))
     e_d, e_h = np.abs(Td - ref).max(), np.abs(Th - ref).max()
-    print(f"\nT_ambient ramp 20 K/s, CS 100 ms: max |T - closed form| with input derivatives {1e3 * e_d:.1f} mK, "
-          f"held {1e3 * e_h:.0f} mK")
+    print(
+        f"\nT_ambient ramp 20 K/s, CS 100 ms: max |T - closed form| with input derivatives {1e3 * e_d:.1f} mK, "
+        f"held {1e3 * e_h:.0f} mK"
+    )
     # with derivatives: the step mean misses the exact response by r h^3 / (12 tau^2) per step,
     # which the lag sums to r h^2 / (12 tau) = 33 mK; the self-heating from thermal-expansion
     # flows adds up to P_max / hA (< 60 mK, test above)
@@ -494,7 +573,7 @@ def test_t_ambient_directional_derivative_me(hot_fmus, ver):
     f1 = _derivatives(m, 5)
     # dT/dt = (P_diss - hA (T - T_amb)) / C: +10 K of ambient is +10 hA / C = +20 K/s at once
     assert f1[-1] - f0[-1] == pytest.approx(10.0 * HOT_HA / HOT_C, rel=1e-9)
-    np.testing.assert_array_equal(f1[:-1], f0[:-1])          # no other derivative sees the ambient
+    np.testing.assert_array_equal(f1[:-1], f0[:-1])  # no other derivative sees the ambient
     s = np.array(dd(unknowns, [vr["T_ambient"]], [1.0]))
     print(f"\nFMI {ver} ME: d der(T_state) / d T_ambient = {s[4]:.12g} 1/s (hA/C = {HOT_HA / HOT_C:g})")
     assert s[4] == pytest.approx(HOT_HA / HOT_C, rel=1e-12)
@@ -520,7 +599,7 @@ def test_t_ambient_is_harmless_without_the_heating_model(fmus):
     assert b.s.getReal([op.vr["oil_temperature"]])[0] == pytest.approx(293.15)
     a.free()
     b.free()
-    np.testing.assert_array_equal(Fb, Fa)    # bit for bit
+    np.testing.assert_array_equal(Fb, Fa)  # bit for bit
     m = op.model()
     m.instantiate()
     m.setupExperiment(startTime=0.0)
@@ -531,8 +610,9 @@ def test_t_ambient_is_harmless_without_the_heating_model(fmus):
     f0 = _derivatives(m, nx)
     m.setReal([op.vr["T_ambient"]], [253.15])
     np.testing.assert_array_equal(_derivatives(m, nx), f0)
-    sens = m.getDirectionalDerivative([op.vr[f"der({n})"] for n in ("m_rebound_dev", "z")] + [op.vr["F"]],
-                                      [op.vr["T_ambient"]], [1.0])
+    sens = m.getDirectionalDerivative(
+        [op.vr[f"der({n})"] for n in ("m_rebound_dev", "z")] + [op.vr["F"]], [op.vr["T_ambient"]], [1.0]
+    )
     assert list(sens) == [0.0, 0.0, 0.0]
     m.terminate()
     m.freeInstance()
@@ -543,6 +623,7 @@ def test_t_ambient_bad_values_are_errors(hot_fmus, ver, kind, capfd):
     """NaN, inf, <= 0 K, a value in degC by mistake, an absurd one: an error status with a
     logged message, the input unchanged and the instance still usable."""
     from fmpy.fmi1 import FMICallException
+
     op = Opened(hot_fmus[(ver, False)])
     vr = op.vr
     logged = []
@@ -554,11 +635,11 @@ def test_t_ambient_bad_values_are_errors(hot_fmus, ver, kind, capfd):
             set_r([vr["T_ambient"]], [bad])
         assert get_r([vr["T_ambient"]])[0] == T_DEF
     if ver == 2 and kind == "cs":
-        with pytest.raises(FMICallException):       # a non-finite rate
+        with pytest.raises(FMICallException):  # a non-finite rate
             inst.setRealInputDerivatives([vr["T_ambient"]], [1], [float("nan")])
-        inst.setRealInputDerivatives([vr["T_ambient"]], [1], [-2e3])   # would leave the range within 0.1 s
+        inst.setRealInputDerivatives([vr["T_ambient"]], [1], [-2e3])  # would leave the range within 0.1 s
         with pytest.raises(FMICallException):
-            inst.doStep(0.0, 0.1)   # rejected; the offending derivative is dropped, the step below holds
+            inst.doStep(0.0, 0.1)  # rejected; the offending derivative is dropped, the step below holds
     if kind == "cs":
         inst.doStep(0.0, 1e-3)
     else:
@@ -593,20 +674,55 @@ def test_two_source_fmus_link_statically_into_one_program(tmp_path, fmus, damper
         files = md.buildConfigurations[0].sourceFileSets[0].sourceFiles  # FMI 2 <SourceFiles>
         for f in files:
             o = tmp_path / f"{ident}_{Path(f).stem}.o"
-            subprocess.run(["cc", "-c", "-O2", "-std=c99", f"-DFMI2_FUNCTION_PREFIX={ident}_",
-                            "-I", str(d / "sources"), "-I", str(fmu.fmi_headers()), str(d / "sources" / f),
-                            "-o", str(o)], check=True)
+            subprocess.run(
+                [
+                    "cc",
+                    "-c",
+                    "-O2",
+                    "-std=c99",
+                    f"-DFMI2_FUNCTION_PREFIX={ident}_",
+                    "-I",
+                    str(d / "sources"),
+                    "-I",
+                    str(fmu.fmi_headers()),
+                    str(d / "sources" / f),
+                    "-o",
+                    str(o),
+                ],
+                check=True,
+            )
             objs.append(o)
-        syms = subprocess.run(["nm", "-g", "--defined-only", "-P", *map(str, objs[-len(files):])],
-                              capture_output=True, text=True, check=True).stdout.splitlines()
+        syms = subprocess.run(
+            ["nm", "-g", "--defined-only", "-P", *map(str, objs[-len(files) :])],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.splitlines()
         names = [ln.split()[0] for ln in syms if len(ln.split()) >= 2 and not ln.endswith(":")]
         bad = [n for n in names if not n.startswith(ident + "_")]
         assert names and not bad, f"{ident}: unprefixed external symbols {bad}"
     exe = tmp_path / "two"
-    subprocess.run(["cc", "-O2", "-std=c99", "-DPFX_A=damper_a_", "-DPFX_B=damper_b_", *defs,
-                    f"-DVR_X={vr['x']}", f"-DVR_V={vr['v']}", f"-DVR_F={vr['F']}",
-                    "-I", str(fmu.fmi_headers()), str(ROOT / "fmu" / "tests" / "two_static.c"),
-                    *map(str, objs), "-o", str(exe), "-lm"], check=True)
+    subprocess.run(
+        [
+            "cc",
+            "-O2",
+            "-std=c99",
+            "-DPFX_A=damper_a_",
+            "-DPFX_B=damper_b_",
+            *defs,
+            f"-DVR_X={vr['x']}",
+            f"-DVR_V={vr['v']}",
+            f"-DVR_F={vr['F']}",
+            "-I",
+            str(fmu.fmi_headers()),
+            str(ROOT / "fmu" / "tests" / "two_static.c"),
+            *map(str, objs),
+            "-o",
+            str(exe),
+            "-lm",
+        ],
+        check=True,
+    )
     out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout
     F = np.array([list(map(float, ln.split())) for ln in out.splitlines()])
     # the same run through each binary FMU under FMPy (tests/fmu_drivers.CSRun: input
@@ -616,7 +732,7 @@ def test_two_source_fmus_link_statically_into_one_program(tmp_path, fmus, damper
     Fb = CSRun(Opened(fmu.export(b, tmp_path / "b_bin.fmu", fmi_version=2)), xf, vf, af).run(0.1)[1]
     np.testing.assert_allclose(F[:, 0], Fa, rtol=1e-9, atol=1e-6)
     np.testing.assert_allclose(F[:, 1], Fb, rtol=1e-9, atol=1e-6)
-    assert not np.allclose(F[:, 0], F[:, 1])   # two different dampers
+    assert not np.allclose(F[:, 0], F[:, 1])  # two different dampers
 
 
 @pytest.mark.parametrize("A,f", [(15, 6), (8, 30)])
@@ -630,8 +746,10 @@ def test_fmi3_intermediate_update_samples_the_inputs(fmus, damper, A, f):
     t1, F1, per_step = fmi3_cs(Opened(fmus[(3, False)]), xf, vf, T, sample=True)
     t2, F2, _ = fmi3_cs(Opened(fmus[(3, False)]), xf, vf, T, sample=False)
     e0, e1, e2 = (rms_rel(t, F, tr, Fr, settle) for t, F in ((t0, F0), (t1, F1), (t2, F2)))
-    print(f"\nFMI 3 CS 1 ms, {A} mm @ {f} Hz: held v {100 * e0:.3f} %, intermediate update sampling x, v "
-          f"{100 * e1:.3f} % ({per_step:.2f} callbacks per step), callback that sets nothing {100 * e2:.3f} %")
+    print(
+        f"\nFMI 3 CS 1 ms, {A} mm @ {f} Hz: held v {100 * e0:.3f} %, intermediate update sampling x, v "
+        f"{100 * e1:.3f} % ({per_step:.2f} callbacks per step), callback that sets nothing {100 * e2:.3f} %"
+    )
     # at least four samples per step (sub-steps of at most h/4): three intermediate points
     assert per_step >= 3
     # the issue's CS agreement bound (0.5 % of peak, RMS) against the in-process model,
@@ -646,14 +764,17 @@ def test_fmi3_intermediate_update_allows_inputs_only(fmus):
     """In intermediate update mode the host may get outputs and set inputs; a parameter
     or a doStep there is an error, and the step still completes."""
     from fmpy.fmi1 import FMICallException
+
     seen = {}
 
     def on_iu(s, vr, t):
         if seen:
             return
         seen["F"] = s.getFloat64([vr["F"]])[0]
-        for name, call in (("parameter", lambda: s.setFloat64([vr["K1"]], [1.1])),
-                           ("doStep", lambda: s.doStep(t, 1e-4))):
+        for name, call in (
+            ("parameter", lambda: s.setFloat64([vr["K1"]], [1.1])),
+            ("doStep", lambda: s.doStep(t, 1e-4)),
+        ):
             try:
                 call()
                 seen[name] = "accepted"
@@ -672,8 +793,23 @@ def _hostile(tmp_path, extra=()):
     if not cc:
         pytest.skip("no C compiler")
     exe = tmp_path / ("hostile" + ("_asan" if extra else ""))
-    subprocess.run([cc, "-O1", "-g", "-std=gnu99", *extra, "-I", str(fmu.fmi_headers()),
-                    str(ROOT / "fmu" / "tests" / "hostile.c"), "-o", str(exe), "-ldl", "-lm"], check=True)
+    subprocess.run(
+        [
+            cc,
+            "-O1",
+            "-g",
+            "-std=gnu99",
+            *extra,
+            "-I",
+            str(fmu.fmi_headers()),
+            str(ROOT / "fmu" / "tests" / "hostile.c"),
+            "-o",
+            str(exe),
+            "-ldl",
+            "-lm",
+        ],
+        check=True,
+    )
     return exe
 
 
@@ -706,12 +842,34 @@ def test_corrupted_states_are_refused_or_finite(fmus, tmp_path, kind):
     src = Path(op.dir) / "sources"
     flags = ["-fsanitize=address", "-fno-omit-frame-pointer"] if cc and _asan_ok(cc, tmp_path) else []
     so = tmp_path / "damper_a.so"
-    subprocess.run([cc, "-shared", "-fPIC", "-O1", "-g", "-std=c99", *flags, "-I", str(src), "-I", str(fmu.fmi_headers()),
-                    *[str(f) for f in sorted(src.glob("*.c"))], "-o", str(so), "-lm"], check=True)
+    subprocess.run(
+        [
+            cc,
+            "-shared",
+            "-fPIC",
+            "-O1",
+            "-g",
+            "-std=c99",
+            *flags,
+            "-I",
+            str(src),
+            "-I",
+            str(fmu.fmi_headers()),
+            *[str(f) for f in sorted(src.glob("*.c"))],
+            "-o",
+            str(so),
+            "-lm",
+        ],
+        check=True,
+    )
     exe = _hostile(tmp_path, flags)
     uri = "file://" + str(Path(op.dir) / "resources")
-    r = subprocess.run([str(exe), str(so), uri, op.md.guid, kind], capture_output=True, text=True,
-                       env=dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=0"))
+    r = subprocess.run(
+        [str(exe), str(so), uri, op.md.guid, kind],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, ASAN_OPTIONS="detect_leaks=1:abort_on_error=0"),
+    )
     print(r.stdout, "asan" if flags else "no asan")
     assert r.returncode == 0, r.stdout + r.stderr[-3000:]
     tried, refused, accepted, crash = _counts(r.stdout)
@@ -731,13 +889,31 @@ def test_corrupted_states_under_valgrind(fmus, tmp_path, kind):
     import ctypes as C
 
     from damperlab import _core
+
     exe = _hostile(tmp_path)
     so, uri, guid = _unpacked(fmus[(2, False)], tmp_path)
     _core.lib.dl_params_sizeof.restype = C.c_size_t
     p_words = _core.lib.dl_params_sizeof() // 4
-    r = subprocess.run(["valgrind", "-q", "--leak-check=full", "--errors-for-leak-kinds=definite,indirect",
-                        "--error-exitcode=9", str(exe), str(so), uri, guid, kind,
-                        "0", "72", str(8 + p_words - 16), str(10 ** 6)], capture_output=True, text=True)
+    r = subprocess.run(
+        [
+            "valgrind",
+            "-q",
+            "--leak-check=full",
+            "--errors-for-leak-kinds=definite,indirect",
+            "--error-exitcode=9",
+            str(exe),
+            str(so),
+            uri,
+            guid,
+            kind,
+            "0",
+            "72",
+            str(8 + p_words - 16),
+            str(10**6),
+        ],
+        capture_output=True,
+        text=True,
+    )
     print(r.stdout)
     assert r.returncode == 0, r.stdout + r.stderr[-3000:]
     tried, refused, accepted, crash = _counts(r.stdout)
@@ -746,6 +922,7 @@ def test_corrupted_states_under_valgrind(fmus, tmp_path, kind):
 
 def _fmi_error():
     from fmpy.fmi1 import FMICallException
+
     return FMICallException
 
 
@@ -755,21 +932,22 @@ def test_double_free_of_a_state_is_an_error(fmus, ver):
     error, not "double free or corruption"; so are set and free of a state of
     another instance."""
     import ctypes as C
+
     op = Opened(fmus[(ver, False)])
     a, b = op.slave("a"), op.slave("b")
     op.initialized(a)
     op.initialized(b)
     st = a.getFMUState()
-    kept = type(st)(st.value)         # the host keeps a copy of the pointer
+    kept = type(st)(st.value)  # the host keeps a copy of the pointer
     a.freeFMUState(st)
-    assert not st.value               # the FMU cleared the host's handle
+    assert not st.value  # the FMU cleared the host's handle
     with pytest.raises(_fmi_error()):
-        a.freeFMUState(kept)          # freed already
+        a.freeFMUState(kept)  # freed already
     with pytest.raises(_fmi_error()):
         a.setFMUState(kept)
     sb = b.getFMUState()
     with pytest.raises(_fmi_error()):
-        a.setFMUState(sb)             # another instance's
+        a.setFMUState(sb)  # another instance's
     with pytest.raises(_fmi_error()):
         a.freeFMUState(type(sb)(sb.value))
     b.freeFMUState(sb)
@@ -802,9 +980,11 @@ def test_foreign_states_are_refused(fmus, hot_fmus, capfd):
     cs2 = _serialized(op2, "cs")
     me = op2.model("me")
     op2.initialized(me)
-    cases = [(cs2, "Co-Simulation state cannot be loaded into a Model Exchange"),
-             (_serialized(op3, "me"), "FMI 3 state cannot be loaded into an FMI 2"),
-             (_serialized(oph, "me"), "another parameter block")]
+    cases = [
+        (cs2, "Co-Simulation state cannot be loaded into a Model Exchange"),
+        (_serialized(op3, "me"), "FMI 3 state cannot be loaded into an FMI 2"),
+        (_serialized(oph, "me"), "another parameter block"),
+    ]
     for data, _why in cases:
         with pytest.raises(_fmi_error()):
             _deserialize(me, op2, data)
@@ -825,8 +1005,7 @@ def test_instantiates_from_a_folder_named_100_percent_41_done(fmus, tmp_path, ve
     both load the resources of a folder whose name holds '%41'."""
     d = tmp_path / "100%41done"
     shutil.copytree(Opened(fmus[(ver, False)]).dir, d)
-    r = fmpy.simulate_fmu(str(d), fmi_type="CoSimulation", stop_time=0.01, output_interval=1e-3,
-                          output=["F"])
+    r = fmpy.simulate_fmu(str(d), fmi_type="CoSimulation", stop_time=0.01, output_interval=1e-3, output=["F"])
     assert len(r) == 11 and np.all(np.isfinite(r["F"]))
 
 
@@ -856,8 +1035,15 @@ def test_out_of_range_parameters_are_errors(fmus, ver, capfd):
     logged = []
     s.instantiate(**({} if ver == 2 else {"logMessage": lambda env, status, cat, msg: logged.append(msg.decode())}))
     set_r = s.setReal if ver == 2 else s.setFloat64
-    bad = [("leakageGap", 1.0), ("m_moving", -1.0), ("solver_method", 7.0), ("solver_method", 1.5),
-           ("K1", 0.0), ("s_rel", 1.0), ("gas_preload", -1e5)]
+    bad = [
+        ("leakageGap", 1.0),
+        ("m_moving", -1.0),
+        ("solver_method", 7.0),
+        ("solver_method", 1.5),
+        ("K1", 0.0),
+        ("s_rel", 1.0),
+        ("gas_preload", -1e5),
+    ]
     for name, val in bad:
         with pytest.raises(_fmi_error()):
             set_r([op.vr[name]], [val])

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Property tests of the readers and the flag parsers on hostile input (short budget; benchmarks/fuzz.py runs long).
 
 The property in each: the input is either accepted with finite values inside
@@ -22,14 +23,30 @@ from damperlab.io.measured import read_measurement
 
 BUDGET = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 TEXT = builtin("damper_a").read_text()
-NUMERIC_LINES = [i for i, ln in enumerate(TEXT.splitlines()) if "=" in ln and ln.split("=")[1].strip()[:1]
-                 in "-0123456789"]
+NUMERIC_LINES = [
+    i for i, ln in enumerate(TEXT.splitlines()) if "=" in ln and ln.split("=")[1].strip()[:1] in "-0123456789"
+]
 
 toml_values = st.one_of(
     st.floats(allow_nan=False, allow_infinity=False).map(repr),
-    st.sampled_from(["nan", "inf", "-inf", "1" + "0" * 400, "[1.0]", "[[[[1]]]]", "{a = 1}", "true", '"x"',
-                     '"\u0661\u0662"', "[" * 300 + "]" * 300, "-0.0", "1e309"]),
-    st.integers(min_value=-10**500, max_value=10**500).map(str),
+    st.sampled_from(
+        [
+            "nan",
+            "inf",
+            "-inf",
+            "1" + "0" * 400,
+            "[1.0]",
+            "[[[[1]]]]",
+            "{a = 1}",
+            "true",
+            '"x"',
+            '"\u0661\u0662"',
+            "[" * 300 + "]" * 300,
+            "-0.0",
+            "1e309",
+        ]
+    ),
+    st.integers(min_value=-(10**500), max_value=10**500).map(str),
 )
 
 
@@ -71,19 +88,46 @@ def test_definition_byte_mutations(pos, junk):
         p.unlink()
 
 
-stack_values = st.one_of(st.floats(), st.integers(min_value=-10**400, max_value=10**400), st.text(max_size=5),
-                         st.lists(st.floats(), max_size=2), st.booleans(), st.none())
+stack_values = st.one_of(
+    st.floats(),
+    st.integers(min_value=-(10**400), max_value=10**400),
+    st.text(max_size=5),
+    st.lists(st.floats(), max_size=2),
+    st.booleans(),
+    st.none(),
+)
 
 
 @BUDGET
-@given(key=st.sampled_from(["clamp_diameter_mm", "seat_diameter_mm", "young_modulus_GPa", "poisson_ratio",
-                            "max_lift_mm", "preload_mm", "od_mm", "thickness_mm", "count", "bleed_area_mm2",
-                            "rate_N_per_mm", "preload_N", "diameter_mm"]),
-       value=stack_values)
+@given(
+    key=st.sampled_from(
+        [
+            "clamp_diameter_mm",
+            "seat_diameter_mm",
+            "young_modulus_GPa",
+            "poisson_ratio",
+            "max_lift_mm",
+            "preload_mm",
+            "od_mm",
+            "thickness_mm",
+            "count",
+            "bleed_area_mm2",
+            "rate_N_per_mm",
+            "preload_N",
+            "diameter_mm",
+        ]
+    ),
+    value=stack_values,
+)
 def test_stack_reader_values(key, value):
-    table = {"clamp_diameter_mm": 8.0, "seat_diameter_mm": 20.0, "young_modulus_GPa": 206.0,
-             "poisson_ratio": 0.3, "shims": [{"od_mm": 22.0, "thickness_mm": 0.2, "count": 2}],
-             "spring": {"rate_N_per_mm": 20.0, "preload_N": 30.0, "diameter_mm": 12.0}}
+    table = {
+        "clamp_diameter_mm": 8.0,
+        "seat_diameter_mm": 20.0,
+        "young_modulus_GPa": 206.0,
+        "poisson_ratio": 0.3,
+        "shims": [{"od_mm": 22.0, "thickness_mm": 0.2, "count": 2}],
+        "spring": {"rate_N_per_mm": 20.0, "preload_N": 30.0, "diameter_mm": 12.0},
+    }
     if key in ("od_mm", "thickness_mm", "count", "bleed_area_mm2"):
         table["shims"][0][key] = value
     elif key in ("rate_N_per_mm", "preload_N", "diameter_mm"):
@@ -107,17 +151,21 @@ def _csv_rows(n=60):
 
 
 @BUDGET
-@given(row=st.integers(0, 59), col=st.integers(0, 2),
-       cell=st.one_of(st.text(max_size=30), st.sampled_from(["1e306", "-1e306", "nan", "\u0661\u0662", "1" * 5000,
-                                                           "\x00", "1,2", '"', "inf"])),
-       unit=st.sampled_from(["N", "kN", "lbf"]))
+@given(
+    row=st.integers(0, 59),
+    col=st.integers(0, 2),
+    cell=st.one_of(
+        st.text(max_size=30),
+        st.sampled_from(["1e306", "-1e306", "nan", "\u0661\u0662", "1" * 5000, "\x00", "1,2", '"', "inf"]),
+    ),
+    unit=st.sampled_from(["N", "kN", "lbf"]),
+)
 def test_measured_reader_cells(row, col, cell, unit):
     rows = _csv_rows()
     parts = rows[row].split(",")
     parts[col] = cell
     rows[row] = ",".join(parts)
-    p = _write(("\n".join([f"Time (s),Displacement (mm),Force ({unit})"] + rows) + "\n").encode("utf-8"),
-               suffix=".csv")
+    p = _write(("\n".join([f"Time (s),Displacement (mm),Force ({unit})"] + rows) + "\n").encode("utf-8"), suffix=".csv")
     try:
         m = read_measurement(p)
     except MeasurementError as exc:

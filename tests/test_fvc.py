@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Tests of damperlab.fvc: the force-velocity table baseline."""
 
 import numpy as np
@@ -7,7 +8,7 @@ from damperlab import fvc, signals
 from damperlab.errors import MeasurementError
 from damperlab.fvc import FVC
 
-C_REB, C_COMP, F_GAS = 3000.0, 1200.0, -150.0     # N s/m, N s/m, N (synthetic damper)
+C_REB, C_COMP, F_GAS = 3000.0, 1200.0, -150.0  # N s/m, N s/m, N (synthetic damper)
 
 
 def linear_damper(v, a=None, m=0.0):
@@ -20,7 +21,7 @@ def test_force_interpolation_and_gas():
     f = FVC([-500, 0, 500, 1000], [-400, 0, 1000, 1500], gas_force_N=-100)
     # table velocities in mm/s, input in m/s
     assert f.force(0.25) == pytest.approx(500 - 100)
-    assert f.force(0.0) == pytest.approx(-100)              # at rest: the gas force only
+    assert f.force(0.0) == pytest.approx(-100)  # at rest: the gas force only
     assert f.table_force(0.75) == pytest.approx(1250)
     # linear extrapolation with the end slopes (documented)
     assert f.force(1.5) == pytest.approx(2000 - 100)
@@ -39,7 +40,7 @@ def test_peak_velocity_reproduces_linear_damper():
         runs.append(dict(t=s.t, x=s.x, v=s.v, F=linear_damper(s.v), name=s.name))
     table = fvc.from_peak_velocity(runs, gas_force_N=F_GAS)
     vt, ft = table.velocity_mm_s, table.force_N
-    assert vt.size == 2 * 4 + 1                             # 4 runs x 2 directions + (0, 0)
+    assert vt.size == 2 * 4 + 1  # 4 runs x 2 directions + (0, 0)
     assert ft[vt == 0] == 0.0
     # the slope of each point is c (closed form: F(v_peak) - F_gas = c v_peak)
     assert np.allclose(ft[vt > 0] / (vt[vt > 0] * 1e-3), C_REB, rtol=1e-9)
@@ -55,7 +56,7 @@ def test_peak_velocity_merges_equal_speeds_and_one_cycle():
     # 15 mm @ 6 Hz at mid, high and low position: one point per direction
     runs = []
     for off in (0, 10, -10):
-        s = signals.sine(15, 6, cycles=1, offset_mm=off)      # one cycle: the rebound
+        s = signals.sine(15, 6, cycles=1, offset_mm=off)  # one cycle: the rebound
         runs.append(s.__dict__ | {"F": linear_damper(s.v)})  # peak sits at both ends
     table = FVC.from_peak_velocity(runs, F_GAS)
     assert table.velocity_mm_s.size == 3
@@ -104,6 +105,7 @@ def test_csv_errors_name_row_and_column(tmp_path):
 
 # ---------------------------------------------------------------- the fair baseline
 
+
 def test_gas_force_estimate_cancels_symmetric_friction_and_valve_asymmetry():
     # closed form: F = c(v) v + F_c sign(v) + m a + F_gas with c asymmetric (3000 / 1200 N s/m);
     # at the reversals the valve term is 0, friction and m a are opposite at the two ends, so the
@@ -132,16 +134,15 @@ def test_fvc_from_a_models_own_run_has_no_gas_offset_at_another_preload(name, tm
     from damperlab.io.measured import write_run_csv
 
     dfile = name if name != "ttx25_generic" else str(Path(__file__).parents[1] / "dampers" / "ttx25_generic.toml")
-    p1, p2 = 3.447, 10.342                                  # bar gauge: 50 and 150 psi
+    p1, p2 = 3.447, 10.342  # bar gauge: 50 and 150 psi
     d1 = Damper.load(dfile, [f"gas.preload_bar_gauge={p1}"])
     d2 = Damper.load(dfile, [f"gas.preload_bar_gauge={p2}"])
     s = signals.sine(15, 1.5, cycles=4, samples_per_cycle=400)
     F1, F2 = d1.simulate(s.t, s.x, s.v).F, d2.simulate(s.t, s.x, s.v).F
-    k = 400                                                 # the first cycle settles
+    k = 400  # the first cycle settles
     csv = write_run_csv(tmp_path / "own.csv", s.t[k:], s.x[k:], s.v[k:], F1[k:])
     offsets = {}
-    for src, kw in (("damper", dict(damper=dfile, overrides=[f"gas.preload_bar_gauge={p1}"])),
-                    ("estimate", {})):
+    for src, kw in (("damper", dict(damper=dfile, overrides=[f"gas.preload_bar_gauge={p1}"])), ("estimate", {})):
         table = fvc.build(measured=[csv], **kw)
         removed = table.meta["gas_removed"][0]["gas_force_N"]
         if src == "damper":
@@ -181,9 +182,9 @@ def test_saturated_strokes_are_skipped_by_both_builders():
     # invalid samples (closed form: the linear law is still recovered exactly from the rest)
     s = signals.sine(15, 2, cycles=3, samples_per_cycle=2000)
     F = linear_damper(s.v)
-    valid = F < 0.8 * F.max()                     # the rebound peaks "clipped"
+    valid = F < 0.8 * F.max()  # the rebound peaks "clipped"
     pk = fvc.from_peak_velocity([dict(t=s.t, x=s.x, v=s.v, F=F, valid=valid)], F_GAS)
-    assert not (pk.velocity_mm_s > 0).any()       # no rebound stroke survives
+    assert not (pk.velocity_mm_s > 0).any()  # no rebound stroke survives
     ct = fvc.from_continuous(s.t, s.x, s.v, F, gas_force_N=F_GAS, valid=valid)
     pos = ct.velocity_mm_s > 0
     # valid rebound samples have v < (0.8 F_max - F_gas) / c_reb (closed form): 160.7 mm/s
@@ -195,10 +196,12 @@ def test_import_curves_units_and_direction(tmp_path):
     # lbf and in/s with rebound forces negative (the manufacturer chart's convention) become
     # damperlab's: rebound (+v, +F), compression (-v, -F); 1 lbf = 4.4482216152605 N, 1 in = 25.4 mm
     p = tmp_path / "c.csv"
-    p.write_text("direction,setting,curve_index,velocity_in_per_s,force_lbf\n"
-                 "compression,A,0,0,0\ncompression,A,0,2,30\ncompression,A,0,4,50\n"
-                 "rebound,A,0,0,0\nrebound,A,0,2,-60\nrebound,A,0,4,-90\n"
-                 "rebound,B,1,2,-10\ncompression,B,1,2,5\n")
+    p.write_text(
+        "direction,setting,curve_index,velocity_in_per_s,force_lbf\n"
+        "compression,A,0,0,0\ncompression,A,0,2,30\ncompression,A,0,4,50\n"
+        "rebound,A,0,0,0\nrebound,A,0,2,-60\nrebound,A,0,4,-90\n"
+        "rebound,B,1,2,-10\ncompression,B,1,2,5\n"
+    )
     f = FVC.from_curves(p, "A")
     assert np.allclose(f.velocity_mm_s, [-101.6, -50.8, 0, 50.8, 101.6])
     assert np.allclose(f.force_N, np.array([-50, -30, 0, 60, 90]) * 4.4482216152605)
@@ -214,6 +217,7 @@ def test_import_curves_units_and_direction(tmp_path):
 
 def test_import_real_manufacturer_curves():
     from _paths import shared_file
+
     p = shared_file("data", "dyno", "ohlins_ttx25", "manufacturer", "ohlins_digitized_curves_long.csv")
     if p is None:
         pytest.skip("shared TTX25 data not found")

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The package layout: no import cycles between damperlab modules, no private cross-module calls.
 
 The module graph is computed from the source itself with :mod:`ast`: every ``import`` and
@@ -65,7 +66,7 @@ def _edges(name: str, tree: ast.AST):
             base = _absolute(name, node.level, node.module)
             for alias in node.names:
                 sub = f"{base}.{alias.name}"
-                if sub in MODULES:                   # from . import shimstack: a module
+                if sub in MODULES:  # from . import shimstack: a module
                     yield sub, None, node.lineno
                 else:
                     target = _known(base)
@@ -112,8 +113,7 @@ def _cycle_edges(graph):
     ``__init__`` are resolved to nothing and re-exports stay as edges."""
     out = {}
     for a, targets in graph.items():
-        out[a] = {b: line for b, line in targets.items()
-                  if not (_is_package(b) and a.startswith(b + "."))}
+        out[a] = {b: line for b, line in targets.items() if not (_is_package(b) and a.startswith(b + "."))}
     return out
 
 
@@ -128,7 +128,7 @@ def _find_cycle(graph):
         stack.append(n)
         for m in sorted(graph[n]):
             if colour[m] == GREY:
-                return stack[stack.index(m):] + [m]
+                return stack[stack.index(m) :] + [m]
             if colour[m] == WHITE:
                 found = visit(m)
                 if found:
@@ -175,8 +175,12 @@ def _private_uses():
             if target != name and imported and imported.startswith("_") and f"{target}.{imported}" not in MODULES:
                 bad.append(f"{name}:{line}: imports {target}.{imported}")
         for node in ast.walk(tree):
-            if (isinstance(node, ast.Attribute) and node.attr.startswith("_")
-                    and not node.attr.startswith("__") and isinstance(node.value, ast.Name)):
+            if (
+                isinstance(node, ast.Attribute)
+                and node.attr.startswith("_")
+                and not node.attr.startswith("__")
+                and isinstance(node.value, ast.Name)
+            ):
                 target = ALIASES[name].get(node.value.id)
                 if target and target != name and f"{target}.{node.attr}" not in MODULES:
                     bad.append(f"{name}:{node.lineno}: uses {target}.{node.attr}")

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The user manual's dyno-program, frequency-response, variant and export examples run as written.
 
 Every fenced block tagged ``toml file=NAME`` is written to NAME and every block
@@ -37,8 +38,9 @@ def ran(tmp_path_factory):
             for line in body.strip().splitlines():
                 argv = shlex.split(line)
                 assert argv[0] == "damperlab"
-                r = subprocess.run([sys.executable, "-m", "damperlab.cli", *argv[1:]], cwd=cwd,
-                                   capture_output=True, text=True)
+                r = subprocess.run(
+                    [sys.executable, "-m", "damperlab.cli", *argv[1:]], cwd=cwd, capture_output=True, text=True
+                )
                 assert r.returncode == 0, f"{line}\n{r.stderr}"
                 outs[line] = r.stdout
     return cwd, outs
@@ -79,16 +81,16 @@ def test_variants_example(ran):
     js = json.loads(next(v for k, v in outs.items() if "damper_a damper_b" in k))
     assert [v["damper"] for v in js["variants"]] == ["Damper A", "Damper B"]
     assert (cwd / "variants" / "report.html").is_file()
-    assert (cwd / "variants" / "v2_Damper_B_run01_10mm@0.07958Hz.csv").is_file()   # the name quoted
+    assert (cwd / "variants" / "v2_Damper_B_run01_10mm@0.07958Hz.csv").is_file()  # the name quoted
     assert (cwd / "variants" / "variants_peak_curve.png").is_file()
 
 
 def test_export_examples_read_back(ran):
     cwd, _ = ran
     from damperlab.fvc import FVC
+
     fv = FVC.from_csv(cwd / "fvc_hot.csv")
-    cp = configparser.ConfigParser(allow_no_value=True, comment_prefixes=("$",), delimiters=("=",),
-                                   interpolation=None)
+    cp = configparser.ConfigParser(allow_no_value=True, comment_prefixes=("$",), delimiters=("=",), interpolation=None)
     cp.optionxform = str
     cp.read(cwd / "damper_a_hot.dpr")
     rows = [[float(x) for x in k.split()] for k in list(cp["CURVE"])[1:]]

@@ -1,5 +1,5 @@
+# SPDX-License-Identifier: Apache-2.0
 """Tests of damperlab.io.measured: reading, validating and writing measured runs."""
-
 
 import re
 
@@ -13,8 +13,17 @@ from damperlab.io.measured import parse_columns, read_measurement, write_run_csv
 
 # ---------------------------------------------------------------- helpers
 
-def synthetic_run(tmp_path, header="Time (s),Displacement (mm),Force (kN),Force (V)",
-                  name="run.csv", sign=-1.0, fs=500.0, f=2.0, cycles=4.0, pre=0.3):
+
+def synthetic_run(
+    tmp_path,
+    header="Time (s),Displacement (mm),Force (kN),Force (V)",
+    name="run.csv",
+    sign=-1.0,
+    fs=500.0,
+    f=2.0,
+    cycles=4.0,
+    pre=0.3,
+):
     """A damper F = 2000 v - 100 (N) on a 15 mm sine, written with the force column
     multiplied by ``sign`` (-1: the file's sign is opposite to damperlab's), with
     ``pre`` seconds at rest before the motion (a start-up segment to trim)."""
@@ -25,8 +34,7 @@ def synthetic_run(tmp_path, header="Time (s),Displacement (mm),Force (kN),Force 
     F = 2000 * v - 100
     cols = [t, x * 1e3, sign * F / 1e3, np.ones_like(t)]
     p = tmp_path / name
-    np.savetxt(p, np.column_stack(cols), delimiter=",", header=header, comments="",
-               fmt="%.12g")
+    np.savetxt(p, np.column_stack(cols), delimiter=",", header=header, comments="", fmt="%.12g")
     return p, t, x, F
 
 
@@ -38,9 +46,13 @@ def write(tmp_path, text, name="bad.csv"):
 
 # ---------------------------------------------------------------- columns
 
+
 def test_parse_columns():
     assert parse_columns("time=Timestamp,displacement_mm=Pos,force_N=-Load") == {
-        "time": "Timestamp", "displacement_mm": "Pos", "force_N": "-Load"}
+        "time": "Timestamp",
+        "displacement_mm": "Pos",
+        "force_N": "-Load",
+    }
     assert parse_columns({"force_N": " -Load "}) == {"force_N": "-Load"}
     assert parse_columns(None) == {}
     with pytest.raises(ValueError, match="role=header"):
@@ -120,8 +132,14 @@ def clipped_run(tmp_path, level_N, noise_N=0.5, seed=1):
     Fn = F + np.random.default_rng(seed).normal(0.0, noise_N, F.size)
     if level_N is not None:
         Fn = np.minimum(Fn, level_N)
-    np.savetxt(p, np.column_stack([t, x * 1e3, Fn / 1e3, np.ones_like(t)]), delimiter=",",
-               header="Time (s),Displacement (mm),Force (kN),Force (V)", comments="", fmt="%.12g")
+    np.savetxt(
+        p,
+        np.column_stack([t, x * 1e3, Fn / 1e3, np.ones_like(t)]),
+        delimiter=",",
+        header="Time (s),Displacement (mm),Force (kN),Force (V)",
+        comments="",
+        fmt="%.12g",
+    )
     return p, Fn
 
 
@@ -133,11 +151,11 @@ def test_saturation_is_flagged_by_row(tmp_path):
     cl = m.meta["clipped"]
     rows = np.array(cl["rows"])
     first, last = m.meta["trim"]["first_row"], m.meta["trim"]["last_row"]
-    file_rows = np.arange(Fn.size) + 2                       # the header is row 1
+    file_rows = np.arange(Fn.size) + 2  # the header is row 1
     inside = (file_rows >= first) & (file_rows <= last)
     truth = set(file_rows[inside & (Fn == 150.0)])
-    assert len(truth) > 4 * 3                                # a run of >= 3 in each of 4 cycles
-    assert truth <= set(rows)                                # every clipped sample is flagged
+    assert len(truth) > 4 * 3  # a run of >= 3 in each of 4 cycles
+    assert truth <= set(rows)  # every clipped sample is flagged
     # flagged but not clipped: noise within 0.5 sigma below the rail, next to it;
     # measured 0 of the 136 clipped (seed 1)
     assert len(set(rows) - truth) <= 0.1 * len(truth)
@@ -175,10 +193,10 @@ def test_timestamps_temperature_and_sample_rate(tmp_path):
         rows.append(f"{ts},{xk},{1000 * vk},25.0")
     p = write(tmp_path, "\n".join(rows) + "\n", "ts.csv")
     m = read_measurement(p)
-    assert m.sample_rate_hz == pytest.approx(fs, rel=1e-3)     # us-rounded stamps
-    assert np.allclose(m.temperature, 298.15)                   # 25 degC in K (SI)
+    assert m.sample_rate_hz == pytest.approx(fs, rel=1e-3)  # us-rounded stamps
+    assert np.allclose(m.temperature, 298.15)  # 25 degC in K (SI)
     assert not m.meta["force_sign_flipped"]
-    m2 = read_measurement(p, sample_rate_hz=250.0, trim_s=0)    # row index / fs
+    m2 = read_measurement(p, sample_rate_hz=250.0, trim_s=0)  # row index / fs
     assert np.allclose(m2.t, np.arange(n) / 250.0)
     assert m2.meta["columns"]["time"] == "row index / 250 Hz"
 
@@ -188,22 +206,30 @@ def test_timestamps_temperature_and_sample_rate(tmp_path):
 GOOD = "time_s,displacement_mm,force_N\n0,0,0\n0.01,1,10\n0.02,2,20\n0.03,1,10\n0.04,0,0\n"
 
 
-@pytest.mark.parametrize("text, where, reason", [
-    (GOOD.replace("0.02,2,20", "0.02,nan,20"), r"row 4, column 'displacement_mm'", "NaN"),
-    (GOOD.replace("0.02,2,20", "0.02,,20"), r"row 4, column 'displacement_mm'", "empty cell"),
-    (GOOD.replace("0.02,2,20", "0.02,2,twenty"), r"row 4, column 'force_N'", "not a number"),
-    (GOOD.replace("0.02,2,20", "0.01,2,20"), r"row 4, column 'time_s'", "duplicated time"),
-    (GOOD.replace("0.03,1,10", "0.015,1,10"), r"row 5, column 'time_s'", "not monotonic"),
-    (GOOD.replace("0.04,0,0", "0.5,0,0"), r"row 6, column 'time_s'", "gap in time"),
-    (GOOD.replace("displacement_mm", "Displacement (furlongs)"),
-     r"row 1, column 'Displacement \(furlongs\)'", "unrecognised unit 'furlongs'"),
-    (GOOD.replace(",force_N", ",Force (V)"), r"row 1", "missing required force column"),
-    (GOOD.replace("0.02,2,20", "0.02,2"), r"row 4, column 'force_N'", "missing cell"),
-    ("time_s,Position (m),displacement_mm,force_N\n0,0,0,0\n0.01,0,1,1\n",
-     r"row 1, column 'displacement_mm'", "two columns look like displacement"),
-    (GOOD.replace("displacement_mm", "Displacement"), r"row 1, column 'Displacement'",
-     "no unit"),
-])
+@pytest.mark.parametrize(
+    "text, where, reason",
+    [
+        (GOOD.replace("0.02,2,20", "0.02,nan,20"), r"row 4, column 'displacement_mm'", "NaN"),
+        (GOOD.replace("0.02,2,20", "0.02,,20"), r"row 4, column 'displacement_mm'", "empty cell"),
+        (GOOD.replace("0.02,2,20", "0.02,2,twenty"), r"row 4, column 'force_N'", "not a number"),
+        (GOOD.replace("0.02,2,20", "0.01,2,20"), r"row 4, column 'time_s'", "duplicated time"),
+        (GOOD.replace("0.03,1,10", "0.015,1,10"), r"row 5, column 'time_s'", "not monotonic"),
+        (GOOD.replace("0.04,0,0", "0.5,0,0"), r"row 6, column 'time_s'", "gap in time"),
+        (
+            GOOD.replace("displacement_mm", "Displacement (furlongs)"),
+            r"row 1, column 'Displacement \(furlongs\)'",
+            "unrecognised unit 'furlongs'",
+        ),
+        (GOOD.replace(",force_N", ",Force (V)"), r"row 1", "missing required force column"),
+        (GOOD.replace("0.02,2,20", "0.02,2"), r"row 4, column 'force_N'", "missing cell"),
+        (
+            "time_s,Position (m),displacement_mm,force_N\n0,0,0,0\n0.01,0,1,1\n",
+            r"row 1, column 'displacement_mm'",
+            "two columns look like displacement",
+        ),
+        (GOOD.replace("displacement_mm", "Displacement"), r"row 1, column 'Displacement'", "no unit"),
+    ],
+)
 def test_bad_files_name_row_and_column(tmp_path, text, where, reason):
     p = write(tmp_path, text)
     with pytest.raises(MeasurementError, match=where) as ei:
@@ -220,6 +246,7 @@ def test_bad_mapping(tmp_path):
 
 
 # ---------------------------------------------------------------- real TTX25 data
+
 
 @pytest.mark.skipif(not ttx_runs(), reason="shared TTX25 dyno data not found")
 @pytest.mark.parametrize("path", ttx_runs(), ids=lambda p: p.name)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Measured runs in MAT v5, MAT v7.3 (HDF5) and ASAM MDF 4 read like the CSV of the same data.
 
 Each test writes a small run with the format's own library (scipy.io, h5py,
@@ -45,6 +46,7 @@ def _mat73(path, cols):
 
 def _mdf(path, t, x_mm, F):
     from asammdf import MDF, Signal
+
     mdf = MDF(version="4.10")
     mdf.append([Signal(x_mm, t, name="Displacement", unit="mm"), Signal(F, t, name="Force", unit="N")])
     mdf.save(str(path), overwrite=True)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Tests of damperlab.metrics against closed forms."""
 
 import math
@@ -9,7 +10,7 @@ from damperlab import metrics
 
 
 def _circle(n=1000, R=0.02, S=500.0, cx=0.01, cF=-100.0):
-    th = 2 * np.pi * np.arange(n) / n                # full turns, no repeated end point
+    th = 2 * np.pi * np.arange(n) / n  # full turns, no repeated end point
     return th, cx + R * np.cos(th), cF + S * np.sin(th)
 
 
@@ -52,11 +53,9 @@ def test_radial_sd_wavy_circle_closed_form():
     eps = 0.08
     g = 1 + eps * np.cos(2 * th)
     xm, Fm = 0.01 + g * (x - 0.01), -100.0 + g * (F + 100.0)
-    assert metrics.radial_sd(xm, Fm, x, F) == pytest.approx(0.5 * eps / math.sqrt(2),
-                                                            rel=1e-12)
+    assert metrics.radial_sd(xm, Fm, x, F) == pytest.approx(0.5 * eps / math.sqrt(2), rel=1e-12)
     # invariance: the same curves in mm and kN give the same SD (normalised by ranges)
-    assert metrics.radial_sd(xm * 1e3, Fm / 1e3, x * 1e3, F / 1e3) == pytest.approx(
-        0.5 * eps / math.sqrt(2), rel=1e-12)
+    assert metrics.radial_sd(xm * 1e3, Fm / 1e3, x * 1e3, F / 1e3) == pytest.approx(0.5 * eps / math.sqrt(2), rel=1e-12)
 
 
 def test_radial_sd_needs_ranges():
@@ -70,8 +69,7 @@ def test_loop_area_polygon_closed_form():
     A, B, N = 0.015, 800.0, 50
     th = 2 * np.pi * np.arange(N) / N
     x, F = A * np.sin(th), B * np.cos(th)
-    assert metrics.loop_area(x, F) == pytest.approx(N / 2 * A * B * np.sin(2 * np.pi / N),
-                                                    rel=1e-12)
+    assert metrics.loop_area(x, F) == pytest.approx(N / 2 * A * B * np.sin(2 * np.pi / N), rel=1e-12)
     assert metrics.loop_area(x[::-1], F[::-1]) == pytest.approx(-metrics.loop_area(x, F))
 
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The twin-tube model and its integrator: invariants, closed forms, an independent solver.
 
 Every expected number names its source: an invariant of the equations (oil mass,
@@ -84,7 +85,7 @@ def test_low_frequency_loop_collapses_to_quasi_static_curve(damper_b):
     idx = np.flatnonzero(np.abs(v) > 0.3 * np.abs(v).max())
     Fqs = np.array([damper_b.quasi_static_force([v[i]], x=x[i])[0] for i in idx])
     err = np.max(np.abs(F[idx] - Fqs))
-    assert err < 0.003 * np.abs(F).max(), err   # measured 0.0019 * max |F|
+    assert err < 0.003 * np.abs(F).max(), err  # measured 0.0019 * max |F|
 
 
 def test_tolerance_halving_changes_peaks_less_than_accuracy(damper_b):
@@ -103,14 +104,14 @@ def test_output_sampling_does_not_change_the_answer(damper_b):
     # invariant: results do not depend on the output sampling beyond the stated accuracy
     a = run(damper_b, 8, 30, samples_per_cycle=100)
     b = run(damper_b, 8, 30, samples_per_cycle=400)
-    k = np.searchsorted(b.t, a.t)                 # b's samples at a's sample times
+    k = np.searchsorted(b.t, a.t)  # b's samples at a's sample times
     np.testing.assert_allclose(b.t[k], a.t, rtol=0, atol=1e-12)
     Fb = b.F[k]
     peak = np.abs(a.F).max()
     assert np.sqrt(np.mean((a.F - Fb) ** 2)) < 0.005 * peak
 
 
-RMS_REL_MEASURED = {"rodas4": 6.7e-6, "ros23": 7.15e-4}   # RMS / peak against Radau, as this test prints
+RMS_REL_MEASURED = {"rodas4": 6.7e-6, "ros23": 7.15e-4}  # RMS / peak against Radau, as this test prints
 
 
 @pytest.mark.parametrize("method", ["rodas4", "ros23"])
@@ -139,9 +140,16 @@ def test_independent_integrator_radau_30hz(damper_b, method):
 
     y0 = P.equilibrium(0.0)
     scale = np.abs(y0) + 1e-12
-    sol = solve_ivp(lambda t, z: rhs(t, z * scale) / scale, (0, sig.t[-1]), y0 / scale, method="Radau",
-                    t_eval=sig.t, rtol=1e-9, atol=1e-12,
-                    jac=lambda t, z: jac(t, z * scale) * scale[None, :] / scale[:, None])
+    sol = solve_ivp(
+        lambda t, z: rhs(t, z * scale) / scale,
+        (0, sig.t[-1]),
+        y0 / scale,
+        method="Radau",
+        t_eval=sig.t,
+        rtol=1e-9,
+        atol=1e-12,
+        jac=lambda t, z: jac(t, z * scale) * scale[None, :] / scale[:, None],
+    )
     assert sol.success
     F_ref = np.array([P.rhs(*xin(t), sol.y[:, k] * scale)[1].F for k, t in enumerate(sig.t)])
     last = sig.t >= sig.t[-1] - 1 / f
@@ -187,7 +195,7 @@ def test_fvc_reproduces_low_frequency_and_misses_30hz(program_b):
     # thesis 1.1 / table 3: a table built from the model's own sine runs by the peak-velocity
     # method reproduces it at low frequency and misses it at 30 Hz (hysteresis)
     runs = {r.spec.number: r for r in program_b.runs}
-    low = runs[11]                              # 45 mm @ 3 Hz, 0.85 m/s
+    low = runs[11]  # 45 mm @ 3 Hz, 0.85 m/s
     peak_low = np.abs(low.F).max()
     assert low.summary["fvc_vs_model"]["rmse_N"] < 0.02 * peak_low
     # equal peak velocity: run 2 (30 Hz) against run 4 (15 Hz)
@@ -220,6 +228,7 @@ def test_long_lift_table_is_simplified_with_a_stated_error():
     # interpolation error of the kept rows against the full table)
     from damperlab import _core
     from damperlab.model import _table_for_core
+
     dp = np.linspace(0, 100e5, 1001)
     y = 1e-3 * np.sqrt(dp / 100e5)
     with pytest.warns(UserWarning, match="simplified") as w:

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The mono-tube template: a second network built from data alone (no C code).
 
 Every expected number names its source: the gas law (closed form), the invariants
@@ -56,11 +57,12 @@ def test_low_frequency_loop_collapses_to_quasi_static_curve(mono):
     # closed form: the incompressible, quasi-static valve curve (Damper.quasi_static_force)
     # at every sample away from the reversals; rtol 1e-5 keeps the integrator's error out
     # (default tolerances: 0.125 % of max |F|; rtol 1e-5: 0.021 %, rtol 1e-7: 0.019 %, measured)
-    r = dyno.run_sine(mono, dyno.RunSpec(0, 45, 0.05), settle_cycles=1, cycles=1, samples_per_cycle=400,
-                      rtol=1e-5, atol_bar=1e-4)
+    r = dyno.run_sine(
+        mono, dyno.RunSpec(0, 45, 0.05), settle_cycles=1, cycles=1, samples_per_cycle=400, rtol=1e-5, atol_bar=1e-4
+    )
     idx = np.flatnonzero(np.abs(r.v) > 0.3 * np.abs(r.v).max())
     Fqs = np.array([mono.quasi_static_force([r.v[i]], x=r.x[i])[0] for i in idx])
-    assert np.max(np.abs(r.F[idx] - Fqs)) < 0.0003 * np.abs(r.F).max()   # measured 0.00021
+    assert np.max(np.abs(r.F[idx] - Fqs)) < 0.0003 * np.abs(r.F).max()  # measured 0.00021
 
 
 def test_template_has_its_own_valves_and_geometry(tmp_path):
@@ -81,5 +83,6 @@ def test_template_has_its_own_valves_and_geometry(tmp_path):
 def test_mono_tube_exports_a_valid_fmu(mono, tmp_path):
     fmpy = pytest.importorskip("fmpy.validation")
     from damperlab import fmu
+
     path = fmu.export(mono, tmp_path / "mono.fmu", fmi_version=2)
-    assert fmpy.validate_fmu(str(path)) == []          # FMPy's validator: no problems
+    assert fmpy.validate_fmu(str(path)) == []  # FMPy's validator: no problems

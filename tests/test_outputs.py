@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Nothing lost: atomic writes, the output marker, refusing folders and files damperlab did not write."""
 
 import json
@@ -99,14 +100,24 @@ def test_export_fmu_does_not_overwrite_a_foreign_file(capsys, tmp_path):
 def test_dyno_runs_twice_into_one_folder(capsys, tmp_path):
     """The README's main command, run twice; a stale run file of the first run is removed."""
     out = tmp_path / "dyno_b"
-    argv = ["dyno", "damper_b", "--out", str(out), "--cycles", "1", "--settle-cycles", "1",
-            "--samples-per-cycle", "40", "--no-plots"]
+    argv = [
+        "dyno",
+        "damper_b",
+        "--out",
+        str(out),
+        "--cycles",
+        "1",
+        "--settle-cycles",
+        "1",
+        "--samples-per-cycle",
+        "40",
+        "--no-plots",
+    ]
     assert run_cli(capsys, *argv)[0] == 0
     first = sorted(p.name for p in out.iterdir())
     marker = json.loads((out / MARKER).read_text())["files"]
-    (out / "run99_stale.csv").write_bytes((out / first[-1]).read_bytes() if first[-1].endswith(".csv")
-                                           else b"x")
-    marker["run99_stale.csv"] = "dyno"   # as if an earlier program had written it
+    (out / "run99_stale.csv").write_bytes((out / first[-1]).read_bytes() if first[-1].endswith(".csv") else b"x")
+    marker["run99_stale.csv"] = "dyno"  # as if an earlier program had written it
     (out / MARKER).write_text(json.dumps({"format": 1, "files": marker}))
     assert run_cli(capsys, *argv)[0] == 0
     assert sorted(p.name for p in out.iterdir()) == first

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Dyno program files, triangle and frequency-response runs, design variants, FVC export.
 
 Sources of the expected numbers: the thesis's table 1 (its sine program); the
@@ -23,16 +24,27 @@ from damperlab.io import fvc_export
 
 # Thesis table 1: (run, amplitude mm, frequency Hz, position) as published
 THESIS_TABLE1 = [
-    (1, 2, 30, "mid"), (2, 4, 30, "mid"), (3, 8, 30, "mid"), (4, 8, 15, "mid"),
-    (5, 8, 5, "mid"), (6, 15, 1, "mid"), (7, 15, 6, "mid"), (8, 15, 10, "mid"),
-    (9, 15, 17, "mid"), (10, 45, 0.5, "mid"), (11, 45, 3, "mid"), (12, 45, 6, "mid"),
-    (13, 15, 6, "high"), (14, 15, 6, "low"), (15, 30, 6, "high"), (16, 30, 6, "low"),
+    (1, 2, 30, "mid"),
+    (2, 4, 30, "mid"),
+    (3, 8, 30, "mid"),
+    (4, 8, 15, "mid"),
+    (5, 8, 5, "mid"),
+    (6, 15, 1, "mid"),
+    (7, 15, 6, "mid"),
+    (8, 15, 10, "mid"),
+    (9, 15, 17, "mid"),
+    (10, 45, 0.5, "mid"),
+    (11, 45, 3, "mid"),
+    (12, 45, 6, "mid"),
+    (13, 15, 6, "high"),
+    (14, 15, 6, "low"),
+    (15, 30, 6, "high"),
+    (16, 30, 6, "low"),
 ]
 
 
 def _cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "damperlab.cli", *args], capture_output=True, text=True,
-                          cwd=cwd)
+    return subprocess.run([sys.executable, "-m", "damperlab.cli", *args], capture_output=True, text=True, cwd=cwd)
 
 
 @pytest.fixture(scope="module")
@@ -52,7 +64,7 @@ def test_builtin_programs_listed_and_cover_their_ranges():
     assert {"table1", "low_speed", "velocity_points", "frequency_response"} <= set(names)
     low = dyno.program("low_speed")
     v = [s.peak_velocity_m_s for s in low]
-    assert max(v) <= 0.094 + 1e-12 and min(v) > 0                  # the brief: 0-94 mm/s
+    assert max(v) <= 0.094 + 1e-12 and min(v) > 0  # the brief: 0-94 mm/s
     std = [s.peak_velocity_m_s for s in dyno.program("velocity_points")]
     assert min(std) == pytest.approx(0.01) and max(std) == pytest.approx(1.0)
     fr = dyno.program("frequency_response")
@@ -93,10 +105,10 @@ count = 3
     assert prog.name == "my low-speed program"
     kinds = [s.kind for s in prog.runs]
     assert kinds == ["sine", "sine", "triangle"] + ["sine"] * 4 + ["frequency_response"] * 3
-    assert prog.runs[1].frequency_hz == pytest.approx(0.1 / (2 * math.pi * 0.01))   # f = v / (2 pi A)
+    assert prog.runs[1].frequency_hz == pytest.approx(0.1 / (2 * math.pi * 0.01))  # f = v / (2 pi A)
     assert prog.runs[1].offset_override_mm == -5.0 and prog.runs[1].temperature_degC == 80.0
     tri = prog.runs[2]
-    assert tri.rounding_fraction == 0.1                                             # the default
+    assert tri.rounding_fraction == 0.1  # the default
     assert 1 / tri.frequency_hz == pytest.approx(signals.rounded_triangle_period_s(20, 0.05, 0.1))
     pts = [s.peak_velocity_m_s for s in prog.runs[3:7]]
     assert pts == pytest.approx([0.01, 0.02, 0.05, 0.1], rel=1e-12)
@@ -104,26 +116,46 @@ count = 3
     assert [s.number for s in prog.runs] == list(range(1, 11))
 
 
-@pytest.mark.parametrize("body, key, why", [
-    ('[[runs]]\nkind = "sinus"\namplitude_mm = 1.0\nfrequency_hz = 1.0', "runs[0].kind", "must be one of"),
-    ('[[runs]]\nkind = "sine"\namplitude_mm = -1.0\nfrequency_hz = 1.0', "runs[0].amplitude_mm", "> 0"),
-    ('[[runs]]\nkind = "sine"\namplitude_mm = 1.0', "runs[0].frequency_hz", "exactly one"),
-    ('[[runs]]\nkind = "sine"\namplitude_mm = 1.0\nfrequency_hz = 1.0\npeak_velocity_m_s = 0.1',
-     "runs[0].frequency_hz", "exactly one"),
-    ('[[runs]]\nkind = "sine"\namplitude_mm = 100.0\nfrequency_hz = 100.0', "runs[0].frequency_hz",
-     "above 10 m/s"),
-    ('[[runs]]\nkind = "triangle"\namplitude_mm = 10.0\nvelocity_m_s = 0.1\nrounding_fraction = 1.5',
-     "runs[0].rounding_fraction", "below 1"),
-    ('[[runs]]\nkind = "triangle"\namplitude_mm = 10.0\nfrequency_hz = 1.0', "runs[0].frequency_hz",
-     "not a key of a triangle run"),
-    ('[[runs]]\nkind = "velocity_points"\namplitude_mm = 10.0\nvelocities_m_s = [0.1, "fast"]',
-     "runs[0].velocities_m_s[1]", "finite number"),
-    ('[[runs]]\nkind = "sine"\namplitude_mm = 1.0\nfrequency_hz = 1.0\ntemperature_degC = 400.0',
-     "runs[0].temperature_degC", "<= 150"),
-    ('[[runs]]\nkind = "frequency_response"\namplitude_mm = 1.0\nfrequency_start_hz = 5.0',
-     "runs[0].frequency_end_hz", "frequency_response run gives"),
-    ('[program]\nname = "x"', "runs", "[[runs]]"),
-])
+@pytest.mark.parametrize(
+    "body, key, why",
+    [
+        ('[[runs]]\nkind = "sinus"\namplitude_mm = 1.0\nfrequency_hz = 1.0', "runs[0].kind", "must be one of"),
+        ('[[runs]]\nkind = "sine"\namplitude_mm = -1.0\nfrequency_hz = 1.0', "runs[0].amplitude_mm", "> 0"),
+        ('[[runs]]\nkind = "sine"\namplitude_mm = 1.0', "runs[0].frequency_hz", "exactly one"),
+        (
+            '[[runs]]\nkind = "sine"\namplitude_mm = 1.0\nfrequency_hz = 1.0\npeak_velocity_m_s = 0.1',
+            "runs[0].frequency_hz",
+            "exactly one",
+        ),
+        ('[[runs]]\nkind = "sine"\namplitude_mm = 100.0\nfrequency_hz = 100.0', "runs[0].frequency_hz", "above 10 m/s"),
+        (
+            '[[runs]]\nkind = "triangle"\namplitude_mm = 10.0\nvelocity_m_s = 0.1\nrounding_fraction = 1.5',
+            "runs[0].rounding_fraction",
+            "below 1",
+        ),
+        (
+            '[[runs]]\nkind = "triangle"\namplitude_mm = 10.0\nfrequency_hz = 1.0',
+            "runs[0].frequency_hz",
+            "not a key of a triangle run",
+        ),
+        (
+            '[[runs]]\nkind = "velocity_points"\namplitude_mm = 10.0\nvelocities_m_s = [0.1, "fast"]',
+            "runs[0].velocities_m_s[1]",
+            "finite number",
+        ),
+        (
+            '[[runs]]\nkind = "sine"\namplitude_mm = 1.0\nfrequency_hz = 1.0\ntemperature_degC = 400.0',
+            "runs[0].temperature_degC",
+            "<= 150",
+        ),
+        (
+            '[[runs]]\nkind = "frequency_response"\namplitude_mm = 1.0\nfrequency_start_hz = 5.0',
+            "runs[0].frequency_end_hz",
+            "frequency_response run gives",
+        ),
+        ('[program]\nname = "x"', "runs", "[[runs]]"),
+    ],
+)
 def test_bad_program_names_file_key_value_and_why(tmp_path, body, key, why):
     p = tmp_path / "bad.toml"
     p.write_text(body)
@@ -148,7 +180,7 @@ def test_rounded_triangle_closed_form():
     s = signals.rounded_triangle(A, V, cycles=2, offset_mm=2.0, samples_per_cycle=4000, rounding_fraction=r)
     d = r * A * 1e-3
     tau = math.pi * d / (2 * V)
-    T = 2 * (2 * tau + 2 * (A * 1e-3 - d) / V)                   # docstring closed form
+    T = 2 * (2 * tau + 2 * (A * 1e-3 - d) / V)  # docstring closed form
     assert s.meta["period_s"] == pytest.approx(T, rel=1e-14)
     assert s.x.max() == pytest.approx((2 + A) * 1e-3, abs=1e-12)  # peaks exactly x0 +- A
     assert s.x.min() == pytest.approx((2 - A) * 1e-3, abs=1e-12)
@@ -156,13 +188,13 @@ def test_rounded_triangle_closed_form():
     # the plateau: speed exactly V over (1 - r) of the stroke, i.e. a time share (2A(1-r)/V) / (T/2)
     on = np.abs(np.abs(s.v) - V) <= 1e-12 * V
     share = 2 * (A * 1e-3) * (1 - r) / V / (T / 2)
-    assert on.mean() == pytest.approx(share, abs=2 / 4000)        # one sample per plateau end
+    assert on.mean() == pytest.approx(share, abs=2 / 4000)  # one sample per plateau end
     x_on = s.x[on & (s.v > 0)] - 2e-3
     assert x_on.min() >= -(A * 1e-3 - d) - 1e-12 and x_on.max() <= (A * 1e-3 - d) + 1e-12
     # v = dx/dt (central difference of a C2 x: error <= a_max' dt^2 / 6, a' = V (pi/2tau)^2)
     dt = s.t[1] - s.t[0]
     err = np.abs(np.gradient(s.x, s.t) - s.v)[1:-1]
-    assert err.max() <= V * (math.pi / (2 * tau)) ** 2 * dt ** 2 / 6 * 1.01
+    assert err.max() <= V * (math.pi / (2 * tau)) ** 2 * dt**2 / 6 * 1.01
     # C1 velocity: the acceleration has no jumps, its steps shrink with dt (bounded by |a'| dt)
     assert np.abs(np.diff(s.a)).max() <= V * (math.pi / (2 * tau)) ** 2 * dt * 1.0001
     # a = dv/dt: where the arc meets the plateau the jerk jumps by V k^2 (k = pi / 2tau), so a
@@ -190,18 +222,18 @@ def test_triangle_run_plateau_force_matches_the_quasi_static_force(damper_a, tmp
     # three quarters is under 3 % of the mean (measured 1.1 %, the gas spring along the stroke)
     on = np.abs(run.v - V) <= 1e-9 * V
     Fp = run.F[on]
-    assert np.ptp(Fp[len(Fp) // 4:]) < 0.03 * abs(Fp.mean())
+    assert np.ptp(Fp[len(Fp) // 4 :]) < 0.03 * abs(Fp.mean())
 
 
 # ------------------------------------------------------------------ frequency response
 def test_fundamental_of_a_linear_spring_damper_closed_form():
-    k, c = 50e3, 2e3                       # N/m, N s/m
+    k, c = 50e3, 2e3  # N/m, N s/m
     for f in (0.5, 3.0, 50.0):
         w = 2 * math.pi * f
         t = np.arange(200) / (200 * f)
         x = 1e-3 * np.sin(w * t + 0.3) + 2e-3
         v = 1e-3 * w * np.cos(w * t + 0.3)
-        F = k * x + c * v - 120.0          # a constant (gas force) does not enter the fundamental
+        F = k * x + c * v - 120.0  # a constant (gas force) does not enter the fundamental
         r = dyno.fundamental_stiffness(t, x, F, f)
         assert r["dynamic_stiffness_N_per_mm"] == pytest.approx(math.hypot(k, c * w) / 1e3, rel=1e-12)
         assert r["loss_angle_deg"] == pytest.approx(math.degrees(math.atan2(c * w, k)), abs=1e-10)
@@ -209,7 +241,7 @@ def test_fundamental_of_a_linear_spring_damper_closed_form():
 
 def test_fvc_side_is_a_dashpot_linear_table_closed_form(damper_a):
     """A linear table F = c v has |K| = c w and a loss angle of 90 degrees at every frequency."""
-    c = 1.5                                   # N per mm/s
+    c = 1.5  # N per mm/s
     fv = FVC([-1000.0, 0.0, 1000.0], [-1000 * c, 0.0, 1000 * c], gas_force_N=-150.0)
     res = dyno.run(damper_a, "frequency_response", progress=False)
     out = dyno.frequency_response(res.runs, fv)[0]
@@ -233,14 +265,17 @@ def test_model_frequency_response_differs_from_its_table(damper_a):
 # ------------------------------------------------------------------ temperature per run
 def test_temperature_per_run_sets_the_oil_temperature(damper_a, tmp_path):
     p = tmp_path / "t.toml"
-    p.write_text('[[runs]]\nkind = "sine"\namplitude_mm = 10.0\nfrequency_hz = 0.5\n'
-                 '[[runs]]\nkind = "sine"\namplitude_mm = 10.0\nfrequency_hz = 0.5\ntemperature_degC = 80.0\n')
+    p.write_text(
+        '[[runs]]\nkind = "sine"\namplitude_mm = 10.0\nfrequency_hz = 0.5\n'
+        '[[runs]]\nkind = "sine"\namplitude_mm = 10.0\nfrequency_hz = 0.5\ntemperature_degC = 80.0\n'
+    )
     res = dyno.run(damper_a, p, progress=False, cycles=1, settle_cycles=1)
     cold, hot = res.runs
-    hot_ref = dyno.run_sine(damper_a.with_overrides({"oil.temperature_degC": 80.0}), cold.spec,
-                            settle_cycles=1, cycles=1)
+    hot_ref = dyno.run_sine(
+        damper_a.with_overrides({"oil.temperature_degC": 80.0}), cold.spec, settle_cycles=1, cycles=1
+    )
     assert hot.summary["temperature_degC"] == 80.0 and cold.summary["temperature_degC"] == 20.0
-    assert np.array_equal(hot.F, hot_ref.F)                         # the same run as a --set of the oil
+    assert np.array_equal(hot.F, hot_ref.F)  # the same run as a --set of the oil
     assert not np.allclose(hot.F, cold.F)
 
 
@@ -252,8 +287,9 @@ def _fvc():
 
 
 def _teimorbit(path):
-    cp = configparser.ConfigParser(allow_no_value=True, comment_prefixes=("$",), delimiters=("=",),
-                                   strict=True, interpolation=None)
+    cp = configparser.ConfigParser(
+        allow_no_value=True, comment_prefixes=("$",), delimiters=("=",), strict=True, interpolation=None
+    )
     cp.optionxform = str
     cp.read(path, encoding="ascii")
     return cp
@@ -265,8 +301,13 @@ def test_dpr_round_trip_through_configparser(tmp_path):
     cp = _teimorbit(p)
     assert cp.sections() == ["MDI_HEADER", "UNITS", "CURVE"]
     assert cp["MDI_HEADER"]["FILE_TYPE"] == "'dpr'"
-    assert dict(cp["UNITS"]) == {"LENGTH": "'mm'", "ANGLE": "'degrees'", "FORCE": "'newton'",
-                                 "MASS": "'kg'", "TIME": "'second'"}
+    assert dict(cp["UNITS"]) == {
+        "LENGTH": "'mm'",
+        "ANGLE": "'degrees'",
+        "FORCE": "'newton'",
+        "MASS": "'kg'",
+        "TIME": "'second'",
+    }
     keys = list(cp["CURVE"])
     assert keys[0] == "{ velocity force }"
     rows = np.array([[float(x) for x in k.split()] for k in keys[1:]])
@@ -279,7 +320,7 @@ def test_carsim_round_trip_through_numpy(tmp_path):
     lines = p.read_text().splitlines()
     k = lines.index(fvc_export.CARSIM_KEYWORD)
     end = lines.index("ENDTABLE")
-    data = np.loadtxt(lines[k + 1:end], delimiter=",")
+    data = np.loadtxt(lines[k + 1 : end], delimiter=",")
     # compression positive: the mirror of damperlab's table, sorted by rate
     assert np.array_equal(data[:, 0], -fv.velocity_mm_s[::-1])
     assert np.array_equal(data[:, 1], -fv.force_N[::-1])
@@ -298,8 +339,19 @@ def test_simulink_mat_round_trip_through_loadmat(tmp_path):
 def test_model_fvc_at_a_temperature_exported_by_the_cli(tmp_path):
     """Fvc build --damper --program --set, then fvc export: the .mat holds the model's own table."""
     fcsv, mat = tmp_path / "hot.csv", tmp_path / "hot.mat"
-    r = _cli("fvc", "build", "--damper", "damper_a", "--program", "velocity_points",
-             "--set", "oil.temperature_degC=80", "--out", str(fcsv), "--json")
+    r = _cli(
+        "fvc",
+        "build",
+        "--damper",
+        "damper_a",
+        "--program",
+        "velocity_points",
+        "--set",
+        "oil.temperature_degC=80",
+        "--out",
+        str(fcsv),
+        "--json",
+    )
     assert r.returncode == 0, r.stderr
     built = json.loads(r.stdout)
     ref = dyno.fvc_from_program(Damper.load("damper_a", ["oil.temperature_degC=80"]), "velocity_points")
@@ -311,15 +363,15 @@ def test_model_fvc_at_a_temperature_exported_by_the_cli(tmp_path):
     # 12 velocity points in each direction plus the origin
     assert m["velocity_breakpoints_m_s"].size == 25
     cold = dyno.fvc_from_program(Damper.load("damper_a"), "velocity_points")
-    assert not np.allclose(cold.force_N, ref.force_N)      # the temperature reached the model
+    assert not np.allclose(cold.force_N, ref.force_N)  # the temperature reached the model
 
 
 # ------------------------------------------------------------------ design variants
 def test_variants_json_is_one_single_file_json_each(tmp_path):
-    r1 = _cli("dyno", "damper_a", "--program", "low_speed", "--out", str(tmp_path / "a"), "--json",
-              "--no-plots")
-    r2 = _cli("dyno", "damper_a", "damper_b", "--program", "low_speed", "--out", str(tmp_path / "ab"),
-              "--json", "--no-plots")
+    r1 = _cli("dyno", "damper_a", "--program", "low_speed", "--out", str(tmp_path / "a"), "--json", "--no-plots")
+    r2 = _cli(
+        "dyno", "damper_a", "damper_b", "--program", "low_speed", "--out", str(tmp_path / "ab"), "--json", "--no-plots"
+    )
     assert r1.returncode == 0 and r2.returncode == 0, r2.stderr
     one, both = json.loads(r1.stdout), json.loads(r2.stdout)
     assert list(both) == ["variants"] and len(both["variants"]) == 2

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Progress bars: count of total and ETA on a terminal, nothing otherwise."""
 
 import io
@@ -18,10 +19,10 @@ def test_bar_on_a_terminal_shows_total_and_eta():
     with bar(16, "dyno", unit="run", file=f) as b:
         for _ in range(8):
             b.update(1)
-        b.refresh()               # draw now (the bar redraws at most every 0.2 s by itself)
+        b.refresh()  # draw now (the bar redraws at most every 0.2 s by itself)
     text = f.getvalue()
     assert "dyno" in text and "8/16" in text
-    assert re.search(r"8/16 \[\d\d:\d\d<\d\d:\d\d", text), text   # elapsed<remaining: the ETA
+    assert re.search(r"8/16 \[\d\d:\d\d<\d\d:\d\d", text), text  # elapsed<remaining: the ETA
 
 
 def test_bar_is_silent_off_a_terminal():
@@ -40,4 +41,4 @@ def test_dyno_shows_its_runs_on_a_terminal(monkeypatch):
     monkeypatch.setattr("sys.stderr", f)
     res = dyno.run(Damper.load("damper_b"), cycles=1, settle_cycles=0, samples_per_cycle=40, plots=False)
     n = len(res.runs)
-    assert f"0/{n} [" in f.getvalue() and "run/s" in f.getvalue()   # a tqdm bar of the runs
+    assert f"0/{n} [" in f.getvalue() and "run/s" in f.getvalue()  # a tqdm bar of the runs

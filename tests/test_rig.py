@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Tests of damperlab.vehicle and damperlab.vehicle.road: the four-post rig and its inputs.
 
 Every expected number names its source: a closed form, numpy's modal analysis, the
@@ -32,6 +33,7 @@ def fmu_available():
     """FMPy is installed and a C compiler can build the FMU binary."""
     import importlib.util
     import shutil
+
     return importlib.util.find_spec("fmpy") is not None and shutil.which("cc") is not None
 
 
@@ -52,14 +54,15 @@ def fmu_dir(tmp_path_factory):
 
 # ------------------------------------------------------------------ analytic checks
 
+
 def quarter_car_tf(f, ms, mu, k, c, kt, ct):
     """Closed-form quarter-car transmissibility (body Z/R, wheel W/R) from the two
     equations of motion in Laplace form (e.g. Gillespie, Fundamentals of Vehicle
     Dynamics, ch. 5): (ms s2 + c s + k) Z = (c s + k) W and
     (mu s2 + (c + ct) s + k + kt) W = (c s + k) Z + (ct s + kt) R."""
     s = 2j * np.pi * f
-    Pb = ms * s ** 2 + c * s + k
-    W = (ct * s + kt) * Pb / (Pb * (mu * s ** 2 + (c + ct) * s + k + kt) - (c * s + k) ** 2)
+    Pb = ms * s**2 + c * s + k
+    W = (ct * s + kt) * Pb / (Pb * (mu * s**2 + (c + ct) * s + k + kt) - (c * s + k) ** 2)
     return (c * s + k) / Pb * W, W
 
 
@@ -68,11 +71,11 @@ def test_quarter_car_sweep_matches_closed_form():
     v = vehicle.Vehicle.quarter_car(ms, mu, k, kt, ct, mr)
     # 0.5-35 Hz so that 1-25 Hz sits inside the swept band; faded, then at rest (ring-out)
     inp = road.sweep(0.5, 35.0, 0.1, 40.0, 1000.0, fade_s=0.5, rest_s=4.0)
-    res = vehicle.simulate(v, [vehicle.LinearDamper(c)], inp, 1e-3)   # linear damper co-simulated at 1 ms
+    res = vehicle.simulate(v, [vehicle.LinearDamper(c)], inp, 1e-3)  # linear damper co-simulated at 1 ms
     f = np.geomspace(1.0, 25.0, 60)
     ff, Hb = vehicle.frequency_response(res.t, res.r[:, 0], res.q[:, 0] - res.q[0, 0], f)
     _, Hw = vehicle.frequency_response(res.t, res.r[:, 0], res.q[:, 1] - res.q[0, 1], f)
-    Zc, Wc = quarter_car_tf(ff, ms, mu, k, c * mr ** 2, kt, ct)
+    Zc, Wc = quarter_car_tf(ff, ms, mu, k, c * mr**2, kt, ct)
     eb = np.abs(np.abs(Hb) / np.abs(Zc) - 1)
     ew = np.abs(np.abs(Hw) / np.abs(Wc) - 1)
     print(f"quarter car vs closed form, 1-25 Hz: body max {eb.max():.2%}, wheel max {ew.max():.2%}")
@@ -89,7 +92,7 @@ def test_full_vehicle_eigenfrequencies_match_numpy_modal(car):
     t = np.arange(int(T * fs) + 1) / fs
     r = np.zeros((t.size, 4))
     rd = np.zeros_like(r)
-    for j, t0 in enumerate((0.10, 0.13, 0.17, 0.22)):   # staggered bumps excite every mode
+    for j, t0 in enumerate((0.10, 0.13, 0.17, 0.22)):  # staggered bumps excite every mode
         tau = (t - t0) / 0.03
         m = (tau >= 0) & (tau <= 1)
         r[m, j] = 0.01 * 0.5 * (1 - np.cos(2 * np.pi * tau[m]))
@@ -99,7 +102,7 @@ def test_full_vehicle_eigenfrequencies_match_numpy_modal(car):
     w2, vecs = np.linalg.eig(np.linalg.solve(mats["M"], mats["K"]))
     order = np.argsort(w2.real)
     f_np = np.sqrt(w2.real[order]) / (2 * np.pi)
-    modal = np.linalg.solve(vecs[:, order].real, (res.q - res.q_eq).T).T   # modal coordinates
+    modal = np.linalg.solve(vecs[:, order].real, (res.q - res.q_eq).T).T  # modal coordinates
     sel = res.t > 0.5
     win = np.hanning(sel.sum())
     f_sim = []
@@ -107,7 +110,7 @@ def test_full_vehicle_eigenfrequencies_match_numpy_modal(car):
         Y = np.abs(np.fft.rfft(modal[sel, i] * win, 8 * sel.sum()))
         ff = np.fft.rfftfreq(8 * sel.sum(), 1 / fs)
         k = int(np.argmax(Y[1:])) + 1
-        a, b, c = np.log(Y[k - 1:k + 2])
+        a, b, c = np.log(Y[k - 1 : k + 2])
         f_sim.append(ff[k] + 0.5 * (a - c) / (a - 2 * b + c) * (ff[1] - ff[0]))
     f_sim = np.array(f_sim)
     print("numpy modal (Hz):", np.round(f_np, 3), "\nsimulated  (Hz):", np.round(f_sim, 3))
@@ -121,11 +124,11 @@ def test_wk_weighting_matches_iso8041_transfer_function():
     f = np.logspace(np.log10(0.3), np.log10(50.0), 40)
     s = 2j * np.pi * f
     w = lambda fc: 2 * np.pi * fc  # noqa: E731
-    hp = s ** 2 / (s ** 2 + w(0.4) * s / (1 / np.sqrt(2)) + w(0.4) ** 2)
-    lp = w(100) ** 2 / (s ** 2 + w(100) * s / (1 / np.sqrt(2)) + w(100) ** 2)
+    hp = s**2 / (s**2 + w(0.4) * s / (1 / np.sqrt(2)) + w(0.4) ** 2)
+    lp = w(100) ** 2 / (s**2 + w(100) * s / (1 / np.sqrt(2)) + w(100) ** 2)
     av = (1 + s / w(12.5)) / (1 + s / (0.63 * w(12.5)) + (s / w(12.5)) ** 2)
     # upward step: gain (f5/f6)^2 = 0.5 at low frequency, 1 at high frequency
-    up = (s ** 2 + w(2.37) * s / 0.91 + w(2.37) ** 2) / (s ** 2 + w(3.35) * s / 0.91 + w(3.35) ** 2)
+    up = (s**2 + w(2.37) * s / 0.91 + w(2.37) ** 2) / (s**2 + w(3.35) * s / 0.91 + w(3.35) ** 2)
     H = np.abs(hp * lp * av * up)
     assert np.allclose(np.abs(vehicle.wk_weighting(f)), H, rtol=1e-9)
 
@@ -133,14 +136,25 @@ def test_wk_weighting_matches_iso8041_transfer_function():
 def test_wk_weighting_matches_iso2631_table():
     # ISO 2631-1:1997 table 3, Wk (factor) at the nominal 1/3-octave band centres (values as
     # commonly reproduced; they agree with the transfer function above to 0.2 %)
-    table = {0.5: 0.418, 1.0: 0.482, 2.0: 0.531, 4.0: 0.967, 6.3: 1.054, 8.0: 1.036, 10.0: 0.988,
-             16.0: 0.768, 25.0: 0.513, 31.5: 0.405}
+    table = {
+        0.5: 0.418,
+        1.0: 0.482,
+        2.0: 0.531,
+        4.0: 0.967,
+        6.3: 1.054,
+        8.0: 1.036,
+        10.0: 0.988,
+        16.0: 0.768,
+        25.0: 0.513,
+        31.5: 0.405,
+    }
     f = np.array(list(table))
     got = np.abs(vehicle.wk_weighting(f))
-    assert np.allclose(got, list(table.values()), rtol=2e-3)   # table has 3 digits
+    assert np.allclose(got, list(table.values()), rtol=2e-3)  # table has 3 digits
 
 
 # ------------------------------------------------------------------ couplings
+
 
 def _rel_rms(a, b):
     return float(np.sqrt(np.mean((a - b) ** 2)) / np.sqrt(np.mean((a - a.mean()) ** 2)))
@@ -170,8 +184,10 @@ def test_native_vs_fmu_sweep_and_belgian_block(car, dampers, fmu_dir, sweep_in):
         h1 = _rel_rms(a_nat, fm.body_acceleration)
         h5 = _rel_rms(np.interp(t5, nat.t, a_nat), fm5.body_acceleration)
         h5n = _rel_rms(np.interp(t5, nat.t, a_nat), nat5.body_acceleration)
-        print(f"{name}: fmu 1 ms + input derivatives: RMS differs by {e1:.2%} (history {h1:.2%}); "
-              f"fmu 5 ms without derivatives: RMS {e5:.2%} (history {h5:.2%}); native 5 ms: history {h5n:.2%}")
+        print(
+            f"{name}: fmu 1 ms + input derivatives: RMS differs by {e1:.2%} (history {h1:.2%}); "
+            f"fmu 5 ms without derivatives: RMS {e5:.2%} (history {h5:.2%}); native 5 ms: history {h5n:.2%}"
+        )
         errs[name] = e1
     # native and fmu coupling give the same body acceleration within 1 % RMS at 1 ms
     # with input derivatives (both step through dl_solver_cosim_step, so they agree to round-off)
@@ -192,17 +208,20 @@ def test_native_fvc_linear_run_and_report(car, dampers, tmp_path, sweep_in):
     rows = vehicle.compare_bands(res["native"], res["fvc"])
     worst = sorted(rows, key=lambda r: -abs(r["diff_pct"]))[:4]
     for w in worst:
-        print(f"damper B physical vs FVC: {w['output']} {w['band_hz'][0]:g}-{w['band_hz'][1]:g} Hz: "
-              f"{w['diff_pct']:+.1f} %")
+        print(
+            f"damper B physical vs FVC: {w['output']} {w['band_hz'][0]:g}-{w['band_hz'][1]:g} Hz: "
+            f"{w['diff_pct']:+.1f} %"
+        )
     # the two are the same damper at low frequency: body heave band within a few percent
     body = [r for r in rows if r["output"].startswith("body") and r["band_hz"] == [0.5, 2.0]][0]
     assert abs(body["diff_pct"]) < 10
-    assert max(abs(r["diff_pct"]) for r in rows) > 1.0          # and they do differ somewhere
+    assert max(abs(r["diff_pct"]) for r in rows) > 1.0  # and they do differ somewhere
     s = json.loads((tmp_path / "rep" / "summary.json").read_text())
     assert set(s) >= {"native", "fvc", "linear", "bands_vs_native"}
 
 
 # ------------------------------------------------------------------ equilibrium and drift
+
 
 def test_equilibrium_at_rest_has_no_wave(car, dampers):
     t = np.arange(2001) * 1e-3
@@ -213,7 +232,7 @@ def test_equilibrium_at_rest_has_no_wave(car, dampers):
     assert np.ptp(res.x_d, axis=0).max() < 1e-6
     rise = res.equilibrium["body_rise_from_gas_mm"]
     print(f"body rise from the gas forces: {rise:.2f} mm")
-    assert rise > 0   # gas forces push the body up (negative = pushes out)
+    assert rise > 0  # gas forces push the body up (negative = pushes out)
 
 
 def test_no_drift_over_60s_random_road(car, dampers):
@@ -224,8 +243,8 @@ def test_no_drift_over_60s_random_road(car, dampers):
     w_eq = res.q_eq[nb:] - res.r[0]
     b_eq = res.q_eq[:nb] @ car.matrices()["T"].T - res.r[0]
     n = int(10.0 / res.comm_step_s)
-    means_w = np.array([wheel[i:i + n].mean(axis=0) for i in range(0, wheel.shape[0] - n + 1, n)])
-    means_b = np.array([body[i:i + n].mean(axis=0) for i in range(0, body.shape[0] - n + 1, n)])
+    means_w = np.array([wheel[i : i + n].mean(axis=0) for i in range(0, wheel.shape[0] - n + 1, n)])
+    means_b = np.array([body[i : i + n].mean(axis=0) for i in range(0, body.shape[0] - n + 1, n)])
     print("10 s means of wheel-post (mm):", np.round((means_w - w_eq) * 1e3, 3).tolist())
     print("10 s means of body-post (mm):", np.round((means_b - b_eq) * 1e3, 2).tolist())
     print(f"60 s random road, native: {res.wall_time_s:.1f} s wall")
@@ -239,21 +258,25 @@ def test_no_drift_over_60s_random_road(car, dampers):
 
 # ------------------------------------------------------------------ inputs
 
+
 def test_iso8608_psd_coherence_and_delay():
     inp = road.iso8608("D", 20.0, 200.0, 2.7, 1.55, sample_rate_hz=200.0, seed=1, fade_s=0.0)
     from scipy.signal import csd, welch
+
     fs = 200.0
     f, P = welch(inp.r[:, 0], fs=fs, nperseg=4096)
     n = f / 20.0
     m = (n > 0.05) & (n < 2.0)
-    Gd = P[m] * 20.0                             # spatial PSD G_d(n) = V G(f)
+    Gd = P[m] * 20.0  # spatial PSD G_d(n) = V G(f)
     G0 = np.exp(np.mean(np.log(Gd * (n[m] / 0.1) ** 2)))
     print(f"class D: fitted G_d(n0) = {G0 * 1e6:.0f}e-6 m3 (ISO 8608 geometric mean 1024e-6)")
     assert 0.8 < G0 / 1024e-6 < 1.25
     # rear = front delayed by wheelbase / speed (exact: the same samples shifted)
     k = int(round(2.7 / 20.0 * fs))
-    assert np.allclose(inp.r[k:, 2], inp.r[:-k, 0], atol=2e-4 * np.std(inp.r[:, 0]) + 1e-6) or \
-        np.corrcoef(inp.r[k:, 2], inp.r[:-k, 0])[0, 1] > 0.999
+    assert (
+        np.allclose(inp.r[k:, 2], inp.r[:-k, 0], atol=2e-4 * np.std(inp.r[:, 0]) + 1e-6)
+        or np.corrcoef(inp.r[k:, 2], inp.r[:-k, 0])[0, 1] > 0.999
+    )
     # velocity consistent with displacement (central difference, sampled well above 2.83 * 20 = 57 Hz)
     fine = road.iso8608("D", 20.0, 5.0, 2.7, 1.55, sample_rate_hz=4000.0, seed=1, fade_s=0.0)
     assert np.allclose(np.gradient(fine.r[:, 0], 1 / 4000.0)[1:-1], fine.rd[1:-1, 0], atol=0.01 * np.std(fine.rd[:, 0]))
@@ -265,42 +288,58 @@ def test_iso8608_psd_coherence_and_delay():
 @needs_crg
 def test_crg_reader_belgian_block():
     c = road.read_crg(crg_path())
-    assert c.z.shape == (1001, 341)                  # 10 m x 3.4 m on a 1 cm grid (PROVENANCE.md)
-    assert np.nanmax(np.abs(np.diff(c.z, axis=0))) < 0.05    # no misaligned records left
+    assert c.z.shape == (1001, 341)  # 10 m x 3.4 m on a 1 cm grid (PROVENANCE.md)
+    assert np.nanmax(np.abs(np.diff(c.z, axis=0))) < 0.05  # no misaligned records left
     print("CRG warnings:", c.warnings)
     ref = np.loadtxt(DATA / "belgian_block_tracks.csv", delimiter=",", comments="#", skiprows=5)
     assert np.allclose(c.track(0.775), ref[:, 1], atol=1e-6) and np.allclose(c.track(-0.775), ref[:, 2], atol=1e-6)
     G0, cls = road.spatial_psd_class(c.u, road.crg_tracks(c, 1.55)[0])
     print(f"Belgian block left track: G_d(n0) ~ {G0 * 1e6:.0f}e-6 m3, ISO 8608 class {cls}")
-    assert cls in "DEF"                              # a rough pavé, not a motorway
+    assert cls in "DEF"  # a rough pavé, not a motorway
 
 
 def test_crg_sample_csv_gives_a_post_input(tmp_path):
     ref = np.loadtxt(DATA / "belgian_block_tracks.csv", delimiter=",", comments="#", skiprows=5)
     z = np.stack([ref[:, 1], ref[:, 2]], axis=1)
-    hdr = ["$CT", "test grid from the committed sample", "$", "$ROAD_CRG",
-           "reference_line_start_u = 0.0", "reference_line_end_u = 10.0", "reference_line_increment = 0.01",
-           "long_section_v_right = -0.775", "long_section_v_left = 0.775", "long_section_v_increment = 1.55",
-           "$", "$KD_DEFINITION", "#:LRFI", "U:reference line u,m,0.000,0.010", "D:long section 1,m",
-           "D:long section 2,m", "$", "$" * 72]
+    hdr = [
+        "$CT",
+        "test grid from the committed sample",
+        "$",
+        "$ROAD_CRG",
+        "reference_line_start_u = 0.0",
+        "reference_line_end_u = 10.0",
+        "reference_line_increment = 0.01",
+        "long_section_v_right = -0.775",
+        "long_section_v_left = 0.775",
+        "long_section_v_increment = 1.55",
+        "$",
+        "$KD_DEFINITION",
+        "#:LRFI",
+        "U:reference line u,m,0.000,0.010",
+        "D:long section 1,m",
+        "D:long section 2,m",
+        "$",
+        "$" * 72,
+    ]
     p = tmp_path / "sample.crg"
     p.write_text("\n".join(hdr) + "\n" + "\n".join(f"{a:.6f} {b:.6f}" for b, a in z) + "\n")
     inp = road.from_crg(p, 3.0, 4.0, 2.7, 1.55)
     assert inp.r.shape == (4001, 4) and np.all(np.isfinite(inp.rd))
     k = int(round(2.7 / 3.0 * 1000))
-    assert np.corrcoef(inp.r[k:, 2], inp.r[:-k, 0])[0, 1] > 0.99     # wheelbase delay
+    assert np.corrcoef(inp.r[k:, 2], inp.r[:-k, 0])[0, 1] > 0.99  # wheelbase delay
 
 
 def test_rsp_roundtrip_and_cross_check(tmp_path):
     t = np.arange(5000) * 2e-3
-    x = np.stack([10 * np.sin(2 * np.pi * f * t) for f in (1.0, 1.5, 2.0, 3.0)], axis=1)   # mm
+    x = np.stack([10 * np.sin(2 * np.pi * f * t) for f in (1.0, 1.5, 2.0, 3.0)], axis=1)  # mm
     p = road.write_rsp(tmp_path / "drive.rsp", x, 2e-3, units="mm")
     d = road.read_rsp(p)
     assert d["names"] == list(road.POSTS) and d["dt"] == 2e-3
-    assert np.allclose(d["data"], x, atol=10 / 32752)             # int16 quantisation
+    assert np.allclose(d["data"], x, atol=10 / 32752)  # int16 quantisation
     inp = road.from_rsp(p, fade_s=0.0)
     assert np.allclose(inp.r[:, 0], (x[:, 0] - x[0, 0]) * 1e-3, atol=2e-5)
     import rpc3  # rpc3-file, an independent RPC III reader, is in the test extras: no silent skip
+
     chans, _ = rpc3.read(str(p))
     assert np.allclose(chans[0].data[:5000], d["data"][:, 0], atol=1e-9)
 
@@ -317,6 +356,7 @@ def test_csv_input(tmp_path):
 
 
 # ------------------------------------------------------------------ bad input
+
 
 def test_bad_vehicle_definitions():
     data = __import__("tomllib").loads(CAR.read_text())
@@ -366,14 +406,38 @@ def test_stroke_end_is_a_clear_error(car, dampers):
 
 # ------------------------------------------------------------------ CLI
 
+
 def test_cli_rig_json(tmp_path, capsys):
     from damperlab.cli import main
-    rc = main(["rig", str(CAR), "--damper", "damper_a,damper_b", "--coupling", "fvc", "--compare", "linear",
-               "--input", "iso8608:C@20", "--duration-s", "3", "--out", str(tmp_path / "o"), "--json"])
+
+    rc = main(
+        [
+            "rig",
+            str(CAR),
+            "--damper",
+            "damper_a,damper_b",
+            "--coupling",
+            "fvc",
+            "--compare",
+            "linear",
+            "--input",
+            "iso8608:C@20",
+            "--duration-s",
+            "3",
+            "--out",
+            str(tmp_path / "o"),
+            "--json",
+        ]
+    )
     assert rc == 0
     out = json.loads(capsys.readouterr().out)
-    for k in ("body_acceleration_rms_m_s2", "body_acceleration_weighted_rms_m_s2", "dynamic_wheel_load_rel_rms",
-              "damper_travel_range_mm", "wall_time_s"):
+    for k in (
+        "body_acceleration_rms_m_s2",
+        "body_acceleration_weighted_rms_m_s2",
+        "dynamic_wheel_load_rel_rms",
+        "damper_travel_range_mm",
+        "wall_time_s",
+    ):
         assert k in out
     assert set(out["dynamic_wheel_load_rel_rms"]) == set(road.POSTS)
     assert (tmp_path / "o" / "report.html").is_file()

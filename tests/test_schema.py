@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """`damperlab schema`: every definition key with unit, default, range and meaning.
 
 Expected values come from the schema tables themselves (every key of every
@@ -43,8 +44,9 @@ def test_all_templates_merge_keys_once():
 def test_manual_key_reference_is_the_generated_one():
     mod = runpy.run_path(str(DOCS / "update_key_reference.py"))
     text = (DOCS / "user-manual.md").read_text(encoding="utf-8")
-    assert mod["committed"](text) == schema_markdown(), \
+    assert mod["committed"](text) == schema_markdown(), (
         "docs/user-manual.md's key reference is stale: run python docs/update_key_reference.py"
+    )
 
 
 def test_cli_schema_json_and_errors(capsys):

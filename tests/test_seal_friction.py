@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Seal friction whose Coulomb level grows with the pressure behind the seal.
 
 See docs/theory.md, "Seal friction":
@@ -17,8 +18,8 @@ import pytest
 
 from damperlab import Damper, _core, signals
 
-W = 1.0e4                       # Pa, DL_FRICTION_P_CORNER in core/src/internal.h
-F0, MU = 20.0, 1.16e-5          # N and N/Pa (1.16 N/bar)
+W = 1.0e4  # Pa, DL_FRICTION_P_CORNER in core/src/internal.h
+F0, MU = 20.0, 1.16e-5  # N and N/Pa (1.16 N/bar)
 
 
 def _smax(g):
@@ -41,11 +42,11 @@ def test_at_the_sliding_limit_the_deflection_rate_and_force_are_the_closed_form(
     j = int(P.get("friction_node"))
     k, pa, ve = P.get("k_presliding"), P.get("p_atm"), P.get("v_eps")
     N = P.n_nodes
-    for x0 in np.linspace(-0.02, 0.02, 9):        # the gas pressure moves with the extension
+    for x0 in np.linspace(-0.02, 0.02, 9):  # the gas pressure moves with the extension
         y = P.equilibrium(x0)
         p_j = P.rhs(x0, 0.0, y)[1].p[j]
         Fc = F0 + MU * _smax(p_j - pa)
-        assert Fc > F0 + 5.0                      # the pressure term is really there (gas preload)
+        assert Fc > F0 + 5.0  # the pressure term is really there (gas preload)
         for sign in (1.0, -1.0):
             y[N] = sign * Fc / k
             for v in (0.0, 1e-4, -0.3):
@@ -69,7 +70,7 @@ def test_the_corner_of_the_pressure_term_is_the_stated_quadratic():
         yd, pt = P.rhs(0.0, 0.0, y)
         Fc_model = -ve * y[N] * k / yd[N]
         Fc = F0 + MU * _smax(pt.p[j] - pa)
-        assert Fc_model == pytest.approx(Fc, rel=1e-14)   # measured 2.2e-16
+        assert Fc_model == pytest.approx(Fc, rel=1e-14)  # measured 2.2e-16
 
 
 def test_sliding_friction_follows_the_rebound_pressure():
@@ -87,7 +88,7 @@ def test_sliding_friction_follows_the_rebound_pressure():
     sliding = (np.abs(s.x) < 7e-3) & (s.t > 0.05)
     want = Fc * v / np.sqrt(v * v + ve * ve)
     err = np.max(np.abs(arrays["F_friction"][sliding] - want[sliding]))
-    assert err < 0.5, err                          # N; measured 0.16
+    assert err < 0.5, err  # N; measured 0.16
     # the rebound pressure does load it: the level varies over the cycle by more than 1 N
     assert np.ptp(Fc[sliding]) > 1.0
 
@@ -97,7 +98,7 @@ def test_friction_row_of_the_jacobian_matches_a_central_difference():
     N, j = P.n_nodes, int(P.get("friction_node"))
     k = P.get("k_presliding")
     y = P.equilibrium(0.005)
-    y[N] = 0.6 * F0 / k                           # presliding: z between the limits
+    y[N] = 0.6 * F0 / k  # presliding: z between the limits
     worst = 0.0
     for v in (-0.3, -1e-3, 0.0, 2e-3, 0.5):
         J = P.jacobian(0.005, v, y)
@@ -110,7 +111,7 @@ def test_friction_row_of_the_jacobian_matches_a_central_difference():
             fd[i] = (P.rhs(0.005, v, yp)[0][N] - P.rhs(0.005, v, ym)[0][N]) / (2 * h)
         assert J[N, j] != 0.0 and all(J[N, i] == 0.0 == fd[i] for i in range(N) if i != j)
         worst = max(worst, abs(J[N, j] / fd[j] - 1), abs(J[N, N] / fd[N] - 1))
-    assert worst < 1e-7, worst                    # measured 3.0e-9 (the difference's truncation)
+    assert worst < 1e-7, worst  # measured 3.0e-9 (the difference's truncation)
 
 
 def test_off_the_pressure_term_costs_nothing_and_changes_nothing():
@@ -125,13 +126,18 @@ def test_off_the_pressure_term_costs_nothing_and_changes_nothing():
         assert np.array_equal(a0[key], a1[key], equal_nan=True), key
 
 
-@pytest.mark.parametrize("scalars, message", [
-    ({"friction_node": 7.0}, "friction_node = 7 must be -1 or a node index below 3"),
-    ({"friction_node": 0.5}, "friction_node = 0.5 must be -1 or a node index below 3"),
-    ({"F_coulomb_per_Pa": -1e-6}, "F_coulomb_per_Pa must be non-negative"),
-    ({"F_coulomb_per_Pa": 1e-5, "friction_node": 0.0, "F_coulomb": 0.0},
-     "F_coulomb_per_Pa > 0 needs F_coulomb > 0"),
-])
+@pytest.mark.parametrize(
+    "scalars, message",
+    [
+        ({"friction_node": 7.0}, "friction_node = 7 must be -1 or a node index below 3"),
+        ({"friction_node": 0.5}, "friction_node = 0.5 must be -1 or a node index below 3"),
+        ({"F_coulomb_per_Pa": -1e-6}, "F_coulomb_per_Pa must be non-negative"),
+        (
+            {"F_coulomb_per_Pa": 1e-5, "friction_node": 0.0, "F_coulomb": 0.0},
+            "F_coulomb_per_Pa > 0 needs F_coulomb > 0",
+        ),
+    ],
+)
 def test_impossible_friction_scalars_get_one_line(scalars, message):
     P = _core.Params.from_text(Damper.load("damper_b").compile().to_text())
     for k, v in scalars.items():

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Tests of the shim-stack solver.
 
 Every expected number names its source: the published Timoshenko table
@@ -30,9 +31,13 @@ def table_rows():
 def single(a_over_b, a_mm=10.0, t_mm=0.2, **kw):
     """One shim, OD 2a, clamp 2b, pressure over the whole free annulus, seat at the edge."""
     b_mm = a_mm / a_over_b
-    d = {"clamp_diameter_mm": 2 * b_mm, "seat_diameter_mm": 2 * a_mm,
-         "young_modulus_GPa": E_GPA, "poisson_ratio": NU,
-         "shims": [{"od_mm": 2 * a_mm, "thickness_mm": t_mm, "count": kw.pop("count", 1)}]}
+    d = {
+        "clamp_diameter_mm": 2 * b_mm,
+        "seat_diameter_mm": 2 * a_mm,
+        "young_modulus_GPa": E_GPA,
+        "poisson_ratio": NU,
+        "shims": [{"od_mm": 2 * a_mm, "thickness_mm": t_mm, "count": kw.pop("count", 1)}],
+    }
     d.update(kw)
     return ss.parse_stack(d)
 
@@ -48,8 +53,10 @@ def edge_compliance(stack, n_elements=ss.DEFAULT_ELEMENTS):
 
 # --- one plate: Timoshenko & Woinowsky-Krieger Table 3 ---------------------
 
-@pytest.mark.parametrize("row", [r for r in table_rows() if r["case"] == "7"],
-                         ids=lambda r: f"case7_a/b={r['a_over_b']}")
+
+@pytest.mark.parametrize(
+    "row", [r for r in table_rows() if r["case"] == "7"], ids=lambda r: f"case7_a/b={r['a_over_b']}"
+)
 def test_case7_uniform_pressure(row):
     # source: Timoshenko & Woinowsky-Krieger Table 3 case 7 (tests/data copy):
     # w_max = k1 q a^4/(E t^3), sigma_max = k2 q a^2/t^2; within 1.5 % (file header)
@@ -66,8 +73,9 @@ def test_case7_uniform_pressure(row):
     assert k2 == pytest.approx(float(row["k2"]), rel=0.015)
 
 
-@pytest.mark.parametrize("row", [r for r in table_rows() if r["case"] == "8"],
-                         ids=lambda r: f"case8_a/b={r['a_over_b']}")
+@pytest.mark.parametrize(
+    "row", [r for r in table_rows() if r["case"] == "8"], ids=lambda r: f"case8_a/b={r['a_over_b']}"
+)
 def test_case8_edge_ring_load(row):
     # source: Timoshenko & Woinowsky-Krieger Table 3 case 8 (tests/data copy):
     # w_max = k1 P a^2/(E t^3), sigma_max = k2 P/t^2
@@ -106,9 +114,14 @@ def test_refinement_convergence_rate():
 
 # --- stacks ----------------------------------------------------------------
 
-BASE = {"clamp_diameter_mm": 10.0, "seat_diameter_mm": 20.0,
-        "port_inner_diameter_mm": 12.0, "port_outer_diameter_mm": 18.0,
-        "young_modulus_GPa": E_GPA, "poisson_ratio": NU}
+BASE = {
+    "clamp_diameter_mm": 10.0,
+    "seat_diameter_mm": 20.0,
+    "port_inner_diameter_mm": 12.0,
+    "port_outer_diameter_mm": 18.0,
+    "young_modulus_GPa": E_GPA,
+    "poisson_ratio": NU,
+}
 
 
 def mk(shims, **kw):
@@ -125,9 +138,9 @@ def test_identical_shims_lift_one_nth(n):
     one = float(ss.lift_table(mk([{"od_mm": 22, "thickness_mm": 0.2}]), 10e5).lift(10e5))
     lt = ss.lift_table(mk([{"od_mm": 22, "thickness_mm": 0.2, "count": n}]), 10e5)
     assert float(lt.lift(10e5)) == pytest.approx(one / n, rel=1e-9)
-    assert len(lt.breakpoints_Pa) == 0           # no contact change
+    assert len(lt.breakpoints_Pa) == 0  # no contact change
     shapes = ss.deflected_shapes(mk([{"od_mm": 22, "thickness_mm": 0.2, "count": n}]), 10e5)
-    for _r, w in shapes[1:]:                       # all edges move together (eq. 20)
+    for _r, w in shapes[1:]:  # all edges move together (eq. 20)
         assert np.allclose(w, shapes[0][1], rtol=1e-9, atol=1e-15)
 
 
@@ -147,8 +160,9 @@ def test_pyramid_between_bounds_and_contact_set():
 
 def test_crossover_gap_closes_and_stiffens():
     # crossover 0.1 mm: the face shim is soft until it touches the backing shim
-    xo = mk([{"od_mm": 22, "thickness_mm": 0.15}, {"od_mm": 13, "thickness_mm": 0.1},
-             {"od_mm": 22, "thickness_mm": 0.2}])
+    xo = mk(
+        [{"od_mm": 22, "thickness_mm": 0.15}, {"od_mm": 13, "thickness_mm": 0.1}, {"od_mm": 22, "thickness_mm": 0.2}]
+    )
     lt = ss.lift_table(xo, 50e5)
     assert len(lt.breakpoints_Pa) >= 1
     slopes = np.diff(lt.lift_m) / np.diff(lt.dp_Pa)
@@ -226,8 +240,7 @@ def test_bleed_area_and_flow_area():
         assert A == pytest.approx(0.5 + math.pi * 20.0 * y)
     assert max(res["lift_mm"]) <= 0.6
     json.dumps(res)
-    assert set(res) >= {"dp_bar", "lift_mm", "flow_area_mm2", "breakpoints_bar",
-                        "max_stress_MPa", "warnings"}
+    assert set(res) >= {"dp_bar", "lift_mm", "flow_area_mm2", "breakpoints_bar", "max_stress_MPa", "warnings"}
 
 
 def test_yield_warning():
@@ -238,12 +251,18 @@ def test_yield_warning():
 
 
 def test_damper_file_valve_selection(tmp_path):
-    body = EXAMPLE.read_text().split("[stack]", 1)[1].replace("[stack.", "[valves.rebound.stack.") \
+    body = (
+        EXAMPLE.read_text()
+        .split("[stack]", 1)[1]
+        .replace("[stack.", "[valves.rebound.stack.")
         .replace("[[stack.", "[[valves.rebound.stack.")
+    )
     f = tmp_path / "damper.toml"
-    f.write_text("[valves.rebound.stack]" + body + "\n[valves.comp.stack]\nclamp_diameter_mm = 10.0\n"
-                 "seat_diameter_mm = 18.0\nyoung_modulus_GPa = 206.0\npoisson_ratio = 0.3\n"
-                 "[[valves.comp.stack.shims]]\nod_mm = 20.0\nthickness_mm = 0.2\n")
+    f.write_text(
+        "[valves.rebound.stack]" + body + "\n[valves.comp.stack]\nclamp_diameter_mm = 10.0\n"
+        "seat_diameter_mm = 18.0\nyoung_modulus_GPa = 206.0\npoisson_ratio = 0.3\n"
+        "[[valves.comp.stack.shims]]\nod_mm = 20.0\nthickness_mm = 0.2\n"
+    )
     r = ss.evaluate(f, valve="rebound", dp_bar=[5])
     assert r["lift_mm"] == pytest.approx(ss.evaluate(EXAMPLE, dp_bar=[5])["lift_mm"])
     with pytest.raises(DefinitionError, match="rebound, comp|comp, rebound"):
@@ -254,6 +273,7 @@ def test_damper_file_valve_selection(tmp_path):
 
 def test_plot(tmp_path):
     from damperlab.report.plot.stack import plot_stack
+
     st = ss.load_stack_file(EXAMPLE)
     out = plot_stack(st, ss.lift_table(st), tmp_path / "s.png", [2, 10])
     assert Path(out).stat().st_size > 1000
@@ -262,8 +282,11 @@ def test_plot(tmp_path):
 # --- the fast tracer (tableau pivoting) against the first tracer ------------
 # The benchmark stacks (benchmarks/bench_shimstack.py loads the same files).
 STACK_DIR = Path(__file__).resolve().parents[1] / "dampers" / "stacks"
-BENCH_STACKS = {"tapered": "tapered10.toml", "tapered+spring+stop": "tapered10_spring_stop.toml",
-                "orifice+crossover+spring+stop": "orifice_crossover_spring_stop10.toml"}
+BENCH_STACKS = {
+    "tapered": "tapered10.toml",
+    "tapered+spring+stop": "tapered10_spring_stop.toml",
+    "orifice+crossover+spring+stop": "orifice_crossover_spring_stop10.toml",
+}
 
 
 def _bench_stack(name):
@@ -311,8 +334,9 @@ def test_fast_tracer_against_direct_solves(name):
     tol_s = 1e-8 * f_ref * np.diag(M.G)
     rng = np.random.default_rng(3)
     n_ok = 0
-    for dp in np.concatenate([rng.uniform(0, 200e5, 30), [63.12e5],
-                              lt.breakpoints_Pa[::max(1, len(lt.breakpoints_Pa) // 10)]]):
+    for dp in np.concatenate(
+        [rng.uniform(0, 200e5, 30), [63.12e5], lt.breakpoints_Pa[:: max(1, len(lt.breakpoints_Pa) // 10)]]
+    ):
         w, lam = contact.solve_state(M, dp)
         s = M.G @ lam - (M.q0 + dp * M.q1)
         assert not (np.any(s < -tol_s) or np.any((lam > 1e-8 * f_ref) & (s > tol_s))), dp
@@ -324,13 +348,22 @@ def test_fast_tracer_against_direct_solves(name):
     assert n_ok >= 25
 
 
-@pytest.mark.parametrize("stack", [
-    lambda: ss.load_stack_file(EXAMPLE),
-    lambda: mk([{"od_mm": od, "thickness_mm": 0.2} for od in (22, 20, 18, 16)]),
-    lambda: mk([{"od_mm": 22, "thickness_mm": 0.15}, {"od_mm": 13, "thickness_mm": 0.1},
-                {"od_mm": 22, "thickness_mm": 0.2}]),
-    lambda: single(2.0, count=3, spring={"rate_N_per_mm": 20.0, "preload_N": 40.0, "diameter_mm": 20.0}),
-], ids=["example", "pyramid", "crossover", "spring"])
+@pytest.mark.parametrize(
+    "stack",
+    [
+        lambda: ss.load_stack_file(EXAMPLE),
+        lambda: mk([{"od_mm": od, "thickness_mm": 0.2} for od in (22, 20, 18, 16)]),
+        lambda: mk(
+            [
+                {"od_mm": 22, "thickness_mm": 0.15},
+                {"od_mm": 13, "thickness_mm": 0.1},
+                {"od_mm": 22, "thickness_mm": 0.2},
+            ]
+        ),
+        lambda: single(2.0, count=3, spring={"rate_N_per_mm": 20.0, "preload_N": 40.0, "diameter_mm": 20.0}),
+    ],
+    ids=["example", "pyramid", "crossover", "spring"],
+)
 def test_fast_tracer_same_contact_history_as_reference(stack):
     # on stacks without ties the two tracers pass the same events: the same
     # segments, contact sets and radii, seat/stop flags
@@ -365,9 +398,15 @@ def test_tableau_stays_consistent_with_G():
 
 # --- bad input ---------------------------------------------------------------
 
+
 def good():
-    return {"clamp_diameter_mm": 10.0, "seat_diameter_mm": 20.0, "young_modulus_GPa": 206.0,
-            "poisson_ratio": 0.3, "shims": [{"od_mm": 22.0, "thickness_mm": 0.2}]}
+    return {
+        "clamp_diameter_mm": 10.0,
+        "seat_diameter_mm": 20.0,
+        "young_modulus_GPa": 206.0,
+        "poisson_ratio": 0.3,
+        "shims": [{"od_mm": 22.0, "thickness_mm": 0.2}],
+    }
 
 
 def bad(mod):
@@ -377,34 +416,65 @@ def bad(mod):
 
 
 CASES = [
-    ("shim OD inside the clamp", lambda d: d["shims"].append({"od_mm": 9.0, "thickness_mm": 0.2}),
-     "v.s.stack.shims[1].od_mm", "inside the clamp"),
-    ("seat outside every shim", lambda d: d.update(seat_diameter_mm=25.0),
-     "v.s.stack.seat_diameter_mm", "seat outside every shim"),
-    ("zero thickness", lambda d: d["shims"][0].update(thickness_mm=0.0),
-     "v.s.stack.shims[0].thickness_mm", "thickness must be > 0"),
-    ("negative thickness", lambda d: d["shims"][0].update(thickness_mm=-0.1),
-     "v.s.stack.shims[0].thickness_mm", "thickness must be > 0"),
-    ("stop below zero lift", lambda d: d.update(max_lift_mm=-0.1),
-     "v.s.stack.max_lift_mm", "stop below zero lift"),
-    ("spring preload without rate", lambda d: d.update(spring={"preload_N": 30.0, "diameter_mm": 18.0}),
-     "v.s.stack.spring.rate_N_per_mm", "spring preload with no spring rate"),
-    ("unknown key", lambda d: d["shims"][0].update(thicknes_mm=0.2),
-     "v.s.stack.shims[0].thicknes_mm", "did you mean 'thickness_mm'"),
-    ("unknown top key", lambda d: d.update(max_lift=0.3),
-     "v.s.stack.max_lift", "did you mean 'max_lift_mm'"),
-    ("missing key", lambda d: d.pop("poisson_ratio"),
-     "v.s.stack.poisson_ratio", "required key is missing"),
-    ("port outside seat", lambda d: d.update(port_outer_diameter_mm=21.0),
-     "v.s.stack.port_outer_diameter_mm", "inside the seat"),
-    ("first shim short of seat", lambda d: d["shims"].insert(0, {"od_mm": 18.0, "thickness_mm": 0.2}),
-     "v.s.stack.shims[0].od_mm", "must reach it"),
-    ("spring outside shims", lambda d: d.update(spring={"rate_N_per_mm": 1.0, "diameter_mm": 30.0}),
-     "v.s.stack.spring.diameter_mm", "outside every shim"),
-    ("count not integer", lambda d: d["shims"][0].update(count=1.5),
-     "v.s.stack.shims[0].count", "positive integer"),
-    ("not a number", lambda d: d.update(young_modulus_GPa="206"),
-     "v.s.stack.young_modulus_GPa", "finite number"),
+    (
+        "shim OD inside the clamp",
+        lambda d: d["shims"].append({"od_mm": 9.0, "thickness_mm": 0.2}),
+        "v.s.stack.shims[1].od_mm",
+        "inside the clamp",
+    ),
+    (
+        "seat outside every shim",
+        lambda d: d.update(seat_diameter_mm=25.0),
+        "v.s.stack.seat_diameter_mm",
+        "seat outside every shim",
+    ),
+    (
+        "zero thickness",
+        lambda d: d["shims"][0].update(thickness_mm=0.0),
+        "v.s.stack.shims[0].thickness_mm",
+        "thickness must be > 0",
+    ),
+    (
+        "negative thickness",
+        lambda d: d["shims"][0].update(thickness_mm=-0.1),
+        "v.s.stack.shims[0].thickness_mm",
+        "thickness must be > 0",
+    ),
+    ("stop below zero lift", lambda d: d.update(max_lift_mm=-0.1), "v.s.stack.max_lift_mm", "stop below zero lift"),
+    (
+        "spring preload without rate",
+        lambda d: d.update(spring={"preload_N": 30.0, "diameter_mm": 18.0}),
+        "v.s.stack.spring.rate_N_per_mm",
+        "spring preload with no spring rate",
+    ),
+    (
+        "unknown key",
+        lambda d: d["shims"][0].update(thicknes_mm=0.2),
+        "v.s.stack.shims[0].thicknes_mm",
+        "did you mean 'thickness_mm'",
+    ),
+    ("unknown top key", lambda d: d.update(max_lift=0.3), "v.s.stack.max_lift", "did you mean 'max_lift_mm'"),
+    ("missing key", lambda d: d.pop("poisson_ratio"), "v.s.stack.poisson_ratio", "required key is missing"),
+    (
+        "port outside seat",
+        lambda d: d.update(port_outer_diameter_mm=21.0),
+        "v.s.stack.port_outer_diameter_mm",
+        "inside the seat",
+    ),
+    (
+        "first shim short of seat",
+        lambda d: d["shims"].insert(0, {"od_mm": 18.0, "thickness_mm": 0.2}),
+        "v.s.stack.shims[0].od_mm",
+        "must reach it",
+    ),
+    (
+        "spring outside shims",
+        lambda d: d.update(spring={"rate_N_per_mm": 1.0, "diameter_mm": 30.0}),
+        "v.s.stack.spring.diameter_mm",
+        "outside every shim",
+    ),
+    ("count not integer", lambda d: d["shims"][0].update(count=1.5), "v.s.stack.shims[0].count", "positive integer"),
+    ("not a number", lambda d: d.update(young_modulus_GPa="206"), "v.s.stack.young_modulus_GPa", "finite number"),
 ]
 
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Tests of damperlab.signals: generators with analytic derivatives and the
 zero-phase velocity filter.  Every expected value names its source."""
 
@@ -14,6 +15,7 @@ from damperlab.io.measured import read_displacement
 
 # ---------------------------------------------------------------- generators
 
+
 def test_sine_closed_form():
     s = signals.sine(15, 6, cycles=3, offset_mm=5, samples_per_cycle=400)
     w = 2 * math.pi * 6
@@ -21,8 +23,8 @@ def test_sine_closed_form():
     assert np.allclose(s.x, 5e-3 + 15e-3 * np.sin(w * s.t), atol=1e-15)
     assert np.allclose(s.v, 15e-3 * w * np.cos(w * s.t), atol=1e-14)
     assert np.allclose(s.a, -15e-3 * w * w * np.sin(w * s.t), atol=1e-12)
-    assert s.t.size == 3 * 400 + 1                       # end point included
-    assert s.t[-1] == pytest.approx(3 / 6)               # 3 periods of 1/6 s
+    assert s.t.size == 3 * 400 + 1  # end point included
+    assert s.t[-1] == pytest.approx(3 / 6)  # 3 periods of 1/6 s
     assert s.meta["peak_velocity_m_s"] == pytest.approx(w * 15e-3)
     assert s.name == "sine_15mm@6Hz_off+5mm"
     assert s.sample_rate_hz == pytest.approx(2400)
@@ -37,10 +39,9 @@ def test_sine_v_is_derivative_of_x():
 
 def test_triangle_constant_velocity_and_peaks():
     A, V = 20.0, 0.3
-    s = signals.triangle(A, V, cycles=2, offset_mm=-3, samples_per_cycle=2000,
-                         corner_fraction=0.05)
+    s = signals.triangle(A, V, cycles=2, offset_mm=-3, samples_per_cycle=2000, corner_fraction=0.05)
     tau = 0.05 * 2 * A * 1e-3 / V
-    T = 2 * (2 * A * 1e-3 / V + tau)                     # docstring: T = 2(2A/V + tau)
+    T = 2 * (2 * A * 1e-3 / V + tau)  # docstring: T = 2(2A/V + tau)
     assert s.meta["period_s"] == pytest.approx(T)
     assert s.t[-1] == pytest.approx(2 * T)
     # plateau speed exactly V, peaks exactly x0 +- A (closed-form parabolic corners)
@@ -48,7 +49,7 @@ def test_triangle_constant_velocity_and_peaks():
     assert np.min(s.v) == pytest.approx(-V, rel=1e-12)
     assert np.max(s.x) == pytest.approx((-3 + A) * 1e-3, abs=1e-9)
     assert np.min(s.x) == pytest.approx((-3 - A) * 1e-3, abs=1e-9)
-    assert s.x[0] == pytest.approx(-3e-3, abs=1e-12)     # starts at mid-stroke moving out
+    assert s.x[0] == pytest.approx(-3e-3, abs=1e-12)  # starts at mid-stroke moving out
     assert s.v[0] == pytest.approx(V)
     # fraction of samples on the plateaus: 1 - 2*2tau/T
     frac = np.mean(np.isclose(np.abs(s.v), V))
@@ -92,6 +93,7 @@ def test_sweep_frequency_law():
 
 # ---------------------------------------------------------------- velocity filter
 
+
 def _gain(window, polyorder, f, fs):
     """Closed form: a centred SG derivative applied to sin(wt) returns G w cos(wt),
     G = sum_k c_k sin(k w dt) / (w dt) over the symmetric taps."""
@@ -102,7 +104,7 @@ def _gain(window, polyorder, f, fs):
 
 
 def test_from_displacement_matches_analytic_sine_without_lag():
-    fs, f, A = 300.0, 1.05, 18.6e-3                      # like the TTX runs
+    fs, f, A = 300.0, 1.05, 18.6e-3  # like the TTX runs
     t = np.arange(3000) / fs
     x = A * np.sin(2 * np.pi * f * t + 0.3)
     sig = signals.from_displacement(t, x, cutoff_hz=30)
@@ -121,8 +123,7 @@ def test_from_displacement_matches_analytic_sine_without_lag():
     assert abs(math.atan2(-q, p)) < 1e-7
     # a naive backward difference lags by pi f dt (here 0.011 rad): the test can see lag
     vb = np.diff(x) * fs
-    pb, qb = np.linalg.lstsq(np.column_stack((np.cos(ph[1:]), np.sin(ph[1:]))), vb,
-                             rcond=None)[0]
+    pb, qb = np.linalg.lstsq(np.column_stack((np.cos(ph[1:]), np.sin(ph[1:]))), vb, rcond=None)[0]
     assert abs(math.atan2(-qb, pb)) == pytest.approx(np.pi * f / fs, rel=1e-3)
     # acceleration too: -A w^2 sin; the second-derivative taps of the same window
     # have a gain within 2e-3 of 1 at f/fc = 1/30 (away from the end windows)
@@ -146,7 +147,7 @@ def test_from_displacement_nonuniform_sampling():
     rng = np.random.default_rng(1)
     fs, f, A = 500.0, 2.0, 0.01
     t = np.arange(2000) / fs
-    t = t + rng.uniform(-0.2, 0.2, t.size) / fs            # 20 % jitter -> resampled path
+    t = t + rng.uniform(-0.2, 0.2, t.size) / fs  # 20 % jitter -> resampled path
     x = A * np.sin(2 * np.pi * f * t)
     sig = signals.from_displacement(t, x, cutoff_hz=25)
     assert sig.meta["filter"]["resampled"]
@@ -162,6 +163,7 @@ def test_from_displacement_rejects_bad_time():
 
 # ---------------------------------------------------------------- readers
 
+
 def _sine_record(fs=400.0, f=2.0, A=0.01, n=1600):
     t = np.arange(n) / fs
     return t, A * np.sin(2 * np.pi * f * t), A * 2 * np.pi * f * np.cos(2 * np.pi * f * t)
@@ -170,8 +172,7 @@ def _sine_record(fs=400.0, f=2.0, A=0.01, n=1600):
 def test_read_displacement_csv(tmp_path):
     t, x, v = _sine_record()
     p = tmp_path / "road.csv"
-    np.savetxt(p, np.column_stack((t, x * 1e3)), delimiter=",", header="time_s,displacement_mm",
-               comments="")
+    np.savetxt(p, np.column_stack((t, x * 1e3)), delimiter=",", header="time_s,displacement_mm", comments="")
     sig = read_displacement(p)
     assert np.allclose(sig.x, x, atol=1e-12)
     # whole record: the end windows (cubic fit of a sine) are the worst, < 5e-4 of peak

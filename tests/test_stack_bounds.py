@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Shim stacks: bounds from physics, identical shims solved as one pack, and stiffer never lifts more."""
 
 import numpy as np
@@ -12,8 +13,13 @@ DP = np.linspace(0.1, 100.0, 60) * 1e5
 
 
 def stack(shims, **kw):
-    t = {"clamp_diameter_mm": 8.0, "seat_diameter_mm": 20.0, "young_modulus_GPa": 206.0,
-         "poisson_ratio": 0.3, "shims": shims}
+    t = {
+        "clamp_diameter_mm": 8.0,
+        "seat_diameter_mm": 20.0,
+        "young_modulus_GPa": 206.0,
+        "poisson_ratio": 0.3,
+        "shims": shims,
+    }
     t.update(kw)
     return shimstack.parse_stack(t, file="s.toml")
 
@@ -32,10 +38,22 @@ def test_pack_of_n_bends_as_one_plate_of_rigidity_nD(n, spring):
     by 6.1e-7 with a spring (its per-shim contacts), 7e-11 without.
     """
     kw = {"spring": SPRING} if spring else {}
-    packed = stack([{"od_mm": 22.0, "thickness_mm": 0.15}, {"od_mm": 22.0, "thickness_mm": 0.2, "count": n},
-                    {"od_mm": 16.0, "thickness_mm": 0.15, "count": 2}], **kw)
-    single = stack([{"od_mm": 22.0, "thickness_mm": 0.15}, {"od_mm": 22.0, "thickness_mm": 0.2 * n ** (1 / 3)},
-                    {"od_mm": 16.0, "thickness_mm": 0.15 * 2 ** (1 / 3)}], **kw)
+    packed = stack(
+        [
+            {"od_mm": 22.0, "thickness_mm": 0.15},
+            {"od_mm": 22.0, "thickness_mm": 0.2, "count": n},
+            {"od_mm": 16.0, "thickness_mm": 0.15, "count": 2},
+        ],
+        **kw,
+    )
+    single = stack(
+        [
+            {"od_mm": 22.0, "thickness_mm": 0.15},
+            {"od_mm": 22.0, "thickness_mm": 0.2 * n ** (1 / 3)},
+            {"od_mm": 16.0, "thickness_mm": 0.15 * 2 ** (1 / 3)},
+        ],
+        **kw,
+    )
     a = shimstack.lift_table(packed).lift(DP)
     b = shimstack.lift_table(single).lift(DP)
     assert np.max(np.abs(a - b)) <= 4e-10 * np.max(b)
@@ -46,7 +64,7 @@ def test_pack_cost_does_not_grow_with_count():
     one = shimstack.plate_model(stack([{"od_mm": 22.0, "thickness_mm": 0.1}]))
     many = shimstack.plate_model(stack([{"od_mm": 22.0, "thickness_mm": 0.1, "count": 100}]))
     assert many.ndof == one.ndof and many.G.shape == one.G.shape
-    assert len(many.n_nodes) == 100      # per-shim outputs stay per shim
+    assert len(many.n_nodes) == 100  # per-shim outputs stay per shim
 
 
 def test_pack_stress_is_per_shim():
@@ -71,20 +89,23 @@ def test_thickness_against_the_free_span(thickness, ok):
 
 
 def test_thick_shim_warns():
-    s = stack([{"od_mm": 22.0, "thickness_mm": 1.0}])   # 1 mm > 0.7 mm = span / 10
+    s = stack([{"od_mm": 22.0, "thickness_mm": 1.0}])  # 1 mm > 0.7 mm = span / 10
     assert len(s.warnings) == 1 and "tenth of its free span" in s.warnings[0]
 
 
-@pytest.mark.parametrize("key,value,match", [
-    ("od", 3e13, r"od_mm.*above the physical bound 200"),
-    ("count", 101, r"count.*more than 100"),
-    ("count", 10**12, r"count.*more than 100"),
-    ("preload_N", 3e13, r"spring.preload_N.*above"),
-    ("rate", 1e9, r"spring.rate_N_per_mm.*above"),
-    ("young", 1e6, r"young_modulus_GPa.*above"),
-    ("max_lift", 50.0, r"max_lift_mm.*above"),
-    ("huge_int", 10**400, r"od_mm.*too large"),
-])
+@pytest.mark.parametrize(
+    "key,value,match",
+    [
+        ("od", 3e13, r"od_mm.*above the physical bound 200"),
+        ("count", 101, r"count.*more than 100"),
+        ("count", 10**12, r"count.*more than 100"),
+        ("preload_N", 3e13, r"spring.preload_N.*above"),
+        ("rate", 1e9, r"spring.rate_N_per_mm.*above"),
+        ("young", 1e6, r"young_modulus_GPa.*above"),
+        ("max_lift", 50.0, r"max_lift_mm.*above"),
+        ("huge_int", 10**400, r"od_mm.*too large"),
+    ],
+)
 def test_stack_values_have_upper_bounds(key, value, match):
     sh = {"od_mm": 22.0, "thickness_mm": 0.2}
     kw = {}
@@ -113,17 +134,19 @@ def test_od_within_the_bore_in_a_definition():
 
 
 # ---------------------------------------------------------------- stiffer never lifts more
-_shim = st.fixed_dictionaries({"od_mm": st.floats(12.0, 28.0), "thickness_mm": st.floats(0.08, 0.4),
-                               "count": st.integers(1, 4)})
+_shim = st.fixed_dictionaries(
+    {"od_mm": st.floats(12.0, 28.0), "thickness_mm": st.floats(0.08, 0.4), "count": st.integers(1, 4)}
+)
 
 
 @settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(shims=st.lists(_shim, min_size=1, max_size=3), which=st.integers(0, 2),
-       dt=st.floats(0.01, 0.2), extra=st.booleans())
+@given(
+    shims=st.lists(_shim, min_size=1, max_size=3), which=st.integers(0, 2), dt=st.floats(0.01, 0.2), extra=st.booleans()
+)
 def test_stiffer_never_lifts_more(shims, which, dt, extra):
     """A thicker shim, or one more shim, never raises the lift at any dp (monotone plate stiffness)."""
-    shims = sorted(shims, key=lambda s: -s["od_mm"])       # from the seat outward, tapering
-    shims[0]["od_mm"] = max(shims[0]["od_mm"], 20.5)       # the first shim reaches the seat
+    shims = sorted(shims, key=lambda s: -s["od_mm"])  # from the seat outward, tapering
+    shims[0]["od_mm"] = max(shims[0]["od_mm"], 20.5)  # the first shim reaches the seat
     base = stack(shims)
     stiff = [dict(s) for s in shims]
     i = which % len(stiff)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Fast start: what a command imports, and the lift-table cache.
 
 Expected values are invariants: the cached table equals the solved one
@@ -16,8 +17,12 @@ from damperlab import shimstack
 from damperlab.shimstack import cache
 
 STACK = {
-    "clamp_diameter_mm": 10.0, "seat_diameter_mm": 22.0, "port_inner_diameter_mm": 14.0,
-    "port_outer_diameter_mm": 20.0, "young_modulus_GPa": 206.0, "poisson_ratio": 0.3,
+    "clamp_diameter_mm": 10.0,
+    "seat_diameter_mm": 22.0,
+    "port_inner_diameter_mm": 14.0,
+    "port_outer_diameter_mm": 20.0,
+    "young_modulus_GPa": 206.0,
+    "poisson_ratio": 0.3,
     "shims": [{"od_mm": 24.0, "thickness_mm": 0.2, "count": 2}, {"od_mm": 20.0, "thickness_mm": 0.15}],
 }
 
@@ -43,10 +48,10 @@ def _same(a, b):
 
 def test_cached_table_equals_solved_table_exactly(stack, cache_dir):
     solved = shimstack.lift_table(stack)
-    first = shimstack.cached_lift_table(stack)          # solves and stores
+    first = shimstack.cached_lift_table(stack)  # solves and stores
     files = list(cache_dir.glob("*.json"))
     assert len(files) == 1
-    second = shimstack.cached_lift_table(stack)         # reads
+    second = shimstack.cached_lift_table(stack)  # reads
     _same(solved, first)
     _same(solved, second)
 
@@ -65,7 +70,9 @@ def test_key_changes_with_content_and_solver_version(stack, monkeypatch):
     assert cache.stack_key(same, 200e5, 40) == k
 
 
-@pytest.mark.parametrize("garbage", ["", "{not json", '{"key": "x", "table": {}}', '{"key": "K", "table": {"dp_Pa": [0, 1]}}'])
+@pytest.mark.parametrize(
+    "garbage", ["", "{not json", '{"key": "x", "table": {}}', '{"key": "K", "table": {"dp_Pa": [0, 1]}}']
+)
 def test_corrupt_entry_is_recomputed(stack, cache_dir, garbage):
     solved = shimstack.lift_table(stack)
     shimstack.cached_lift_table(stack)
@@ -73,7 +80,7 @@ def test_corrupt_entry_is_recomputed(stack, cache_dir, garbage):
     path.write_text(garbage.replace("K", path.stem), encoding="utf-8")
     got = shimstack.cached_lift_table(stack)
     _same(solved, got)
-    assert json.loads(path.read_text())["key"] == path.stem        # rewritten whole
+    assert json.loads(path.read_text())["key"] == path.stem  # rewritten whole
 
 
 def test_tampered_lift_is_not_trusted_when_key_differs(stack, cache_dir):
@@ -102,11 +109,14 @@ HEAVY = ("scipy.signal", "scipy.stats", "scipy.optimize", "matplotlib", "scipy.s
 
 
 def _imported_after(argv, env_cache):
-    code = ("import sys, runpy; sys.argv = ['damperlab'] + %r\n"
-            "from damperlab import cli\n"
-            "try:\n    cli.main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
-            "print('MODULES', ' '.join(sorted(sys.modules)), file=sys.stderr)\n") % (argv,)
+    code = (
+        "import sys, runpy; sys.argv = ['damperlab'] + %r\n"
+        "from damperlab import cli\n"
+        "try:\n    cli.main(sys.argv[1:])\nexcept SystemExit:\n    pass\n"
+        "print('MODULES', ' '.join(sorted(sys.modules)), file=sys.stderr)\n"
+    ) % (argv,)
     import os
+
     env = dict(os.environ, DAMPERLAB_CACHE=str(env_cache))
     env.pop("DAMPERLAB_NO_CACHE", None)
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
@@ -123,13 +133,14 @@ def test_help_imports_no_heavy_module(tmp_path):
 def test_warm_simulate_imports_no_heavy_module(tmp_path):
     argv = ["simulate", "damper_b", "--sine", "15@6", "--cycles", "1", "--settle-cycles", "0", "--json"]
     cold, p1 = _imported_after(argv, tmp_path)
-    assert "scipy.optimize" in cold                       # the stacks were solved
+    assert "scipy.optimize" in cold  # the stacks were solved
     warm, p2 = _imported_after(argv, tmp_path)
     assert not [m for m in warm if m.startswith(HEAVY)], p2.stderr[-2000:]
-    times = ("wall_time_s", "command_time_s")            # the only values a cache may change
+    times = ("wall_time_s", "command_time_s")  # the only values a cache may change
     cold_out, warm_out = json.loads(p1.stdout), json.loads(p2.stdout)
-    assert {k: v for k, v in cold_out.items() if k not in times} == \
-        {k: v for k, v in warm_out.items() if k not in times}
+    assert {k: v for k, v in cold_out.items() if k not in times} == {
+        k: v for k, v in warm_out.items() if k not in times
+    }
 
 
 def test_no_cache_flag_anywhere_leaves_the_cache_empty(tmp_path):

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """A network template registered from a test, without touching the package:
 "single_tube_orifice", two chambers (``upper`` above the piston, ``lower`` below
 it with the gas behind a floating piston) joined by one annular orifice.
@@ -65,9 +66,17 @@ def _build(P, net):
 
 
 TEMPLATE = Template(
-    name=NAME, description="test only: two chambers and one annular orifice", schema=SCHEMA,
-    nodes=("upper", "lower"), gas_node="lower", valves=(), geometry=_geometry, check=_check, build=_build,
-    quasi_static=(FlowStep("upper", "lower", lambda g: -g.A_annulus),))
+    name=NAME,
+    description="test only: two chambers and one annular orifice",
+    schema=SCHEMA,
+    nodes=("upper", "lower"),
+    gas_node="lower",
+    valves=(),
+    geometry=_geometry,
+    check=_check,
+    build=_build,
+    quasi_static=(FlowStep("upper", "lower", lambda g: -g.A_annulus),),
+)
 
 TEXT = f"""
 [damper]
@@ -129,12 +138,12 @@ def test_force_at_rest_is_the_gas_force(damper, x0_mm):
 def test_sine_conserves_oil_and_names_its_chambers(damper, tmp_path):
     r = dyno.run_sine(damper, dyno.RunSpec(0, 20, 2.0), settle_cycles=1, cycles=2, samples_per_cycle=400)
     res = r.result
-    assert res.oil_mass_drift_rel <= 1e-13           # measured: 3.0e-15 (round-off)
+    assert res.oil_mass_drift_rel <= 1e-13  # measured: 3.0e-15 (round-off)
     assert list(res.pressure) == ["upper", "lower"] and res.p_gas is res.p_lower
     assert list(res.pressure_columns()) == ["p_upper_bar", "p_lower_bar"]
     assert list(res.flow) == ["orifice"] and res.lift == {}
     # loop work equals the dissipated energy (energy balance of the core)
-    assert abs(r.summary["energy_balance_rel_error"]) < 2e-4   # measured: 4.9e-5
+    assert abs(r.summary["energy_balance_rel_error"]) < 2e-4  # measured: 4.9e-5
 
 
 def test_slow_loop_follows_the_quasi_static_curve(damper):
@@ -142,16 +151,18 @@ def test_slow_loop_follows_the_quasi_static_curve(damper):
     r = dyno.run_sine(damper, dyno.RunSpec(0, 30, 0.05), settle_cycles=1, cycles=1, samples_per_cycle=400)
     idx = np.flatnonzero(np.abs(r.v) > 0.3 * np.abs(r.v).max())
     Fqs = np.array([damper.quasi_static_force([r.v[i]], x=r.x[i])[0] for i in idx])
-    assert np.max(np.abs(r.F[idx] - Fqs)) < 1e-3 * np.abs(r.F).max()   # measured: 2.0e-4 of the peak
+    assert np.max(np.abs(r.F[idx] - Fqs)) < 1e-3 * np.abs(r.F).max()  # measured: 2.0e-4 of the peak
 
 
 @pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler to build the FMU")
 def test_fmu_takes_the_templates_names(damper, tmp_path):
     fmpy = pytest.importorskip("fmpy")
     from damperlab import fmu
+
     path = fmu.export(damper, tmp_path / "orifice.fmu", fmi_version=2)
     names = [v.name for v in fmpy.read_model_description(str(path)).modelVariables]
     assert {"p_upper", "p_lower", "flow_orifice", "m_upper_dev", "m_lower_dev"} <= set(names)
-    assert not any(n.startswith("K") and n[1:].isdigit() for n in names)   # no valves, no K<i>
+    assert not any(n.startswith("K") and n[1:].isdigit() for n in names)  # no valves, no K<i>
     from fmpy.validation import validate_fmu
+
     assert validate_fmu(str(path)) == []

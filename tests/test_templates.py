@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Network templates as plug-ins: the registry, the twin-tube interface pinned
 against main, the mono-tube's renaming, and the definition schema version.
 
@@ -39,7 +40,11 @@ def test_registry_lists_the_builtin_templates():
     assert mt.nodes == ("rebound", "compression") and mt.gas_node == "compression"
     # the thesis's numbering K1..K4 of the twin-tube valves
     assert [(v.number, v.name) for v in tt.valves] == [
-        (1, "piston_rebound"), (2, "piston_compression"), (3, "base_compression"), (4, "base_intake")]
+        (1, "piston_rebound"),
+        (2, "piston_compression"),
+        (3, "base_compression"),
+        (4, "base_intake"),
+    ]
     with pytest.raises(KeyError, match="no network template 'ttx9'"):
         templates.get("ttx9")
 
@@ -48,10 +53,12 @@ def test_register_rejects_an_inconsistent_template():
     tt = templates.get("twin_tube")
     with pytest.raises(ValueError, match="already registered"):
         templates.register(tt)
-    bad = [dataclasses.replace(tt, name="x1", gas_node="nowhere"),
-           dataclasses.replace(tt, name="x2", valves=tt.valves[1:]),
-           dataclasses.replace(tt, name="x3", quasi_static=tt.quasi_static[1:]),
-           dataclasses.replace(tt, name="x4", quasi_static=tt.quasi_static[:1])]
+    bad = [
+        dataclasses.replace(tt, name="x1", gas_node="nowhere"),
+        dataclasses.replace(tt, name="x2", valves=tt.valves[1:]),
+        dataclasses.replace(tt, name="x3", quasi_static=tt.quasi_static[1:]),
+        dataclasses.replace(tt, name="x4", quasi_static=tt.quasi_static[:1]),
+    ]
     for t, msg in zip(bad, ("gas node", "numbered 1..n", "not known yet", "unsolved")):
         with pytest.raises(ValueError, match=msg):
             templates.register(t)
@@ -85,12 +92,28 @@ def damper_a():
 
 def test_twin_tube_csv_headers_are_unchanged(damper_a, tmp_path):
     out = tmp_path / "sim.csv"
-    r = subprocess.run([sys.executable, "-m", "damperlab.cli", "simulate", "damper_a", "--sine", "15@6",
-                        "--cycles", "1", "--out", str(out)], capture_output=True, text=True)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "damperlab.cli",
+            "simulate",
+            "damper_a",
+            "--sine",
+            "15@6",
+            "--cycles",
+            "1",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 0, r.stderr
     assert out.read_text().splitlines()[0] == PINNED["simulate_csv_header"]
     run = dyno.run_sine(damper_a, dyno.program("table1")[0], settle_cycles=1, cycles=1)
     from damperlab import metrics
+
     fvc = dyno.fvc_from_runs([run], damper_a.gas_force(0.0))
     run.summary["fvc_vs_model"] = metrics.compare(run.x, fvc.force(run.v), run.x, run.F)
     res = dyno.DynoResult(damper_a.name, [run], fvc, wall_time_s=0.0)
@@ -108,6 +131,7 @@ def test_twin_tube_csv_headers_are_unchanged(damper_a, tmp_path):
 def test_twin_tube_fmu_variables_are_unchanged(damper_a, tmp_path, ver):
     fmpy = pytest.importorskip("fmpy")
     from damperlab import fmu
+
     p = fmu.export(damper_a, tmp_path / f"a{ver}.fmu", fmi_version=ver)
     md = fmpy.read_model_description(str(p))
     got = [[v.name, v.valueReference, v.causality, v.variability] for v in md.modelVariables]
@@ -145,7 +169,7 @@ def test_builtins_are_the_current_version_and_load_silently(name):
 
 def test_version_1_file_is_migrated_with_a_warning_naming_it(tmp_path):
     p = tmp_path / "old.toml"
-    text = _v1_text().replace('template = "twin_tube"\n', "")   # version 1 could leave the template out
+    text = _v1_text().replace('template = "twin_tube"\n', "")  # version 1 could leave the template out
     p.write_text(text)
     with pytest.warns(DefinitionMigrationWarning, match=r"old\.toml: no \[damper\] schema_version.*migrated to 2"):
         d = Definition.load(p)
@@ -156,17 +180,19 @@ def test_version_1_file_is_migrated_with_a_warning_naming_it(tmp_path):
         assert Damper(d).compile().to_text() == Damper.load("damper_a").compile().to_text()
 
 
-@pytest.mark.parametrize("version,template,match", [
-    ("3", 'template = "twin_tube"', r"damper.schema_version.*newer damperlab"),
-    ("1.5", 'template = "twin_tube"', r"damper.schema_version.*integer"),
-    ('"2"', 'template = "twin_tube"', r"damper.schema_version.*integer"),
-    ("0", 'template = "twin_tube"', r"damper.schema_version.*run 1\.\.2"),
-    ("2", "", r"damper.template.*missing required key"),
-])
+@pytest.mark.parametrize(
+    "version,template,match",
+    [
+        ("3", 'template = "twin_tube"', r"damper.schema_version.*newer damperlab"),
+        ("1.5", 'template = "twin_tube"', r"damper.schema_version.*integer"),
+        ('"2"', 'template = "twin_tube"', r"damper.schema_version.*integer"),
+        ("0", 'template = "twin_tube"', r"damper.schema_version.*run 1\.\.2"),
+        ("2", "", r"damper.template.*missing required key"),
+    ],
+)
 def test_bad_schema_version_is_a_clean_error(tmp_path, version, template, match):
     p = tmp_path / "bad.toml"
-    text = builtin("damper_a").read_text().replace(f"schema_version = {SCHEMA_VERSION}",
-                                                   f"schema_version = {version}")
+    text = builtin("damper_a").read_text().replace(f"schema_version = {SCHEMA_VERSION}", f"schema_version = {version}")
     p.write_text(text.replace('template = "twin_tube"', template))
     with pytest.raises(DefinitionError, match=match) as e:
         Definition.load(p)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The lumped self-heating model (docs/theory.md, section 4b): C dT/dt = P_diss - hA (T - T_amb).
 
 Expected numbers come from invariants (energy into heat), the closed-form steady state
@@ -11,8 +12,14 @@ from damperlab import Damper, signals
 
 
 def heated(C, hA, T_amb=20.0):
-    return Damper.load("damper_b", {"thermal.heat_capacity_J_per_K": C, "thermal.heat_transfer_W_per_K": hA,
-                                    "thermal.ambient_temperature_degC": T_amb})
+    return Damper.load(
+        "damper_b",
+        {
+            "thermal.heat_capacity_J_per_K": C,
+            "thermal.heat_transfer_W_per_K": hA,
+            "thermal.ambient_temperature_degC": T_amb,
+        },
+    )
 
 
 def test_off_by_default_and_identical():
@@ -75,24 +82,26 @@ def test_hot_oil_fades_the_low_speed_damping():
     k = slice(len(s.t) // 3 * 2, None)
     assert np.ptp(rh.F[k]) < np.ptp(rc.F[k])
     ratio = (hot.static_pressure(0) - 101325) / (cold.static_pressure(0) - 101325)
-    p0 = 6.0e5 + 101325                         # damper_b.toml: 6 bar gauge at 20 degC
+    p0 = 6.0e5 + 101325  # damper_b.toml: 6 bar gauge at 20 degC
     assert ratio == pytest.approx((p0 * 353.15 / 293.15 - 101325) / (p0 - 101325), rel=1e-3)
 
 
 def test_heated_damper_fmu_has_the_temperature_state(tmp_path):
     # FMPy's validator on the FMU of a self-heating damper, and its ME state list
     import shutil
+
     if shutil.which("cc") is None:
         pytest.skip("no C compiler to build the FMU")
     validation = pytest.importorskip("fmpy.validation")
     from fmpy import read_model_description
 
     from damperlab import fmu
+
     path = fmu.export(heated(500.0, 5.0), tmp_path / "hot.fmu", fmi_version=2)
     assert validation.validate_fmu(str(path)) == []
     md = read_model_description(str(path))
     states = [d.variable.derivative.name for d in md.derivatives]
-    assert len(states) == 5 and states[-1] == "T_state"   # 3 node masses, friction, temperature
+    assert len(states) == 5 and states[-1] == "T_state"  # 3 node masses, friction, temperature
     assert "oil_temperature" in {v.name for v in md.modelVariables}
     # the ambient is the FMU input T_ambient (K), and dT/dt depends on it (C dT/dt = ... + hA T_amb)
     tamb = [v for v in md.modelVariables if v.name == "T_ambient"]
@@ -105,6 +114,7 @@ def test_heated_damper_fmu_has_the_temperature_state(tmp_path):
 # of length h, from T_in = a to b (slope s = (b - a)/h), the lag's exact solution is
 #   T(t0 + h) = b - s tau + (T(t0) - a + s tau) exp(-h / tau),
 # applied interval by interval below as the closed form at every sample.
+
 
 def measured(lag_s, **over):
     return Damper.load("damper_b", {"thermal.mode": "measured", "thermal.lag_s": lag_s, **over})
@@ -124,9 +134,9 @@ def lag_closed_form(t, T_in, tau):
 def test_measured_temperature_step_follows_the_first_order_closed_form():
     tau = 0.02
     d = measured(tau)
-    assert d.compile().n_states == 5                # the lag's temperature is a state
-    s = signals.sine(8, 30, 6)                      # 0.2 s: the damper works while the oil warms
-    T_in = np.where(s.t < s.t[len(s.t) // 4], 293.15, 313.15)   # a 20 K step
+    assert d.compile().n_states == 5  # the lag's temperature is a state
+    s = signals.sine(8, 30, 6)  # 0.2 s: the damper works while the oil warms
+    T_in = np.where(s.t < s.t[len(s.t) // 4], 293.15, 313.15)  # a 20 K step
     r = d.simulate(s.t, s.x, s.v, temperature_K=T_in)
     want = lag_closed_form(s.t, T_in, tau)
     err = np.max(np.abs(r.T - want))
@@ -135,16 +145,16 @@ def test_measured_temperature_step_follows_the_first_order_closed_form():
     # input's exact end value, and the BDF history is shifted with the forcing (without
     # that shift the error is 0.024 K)
     assert err < 1e-6, err
-    assert r.T[-1] == pytest.approx(313.15, abs=0.02)   # 7.5 tau after the step: 20 K exp(-7.5) = 0.011 K
+    assert r.T[-1] == pytest.approx(313.15, abs=0.02)  # 7.5 tau after the step: 20 K exp(-7.5) = 0.011 K
 
 
 def test_measured_temperature_without_lag_is_the_input_itself():
     d = measured(0.0)
-    assert d.compile().n_states == 4                # no lag: no temperature state
+    assert d.compile().n_states == 4  # no lag: no temperature state
     s = signals.sine(8, 30, 3)
-    T_in = 293.15 + 10.0 * s.t / s.t[-1]            # a 10 K ramp
+    T_in = 293.15 + 10.0 * s.t / s.t[-1]  # a 10 K ramp
     r = d.simulate(s.t, s.x, s.v, temperature_K=T_in)
-    assert np.array_equal(r.T, T_in)                # each interval holds its end sample, as a[k]
+    assert np.array_equal(r.T, T_in)  # each interval holds its end sample, as a[k]
 
 
 def test_constant_measured_temperature_at_T_oil_reproduces_the_fixed_run():
@@ -160,7 +170,7 @@ def test_constant_measured_temperature_at_T_oil_reproduces_the_fixed_run():
     lagged = measured(0.5).simulate(s.t, s.x, s.v, temperature_K=T_oil)
     assert np.all(lagged.T == 293.15)
     err = np.max(np.abs(lagged.F - fixed.F)) / np.max(np.abs(fixed.F))
-    assert err < 1e-4, err                          # measured 1.8e-5 ([solver] rtol 1e-3)
+    assert err < 1e-4, err  # measured 1.8e-5 ([solver] rtol 1e-3)
 
 
 def _walther_nu(nu1, T1, nu2, T2, T):
@@ -176,6 +186,7 @@ def test_measured_temperature_sets_the_viscosity_of_the_walther_law():
     mu = rho0(T) nu(T), rho0 = rho_ref / (1 + alpha_T (T - T_ref)), nu from Walther:
     the core's flow output at the temperature state T against that closed form."""
     from damperlab import _core
+
     P = _core.Params()
     P.set("F_coulomb", 0.0)
     P.set("thermal_mode", 2)
@@ -192,16 +203,19 @@ def test_measured_temperature_sets_the_viscosity_of_the_walther_law():
         assert pt.T == T
         rho0 = P.get("rho_ref") / (1 + P.get("thermal_expansion") * (T - P.get("T_ref")))
         mu = rho0 * _walther_nu(P.get("nu1"), P.get("T1"), P.get("nu2"), P.get("T2"), T)
-        want = np.pi * D * b ** 3 * (pt.p[0] - pt.p[1]) / (12 * mu * l)
+        want = np.pi * D * b**3 * (pt.p[0] - pt.p[1]) / (12 * mu * l)
         worst = max(worst, abs(pt.flow[0] / want - 1))
-    assert worst < 1e-14, worst                     # measured 2.2e-16: the same law, rounding only
+    assert worst < 1e-14, worst  # measured 2.2e-16: the same law, rounding only
 
 
 def test_temperature_input_is_refused_with_the_temperature_fixed():
     d = Damper.load("damper_b")
     s = signals.sine(8, 30, 1)
-    with pytest.raises(ValueError, match='temperature_K given but the oil temperature is fixed; set '
-                                         r'\[thermal\] mode = "measured"'):
+    with pytest.raises(
+        ValueError,
+        match="temperature_K given but the oil temperature is fixed; set "
+        r'\[thermal\] mode = "measured"',
+    ):
         d.simulate(s.t, s.x, s.v, temperature_K=np.full_like(s.t, 300.0))
     with pytest.raises(ValueError, match="temperature_K sample 3 .* is 30 K, outside"):
         T = np.full_like(s.t, 300.0)
@@ -209,14 +223,18 @@ def test_temperature_input_is_refused_with_the_temperature_fixed():
         measured(0.1).simulate(s.t, s.x, s.v, temperature_K=T)
 
 
-@pytest.mark.parametrize("over, message", [
-    ({"thermal.mode": "hot"}, "unknown mode; choose one of"),
-    ({"thermal.mode": "self_heating"}, "self_heating needs thermal.heat_capacity_J_per_K > 0"),
-    ({"thermal.mode": "fixed", "thermal.heat_capacity_J_per_K": 50.0}, "fixed contradicts"),
-    ({"thermal.lag_s": -1.0}, "below the physical range"),
-])
+@pytest.mark.parametrize(
+    "over, message",
+    [
+        ({"thermal.mode": "hot"}, "unknown mode; choose one of"),
+        ({"thermal.mode": "self_heating"}, "self_heating needs thermal.heat_capacity_J_per_K > 0"),
+        ({"thermal.mode": "fixed", "thermal.heat_capacity_J_per_K": 50.0}, "fixed contradicts"),
+        ({"thermal.lag_s": -1.0}, "below the physical range"),
+    ],
+)
 def test_thermal_mode_keys_are_checked(over, message):
     from damperlab.definition import DefinitionError
+
     with pytest.raises(DefinitionError, match=message):
         Damper.load("damper_b", over)
 
@@ -225,5 +243,6 @@ def test_fmu_export_refuses_a_measured_temperature_without_lag(tmp_path):
     # the FMU's input T_ambient drives the measured temperature through the lag state;
     # without a lag every equation would depend on the input (not declared)
     from damperlab import fmu
+
     with pytest.raises(ValueError, match="thermal.lag_s = 0: an FMU follows the measured temperature"):
         fmu.export(measured(0.0), tmp_path / "m.fmu")

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """calibrated.toml keeps the source file's comments (the provenance of its numbers).
 
 Expected values: every comment line of the source appears in the written

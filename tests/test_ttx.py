@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The TTX template (solid piston, head valves) and its adjusters.
 
 Every expected number names its source: the gas law (closed form), the invariants
@@ -32,8 +33,17 @@ def test_network_nodes_and_valve_numbers(ttx):
     assert [v.number for v in t.valves] == list(range(1, 9))
     P = ttx.compile()
     assert P.n_nodes == 5
-    assert ttx.element_names == ["shim_c", "shim_r", "needle_c", "needle_r", "poppet_c", "poppet_r",
-                                 "check_c", "check_r", "leakage"]
+    assert ttx.element_names == [
+        "shim_c",
+        "shim_r",
+        "needle_c",
+        "needle_r",
+        "poppet_c",
+        "poppet_r",
+        "check_c",
+        "check_r",
+        "leakage",
+    ]
     # K1/K2 are the two shim stacks, the only valves with an area gain
     d = Damper.load(UNIT, {"K1": 1.5})
     assert d.definition.data["valves"]["shim_c"]["area_gain"] == 1.5
@@ -58,32 +68,56 @@ def test_clicks_counted_from_open_mirror_the_catalogue():
     v = np.array([-0.25, -0.05, 0.05, 0.25])
     for c in (0, 7, 18, 25):
         a = Damper.load(UNIT, {"adjusters.lsc_clicks": c, "adjusters.lsr_clicks": c})
-        b = Damper.load(CATALOGUE, {"adjusters.lsc_clicks": 25 - c, "adjusters.lsr_clicks": 25 - c,
-                                    "adjusters.hsc_turns": a.definition.data["adjusters"]["hsc_turns"],
-                                    "adjusters.hsr_turns": a.definition.data["adjusters"]["hsr_turns"]})
-        assert a.quasi_static_force(v, friction=False) == pytest.approx(b.quasi_static_force(v, friction=False),
-                                                                        rel=1e-9)
+        b = Damper.load(
+            CATALOGUE,
+            {
+                "adjusters.lsc_clicks": 25 - c,
+                "adjusters.lsr_clicks": 25 - c,
+                "adjusters.hsc_turns": a.definition.data["adjusters"]["hsc_turns"],
+                "adjusters.hsr_turns": a.definition.data["adjusters"]["hsr_turns"],
+            },
+        )
+        assert a.quasi_static_force(v, friction=False) == pytest.approx(
+            b.quasi_static_force(v, friction=False), rel=1e-9
+        )
 
 
 def test_adjusters_move_the_force_the_right_way(ttx):
     # the laws: more needle positions open = softer at low speed; more HS turns = stiffer
     v = np.array([-0.05, 0.05])
-    base = np.abs(Damper.load(CATALOGUE, {"adjusters.lsc_clicks": 5, "adjusters.lsr_clicks": 5})
-                  .quasi_static_force(v, friction=False))
-    more_open = np.abs(Damper.load(CATALOGUE, {"adjusters.lsc_clicks": 15, "adjusters.lsr_clicks": 15})
-                       .quasi_static_force(v, friction=False))
+    base = np.abs(
+        Damper.load(CATALOGUE, {"adjusters.lsc_clicks": 5, "adjusters.lsr_clicks": 5}).quasi_static_force(
+            v, friction=False
+        )
+    )
+    more_open = np.abs(
+        Damper.load(CATALOGUE, {"adjusters.lsc_clicks": 15, "adjusters.lsr_clicks": 15}).quasi_static_force(
+            v, friction=False
+        )
+    )
     assert np.all(more_open < base)
     vh = np.array([-0.25, 0.25])
-    soft = np.abs(Damper.load(CATALOGUE, {"adjusters.hsc_turns": 0, "adjusters.hsr_turns": 0})
-                  .quasi_static_force(vh, friction=False))
-    hard = np.abs(Damper.load(CATALOGUE, {"adjusters.hsc_turns": 4, "adjusters.hsr_turns": 4})
-                  .quasi_static_force(vh, friction=False))
+    soft = np.abs(
+        Damper.load(CATALOGUE, {"adjusters.hsc_turns": 0, "adjusters.hsr_turns": 0}).quasi_static_force(
+            vh, friction=False
+        )
+    )
+    hard = np.abs(
+        Damper.load(CATALOGUE, {"adjusters.hsc_turns": 4, "adjusters.hsr_turns": 4}).quasi_static_force(
+            vh, friction=False
+        )
+    )
     assert np.all(hard > soft)
 
 
-@pytest.mark.parametrize("file,ov", [(UNIT, {"friction.coulomb_N_per_bar": 0.0}),
-                                     (ROOT / "dampers" / "damper_a.toml", {}),
-                                     (ROOT / "dampers" / "monotube_generic.toml", {})])
+@pytest.mark.parametrize(
+    "file,ov",
+    [
+        (UNIT, {"friction.coulomb_N_per_bar": 0.0}),
+        (ROOT / "dampers" / "damper_a.toml", {}),
+        (ROOT / "dampers" / "monotube_generic.toml", {}),
+    ],
+)
 def test_quasi_static_without_friction_drops_the_sliding_friction(file, ov):
     # closed form: in the sliding state z = sign(v) F_c / k the seal force is k z = sign(v) F_c
     # (+ c_v v); friction=False leaves exactly that out
@@ -102,15 +136,16 @@ def test_quasi_static_friction_grows_with_the_rebound_pressure(ttx):
     diff = ttx.quasi_static_force(v) - ttx.quasi_static_force(v, friction=False)
     p_gauge_bar = ttx.definition.data["gas"]["preload_bar_gauge"]
     assert abs(diff[0]) > fr["coulomb_N"] + fr["coulomb_N_per_bar"] * 0.9 * p_gauge_bar
-    assert diff[1] > abs(diff[0])          # rebound raises p_R above the gas pressure
+    assert diff[1] > abs(diff[0])  # rebound raises p_R above the gas pressure
 
 
 def test_invariants_over_a_cycle(ttx):
     # invariants: oil mass conserved, loop work equals dissipated energy
     # (15 mm at 1.5 Hz, 0.14 m/s, at rtol 1e-5: measured energy error -4.0e-5 with RODAS4; at the
     # file's rtol 1e-4 it is 7.8e-4, the integrator's tolerance, not the model)
-    r = dyno.run_sine(ttx, dyno.RunSpec(0, 15, 1.5), settle_cycles=1, cycles=1, samples_per_cycle=400,
-                      rtol=1e-5, atol_bar=1e-4)
+    r = dyno.run_sine(
+        ttx, dyno.RunSpec(0, 15, 1.5), settle_cycles=1, cycles=1, samples_per_cycle=400, rtol=1e-5, atol_bar=1e-4
+    )
     assert r.summary["oil_mass_drift_rel"] <= np.finfo(float).eps * r.result.stats["n_steps"]
     assert abs(r.summary["energy_balance_rel_error"]) < 5e-4
 
@@ -119,8 +154,9 @@ def test_low_frequency_loop_collapses_to_quasi_static_curve(ttx):
     # closed form: the incompressible, quasi-static curve (friction=False) against the simulated
     # force less its seal friction, at every sample away from the reversals (the seal's presliding
     # spans about 3 mm here, so the friction itself is compared nowhere); measured 0.072 % of max |F|
-    r = dyno.run_sine(ttx, dyno.RunSpec(0, 15, 0.05), settle_cycles=1, cycles=1, samples_per_cycle=400,
-                      rtol=1e-5, atol_bar=1e-4)
+    r = dyno.run_sine(
+        ttx, dyno.RunSpec(0, 15, 0.05), settle_cycles=1, cycles=1, samples_per_cycle=400, rtol=1e-5, atol_bar=1e-4
+    )
     Fh = r.F - r.result.F_friction[r.rec]
     idx = np.flatnonzero(np.abs(r.v) > 0.3 * np.abs(r.v).max())
     Fqs = np.array([ttx.quasi_static_force([r.v[i]], x=r.x[i], friction=False)[0] for i in idx])
@@ -133,16 +169,22 @@ def _write(tmp_path, text):
     return p
 
 
-@pytest.mark.parametrize("old,new,match", [
-    ('ls_clicks_from = "open"', 'ls_clicks_from = "half"', r"adjusters.ls_clicks_from.*\"closed\" or \"open\""),
-    ("lsc_clicks = 18.0", "lsc_clicks = 30.0", r"adjusters.lsc_clicks.*ls_clicks_total"),
-    ("hsr_turns = 1.0", "hsr_turns = 5.0", r"adjusters.hsr_turns.*hs_turns_max"),
-    ("volume_cm3 = 15.0", "volume_cm3 = 1.0", r"gas.volume_cm3.*squeezed out"),
-    ("compression_chamber_length_mm = 45.0", "compression_chamber_length_mm = 10.0",
-     r"compression_chamber_length_mm.*negative volume"),
-    ("od_mm = 17.0", "od_mm = 15.0", r"valves.shim_c.stack.shims\[0\].od_mm.*inside"),
-    ("seat_diameter_mm = 8.0", "seat_diameter_mm = 30.0", r"valves.poppet_c.seat_diameter_mm.*bore"),
-])
+@pytest.mark.parametrize(
+    "old,new,match",
+    [
+        ('ls_clicks_from = "open"', 'ls_clicks_from = "half"', r"adjusters.ls_clicks_from.*\"closed\" or \"open\""),
+        ("lsc_clicks = 18.0", "lsc_clicks = 30.0", r"adjusters.lsc_clicks.*ls_clicks_total"),
+        ("hsr_turns = 1.0", "hsr_turns = 5.0", r"adjusters.hsr_turns.*hs_turns_max"),
+        ("volume_cm3 = 15.0", "volume_cm3 = 1.0", r"gas.volume_cm3.*squeezed out"),
+        (
+            "compression_chamber_length_mm = 45.0",
+            "compression_chamber_length_mm = 10.0",
+            r"compression_chamber_length_mm.*negative volume",
+        ),
+        ("od_mm = 17.0", "od_mm = 15.0", r"valves.shim_c.stack.shims\[0\].od_mm.*inside"),
+        ("seat_diameter_mm = 8.0", "seat_diameter_mm = 30.0", r"valves.poppet_c.seat_diameter_mm.*bore"),
+    ],
+)
 def test_bad_definitions_are_clean_errors(tmp_path, old, new, match):
     text = UNIT.read_text(encoding="utf-8")
     assert old in text
@@ -164,9 +206,10 @@ def _bench():
     return m
 
 
-@pytest.mark.skipif(shared_file(*("data", "dyno", "ohlins_ttx25", "manufacturer",
-                                  "ohlins_digitized_curves_long.csv")) is None,
-                    reason="needs the manufacturer's chart in the shared folder")
+@pytest.mark.skipif(
+    shared_file(*("data", "dyno", "ohlins_ttx25", "manufacturer", "ohlins_digitized_curves_long.csv")) is None,
+    reason="needs the manufacturer's chart in the shared folder",
+)
 def test_catalogue_reproduces_the_manufacturer_chart():
     # the manufacturer's chart (22 curves): every curve within 10 % of its largest force
     # (RMS over v >= 1 in/s); measured worst 9.0 % (rebound HS4 LS25)
@@ -186,6 +229,7 @@ def _run(name):
 
     from _paths import ttx_run
     from damperlab.io.measured import read_measurement
+
     path = ttx_run(name)
     if path is None:
         pytest.skip("needs the TTX25 dyno runs in the shared folder")
@@ -197,8 +241,16 @@ def _run(name):
 def _drive(name, psi, hs, ls):
     """The unit at a run's setting driven by the run's own displacement (centred)."""
     m = _run(name)
-    d = Damper.load(UNIT, {"gas.preload_bar_gauge": psi * PSI_BAR, "adjusters.hsc_turns": hs,
-                           "adjusters.hsr_turns": hs, "adjusters.lsc_clicks": ls, "adjusters.lsr_clicks": ls})
+    d = Damper.load(
+        UNIT,
+        {
+            "gas.preload_bar_gauge": psi * PSI_BAR,
+            "adjusters.hsc_turns": hs,
+            "adjusters.hsr_turns": hs,
+            "adjusters.lsc_clicks": ls,
+            "adjusters.lsr_clicks": ls,
+        },
+    )
     return m, d, d.simulate(m.t, m.x - m.meta["x_mid_m"], m.v)
 
 
@@ -207,13 +259,16 @@ def reversal_band(x, F):
     (cycles between upward crossings of the stroke's middle), averaged over the cycles (N)."""
     s = x - 0.5 * (x.max() + x.min())
     up = np.flatnonzero((s[:-1] < 0) & (s[1:] >= 0))
-    halves = [0.5 * (F[a:b + 1][np.argmax(x[a:b + 1])] - F[a:b + 1][np.argmin(x[a:b + 1])])
-              for a, b in zip(up[:-1], up[1:])]
+    halves = [
+        0.5 * (F[a : b + 1][np.argmax(x[a : b + 1])] - F[a : b + 1][np.argmin(x[a : b + 1])])
+        for a, b in zip(up[:-1], up[1:])
+    ]
     return float(np.mean(halves))
 
 
-@pytest.mark.parametrize("name,psi,target", [("t1_1_1_18_18_s5_n10_50psi.csv", 50, 27.0),
-                                             ("t1_1_1_18_18_s5_n10_150psi.csv", 150, 35.0)])
+@pytest.mark.parametrize(
+    "name,psi,target", [("t1_1_1_18_18_s5_n10_50psi.csv", 50, 27.0), ("t1_1_1_18_18_s5_n10_150psi.csv", 150, 35.0)]
+)
 def test_friction_band_at_the_reversals(name, psi, target):
     # the dyno's reversal band, one estimator on model and data: quoted about +-27 / +-35 N;
     # measured: model 26.6 / 34.6 N, data 24.8 / 34.8 N
@@ -223,11 +278,16 @@ def test_friction_band_at_the_reversals(name, psi, target):
     assert model == pytest.approx(reversal_band(m.x, m.F), abs=3.0)
 
 
-@pytest.mark.parametrize("name,psi,hs,ls", [("t1_1_1_18_18_s5_n10_50psi.csv", 50, 1, 18),
-                                            ("t1_1_1_18_18_s5_n10_150psi.csv", 150, 1, 18),
-                                            ("t1_2_2_24_24_s5_n10_100psi.csv", 100, 2, 24),
-                                            ("t1_3_3_18_18_s5_n100_50psi.csv", 50, 3, 18),
-                                            ("t1_3_3_24_24_s5_n10_100psi.csv", 100, 3, 24)])
+@pytest.mark.parametrize(
+    "name,psi,hs,ls",
+    [
+        ("t1_1_1_18_18_s5_n10_50psi.csv", 50, 1, 18),
+        ("t1_1_1_18_18_s5_n10_150psi.csv", 150, 1, 18),
+        ("t1_2_2_24_24_s5_n10_100psi.csv", 100, 2, 24),
+        ("t1_3_3_18_18_s5_n100_50psi.csv", 50, 3, 18),
+        ("t1_3_3_24_24_s5_n10_100psi.csv", 100, 3, 24),
+    ],
+)
 def test_positive_pressure_balance_on_the_dyno_runs(name, psi, hs, ls):
     # the design rule of a gas-charged head-valve damper (positive pressure balance): each
     # chamber is fed from the gas side through a nearly lossless check, so no chamber falls
@@ -239,12 +299,18 @@ def test_positive_pressure_balance_on_the_dyno_runs(name, psi, hs, ls):
     assert not r.cavitation.any()
 
 
-@pytest.mark.xfail(strict=True, reason="the chart-fitted poppet laws respond to the HS turns differently "
-                                       "from the dyno unit (a later calibration refits per-direction laws)")
-@pytest.mark.parametrize("a,b,psi,ls", [(("t1_1_1_18_18_s5_n10_50psi.csv", 1), ("t1_3_3_18_18_s5_n100_50psi.csv", 3),
-                                         50, 18),
-                                        (("t1_2_2_24_24_s5_n10_100psi.csv", 2), ("t1_3_3_24_24_s5_n10_100psi.csv", 3),
-                                         100, 24)])
+@pytest.mark.xfail(
+    strict=True,
+    reason="the chart-fitted poppet laws respond to the HS turns differently "
+    "from the dyno unit (a later calibration refits per-direction laws)",
+)
+@pytest.mark.parametrize(
+    "a,b,psi,ls",
+    [
+        (("t1_1_1_18_18_s5_n10_50psi.csv", 1), ("t1_3_3_18_18_s5_n100_50psi.csv", 3), 50, 18),
+        (("t1_2_2_24_24_s5_n10_100psi.csv", 2), ("t1_3_3_24_24_s5_n10_100psi.csv", 3), 100, 24),
+    ],
+)
 def test_hs_turns_change_the_peak_force_as_measured(a, b, psi, ls):
     # measured changes in the compression peak (cycle extremes): HS 1 -> 3 at LS 18, 50 psi:
     # data -117 N, model -146 N (+24 %); HS 2 -> 3 at LS 24, 100 psi: data -174 N, model -129 N
@@ -283,6 +349,7 @@ def test_fmu_has_the_adjusters_built_in(ttx, tmp_path):
     import zipfile
 
     from damperlab import fmu
+
     path = fmu.export(ttx, tmp_path / "ttx.fmu", fmi_version=2)
     assert fmpy.validate_fmu(str(path)) == []
     md = zipfile.ZipFile(path).read("modelDescription.xml").decode()

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Tests of campaigns and damperlab.calibrate.validate: the campaign reader, the
 repeatability floor (closed form), a synthetic campaign with known values (two
 preloads, two settings) through the API and the CLI, bad input, and the real
@@ -36,8 +37,7 @@ PSI = 0.0689476  # bar per psi (NIST)
 # Ground truth: damper B (dampers/damper_b.toml) with the rebound valve gain,
 # the seal friction and the rig's load-cell zero moved; the fit starts from the
 # file's nominal values (1.0, 25 N) and from a rod 10 % thinner than the truth.
-TRUTH = {"valves.piston_rebound.area_gain": 1.25, "friction.coulomb_N": 40.0,
-         "geometry.rod_diameter_mm": 12.5}
+TRUTH = {"valves.piston_rebound.area_gain": 1.25, "friction.coulomb_N": 40.0, "geometry.rod_diameter_mm": 12.5}
 START = {"geometry.rod_diameter_mm": 11.25}
 OFFSET_N = 15.0
 PRELOADS = (6.0, 12.0)
@@ -51,14 +51,30 @@ PARAMS = ("valves.piston_rebound.area_gain", "friction.coulomb_N")
 def campaign(tmp_path_factory):
     """Four runs (two preloads x two settings) of the known damper, noise 0.3 % of range."""
     out = tmp_path_factory.mktemp("campaign")
-    spec = dyno.RunSpec(11, 45.0, 3.0)          # thesis table 1, run 11: 45 mm at 3 Hz
-    lines = ['[campaign]', 'damper = "damper_b"', '']
+    spec = dyno.RunSpec(11, 45.0, 3.0)  # thesis table 1, run 11: 45 mm at 3 Hz
+    lines = ["[campaign]", 'damper = "damper_b"', ""]
     for i, (p, a) in enumerate([(p, a) for a in SETTINGS for p in PRELOADS]):
         truth = Damper.load("damper_b", {**TRUTH, "gas.preload_bar_gauge": p, SET_KEY: a})
-        f = cal.synthetic_runs(truth, [spec], out, 300.0, cycles=4, settle_cycles=2, noise_force_rel=0.003,
-                               offset_N=OFFSET_N, seed=10 + i, prefix=f"p{p:g}_a{a:g}_")[0]
-        lines += ['[[runs]]', f'file = "{f.name}"', '[runs.set]', f'"gas.preload_bar_gauge" = {p}',
-                  f'"{SET_KEY}" = {a}', '']
+        f = cal.synthetic_runs(
+            truth,
+            [spec],
+            out,
+            300.0,
+            cycles=4,
+            settle_cycles=2,
+            noise_force_rel=0.003,
+            offset_N=OFFSET_N,
+            seed=10 + i,
+            prefix=f"p{p:g}_a{a:g}_",
+        )[0]
+        lines += [
+            "[[runs]]",
+            f'file = "{f.name}"',
+            "[runs.set]",
+            f'"gas.preload_bar_gauge" = {p}',
+            f'"{SET_KEY}" = {a}',
+            "",
+        ]
     path = out / "campaign.toml"
     path.write_text("\n".join(lines))
     return path
@@ -71,10 +87,18 @@ FIT = FitOptions(params=PARAMS, fit_offset=True, fit_delay=False, scheduler="ser
 def held_out(campaign):
     # train on three runs, predict the 12 bar run of the first setting, which the
     # campaign also lists: it must be removed from training
-    f12 = [r for r in read_campaign(campaign)["runs"] if r["set"]["gas.preload_bar_gauge"] == 12.0
-           and r["set"][SET_KEY] == SETTINGS[0]][0]
-    return cal.validate(campaign, holdout=[(f12["file"], {"gas.preload_bar_gauge": 12.0, SET_KEY: SETTINGS[0]})],
-                        overrides=START, fit=FIT, out_dir=campaign.parent / "val")
+    f12 = [
+        r
+        for r in read_campaign(campaign)["runs"]
+        if r["set"]["gas.preload_bar_gauge"] == 12.0 and r["set"][SET_KEY] == SETTINGS[0]
+    ][0]
+    return cal.validate(
+        campaign,
+        holdout=[(f12["file"], {"gas.preload_bar_gauge": 12.0, SET_KEY: SETTINGS[0]})],
+        overrides=START,
+        fit=FIT,
+        out_dir=campaign.parent / "val",
+    )
 
 
 def test_holdout_removed_from_training_and_rod_fitted(held_out):
@@ -108,8 +132,10 @@ def test_fit_recovers_truth_within_intervals(campaign):
 def test_physical_beats_fvc_on_other_preload(held_out):
     (r,) = held_out["runs"]
     p, f, fl = r["physical"], r["fvc"], r["floor"]
-    print(f"physical RMSE {p['rmse_N']:.2f} N rSD {p['radial_sd']:.5f}; FVC RMSE {f['rmse_N']:.2f} N "
-          f"rSD {f['radial_sd']:.5f}; floor RMSE {fl['rmse_N']:.2f} N rSD {fl['radial_sd']:.5f}")
+    print(
+        f"physical RMSE {p['rmse_N']:.2f} N rSD {p['radial_sd']:.5f}; FVC RMSE {f['rmse_N']:.2f} N "
+        f"rSD {f['radial_sd']:.5f}; floor RMSE {fl['rmse_N']:.2f} N rSD {fl['radial_sd']:.5f}"
+    )
     assert f is not None and "training run(s)" in r["fvc_source"]
     # measured: physical 9.83 N / 0.00211, FVC 26.93 N / 0.00335, floor 11.26 N / 0.00192
     assert p["rmse_N"] < f["rmse_N"] and p["radial_sd"] < f["radial_sd"]
@@ -137,10 +163,31 @@ def test_leave_one_setting_out_has_no_fvc(campaign, tmp_path):
 
 def test_cli_validate_json(campaign, tmp_path, capsys):
     runs = read_campaign(campaign)["runs"]
-    rc = cli.main(["validate", str(campaign), "--params", ",".join(PARAMS), "--fit-offset", "--no-delay",
-                   "--scheduler", "serial", "--set", "geometry.rod_diameter_mm=11.25", "--no-bands",
-                   "--no-report", "--holdout", runs[1]["file"], "--holdout-set", "gas.preload_bar_gauge=12.0",
-                   "--holdout-set", f"{SET_KEY}={SETTINGS[0]}", "--out", str(tmp_path), "--json"])
+    rc = cli.main(
+        [
+            "validate",
+            str(campaign),
+            "--params",
+            ",".join(PARAMS),
+            "--fit-offset",
+            "--no-delay",
+            "--scheduler",
+            "serial",
+            "--set",
+            "geometry.rod_diameter_mm=11.25",
+            "--no-bands",
+            "--no-report",
+            "--holdout",
+            runs[1]["file"],
+            "--holdout-set",
+            "gas.preload_bar_gauge=12.0",
+            "--holdout-set",
+            f"{SET_KEY}={SETTINGS[0]}",
+            "--out",
+            str(tmp_path),
+            "--json",
+        ]
+    )
     assert rc == 0
     js = json.loads(capsys.readouterr().out)
     assert js["runs"][0]["settings"] == {"gas.preload_bar_gauge": 12.0, SET_KEY: SETTINGS[0]}
@@ -148,23 +195,25 @@ def test_cli_validate_json(campaign, tmp_path, capsys):
 
 def test_cli_run_set_needs_a_run_before_it(capsys):
     with pytest.raises(SystemExit):
-        cli.main(["calibrate", "damper_b", "--run-set", "gas.preload_bar_gauge=3", "--measured", "x.csv",
-                  "--out", "o"])
+        cli.main(["calibrate", "damper_b", "--run-set", "gas.preload_bar_gauge=3", "--measured", "x.csv", "--out", "o"])
     assert "--run-set" in capsys.readouterr().err
 
 
 # ---------------------------------------------------------------- reader and floor
 
+
 def test_campaign_pattern(tmp_path):
     for n in ("t1_1_1_18_18_s5_n10_50psi.csv", "t1_3_3_24_24_s5_n10_100psi.csv"):
         (tmp_path / n).write_text("")
     c = tmp_path / "c.toml"
-    c.write_text('[campaign]\ndamper = "damper_b"\nglob = "t*.csv"\n'
-                 '[campaign.pattern]\nregex = "t(?P<trial>\\\\d+)_(?P<hsc>\\\\d+)_(?P<hsr>\\\\d+)_(?P<lsc>\\\\d+)_'
-                 '(?P<lsr>\\\\d+)_s(?P<speed>\\\\d+)_n(?P<n>\\\\d+)_(?P<psi>\\\\d+)psi"\n'
-                 '[campaign.pattern.fields.psi]\nkey = "gas.preload_bar_gauge"\nscale = 0.0689476\n'
-                 '[campaign.pattern.fields.lsc]\nkey = "adjusters.lsc_clicks"\noffset = 25\ndirection = -1\n'
-                 '[campaign.pattern.fields.hsc]\nsetting = true\n')
+    c.write_text(
+        '[campaign]\ndamper = "damper_b"\nglob = "t*.csv"\n'
+        '[campaign.pattern]\nregex = "t(?P<trial>\\\\d+)_(?P<hsc>\\\\d+)_(?P<hsr>\\\\d+)_(?P<lsc>\\\\d+)_'
+        '(?P<lsr>\\\\d+)_s(?P<speed>\\\\d+)_n(?P<n>\\\\d+)_(?P<psi>\\\\d+)psi"\n'
+        '[campaign.pattern.fields.psi]\nkey = "gas.preload_bar_gauge"\nscale = 0.0689476\n'
+        '[campaign.pattern.fields.lsc]\nkey = "adjusters.lsc_clicks"\noffset = 25\ndirection = -1\n'
+        "[campaign.pattern.fields.hsc]\nsetting = true\n"
+    )
     runs = read_campaign(c)["runs"]
     assert [r["name"] for r in runs] == ["t1_1_1_18_18_s5_n10_50psi", "t1_3_3_24_24_s5_n10_100psi"]
     # 50 psi gauge = 3.44738 bar (1 psi = 0.0689476 bar); clicks counted from the other end: 25 - 18
@@ -177,8 +226,10 @@ def test_campaign_pattern(tmp_path):
 
 def test_campaign_bad_pattern_names_key(tmp_path):
     c = tmp_path / "c.toml"
-    c.write_text('[campaign]\ndamper = "damper_b"\n[campaign.pattern]\nregex = "x(?P<a>\\\\d+)"\n'
-                 '[campaign.pattern.fields.b]\nkey = "gas.preload_bar_gauge"\n[[runs]]\nfile = "x1.csv"\n')
+    c.write_text(
+        '[campaign]\ndamper = "damper_b"\n[campaign.pattern]\nregex = "x(?P<a>\\\\d+)"\n'
+        '[campaign.pattern.fields.b]\nkey = "gas.preload_bar_gauge"\n[[runs]]\nfile = "x1.csv"\n'
+    )
     with pytest.raises(DefinitionError, match="campaign.pattern.fields.b"):
         read_campaign(c)
 
@@ -216,16 +267,19 @@ def test_repeatability_floor_closed_form():
 
 # ---------------------------------------------------------------- real TTX25 data (slow)
 
+
 @pytest.mark.slow
 def test_real_campaign_reads_all_runs(tmp_path):
     runs = ttx_runs()
     if not runs:
         pytest.skip("shared TTX25 dyno data not found (../shared/data/dyno/ohlins_ttx25)")
     c = tmp_path / "c.toml"
-    c.write_text(f'[campaign]\ndamper = "ttx25_generic"\ndata_dir = "{runs[0].parent}"\nglob = "*.csv"\n'
-                 '[campaign.pattern]\nregex = "_(?P<hsc>\\\\d)_(?P<hsr>\\\\d)_(?P<lsc>\\\\d+)_(?P<lsr>\\\\d+)_.*_(?P<psi>\\\\d+)psi"\n'
-                 '[campaign.pattern.fields.psi]\nkey = "gas.preload_bar_gauge"\nscale = 0.0689476\n'
-                 '[campaign.pattern.fields.hsc]\nsetting = true\n[campaign.pattern.fields.lsc]\nsetting = true\n')
+    c.write_text(
+        f'[campaign]\ndamper = "ttx25_generic"\ndata_dir = "{runs[0].parent}"\nglob = "*.csv"\n'
+        '[campaign.pattern]\nregex = "_(?P<hsc>\\\\d)_(?P<hsr>\\\\d)_(?P<lsc>\\\\d+)_(?P<lsr>\\\\d+)_.*_(?P<psi>\\\\d+)psi"\n'
+        '[campaign.pattern.fields.psi]\nkey = "gas.preload_bar_gauge"\nscale = 0.0689476\n'
+        "[campaign.pattern.fields.hsc]\nsetting = true\n[campaign.pattern.fields.lsc]\nsetting = true\n"
+    )
     got = read_campaign(c)["runs"]
     assert len(got) == 6
     # PROVENANCE.md: three runs at HS 1/1 LS 18/18

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The version has one source (``DL_VERSION`` in the core's header).
 
 Expected value: the installed distribution's metadata, which pyproject.toml

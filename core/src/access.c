@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * access.c: named access to the tunable quantities of a parameter block, for
  * the FMU wrappers (fmu/) and the FMU model description (src/damperlab/fmu.py).
@@ -68,7 +69,8 @@ static double *locate_elem(dl_params *P, const char *name) {
  * 0 plain value, 1 s_rel (derived), 2 gas_preload (derived). */
 static double *locate(dl_params *P, const char *name, int *kind, int *node) {
   int i;
-  *kind = 0; *node = -1;
+  *kind = 0;
+  *node = -1;
   i = dl_scalar_index(name);
   if (i >= 0) return &P->s[i];
   if (strcmp(name, "s_rel") == 0 || strcmp(name, "gas_preload") == 0) {

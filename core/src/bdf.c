@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * bdf.c: the BDF integrator, solver_method 2.
  *
@@ -73,7 +74,8 @@ static void bdf_coeffs(int q, double h, const double *tau, double *l) {
   int i, j;
   double hsum = h;
   for (i = 0; i <= DL_BDF_QMAX; ++i) l[i] = 0.0;
-  l[0] = 1.0; l[1] = 1.0;
+  l[0] = 1.0;
+  l[1] = 1.0;
   if (q < 2) return;
   for (j = 2; j < q; ++j) {
     double c;
@@ -160,7 +162,10 @@ typedef char bdf_inv_n_covers_max_states[(sizeof BDF_INV_N / sizeof BDF_INV_N[0]
 static double bdf_norm(int n, const double *w, const double *v) {
   double s = 0.0;
   int i;
-  for (i = 0; i < n; ++i) { double r = w[i] * v[i]; s += r * r; }
+  for (i = 0; i < n; ++i) {
+    double r = w[i] * v[i];
+    s += r * r;
+  }
   return sqrt(s * BDF_INV_N[n]);
 }
 
@@ -179,20 +184,29 @@ static int bdf_start(dl_solver *S, const double xc[4], const double vc[4], doubl
   double x0 = dl_poly(xc, 0.0), v0 = dl_poly(vc, 0.0), f0[DL_MAX_STATES];
   int i, rc;
   rc = dl_model_eval(P, x0, v0, a, S->y, f0, NULL, S->bJ, NULL, NULL, S->bdpdm);
-  S->n_rhs++; S->n_jac++;
+  S->n_rhs++;
+  S->n_jac++;
   if (rc) return rc;
   S->bnb = dl_coupled_size(n, N, S->bJ);
-  S->bjvalid = 1; S->bnj = 0; S->bgm = 0.0;
+  S->bjvalid = 1;
+  S->bnj = 0;
+  S->bgm = 0.0;
   if (!(S->h > 0.0)) S->h = 1e-5;
   S->bh = S->h;
   memset(S->bz, 0, sizeof(S->bz));
-  for (i = 0; i < n; ++i) { S->bz[0][i] = S->y[i]; S->bz[1][i] = S->bh * f0[i]; }
+  for (i = 0; i < n; ++i) {
+    S->bz[0][i] = S->y[i];
+    S->bz[1][i] = S->bh * f0[i];
+  }
   for (i = 0; i < DL_BDF_QMAX; ++i) S->btau[i] = S->bh;
   memset(S->bep, 0, sizeof(S->bep));
   S->bep_ok = 0;
-  S->bq = 1; S->bqwait = 2;
+  S->bq = 1;
+  S->bqwait = 2;
   S->bcrate = 1.0;
-  S->cvalid = 1; S->cserial = P->serial; S->cx = NAN; /* RODAS4 must not reuse Fc/Jc */
+  S->cvalid = 1;
+  S->cserial = P->serial;
+  S->cx = NAN; /* RODAS4 must not reuse Fc/Jc */
   return DL_SUCCESS;
 }
 
@@ -206,11 +220,16 @@ static int bdf_matrix(dl_solver *S, double x1, double v1, double a, const double
   *freshj = 0;
   if (!S->bjvalid || S->bnj >= 20) {
     rc = dl_model_eval(P, x1, v1, a, y1, F1, o1, S->bJ, NULL, NULL, dpdm1);
-    S->n_rhs++; S->n_jac++;
+    S->n_rhs++;
+    S->n_jac++;
     if (!rc) {
       S->bnb = dl_coupled_size(S->n, P->n_nodes, S->bJ);
-      S->bjvalid = 1; S->bnj = 0; *freshj = 1;
-      S->cvalid = 1; S->cserial = P->serial; S->cx = NAN; /* RODAS4 must not reuse Fc/Jc */
+      S->bjvalid = 1;
+      S->bnj = 0;
+      *freshj = 1;
+      S->cvalid = 1;
+      S->cserial = P->serial;
+      S->cx = NAN; /* RODAS4 must not reuse Fc/Jc */
       rc = bdf_setup(S, gamma);
     } else {
       S->bjvalid = 0;
@@ -241,14 +260,25 @@ static int bdf_newton(dl_solver *S, double x1, double v1, double a, double gamma
     S->n_newton++;
     for (i = 0; i < n; ++i) d[i] = gamma * F1[i] - S->bz[1][i] * il1 - e[i];
     dl_w_solve(n, S->bnb, S->bM, S->bpiv, S->bwd, d);
-    if (gamma != S->bgm) for (i = 0; i < n; ++i) d[i] *= c;
-    for (i = 0; i < n; ++i) { e[i] += d[i]; y1[i] = S->bz[0][i] + e[i]; }
+    if (gamma != S->bgm)
+      for (i = 0; i < n; ++i) d[i] *= c;
+    for (i = 0; i < n; ++i) {
+      e[i] += d[i];
+      y1[i] = S->bz[0][i] + e[i];
+    }
     del = bdf_norm(n, w, d);
-    if (!isfinite(del)) { rc = DL_ERR_INPUT; break; }
-    for (i = 0; i < N; ++i) if (!(y1[i] > 0.0)) rc = DL_ERR_INPUT;
+    if (!isfinite(del)) {
+      rc = DL_ERR_INPUT;
+      break;
+    }
+    for (i = 0; i < N; ++i)
+      if (!(y1[i] > 0.0)) rc = DL_ERR_INPUT;
     if (rc) break;
     if (m > 0) S->bcrate = fmax(0.3 * S->bcrate, del / delp);
-    if (del * fmin(1.0, S->bcrate) * Cq <= 0.1) { *rcp = 0; return 1; }
+    if (del * fmin(1.0, S->bcrate) * Cq <= 0.1) {
+      *rcp = 0;
+      return 1;
+    }
     if (m > 0 && del > 2.0 * delp) break;
     delp = del;
   }
@@ -340,9 +370,18 @@ static void bdf_choose(dl_solver *S, int q, const double *l, const double *e, co
       eta_hi = 1.0 / (pow(10.0 * Eqh, 1.0 / (q + 2)) + 1e-6);
     }
     eta = eta_q;
-    if (eta_lo > eta) { eta = eta_lo; qn = q - 1; }
-    if (eta_hi > eta) { eta = eta_hi; qn = q + 1; }
-    if (eta < 1.5) { eta = 1.0; qn = q; }
+    if (eta_lo > eta) {
+      eta = eta_lo;
+      qn = q - 1;
+    }
+    if (eta_hi > eta) {
+      eta = eta_hi;
+      qn = q + 1;
+    }
+    if (eta < 1.5) {
+      eta = 1.0;
+      qn = q;
+    }
     if (eta > BDF_ETA_MAX) eta = BDF_ETA_MAX;
     if (qn > q) {
       for (i = 0; i < n; ++i) S->bz[q + 1][i] = l[q] * e[i] / (q + 1);
@@ -353,8 +392,10 @@ static void bdf_choose(dl_solver *S, int q, const double *l, const double *e, co
     S->bqwait = S->bq + 1;
   }
   /* the correction of this step, for the next order-raise estimate */
-  if (S->bq == q) { memcpy(S->bep, e, sizeof(double) * n); S->bep_ok = 1; }
-  else S->bep_ok = 0;
+  if (S->bq == q) {
+    memcpy(S->bep, e, sizeof(double) * n);
+    S->bep_ok = 1;
+  } else S->bep_ok = 0;
   /* a step cut short to land on t1 does not shrink the next one */
   S->h = cut ? fmax(S->h, h * eta) : h * eta;
 }
@@ -382,11 +423,18 @@ int dl_bdf_advance(dl_solver *S, double t1, const double xc[4], const double vc[
     dl_point o1;
 
     if (++guard > 5000000L) return DL_ERR_STEP;
-    if (h >= rem || t + 1.05 * h >= t1) { cut = h > rem; h = rem; last = 1; }
-    else if (t + 2.0 * h > t1) { h = 0.5 * rem; cut = 1; }
+    if (h >= rem || t + 1.05 * h >= t1) {
+      cut = h > rem;
+      h = rem;
+      last = 1;
+    } else if (t + 2.0 * h > t1) {
+      h = 0.5 * rem;
+      cut = 1;
+    }
     if (h <= 1e-15 * (fabs(t) + 1.0)) return DL_ERR_STEP;
     tau1 = last ? t1 - t0seg : (t + h) - t0seg;
-    x1 = dl_poly(xc, tau1); v1 = dl_poly(vc, tau1);
+    x1 = dl_poly(xc, tau1);
+    v1 = dl_poly(vc, tau1);
 
     /* predict */
     if (h != S->bh) bdf_rescale(S, h / S->bh);
@@ -404,7 +452,8 @@ int dl_bdf_advance(dl_solver *S, double t1, const double xc[4], const double vc[
     rc = 0;
     memset(e, 0, sizeof(double) * n);
     memcpy(y1, S->bz[0], sizeof(double) * n);
-    for (i = 0; i < N; ++i) if (!(y1[i] > 0.0)) rc = DL_ERR_INPUT;
+    for (i = 0; i < N; ++i)
+      if (!(y1[i] > 0.0)) rc = DL_ERR_INPUT;
     if (!rc) rc = bdf_matrix(S, x1, v1, a, y1, gamma, F1, &o1, dpdm1, &freshj);
     if (!rc) conv = bdf_newton(S, x1, v1, a, gamma, il1, Cq, w, freshj, e, y1, F1, &o1, dpdm1, &rc);
     if (!conv) {
@@ -412,7 +461,10 @@ int dl_bdf_advance(dl_solver *S, double t1, const double xc[4], const double vc[
       memcpy(S->bz, zsave, sizeof(S->bz[0]) * (q + 1));
       S->n_rejected++;
       if (++ncf > 50) return DL_ERR_STEP;
-      if (!freshj && S->bjvalid && !rc) { S->bjvalid = 0; continue; }
+      if (!freshj && S->bjvalid && !rc) {
+        S->bjvalid = 0;
+        continue;
+      }
       S->bjvalid = 0;
       S->h = 0.25 * h;
       S->bqwait = q + 1;
@@ -426,7 +478,8 @@ int dl_bdf_advance(dl_solver *S, double t1, const double xc[4], const double vc[
     rc = bdf_accept(S, l, e, q, h, t, t1, last, x1, v1, a, F1, &o1, dpdm1);
     if (rc) return rc;
     bdf_choose(S, q, l, e, w, errn, h, cut, nef != 0 || ncf != 0);
-    nef = 0; ncf = 0;
+    nef = 0;
+    ncf = 0;
   }
   S->x = dl_poly(xc, t1 - t0seg);
   S->v = dl_poly(vc, t1 - t0seg);

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * cosim.c: one co-simulation step from a host's sampled inputs (the FMUs and
  * the Python Solver step through it): builds the input polynomials from the
@@ -75,7 +76,10 @@ int dl_solver_cosim_steps(dl_solver *S, int m, const double *t1, const double *x
   for (k = 0; k < m; ++k) {
     rc = dl_solver_cosim_step(S, t1[k], x[k], v[k], a ? a[k] : 0.0, dx ? dx + 3 * (size_t)k : NULL,
                               dx_mask, dv ? dv + 3 * (size_t)k : NULL, dv_mask);
-    if (rc) { out->failed_index = k; break; }
+    if (rc) {
+      out->failed_index = k;
+      break;
+    }
     dl_outputs_store(S->P, out, (size_t)k, &S->last, S->E_diss);
   }
   out->p_min = S->p_min;

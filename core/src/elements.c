@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * elements.c: the table of flow-element kinds and the generic element calls.
  * Each kind lives in its own file, core/src/elements/<kind>.c, which defines
@@ -15,8 +16,8 @@
 #include <string.h>
 
 /* ---- the kind table: one row per kind, in tag order ---- */
-#include "elements/valve.c" /* tag 1, DL_ELEM_VALVE */
-#include "elements/gap.c"   /* tag 2, DL_ELEM_GAP */
+#include "elements/valve.c"  /* tag 1, DL_ELEM_VALVE */
+#include "elements/gap.c"    /* tag 2, DL_ELEM_GAP */
 #include "elements/linear.c" /* tag 3, test kind: laminar resistance */
 #include "elements/needle.c" /* tag 4, needle bleed (low-speed adjuster) */
 #include "elements/poppet.c" /* tag 5, spring-loaded poppet (high-speed adjuster) */
@@ -91,9 +92,14 @@ int dl_params_add_element(dl_params *P, int from, int to, int kind, const double
   if (!K->has_table && n_table != 0) return DL_ERR_ARG;
   e = &P->elems[P->n_elems];
   memset(e, 0, sizeof(*e));
-  e->kind = kind; e->from = from; e->to = to;
+  e->kind = kind;
+  e->from = from;
+  e->to = to;
   rc = K->init ? K->init(e, spec, n_table, dp, y) : dl_kind_store_spec(K, e, spec);
-  if (rc) { memset(e, 0, sizeof(*e)); return rc; }
+  if (rc) {
+    memset(e, 0, sizeof(*e));
+    return rc;
+  }
   P->finalized = 0;
   return P->n_elems++;
 }

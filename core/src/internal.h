@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /* internal.h: functions and tables shared between the core's translation units. */
 #ifndef DAMPERLAB_INTERNAL_H
 #define DAMPERLAB_INTERNAL_H
@@ -86,9 +87,18 @@ static inline double dl_orifice_reg(double dp, double dpt, double *dg) {
  *   r = top                            u >= top + eps
  * r' in *dr.  Branches on values only. */
 static inline double dl_ramp_c1(double u, double eps, double top, double *dr) {
-  if (u <= -eps) { *dr = 0.0; return 0.0; }
-  if (u < eps) { *dr = (u + eps) / (2.0 * eps); return (u + eps) * (u + eps) / (4.0 * eps); }
-  if (u <= top - eps) { *dr = 1.0; return u; }
+  if (u <= -eps) {
+    *dr = 0.0;
+    return 0.0;
+  }
+  if (u < eps) {
+    *dr = (u + eps) / (2.0 * eps);
+    return (u + eps) * (u + eps) / (4.0 * eps);
+  }
+  if (u <= top - eps) {
+    *dr = 1.0;
+    return u;
+  }
   if (u < top + eps) {
     double w = top + eps - u;
     *dr = w / (2.0 * eps);

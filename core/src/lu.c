@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * lu.c: the dense linear algebra of the integrators: LU with partial pivoting
  * and the block form of the iteration matrix W = I - h g J that RODAS4, the
@@ -18,11 +19,18 @@ int dl_lu_factor(int n, double *A, int *piv) {
     int p = k;
     double amax = fabs(A[k * n + k]), r;
     for (i = k + 1; i < n; ++i)
-      if (fabs(A[i * n + k]) > amax) { amax = fabs(A[i * n + k]); p = i; }
+      if (fabs(A[i * n + k]) > amax) {
+        amax = fabs(A[i * n + k]);
+        p = i;
+      }
     if (!(amax > 0.0) || !isfinite(amax)) return DL_ERR_SINGULAR;
     piv[k] = p;
     if (p != k)
-      for (j = 0; j < n; ++j) { double t = A[k * n + j]; A[k * n + j] = A[p * n + j]; A[p * n + j] = t; }
+      for (j = 0; j < n; ++j) {
+        double t = A[k * n + j];
+        A[k * n + j] = A[p * n + j];
+        A[p * n + j] = t;
+      }
     r = 1.0 / A[k * n + k];
     for (i = k + 1; i < n; ++i) {
       double l = A[i * n + k] * r;
@@ -38,7 +46,11 @@ void dl_lu_solve(int n, const double *A, const int *piv, double *b) {
   int i, j;
   for (i = 0; i < n; ++i) {
     int p = piv[i];
-    if (p != i) { double t = b[i]; b[i] = b[p]; b[p] = t; }
+    if (p != i) {
+      double t = b[i];
+      b[i] = b[p];
+      b[p] = t;
+    }
     for (j = 0; j < i; ++j) b[i] -= A[i * n + j] * b[j];
   }
   for (i = n - 1; i >= 0; --i) {

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * model.c: the equations of motion of one hydraulic damper network.
  * Equations only; the derivation is in docs/theory.md.  The network's
@@ -53,7 +54,7 @@ static inline int model_eval(const dl_params *P, double x, double v, double a, c
   double T = P->s[DL_T_oil];
   dl_oil oT;
   const dl_oil *o = &P->oil;
-  const int deriv = J || fx || fv; /* stage evaluations skip every derivative */
+  const int deriv = J || fx || fv;     /* stage evaluations skip every derivative */
   const int dnode = deriv || dpdm_out; /* dp/dm of the nodes alone is cheap */
   const int want_G = (out && power) || P->T_mode == 1;
   const dl_kind *const *kinds = dl_kind_table(); /* flow laws by tag (elements.c) */
@@ -171,7 +172,10 @@ static inline int model_eval(const dl_params *P, double x, double v, double a, c
     }
     ydot[N] = zd;
     F += Ff;
-    if (out) { out->z = z; out->F_friction = Ff; }
+    if (out) {
+      out->z = z;
+      out->F_friction = Ff;
+    }
   }
 
   /* inertia of the moving parts seen by the load cell */
@@ -198,7 +202,10 @@ static inline int model_eval(const dl_params *P, double x, double v, double a, c
   if (out) {
     out->F = F;
     for (i = 0; i < DL_MAX_NODES; ++i) out->p[i] = (i < N) ? p[i] : 0.0;
-    for (k = P->n_elems; k < DL_MAX_ELEMS; ++k) { out->lift[k] = 0.0; out->flow[k] = 0.0; }
+    for (k = P->n_elems; k < DL_MAX_ELEMS; ++k) {
+      out->lift[k] = 0.0;
+      out->flow[k] = 0.0;
+    }
     out->V_gas = Vgas_tot;
     out->P_diss = want_G ? Pd : NAN;
     out->oil_mass = mass;
@@ -253,7 +260,8 @@ int dl_model_equilibrium(const dl_params *P, double x0, double *y) {
   for (it = 0; it < 200; ++it) {
     double pm = sqrt(lo * hi), tot = 0.0;
     for (i = 0; i < P->n_nodes; ++i) tot += dl_node_mass_at(P, i, pm, x0);
-    if (tot > P->m_total) hi = pm; else lo = pm;
+    if (tot > P->m_total) hi = pm;
+    else lo = pm;
     if (hi - lo < 1e-13 * hi) break;
   }
   {
@@ -270,4 +278,3 @@ int dl_model_equilibrium(const dl_params *P, double x0, double *y) {
   if (P->thermal) y[P->n_nodes + 1] = P->s[DL_T_oil];
   return DL_SUCCESS;
 }
-

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * oil.c: the aerated oil, each law once: density, bulk modulus and viscosity
  * at a temperature (dl_oil_props, dl_oil_at) and the oil mass a node holds at

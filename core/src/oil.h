@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * oil.h: the aerated-oil law of the nodes: specific volume v(p), its pressure
  * potential, and the pressure of a liquid node and of a gas node from its oil
@@ -138,7 +139,7 @@ static inline double dl_gas_pressure(const dl_params *P, const dl_oil *o, int no
 /* Node pressure from (m, x), with the oil density there in *rho (kg/m3) and
  * the node's gas volume in *Vgas. */
 static inline double dl_node_pressure(const dl_params *P, const dl_oil *o, int i, double m, double x,
-                                   double *rho, double *dp_dm, double *dp_dx, double *Vgas) {
+                                      double *rho, double *dp_dm, double *dp_dx, double *Vgas) {
   const dl_node *nd = &P->nodes[i];
   double V = nd->V0 + nd->dVdx * x, dpdV = 0.0, p, r;
   if (nd->has_gas) {

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * params.c: the flat parameter block: defaults, setters, validation, the
  * oil properties derived from temperature, and text serialization.
@@ -23,15 +24,15 @@ const char *dl_version(void) { return DL_VERSION; }
 
 const char *dl_error_name(int rc) {
   switch (rc) {
-    case DL_SUCCESS: return "DL_SUCCESS";
-    case DL_ERR_ARG: return "DL_ERR_ARG (bad argument)";
-    case DL_ERR_PARAM: return "DL_ERR_PARAM (impossible parameter)";
-    case DL_ERR_INPUT: return "DL_ERR_INPUT (NaN/inf input or stroke beyond the end stops)";
-    case DL_ERR_STEP: return "DL_ERR_STEP (step size underflow)";
-    case DL_ERR_SINGULAR: return "DL_ERR_SINGULAR (singular iteration matrix)";
-    case DL_ERR_STATE: return "DL_ERR_STATE (call out of order)";
-    case DL_ERR_PARSE: return "DL_ERR_PARSE (bad parameter text)";
-    default: return "unknown";
+  case DL_SUCCESS: return "DL_SUCCESS";
+  case DL_ERR_ARG: return "DL_ERR_ARG (bad argument)";
+  case DL_ERR_PARAM: return "DL_ERR_PARAM (impossible parameter)";
+  case DL_ERR_INPUT: return "DL_ERR_INPUT (NaN/inf input or stroke beyond the end stops)";
+  case DL_ERR_STEP: return "DL_ERR_STEP (step size underflow)";
+  case DL_ERR_SINGULAR: return "DL_ERR_SINGULAR (singular iteration matrix)";
+  case DL_ERR_STATE: return "DL_ERR_STATE (call out of order)";
+  case DL_ERR_PARSE: return "DL_ERR_PARSE (bad parameter text)";
+  default: return "unknown";
   }
 }
 int dl_scalar_count(void) { return DL_NSCALAR; }
@@ -94,14 +95,21 @@ int dl_params_add_node(dl_params *P, double V0, double dVdx, double c_wall, int 
   dl_node *nd;
   if (!P || P->n_nodes >= DL_MAX_NODES) return DL_ERR_ARG;
   nd = &P->nodes[P->n_nodes];
-  nd->V0 = V0; nd->dVdx = dVdx; nd->c_wall = c_wall;
-  nd->has_gas = has_gas ? 1 : 0; nd->gas_V0 = gas_V0; nd->gas_p0 = gas_p0;
+  nd->V0 = V0;
+  nd->dVdx = dVdx;
+  nd->c_wall = c_wall;
+  nd->has_gas = has_gas ? 1 : 0;
+  nd->gas_V0 = gas_V0;
+  nd->gas_p0 = gas_p0;
   P->finalized = 0;
   return P->n_nodes++;
 }
 
 static int fail(char *msg, size_t len, const char *text) {
-  if (msg && len) { strncpy(msg, text, len - 1); msg[len - 1] = 0; }
+  if (msg && len) {
+    strncpy(msg, text, len - 1);
+    msg[len - 1] = 0;
+  }
   return DL_ERR_PARAM;
 }
 
@@ -140,7 +148,9 @@ int dl_params_finalize(dl_params *P, char *msg, size_t len) {
     return fail(msg, len, "F_coulomb_per_Pa > 0 needs F_coulomb > 0 (the presliding deflection F_c/k_presliding must stay positive)");
   /* the pressure term only where it acts: with it off the step is today's */
   P->fric_node = (s[DL_F_coulomb_per_Pa] > 0 && s[DL_friction_node] >= 0 && s[DL_F_coulomb] > 0 &&
-                  s[DL_k_presliding] > 0) ? (int)s[DL_friction_node] : -1;
+                  s[DL_k_presliding] > 0)
+                     ? (int)s[DL_friction_node]
+                     : -1;
 
   if (s[DL_C_thermal] < 0 || s[DL_hA_thermal] < 0 || !(s[DL_T_ambient] > 0))
     return fail(msg, len, "thermal model: C_thermal and hA_thermal must be >= 0, T_ambient > 0 K");
@@ -174,18 +184,27 @@ int dl_params_finalize(dl_params *P, char *msg, size_t len) {
         snprintf(buf, sizeof buf, "node %d: volume %.6g m3 is not positive over the stroke", i, vmin);
         return fail(msg, len, buf);
       }
-      if (nd->c_wall < 0) { snprintf(buf, sizeof buf, "node %d: negative wall compliance", i); return fail(msg, len, buf); }
+      if (nd->c_wall < 0) {
+        snprintf(buf, sizeof buf, "node %d: negative wall compliance", i);
+        return fail(msg, len, buf);
+      }
       if (nd->has_gas) {
         if (!(nd->gas_V0 > 0 && nd->gas_V0 < nd->V0)) {
           snprintf(buf, sizeof buf, "node %d: gas volume must be in (0, node volume)", i);
           return fail(msg, len, buf);
         }
-        if (!(nd->gas_p0 > s[DL_p_vap])) { snprintf(buf, sizeof buf, "node %d: gas pressure too low", i); return fail(msg, len, buf); }
+        if (!(nd->gas_p0 > s[DL_p_vap])) {
+          snprintf(buf, sizeof buf, "node %d: gas pressure too low", i);
+          return fail(msg, len, buf);
+        }
         /* isochoric temperature correction of the stated preload */
         {
           double p0T = nd->gas_p0 * s[DL_T_oil] / s[DL_T_gas_fill];
           P->gas_C[i] = p0T * pow(nd->gas_V0, s[DL_gas_n]);
-          if (!have_gas) { p_ref = p0T; have_gas = 1; }
+          if (!have_gas) {
+            p_ref = p0T;
+            have_gas = 1;
+          }
         }
       } else {
         P->gas_C[i] = 0.0;
@@ -227,11 +246,11 @@ int dl_params_finalize(dl_params *P, char *msg, size_t len) {
 int dl_params_to_text(const dl_params *P, char *buf, size_t len) {
   size_t pos = 0;
   int i, k, j;
-#define OUT(...)                                                              \
-  do {                                                                        \
+#define OUT(...) \
+  do { \
     int w = snprintf(buf ? buf + pos : NULL, buf && pos < len ? len - pos : 0, __VA_ARGS__); \
-    if (w < 0) return DL_ERR_ARG;                                             \
-    pos += (size_t)w;                                                         \
+    if (w < 0) return DL_ERR_ARG; \
+    pos += (size_t)w; \
   } while (0)
   if (!P) return DL_ERR_ARG;
   OUT("damperlab-params 1\n");
@@ -300,31 +319,62 @@ int dl_params_from_text(dl_params *P, const char *text, char *msg, size_t len) {
     if (strcmp(w, "scalar") == 0) {
       char name[64];
       int idx;
-      if (!read_word(&p, name, sizeof name) || !read_num(&p, d)) { fail(msg, len, "bad scalar line"); return DL_ERR_PARSE; }
+      if (!read_word(&p, name, sizeof name) || !read_num(&p, d)) {
+        fail(msg, len, "bad scalar line");
+        return DL_ERR_PARSE;
+      }
       idx = dl_scalar_index(name);
-      if (idx < 0) { fail(msg, len, "unknown scalar name"); return DL_ERR_PARSE; }
+      if (idx < 0) {
+        fail(msg, len, "unknown scalar name");
+        return DL_ERR_PARSE;
+      }
       P->s[idx] = d[0];
     } else if (strcmp(w, "node") == 0) {
       for (i = 0; i < 6; ++i)
-        if (!read_num(&p, &d[i])) { fail(msg, len, "bad node line"); return DL_ERR_PARSE; }
-      if (dl_params_add_node(P, d[0], d[1], d[2], (int)d[3], d[4], d[5]) < 0) { fail(msg, len, "too many nodes"); return DL_ERR_PARSE; }
+        if (!read_num(&p, &d[i])) {
+          fail(msg, len, "bad node line");
+          return DL_ERR_PARSE;
+        }
+      if (dl_params_add_node(P, d[0], d[1], d[2], (int)d[3], d[4], d[5]) < 0) {
+        fail(msg, len, "too many nodes");
+        return DL_ERR_PARSE;
+      }
     } else if ((kind = dl_kind_index(w)) > 0) {
       double dp[DL_MAX_TABLE], yy[DL_MAX_TABLE];
       const dl_kind *K = dl_kind_at(kind);
       int n = 0, rc;
       char what[96];
       for (i = 0; i < 2 + K->n_spec; ++i)
-        if (!read_num(&p, &d[i])) { snprintf(what, sizeof what, "bad %s line", K->name); fail(msg, len, what); return DL_ERR_PARSE; }
+        if (!read_num(&p, &d[i])) {
+          snprintf(what, sizeof what, "bad %s line", K->name);
+          fail(msg, len, what);
+          return DL_ERR_PARSE;
+        }
       if (K->has_table) {
         double dn;
-        if (!read_num(&p, &dn)) { snprintf(what, sizeof what, "bad %s line", K->name); fail(msg, len, what); return DL_ERR_PARSE; }
+        if (!read_num(&p, &dn)) {
+          snprintf(what, sizeof what, "bad %s line", K->name);
+          fail(msg, len, what);
+          return DL_ERR_PARSE;
+        }
         n = (int)dn;
-        if (n < 0 || n > DL_MAX_TABLE) { snprintf(what, sizeof what, "%s table too long", K->name); fail(msg, len, what); return DL_ERR_PARSE; }
+        if (n < 0 || n > DL_MAX_TABLE) {
+          snprintf(what, sizeof what, "%s table too long", K->name);
+          fail(msg, len, what);
+          return DL_ERR_PARSE;
+        }
         for (i = 0; i < n; ++i)
-          if (!read_num(&p, &dp[i]) || !read_num(&p, &yy[i])) { snprintf(what, sizeof what, "bad %s table", K->name); fail(msg, len, what); return DL_ERR_PARSE; }
+          if (!read_num(&p, &dp[i]) || !read_num(&p, &yy[i])) {
+            snprintf(what, sizeof what, "bad %s table", K->name);
+            fail(msg, len, what);
+            return DL_ERR_PARSE;
+          }
       }
       rc = dl_params_add_element(P, (int)d[0], (int)d[1], kind, d + 2, n, dp, yy);
-      if (rc < 0) { fail(msg, len, "too many elements"); return DL_ERR_PARSE; }
+      if (rc < 0) {
+        fail(msg, len, "too many elements");
+        return DL_ERR_PARSE;
+      }
     } else {
       fail(msg, len, "unknown line in parameter text");
       return DL_ERR_PARSE;

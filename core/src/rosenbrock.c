@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * rosenbrock.c: the one-step stiff integrators, solver_method 0 and 1.
  *
@@ -42,26 +43,18 @@
 static const double R4_ALPHA[R4_S] = {0.0, 0.386, 0.210, 0.630, 1.0, 1.0};
 static const double R4_GAM[R4_S] = {0.25, -0.1043, 0.1035, -0.3620000000000023e-01, 0.0, 0.0};
 static const double R4_A[R4_S][R4_S] = {
-    {0}, {1.544},
-    {0.9466785280815826, 0.2557011698983284},
-    {3.314825187068521, 2.896124015972201, 0.9986419139977817},
-    {1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950},
-    {1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950, 1.0}};
+    {0}, {1.544}, {0.9466785280815826, 0.2557011698983284}, {3.314825187068521, 2.896124015972201, 0.9986419139977817}, {1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950}, {1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950, 1.0}};
 static const double R4_C[R4_S][R4_S] = {
-    {0}, {-5.6688},
-    {-2.430093356833875, -0.2063599157091915},
-    {-0.1073529058151375, -9.594562251023355, -20.47028614809616},
-    {7.496443313967647, -10.24680431464352, -33.99990352819905, 11.70890893206160},
-    {8.083246795921522, -7.981132988064893, -31.52159432874371, 16.31930543123136, -6.058818238834054}};
+    {0}, {-5.6688}, {-2.430093356833875, -0.2063599157091915}, {-0.1073529058151375, -9.594562251023355, -20.47028614809616}, {7.496443313967647, -10.24680431464352, -33.99990352819905, 11.70890893206160}, {8.083246795921522, -7.981132988064893, -31.52159432874371, 16.31930543123136, -6.058818238834054}};
 
 /* Work of one step: the step's inputs, the factored W, and the stage values
  * the error estimate needs. */
 typedef struct {
-  double tau, h;                 /* step start relative to the segment start, step size */
+  double tau, h; /* step start relative to the segment start, step size */
   int n, N, nb;
   const double *xc, *vc;
   double a;
-  const double *F0, *T;          /* f and the input time derivative at the step start */
+  const double *F0, *T; /* f and the input time derivative at the step start */
   double W[DL_MAX_STATES * DL_MAX_STATES], wd[DL_MAX_STATES];
   int piv[DL_MAX_STATES];
   double k1[DL_MAX_STATES], k2[DL_MAX_STATES], F1[DL_MAX_STATES]; /* Rosenbrock 2(3) */
@@ -92,7 +85,8 @@ static int ros23_stages(dl_solver *S, ros_work *w, double *yn) {
   for (i = 0; i < n; ++i) k1[i] = w->F0[i] + h * RB_D * w->T[i];
   dl_w_solve(n, w->nb, w->W, w->piv, w->wd, k1);
   for (i = 0; i < n; ++i) ys[i] = S->y[i] + 0.5 * h * k1[i];
-  for (i = 0; i < N; ++i) if (!(ys[i] > 0.0)) bad = 1;
+  for (i = 0; i < N; ++i)
+    if (!(ys[i] > 0.0)) bad = 1;
   if (!bad) {
     double th = w->tau + 0.5 * h;
     rc = dl_model_eval(P, dl_poly(w->xc, th), dl_poly(w->vc, th), w->a, ys, w->F1, NULL, NULL, NULL, NULL, NULL);
@@ -102,8 +96,12 @@ static int ros23_stages(dl_solver *S, ros_work *w, double *yn) {
   if (!bad) {
     for (i = 0; i < n; ++i) k2[i] = w->F1[i] - k1[i];
     dl_w_solve(n, w->nb, w->W, w->piv, w->wd, k2);
-    for (i = 0; i < n; ++i) { k2[i] += k1[i]; yn[i] = S->y[i] + h * k2[i]; }
-    for (i = 0; i < N; ++i) if (!(yn[i] > 0.0)) bad = 1;
+    for (i = 0; i < n; ++i) {
+      k2[i] += k1[i];
+      yn[i] = S->y[i] + h * k2[i];
+    }
+    for (i = 0; i < N; ++i)
+      if (!(yn[i] > 0.0)) bad = 1;
   }
   return bad;
 }
@@ -128,7 +126,7 @@ static int rodas4_stages(dl_solver *S, ros_work *w, double *yn) {
   const dl_params *P = S->P;
   const int n = w->n, N = w->N;
   const double h = w->h, hg = h * R4_G, ih = 1.0 / h;
-  double (*K)[DL_MAX_STATES] = w->K, *ys = w->ys, *F1 = w->F1;
+  double(*K)[DL_MAX_STATES] = w->K, *ys = w->ys, *F1 = w->F1;
   int st, q, i, rc, bad = 0;
   /* stages; K[s] in state units */
   for (i = 0; i < n; ++i) K[0][i] = w->F0[i] + h * R4_GAM[0] * w->T[i];
@@ -141,11 +139,15 @@ static int rodas4_stages(dl_solver *S, ros_work *w, double *yn) {
       double c = R4_A[st][q];
       for (i = 0; i < n; ++i) ys[i] += c * K[q][i];
     }
-    for (i = 0; i < N; ++i) if (!(ys[i] > 0.0)) bad = 1;
+    for (i = 0; i < N; ++i)
+      if (!(ys[i] > 0.0)) bad = 1;
     if (bad) break;
     rc = dl_model_eval(P, dl_poly(w->xc, th), dl_poly(w->vc, th), w->a, ys, F1, NULL, NULL, NULL, NULL, NULL);
     S->n_rhs++;
-    if (rc) { bad = 1; break; }
+    if (rc) {
+      bad = 1;
+      break;
+    }
     {
       double hgi = h * R4_GAM[st];
       for (i = 0; i < n; ++i) K[st][i] = F1[i] + hgi * w->T[i];
@@ -159,7 +161,8 @@ static int rodas4_stages(dl_solver *S, ros_work *w, double *yn) {
   }
   if (!bad) {
     for (i = 0; i < n; ++i) yn[i] = ys[i] + K[R4_S - 1][i]; /* stiffly accurate: Y_6 + K_6 */
-    for (i = 0; i < N; ++i) if (!(yn[i] > 0.0)) bad = 1;
+    for (i = 0; i < N; ++i)
+      if (!(yn[i] > 0.0)) bad = 1;
   }
   return bad;
 }
@@ -190,14 +193,23 @@ static int ros_advance(dl_solver *S, const ros_method *M, double t1, const doubl
   int rejected = 0, i, rc;
   dl_point o2;
 
-  w.n = n; w.N = N; w.xc = xc; w.vc = vc; w.a = a; w.F0 = S->Fc; w.T = T;
+  w.n = n;
+  w.N = N;
+  w.xc = xc;
+  w.vc = vc;
+  w.a = a;
+  w.F0 = S->Fc;
+  w.T = T;
   while (S->t < t1) {
     double t = S->t, h = S->h, rem = t1 - t, tau = t - t0seg;
     double x0 = dl_poly(xc, tau), v0 = dl_poly(vc, tau), xd = dl_dpoly(xc, tau), vd = dl_dpoly(vc, tau);
     double errn = 0.0, x2 = 0.0, v2 = 0.0;
     int last = 0, bad = 0;
     if (++guard > 5000000L) return DL_ERR_STEP;
-    if (h >= rem || t + 1.05 * h >= t1) { h = rem; last = 1; }
+    if (h >= rem || t + 1.05 * h >= t1) {
+      h = rem;
+      last = 1;
+    }
     if (h <= 1e-15 * (fabs(t) + 1.0)) return DL_ERR_STEP;
 
     /* the model and Jacobian at (t, y) are those of the last accepted step's end
@@ -205,24 +217,41 @@ static int ros_advance(dl_solver *S, const ros_method *M, double t1, const doubl
     if (!(S->cvalid && S->cserial == P->serial && fabs(S->cx - x0) <= 1e-13 &&
           fabs(S->cv - v0) <= 1e-12)) {
       rc = dl_model_eval(P, x0, v0, a, S->y, S->Fc, NULL, S->Jc, S->fxc, S->fvc, S->dpdmc);
-      S->n_rhs++; S->n_jac++;
+      S->n_rhs++;
+      S->n_jac++;
       if (rc) return rc;
-      S->cvalid = 1; S->cserial = P->serial; S->cx = x0; S->cv = v0;
+      S->cvalid = 1;
+      S->cserial = P->serial;
+      S->cx = x0;
+      S->cv = v0;
     }
     for (i = 0; i < n; ++i) T[i] = fx[i] * xd + fv[i] * vd;
-    w.tau = tau; w.h = h;
+    w.tau = tau;
+    w.h = h;
     w.nb = dl_coupled_size(n, N, J);
-    if (dl_w_factor(n, w.nb, h * M->gamma, J, w.W, w.piv, w.wd)) { S->h = 0.25 * h; S->n_rejected++; rejected = 1; continue; }
+    if (dl_w_factor(n, w.nb, h * M->gamma, J, w.W, w.piv, w.wd)) {
+      S->h = 0.25 * h;
+      S->n_rejected++;
+      rejected = 1;
+      continue;
+    }
 
     bad = M->stages(S, &w, yn);
     if (!bad) {
       double th = last ? (t1 - t0seg) : tau + h;
-      x2 = dl_poly(xc, th); v2 = dl_poly(vc, th);
+      x2 = dl_poly(xc, th);
+      v2 = dl_poly(vc, th);
       rc = dl_model_eval(P, x2, v2, a, yn, F2, &o2, J2, fx2, fv2, dpdm2);
-      S->n_rhs++; S->n_jac++;
+      S->n_rhs++;
+      S->n_jac++;
       if (rc) bad = 1;
     }
-    if (bad) { S->h = 0.25 * h; S->n_rejected++; rejected = 1; continue; }
+    if (bad) {
+      S->h = 0.25 * h;
+      S->n_rejected++;
+      rejected = 1;
+      continue;
+    }
     M->error(&w, F2, ev);
     for (i = 0; i < n; ++i) {
       double e = ev[i], sc, r;
@@ -238,7 +267,12 @@ static int ros_advance(dl_solver *S, const ros_method *M, double t1, const doubl
       errn += r * r; /* RMS norm, as in CVODE and RADAU5 */
     }
     errn = sqrt(errn / n);
-    if (!isfinite(errn)) { S->h = 0.25 * h; S->n_rejected++; rejected = 1; continue; }
+    if (!isfinite(errn)) {
+      S->h = 0.25 * h;
+      S->n_rejected++;
+      rejected = 1;
+      continue;
+    }
     {
       double fac = !(errn > 0.0) ? 5.0 : M->fac(errn);
       if (errn <= 1.0) {
@@ -251,7 +285,10 @@ static int ros_advance(dl_solver *S, const ros_method *M, double t1, const doubl
         memcpy(S->fxc, fx2, sizeof(double) * n);
         memcpy(S->fvc, fv2, sizeof(double) * n);
         memcpy(S->dpdmc, dpdm2, sizeof(double) * N);
-        S->cvalid = 1; S->cserial = P->serial; S->cx = x2; S->cv = v2;
+        S->cvalid = 1;
+        S->cserial = P->serial;
+        S->cx = x2;
+        S->cv = v2;
         S->E_diss += 0.5 * h * (Pd0 + o2.P_diss);
         S->P_last = o2.P_diss;
         S->last = o2;

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * simulate.c: the bulk run: n input samples, a cubic Hermite input between
  * them, one solver advance per interval, every output written per sample.
@@ -35,7 +36,10 @@ static void drive_temperature(dl_params *Pl, dl_solver *S, double T_new) {
   int N = Pl->n_nodes;
   if (T_new == T_old) return;
   Pl->s[DL_T_ambient] = T_new;
-  if (Pl->T_mode == 3) { dl_solver_invalidate(S); return; }
+  if (Pl->T_mode == 3) {
+    dl_solver_invalidate(S);
+    return;
+  }
   gain = (Pl->T_mode == 2) ? 1.0 / Pl->s[DL_T_lag_s] : Pl->s[DL_hA_thermal] / Pl->s[DL_C_thermal];
   S->Fc[N + 1] += gain * (T_new - T_old);
   S->f[N + 1] += gain * (T_new - T_old);
@@ -66,24 +70,37 @@ int dl_simulate(const dl_params *P, int n, const double *t, const double *x, con
   nn = P->n_nodes;
   out->failed_index = -1;
   for (k = 1; k < n; ++k)
-    if (!(t[k] > t[k - 1])) { out->failed_index = k; return DL_ERR_INPUT; }
+    if (!(t[k] > t[k - 1])) {
+      out->failed_index = k;
+      return DL_ERR_INPUT;
+    }
   if (T_in) {
     if (!P->finalized || P->T_mode == 0) return DL_ERR_ARG; /* nothing would read it */
     for (k = 0; k < n; ++k)
-      if (!(T_in[k] > 150.0 && T_in[k] < 600.0)) { out->failed_index = k; return DL_ERR_INPUT; }
+      if (!(T_in[k] > 150.0 && T_in[k] < 600.0)) {
+        out->failed_index = k;
+        return DL_ERR_INPUT;
+      }
     Pl = *P;
     Pu = &Pl;
-    tau = (P->T_mode == 2) ? P->s[DL_T_lag_s]
-          : (P->T_mode == 1 && P->s[DL_hA_thermal] > 0) ? P->s[DL_C_thermal] / P->s[DL_hA_thermal] : 0.0;
+    tau = (P->T_mode == 2)                              ? P->s[DL_T_lag_s]
+          : (P->T_mode == 1 && P->s[DL_hA_thermal] > 0) ? P->s[DL_C_thermal] / P->s[DL_hA_thermal]
+                                                        : 0.0;
     Pl.s[DL_T_ambient] = T_in[0];
   }
   rc = dl_solver_init(&S, Pu, t[0], x[0], v[0], rtol, atol_p);
-  if (rc) { out->failed_index = 0; return rc; }
+  if (rc) {
+    out->failed_index = 0;
+    return rc;
+  }
   if (T_in && P->T_mode == 2) {
     /* the measured temperature starts at its first sample, the oil masses at their fill */
     S.y[nn + 1] = T_in[0];
     rc = dl_model_eval(Pu, x[0], v[0], 0.0, S.y, S.f, &S.last, NULL, NULL, NULL, NULL);
-    if (rc) { out->failed_index = 0; return rc; }
+    if (rc) {
+      out->failed_index = 0;
+      return rc;
+    }
     S.P_last = S.last.P_diss;
     S.p_min = S.last.p_min;
     S.cavitated = S.last.cavitation;
@@ -100,9 +117,15 @@ int dl_simulate(const dl_params *P, int n, const double *t, const double *x, con
       xc[1] = v0;
       xc[2] = (3.0 * (x1 - x0) / dt - 2.0 * v0 - v1) / dt;
       xc[3] = (2.0 * (x0 - x1) / dt + v0 + v1) / (dt * dt);
-      vc[0] = xc[1]; vc[1] = 2.0 * xc[2]; vc[2] = 3.0 * xc[3]; vc[3] = 0.0;
+      vc[0] = xc[1];
+      vc[1] = 2.0 * xc[2];
+      vc[2] = 3.0 * xc[3];
+      vc[3] = 0.0;
       rc = dl_solver_advance(&S, t[k], xc, vc, a ? a[k] : 0.0);
-      if (rc) { out->failed_index = k; break; }
+      if (rc) {
+        out->failed_index = k;
+        break;
+      }
     } else if (a) {
       /* first sample: include the inertia term of the given acceleration */
       dl_point o0;

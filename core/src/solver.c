@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * solver.c: the integrator's state and its entry points: init, output, work
  * counts, invalidation after a parameter change, and dl_solver_advance, which
@@ -27,8 +28,11 @@ int dl_solver_init(dl_solver *S, const dl_params *P, double t0, double x0, doubl
   S->P = P;
   S->n = dl_state_count(P);
   S->t = t0;
-  S->x = x0; S->v = v0; S->a = 0.0;
-  S->rtol = rtol; S->atol_p = atol_p;
+  S->x = x0;
+  S->v = v0;
+  S->a = 0.0;
+  S->rtol = rtol;
+  S->atol_p = atol_p;
   S->h = 1e-5;
   rc = dl_model_equilibrium(P, x0, S->y);
   if (rc) return rc;
@@ -53,8 +57,12 @@ int dl_solver_stats(const dl_solver *S, long *counts, int n) {
   int i;
   if (!S || !counts || n < 0) return DL_ERR_ARG;
   if (!S->initialized) return DL_ERR_STATE;
-  c[0] = S->n_steps; c[1] = S->n_rejected; c[2] = S->n_rhs; c[3] = S->n_jac;
-  c[4] = S->n_newton; c[5] = S->n_lu;
+  c[0] = S->n_steps;
+  c[1] = S->n_rejected;
+  c[2] = S->n_rhs;
+  c[3] = S->n_jac;
+  c[4] = S->n_newton;
+  c[5] = S->n_lu;
   if (n > DL_SOLVER_NSTATS) n = DL_SOLVER_NSTATS;
   for (i = 0; i < n; ++i) counts[i] = c[i];
   return n;
@@ -65,9 +73,12 @@ void dl_outputs_store(const dl_params *P, dl_outputs *out, size_t k, const dl_po
   const int nn = P->n_nodes, ne = P->n_elems;
   int i;
   if (out->F) out->F[k] = o->F;
-  if (out->p) for (i = 0; i < nn; ++i) out->p[k * nn + i] = o->p[i];
-  if (out->lift) for (i = 0; i < ne; ++i) out->lift[k * ne + i] = o->lift[i];
-  if (out->flow) for (i = 0; i < ne; ++i) out->flow[k * ne + i] = o->flow[i];
+  if (out->p)
+    for (i = 0; i < nn; ++i) out->p[k * nn + i] = o->p[i];
+  if (out->lift)
+    for (i = 0; i < ne; ++i) out->lift[k * ne + i] = o->lift[i];
+  if (out->flow)
+    for (i = 0; i < ne; ++i) out->flow[k * ne + i] = o->flow[i];
   if (out->V_gas) out->V_gas[k] = o->V_gas;
   if (out->z) out->z[k] = o->z;
   if (out->F_friction) out->F_friction[k] = o->F_friction;
@@ -130,7 +141,8 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
 
   if (!S || !xc || !vc) return DL_ERR_ARG;
   if (!S->initialized) return DL_ERR_STATE;
-  P = S->P; N = P->n_nodes;
+  P = S->P;
+  N = P->n_nodes;
   for (i = 0; i < 4; ++i)
     if (!isfinite(xc[i]) || !isfinite(vc[i])) return DL_ERR_INPUT;
   if (!isfinite(t1) || !isfinite(a)) return DL_ERR_INPUT;
@@ -143,13 +155,15 @@ int dl_solver_advance(dl_solver *S, double t1, const double xc[4], const double 
   }
   /* error scale of the friction state: the deflection whose force moves the
    * largest piston area's pressure by atol_p */
-  for (i = 0; i < N; ++i) if (fabs(P->nodes[i].dVdx) > Aref) Aref = fabs(P->nodes[i].dVdx);
+  for (i = 0; i < N; ++i)
+    if (fabs(P->nodes[i].dVdx) > Aref) Aref = fabs(P->nodes[i].dVdx);
   zscale = (P->s[DL_k_presliding] > 0) ? S->atol_p * Aref / P->s[DL_k_presliding] : 1.0;
   /* one method per advance: solver_method 0, 1, 2 */
-  method = P->s[DL_solver_method] >= 1.5 ? 2 : P->s[DL_solver_method] >= 0.5 ? 1 : 0;
+  method = P->s[DL_solver_method] >= 1.5 ? 2 : P->s[DL_solver_method] >= 0.5 ? 1
+                                                                             : 0;
   switch (method) {
-    case 2: return dl_bdf_advance(S, t1, xc, vc, a, zscale);
-    case 1: return dl_rodas4_advance(S, t1, xc, vc, a, zscale);
-    default: return dl_ros23_advance(S, t1, xc, vc, a, zscale);
+  case 2: return dl_bdf_advance(S, t1, xc, vc, a, zscale);
+  case 1: return dl_rodas4_advance(S, t1, xc, vc, a, zscale);
+  default: return dl_ros23_advance(S, t1, xc, vc, a, zscale);
   }
 }

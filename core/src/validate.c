@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * validate.c: consistency checks of a parameter block and a solver that came
  * from outside (a host's saved FMU state, read back from bytes).  Such a copy
@@ -58,7 +59,10 @@ int dl_params_validate(const dl_params *P, dl_params *Q, char *msg, size_t len) 
   for (k = 0; k < P->n_elems; ++k) {
     const dl_elem *e = &P->elems[k];
     const dl_kind *K = dl_kind_at(e->kind);
-    if (!K) { snprintf(buf, sizeof buf, "element %d: unknown kind %d", k, e->kind); return bad(msg, len, buf); }
+    if (!K) {
+      snprintf(buf, sizeof buf, "element %d: unknown kind %d", k, e->kind);
+      return bad(msg, len, buf);
+    }
     if (e->from < 0 || e->from >= P->n_nodes || e->to < 0 || e->to >= P->n_nodes || e->from == e->to) {
       snprintf(buf, sizeof buf, "element %d: node indices %d -> %d outside 0..%d", k, e->from, e->to, P->n_nodes - 1);
       return bad(msg, len, buf);
@@ -125,8 +129,12 @@ int dl_solver_validate(const dl_solver *S, const dl_params *P, char *msg, size_t
   if (S->n_steps < 0 || S->n_rejected < 0 || S->n_rhs < 0 || S->n_jac < 0 || S->n_newton < 0 || S->n_lu < 0)
     return bad(msg, len, "solver: a counter is negative");
   {
-#define DLV_SC(f) {#f, S->f}
-    const struct { const char *name; double v; } sc[] = {
+#define DLV_SC(f) \
+  { #f, S->f }
+    const struct {
+      const char *name;
+      double v;
+    } sc[] = {
         DLV_SC(t), DLV_SC(h), DLV_SC(h_acc), DLV_SC(err_acc), DLV_SC(rtol), DLV_SC(atol_p), DLV_SC(h_max),
         DLV_SC(x), DLV_SC(v), DLV_SC(a), DLV_SC(E_diss), DLV_SC(P_last), DLV_SC(p_min), /* cx, cv: compared only (NaN: no cache) */
         DLV_SC(dv_prev), DLV_SC(v_prev), DLV_SC(h_prev), DLV_SC(xd_end), DLV_SC(vd_end), DLV_SC(bh), DLV_SC(bgm),

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * test_core.c: the C core on its own, with deterministic output diffed
  * against core/tests/test_core.out (compared to 6 significant digits by
@@ -78,7 +79,10 @@ int main(void) {
   for (k = 300; k < N; k += 10) printf("t %.6f F %.6e\n", t[k], F[k]);
   {
     double mmin = m[0], mmax = m[0];
-    for (k = 1; k < N; ++k) { if (m[k] < mmin) mmin = m[k]; if (m[k] > mmax) mmax = m[k]; }
+    for (k = 1; k < N; ++k) {
+      if (m[k] < mmin) mmin = m[k];
+      if (m[k] > mmax) mmax = m[k];
+    }
     printf("oil mass drift below 1e-12: %s\n", (mmax - mmin) / m[0] < 1e-12 ? "yes" : "no");
   }
   dl_params_to_text(&P, text, sizeof text);

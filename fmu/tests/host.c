@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * host.c: a small FMI 2 co-simulation host for leak and state checks.
  *
@@ -24,7 +25,10 @@
 #define NI 4
 #define GET(name) \
   name##TYPE *name = (name##TYPE *)dlsym(h, #name); \
-  if (!name) { fprintf(stderr, "missing %s\n", #name); return 2; }
+  if (!name) { \
+    fprintf(stderr, "missing %s\n", #name); \
+    return 2; \
+  }
 
 static void logger(fmi2ComponentEnvironment env, fmi2String inst, fmi2Status st, fmi2String cat, fmi2String msg, ...) {
   (void)env;
@@ -49,14 +53,33 @@ int main(int argc, char **argv) {
   int nsteps = argc > 4 ? atoi(argv[4]) : 200, bench = argc > 5 && strcmp(argv[5], "--bench") == 0;
   int i, k, fails = 0;
   double F1[NI], F2[NI], t0;
-  if (argc < 4) { fprintf(stderr, "usage: host LIB RESOURCE_URI GUID [N] [--bench]\n"); return 2; }
+  if (argc < 4) {
+    fprintf(stderr, "usage: host LIB RESOURCE_URI GUID [N] [--bench]\n");
+    return 2;
+  }
   h = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
-  if (!h) { fprintf(stderr, "%s\n", dlerror()); return 2; }
+  if (!h) {
+    fprintf(stderr, "%s\n", dlerror());
+    return 2;
+  }
   {
-    GET(fmi2Instantiate) GET(fmi2FreeInstance) GET(fmi2SetupExperiment) GET(fmi2EnterInitializationMode)
-    GET(fmi2ExitInitializationMode) GET(fmi2SetReal) GET(fmi2GetReal) GET(fmi2DoStep) GET(fmi2Reset)
-    GET(fmi2SetRealInputDerivatives) GET(fmi2GetFMUstate) GET(fmi2SetFMUstate) GET(fmi2FreeFMUstate)
-    GET(fmi2SerializedFMUstateSize) GET(fmi2SerializeFMUstate) GET(fmi2DeSerializeFMUstate) GET(fmi2Terminate)
+    GET(fmi2Instantiate)
+    GET(fmi2FreeInstance)
+    GET(fmi2SetupExperiment)
+    GET(fmi2EnterInitializationMode)
+    GET(fmi2ExitInitializationMode)
+    GET(fmi2SetReal)
+    GET(fmi2GetReal)
+    GET(fmi2DoStep)
+    GET(fmi2Reset)
+    GET(fmi2SetRealInputDerivatives)
+    GET(fmi2GetFMUstate)
+    GET(fmi2SetFMUstate)
+    GET(fmi2FreeFMUstate)
+    GET(fmi2SerializedFMUstateSize)
+    GET(fmi2SerializeFMUstate)
+    GET(fmi2DeSerializeFMUstate)
+    GET(fmi2Terminate)
     GET(fmi2GetRealOutputDerivatives)
     fmi2FMUstate st = NULL, st2 = NULL;
     size_t sz = 0;
@@ -67,7 +90,10 @@ int main(int argc, char **argv) {
     for (i = 0; i < NI; ++i) {
       snprintf(name, sizeof name, "damper%d", i);
       c[i] = fmi2Instantiate(name, fmi2CoSimulation, argv[3], argv[2], &cb, fmi2False, fmi2False);
-      if (!c[i]) { fprintf(stderr, "instantiate failed\n"); return 1; }
+      if (!c[i]) {
+        fprintf(stderr, "instantiate failed\n");
+        return 1;
+      }
       fmi2SetupExperiment(c[i], fmi2False, 0, 0.0, fmi2False, 0);
       if (!bench) { /* different dampers; --bench times the definition's own damper, whose accuracy
                      * benchmarks/bench_fmu.py measures */
@@ -83,7 +109,10 @@ int main(int argc, char **argv) {
       for (i = 0; i < NI; ++i) {
         fmi2SetReal(c[i], vin, 2, u);
         fmi2SetRealInputDerivatives(c[i], vin, 2, ord, du);
-        if (fmi2DoStep(c[i], tk, dt, fmi2True) != fmi2OK) { fprintf(stderr, "doStep failed\n"); return 1; }
+        if (fmi2DoStep(c[i], tk, dt, fmi2True) != fmi2OK) {
+          fprintf(stderr, "doStep failed\n");
+          return 1;
+        }
       }
       if (k == nsteps / 2) {
         fmi2GetFMUstate(c[0], &st);
@@ -99,7 +128,11 @@ int main(int argc, char **argv) {
       printf("doStep_us %.3f\n", 1e6 * el / (nsteps * NI));
     }
     for (i = 0; i < NI; ++i) fmi2GetReal(c[i], &vF, 1, &F1[i]);
-    { double dF; fmi2Integer o1 = 1; if (fmi2GetRealOutputDerivatives(c[0], &vF, 1, &o1, &dF) != fmi2OK || !isfinite(dF)) fails++; }
+    {
+      double dF;
+      fmi2Integer o1 = 1;
+      if (fmi2GetRealOutputDerivatives(c[0], &vF, 1, &o1, &dF) != fmi2OK || !isfinite(dF)) fails++;
+    }
     /* roll instance 0 back to the deserialized mid-run state and repeat */
     fmi2SetFMUstate(c[0], st2);
     for (k = nsteps / 2 + 1; k < nsteps; ++k) {
@@ -109,7 +142,10 @@ int main(int argc, char **argv) {
       fmi2DoStep(c[0], tk, dt, fmi2True);
     }
     fmi2GetReal(c[0], &vF, 1, &F2[0]);
-    if (F2[0] != F1[0]) { fprintf(stderr, "state restore: %.17g != %.17g\n", F2[0], F1[0]); fails++; }
+    if (F2[0] != F1[0]) {
+      fprintf(stderr, "state restore: %.17g != %.17g\n", F2[0], F1[0]);
+      fails++;
+    }
     fmi2FreeFMUstate(c[0], &st);
     fmi2FreeFMUstate(c[0], &st2);
     /* bad calls: never crash, return fmi2Error */
@@ -147,7 +183,10 @@ int main(int argc, char **argv) {
       fmi2DoStep(c[3], tk, dt, fmi2True);
     }
     fmi2GetReal(c[3], &vF, 1, &F2[3]);
-    if (F2[3] != F1[3]) { fprintf(stderr, "reset run: %.17g != %.17g\n", F2[3], F1[3]); fails++; }
+    if (F2[3] != F1[3]) {
+      fprintf(stderr, "reset run: %.17g != %.17g\n", F2[3], F1[3]);
+      fails++;
+    }
     t = 0;
     (void)t;
     for (i = 0; i < NI; ++i) {

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """damperlab: physical, fast simulation models of automotive shock absorbers.
 
 The design-time Python (definitions, geometry, shim stacks, calibration,
@@ -11,16 +12,20 @@ library nor the model.
 
 from .errors import DamperlabError, DefinitionError, MeasurementError
 
-__all__ = ["Damper", "Result", "Definition", "DamperlabError", "DefinitionError", "MeasurementError",
-           "__version__"]
+__all__ = ["Damper", "Result", "Definition", "DamperlabError", "DefinitionError", "MeasurementError", "__version__"]
 
-_LAZY = {"Damper": ("model", "Damper"), "Result": ("model", "Result"),
-         "Definition": ("definition", "Definition"), "__version__": ("_core", "version")}
+_LAZY = {
+    "Damper": ("model", "Damper"),
+    "Result": ("model", "Result"),
+    "Definition": ("definition", "Definition"),
+    "__version__": ("_core", "version"),
+}
 
 
 def __getattr__(name):
     if name in _LAZY:
         import importlib
+
         mod, attr = _LAZY[name]
         value = getattr(importlib.import_module(f".{mod}", __name__), attr)
         globals()[name] = value

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """ctypes binding to the C core (``libdamperlab_core``).
 
 The core owns the equations of motion; this module only moves numbers in and
@@ -34,8 +35,7 @@ def _candidates() -> Iterator[Path]:
     if env:
         yield Path(env)
     here = Path(__file__).resolve().parent
-    names = ["libdamperlab_core.so", "libdamperlab_core.dylib", "damperlab_core.dll",
-             "libdamperlab_core.dll"]
+    names = ["libdamperlab_core.so", "libdamperlab_core.dylib", "damperlab_core.dll", "libdamperlab_core.dll"]
     for n in names:
         yield here / n
     # a development tree: <repo>/src/damperlab -> <repo>/build
@@ -96,14 +96,25 @@ class Outputs(C.Structure):
     """Mirror of ``dl_outputs``: caller-owned arrays of a bulk run."""
 
     _fields_ = [
-        ("F", _dp), ("p", _dp), ("lift", _dp), ("flow", _dp),
-        ("V_gas", _dp), ("z", _dp), ("F_friction", _dp), ("P_diss", _dp),
-        ("E_diss", _dp), ("oil_mass", _dp), ("T", _dp), ("cavitation", _ip),
+        ("F", _dp),
+        ("p", _dp),
+        ("lift", _dp),
+        ("flow", _dp),
+        ("V_gas", _dp),
+        ("z", _dp),
+        ("F_friction", _dp),
+        ("P_diss", _dp),
+        ("E_diss", _dp),
+        ("oil_mass", _dp),
+        ("T", _dp),
+        ("cavitation", _ip),
         ("p_min", C.c_double),
-        ("n_steps", C.c_long), ("n_rejected", C.c_long), ("n_rhs", C.c_long), ("n_jac", C.c_long),
+        ("n_steps", C.c_long),
+        ("n_rejected", C.c_long),
+        ("n_rhs", C.c_long),
+        ("n_jac", C.c_long),
         ("failed_index", C.c_int),
     ]
-
 
 
 lib.dl_version.restype = C.c_char_p
@@ -119,8 +130,7 @@ lib.dl_params_init.argtypes = [C.c_void_p]
 lib.dl_params_set.argtypes = [C.c_void_p, C.c_int, C.c_double]
 lib.dl_params_get.argtypes = [C.c_void_p, C.c_int]
 lib.dl_params_get.restype = C.c_double
-lib.dl_params_add_node.argtypes = [C.c_void_p, C.c_double, C.c_double, C.c_double, C.c_int,
-                                   C.c_double, C.c_double]
+lib.dl_params_add_node.argtypes = [C.c_void_p, C.c_double, C.c_double, C.c_double, C.c_int, C.c_double, C.c_double]
 lib.dl_params_add_element.argtypes = [C.c_void_p, C.c_int, C.c_int, C.c_int, _dp, C.c_int, _dp, _dp]
 lib.dl_kind_count.restype = C.c_int
 lib.dl_kind_name.restype = C.c_char_p
@@ -138,25 +148,42 @@ lib.dl_params_finalize.argtypes = [C.c_void_p, C.c_char_p, C.c_size_t]
 lib.dl_params_to_text.argtypes = [C.c_void_p, C.c_char_p, C.c_size_t]
 lib.dl_params_from_text.argtypes = [C.c_void_p, C.c_char_p, C.c_char_p, C.c_size_t]
 lib.dl_state_count.argtypes = [C.c_void_p]
-lib.dl_model_rhs.argtypes = [C.c_void_p, C.c_double, C.c_double, C.c_double, _dp, _dp,
-                             C.POINTER(Point)]
+lib.dl_model_rhs.argtypes = [C.c_void_p, C.c_double, C.c_double, C.c_double, _dp, _dp, C.POINTER(Point)]
 lib.dl_model_jacobian.argtypes = [C.c_void_p, C.c_double, C.c_double, C.c_double, _dp, _dp]
 lib.dl_model_equilibrium.argtypes = [C.c_void_p, C.c_double, _dp]
 lib.dl_node_mass.argtypes = [C.c_void_p, C.c_int, C.c_double, C.c_double]
 lib.dl_node_mass.restype = C.c_double
 lib.dl_element_flow.argtypes = [C.c_void_p, C.c_int, C.c_double, C.c_double, C.c_double, _dp, _dp]
-lib.dl_simulate.argtypes = [C.c_void_p, C.c_int, _dp, _dp, _dp, _dp, _dp, C.c_double, C.c_double,
-                            C.POINTER(Outputs)]
+lib.dl_simulate.argtypes = [C.c_void_p, C.c_int, _dp, _dp, _dp, _dp, _dp, C.c_double, C.c_double, C.POINTER(Outputs)]
 
-lib.dl_solver_init.argtypes = [C.c_void_p, C.c_void_p, C.c_double, C.c_double, C.c_double, C.c_double,
-                               C.c_double]
+lib.dl_solver_init.argtypes = [C.c_void_p, C.c_void_p, C.c_double, C.c_double, C.c_double, C.c_double, C.c_double]
 lib.dl_solver_advance.argtypes = [C.c_void_p, C.c_double, _dp, _dp, C.c_double]
 lib.dl_solver_output.argtypes = [C.c_void_p, C.POINTER(Point)]
 lib.dl_solver_stats.argtypes = [C.c_void_p, C.POINTER(C.c_long), C.c_int]
-lib.dl_solver_cosim_step.argtypes = [C.c_void_p, C.c_double, C.c_double, C.c_double, C.c_double, _dp,
-                                     C.c_int, _dp, C.c_int]
-lib.dl_solver_cosim_steps.argtypes = [C.c_void_p, C.c_int, _dp, _dp, _dp, _dp, _dp, C.c_int, _dp, C.c_int,
-                                      C.POINTER(Outputs)]
+lib.dl_solver_cosim_step.argtypes = [
+    C.c_void_p,
+    C.c_double,
+    C.c_double,
+    C.c_double,
+    C.c_double,
+    _dp,
+    C.c_int,
+    _dp,
+    C.c_int,
+]
+lib.dl_solver_cosim_steps.argtypes = [
+    C.c_void_p,
+    C.c_int,
+    _dp,
+    _dp,
+    _dp,
+    _dp,
+    _dp,
+    C.c_int,
+    _dp,
+    C.c_int,
+    C.POINTER(Outputs),
+]
 
 if lib.dl_point_sizeof() != C.sizeof(Point) or lib.dl_outputs_sizeof() != C.sizeof(Outputs):
     raise ImportError(f"{library_path}: dl_point/dl_outputs layout differs from damperlab._core")
@@ -199,13 +226,15 @@ def kind_table() -> list[dict[str, Any]]:
     out = []
     for tag in range(1, lib.dl_kind_count() + 1):
         n = lib.dl_kind_param_count(tag)
-        out.append({
-            "tag": tag,
-            "name": lib.dl_kind_name(tag).decode(),
-            "params": [lib.dl_kind_param_name(tag, i).decode() for i in range(n)],
-            "units": [lib.dl_kind_param_unit(tag, i).decode() for i in range(n)],
-            "has_table": bool(lib.dl_kind_has_table(tag)),
-        })
+        out.append(
+            {
+                "tag": tag,
+                "name": lib.dl_kind_name(tag).decode(),
+                "params": [lib.dl_kind_param_name(tag, i).decode() for i in range(n)],
+                "units": [lib.dl_kind_param_unit(tag, i).decode() for i in range(n)],
+                "has_table": bool(lib.dl_kind_has_table(tag)),
+            }
+        )
     return out
 
 
@@ -243,16 +272,29 @@ class Params:
     def get(self, name: str) -> float:
         return lib.dl_params_get(self._buf, SCALARS[name]["index"])
 
-    def add_node(self, V0: float, dVdx: float, c_wall: float = 0.0, has_gas: bool = False, gas_V0: float = 0.0,
-                 gas_p0: float = 0.0) -> int:
+    def add_node(
+        self,
+        V0: float,
+        dVdx: float,
+        c_wall: float = 0.0,
+        has_gas: bool = False,
+        gas_V0: float = 0.0,
+        gas_p0: float = 0.0,
+    ) -> int:
         i = lib.dl_params_add_node(self._buf, V0, dVdx, c_wall, int(bool(has_gas)), gas_V0, gas_p0)
         if i < 0:
             raise CoreError(i, "dl_params_add_node")
         self.n_nodes += 1
         return i
 
-    def add_element(self, frm: int, to: int, kind_name: str, spec: dict[str, float],
-                    table: tuple[ArrayLike, ArrayLike] | None = None) -> int:
+    def add_element(
+        self,
+        frm: int,
+        to: int,
+        kind_name: str,
+        spec: dict[str, float],
+        table: tuple[ArrayLike, ArrayLike] | None = None,
+    ) -> int:
         """Add a flow element of any kind the core knows, its spec values by name.
 
         Parameters
@@ -279,9 +321,11 @@ class Params:
         missing = [n for n in names if n not in spec]
         extra = [n for n in spec if n not in names]
         if missing or extra:
-            raise KeyError(f"{kind_name} element: spec needs exactly {', '.join(names)}"
-                           + (f"; missing {', '.join(missing)}" if missing else "")
-                           + (f"; unknown {', '.join(extra)}" if extra else ""))
+            raise KeyError(
+                f"{kind_name} element: spec needs exactly {', '.join(names)}"
+                + (f"; missing {', '.join(missing)}" if missing else "")
+                + (f"; unknown {', '.join(extra)}" if extra else "")
+            )
         vals = np.array([float(spec[n]) for n in names], dtype=float)
         dp = yy = None
         n_table = 0
@@ -291,25 +335,46 @@ class Params:
             dp = np.ascontiguousarray(table[0], dtype=float)
             yy = np.ascontiguousarray(table[1], dtype=float)
             if dp.shape != yy.shape or dp.ndim != 1 or len(dp) > MAX_TABLE:
-                raise ValueError(f"{kind_name} element: the table must be 1-D, equal length, "
-                                 f"at most {MAX_TABLE} rows")
+                raise ValueError(f"{kind_name} element: the table must be 1-D, equal length, at most {MAX_TABLE} rows")
             n_table = len(dp)
-        i = lib.dl_params_add_element(self._buf, frm, to, kind["tag"], _ptr(vals) if len(vals) else None,
-                                      n_table, _ptr(dp), _ptr(yy))
+        i = lib.dl_params_add_element(
+            self._buf, frm, to, kind["tag"], _ptr(vals) if len(vals) else None, n_table, _ptr(dp), _ptr(yy)
+        )
         if i < 0:
             raise CoreError(i, f"dl_params_add_element({kind_name})")
         self.n_elems += 1
         return i
 
-    def add_valve(self, frm: int, to: int, Cd: float, A_bleed: float, D_seat: float, A_channel: float, K: float,
-                  scale_channel: float, y_max: float, d_h: float, dp_table: ArrayLike, y_table: ArrayLike) -> int:
+    def add_valve(
+        self,
+        frm: int,
+        to: int,
+        Cd: float,
+        A_bleed: float,
+        D_seat: float,
+        A_channel: float,
+        K: float,
+        scale_channel: float,
+        y_max: float,
+        d_h: float,
+        dp_table: ArrayLike,
+        y_table: ArrayLike,
+    ) -> int:
         """A valve element (:meth:`add_element` with kind ``"valve"``)."""
         dp = np.ascontiguousarray(dp_table, dtype=float)
         yy = np.ascontiguousarray(y_table, dtype=float)
         if dp.shape != yy.shape or dp.ndim != 1 or len(dp) > MAX_TABLE:
             raise ValueError(f"valve lift table must be 1-D, equal length, at most {MAX_TABLE} rows")
-        spec = dict(Cd=Cd, A_bleed=A_bleed, D_seat=D_seat, A_channel=A_channel, K=K,
-                    scale_channel=scale_channel, y_max=y_max, d_h=d_h)
+        spec = dict(
+            Cd=Cd,
+            A_bleed=A_bleed,
+            D_seat=D_seat,
+            A_channel=A_channel,
+            K=K,
+            scale_channel=scale_channel,
+            y_max=y_max,
+            d_h=d_h,
+        )
         return self.add_element(frm, to, "valve", spec, (dp, yy))
 
     def add_gap(self, frm: int, to: int, D: float, b: float, l: float, wall_sign: float) -> int:
@@ -398,8 +463,9 @@ class Solver:
     given as polynomials in ``(t - t_now)``: ``x(t) = x0 + xd*tau + ...``.
     """
 
-    def __init__(self, params: Params, t0: float = 0.0, x0: float = 0.0, v0: float = 0.0, rtol: float = 1e-3,
-                 atol_p: float = 1e3) -> None:
+    def __init__(
+        self, params: Params, t0: float = 0.0, x0: float = 0.0, v0: float = 0.0, rtol: float = 1e-3, atol_p: float = 1e3
+    ) -> None:
         self.params = params  # keep the block alive: the solver points into it
         self._buf = C.create_string_buffer(lib.dl_solver_sizeof())
         rc = lib.dl_solver_init(self._buf, params.handle, t0, x0, v0, rtol, atol_p)
@@ -420,8 +486,9 @@ class Solver:
         lib.dl_solver_output(self._buf, C.byref(self._pt))
         return self._pt.F
 
-    def step(self, t1: float, x: float, v: float, a: float = 0.0, dx: Sequence[float] = (),
-             dv: Sequence[float] = ()) -> float:
+    def step(
+        self, t1: float, x: float, v: float, a: float = 0.0, dx: Sequence[float] = (), dv: Sequence[float] = ()
+    ) -> float:
         """One co-simulation step the way the FMUs take it (``dl_solver_cosim_step``).
 
         Parameters
@@ -496,8 +563,9 @@ class Solver:
         dxa, dxm = coeffs(dx)
         dva, dvm = coeffs(dv)
         arrays, out = _output_arrays(self.params, m, outputs)
-        rc = lib.dl_solver_cosim_steps(self._buf, m, _ptr(t1), _ptr(x), _ptr(v), _ptr(a), _ptr(dxa), dxm,
-                                       _ptr(dva), dvm, C.byref(out))
+        rc = lib.dl_solver_cosim_steps(
+            self._buf, m, _ptr(t1), _ptr(x), _ptr(v), _ptr(a), _ptr(dxa), dxm, _ptr(dva), dvm, C.byref(out)
+        )
         if rc:
             k = out.failed_index
             raise CoreError(rc, f"dl_solver_cosim_steps: step {k} (t1={t1[max(k, 0)]})")
@@ -525,8 +593,7 @@ class Solver:
 
 
 #: every output of a bulk run (``dl_outputs``), in the core's order
-OUTPUTS = ("F", "p", "lift", "flow", "V_gas", "z", "F_friction", "P_diss", "E_diss", "oil_mass",
-           "T", "cavitation")
+OUTPUTS = ("F", "p", "lift", "flow", "V_gas", "z", "F_friction", "P_diss", "E_diss", "oil_mass", "T", "cavitation")
 
 
 def output_bytes(params: Params, outputs=OUTPUTS) -> int:
@@ -568,8 +635,15 @@ def _output_arrays(params: Params, n: int, outputs):
 def _finish(arrays, out, rc):
     if "cavitation" in arrays:
         arrays["cavitation"] = arrays["cavitation"].astype(bool)
-    stats = {"p_min": out.p_min, "n_steps": out.n_steps, "n_rejected": out.n_rejected,
-             "n_rhs": out.n_rhs, "n_jac": out.n_jac, "rc": rc, "failed_index": out.failed_index}
+    stats = {
+        "p_min": out.p_min,
+        "n_steps": out.n_steps,
+        "n_rejected": out.n_rejected,
+        "n_rhs": out.n_rhs,
+        "n_jac": out.n_jac,
+        "rc": rc,
+        "failed_index": out.failed_index,
+    }
     return arrays, stats
 
 
@@ -606,12 +680,31 @@ def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0, T_in=None
     if T_in is not None and len(T_in) != len(t):
         raise ValueError(f"T_in has {len(T_in)} samples, t has {len(t)}")
     arrays, out = _output_arrays(params, len(t), outputs)
-    rc = lib.dl_simulate(params.handle, len(t), _ptr(t), _ptr(x), _ptr(v), _ptr(a), _ptr(T_in), rtol, atol_p,
-                         C.byref(out))
+    rc = lib.dl_simulate(
+        params.handle, len(t), _ptr(t), _ptr(x), _ptr(v), _ptr(a), _ptr(T_in), rtol, atol_p, C.byref(out)
+    )
     return _finish(arrays, out, rc)
 
 
-__all__ = ["lib", "Params", "Solver", "Point", "Outputs", "simulate", "OUTPUTS", "output_bytes", "scalar_table", "SCALARS",
-           "kind_table", "KINDS",
-           "CoreError", "version", "library_path", "MAX_NODES", "MAX_ELEMS", "MAX_TABLE", "MAX_STATES"]
+__all__ = [
+    "lib",
+    "Params",
+    "Solver",
+    "Point",
+    "Outputs",
+    "simulate",
+    "OUTPUTS",
+    "output_bytes",
+    "scalar_table",
+    "SCALARS",
+    "kind_table",
+    "KINDS",
+    "CoreError",
+    "version",
+    "library_path",
+    "MAX_NODES",
+    "MAX_ELEMS",
+    "MAX_TABLE",
+    "MAX_STATES",
+]
 _ = sys

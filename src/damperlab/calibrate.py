@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 r"""Automatic calibration of definition values against measured dyno runs.
 
 The thesis (table 2, section 4.2) tuned ten values by hand against sine dyno
@@ -102,14 +103,31 @@ from .errors import DamperlabError
 from .io.measured import Measurement, cycle_bounds, parse_columns, read_measurement
 from .io.toml import toml_dumps, toml_update
 
-__all__ = ["DEFAULT_PARAMS", "FIT_BOUNDS", "F_SCALE", "REL_WIDTH_FLAG", "CORR_FLAG", "FD_STEP",
-           "Run", "prepare_run", "calibrate", "synthetic_runs", "fit_bounds", "CalibrationResult", "write_definition",
-           "Calibration", "ReadOptions", "FitOptions", "OutputOptions", "validate", "read_campaign_runs",
-           "repeatability_floor"]
+__all__ = [
+    "DEFAULT_PARAMS",
+    "FIT_BOUNDS",
+    "F_SCALE",
+    "REL_WIDTH_FLAG",
+    "CORR_FLAG",
+    "FD_STEP",
+    "Run",
+    "prepare_run",
+    "calibrate",
+    "synthetic_runs",
+    "fit_bounds",
+    "CalibrationResult",
+    "write_definition",
+    "Calibration",
+    "ReadOptions",
+    "FitOptions",
+    "OutputOptions",
+    "validate",
+    "read_campaign_runs",
+    "repeatability_floor",
+]
 
 #: The thesis's ten calibration values (table 2), as aliases of :data:`damperlab.definition.ALIASES`.
-DEFAULT_PARAMS = ("K1", "K2", "K3", "K4", "ScaleAch1", "ScaleAch2", "ScaleAch3", "ScaleAch4",
-                  "leakageGap", "s_rel")
+DEFAULT_PARAMS = ("K1", "K2", "K3", "K4", "ScaleAch1", "ScaleAch2", "ScaleAch3", "ScaleAch4", "leakageGap", "s_rel")
 
 #: Fit ranges with their physical meaning (file units).  Other keys get the
 #: schema range, narrowed to ``[p0/20, 20 p0]``.
@@ -149,6 +167,7 @@ Z95 = 1.959963984540054
 # --------------------------------------------------------------------------
 # Runs
 # --------------------------------------------------------------------------
+
 
 @dataclass
 class Run:
@@ -212,8 +231,18 @@ class Run:
         return s
 
 
-def prepare_run(meas, settle_cycles=1, overrides=None, name=None, columns=None, sample_rate_hz=None,
-                trim_s=None, cutoff_hz=30.0, centre=True, max_cycles=None) -> Run:
+def prepare_run(
+    meas,
+    settle_cycles=1,
+    overrides=None,
+    name=None,
+    columns=None,
+    sample_rate_hz=None,
+    trim_s=None,
+    cutoff_hz=30.0,
+    centre=True,
+    max_cycles=None,
+) -> Run:
     """Turn a measurement (or a CSV path) into a :class:`Run`.
 
     Parameters
@@ -240,8 +269,7 @@ def prepare_run(meas, settle_cycles=1, overrides=None, name=None, columns=None, 
     """
     if not isinstance(meas, Measurement):
         cols = parse_columns(columns) if isinstance(columns, str) else columns
-        meas = read_measurement(meas, columns=cols, sample_rate_hz=sample_rate_hz, trim_s=trim_s,
-                                cutoff_hz=cutoff_hz)
+        meas = read_measurement(meas, columns=cols, sample_rate_hz=sample_rate_hz, trim_s=trim_s, cutoff_hz=cutoff_hz)
     from .compare import model_input, preroll
 
     settle_cycles = int(settle_cycles)
@@ -255,7 +283,8 @@ def prepare_run(meas, settle_cycles=1, overrides=None, name=None, columns=None, 
         raise DamperlabError(
             f"{meas.file}: run {label!r} has {n_whole} whole cycle(s) of displacement; "
             f"settle_cycles={settle_cycles} needs at least {settle_cycles + 1} (the settle cycles "
-            f"plus one scored cycle). Record more cycles or lower settle_cycles.")
+            f"plus one scored cycle). Record more cycles or lower settle_cycles."
+        )
     # pre-roll: the first whole cycle shifted back one period (compare.preroll)
     i0 = int(cyc[0])
     tt, xx, vv, n_pre = preroll(t[i0:], x[i0:], v[i0:], cyc - i0)
@@ -263,20 +292,21 @@ def prepare_run(meas, settle_cycles=1, overrides=None, name=None, columns=None, 
     k1 = len(tt) - n_pre
     if max_cycles is not None and settle_cycles + int(max_cycles) < len(cyc):
         k1 = int(cyc[settle_cycles + int(max_cycles)]) - i0 + 1
-        tt, xx, vv = tt[:n_pre + k1], xx[:n_pre + k1], vv[:n_pre + k1]
+        tt, xx, vv = tt[: n_pre + k1], xx[: n_pre + k1], vv[: n_pre + k1]
     scored = slice(n_pre + k0, len(tt))
     Fs = np.asarray(F[i0:], float)[k0:k1]
     ok = np.asarray(meas.valid[i0:], bool)[k0:k1]
     T = None
     if getattr(meas, "temperature", None) is not None:
         Tr = np.asarray(meas.temperature[i0:], float)
-        T = np.concatenate([Tr[:n_pre], Tr])[:len(tt)]  # the pre-roll repeats the first cycle
+        T = np.concatenate([Tr[:n_pre], Tr])[: len(tt)]  # the pre-roll repeats the first cycle
     return Run(label, tt, xx, vv, Fs, scored, dict(overrides or {}), meas.file, meas, ok, T)
 
 
 # --------------------------------------------------------------------------
 # Parameters
 # --------------------------------------------------------------------------
+
 
 def fit_bounds(key: str, p0: float):
     """Fit range of a value (file units): :data:`FIT_BOUNDS` within the schema range."""
@@ -308,9 +338,9 @@ class _Space:
     :data:`DELAY_SCALE` and ``G`` offsets :math:`c_g = u\,` :data:`OFFSET_SCALE`.
     """
 
-    names: list          # as given (aliases kept)
-    paths: list          # resolved key paths
-    p0: np.ndarray       # nominal values
+    names: list  # as given (aliases kept)
+    paths: list  # resolved key paths
+    p0: np.ndarray  # nominal values
     lo: np.ndarray
     hi: np.ndarray
     fit_delay: bool
@@ -347,16 +377,17 @@ class _Space:
     def values(self, u):
         """Fitted values ``p`` and the delays ``tau_g`` (s, one per group) at ``u``."""
         u = np.asarray(u, float)
-        p = self.p0 * np.exp(u[:len(self.names)])
+        p = self.p0 * np.exp(u[: len(self.names)])
         G = self.n_groups
-        tau = u[self.i_delay:self.i_delay + G] * DELAY_SCALE if self.fit_delay else np.zeros(G)
+        tau = u[self.i_delay : self.i_delay + G] * DELAY_SCALE if self.fit_delay else np.zeros(G)
         return p, tau
 
     def offset(self, u):
         """The force-channel offsets ``c_g`` (N, one per group) at ``u``; zeros when not fitted."""
         G = self.n_groups
-        return (np.asarray(u, float)[self.i_offset:self.i_offset + G] * OFFSET_SCALE if self.fit_offset
-                else np.zeros(G))
+        return (
+            np.asarray(u, float)[self.i_offset : self.i_offset + G] * OFFSET_SCALE if self.fit_offset else np.zeros(G)
+        )
 
     def overrides(self, u):
         p, _ = self.values(u)
@@ -425,7 +456,7 @@ class _ModelCache:
         self.store = {}
 
     def get(self, u_list):
-        keys = [tuple(np.round(np.asarray(u)[:self.npar], 14)) for u in u_list]
+        keys = [tuple(np.round(np.asarray(u)[: self.npar], 14)) for u in u_list]
         found = {k: self.store[k] for k in keys if k in self.store}
         todo = {}
         for k, u in zip(keys, u_list):
@@ -460,8 +491,9 @@ class _Evaluator:
             from dask.distributed import LocalCluster
 
             nw = n_workers or max(1, min(os.cpu_count() or 1, 8))
-            self._own_cluster = LocalCluster(n_workers=nw, threads_per_worker=1, processes=True,
-                                             dashboard_address=None, silence_logs=40)
+            self._own_cluster = LocalCluster(
+                n_workers=nw, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+            )
             self.client = Client(self._own_cluster)
             self.scheduler_desc = f"dask LocalCluster ({nw} worker processes)"
         elif isinstance(scheduler, str):
@@ -491,12 +523,17 @@ class _Evaluator:
         self.n_points += len(override_list)
         self.n_model_runs += len(override_list) * len(self.runs)
         if self.client is None:
-            out = [simulate_runs(self.data, self.file, ov, self.runs, self.rtol, self.atol_bar)
-                   for ov in override_list]
+            out = [simulate_runs(self.data, self.file, ov, self.runs, self.rtol, self.atol_bar) for ov in override_list]
         else:
-            futs = [[self.client.submit(simulate_runs, self._data_f, self.file, ov, cf, self.rtol,
-                                        self.atol_bar, pure=False)
-                     for cf in self._chunk_f] for ov in override_list]
+            futs = [
+                [
+                    self.client.submit(
+                        simulate_runs, self._data_f, self.file, ov, cf, self.rtol, self.atol_bar, pure=False
+                    )
+                    for cf in self._chunk_f
+                ]
+                for ov in override_list
+            ]
             res = self.client.gather(futs)
             out = []
             for per_point in res:
@@ -512,6 +549,7 @@ class _Evaluator:
 # --------------------------------------------------------------------------
 # Residuals
 # --------------------------------------------------------------------------
+
 
 class _Residuals:
     """Residual vector of a campaign (module docstring, "Residuals").
@@ -572,7 +610,7 @@ class _Residuals:
                 put(cparts, j, np.zeros(self.sizes[j]))
                 continue
             Fm, dF = self.shifted(r, F_full, tau[g], deriv=with_derivs, c=c[g])
-            sc = self.w[j] / self.R[j] * r.ok      # saturated samples carry no weight
+            sc = self.w[j] / self.R[j] * r.ok  # saturated samples carry no weight
             parts.append((Fm - r.F) * sc)
             if with_derivs:
                 put(dparts, j, -dF * sc)
@@ -598,6 +636,7 @@ class _Residuals:
 # --------------------------------------------------------------------------
 # Result
 # --------------------------------------------------------------------------
+
 
 @dataclass
 class CalibrationResult:
@@ -632,13 +671,25 @@ class CalibrationResult:
     def to_dict(self) -> dict:
         """JSON-ready summary (the CLI's ``--json`` output)."""
         return {
-            "parameters": self.parameters, "nominal": self.nominal, "bounds": self.bounds,
-            "intervals": self.intervals, "correlation": self.correlation, "flags": self.flags,
-            "identifiable": self.identifiable, "delay_s": self.delay_s, "offset_N": self.offset_N, "metrics": self.metrics,
-            "fvc_metrics": self.fvc_metrics, "starts": self.starts, "n_evaluations": self.n_evaluations,
-            "n_model_runs": self.n_model_runs, "wall_time_s": self.wall_time_s,
+            "parameters": self.parameters,
+            "nominal": self.nominal,
+            "bounds": self.bounds,
+            "intervals": self.intervals,
+            "correlation": self.correlation,
+            "flags": self.flags,
+            "identifiable": self.identifiable,
+            "delay_s": self.delay_s,
+            "offset_N": self.offset_N,
+            "metrics": self.metrics,
+            "fvc_metrics": self.fvc_metrics,
+            "starts": self.starts,
+            "n_evaluations": self.n_evaluations,
+            "n_model_runs": self.n_model_runs,
+            "wall_time_s": self.wall_time_s,
             "mean_time_per_evaluation_s": self.eval_time_s / max(self.n_evaluations, 1),
-            "scheduler": self.scheduler, "calibrated_file": self.calibrated_file, "report": self.report,
+            "scheduler": self.scheduler,
+            "calibrated_file": self.calibrated_file,
+            "report": self.report,
             "settings": self.settings,
         }
 
@@ -668,6 +719,7 @@ def _uncertainty(space, J, e, lo_u, hi_u, u):
 # --------------------------------------------------------------------------
 # Options (shared with compare and validate)
 # --------------------------------------------------------------------------
+
 
 @dataclass
 class ReadOptions:
@@ -734,7 +786,7 @@ class FitOptions:
     seed: int = 0
     scheduler: object = None
     n_workers: int | None = None
-    rtol: float | None = None      # None: the definition's [solver] rtol (in-process runs)
+    rtol: float | None = None  # None: the definition's [solver] rtol (in-process runs)
     atol_bar: float | None = None  # None: the definition's [solver] atol_bar
     max_nfev: int | None = None
     x_scale: object = None
@@ -777,8 +829,7 @@ class _Progress:
             return
         el = time.perf_counter() - self.t0
         eta = el / max(n_done, 1) * max(self.budget - n_done, 0)
-        line = (f"calibrate: {n_done} evaluations, best cost {self.best:.5g}, {el:.0f} s, "
-                f"ETA <= {eta:.0f} s")
+        line = f"calibrate: {n_done} evaluations, best cost {self.best:.5g}, {el:.0f} s, ETA <= {eta:.0f} s"
         print(("\r" + line) if self.tty else line, end="" if self.tty else "\n", file=sys.stderr, flush=True)
 
     def done(self):
@@ -801,9 +852,17 @@ def _as_runs(items, read: ReadOptions):
             r = it
             r.overrides = {**r.overrides, **(ov or {})}
         else:
-            r = prepare_run(it, settle_cycles=read.settle_cycles, overrides=ov, columns=cols,
-                            sample_rate_hz=read.sample_rate_hz, trim_s=read.trim_s,
-                            cutoff_hz=read.cutoff_hz, centre=read.centre, max_cycles=read.max_cycles)
+            r = prepare_run(
+                it,
+                settle_cycles=read.settle_cycles,
+                overrides=ov,
+                columns=cols,
+                sample_rate_hz=read.sample_rate_hz,
+                trim_s=read.trim_s,
+                cutoff_hz=read.cutoff_hz,
+                centre=read.centre,
+                max_cycles=read.max_cycles,
+            )
         r.overrides = {Definition.resolve(k): v for k, v in r.overrides.items()}
         if r.T is not None and read.measured_temperature:
             # the oil temperature follows the run's temperature column ([thermal] mode = "measured")
@@ -870,9 +929,11 @@ class Calibration:
         if ROD_KEY not in paths:
             if self.opts.fit_rod or (self.opts.fit_rod is None and len(pre) >= 2):
                 names.append(ROD_KEY)
-                rod_why = (f"fitted: the training runs have {len(pre)} gas preloads "
-                           f"({', '.join(f'{p:g}' for p in sorted(pre))} bar gauge), which identify the rod "
-                           "area through the gas force")
+                rod_why = (
+                    f"fitted: the training runs have {len(pre)} gas preloads "
+                    f"({', '.join(f'{p:g}' for p in sorted(pre))} bar gauge), which identify the rod "
+                    "area through the gas force"
+                )
         elif len(pre) < 2:
             rod_why = "fitted on request, from one gas preload: separable only through the loop shape"
         else:
@@ -888,11 +949,13 @@ class Calibration:
         for k, pth in zip(names, paths):
             v = defn.get(pth)
             if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise DamperlabError(f"{defn.file}: {pth}: cannot calibrate {k!r}: it is not a number "
-                                     f"in the definition (got {v!r})")
+                raise DamperlabError(
+                    f"{defn.file}: {pth}: cannot calibrate {k!r}: it is not a number in the definition (got {v!r})"
+                )
             if v <= 0:
-                raise DamperlabError(f"{defn.file}: {pth} = {v!r}: calibration fits ln(value); "
-                                     "give a positive nominal value")
+                raise DamperlabError(
+                    f"{defn.file}: {pth} = {v!r}: calibration fits ln(value); give a positive nominal value"
+                )
             p0.append(float(v))
         p0 = np.array(p0)
         bl = [fit_bounds(k, v) for k, v in zip(names, p0)]
@@ -904,8 +967,18 @@ class Calibration:
         if self.opts.nuisance not in ("campaign", "run"):
             raise DamperlabError(f"calibrate: nuisance={self.opts.nuisance!r}: must be 'campaign' or 'run'")
         G = len(self.train) if self.opts.nuisance == "run" else 1
-        return _Space(names, paths, p0, lo, hi, bool(self.opts.fit_delay), float(self.opts.max_delay_s),
-                      bool(self.opts.fit_offset), float(self.opts.max_offset_N), G)
+        return _Space(
+            names,
+            paths,
+            p0,
+            lo,
+            hi,
+            bool(self.opts.fit_delay),
+            float(self.opts.max_delay_s),
+            bool(self.opts.fit_offset),
+            float(self.opts.max_offset_N),
+            G,
+        )
 
     # ------------------------------------------------------------------ fit
     def fit(self) -> CalibrationResult:
@@ -924,8 +997,7 @@ class Calibration:
         lo_u, hi_u = space.bounds_u()
         npar = len(names)
         G = space.n_groups
-        ev = _Evaluator(defn.data, defn.file, train, o.rtol, o.atol_bar, scheduler=o.scheduler,
-                        n_workers=o.n_workers)
+        ev = _Evaluator(defn.data, defn.file, train, o.rtol, o.atol_bar, scheduler=o.scheduler, n_workers=o.n_workers)
         resid = _Residuals(train, o.radial_weight, group=list(range(len(train))) if G > 1 else None)
         cache = _ModelCache(lambda us: ev.evaluate([space.overrides(u) for u in us]), npar)
         n_starts = max(1, int(o.starts))
@@ -934,7 +1006,7 @@ class Calibration:
         def fun(u):
             F = cache.get([u])[0]
             e = resid.vector(F, space.values(u)[1], space.offset(u))
-            prog.update(ev.n_points, 0.5 * float(np.sum(2 * (np.sqrt(1 + (e / F_SCALE) ** 2) - 1))) * F_SCALE ** 2)
+            prog.update(ev.n_points, 0.5 * float(np.sum(2 * (np.sqrt(1 + (e / F_SCALE) ** 2) - 1))) * F_SCALE**2)
             return e
 
         def jac(u, *_):
@@ -953,9 +1025,9 @@ class Calibration:
             for a in range(npar):
                 J[:, a] = (resid.vector(Fs[a + 1], tau, c) - e0) / steps[a]
             if space.fit_delay:
-                J[:, space.i_delay:space.i_delay + G] = de_dtau * DELAY_SCALE
+                J[:, space.i_delay : space.i_delay + G] = de_dtau * DELAY_SCALE
             if space.fit_offset:
-                J[:, space.i_offset:space.i_offset + G] = de_dc * OFFSET_SCALE
+                J[:, space.i_offset : space.i_offset + G] = de_dc * OFFSET_SCALE
             prog.update(ev.n_points)
             return J
 
@@ -971,9 +1043,14 @@ class Calibration:
             for u in u_starts:
                 F = cache.get([u])[0]
                 for g in range(G):
-                    dF = np.concatenate([r.F - resid.shifted(r, Fr, 0.0)[0] for j, (r, Fr) in
-                                         enumerate(zip(train, F)) if Fr is not None and grp[j] == g]
-                                        or [np.zeros(1)])
+                    dF = np.concatenate(
+                        [
+                            r.F - resid.shifted(r, Fr, 0.0)[0]
+                            for j, (r, Fr) in enumerate(zip(train, F))
+                            if Fr is not None and grp[j] == g
+                        ]
+                        or [np.zeros(1)]
+                    )
                     k = space.i_offset + g
                     u[k] = float(np.clip(np.median(dF) / OFFSET_SCALE, lo_u[k], hi_u[k]))
         if space.fit_delay:
@@ -996,16 +1073,35 @@ class Calibration:
             for s, u0 in enumerate(u_starts):
                 t0 = time.perf_counter()
                 n0 = ev.n_points
-                sol = least_squares(fun, u0, jac=jac, bounds=(lo_u, hi_u), method="trf", loss="soft_l1",
-                                    f_scale=F_SCALE, x_scale=o.x_scale if o.x_scale is not None else 1.0,
-                                    max_nfev=o.max_nfev or 60, xtol=1e-8, ftol=1e-10, gtol=1e-10)
+                sol = least_squares(
+                    fun,
+                    u0,
+                    jac=jac,
+                    bounds=(lo_u, hi_u),
+                    method="trf",
+                    loss="soft_l1",
+                    f_scale=F_SCALE,
+                    x_scale=o.x_scale if o.x_scale is not None else 1.0,
+                    max_nfev=o.max_nfev or 60,
+                    xtol=1e-8,
+                    ftol=1e-10,
+                    gtol=1e-10,
+                )
                 p, tau = space.values(sol.x)
-                entry = {"start": s, "u0": list(map(float, u0)), "cost": float(sol.cost), "nfev": int(sol.nfev),
-                         "njev": int(sol.njev or 0), "status": int(sol.status), "message": str(sol.message),
-                         "values": {k: float(v) for k, v in zip(names, p)},
-                         "delay_s": self._nuis(tau) if o.fit_delay else None,
-                         "offset_N": self._nuis(space.offset(sol.x)) if o.fit_offset else None,
-                         "model_evaluations": ev.n_points - n0, "wall_time_s": time.perf_counter() - t0}
+                entry = {
+                    "start": s,
+                    "u0": list(map(float, u0)),
+                    "cost": float(sol.cost),
+                    "nfev": int(sol.nfev),
+                    "njev": int(sol.njev or 0),
+                    "status": int(sol.status),
+                    "message": str(sol.message),
+                    "values": {k: float(v) for k, v in zip(names, p)},
+                    "delay_s": self._nuis(tau) if o.fit_delay else None,
+                    "offset_N": self._nuis(space.offset(sol.x)) if o.fit_offset else None,
+                    "model_evaluations": ev.n_points - n0,
+                    "wall_time_s": time.perf_counter() - t0,
+                }
                 start_log.append(entry)
                 prog.update(ev.n_points, sol.cost)
                 if best is None or sol.cost < best.cost:
@@ -1026,18 +1122,29 @@ class Calibration:
         p_fit, tau = space.values(u_best)
         c_off = space.offset(u_best)
         self.tau, self.c = tau, c_off
-        labels = names + ([f"delay_s[{r.name}]" for r in train] if G > 1 else ["delay_s"]) * o.fit_delay \
+        labels = (
+            names
+            + ([f"delay_s[{r.name}]" for r in train] if G > 1 else ["delay_s"]) * o.fit_delay
             + ([f"offset_N[{r.name}]" for r in train] if G > 1 else ["offset_N"]) * o.fit_offset
+        )
         parameters = {k: float(v) for k, v in zip(names, p_fit)}
         intervals, flags = self._intervals(names, labels, p_fit, sd, corr, u_best, lo_u, hi_u, space)
         for g in range(G) if o.fit_delay else ():
             sig = float(sd[space.i_delay + g]) * DELAY_SCALE
-            intervals[labels[npar + g]] = {"value": float(tau[g]), "low": tau[g] - Z95 * sig,
-                                           "high": tau[g] + Z95 * sig, "stderr": sig}
+            intervals[labels[npar + g]] = {
+                "value": float(tau[g]),
+                "low": tau[g] - Z95 * sig,
+                "high": tau[g] + Z95 * sig,
+                "stderr": sig,
+            }
         for g in range(G) if o.fit_offset else ():
             sig = float(sd[space.i_offset + g]) * OFFSET_SCALE
-            intervals[labels[space.i_offset + g]] = {"value": float(c_off[g]), "low": c_off[g] - Z95 * sig,
-                                                     "high": c_off[g] + Z95 * sig, "stderr": sig}
+            intervals[labels[space.i_offset + g]] = {
+                "value": float(c_off[g]),
+                "low": c_off[g] - Z95 * sig,
+                "high": c_off[g] + Z95 * sig,
+                "stderr": sig,
+            }
 
         calibrated = defn.copy()
         calibrated.apply({pth: float(v) for pth, v in zip(space.paths, p_fit)})
@@ -1045,33 +1152,61 @@ class Calibration:
         self.cal_damper = Damper(calibrated)
         self.table = self.fvc_from(train)
 
-        Fm_train = [resid.shifted(r, F, tau[grp[j]], c=c_off[grp[j]])[0] if F is not None else None
-                    for j, (r, F) in enumerate(zip(train, F_train))]
+        Fm_train = [
+            resid.shifted(r, F, tau[grp[j]], c=c_off[grp[j]])[0] if F is not None else None
+            for j, (r, F) in enumerate(zip(train, F_train))
+        ]
         Fm_hold = self.predict(self.hold) if self.hold else []
         m_train, f_train = self._score(train, Fm_train)
         m_hold, f_hold = self._score(self.hold, Fm_hold)
-        series = {"train": [(r, F, self.fvc_predict(r)) for r, F in zip(train, Fm_train)],
-                  "holdout": [(r, F, self.fvc_predict(r)) for r, F in zip(self.hold, Fm_hold)]}
+        series = {
+            "train": [(r, F, self.fvc_predict(r)) for r, F in zip(train, Fm_train)],
+            "holdout": [(r, F, self.fvc_predict(r)) for r, F in zip(self.hold, Fm_hold)],
+        }
         tab = self.table
         res = CalibrationResult(
-            parameters=parameters, nominal={k: float(v) for k, v in zip(names, space.p0)},
+            parameters=parameters,
+            nominal={k: float(v) for k, v in zip(names, space.p0)},
             bounds={k: [float(a), float(b)] for k, a, b in zip(names, space.lo, space.hi)},
             intervals=intervals,
             correlation={"names": labels, "matrix": [[float(c) for c in row] for row in corr]},
-            flags=flags, delay_s=self._nuis(tau) if o.fit_delay else None,
+            flags=flags,
+            delay_s=self._nuis(tau) if o.fit_delay else None,
             offset_N=self._nuis(c_off) if o.fit_offset else None,
             metrics={"train": m_train, "holdout": m_hold},
-            fvc_metrics={"train": f_train, "holdout": f_hold,
-                         "table": {"velocity_mm_s": tab.velocity_mm_s.tolist(), "force_N": tab.force_N.tolist()}},
-            starts=start_log, n_evaluations=ev.n_points, n_model_runs=ev.n_model_runs,
-            wall_time_s=0.0, eval_time_s=ev.eval_time_s, scheduler=ev.scheduler_desc, definition=calibrated,
-            settings={"loss": "soft_l1", "f_scale": F_SCALE, "radial_weight": o.radial_weight,
-                      "settle_cycles": self.read.settle_cycles, "fit_delay": o.fit_delay,
-                      "fit_offset": o.fit_offset, "nuisance": o.nuisance, "fd_step_ln": FD_STEP,
-                      "rel_width_flag": REL_WIDTH_FLAG, "corr_flag": CORR_FLAG, "rtol": o.rtol,
-                      "atol_bar": o.atol_bar, "residual_sd": math.sqrt(s2), "n_residuals": int(e.size),
-                      "file": str(defn.file), "overrides": self.overrides or {}, "rod": rod_why},
-            series=series)
+            fvc_metrics={
+                "train": f_train,
+                "holdout": f_hold,
+                "table": {"velocity_mm_s": tab.velocity_mm_s.tolist(), "force_N": tab.force_N.tolist()},
+            },
+            starts=start_log,
+            n_evaluations=ev.n_points,
+            n_model_runs=ev.n_model_runs,
+            wall_time_s=0.0,
+            eval_time_s=ev.eval_time_s,
+            scheduler=ev.scheduler_desc,
+            definition=calibrated,
+            settings={
+                "loss": "soft_l1",
+                "f_scale": F_SCALE,
+                "radial_weight": o.radial_weight,
+                "settle_cycles": self.read.settle_cycles,
+                "fit_delay": o.fit_delay,
+                "fit_offset": o.fit_offset,
+                "nuisance": o.nuisance,
+                "fd_step_ln": FD_STEP,
+                "rel_width_flag": REL_WIDTH_FLAG,
+                "corr_flag": CORR_FLAG,
+                "rtol": o.rtol,
+                "atol_bar": o.atol_bar,
+                "residual_sd": math.sqrt(s2),
+                "n_residuals": int(e.size),
+                "file": str(defn.file),
+                "overrides": self.overrides or {},
+                "rod": rod_why,
+            },
+            series=series,
+        )
         res.wall_time_s = time.perf_counter() - t_start
         self.result = res
         return res
@@ -1093,8 +1228,7 @@ class Calibration:
                 rel = math.exp(Z95 * sig) - 1
             else:
                 low, high, rel = 0.0, math.inf, math.inf
-            intervals[k] = {"value": float(p_fit[a]), "low": low, "high": high, "rel_halfwidth": rel,
-                            "stderr_ln": sig}
+            intervals[k] = {"value": float(p_fit[a]), "low": low, "high": high, "rel_halfwidth": rel, "stderr_ln": sig}
             why = []
             if rel > REL_WIDTH_FLAG:
                 why.append(f"95% interval +-{rel * 100:.3g}% exceeds {REL_WIDTH_FLAG * 100:g}%")
@@ -1181,8 +1315,10 @@ class Calibration:
         """
         from .fvc import FVC
 
-        fvc_runs = [{"name": r.name, "t": r.t_scored, "x": r.x_scored, "v": r.v_scored, "F": r.F - self.gas(r),
-                     "valid": r.ok} for r in runs]
+        fvc_runs = [
+            {"name": r.name, "t": r.t_scored, "x": r.x_scored, "v": r.v_scored, "F": r.F - self.gas(r), "valid": r.ok}
+            for r in runs
+        ]
         if method == "build" and len(fvc_runs) == 1:
             r = fvc_runs[0]
             return FVC.from_continuous(r["t"], r["x"], r["v"], r["F"], gas_force_N=0.0, valid=r["valid"])
@@ -1198,6 +1334,7 @@ class Calibration:
         tau, _ = self._nuisance_for(r)
         if tau:
             from scipy.interpolate import CubicSpline
+
             v = CubicSpline(r.t, r.v)(np.clip(r.t_scored - tau, r.t[0], r.t[-1]))
         else:
             v = r.v_scored
@@ -1212,8 +1349,7 @@ class Calibration:
             Ff = self.fvc_predict(r)
             fm = metrics.compare(x, Ff[k], x, r.F[k])
             ratio = mm["radial_sd"] / fm["radial_sd"] if fm["radial_sd"] > 0 else math.nan
-            out.append({"run": r.name, "file": r.file, **mm, "radial_sd_ratio_to_fvc": ratio,
-                        "overrides": r.overrides})
+            out.append({"run": r.name, "file": r.file, **mm, "radial_sd_ratio_to_fvc": ratio, "overrides": r.overrides})
             fout.append({"run": r.name, **fm, "gas_force_N": self.gas(r)})
         return out, fout
 
@@ -1234,12 +1370,40 @@ class Calibration:
         return res
 
 
-def calibrate(file, measured=(), holdout=(), params=DEFAULT_PARAMS, overrides=None, columns=None,
-              sample_rate_hz=None, trim_s=None, cutoff_hz=30.0, settle_cycles=1, radial_weight=0.0,
-              fit_delay=True, max_delay_s=MAX_DELAY_S, fit_offset=False, max_offset_N=MAX_OFFSET_N, starts=1,
-              seed=0, scheduler=None, n_workers=None, rtol=None, atol_bar=None, max_nfev=None, out_dir=None,
-              report=True, x_scale=None, centre=True, progress=None, fit_rod=None, nuisance="campaign",
-              max_cycles=None, data_dir=None, measured_temperature=True) -> CalibrationResult:
+def calibrate(
+    file,
+    measured=(),
+    holdout=(),
+    params=DEFAULT_PARAMS,
+    overrides=None,
+    columns=None,
+    sample_rate_hz=None,
+    trim_s=None,
+    cutoff_hz=30.0,
+    settle_cycles=1,
+    radial_weight=0.0,
+    fit_delay=True,
+    max_delay_s=MAX_DELAY_S,
+    fit_offset=False,
+    max_offset_N=MAX_OFFSET_N,
+    starts=1,
+    seed=0,
+    scheduler=None,
+    n_workers=None,
+    rtol=None,
+    atol_bar=None,
+    max_nfev=None,
+    out_dir=None,
+    report=True,
+    x_scale=None,
+    centre=True,
+    progress=None,
+    fit_rod=None,
+    nuisance="campaign",
+    max_cycles=None,
+    data_dir=None,
+    measured_temperature=True,
+) -> CalibrationResult:
     r"""Fit definition values to measured runs (see the module docstring for the method).
 
     A thin wrapper over :class:`Calibration` (the CLI's ``calibrate``).
@@ -1305,14 +1469,35 @@ def calibrate(file, measured=(), holdout=(), params=DEFAULT_PARAMS, overrides=No
     camp = read_campaign(file, data_dir=data_dir)
     if camp is not None:
         file, measured = camp["damper"], list(camp["runs"]) + list(measured)
-    read = ReadOptions(columns=columns, sample_rate_hz=sample_rate_hz, trim_s=trim_s, cutoff_hz=cutoff_hz,
-                       settle_cycles=settle_cycles, centre=centre, max_cycles=max_cycles,
-                       measured_temperature=measured_temperature)
-    fit = FitOptions(params=tuple(params), fit_rod=fit_rod, nuisance=nuisance, radial_weight=radial_weight,
-                     fit_delay=fit_delay, max_delay_s=max_delay_s, fit_offset=fit_offset,
-                     max_offset_N=max_offset_N, starts=starts, seed=seed, scheduler=scheduler,
-                     n_workers=n_workers, rtol=rtol, atol_bar=atol_bar, max_nfev=max_nfev, x_scale=x_scale,
-                     progress=progress)
+    read = ReadOptions(
+        columns=columns,
+        sample_rate_hz=sample_rate_hz,
+        trim_s=trim_s,
+        cutoff_hz=cutoff_hz,
+        settle_cycles=settle_cycles,
+        centre=centre,
+        max_cycles=max_cycles,
+        measured_temperature=measured_temperature,
+    )
+    fit = FitOptions(
+        params=tuple(params),
+        fit_rod=fit_rod,
+        nuisance=nuisance,
+        radial_weight=radial_weight,
+        fit_delay=fit_delay,
+        max_delay_s=max_delay_s,
+        fit_offset=fit_offset,
+        max_offset_N=max_offset_N,
+        starts=starts,
+        seed=seed,
+        scheduler=scheduler,
+        n_workers=n_workers,
+        rtol=rtol,
+        atol_bar=atol_bar,
+        max_nfev=max_nfev,
+        x_scale=x_scale,
+        progress=progress,
+    )
     t0 = time.perf_counter()
     cal = Calibration(file, overrides, read=read, fit=fit, output=OutputOptions(out_dir, report))
     res = cal.prepare(measured, holdout).fit()
@@ -1338,9 +1523,23 @@ def jsonable(o):
 # Synthetic runs (ground truth known)
 # --------------------------------------------------------------------------
 
-def synthetic_runs(damper, specs, out_dir, sample_rate_hz, cycles=3, settle_cycles=3,
-                   noise_force_N=0.0, noise_force_rel=0.0, noise_x_mm=0.0, delay_s=0.0, offset_N=0.0,
-                   seed=0, margin_mm=5.0, prefix=""):
+
+def synthetic_runs(
+    damper,
+    specs,
+    out_dir,
+    sample_rate_hz,
+    cycles=3,
+    settle_cycles=3,
+    noise_force_N=0.0,
+    noise_force_rel=0.0,
+    noise_x_mm=0.0,
+    delay_s=0.0,
+    offset_N=0.0,
+    seed=0,
+    margin_mm=5.0,
+    prefix="",
+):
     r"""Write sine runs of a known damper as measured CSV files (for recovery tests and design).
 
     For run spec ``s`` (:class:`damperlab.dyno.RunSpec`) the rig samples at
@@ -1388,8 +1587,14 @@ def synthetic_runs(damper, specs, out_dir, sample_rate_hz, cycles=3, settle_cycl
         Fm = F + offset_N + (rng.normal(0, sdF, F.shape) if sdF else 0.0)
         p = out / f"{prefix}{s.name}_{sample_rate_hz:g}Hz.csv"
         tk = t[keep] - t[keep][0]
-        np.savetxt(p, np.column_stack([tk, xm[keep] * 1e3, Fm[keep]]), delimiter=",",
-                   header="time_s,displacement_mm,force_N", comments="", fmt="%.12g")
+        np.savetxt(
+            p,
+            np.column_stack([tk, xm[keep] * 1e3, Fm[keep]]),
+            delimiter=",",
+            header="time_s,displacement_mm,force_N",
+            comments="",
+            fmt="%.12g",
+        )
         paths.append(p)
     return paths
 
@@ -1410,14 +1615,19 @@ def write_definition(defn: Definition, path, result: CalibrationResult | None = 
             mark = " !" if result.flags.get(k) else ""
             hdr.append(f"  {k} ({Definition.resolve(k)}) = {v:.6g}  [{iv['low']:.4g}, {iv['high']:.4g}]{mark}")
         if result.delay_s is not None:
-            hdr.append(f"Force-channel delay of the measurement (not a damper value, not written): "
-                       f"{result.delay_s * 1e3:.3f} ms.")
+            hdr.append(
+                f"Force-channel delay of the measurement (not a damper value, not written): "
+                f"{result.delay_s * 1e3:.3f} ms."
+            )
         if result.offset_N is not None:
-            hdr.append(f"Force-channel offset of the measurement (load-cell zero; not a damper value, "
-                       f"not written): {result.offset_N:+.2f} N.")
+            hdr.append(
+                f"Force-channel offset of the measurement (load-cell zero; not a damper value, "
+                f"not written): {result.offset_N:+.2f} N."
+            )
         src = data.get("damper", {}).get("source", "")
-        data.setdefault("damper", {})["source"] = (src + "; " if src else "") + \
-            "calibrated values: damperlab calibrate (see header)"
+        data.setdefault("damper", {})["source"] = (
+            src + "; " if src else ""
+        ) + "calibrated values: damperlab calibrate (see header)"
     try:  # the source file's comments carry the provenance of its numbers: keep them
         text = toml_update(Path(defn.file).read_text(encoding="utf-8"), data, "\n".join(hdr))
         if tomllib.loads(text) != data:
@@ -1436,6 +1646,7 @@ def write_definition(defn: Definition, path, result: CalibrationResult | None = 
 # --------------------------------------------------------------------------
 # Report
 # --------------------------------------------------------------------------
+
 
 def write_report(res: CalibrationResult, out: Path) -> Path:
     """``report.html`` with PNGs: loops and time overlays per run (measured, model, FVC),
@@ -1456,13 +1667,24 @@ def write_report(res: CalibrationResult, out: Path) -> Path:
         for r, F, Ff in res.series[role]:
             x = r.x_scored
             stem = f"{role}_{r.name}".replace("/", "_").replace("#", "_")
-            figs.append(loops.loop_pair(x, F, r.v_scored, out / f"{stem}_loops.png",
-                                        title=f"{role}: {r.name} (model = calibrated)",
-                                        overlays=[("measured", x, r.F, r.v_scored, "k-"),
-                                                  ("FVC + gas", x, Ff, r.v_scored, "C3--")]))
-            figs.append(loops.time_overlay(r.t_scored, [("measured", r.F, "k-"), ("model", F, "C0-"),
-                                                        ("FVC + gas", Ff, "C3--")],
-                                           out / f"{stem}_time.png", title=f"{role}: {r.name}"))
+            figs.append(
+                loops.loop_pair(
+                    x,
+                    F,
+                    r.v_scored,
+                    out / f"{stem}_loops.png",
+                    title=f"{role}: {r.name} (model = calibrated)",
+                    overlays=[("measured", x, r.F, r.v_scored, "k-"), ("FVC + gas", x, Ff, r.v_scored, "C3--")],
+                )
+            )
+            figs.append(
+                loops.time_overlay(
+                    r.t_scored,
+                    [("measured", r.F, "k-"), ("model", F, "C0-"), ("FVC + gas", Ff, "C3--")],
+                    out / f"{stem}_time.png",
+                    title=f"{role}: {r.name}",
+                )
+            )
     names = res.correlation["names"]
     C = np.array(res.correlation["matrix"])
     fig, ax = plt.subplots(figsize=(1 + 0.55 * len(names), 0.8 + 0.5 * len(names)))
@@ -1478,42 +1700,70 @@ def write_report(res: CalibrationResult, out: Path) -> Path:
     fig.savefig(out / "correlation.png", dpi=110)
     plt.close(fig)
 
-    prow = [{"k": k, **res.intervals[k], "nom": res.nominal[k], "b": res.bounds[k],
-             "flag": "; ".join(res.flags[k]) or "identifiable"} for k in res.parameters]
-    ptab = rep.table(prow, [("value", lambda r: r["k"]), ("nominal", lambda r: f"{r['nom']:.4g}"),
-                             ("fitted", lambda r: f"{r['value']:.5g}"),
-                             ("95% low", lambda r: f"{r['low']:.4g}"), ("95% high", lambda r: f"{r['high']:.4g}"),
-                             ("+- %", lambda r: f"{r['rel_halfwidth'] * 100:.3g}"),
-                             ("fit range", lambda r: f"[{r['b'][0]:g}, {r['b'][1]:g}]"),
-                             ("status", lambda r: r["flag"])])
+    prow = [
+        {
+            "k": k,
+            **res.intervals[k],
+            "nom": res.nominal[k],
+            "b": res.bounds[k],
+            "flag": "; ".join(res.flags[k]) or "identifiable",
+        }
+        for k in res.parameters
+    ]
+    ptab = rep.table(
+        prow,
+        [
+            ("value", lambda r: r["k"]),
+            ("nominal", lambda r: f"{r['nom']:.4g}"),
+            ("fitted", lambda r: f"{r['value']:.5g}"),
+            ("95% low", lambda r: f"{r['low']:.4g}"),
+            ("95% high", lambda r: f"{r['high']:.4g}"),
+            ("+- %", lambda r: f"{r['rel_halfwidth'] * 100:.3g}"),
+            ("fit range", lambda r: f"[{r['b'][0]:g}, {r['b'][1]:g}]"),
+            ("status", lambda r: r["flag"]),
+        ],
+    )
     mrows = []
     for role in ("train", "holdout"):
         for m, f in zip(res.metrics[role], res.fvc_metrics[role]):
             mrows.append({"role": role, **m, "f": f})
-    mtab = rep.table(mrows, [("run", lambda r: f"{r['run']} ({r['role']})"),
-                              ("model MAE N", lambda r: f"{r['mae_N']:.1f}"),
-                              ("model RMSE N", lambda r: f"{r['rmse_N']:.1f}"),
-                              ("model radial SD", lambda r: f"{r['radial_sd']:.4f}"),
-                              ("FVC MAE N", lambda r: f"{r['f']['mae_N']:.1f}"),
-                              ("FVC RMSE N", lambda r: f"{r['f']['rmse_N']:.1f}"),
-                              ("FVC radial SD", lambda r: f"{r['f']['radial_sd']:.4f}"),
-                              ("ratio model/FVC", lambda r: f"{r['radial_sd_ratio_to_fvc']:.3f}")])
+    mtab = rep.table(
+        mrows,
+        [
+            ("run", lambda r: f"{r['run']} ({r['role']})"),
+            ("model MAE N", lambda r: f"{r['mae_N']:.1f}"),
+            ("model RMSE N", lambda r: f"{r['rmse_N']:.1f}"),
+            ("model radial SD", lambda r: f"{r['radial_sd']:.4f}"),
+            ("FVC MAE N", lambda r: f"{r['f']['mae_N']:.1f}"),
+            ("FVC RMSE N", lambda r: f"{r['f']['rmse_N']:.1f}"),
+            ("FVC radial SD", lambda r: f"{r['f']['radial_sd']:.4f}"),
+            ("ratio model/FVC", lambda r: f"{r['radial_sd_ratio_to_fvc']:.3f}"),
+        ],
+    )
     d = res.delay_s
-    intro = (f"<p>Definition <code>{html.escape(res.settings['file'])}</code>; calibrated file "
-             f"<code>{html.escape(str(res.calibrated_file))}</code>. {res.n_evaluations} model evaluations "
-             f"({res.n_model_runs} run simulations) on {html.escape(res.scheduler)}. Loss soft_l1, f_scale "
-             f"{F_SCALE:g} of each run's force range; radial weight {res.settings['radial_weight']:g}. "
-             + (f"Fitted force-channel delay {d * 1e3:.2f} ms (applied to model and FVC alike). " if d is not None
-                else "")
-             + (f"Fitted force-channel offset {res.offset_N:+.2f} N (the load-cell zero; added to the model on "
-                "every run, holdout included; the FVC, built from the measured forces, carries it already). "
-                if res.offset_N is not None else "") +
-             "Intervals are Jacobian-based (cov = s^2 (J^T J)^-1); they ignore the correlation of "
-             "the residuals in time and are lower bounds on the real uncertainty. The FVC is built from the "
-             "training runs by the peak-velocity method, each with the calibrated model's gas force removed, "
-             "and predicts every run with that run's gas force added.</p>")
-    sections = [("Summary", intro), ("Parameters", ptab), ("Metrics", mtab),
-                ("Correlation", rep.img(out / "correlation.png"))]
+    intro = (
+        f"<p>Definition <code>{html.escape(res.settings['file'])}</code>; calibrated file "
+        f"<code>{html.escape(str(res.calibrated_file))}</code>. {res.n_evaluations} model evaluations "
+        f"({res.n_model_runs} run simulations) on {html.escape(res.scheduler)}. Loss soft_l1, f_scale "
+        f"{F_SCALE:g} of each run's force range; radial weight {res.settings['radial_weight']:g}. "
+        + (f"Fitted force-channel delay {d * 1e3:.2f} ms (applied to model and FVC alike). " if d is not None else "")
+        + (
+            f"Fitted force-channel offset {res.offset_N:+.2f} N (the load-cell zero; added to the model on "
+            "every run, holdout included; the FVC, built from the measured forces, carries it already). "
+            if res.offset_N is not None
+            else ""
+        )
+        + "Intervals are Jacobian-based (cov = s^2 (J^T J)^-1); they ignore the correlation of "
+        "the residuals in time and are lower bounds on the real uncertainty. The FVC is built from the "
+        "training runs by the peak-velocity method, each with the calibrated model's gas force removed, "
+        "and predicts every run with that run's gas force added.</p>"
+    )
+    sections = [
+        ("Summary", intro),
+        ("Parameters", ptab),
+        ("Metrics", mtab),
+        ("Correlation", rep.img(out / "correlation.png")),
+    ]
     sections += [(Path(f).stem, rep.img(f)) for f in figs]
     path = out / "report.html"
     path.write_text(rep.page("damperlab calibration report", sections))
@@ -1523,6 +1773,7 @@ def write_report(res: CalibrationResult, out: Path) -> Path:
 # --------------------------------------------------------------------------
 # Campaigns and validation
 # --------------------------------------------------------------------------
+
 
 def read_campaign_runs(campaign, data_dir=None) -> dict:
     """A campaign TOML (:func:`damperlab.fvc.read_campaign`), or a clear error when it is not one."""
@@ -1535,8 +1786,10 @@ def read_campaign_runs(campaign, data_dir=None) -> dict:
 
 
 def _setting_label(setting: dict) -> str:
-    return ", ".join(f"{k}={v:g}" if isinstance(v, (int, float)) else f"{k}={v}"
-                     for k, v in sorted(setting.items())) or "(the definition's own)"
+    return (
+        ", ".join(f"{k}={v:g}" if isinstance(v, (int, float)) else f"{k}={v}" for k, v in sorted(setting.items()))
+        or "(the definition's own)"
+    )
 
 
 def _setting_of(item) -> dict:
@@ -1613,8 +1866,11 @@ def repeatability_floor(run: Run) -> dict:
     Fbar = np.interp(ph, grid[okg], mean[okg], period=1.0)
     k = ok[sel]
     x_s, F_s, Fb = x[sel][k], F[sel][k], Fbar[k]
-    return {"rmse_N": metrics.rmse(Fb, F_s), "radial_sd": metrics.radial_sd(x_s, Fb, x_s, F_s),
-            "n_cycles": int(len(tc) - 1)}
+    return {
+        "rmse_N": metrics.rmse(Fb, F_s),
+        "radial_sd": metrics.radial_sd(x_s, Fb, x_s, F_s),
+        "n_cycles": int(len(tc) - 1),
+    }
 
 
 def _resolve_holdout(f, camp):
@@ -1626,8 +1882,18 @@ def _resolve_holdout(f, camp):
     return p
 
 
-def validate(campaign, holdout=(), mode="run", data_dir=None, overrides=None, read=None, fit=None,
-             out_dir=None, report=True, bands=True) -> dict:
+def validate(
+    campaign,
+    holdout=(),
+    mode="run",
+    data_dir=None,
+    overrides=None,
+    read=None,
+    fit=None,
+    out_dir=None,
+    report=True,
+    bands=True,
+) -> dict:
     r"""Validate the physical model against the FVC on runs it was not fitted to.
 
     Folds:
@@ -1684,8 +1950,14 @@ def validate(campaign, holdout=(), mode="run", data_dir=None, overrides=None, re
             p = _resolve_holdout(f, camp)
             if not p.is_file():
                 raise DamperlabError(f"--holdout {f}: no such file")
-            hold.append(dict(file=str(p), name=p.stem, set=dict(st or {}),
-                             setting={k: v for k, v in (st or {}).items() if not k.startswith("gas.")}))
+            hold.append(
+                dict(
+                    file=str(p),
+                    name=p.stem,
+                    set=dict(st or {}),
+                    setting={k: v for k, v in (st or {}).items() if not k.startswith("gas.")},
+                )
+            )
         held = {Path(h["file"]).resolve() for h in hold}
         train = [it for it in items if Path(it["file"]).resolve() not in held]
         removed = [it["name"] for it in items if Path(it["file"]).resolve() in held]
@@ -1709,8 +1981,10 @@ def validate(campaign, holdout=(), mode="run", data_dir=None, overrides=None, re
             folds.append(([it for it in items if it not in inn], inn, []))
     for train, _, _ in folds:
         if not train:
-            raise DamperlabError(f"{campaign}: a fold has no training run left (the campaign needs "
-                                 "at least two runs, or two settings with --mode setting)")
+            raise DamperlabError(
+                f"{campaign}: a fold has no training run left (the campaign needs "
+                "at least two runs, or two settings with --mode setting)"
+            )
     rows, plots = [], []
     for train, hold, removed in folds:
         cal = Calibration(camp["damper"], overrides, read=read, fit=fit)
@@ -1726,35 +2000,61 @@ def validate(campaign, holdout=(), mode="run", data_dir=None, overrides=None, re
             x = r.x_scored[k]
             phys = metrics.compare(x, F[k], x, r.F[k])
             st = _setting_of(h)
-            same = [(it, tr) for it, tr in zip(train, cal.train)
-                    if json.dumps(_setting_of(it), sort_keys=True, default=str) ==
-                    json.dumps(st, sort_keys=True, default=str)]
+            same = [
+                (it, tr)
+                for it, tr in zip(train, cal.train)
+                if json.dumps(_setting_of(it), sort_keys=True, default=str)
+                == json.dumps(st, sort_keys=True, default=str)
+            ]
             if same:
                 table = cal.fvc_from([tr for _, tr in same], method="build")
                 Ff = cal.fvc_predict(r, table)
                 fvc = metrics.compare(x, Ff[k], x, r.F[k])
                 how = "peak-velocity" if len(same) > 1 else "loop-averaged (one run)"
-                src = (f"{how} FVC from training run(s) {', '.join(it['name'] for it, _ in same)} "
-                       f"(setting {_setting_label(st)}), each with its own gas force removed; this run's "
-                       f"gas force {cal.gas(r):.2f} N added (model gas_force() at its preload)")
+                src = (
+                    f"{how} FVC from training run(s) {', '.join(it['name'] for it, _ in same)} "
+                    f"(setting {_setting_label(st)}), each with its own gas force removed; this run's "
+                    f"gas force {cal.gas(r):.2f} N added (model gas_force() at its preload)"
+                )
             else:
                 Ff, fvc = None, None
                 src = f"no training run has the setting {_setting_label(st)}: no FVC can be built for it"
             fl = repeatability_floor(r)
-            rows.append({
-                "file": r.file, "run": r.name, "measured_temperature": r.T is not None, "settings": dict(h.get("set") or {}), "setting": st,
-                "physical": phys, "fvc": fvc, "floor": {"rmse_N": fl["rmse_N"], "radial_sd": fl["radial_sd"]},
-                "floor_cycles": fl["n_cycles"], "fvc_source": src, "force_range_N": float(np.ptp(r.F[k])),
-                "training": [it["name"] for it in train], "removed_from_training": r.name in removed,
-                "parameters": res.parameters, "flags": {n: bool(v) for n, v in res.flags.items()},
-                "rod": res.settings.get("rod"), "delay_s": res.delay_s, "offset_N": res.offset_N,
-                "band_rms_N": float(np.sqrt(np.mean(B[k] ** 2))) if B is not None else None,
-            })
+            rows.append(
+                {
+                    "file": r.file,
+                    "run": r.name,
+                    "measured_temperature": r.T is not None,
+                    "settings": dict(h.get("set") or {}),
+                    "setting": st,
+                    "physical": phys,
+                    "fvc": fvc,
+                    "floor": {"rmse_N": fl["rmse_N"], "radial_sd": fl["radial_sd"]},
+                    "floor_cycles": fl["n_cycles"],
+                    "fvc_source": src,
+                    "force_range_N": float(np.ptp(r.F[k])),
+                    "training": [it["name"] for it in train],
+                    "removed_from_training": r.name in removed,
+                    "parameters": res.parameters,
+                    "flags": {n: bool(v) for n, v in res.flags.items()},
+                    "rod": res.settings.get("rod"),
+                    "delay_s": res.delay_s,
+                    "offset_N": res.offset_N,
+                    "band_rms_N": float(np.sqrt(np.mean(B[k] ** 2))) if B is not None else None,
+                }
+            )
             plots.append((r, F, Ff, B))
-    out = {"campaign": str(campaign), "damper": camp["damper"], "mode": "holdout" if holdout else mode,
-           "runs": rows,
-           "temperature": ("each run's temperature column where it has one (thermal.mode = measured), "
-                           "else the definition's" if read.measured_temperature else "the definition's")}
+    out = {
+        "campaign": str(campaign),
+        "damper": camp["damper"],
+        "mode": "holdout" if holdout else mode,
+        "runs": rows,
+        "temperature": (
+            "each run's temperature column where it has one (thermal.mode = measured), else the definition's"
+            if read.measured_temperature
+            else "the definition's"
+        ),
+    }
     if out_dir is not None:
         write_validation(out, plots, out_dir, report)
     return out
@@ -1767,18 +2067,43 @@ def write_validation(out: dict, plots, out_dir, report=True):
     o = Path(out_dir)
     o.mkdir(parents=True, exist_ok=True)
     (o / "validation.json").write_text(json.dumps(jsonable(out), indent=2))
-    cols = ["run", "file", "settings", "physical_mae_N", "physical_rmse_N", "physical_radial_sd",
-            "fvc_mae_N", "fvc_rmse_N", "fvc_radial_sd", "floor_rmse_N", "floor_radial_sd", "force_range_N",
-            "fvc_source"]
+    cols = [
+        "run",
+        "file",
+        "settings",
+        "physical_mae_N",
+        "physical_rmse_N",
+        "physical_radial_sd",
+        "fvc_mae_N",
+        "fvc_rmse_N",
+        "fvc_radial_sd",
+        "floor_rmse_N",
+        "floor_radial_sd",
+        "force_range_N",
+        "fvc_source",
+    ]
     with open(o / "validation.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
         for r in out["runs"]:
             f = r["fvc"] or {}
-            w.writerow([r["run"], r["file"], json.dumps(r["settings"]), r["physical"]["mae_N"],
-                        r["physical"]["rmse_N"], r["physical"]["radial_sd"], f.get("mae_N", ""),
-                        f.get("rmse_N", ""), f.get("radial_sd", ""), r["floor"]["rmse_N"],
-                        r["floor"]["radial_sd"], r["force_range_N"], r["fvc_source"]])
+            w.writerow(
+                [
+                    r["run"],
+                    r["file"],
+                    json.dumps(r["settings"]),
+                    r["physical"]["mae_N"],
+                    r["physical"]["rmse_N"],
+                    r["physical"]["radial_sd"],
+                    f.get("mae_N", ""),
+                    f.get("rmse_N", ""),
+                    f.get("radial_sd", ""),
+                    r["floor"]["rmse_N"],
+                    r["floor"]["radial_sd"],
+                    r["force_range_N"],
+                    r["fvc_source"],
+                ]
+            )
     if report:
         out["report"] = str(_validation_report(out, plots, o))
         (o / "validation.json").write_text(json.dumps(jsonable(out), indent=2))
@@ -1801,22 +2126,29 @@ def _validation_report(out, plots, o: Path) -> Path:
         return "-" if v is None else format(v, f)
 
     rows = out["runs"]
-    tab = rep.table(rows, [("run", lambda r: html.escape(r["run"])),
-                           ("settings", lambda r: html.escape(_setting_label(r["settings"]))),
-                           ("physical RMSE N", lambda r: fmt(r["physical"]["rmse_N"])),
-                           ("physical radial SD", lambda r: fmt(r["physical"]["radial_sd"], ".4f")),
-                           ("FVC RMSE N", lambda r: fmt((r["fvc"] or {}).get("rmse_N"))),
-                           ("FVC radial SD", lambda r: fmt((r["fvc"] or {}).get("radial_sd"), ".4f")),
-                           ("floor RMSE N", lambda r: fmt(r["floor"]["rmse_N"])),
-                           ("floor radial SD", lambda r: fmt(r["floor"]["radial_sd"], ".4f")),
-                           ("95% band RMS N", lambda r: fmt(r["band_rms_N"])),
-                           ("FVC source", lambda r: html.escape(r["fvc_source"]))])
-    intro = (f"<p>Campaign <code>{html.escape(out['campaign'])}</code>, damper "
-             f"<code>{html.escape(str(out['damper']))}</code>, mode {out['mode']}. Each held-out run is predicted "
-             "by the physical model fitted to the other runs and by the FVC built from the training runs of the "
-             "same setting (gas force removed per run, the held-out run's added). The floor is the run's own "
-             "mean cycle. The shaded band is the 95% force band of the physical model from the intervals of the "
-             f"shared values. Oil temperature: {html.escape(out['temperature'])}.</p>")
+    tab = rep.table(
+        rows,
+        [
+            ("run", lambda r: html.escape(r["run"])),
+            ("settings", lambda r: html.escape(_setting_label(r["settings"]))),
+            ("physical RMSE N", lambda r: fmt(r["physical"]["rmse_N"])),
+            ("physical radial SD", lambda r: fmt(r["physical"]["radial_sd"], ".4f")),
+            ("FVC RMSE N", lambda r: fmt((r["fvc"] or {}).get("rmse_N"))),
+            ("FVC radial SD", lambda r: fmt((r["fvc"] or {}).get("radial_sd"), ".4f")),
+            ("floor RMSE N", lambda r: fmt(r["floor"]["rmse_N"])),
+            ("floor radial SD", lambda r: fmt(r["floor"]["radial_sd"], ".4f")),
+            ("95% band RMS N", lambda r: fmt(r["band_rms_N"])),
+            ("FVC source", lambda r: html.escape(r["fvc_source"])),
+        ],
+    )
+    intro = (
+        f"<p>Campaign <code>{html.escape(out['campaign'])}</code>, damper "
+        f"<code>{html.escape(str(out['damper']))}</code>, mode {out['mode']}. Each held-out run is predicted "
+        "by the physical model fitted to the other runs and by the FVC built from the training runs of the "
+        "same setting (gas force removed per run, the held-out run's added). The floor is the run's own "
+        "mean cycle. The shaded band is the 95% force band of the physical model from the intervals of the "
+        f"shared values. Oil temperature: {html.escape(out['temperature'])}.</p>"
+    )
     sections += [("Summary", intro), ("Held-out runs", tab)]
     for _row, (r, F, Ff, B) in zip(rows, plots):
         k = r.ok

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Drive a model with a measured run and compare it, with the FVC baseline.
 
 The measured displacement is centred on the model's mid-stroke (the sensor's
@@ -48,8 +49,12 @@ def preroll(t, x, v, cyc):
     i0, i1 = int(cyc[0]), int(cyc[1])
     T = t[i1] - t[i0]
     pre = slice(i0, i1)
-    return (np.concatenate([t[pre] - T, t[i0:]]), np.concatenate([x[pre], x[i0:]]),
-            np.concatenate([v[pre], v[i0:]]), i1 - i0)
+    return (
+        np.concatenate([t[pre] - T, t[i0:]]),
+        np.concatenate([x[pre], x[i0:]]),
+        np.concatenate([v[pre], v[i0:]]),
+        i1 - i0,
+    )
 
 
 def drive(damper, meas: Measurement, with_preroll=True, rtol=None, atol_bar=None):
@@ -79,8 +84,7 @@ def drive(damper, meas: Measurement, with_preroll=True, rtol=None, atol_bar=None
     return res.F[n0:], res
 
 
-def compare(file, measured, overrides=None, fvc_path=None, out_dir=None, columns=None, curves=None,
-            setting=None):
+def compare(file, measured, overrides=None, fvc_path=None, out_dir=None, columns=None, curves=None, setting=None):
     """Metrics of the physical model (and an FVC) against a measured run.
 
     Parameters
@@ -120,14 +124,19 @@ def compare(file, measured, overrides=None, fvc_path=None, out_dir=None, columns
     F, _ = drive(d, m)
     x = model_input(m)
     ok = m.valid
-    out = {"damper": d.name, "measured": str(measured),
-           "physical": metrics.compare(x[ok], F[ok], x[ok], m.F[ok]), "fvc": None,
-           "n_excluded_samples": int(np.count_nonzero(~ok)), "warnings": list(m.warnings)}
+    out = {
+        "damper": d.name,
+        "measured": str(measured),
+        "physical": metrics.compare(x[ok], F[ok], x[ok], m.F[ok]),
+        "fvc": None,
+        "n_excluded_samples": int(np.count_nonzero(~ok)),
+        "warnings": list(m.warnings),
+    }
     F_fvc = None
     if fvc_path or curves:
         fv = FVC.from_curves(curves, setting) if curves else FVC.from_csv(fvc_path)
         gas = d.gas_force(0.0)
-        removed = (fv.meta.get("gas_force_removed") if not curves else ["none (imported curves)"])
+        removed = fv.meta.get("gas_force_removed") if not curves else ["none (imported curves)"]
         src = fv.meta.get("gas_force_source")
         fv = FVC(fv.velocity_mm_s, fv.force_N, gas_force_N=gas)
         F_fvc = fv.force(m.v)
@@ -140,19 +149,18 @@ def compare(file, measured, overrides=None, fvc_path=None, out_dir=None, columns
             out["radial_sd_ratio_physical_to_fvc"] = out["physical"]["radial_sd"] / out["fvc"]["radial_sd"]
     if out_dir:
         from .report.plot import loops
+
         o = Path(out_dir)
         o.mkdir(parents=True, exist_ok=True)
         overlays = [("measured", x, m.F, m.v, "k-")]
         if F_fvc is not None:
             overlays.append(("FVC + gas", x, F_fvc, m.v, "C3--"))
-        loops.loop_pair(x, F, m.v, o / "loops.png", title=f"{d.name} vs {Path(measured).name}",
-                        overlays=overlays)
+        loops.loop_pair(x, F, m.v, o / "loops.png", title=f"{d.name} vs {Path(measured).name}", overlays=overlays)
         series = [("measured", m.F, "k-"), ("model", F, "C0-")]
         if F_fvc is not None:
             series.append(("FVC + gas", F_fvc, "C3--"))
         loops.time_overlay(m.t, series, o / "time.png", title=f"{d.name} vs {Path(measured).name}")
-        (o / "compare.json").write_text(json.dumps({k: v for k, v in out.items() if k != "warnings"},
-                                                   indent=2))
+        (o / "compare.json").write_text(json.dumps({k: v for k, v in out.items() if k != "warnings"}, indent=2))
         out["figures"] = [str(o / "loops.png"), str(o / "time.png")]
     return out
 
@@ -167,17 +175,25 @@ def road(file, input_path, overrides=None, out_dir=None, columns=None, cutoff_hz
     from .model import Damper
 
     d = Damper.load(file, overrides)
-    sig = read_displacement(input_path, columns=parse_columns(columns) if isinstance(columns, str)
-                            else columns, cutoff_hz=cutoff_hz)
+    sig = read_displacement(
+        input_path, columns=parse_columns(columns) if isinstance(columns, str) else columns, cutoff_hz=cutoff_hz
+    )
     res = d.simulate_signal(sig)
     o = Path(out_dir)
     o.mkdir(parents=True, exist_ok=True)
-    csv = write_run_csv(o / "road.csv", res.t, res.x, res.v, res.F,
-                        extra=res.pressure_columns())
+    csv = write_run_csv(o / "road.csv", res.t, res.x, res.v, res.F, extra=res.pressure_columns())
     from .report.plot import loops
+
     loops.time_overlay(res.t, [("model", res.F, "C0-")], o / "force.png", title=f"{d.name}: road input")
-    return {"damper": d.name, "input": str(input_path), "csv": str(csv),
-            "peak_force_rebound_N": float(res.F.max()), "peak_force_compression_N": float(res.F.min()),
-            "rms_force_N": float(np.sqrt(np.mean(res.F ** 2))), "min_pressure_bar": res.p_min / 1e5,
-            "cavitation": bool(res.cavitation.any()), "wall_time_s": res.stats["wall_time_s"],
-            "simulated_s": float(res.t[-1] - res.t[0])}
+    return {
+        "damper": d.name,
+        "input": str(input_path),
+        "csv": str(csv),
+        "peak_force_rebound_N": float(res.F.max()),
+        "peak_force_compression_N": float(res.F.min()),
+        "rms_force_N": float(np.sqrt(np.mean(res.F**2))),
+        "min_pressure_bar": res.p_min / 1e5,
+        "cavitation": bool(res.cavitation.any()),
+        "wall_time_s": res.stats["wall_time_s"],
+        "simulated_s": float(res.t[-1] - res.t[0]),
+    }

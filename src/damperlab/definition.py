@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Damper definition files: schema, units, validation and overrides.
 
 A definition is a TOML file whose keys carry their unit in the name
@@ -47,8 +48,13 @@ INF = float("inf")
 SCHEMA: dict[str, dict[str, tuple[Any, ...]]] = {
     "damper": {
         "name": ("", REQUIRED, None, None, "display name"),
-        "schema_version": ("", SCHEMA_VERSION, 1, SCHEMA_VERSION,
-                           "version of the definition format (files without it are version 1)"),
+        "schema_version": (
+            "",
+            SCHEMA_VERSION,
+            1,
+            SCHEMA_VERSION,
+            "version of the definition format (files without it are version 1)",
+        ),
         "template": ("", REQUIRED, None, None, "network template: a name of damperlab.templates.names()"),
         "description": ("", "", None, None, "free text"),
         "source": ("", "", None, None, "where the numbers come from"),
@@ -88,39 +94,72 @@ SCHEMA: dict[str, dict[str, tuple[Any, ...]]] = {
     },
     "friction": {
         "coulomb_N": ("N", 30.0, 0.0, 2000.0, "seal Coulomb friction level"),
-        "coulomb_N_per_bar": ("N/bar", 0.0, 0.0, 100.0,
-                              "growth of the Coulomb level with the gauge pressure behind the rod seal "
-                              "(the node the template names; 0: constant)"),
+        "coulomb_N_per_bar": (
+            "N/bar",
+            0.0,
+            0.0,
+            100.0,
+            "growth of the Coulomb level with the gauge pressure behind the rod seal "
+            "(the node the template names; 0: constant)",
+        ),
         "presliding_stiffness_N_per_mm": ("N/mm", 200.0, 0.0, 1e5, "seal elastic presliding stiffness"),
         "presliding_damping_Ns_per_m": ("N.s/m", 0.0, 0.0, 1e5, "seal presliding damping"),
         "viscous_Ns_per_m": ("N.s/m", 0.0, 0.0, 1e5, "viscous seal friction"),
         "moving_mass_kg": ("kg", 0.0, 0.0, 100.0, "mass between the load cell and the moving end"),
     },
     "thermal": {
-        "heat_capacity_J_per_K": ("J/K", 0.0, 0.0, 1e6,
-                                  "lumped heat capacity of oil and tubes; 0 keeps the oil temperature fixed"),
+        "heat_capacity_J_per_K": (
+            "J/K",
+            0.0,
+            0.0,
+            1e6,
+            "lumped heat capacity of oil and tubes; 0 keeps the oil temperature fixed",
+        ),
         "heat_transfer_W_per_K": ("W/K", 5.0, 0.0, 1e4, "conductance from the damper to ambient"),
         "ambient_temperature_degC": ("degC", 20.0, -40.0, 80.0, "ambient temperature"),
-        "mode": ("", "", None, None,
-                 "oil temperature: fixed, self_heating or measured (follows the run's temperature "
-                 "series); empty: self_heating when heat_capacity_J_per_K > 0, else fixed"),
-        "lag_s": ("s", 0.0, 0.0, 1e5,
-                  "first-order lag of the oil temperature behind the measured one (mode measured; 0: none)"),
+        "mode": (
+            "",
+            "",
+            None,
+            None,
+            "oil temperature: fixed, self_heating or measured (follows the run's temperature "
+            "series); empty: self_heating when heat_capacity_J_per_K > 0, else fixed",
+        ),
+        "lag_s": (
+            "s",
+            0.0,
+            0.0,
+            1e5,
+            "first-order lag of the oil temperature behind the measured one (mode measured; 0: none)",
+        ),
     },
     "solver": {
-        "method": ("", "bdf", None, None, "integrator: bdf (orders 1-5, Newton; default), rodas4 (order 4) or ros23 (order 2(3))"),
+        "method": (
+            "",
+            "bdf",
+            None,
+            None,
+            "integrator: bdf (orders 1-5, Newton; default), rodas4 (order 4) or ros23 (order 2(3))",
+        ),
         "rtol": ("", 1e-5, 1e-10, 0.1, "relative tolerance"),
         "atol_bar": ("bar", 1e-4, 1e-9, 10.0, "absolute pressure tolerance"),
-        "cosim_method": ("", "bdf", None, None,
-                         "integrator of the co-simulation step (FMU doStep, rig): bdf (default), rodas4 or ros23"),
+        "cosim_method": (
+            "",
+            "bdf",
+            None,
+            None,
+            "integrator of the co-simulation step (FMU doStep, rig): bdf (default), rodas4 or ros23",
+        ),
         "cosim_rtol": ("", 1e-4, 1e-10, 0.1, "relative tolerance of the co-simulation step"),
         "cosim_atol_bar": ("bar", 0.001, 1e-9, 10.0, "absolute pressure tolerance of the co-simulation step"),
     },
 }
 
+
 def _templates() -> ModuleType:
     """The template registry (imported late: the template modules import this one)."""
     from . import templates
+
     return templates
 
 
@@ -306,13 +345,19 @@ class Definition:
             ver, stated = 1, "no [damper] schema_version"
         else:
             stated = f"schema_version = {ver}"
-        if isinstance(ver, bool) or not isinstance(ver, (int, float)) or not (
-                isinstance(ver, int) or (math.isfinite(ver) and ver == int(ver))):
+        if (
+            isinstance(ver, bool)
+            or not isinstance(ver, (int, float))
+            or not (isinstance(ver, int) or (math.isfinite(ver) and ver == int(ver)))
+        ):
             raise self.error("damper.schema_version", ver, "must be an integer")
         ver = int(ver)
         if ver > SCHEMA_VERSION:
-            raise self.error("damper.schema_version", ver, f"written for a newer damperlab: this one reads "
-                                                           f"schema versions 1..{SCHEMA_VERSION}")
+            raise self.error(
+                "damper.schema_version",
+                ver,
+                f"written for a newer damperlab: this one reads schema versions 1..{SCHEMA_VERSION}",
+            )
         if ver < 1:
             raise self.error("damper.schema_version", ver, f"schema versions run 1..{SCHEMA_VERSION}")
         if ver == SCHEMA_VERSION:
@@ -323,10 +368,13 @@ class Definition:
             MIGRATIONS[ver](self.data)
             ver += 1
         dam["schema_version"] = ver
-        warnings.warn(DefinitionMigrationWarning(
-            f"{self.file}: {stated}: read as schema version {v0} and migrated to {SCHEMA_VERSION} "
-            f"(set [damper] schema_version = {SCHEMA_VERSION} and template = \"{dam['template']}\")"),
-            stacklevel=3)
+        warnings.warn(
+            DefinitionMigrationWarning(
+                f"{self.file}: {stated}: read as schema version {v0} and migrated to {SCHEMA_VERSION} "
+                f'(set [damper] schema_version = {SCHEMA_VERSION} and template = "{dam["template"]}")'
+            ),
+            stacklevel=3,
+        )
 
     def copy(self) -> Definition:
         new = Definition.__new__(Definition)
@@ -395,17 +443,23 @@ class Definition:
                 if node is self.data and part in self._known_tables() and part not in node:
                     node[part] = {}  # a known table the file leaves to its defaults
                 if part not in node or not isinstance(node[part], dict):
-                    raise self.error(path, value, f"no table {part!r} to override"
-                                     + _suggest(part, node.keys() if isinstance(node, dict) else []))
+                    raise self.error(
+                        path,
+                        value,
+                        f"no table {part!r} to override"
+                        + _suggest(part, node.keys() if isinstance(node, dict) else []),
+                    )
                 node = node[part]
         leaf = parts[-1]
         if re.match(r"^(.*)\[(\d+)\]$", leaf):
-            raise self.error(path, value, "a list entry is a table; override one of its keys, e.g. "
-                                          f"{path}.thickness_mm")
+            raise self.error(
+                path, value, f"a list entry is a table; override one of its keys, e.g. {path}.thickness_mm"
+            )
         old = node.get(leaf)
         if isinstance(old, (dict, list)) and not isinstance(value, type(old)):
-            raise self.error(path, value, f"is a {'table' if isinstance(old, dict) else 'list'}; "
-                                          "override one of its keys instead")
+            raise self.error(
+                path, value, f"is a {'table' if isinstance(old, dict) else 'list'}; override one of its keys instead"
+            )
         if old is None and not self._known_leaf(path):
             raise self.error(path, value, "unknown key" + _suggest(leaf, node.keys()))
         node[leaf] = value
@@ -448,13 +502,18 @@ class Definition:
             raise self.error("damper", dam, "must be a table")
         template = dam.get("template")
         if template is None:
-            raise self.error("damper.template", None, "missing required key (network template: one of "
-                                                      f"{_templates().names()})")
+            raise self.error(
+                "damper.template", None, f"missing required key (network template: one of {_templates().names()})"
+            )
         if not isinstance(template, str):
             raise self.error("damper.template", template, f"must be a string, one of {_templates().names()}")
         if template not in _templates().names():
-            raise self.error("damper.template", template, "unknown network template" +
-                             (_suggest(template, _templates().names()) or f"; registered: {_templates().names()}"))
+            raise self.error(
+                "damper.template",
+                template,
+                "unknown network template"
+                + (_suggest(template, _templates().names()) or f"; registered: {_templates().names()}"),
+            )
         tpl = _templates().get(template)
         schemas, _ = template_schema(template)
         VALVES_T = {v.name: v for v in tpl.valves}
@@ -472,8 +531,9 @@ class Definition:
             raise self.error("valves", valves, "the [valves.<name>] tables are missing")
         for name in valves:
             if name not in VALVES_T:
-                raise self.error(f"valves.{name}", None, f"unknown valve for the {template} template"
-                                 + _suggest(name, VALVES_T))
+                raise self.error(
+                    f"valves.{name}", None, f"unknown valve for the {template} template" + _suggest(name, VALVES_T)
+                )
         for name in VALVES_T:
             if name not in valves:
                 raise self.error(f"valves.{name}", None, "required valve is missing")
@@ -488,20 +548,29 @@ class Definition:
                 raise self.error(f"valves.{name}.stack", None, "each valve needs a [stack] table")
         tpl.check(self)
         if d["oil"]["viscosity_100degC_cSt"] >= d["oil"]["viscosity_40degC_cSt"]:
-            raise self.error("oil.viscosity_100degC_cSt", d["oil"]["viscosity_100degC_cSt"],
-                             "viscosity must fall with temperature (below the 40 degC value)")
+            raise self.error(
+                "oil.viscosity_100degC_cSt",
+                d["oil"]["viscosity_100degC_cSt"],
+                "viscosity must fall with temperature (below the 40 degC value)",
+            )
         th = self.data["thermal"]
         if th["mode"] not in ("", *THERMAL_MODES):
             raise self.error("thermal.mode", th["mode"], f"unknown mode; choose one of {sorted(THERMAL_MODES)}")
         if th["mode"] == "self_heating" and not th["heat_capacity_J_per_K"] > 0:
             raise self.error("thermal.mode", th["mode"], "self_heating needs thermal.heat_capacity_J_per_K > 0")
         if th["mode"] == "fixed" and th["heat_capacity_J_per_K"] > 0:
-            raise self.error("thermal.mode", th["mode"],
-                             f"fixed contradicts thermal.heat_capacity_J_per_K = {th['heat_capacity_J_per_K']:g} > 0")
+            raise self.error(
+                "thermal.mode",
+                th["mode"],
+                f"fixed contradicts thermal.heat_capacity_J_per_K = {th['heat_capacity_J_per_K']:g} > 0",
+            )
         for key in ("method", "cosim_method"):
             if self.data["solver"][key] not in SOLVER_METHODS:
-                raise self.error(f"solver.{key}", self.data["solver"][key],
-                                 f"unknown integrator; choose one of {sorted(SOLVER_METHODS)}")
+                raise self.error(
+                    f"solver.{key}",
+                    self.data["solver"][key],
+                    f"unknown integrator; choose one of {sorted(SOLVER_METHODS)}",
+                )
         return self
 
     @property
@@ -538,8 +607,8 @@ def parse_value(text: str) -> Any:
     return text if _depth(v, MAX_NESTING) > MAX_NESTING else v
 
 
-MAX_FILE_BYTES = 16 * 2**20   # definitions are a few kB; a larger file is not one
-MAX_NESTING = 32              # tables and arrays nested deeper than this are not a definition
+MAX_FILE_BYTES = 16 * 2**20  # definitions are a few kB; a larger file is not one
+MAX_NESTING = 32  # tables and arrays nested deeper than this are not a definition
 
 
 def read_text(path: str | Path, error: type[DefinitionError] = DefinitionError) -> str:
@@ -554,10 +623,13 @@ def read_text(path: str | Path, error: type[DefinitionError] = DefinitionError) 
     try:
         return raw.decode("utf-8")
     except UnicodeDecodeError as exc:
-        line = raw[:exc.start].count(b"\n") + 1
-        raise error(f"{path}:{line}", "<file>", None,
-                    f"not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}); save the file as "
-                    "UTF-8") from None
+        line = raw[: exc.start].count(b"\n") + 1
+        raise error(
+            f"{path}:{line}",
+            "<file>",
+            None,
+            f"not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start}); save the file as UTF-8",
+        ) from None
 
 
 def _depth(node: Any, limit: int, depth: int = 0) -> int:
@@ -587,8 +659,7 @@ def parse_toml(text: str, path: str | Path) -> dict:
     except (ValueError, OverflowError) as exc:  # e.g. an integer past Python's digit limit
         raise DefinitionError(str(path), "<toml>", None, f"not valid TOML: {exc}") from None
     if _depth(data, MAX_NESTING) > MAX_NESTING:
-        raise DefinitionError(str(path), "<toml>", None,
-                              f"tables or arrays nested deeper than {MAX_NESTING} levels")
+        raise DefinitionError(str(path), "<toml>", None, f"tables or arrays nested deeper than {MAX_NESTING} levels")
     return data
 
 
@@ -618,8 +689,9 @@ def _check_table(defn: Definition, prefix: str, section: dict, schema: dict) -> 
             try:
                 value = float(value)
             except OverflowError:
-                raise defn.error(path, value, f"too large for a float, outside the physical range [{lo}, {hi}] "
-                                              f"{unit}") from None
+                raise defn.error(
+                    path, value, f"too large for a float, outside the physical range [{lo}, {hi}] {unit}"
+                ) from None
         if value != value:
             raise defn.error(path, value, "is NaN")
         if lo is not None and value < lo:
@@ -646,8 +718,9 @@ def builtin(name: str, kind: str = "dampers") -> Path:
     p = here / f"{name}.toml"
     if not p.is_file():
         avail = sorted(x.stem for x in here.glob("*.toml"))
-        raise DefinitionError(str(p), "<file>", name,
-                              f"no built-in {BUILTIN_KINDS.get(kind, kind)} of that name; available: {avail}")
+        raise DefinitionError(
+            str(p), "<file>", name, f"no built-in {BUILTIN_KINDS.get(kind, kind)} of that name; available: {avail}"
+        )
     return p
 
 
@@ -681,8 +754,12 @@ def set_dotted(data: dict, key: str, value, file: str = "<dict>") -> None:
         last = i == len(parts) - 1
         if isinstance(node, list):
             if not k.isdigit() or int(k) >= len(node):
-                raise DefinitionError(file, key, value, f"{'.'.join(parts[:i]) or '<root>'} is a list of "
-                                                        f"{len(node)}: give an index 0..{len(node) - 1}")
+                raise DefinitionError(
+                    file,
+                    key,
+                    value,
+                    f"{'.'.join(parts[:i]) or '<root>'} is a list of {len(node)}: give an index 0..{len(node) - 1}",
+                )
             k = int(k)
             if last:
                 node[k] = value
@@ -740,10 +817,14 @@ def schema_rows(template: str | None = None) -> list:
     tpl = _templates()
     names = tpl.names()
     if template is not None and template not in names:
-        raise DefinitionError("<schema>", "template", template,
-                              "unknown network template" + (_suggest(template, names) or f"; registered: {names}"))
+        raise DefinitionError(
+            "<schema>",
+            "template",
+            template,
+            "unknown network template" + (_suggest(template, names) or f"; registered: {names}"),
+        )
     rows: dict = {}
-    for name in ([template] if template else names):
+    for name in [template] if template else names:
         t = tpl.get(name)
         schemas, _ = template_schema(name)
         entries = [(f"{table}.{k}", e) for table, keys in schemas.items() for k, e in keys.items()]
@@ -752,9 +833,16 @@ def schema_rows(template: str | None = None) -> list:
         for key, (unit, default, lo, hi, meaning) in entries:
             row = rows.get(key)
             if row is None:
-                rows[key] = {"key": key, "unit": unit, "required": default is REQUIRED,
-                             "default": None if default is REQUIRED else default,
-                             "min": lo, "max": hi, "meaning": meaning, "templates": [name]}
+                rows[key] = {
+                    "key": key,
+                    "unit": unit,
+                    "required": default is REQUIRED,
+                    "default": None if default is REQUIRED else default,
+                    "min": lo,
+                    "max": hi,
+                    "meaning": meaning,
+                    "templates": [name],
+                }
             else:
                 row["templates"].append(name)
     return list(rows.values())
@@ -762,12 +850,14 @@ def schema_rows(template: str | None = None) -> list:
 
 def schema_markdown(template: str | None = None) -> str:
     """The key reference as a Markdown table (the user manual's reference is this text)."""
-    head = ("| key | unit | default | range | meaning | templates |\n"
-            "| --- | --- | --- | --- | --- | --- |\n")
+    head = "| key | unit | default | range | meaning | templates |\n| --- | --- | --- | --- | --- | --- |\n"
     lines = []
     for r in schema_rows(template):
-        default = "required" if r["required"] else (f'"{r["default"]}"' if isinstance(r["default"], str)
-                                                      else _fmt_num(r["default"]))
+        default = (
+            "required"
+            if r["required"]
+            else (f'"{r["default"]}"' if isinstance(r["default"], str) else _fmt_num(r["default"]))
+        )
         rng = f"[{_fmt_num(r['min'])}, {_fmt_num(r['max'])}]" if r["min"] is not None or r["max"] is not None else ""
         meaning = r["meaning"].replace("|", "\\|")
         lines.append(f"| `{r['key']}` | {r['unit']} | {default} | {rng} | {meaning} | {', '.join(r['templates'])} |")

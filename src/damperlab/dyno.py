@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The virtual dyno: test programs, per-run figures of merit, the dyno report.
 
 The thesis's sine program (table 1) is data below.  Each run starts with the
@@ -85,15 +86,19 @@ class RunSpec:
         """Mean position: 0 at mid; high/low sit ``margin_mm`` short of the end stop."""
         if self.offset_override_mm is not None:
             if abs(self.offset_override_mm) + self.amplitude_mm > stroke_mm / 2:
-                raise ValueError(f"offset {self.offset_override_mm} mm with amplitude {self.amplitude_mm} mm "
-                                 f"leaves the stroke (+-{stroke_mm / 2} mm)")
+                raise ValueError(
+                    f"offset {self.offset_override_mm} mm with amplitude {self.amplitude_mm} mm "
+                    f"leaves the stroke (+-{stroke_mm / 2} mm)"
+                )
             return float(self.offset_override_mm)
         if self.position == "mid":
             return 0.0
         room = stroke_mm / 2 - self.amplitude_mm - margin_mm
         if room < 0:
-            raise ValueError(f"{self.name}: amplitude {self.amplitude_mm} mm does not fit the stroke "
-                             f"{stroke_mm} mm with a {margin_mm} mm margin")
+            raise ValueError(
+                f"{self.name}: amplitude {self.amplitude_mm} mm does not fit the stroke "
+                f"{stroke_mm} mm with a {margin_mm} mm margin"
+            )
         return room if self.position == "high" else -room
 
 
@@ -106,6 +111,7 @@ def fit_to_stroke(specs, stroke_mm: float, margin_mm: float = 5.0, say=None) -> 
     through ``say`` (default: a :class:`UserWarning`), naming the run and why.
     """
     import warnings
+
     say = say or (lambda msg: warnings.warn(msg, UserWarning, stacklevel=3))
     half = stroke_mm / 2
     out = []
@@ -114,13 +120,20 @@ def fit_to_stroke(specs, stroke_mm: float, margin_mm: float = 5.0, say=None) -> 
             room = half - margin_mm
             if s.amplitude_mm > room:
                 if room <= 0:
-                    say(f"{s.name}: skipped, the stroke ({stroke_mm:g} mm) leaves no room with a {margin_mm:g} mm "
-                        "margin")
+                    say(
+                        f"{s.name}: skipped, the stroke ({stroke_mm:g} mm) leaves no room with a {margin_mm:g} mm "
+                        "margin"
+                    )
                     continue
-                say(f"{s.name}: amplitude {s.amplitude_mm:g} mm shortened to {room:g} mm to fit the stroke "
-                    f"({stroke_mm:g} mm, {margin_mm:g} mm margin at each end)")
-                f = (1.0 / signals.rounded_triangle_period_s(room, s.velocity_m_s, s.rounding_fraction)
-                     if s.kind == "triangle" else s.frequency_hz)   # a triangle keeps its plateau speed
+                say(
+                    f"{s.name}: amplitude {s.amplitude_mm:g} mm shortened to {room:g} mm to fit the stroke "
+                    f"({stroke_mm:g} mm, {margin_mm:g} mm margin at each end)"
+                )
+                f = (
+                    1.0 / signals.rounded_triangle_period_s(room, s.velocity_m_s, s.rounding_fraction)
+                    if s.kind == "triangle"
+                    else s.frequency_hz
+                )  # a triangle keeps its plateau speed
                 s = dataclasses.replace(s, amplitude_mm=room, frequency_hz=f)
             out.append(s)
             continue
@@ -147,8 +160,7 @@ _RUN_KEYS = {
     "sine": {"amplitude_mm", "frequency_hz", "peak_velocity_m_s"},
     "triangle": {"amplitude_mm", "velocity_m_s", "rounding_fraction"},
     "velocity_points": {"amplitude_mm", "velocities_m_s"},
-    "frequency_response": {"amplitude_mm", "frequencies_hz", "frequency_start_hz", "frequency_end_hz",
-                           "count"},
+    "frequency_response": {"amplitude_mm", "frequencies_hz", "frequency_start_hz", "frequency_end_hz", "count"},
 }
 _COMMON_KEYS = {"kind", "offset_mm", "position", "temperature_degC", "name"}
 #: Oil temperatures a run may set, degC (the definition's own range for oil.temperature_degC).
@@ -158,6 +170,7 @@ TEMPERATURE_RANGE_DEGC = (-40.0, 150.0)
 def _num(file, key, v, lo=None, hi=None, lo_open=True, why=""):
     """A finite number within bounds, or DefinitionError(file, key, value, why)."""
     from .errors import DefinitionError
+
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
         raise DefinitionError(file, key, v, "must be a finite number" + (f" ({why})" if why else ""))
     if lo is not None and (v < lo or (lo_open and v == lo)):
@@ -169,6 +182,7 @@ def _num(file, key, v, lo=None, hi=None, lo_open=True, why=""):
 
 def _num_list(file, key, v, lo=0.0, hi=None, why=""):
     from .errors import DefinitionError
+
     if not isinstance(v, list) or not v:
         raise DefinitionError(file, key, v, "must be a non-empty list of numbers")
     return [_num(file, f"{key}[{i}]", x, lo, hi, why=why) for i, x in enumerate(v)]
@@ -197,19 +211,20 @@ def parse_program(data: dict, file: str = "<dict>") -> Program:
     - every run's peak speed is at most 10 m/s.
     """
     from .errors import DefinitionError
+
     if not isinstance(data, dict):
         raise DefinitionError(file, "<file>", type(data).__name__, "a program is a TOML table")
     unknown = sorted(set(data) - {"program", "runs"})
     if unknown:
-        raise DefinitionError(file, unknown[0], data[unknown[0]], "unknown table; a program has [program] "
-                              "and [[runs]]")
+        raise DefinitionError(file, unknown[0], data[unknown[0]], "unknown table; a program has [program] and [[runs]]")
     head = data.get("program", {})
     if not isinstance(head, dict):
         raise DefinitionError(file, "program", head, "must be a table ([program] name = ...)")
     bad = sorted(set(head) - {"name", "description"})
     if bad:
-        raise DefinitionError(file, f"program.{bad[0]}", head[bad[0]], "unknown key; [program] has name "
-                              "and description")
+        raise DefinitionError(
+            file, f"program.{bad[0]}", head[bad[0]], "unknown key; [program] has name and description"
+        )
     name = head.get("name", Path(file).stem)
     if not isinstance(name, str) or not name.strip():
         raise DefinitionError(file, "program.name", name, "must be a non-empty string")
@@ -226,8 +241,12 @@ def parse_program(data: dict, file: str = "<dict>") -> Program:
             raise DefinitionError(file, key + ".kind", kind, "must be one of " + ", ".join(KINDS))
         extra = sorted(set(r) - _RUN_KEYS[kind] - _COMMON_KEYS)
         if extra:
-            raise DefinitionError(file, f"{key}.{extra[0]}", r[extra[0]], f"not a key of a {kind} run; "
-                                  "allowed: " + ", ".join(sorted(_RUN_KEYS[kind] | _COMMON_KEYS - {"name"})))
+            raise DefinitionError(
+                file,
+                f"{key}.{extra[0]}",
+                r[extra[0]],
+                f"not a key of a {kind} run; allowed: " + ", ".join(sorted(_RUN_KEYS[kind] | _COMMON_KEYS - {"name"})),
+            )
         if "amplitude_mm" not in r:
             raise DefinitionError(file, key + ".amplitude_mm", None, "every run needs an amplitude (mm)")
         amp = _num(file, key + ".amplitude_mm", r["amplitude_mm"], 0.0)
@@ -241,22 +260,37 @@ def parse_program(data: dict, file: str = "<dict>") -> Program:
                 raise DefinitionError(file, key + ".offset_mm", off, "give either offset_mm or position, not both")
         temp = r.get("temperature_degC")
         if temp is not None:
-            temp = _num(file, key + ".temperature_degC", temp, TEMPERATURE_RANGE_DEGC[0],
-                        TEMPERATURE_RANGE_DEGC[1], lo_open=False, why="the oil's range")
+            temp = _num(
+                file,
+                key + ".temperature_degC",
+                temp,
+                TEMPERATURE_RANGE_DEGC[0],
+                TEMPERATURE_RANGE_DEGC[1],
+                lo_open=False,
+                why="the oil's range",
+            )
         common = dict(position=pos, offset_override_mm=off, temperature_degC=temp)
 
         def vmax(kk, v_pk, f=None):
             if v_pk > MAX_PEAK_VELOCITY_M_S:
-                raise DefinitionError(file, kk, f if f is not None else v_pk,
-                                      f"peak velocity {v_pk:.3g} m/s is above {MAX_PEAK_VELOCITY_M_S:g} m/s "
-                                      "(beyond any dyno and the valve data)")
+                raise DefinitionError(
+                    file,
+                    kk,
+                    f if f is not None else v_pk,
+                    f"peak velocity {v_pk:.3g} m/s is above {MAX_PEAK_VELOCITY_M_S:g} m/s "
+                    "(beyond any dyno and the valve data)",
+                )
 
         n0 = len(specs)
         if kind == "sine":
             has_f, has_v = "frequency_hz" in r, "peak_velocity_m_s" in r
             if has_f == has_v:
-                raise DefinitionError(file, key + ".frequency_hz", r.get("frequency_hz"),
-                                      "a sine run gives exactly one of frequency_hz and peak_velocity_m_s")
+                raise DefinitionError(
+                    file,
+                    key + ".frequency_hz",
+                    r.get("frequency_hz"),
+                    "a sine run gives exactly one of frequency_hz and peak_velocity_m_s",
+                )
             if has_f:
                 f = _num(file, key + ".frequency_hz", r["frequency_hz"], 0.0)
                 vmax(key + ".frequency_hz", 2 * math.pi * f * amp * 1e-3, f)
@@ -267,18 +301,27 @@ def parse_program(data: dict, file: str = "<dict>") -> Program:
             specs.append(RunSpec(n0 + 1, amp, f, **common))
         elif kind == "triangle":
             if "velocity_m_s" not in r:
-                raise DefinitionError(file, key + ".velocity_m_s", None, "a triangle run needs its plateau "
-                                      "velocity (m/s)")
+                raise DefinitionError(
+                    file, key + ".velocity_m_s", None, "a triangle run needs its plateau velocity (m/s)"
+                )
             v = _num(file, key + ".velocity_m_s", r["velocity_m_s"], 0.0)
             vmax(key + ".velocity_m_s", v)
-            rf = _num(file, key + ".rounding_fraction", r.get("rounding_fraction", DEFAULT_ROUNDING_FRACTION),
-                      0.0, why="the fraction of the stroke the two reversals take, 0 < r < 1")
+            rf = _num(
+                file,
+                key + ".rounding_fraction",
+                r.get("rounding_fraction", DEFAULT_ROUNDING_FRACTION),
+                0.0,
+                why="the fraction of the stroke the two reversals take, 0 < r < 1",
+            )
             if rf >= 1:
-                raise DefinitionError(file, key + ".rounding_fraction", rf, "must be below 1 (the fraction of "
-                                      "the stroke the two reversals take)")
+                raise DefinitionError(
+                    file,
+                    key + ".rounding_fraction",
+                    rf,
+                    "must be below 1 (the fraction of the stroke the two reversals take)",
+                )
             T = signals.rounded_triangle_period_s(amp, v, rf)
-            specs.append(RunSpec(n0 + 1, amp, 1.0 / T, kind="triangle", velocity_m_s=v,
-                                 rounding_fraction=rf, **common))
+            specs.append(RunSpec(n0 + 1, amp, 1.0 / T, kind="triangle", velocity_m_s=v, rounding_fraction=rf, **common))
         elif kind == "velocity_points":
             if "velocities_m_s" not in r:
                 raise DefinitionError(file, key + ".velocities_m_s", None, "list the peak velocities (m/s)")
@@ -289,15 +332,23 @@ def parse_program(data: dict, file: str = "<dict>") -> Program:
         else:
             if "frequencies_hz" in r:
                 if any(kk in r for kk in ("frequency_start_hz", "frequency_end_hz", "count")):
-                    raise DefinitionError(file, key + ".frequencies_hz", r["frequencies_hz"],
-                                          "give frequencies_hz or a range (frequency_start_hz, "
-                                          "frequency_end_hz, count), not both")
+                    raise DefinitionError(
+                        file,
+                        key + ".frequencies_hz",
+                        r["frequencies_hz"],
+                        "give frequencies_hz or a range (frequency_start_hz, frequency_end_hz, count), not both",
+                    )
                 fs = _num_list(file, key + ".frequencies_hz", r["frequencies_hz"])
             else:
                 for kk in ("frequency_start_hz", "frequency_end_hz", "count"):
                     if kk not in r:
-                        raise DefinitionError(file, f"{key}.{kk}", None, "a frequency_response run gives "
-                                              "frequencies_hz, or frequency_start_hz, frequency_end_hz and count")
+                        raise DefinitionError(
+                            file,
+                            f"{key}.{kk}",
+                            None,
+                            "a frequency_response run gives "
+                            "frequencies_hz, or frequency_start_hz, frequency_end_hz and count",
+                        )
                 f0 = _num(file, key + ".frequency_start_hz", r["frequency_start_hz"], 0.0)
                 f1 = _num(file, key + ".frequency_end_hz", r["frequency_end_hz"], 0.0)
                 if f1 <= f0:
@@ -319,6 +370,7 @@ def load_program(path_or_name) -> Program:
 
     from .definition import read_text
     from .errors import DefinitionError
+
     if isinstance(path_or_name, Program):
         return path_or_name
     p = Path(str(path_or_name))
@@ -326,8 +378,12 @@ def load_program(path_or_name) -> Program:
         if p.suffix == "" and not p.parent.parts:
             q = programs_dir() / f"{p.name}.toml"
             if not q.is_file():
-                raise DefinitionError(str(p), "<file>", str(path_or_name), "no such file and no built-in program "
-                                      "of that name; built-in: " + ", ".join(builtin_programs()))
+                raise DefinitionError(
+                    str(p),
+                    "<file>",
+                    str(path_or_name),
+                    "no such file and no built-in program of that name; built-in: " + ", ".join(builtin_programs()),
+                )
             p = q
         else:
             raise DefinitionError(str(p), "<file>", None, "no such program file")
@@ -349,8 +405,8 @@ class RunResult:
 
     spec: RunSpec
     offset_mm: float
-    result: object                # model.Result of the whole run
-    rec: slice                    # recorded samples
+    result: object  # model.Result of the whole run
+    rec: slice  # recorded samples
     summary: dict = field(default_factory=dict)
 
     @property
@@ -374,7 +430,7 @@ class RunResult:
         return self.spec.name
 
 
-MIN_SAMPLES_PER_CYCLE = 20    # fewer cannot resolve the peak or the loop area of a sine
+MIN_SAMPLES_PER_CYCLE = 20  # fewer cannot resolve the peak or the loop area of a sine
 MAX_PEAK_VELOCITY_M_S = 10.0  # beyond any dyno, and beyond the valve data
 
 
@@ -385,8 +441,11 @@ def check_run_options(spec, settle_cycles, cycles, samples_per_cycle):
     ``samples_per_cycle >= 20``, amplitude and frequency finite and > 0, and a
     peak velocity ``2 pi f A <= 10 m/s``.
     """
-    for name, v, lo in (("cycles", cycles, 1), ("settle_cycles", settle_cycles, 0),
-                        ("samples_per_cycle", samples_per_cycle, MIN_SAMPLES_PER_CYCLE)):
+    for name, v, lo in (
+        ("cycles", cycles, 1),
+        ("settle_cycles", settle_cycles, 0),
+        ("samples_per_cycle", samples_per_cycle, MIN_SAMPLES_PER_CYCLE),
+    ):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
             raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
     for name, v in (("amplitude_mm", spec.amplitude_mm), ("frequency_hz", spec.frequency_hz)):
@@ -394,12 +453,12 @@ def check_run_options(spec, settle_cycles, cycles, samples_per_cycle):
             raise ValueError(f"{spec.name}: {name} must be a finite number > 0, got {v!r}")
     v_pk = spec.peak_velocity_m_s
     if not math.isfinite(v_pk) or v_pk > MAX_PEAK_VELOCITY_M_S:
-        raise ValueError(f"{spec.name}: peak velocity {v_pk:.3g} m/s is above "
-                         f"{MAX_PEAK_VELOCITY_M_S:g} m/s")
+        raise ValueError(f"{spec.name}: peak velocity {v_pk:.3g} m/s is above {MAX_PEAK_VELOCITY_M_S:g} m/s")
 
 
-def run_sine(damper, spec: RunSpec, settle_cycles=3, cycles=5, samples_per_cycle=200,
-             margin_mm=5.0, rtol=None, atol_bar=None) -> RunResult:
+def run_sine(
+    damper, spec: RunSpec, settle_cycles=3, cycles=5, samples_per_cycle=200, margin_mm=5.0, rtol=None, atol_bar=None
+) -> RunResult:
     """Simulate one run (sine, triangle or frequency-response sine) and compute its figures of merit.
 
     Parameters
@@ -432,12 +491,24 @@ def run_sine(damper, spec: RunSpec, settle_cycles=3, cycles=5, samples_per_cycle
     off = spec.offset_mm(stroke, margin_mm)
     total = settle_cycles + cycles
     if spec.kind == "triangle":
-        sig = signals.rounded_triangle(spec.amplitude_mm, spec.velocity_m_s, total, offset_mm=off,
-                                       samples_per_cycle=samples_per_cycle,
-                                       rounding_fraction=spec.rounding_fraction, name=spec.name)
+        sig = signals.rounded_triangle(
+            spec.amplitude_mm,
+            spec.velocity_m_s,
+            total,
+            offset_mm=off,
+            samples_per_cycle=samples_per_cycle,
+            rounding_fraction=spec.rounding_fraction,
+            name=spec.name,
+        )
     else:
-        sig = signals.sine(spec.amplitude_mm, spec.frequency_hz, total, offset_mm=off,
-                           samples_per_cycle=samples_per_cycle, name=spec.name)
+        sig = signals.sine(
+            spec.amplitude_mm,
+            spec.frequency_hz,
+            total,
+            offset_mm=off,
+            samples_per_cycle=samples_per_cycle,
+            name=spec.name,
+        )
     t0 = time.perf_counter()
     res = damper.simulate(sig.t, sig.x, sig.v, rtol=rtol, atol_bar=atol_bar, name=spec.name)
     wall = time.perf_counter() - t0
@@ -475,7 +546,7 @@ def run_sine(damper, spec: RunSpec, settle_cycles=3, cycles=5, samples_per_cycle
         run.summary.update(plateau_forces(run.v, run.F, spec.velocity_m_s))
     if spec.kind == "frequency_response":
         run.summary["group"] = spec.group
-        last = slice(-(samples_per_cycle + 1), -1)   # one settled period, N equally spaced samples
+        last = slice(-(samples_per_cycle + 1), -1)  # one settled period, N equally spaced samples
         run.summary.update(fundamental_stiffness(run.t[last], run.x[last], run.F[last], spec.frequency_hz))
     return run
 
@@ -492,9 +563,11 @@ def plateau_forces(v, F, velocity_m_s, rel_tol=1e-9) -> dict:
     com = np.abs(v + V) <= rel_tol * V
     if not (reb.any() and com.any()):
         raise ValueError("the run has no samples at its plateau speed in both directions")
-    return {"plateau_force_rebound_N": float(F[reb].mean()),
-            "plateau_force_compression_N": float(F[com].mean()),
-            "plateau_samples": int(reb.sum() + com.sum())}
+    return {
+        "plateau_force_rebound_N": float(F[reb].mean()),
+        "plateau_force_compression_N": float(F[com].mean()),
+        "plateau_samples": int(reb.sum() + com.sum()),
+    }
 
 
 def fundamental_stiffness(t, x, F, frequency_hz) -> dict:
@@ -528,9 +601,13 @@ def fundamental_stiffness(t, x, F, frequency_hz) -> dict:
     cf = np.linalg.lstsq(M, np.asarray(F, float), rcond=None)[0]
     X = complex(cx[1], -cx[2])
     Fh = complex(cf[1], -cf[2])
-    K = Fh / X / 1e3                               # N/mm
-    return {"dynamic_stiffness_N_per_mm": float(abs(K)), "loss_angle_deg": float(np.degrees(np.angle(K))),
-            "storage_stiffness_N_per_mm": float(K.real), "loss_stiffness_N_per_mm": float(K.imag)}
+    K = Fh / X / 1e3  # N/mm
+    return {
+        "dynamic_stiffness_N_per_mm": float(abs(K)),
+        "loss_angle_deg": float(np.degrees(np.angle(K))),
+        "storage_stiffness_N_per_mm": float(K.real),
+        "loss_stiffness_N_per_mm": float(K.imag),
+    }
 
 
 @dataclass
@@ -568,9 +645,20 @@ def fvc_from_runs(runs, gas_force_N: float) -> FVC:
     mids = sines or mids
     if not mids:
         raise ValueError("the program has no mid-position run to build the FVC from")
-    fv = FVC.from_peak_velocity([{"name": r.name, "t": r.t, "x": r.x, "v": r.v, "F": r.F,
-                                  "gas_force_N": r.summary.get("gas_force_N", gas_force_N)} for r in mids],
-                                gas_force_N=gas_force_N)
+    fv = FVC.from_peak_velocity(
+        [
+            {
+                "name": r.name,
+                "t": r.t,
+                "x": r.x,
+                "v": r.v,
+                "F": r.F,
+                "gas_force_N": r.summary.get("gas_force_N", gas_force_N),
+            }
+            for r in mids
+        ],
+        gas_force_N=gas_force_N,
+    )
     fv.meta["gas_force_source"] = "model gas_force() at each run's mean position (dyno summary gas_force_N)"
     return fv
 
@@ -594,19 +682,34 @@ def frequency_response(runs, fvc) -> list:
             last = slice(-(r.summary["samples_per_cycle"] + 1), -1)
             model.append(fundamental_stiffness(r.t[last], r.x[last], r.F[last], r.spec.frequency_hz))
             table.append(fundamental_stiffness(r.t[last], r.x[last], fvc.force(r.v[last]), r.spec.frequency_hz))
-        out.append({
-            "group": g, "amplitude_mm": rs[0].spec.amplitude_mm,
-            "offset_mm": rs[0].offset_mm, "temperature_degC": rs[0].summary["temperature_degC"],
-            "frequency_hz": [r.spec.frequency_hz for r in rs],
-            "model": {k: [m[k] for m in model] for k in ("dynamic_stiffness_N_per_mm", "loss_angle_deg")},
-            "fvc": {k: [m[k] for m in table] for k in ("dynamic_stiffness_N_per_mm", "loss_angle_deg")},
-        })
+        out.append(
+            {
+                "group": g,
+                "amplitude_mm": rs[0].spec.amplitude_mm,
+                "offset_mm": rs[0].offset_mm,
+                "temperature_degC": rs[0].summary["temperature_degC"],
+                "frequency_hz": [r.spec.frequency_hz for r in rs],
+                "model": {k: [m[k] for m in model] for k in ("dynamic_stiffness_N_per_mm", "loss_angle_deg")},
+                "fvc": {k: [m[k] for m in table] for k in ("dynamic_stiffness_N_per_mm", "loss_angle_deg")},
+            }
+        )
     return out
 
 
-def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
-        samples_per_cycle=200, margin_mm=5.0, plots=True, progress=True, rtol=None,
-        atol_bar=None, force=False) -> DynoResult:
+def run(
+    damper,
+    program_name="table1",
+    out_dir=None,
+    settle_cycles=3,
+    cycles=5,
+    samples_per_cycle=200,
+    margin_mm=5.0,
+    plots=True,
+    progress=True,
+    rtol=None,
+    atol_bar=None,
+    force=False,
+) -> DynoResult:
     """Run a test program on a damper; optionally write CSVs, loop plots and a report.
 
     Parameters
@@ -646,13 +749,12 @@ def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
     specs = fit_to_stroke(prog.runs, damper.definition.data["geometry"]["stroke_mm"], margin_mm)
     if out_dir is not None:
         outputs.check_folder(out_dir, "dyno", force)  # refuse before the runs, not after
-    for spec in specs:   # refuse a bad run before any is simulated
+    for spec in specs:  # refuse a bad run before any is simulated
         check_run_options(spec, settle_cycles, cycles, samples_per_cycle)
     at = {None: damper}
     for spec in specs:
         if spec.temperature_degC not in at:
-            at[spec.temperature_degC] = damper.with_overrides(
-                {"oil.temperature_degC": float(spec.temperature_degC)})
+            at[spec.temperature_degC] = damper.with_overrides({"oil.temperature_degC": float(spec.temperature_degC)})
     for d in at.values():
         d.compile()  # shim stacks are solved once, before the runs are timed
     t0 = time.perf_counter()
@@ -660,30 +762,53 @@ def run(damper, program_name="table1", out_dir=None, settle_cycles=3, cycles=5,
     with progress_bar(len(specs), "dyno", unit="run", enabled=progress) as bar:
         for spec in specs:
             bar.set_postfix_str(spec.name)
-            runs.append(run_sine(at[spec.temperature_degC], spec, settle_cycles, cycles, samples_per_cycle,
-                                 margin_mm, rtol=rtol, atol_bar=atol_bar))
+            runs.append(
+                run_sine(
+                    at[spec.temperature_degC],
+                    spec,
+                    settle_cycles,
+                    cycles,
+                    samples_per_cycle,
+                    margin_mm,
+                    rtol=rtol,
+                    atol_bar=atol_bar,
+                )
+            )
             bar.update(1)
     fvc = fvc_from_runs(runs, damper.gas_force(0.0))
     for r in runs:
         F_fvc = fvc.force(r.v)
         r.summary["fvc_vs_model"] = metrics.compare(r.x, F_fvc, r.x, r.F)
-    res = DynoResult(damper.name, runs, fvc, wall_time_s=time.perf_counter() - t0, program=prog.name,
-                     frequency_response=frequency_response(runs, fvc))
+    res = DynoResult(
+        damper.name,
+        runs,
+        fvc,
+        wall_time_s=time.perf_counter() - t0,
+        program=prog.name,
+        frequency_response=frequency_response(runs, fvc),
+    )
     if out_dir is not None:
         write(res, damper, Path(out_dir), plots=plots, force=force)
     return res
 
 
-def fvc_from_program(damper, program_name="velocity_points", settle_cycles=3, cycles=5,
-                     samples_per_cycle=200, progress=False) -> FVC:
+def fvc_from_program(
+    damper, program_name="velocity_points", settle_cycles=3, cycles=5, samples_per_cycle=200, progress=False
+) -> FVC:
     """The model's own F-v table by the peak-velocity method over a program's runs.
 
     Each run's gas force (the model's :meth:`~damperlab.Damper.gas_force` at its
     mean position, at that run's temperature) is removed; ``fvc build --damper
     FILE --program P`` calls this.
     """
-    res = run(damper, program_name, settle_cycles=settle_cycles, cycles=cycles,
-              samples_per_cycle=samples_per_cycle, progress=progress)
+    res = run(
+        damper,
+        program_name,
+        settle_cycles=settle_cycles,
+        cycles=cycles,
+        samples_per_cycle=samples_per_cycle,
+        progress=progress,
+    )
     fv = res.fvc
     fv.meta["program"] = res.program
     fv.meta["damper"] = damper.name
@@ -715,11 +840,14 @@ def run_variants(dampers, program_name="table1", out_dir=None, plots=True, force
             figures = {}
             if plots:
                 from .report.plot import loops
+
                 figures = loops.variant_figures(results, of.stage)
             from . import report
+
             report.variants_report(results, dampers, figures, of.stage / "report.html")
-            (of.stage / "summary.json").write_text(json.dumps({"variants": [r.summary() for r in results]},
-                                                              indent=2, default=_jsonable))
+            (of.stage / "summary.json").write_text(
+                json.dumps({"variants": [r.summary() for r in results]}, indent=2, default=_jsonable)
+            )
         for res in results:
             res.out_dir = out
     return results
@@ -728,6 +856,7 @@ def run_variants(dampers, program_name="table1", out_dir=None, plots=True, force
 def variant_prefix(k: int, name: str) -> str:
     """File-name prefix of variant ``k`` (1-based): ``v<k>_<name>_`` with unsafe characters as ``_``."""
     import re
+
     return f"v{k}_" + re.sub(r"[^A-Za-z0-9._-]+", "_", name)[:40] + "_"
 
 
@@ -756,17 +885,27 @@ def _write_staged(res, damper, out: Path, stage: Path, plots, prefix=""):
         csv = stage / f"{prefix}{r.name}.csv"
         rr = r.result
         k = r.rec
-        write_run_csv(csv, r.t, r.x, r.v, r.F, extra={
-            **rr.pressure_columns(k), "gas_volume_cm3": rr.V_gas[k] * 1e6,
-            **{f"lift_{n}_mm": a[k] * 1e3 for n, a in rr.lift.items()},
-        })
+        write_run_csv(
+            csv,
+            r.t,
+            r.x,
+            r.v,
+            r.F,
+            extra={
+                **rr.pressure_columns(k),
+                "gas_volume_cm3": rr.V_gas[k] * 1e6,
+                **{f"lift_{n}_mm": a[k] * 1e3 for n, a in rr.lift.items()},
+            },
+        )
         r.summary["csv"] = str(out / csv.name)
     res.fvc.to_csv(stage / f"{prefix}fvc.csv")
     figures = {}
     if plots:
         from .report.plot import loops
+
         figures = loops.dyno_figures(res, stage, prefix=prefix)
     from . import report
+
     res.out_dir = out
     report.dyno_report(res, damper, figures, stage / f"{prefix}report.html")
     res.report = out / f"{prefix}report.html"

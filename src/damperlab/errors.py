@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Error types that name where bad input came from.
 
 Every error a user can cause carries the file, the location inside it (a key

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """FMU export: FMI 2.0 and 3.0, Model Exchange and Co-Simulation in one FMU.
 
 The FMU packages the compiled parameter block of a damper (``resources/damper.params``,
@@ -100,8 +101,8 @@ PARAM_RANGES: dict[str, tuple[float, float, bool, bool, bool]] = {
     "leakageGap": (0.0, 1e-3, True, False, False),
     "s_rel": (0.0, 1.0, True, True, False),
     "gas_preload": (0.0, 1e8, False, False, False),
-    "F_coulomb_per_Pa": (0.0, 1e-3, False, False, False),   # 1e-3 N/Pa = 100 N/bar
-    "friction_node": (-1.0, 5.0, False, False, True),      # a node index (DL_MAX_NODES - 1), or -1: none
+    "F_coulomb_per_Pa": (0.0, 1e-3, False, False, False),  # 1e-3 N/Pa = 100 N/bar
+    "friction_node": (-1.0, 5.0, False, False, True),  # a node index (DL_MAX_NODES - 1), or -1: none
     "thermal_mode": (0.0, 2.0, False, False, True),
     "T_lag_s": (0.0, 1e5, False, False, False),
 }
@@ -125,12 +126,28 @@ def ranges_c() -> str:
 
 
 UNITS = {  # name -> base-unit exponents
-    "m": dict(m=1), "m/s": dict(m=1, s=-1), "m/s2": dict(m=1, s=-2), "N": dict(kg=1, m=1, s=-2),
-    "Pa": dict(kg=1, m=-1, s=-2), "W": dict(kg=1, m=2, s=-3), "m3": dict(m=3),
-    "m3/s": dict(m=3, s=-1), "kg": dict(kg=1), "kg/s": dict(kg=1, s=-1), "K": dict(K=1),
-    "1/K": dict(K=-1), "Pa/K": dict(kg=1, m=-1, s=-2, K=-1), "kg/m3": dict(kg=1, m=-3),
-    "m2/s": dict(m=2, s=-1), "N/m": dict(kg=1, s=-2), "N.s/m": dict(kg=1, s=-1), "s": dict(s=1),
-    "K/s": dict(K=1, s=-1), "N/Pa": dict(m=2), "J/K": dict(kg=1, m=2, s=-2, K=-1), "W/K": dict(kg=1, m=2, s=-3, K=-1),
+    "m": dict(m=1),
+    "m/s": dict(m=1, s=-1),
+    "m/s2": dict(m=1, s=-2),
+    "N": dict(kg=1, m=1, s=-2),
+    "Pa": dict(kg=1, m=-1, s=-2),
+    "W": dict(kg=1, m=2, s=-3),
+    "m3": dict(m=3),
+    "m3/s": dict(m=3, s=-1),
+    "kg": dict(kg=1),
+    "kg/s": dict(kg=1, s=-1),
+    "K": dict(K=1),
+    "1/K": dict(K=-1),
+    "Pa/K": dict(kg=1, m=-1, s=-2, K=-1),
+    "kg/m3": dict(kg=1, m=-3),
+    "m2/s": dict(m=2, s=-1),
+    "N/m": dict(kg=1, s=-2),
+    "N.s/m": dict(kg=1, s=-1),
+    "s": dict(s=1),
+    "K/s": dict(K=1, s=-1),
+    "N/Pa": dict(m=2),
+    "J/K": dict(kg=1, m=2, s=-2, K=-1),
+    "W/K": dict(kg=1, m=2, s=-3, K=-1),
 }
 
 _lib = _core.lib
@@ -180,7 +197,7 @@ def variables(damper: Damper, params: _core.Params, rtol: float, atol_p: float) 
         raise ValueError(f"{damper.name}: the template names {len(nodes)} nodes, the parameter block has {nn}")
     elems = list(getattr(damper, "element_names", None) or [f"elem{k}" for k in range(params.n_elems)])
     lifted = set(getattr(damper, "lift_names", None) or (set(elems) - {"leakage"}))  # valves, not gaps
-    ns = params.n_states              # node masses, friction, and the oil temperature when self-heating
+    ns = params.n_states  # node masses, friction, and the oil temperature when self-heating
     states = [VR_STATE0 + i for i in range(ns)]
     inp = (VR_X, VR_V)
     T_amb = params.get("T_ambient")
@@ -189,23 +206,59 @@ def variables(damper: Damper, params: _core.Params, rtol: float, atol_p: float) 
     V: list[Var] = [
         Var("x", VR_X, "input", start=0.0, unit="m", description="damper extension from mid-stroke (+ longer)"),
         Var("v", VR_V, "input", start=0.0, unit="m/s", description="extension rate dx/dt"),
-        Var("a", VR_A, "input", start=0.0, unit="m/s2",
-            description="acceleration, for the moving-mass inertia term only (never drive by it alone)"),
-        Var("T_ambient", VR_TAMB, "input", start=T_amb, unit="K",
+        Var(
+            "a",
+            VR_A,
+            "input",
+            start=0.0,
+            unit="m/s2",
+            description="acceleration, for the moving-mass inertia term only (never drive by it alone)",
+        ),
+        Var(
+            "T_ambient",
+            VR_TAMB,
+            "input",
+            start=T_amb,
+            unit="K",
             description="ambient temperature of the self-heating model (no effect when it is off, "
-                        f"C_thermal = 0); accepted range {TAMB_RANGE[0]:g}..{TAMB_RANGE[1]:g} K"),
-        Var("F", VR_F, "output", unit="N", description="force on the moving end, positive in tension",
-            deps=tuple(states) + (VR_X, VR_V, VR_A)),
+            f"C_thermal = 0); accepted range {TAMB_RANGE[0]:g}..{TAMB_RANGE[1]:g} K",
+        ),
+        Var(
+            "F",
+            VR_F,
+            "output",
+            unit="N",
+            description="force on the moving end, positive in tension",
+            deps=tuple(states) + (VR_X, VR_V, VR_A),
+        ),
     ]
     for i, n in enumerate(nodes):
-        V.append(Var(f"p_{n}", VR_P0 + i, "output", unit="Pa", description=f"absolute pressure, {n} chamber",
-                     deps=tuple(states[:nn]) + (VR_X,)))
-    V.append(Var("V_gas", VR_VGAS, "output", unit="m3", description="free gas volume", deps=tuple(states[:nn]) + (VR_X,)))
-    V.append(Var("P_dissipated", VR_PDISS, "output", unit="W", description="dissipated power",
-                 deps=tuple(states) + inp))
-    V.append(Var("oil_temperature", VR_TOIL, "output", unit="K",
-                 description="oil temperature (a state when the self-heating model is on, C_thermal > 0)",
-                 deps=tuple(states)))
+        V.append(
+            Var(
+                f"p_{n}",
+                VR_P0 + i,
+                "output",
+                unit="Pa",
+                description=f"absolute pressure, {n} chamber",
+                deps=tuple(states[:nn]) + (VR_X,),
+            )
+        )
+    V.append(
+        Var("V_gas", VR_VGAS, "output", unit="m3", description="free gas volume", deps=tuple(states[:nn]) + (VR_X,))
+    )
+    V.append(
+        Var("P_dissipated", VR_PDISS, "output", unit="W", description="dissipated power", deps=tuple(states) + inp)
+    )
+    V.append(
+        Var(
+            "oil_temperature",
+            VR_TOIL,
+            "output",
+            unit="K",
+            description="oil temperature (a state when the self-heating model is on, C_thermal > 0)",
+            deps=tuple(states),
+        )
+    )
     for k, n in enumerate(elems):
         if n in lifted:
             V.append(Var(f"lift_{n}", VR_LIFT0 + k, "local", unit="m", description=f"valve lift, {n}"))
@@ -213,53 +266,126 @@ def variables(damper: Damper, params: _core.Params, rtol: float, atol_p: float) 
         V.append(Var(f"flow_{n}", VR_FLOW0 + k, "local", unit="m3/s", description=f"volume flow, {n}"))
     V.append(Var("F_friction", VR_FFRIC, "local", unit="N", description="seal friction force"))
     V.append(Var("p_min", VR_PMIN, "local", unit="Pa", description="lowest chamber pressure"))
-    V.append(Var("cavitation", VR_CAV, "local", variability="discrete", type="Boolean",
-                 description="true while a chamber is below p_cavitation"))
+    V.append(
+        Var(
+            "cavitation",
+            VR_CAV,
+            "local",
+            variability="discrete",
+            type="Boolean",
+            description="true while a chamber is below p_cavitation",
+        )
+    )
     # parameters
     for s in _core.scalar_table():
         if s["name"] in INPUT_SCALARS:
             continue
         fixed = s["name"] in FIXED_SCALARS
-        V.append(Var(s["name"], VR_SCALAR0 + s["index"], "parameter", "fixed" if fixed else "tunable", "exact",
-                     params.get(s["name"]), s["unit"] if s["unit"] != "1" else None, s["description"]))
+        V.append(
+            Var(
+                s["name"],
+                VR_SCALAR0 + s["index"],
+                "parameter",
+                "fixed" if fixed else "tunable",
+                "exact",
+                params.get(s["name"]),
+                s["unit"] if s["unit"] != "1" else None,
+                s["description"],
+            )
+        )
     valves = [n for n in elems if n in lifted]
     for k, n in enumerate(valves):
         val = param_value(params, f"K{k + 1}")
         if val is not None:
-            V.append(Var(f"K{k + 1}", VR_K0 + k, "parameter", "tunable", "exact", val, None,
-                         f"area gain of valve {k + 1} ({n})"))
+            V.append(
+                Var(
+                    f"K{k + 1}",
+                    VR_K0 + k,
+                    "parameter",
+                    "tunable",
+                    "exact",
+                    val,
+                    None,
+                    f"area gain of valve {k + 1} ({n})",
+                )
+            )
     for k, n in enumerate(valves):
         val = param_value(params, f"ScaleAch{k + 1}")
         if val is not None:
-            V.append(Var(f"ScaleAch{k + 1}", VR_SCALE0 + k, "parameter", "tunable", "exact", val, None,
-                         f"channel-area scale of valve {k + 1} ({n})"))
+            V.append(
+                Var(
+                    f"ScaleAch{k + 1}",
+                    VR_SCALE0 + k,
+                    "parameter",
+                    "tunable",
+                    "exact",
+                    val,
+                    None,
+                    f"channel-area scale of valve {k + 1} ({n})",
+                )
+            )
     for name, vr, var, unit, desc in (
-            ("leakageGap", VR_GAP, "tunable", "m", "radial clearance of the piston leakage gap"),
-            ("s_rel", VR_SREL, "fixed", None, "oil level of the reservoir (1 - gas volume / reservoir volume)"),
-            ("gas_preload", VR_PRELOAD, "tunable", "Pa",
-             "gauge gas pressure at mid-stroke at T_gas_fill; changed during a run, it recharges the gas "
-             "at its current volume")):
+        ("leakageGap", VR_GAP, "tunable", "m", "radial clearance of the piston leakage gap"),
+        ("s_rel", VR_SREL, "fixed", None, "oil level of the reservoir (1 - gas volume / reservoir volume)"),
+        (
+            "gas_preload",
+            VR_PRELOAD,
+            "tunable",
+            "Pa",
+            "gauge gas pressure at mid-stroke at T_gas_fill; changed during a run, it recharges the gas "
+            "at its current volume",
+        ),
+    ):
         val = param_value(params, name)
         if val is not None:
             V.append(Var(name, vr, "parameter", var, "exact", val, unit, desc))
-    V.append(Var("rtol", VR_RTOL, "parameter", "tunable", "exact", rtol, None,
-                 "relative tolerance of the co-simulation integrator"))
-    V.append(Var("atol_p", VR_ATOL, "parameter", "tunable", "exact", atol_p, "Pa",
-                 "absolute pressure tolerance of the co-simulation integrator"))
+    V.append(
+        Var(
+            "rtol",
+            VR_RTOL,
+            "parameter",
+            "tunable",
+            "exact",
+            rtol,
+            None,
+            "relative tolerance of the co-simulation integrator",
+        )
+    )
+    V.append(
+        Var(
+            "atol_p",
+            VR_ATOL,
+            "parameter",
+            "tunable",
+            "exact",
+            atol_p,
+            "Pa",
+            "absolute pressure tolerance of the co-simulation integrator",
+        )
+    )
     # model-exchange states and derivatives
     snames = [f"m_{n}_dev" for n in nodes] + ["z"] + (["T_state"] if ns > nn + 1 else [])
     units = ["kg"] * nn + ["m", "K"]
     descs = [f"oil mass of the {n} chamber minus its reference" for n in nodes] + [
-        "presliding deflection of the seal friction", "oil temperature (self-heating model)"]
+        "presliding deflection of the seal friction",
+        "oil temperature (self-heating model)",
+    ]
     for i, n in enumerate(snames):
-        V.append(Var(n, VR_STATE0 + i, "local", initial="calculated", unit=units[i], state=True,
-                     description=descs[i]))
+        V.append(Var(n, VR_STATE0 + i, "local", initial="calculated", unit=units[i], state=True, description=descs[i]))
     for i, n in enumerate(snames):
         # dT/dt = (P_diss - hA (T - T_ambient)) / C: only the temperature sees the ambient
-        V.append(Var(f"der({n})", VR_DER0 + i, "local", initial="calculated", unit=units[i] + "/s",
-                     derivative_of=VR_STATE0 + i,
-                     deps=tuple(states) + inp + ((VR_TAMB,) if n == "T_state" else ()),
-                     description=f"time derivative of {n}"))
+        V.append(
+            Var(
+                f"der({n})",
+                VR_DER0 + i,
+                "local",
+                initial="calculated",
+                unit=units[i] + "/s",
+                derivative_of=VR_STATE0 + i,
+                deps=tuple(states) + inp + ((VR_TAMB,) if n == "T_state" else ()),
+                description=f"time derivative of {n}",
+            )
+        )
     for v in V:
         r = param_range(v.name) if v.causality == "parameter" else None
         if r is None:
@@ -268,8 +394,10 @@ def variables(damper: Damper, params: _core.Params, rtol: float, atol_p: float) 
         lo_ok = v.start > r[0] if r[2] else v.start >= r[0]
         hi_ok = v.start < r[1] if r[3] else v.start <= r[1]
         if not (lo_ok and hi_ok):
-            raise ValueError(f"{damper.name}: FMU parameter {v.name} = {v.start:g} is outside its range "
-                             f"{'(' if r[2] else '['}{r[0]:g}, {r[1]:g}{')' if r[3] else ']'}")
+            raise ValueError(
+                f"{damper.name}: FMU parameter {v.name} = {v.start:g} is outside its range "
+                f"{'(' if r[2] else '['}{r[0]:g}, {r[1]:g}{')' if r[3] else ']'}"
+            )
     return V
 
 
@@ -278,7 +406,7 @@ def _unit_defs(V: Sequence[Var], fmi3: bool) -> str:
     out = ["  <UnitDefinitions>"]
     for u in used:
         exps = " ".join(f'{k}="{e}"' for k, e in UNITS[u].items())
-        out.append(f'    <Unit name={quoteattr(u)}>\n      <BaseUnit {exps}/>\n    </Unit>')
+        out.append(f"    <Unit name={quoteattr(u)}>\n      <BaseUnit {exps}/>\n    </Unit>")
     out.append("  </UnitDefinitions>")
     return "\n".join(out)
 
@@ -297,43 +425,72 @@ def _attrs(v: Var, fmi3: bool) -> list[str]:
     return a
 
 
-def model_description(name: str, ident: str, token: str, V: Sequence[Var], fmi_version: int, rtol: float,
-                      source_files: Sequence[str] | None = None, description: str = "", stop_time: float = 1.0) -> str:
+def model_description(
+    name: str,
+    ident: str,
+    token: str,
+    V: Sequence[Var],
+    fmi_version: int,
+    rtol: float,
+    source_files: Sequence[str] | None = None,
+    description: str = "",
+    stop_time: float = 1.0,
+) -> str:
     """The modelDescription.xml text of an FMI 2 or FMI 3 FMU for the variables ``V``."""
     fmi3 = fmi_version == 3
     now = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
-    common = ('canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivative="true"'
-              if fmi3 else
-              'canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"')
+    common = (
+        'canGetAndSetFMUState="true" canSerializeFMUState="true" providesDirectionalDerivative="true"'
+        if fmi3
+        else 'canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="true"'
+    )
     L = ['<?xml version="1.0" encoding="UTF-8"?>']
-    head = (f'<fmiModelDescription fmiVersion="{"3.0" if fmi3 else "2.0"}" modelName={quoteattr(name)} '
-            + (f'instantiationToken="{token}" ' if fmi3 else f'guid="{token}" ')
-            + f'description={quoteattr(description)} generationTool="damperlab {_core.version}" '
-            + f'generationDateAndTime="{now}" variableNamingConvention="structured"'
-            + ('' if fmi3 else ' numberOfEventIndicators="0"') + '>')
+    head = (
+        f'<fmiModelDescription fmiVersion="{"3.0" if fmi3 else "2.0"}" modelName={quoteattr(name)} '
+        + (f'instantiationToken="{token}" ' if fmi3 else f'guid="{token}" ')
+        + f'description={quoteattr(description)} generationTool="damperlab {_core.version}" '
+        + f'generationDateAndTime="{now}" variableNamingConvention="structured"'
+        + ("" if fmi3 else ' numberOfEventIndicators="0"')
+        + ">"
+    )
     L.append(head)
     src = ""
     if source_files and not fmi3:
-        src = "\n    <SourceFiles>\n" + "\n".join(f'      <File name="{f}"/>' for f in source_files) + "\n    </SourceFiles>\n  "
+        src = (
+            "\n    <SourceFiles>\n"
+            + "\n".join(f'      <File name="{f}"/>' for f in source_files)
+            + "\n    </SourceFiles>\n  "
+        )
     if fmi3:
         L.append(f'  <ModelExchange modelIdentifier="{ident}" {common} needsCompletedIntegratorStep="false"/>')
-        L.append(f'  <CoSimulation modelIdentifier="{ident}" {common} canHandleVariableCommunicationStepSize="true" '
-                 f'maxOutputDerivativeOrder="1" hasEventMode="false" providesIntermediateUpdate="true"/>')
+        L.append(
+            f'  <CoSimulation modelIdentifier="{ident}" {common} canHandleVariableCommunicationStepSize="true" '
+            f'maxOutputDerivativeOrder="1" hasEventMode="false" providesIntermediateUpdate="true"/>'
+        )
     else:
-        L.append(f'  <ModelExchange modelIdentifier="{ident}" {common} completedIntegratorStepNotNeeded="true">{src}</ModelExchange>'
-                 if src else f'  <ModelExchange modelIdentifier="{ident}" {common} completedIntegratorStepNotNeeded="true"/>')
-        cs = (f'  <CoSimulation modelIdentifier="{ident}" {common} canHandleVariableCommunicationStepSize="true" '
-              f'canInterpolateInputs="true" maxOutputDerivativeOrder="1"')
-        L.append(cs + (f'>{src}</CoSimulation>' if src else "/>"))
+        L.append(
+            f'  <ModelExchange modelIdentifier="{ident}" {common} completedIntegratorStepNotNeeded="true">{src}</ModelExchange>'
+            if src
+            else f'  <ModelExchange modelIdentifier="{ident}" {common} completedIntegratorStepNotNeeded="true"/>'
+        )
+        cs = (
+            f'  <CoSimulation modelIdentifier="{ident}" {common} canHandleVariableCommunicationStepSize="true" '
+            f'canInterpolateInputs="true" maxOutputDerivativeOrder="1"'
+        )
+        L.append(cs + (f">{src}</CoSimulation>" if src else "/>"))
     L.append(_unit_defs(V, fmi3))
-    L.append('  <LogCategories>\n    <Category name="logStatusError" description="errors"/>\n'
-             '    <Category name="logInfo" description="information"/>\n  </LogCategories>')
+    L.append(
+        '  <LogCategories>\n    <Category name="logStatusError" description="errors"/>\n'
+        '    <Category name="logInfo" description="information"/>\n  </LogCategories>'
+    )
     L.append(f'  <DefaultExperiment startTime="0" stopTime="{_g(stop_time)}" tolerance="{_g(rtol)}" stepSize="0.001"/>')
     L.append("  <ModelVariables>")
     index = {}
     if fmi3:
-        L.append('    <Float64 name="time" valueReference="0" causality="independent" variability="continuous" '
-                 'description="simulation time" unit="s"/>')
+        L.append(
+            '    <Float64 name="time" valueReference="0" causality="independent" variability="continuous" '
+            'description="simulation time" unit="s"/>'
+        )
     for i, v in enumerate(V, start=1):
         index[v.vr] = i
         a = _attrs(v, fmi3)
@@ -359,8 +516,13 @@ def model_description(name: str, ident: str, token: str, V: Sequence[Var], fmi_v
                     inner.append(f'start="{_g(v.start)}"')
                 if v.derivative_of is not None:
                     inner.append('derivative="%d"' % index[v.derivative_of])
-            L.append(f"    <!-- index {i} -->\n    <ScalarVariable " + " ".join(a) + f">\n      <{v.type}"
-                     + (" " + " ".join(inner) if inner else "") + "/>\n    </ScalarVariable>")
+            L.append(
+                f"    <!-- index {i} -->\n    <ScalarVariable "
+                + " ".join(a)
+                + f">\n      <{v.type}"
+                + (" " + " ".join(inner) if inner else "")
+                + "/>\n    </ScalarVariable>"
+            )
     L.append("  </ModelVariables>")
     L.append("  <ModelStructure>")
     outputs = [v for v in V if v.causality == "output"]
@@ -370,12 +532,16 @@ def model_description(name: str, ident: str, token: str, V: Sequence[Var], fmi_v
         for v in outputs:
             L.append(f'    <Output valueReference="{v.vr}" dependencies="{" ".join(map(str, v.deps))}"/>')
         for v in ders:
-            L.append(f'    <ContinuousStateDerivative valueReference="{v.vr}" dependencies="{" ".join(map(str, v.deps))}"/>')
+            L.append(
+                f'    <ContinuousStateDerivative valueReference="{v.vr}" dependencies="{" ".join(map(str, v.deps))}"/>'
+            )
         for v in sorted(outputs + states + ders, key=lambda v: index[v.vr]):
             L.append(f'    <InitialUnknown valueReference="{v.vr}"/>')
     else:
+
         def dep(v: Var) -> str:
             return " ".join(str(j) for j in sorted(index[d] for d in v.deps))
+
         L.append("    <Outputs>")
         for v in outputs:
             L.append(f'      <Unknown index="{index[v.vr]}" dependencies="{dep(v)}"/>')
@@ -429,13 +595,16 @@ def symbol_renames(headers: Iterable[str | Path], prefix: str) -> str:
     """
     names = sorted({m.group(1) for h in headers for m in _C_NAME.finditer(Path(h).read_text())})
     body = "".join(f"#define {n} {prefix}{n}\n" for n in names)
-    return ("/* generated by damperlab.fmu.export: the core's external names, prefixed for static\n"
-            " * linking of several source FMUs (see damperlab.h) */\n"
-            "#ifndef DL_SYMBOLS_H\n#define DL_SYMBOLS_H\n" + body + "#endif\n")
+    return (
+        "/* generated by damperlab.fmu.export: the core's external names, prefixed for static\n"
+        " * linking of several source FMUs (see damperlab.h) */\n"
+        "#ifndef DL_SYMBOLS_H\n#define DL_SYMBOLS_H\n" + body + "#endif\n"
+    )
 
 
-def stage_sources(dest: Path, fmi_version: int, token: str, rtol: float, atol_p: float,
-                  ident: str = "damper") -> list[str]:
+def stage_sources(
+    dest: Path, fmi_version: int, token: str, rtol: float, atol_p: float, ident: str = "damper"
+) -> list[str]:
     """Copy the wrapper and core sources into ``dest`` (flat, plus damperlab/damperlab.h and
     damperlab/dl_symbols.h, which prefixes the core's names with ``ident_``)."""
     core, fmu = source_dirs()
@@ -454,34 +623,59 @@ def stage_sources(dest: Path, fmi_version: int, token: str, rtol: float, atol_p:
         files.append(c.name)
     # the element kinds, which core/src/elements.c includes (not compiled on their own)
     shutil.copytree(core / "src" / "elements", dest / "elements", dirs_exist_ok=True)
-    (dest / "damperlab" / "dl_symbols.h").write_text(symbol_renames(
-        [dest / "damperlab" / "damperlab.h", dest / "internal.h", dest / "dl_fmu.h"], ident + "_"))
+    (dest / "damperlab" / "dl_symbols.h").write_text(
+        symbol_renames([dest / "damperlab" / "damperlab.h", dest / "internal.h", dest / "dl_fmu.h"], ident + "_")
+    )
     (dest / "dl_fmu_config.h").write_text(
         "/* generated by damperlab.fmu.export: ties this source to its model description */\n"
         "#ifndef DL_FMU_CONFIG_H\n#define DL_FMU_CONFIG_H\n"
         f'#define DL_FMU_GUID "{token}"\n#define DL_FMU_RTOL {rtol!r}\n#define DL_FMU_ATOL {atol_p!r}\n'
         "/* parameter ranges: name, min, max, min open, max open, integer (damperlab.fmu.PARAM_RANGES) */\n"
-        f"#define DL_FMU_RANGES \\\n  {ranges_c()}\n#endif\n")
+        f"#define DL_FMU_RANGES \\\n  {ranges_c()}\n#endif\n"
+    )
     return files
 
 
-def build_binary(src: Path, files: Iterable[str], ident: str, platform: str, out_dir: Path,
-                 cc: str | None = None) -> Path:
+def build_binary(
+    src: Path, files: Iterable[str], ident: str, platform: str, out_dir: Path, cc: str | None = None
+) -> Path:
     """Compile the staged sources into ``out_dir/<ident>.so|.dll``."""
     out_dir.mkdir(parents=True, exist_ok=True)
     inc = ["-I", str(src), "-I", str(fmi_headers())]
     srcs = [str(src / f) for f in files]
     if platform in ("linux64", "x86_64-linux"):
         out = out_dir / f"{ident}.so"
-        cmd = [cc or os.environ.get("CC", "cc"), "-shared", "-fPIC", "-O2", "-std=c99", "-fvisibility=hidden",
-               "-Wl,-Bsymbolic", *inc, *srcs, "-o", str(out), "-lm"]
+        cmd = [
+            cc or os.environ.get("CC", "cc"),
+            "-shared",
+            "-fPIC",
+            "-O2",
+            "-std=c99",
+            "-fvisibility=hidden",
+            "-Wl,-Bsymbolic",
+            *inc,
+            *srcs,
+            "-o",
+            str(out),
+            "-lm",
+        ]
     elif platform in ("win64", "x86_64-windows"):
         out = out_dir / f"{ident}.dll"
         gcc = cc or shutil.which("x86_64-w64-mingw32-gcc")
         if not gcc:
             raise RuntimeError("win64 needs x86_64-w64-mingw32-gcc (Debian: gcc-mingw-w64-x86-64)")
-        cmd = [gcc, "-shared", "-O2", "-std=c99", "-static-libgcc", "-DFMI3_Export=__declspec(dllexport)",
-               *inc, *srcs, "-o", str(out)]
+        cmd = [
+            gcc,
+            "-shared",
+            "-O2",
+            "-std=c99",
+            "-static-libgcc",
+            "-DFMI3_Export=__declspec(dllexport)",
+            *inc,
+            *srcs,
+            "-o",
+            str(out),
+        ]
     else:
         raise ValueError(f"unknown platform {platform!r} (linux64, win64)")
     r = subprocess.run(cmd, capture_output=True, text=True)
@@ -490,13 +684,18 @@ def build_binary(src: Path, files: Iterable[str], ident: str, platform: str, out
     return out
 
 
-PLATFORM_DIRS = {2: {"linux64": "linux64", "win64": "win64"},
-                 3: {"linux64": "x86_64-linux", "win64": "x86_64-windows"}}
+PLATFORM_DIRS = {2: {"linux64": "linux64", "win64": "win64"}, 3: {"linux64": "x86_64-linux", "win64": "x86_64-windows"}}
 
 
-def export(damper: Damper | str | Path, path: str | Path, fmi_version: int = 2,
-           platforms: str | Sequence[str] = ("linux64",), source: bool = False,
-           overrides: Any = None, stop_time: float = 1.0) -> Path:
+def export(
+    damper: Damper | str | Path,
+    path: str | Path,
+    fmi_version: int = 2,
+    platforms: str | Sequence[str] = ("linux64",),
+    source: bool = False,
+    overrides: Any = None,
+    stop_time: float = 1.0,
+) -> Path:
     """Export a damper as an FMU (ME + CS in one archive).
 
     Parameters
@@ -518,6 +717,7 @@ def export(damper: Damper | str | Path, path: str | Path, fmi_version: int = 2,
     Path of the FMU.
     """
     from .model import Damper
+
     if fmi_version not in (2, 3):
         raise ValueError("fmi_version must be 2 or 3")
     if isinstance(platforms, str):
@@ -531,8 +731,10 @@ def export(damper: Damper | str | Path, path: str | Path, fmi_version: int = 2,
         damper = damper.with_overrides(overrides)
     th = damper.definition.data["thermal"]
     if th["mode"] == "measured" and not th["lag_s"] > 0:
-        raise ValueError(f"{damper.definition.file}: thermal.lag_s = {th['lag_s']:g}: an FMU follows the measured "
-                         "temperature (input T_ambient) through a lag; give lag_s > 0")
+        raise ValueError(
+            f"{damper.definition.file}: thermal.lag_s = {th['lag_s']:g}: an FMU follows the measured "
+            "temperature (input T_ambient) through a lag; give lag_s > 0"
+        )
     # the co-simulation integrator and tolerances of the definition ([solver] cosim_*);
     # Model Exchange hands integration to the host, whose tolerance is the default
     # experiment's
@@ -547,9 +749,17 @@ def export(damper: Damper | str | Path, path: str | Path, fmi_version: int = 2,
         with tempfile.TemporaryDirectory() as td:
             files_preview = stage_sources(Path(td), fmi_version, "x", rtol, atol_p, ident)
     sfiles = [f for f in (files_preview or []) if f.endswith(".c")]
-    md0 = model_description(damper.name, ident, "@TOKEN@", V, fmi_version, rtol, sfiles if fmi_version == 2 else None,
-                            description=damper.definition.data.get("damper", {}).get("description", ""),
-                            stop_time=stop_time)
+    md0 = model_description(
+        damper.name,
+        ident,
+        "@TOKEN@",
+        V,
+        fmi_version,
+        rtol,
+        sfiles if fmi_version == 2 else None,
+        description=damper.definition.data.get("damper", {}).get("description", ""),
+        stop_time=stop_time,
+    )
     md_hash = re.sub(r'generationDateAndTime="[^"]*"', "", md0)
     h = hashlib.sha256((md_hash + "\n" + text).encode()).hexdigest()
     token = "{%s-%s-%s-%s-%s}" % (h[:8], h[8:12], h[12:16], h[16:20], h[20:32])
@@ -573,7 +783,8 @@ def export(damper: Damper | str | Path, path: str | Path, fmi_version: int = 2,
                     '<?xml version="1.0" encoding="UTF-8"?>\n<fmiBuildDescription fmiVersion="3.0">\n'
                     f'  <BuildConfiguration modelIdentifier="{ident}">\n    <SourceFileSet language="C99">\n'
                     + "".join(f'      <SourceFile name="{f}"/>\n' for f in files)
-                    + "    </SourceFileSet>\n  </BuildConfiguration>\n</fmiBuildDescription>\n")
+                    + "    </SourceFileSet>\n  </BuildConfiguration>\n</fmiBuildDescription>\n"
+                )
         (root / "modelDescription.xml").write_text(md)
         tmp = path.with_suffix(path.suffix + ".part")
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
@@ -584,4 +795,13 @@ def export(damper: Damper | str | Path, path: str | Path, fmi_version: int = 2,
     return path
 
 
-__all__ = ["export", "variables", "PARAM_RANGES", "param_range", "model_description", "param_value", "source_dirs", "fmi_headers"]
+__all__ = [
+    "export",
+    "variables",
+    "PARAM_RANGES",
+    "param_range",
+    "model_description",
+    "param_value",
+    "source_dirs",
+    "fmi_headers",
+]

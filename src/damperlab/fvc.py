@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 r"""The force-velocity curve (FVC): the table model damperlab is compared with.
 
 Vehicle models (thesis fig. 1.1) describe a damper by a piecewise-linear table
@@ -67,13 +68,13 @@ def _stroke_peaks(v, F, valid=None):
             out[d] = (np.zeros(0), np.zeros(0))
             continue
         start = m & ~np.concatenate(([False], m[:-1]))
-        label = np.cumsum(start) - 1          # stroke index for samples in m
+        label = np.cumsum(start) - 1  # stroke index for samples in m
         idx = np.nonzero(m)[0]
         lab = label[idx]
         spd = np.abs(v[idx])
-        order = np.lexsort((spd, lab))        # by stroke, then speed
+        order = np.lexsort((spd, lab))  # by stroke, then speed
         last = np.nonzero(np.diff(np.concatenate((lab[order], [lab.max() + 1]))))[0]
-        pk = idx[order[last]]                 # sample of peak speed per stroke
+        pk = idx[order[last]]  # sample of peak speed per stroke
         keep = np.abs(v[pk]) >= PEAK_FRACTION * np.abs(v[pk]).max()
         if valid is not None:
             keep &= np.asarray(valid, bool)[pk]
@@ -81,8 +82,8 @@ def _stroke_peaks(v, F, valid=None):
     return out
 
 
-LBF_N = 4.4482216152605      # N per lbf (exact by definition of the pound-force)
-IN_M = 0.0254                # m per inch (exact)
+LBF_N = 4.4482216152605  # N per lbf (exact by definition of the pound-force)
+IN_M = 0.0254  # m per inch (exact)
 
 
 def estimate_gas_force(x, v, F, valid=None) -> dict:
@@ -131,15 +132,19 @@ def estimate_gas_force(x, v, F, valid=None) -> dict:
     i = np.nonzero((np.sign(v[:-1]) != np.sign(v[1:])) & (v[:-1] != 0) & ok[:-1] & ok[1:])[0]
     if i.size == 0:
         raise ValueError("the run has no velocity reversal to estimate the gas force from")
-    w = v[i] / (v[i] - v[i + 1])                   # fraction of the step to v = 0
+    w = v[i] / (v[i] - v[i + 1])  # fraction of the step to v = 0
     Fr = F[i] + w * (F[i + 1] - F[i])
-    top = v[i] > 0                                 # extension ends: top of the stroke
+    top = v[i] > 0  # extension ends: top of the stroke
     if not (top.any() and (~top).any()):
-        raise ValueError("the run needs reversals at both ends of the stroke to estimate "
-                         "the gas force")
+        raise ValueError("the run needs reversals at both ends of the stroke to estimate the gas force")
     ft, fb = float(Fr[top].mean()), float(Fr[~top].mean())
-    return dict(gas_force_N=0.5 * (ft + fb), top_N=ft, bottom_N=fb, reversals=int(i.size),
-                method="mean of the forces at the top and at the bottom velocity reversals")
+    return dict(
+        gas_force_N=0.5 * (ft + fb),
+        top_N=ft,
+        bottom_N=fb,
+        reversals=int(i.size),
+        method="mean of the forces at the top and at the bottom velocity reversals",
+    )
 
 
 def read_curves(path, setting=None):
@@ -163,15 +168,13 @@ def read_curves(path, setting=None):
     file = str(path)
     header, cells, lineno = read_table(path)
     low = [h.strip().lower() for h in header]
-    vel = {"velocity_in_per_s": IN_M, "velocity_in_s": IN_M, "velocity_m_s": 1.0,
-           "velocity_mm_s": 1e-3}
+    vel = {"velocity_in_per_s": IN_M, "velocity_in_s": IN_M, "velocity_m_s": 1.0, "velocity_mm_s": 1e-3}
     frc = {"force_lbf": LBF_N, "force_n": 1.0, "force_kn": 1e3}
 
     def pick(table, what):
         hit = [(k, low.index(k)) for k in table if k in low]
         if not hit:
-            raise MeasurementError(file, 1, None, f"no {what} column; expected one of "
-                                   + ", ".join(table))
+            raise MeasurementError(file, 1, None, f"no {what} column; expected one of " + ", ".join(table))
         return table[hit[0][0]], hit[0][1]
 
     sv, iv = pick(vel, "velocity")
@@ -182,10 +185,13 @@ def read_curves(path, setting=None):
     bad = ~np.isin(d, ["rebound", "compression"])
     if bad.any():
         k = int(np.argmax(bad))
-        raise MeasurementError(file, int(lineno[k]), header[low.index("direction")],
-                               f"direction must be 'rebound' or 'compression', got {d[k]!r}")
-    sets = (np.char.strip(cells[:, low.index("setting")]) if "setting" in low
-            else np.full(d.shape, ""))
+        raise MeasurementError(
+            file,
+            int(lineno[k]),
+            header[low.index("direction")],
+            f"direction must be 'rebound' or 'compression', got {d[k]!r}",
+        )
+    sets = np.char.strip(cells[:, low.index("setting")]) if "setting" in low else np.full(d.shape, "")
     vals_v = np.abs(to_float(file, cells[:, iv], lineno, header[iv])) * sv
     vals_f = np.abs(to_float(file, cells[:, jf], lineno, header[jf])) * sf
     sgn = np.where(d == "rebound", 1.0, -1.0)
@@ -193,8 +199,9 @@ def read_curves(path, setting=None):
     names = list(dict.fromkeys(sets.tolist()))
     if setting is not None:
         if setting not in names:
-            raise MeasurementError(file, None, "setting", f"no setting {setting!r}; the file has "
-                                   + ", ".join(repr(n) for n in names))
+            raise MeasurementError(
+                file, None, "setting", f"no setting {setting!r}; the file has " + ", ".join(repr(n) for n in names)
+            )
         names = [setting]
     for n in names:
         m = sets == n
@@ -230,8 +237,7 @@ class FVC:
     on the segment ``k`` that contains ``1000 v`` (mm/s).
     """
 
-    def __init__(self, velocity_mm_s, force_N, gas_force_N=0.0, extrapolation="linear",
-                 meta=None):
+    def __init__(self, velocity_mm_s, force_N, gas_force_N=0.0, extrapolation="linear", meta=None):
         v = np.asarray(velocity_mm_s, dtype=float).ravel()
         f = np.asarray(force_N, dtype=float).ravel()
         if v.shape != f.shape:
@@ -242,8 +248,9 @@ class FVC:
             raise ValueError("FVC points must be finite")
         if np.any(np.diff(v) <= 0):
             k = int(np.argmax(np.diff(v) <= 0))
-            raise ValueError(f"FVC velocities must be strictly increasing: point {k + 1} "
-                             f"({v[k + 1]:g} mm/s) follows {v[k]:g} mm/s")
+            raise ValueError(
+                f"FVC velocities must be strictly increasing: point {k + 1} ({v[k + 1]:g} mm/s) follows {v[k]:g} mm/s"
+            )
         if extrapolation not in ("linear", "clamp"):
             raise ValueError("extrapolation must be 'linear' or 'clamp'")
         self.velocity_mm_s = v
@@ -253,8 +260,10 @@ class FVC:
         self.meta = dict(meta or {})
 
     def __repr__(self):
-        return (f"FVC({self.velocity_mm_s.size} points, {self.velocity_mm_s[0]:g}.."
-                f"{self.velocity_mm_s[-1]:g} mm/s, gas_force_N={self.gas_force_N:g})")
+        return (
+            f"FVC({self.velocity_mm_s.size} points, {self.velocity_mm_s[0]:g}.."
+            f"{self.velocity_mm_s[-1]:g} mm/s, gas_force_N={self.gas_force_N:g})"
+        )
 
     # ------------------------------------------------------------ evaluation
     def table_force(self, v_m_s):
@@ -330,16 +339,18 @@ class FVC:
             valid = _opt(run, "valid")
             for vp, fp in _stroke_peaks(v, F, valid).values():
                 if vp.size:
-                    pts.append((float(vp.mean()) * 1e3, float(fp.mean()) - g,
-                                str(name), int(vp.size)))
+                    pts.append((float(vp.mean()) * 1e3, float(fp.mean()) - g, str(name), int(vp.size)))
         if not pts:
             raise ValueError("no run has any stroke to take a peak from")
         vv = np.array([p[0] for p in pts] + [0.0])
         ff = np.array([p[1] for p in pts] + [0.0])
         vt, ft = cls._merge(vv, ff)
-        meta = dict(method="peak_velocity", gas_force_N=float(gas_force_N), gas_removed=gases,
-                    points=[dict(velocity_mm_s=p[0], force_N=p[1], run=p[2], strokes=p[3])
-                            for p in pts])
+        meta = dict(
+            method="peak_velocity",
+            gas_force_N=float(gas_force_N),
+            gas_removed=gases,
+            points=[dict(velocity_mm_s=p[0], force_N=p[1], run=p[2], strokes=p[3]) for p in pts],
+        )
         return cls(vt, ft, gas_force_N, meta=meta, **kw)
 
     @staticmethod
@@ -407,7 +418,7 @@ class FVC:
         if n_bins < 2:
             raise ValueError("n_bins must be at least 2")
         acc = np.gradient(v, t)
-        branch = np.sign(v * acc)                  # +1 accelerating, -1 decelerating
+        branch = np.sign(v * acc)  # +1 accelerating, -1 decelerating
         if valid is not None:
             ok_ = np.asarray(valid, bool)
             v, F, branch = v[ok_], F[ok_], branch[ok_]
@@ -415,8 +426,7 @@ class FVC:
         if vmin < 0 < vmax:
             n_neg = max(1, int(round(n_bins * -vmin / (vmax - vmin))))
             n_pos = max(1, n_bins - n_neg)
-            edges = np.concatenate((np.linspace(vmin, 0.0, n_neg + 1)[:-1],
-                                    np.linspace(0.0, vmax, n_pos + 1)))
+            edges = np.concatenate((np.linspace(vmin, 0.0, n_neg + 1)[:-1], np.linspace(0.0, vmax, n_pos + 1)))
         else:
             edges = np.linspace(vmin, vmax, n_bins + 1)
         nb = edges.size - 1
@@ -426,19 +436,21 @@ class FVC:
             m = branch == br
             cnt = np.bincount(b[m], minlength=nb)
             with np.errstate(invalid="ignore", divide="ignore"):
-                means[br] = (np.bincount(b[m], v[m], nb) / cnt,
-                             np.bincount(b[m], F[m], nb) / cnt, cnt)
+                means[br] = (np.bincount(b[m], v[m], nb) / cnt, np.bincount(b[m], F[m], nb) / cnt, cnt)
         ok = (means[1.0][2] > 0) & (means[-1.0][2] > 0)
         if ok.sum() < 2:
-            raise ValueError("fewer than 2 velocity bins hold both branches; "
-                             "is this a periodic run?")
+            raise ValueError("fewer than 2 velocity bins hold both branches; is this a periodic run?")
         vb = 0.5 * (means[1.0][0] + means[-1.0][0])[ok] * 1e3
         fb = 0.5 * (means[1.0][1] + means[-1.0][1])[ok] - gas_force_N
-        if vb.min() < 0 < vb.max():          # the table carries no force at rest
+        if vb.min() < 0 < vb.max():  # the table carries no force at rest
             vb, fb = np.append(vb, 0.0), np.append(fb, 0.0)
         vb, fb = cls._merge(vb, fb)
-        meta = dict(method="continuous", n_bins=int(n_bins), gas_force_N=float(gas_force_N),
-                    gas_removed=[dict(run="0", gas_force_N=float(gas_force_N))])
+        meta = dict(
+            method="continuous",
+            n_bins=int(n_bins),
+            gas_force_N=float(gas_force_N),
+            gas_removed=[dict(run="0", gas_force_N=float(gas_force_N))],
+        )
         return cls(vb, fb, gas_force_N, meta=meta, **kw)
 
     @classmethod
@@ -452,13 +464,26 @@ class FVC:
         """
         curves = read_curves(path, setting)
         if setting is None and len(curves) > 1:
-            raise MeasurementError(str(path), None, "setting",
-                                   "the file holds several settings; choose one: "
-                                   + ", ".join(repr(n) for n in curves))
+            raise MeasurementError(
+                str(path),
+                None,
+                "setting",
+                "the file holds several settings; choose one: " + ", ".join(repr(n) for n in curves),
+            )
         name, (vm, fm) = next(iter(curves.items()))
-        return cls(vm * 1e3, fm, 0.0, meta=dict(method="imported", file=str(path), setting=name,
-                                                gas_force_source="none (imported curves)",
-                                                gas_removed=[]), **kw)
+        return cls(
+            vm * 1e3,
+            fm,
+            0.0,
+            meta=dict(
+                method="imported",
+                file=str(path),
+                setting=name,
+                gas_force_source="none (imported curves)",
+                gas_removed=[],
+            ),
+            **kw,
+        )
 
     # ------------------------------------------------------------ CSV
     def to_csv(self, path):
@@ -466,9 +491,15 @@ class FVC:
         (:func:`damperlab.io.fvc_csv.write_fvc_csv`)."""
         from .io.fvc_csv import write_fvc_csv
 
-        return write_fvc_csv(path, self.velocity_mm_s, self.force_N, self.gas_force_N, self.extrapolation,
-                             source=self.meta.get("gas_force_source", "given"),
-                             removed=self.meta.get("gas_removed"))
+        return write_fvc_csv(
+            path,
+            self.velocity_mm_s,
+            self.force_N,
+            self.gas_force_N,
+            self.extrapolation,
+            source=self.meta.get("gas_force_source", "given"),
+            removed=self.meta.get("gas_removed"),
+        )
 
     @classmethod
     def from_csv(cls, path) -> FVC:
@@ -483,9 +514,13 @@ class FVC:
 
         d = read_fvc_csv(path)
         extrap = d["extrapolation"]
-        return cls(d["velocity_mm_s"], d["force_N"], d["gas_force_N"],
-                   extrapolation=extrap if extrap in ("linear", "clamp") else "linear",
-                   meta=dict(file=str(path), **d["meta"]))
+        return cls(
+            d["velocity_mm_s"],
+            d["force_N"],
+            d["gas_force_N"],
+            extrapolation=extrap if extrap in ("linear", "clamp") else "linear",
+            meta=dict(file=str(path), **d["meta"]),
+        )
 
 
 #: Module-level spellings of the builders (``fvc.from_peak_velocity(runs, gas)``).
@@ -548,8 +583,12 @@ def read_campaign(path, data_dir=None) -> dict | None:
         return None
     camp = data["campaign"]
     if not isinstance(camp, dict) or not isinstance(camp.get("damper"), str):
-        raise DefinitionError(str(p), "campaign.damper", camp.get("damper") if isinstance(camp, dict)
-                              else camp, "a campaign names its damper definition (a path or a built-in name)")
+        raise DefinitionError(
+            str(p),
+            "campaign.damper",
+            camp.get("damper") if isinstance(camp, dict) else camp,
+            "a campaign names its damper definition (a path or a built-in name)",
+        )
     base = p.parent
     dd = data_dir if data_dir is not None else camp.get("data_dir")
     if dd is not None and not isinstance(dd, (str, Path)):
@@ -561,12 +600,18 @@ def read_campaign(path, data_dir=None) -> dict | None:
     rx, fields = None, {}
     if pat is not None:
         if not isinstance(pat, dict) or not isinstance(pat.get("regex"), str):
-            raise DefinitionError(str(p), "campaign.pattern.regex", pat.get("regex") if isinstance(pat, dict)
-                                  else pat, "a pattern needs regex = '...' with named groups")
+            raise DefinitionError(
+                str(p),
+                "campaign.pattern.regex",
+                pat.get("regex") if isinstance(pat, dict) else pat,
+                "a pattern needs regex = '...' with named groups",
+            )
         try:
             rx = re.compile(pat["regex"])
         except re.error as e:
-            raise DefinitionError(str(p), "campaign.pattern.regex", pat["regex"], f"not a regular expression: {e}") from None
+            raise DefinitionError(
+                str(p), "campaign.pattern.regex", pat["regex"], f"not a regular expression: {e}"
+            ) from None
         fields = pat.get("fields", {})
         if not isinstance(fields, dict):
             raise DefinitionError(str(p), "campaign.pattern.fields", fields, "must be a table of field tables")
@@ -577,8 +622,12 @@ def read_campaign(path, data_dir=None) -> dict | None:
             if isinstance(fd, dict) and fd.get("key") is None and fd.get("setting") is True:
                 continue  # an adjuster position the definition has no key for: metadata, but a setting
             if not isinstance(fd, dict) or not isinstance(fd.get("key"), str):
-                raise DefinitionError(str(p), k + ".key", fd.get("key") if isinstance(fd, dict) else fd,
-                                      "each field maps to a definition key: key = \"gas.preload_bar_gauge\"")
+                raise DefinitionError(
+                    str(p),
+                    k + ".key",
+                    fd.get("key") if isinstance(fd, dict) else fd,
+                    'each field maps to a definition key: key = "gas.preload_bar_gauge"',
+                )
             for opt in ("scale", "offset"):
                 if not isinstance(fd.get(opt, 0.0), (int, float)) or isinstance(fd.get(opt), bool):
                     raise DefinitionError(str(p), f"{k}.{opt}", fd.get(opt), "must be a number")
@@ -591,12 +640,13 @@ def read_campaign(path, data_dir=None) -> dict | None:
     for k, r in enumerate(runs):
         key = f"runs[{k}]"
         if not isinstance(r, dict) or not isinstance(r.get("file"), str):
-            raise DefinitionError(str(p), key + ".file", r.get("file") if isinstance(r, dict) else r,
-                                  "each run needs file = \"RUN.csv\"")
+            raise DefinitionError(
+                str(p), key + ".file", r.get("file") if isinstance(r, dict) else r, 'each run needs file = "RUN.csv"'
+            )
         items.append((key, r))
     if camp.get("glob") is not None:
         if not isinstance(camp["glob"], str):
-            raise DefinitionError(str(p), "campaign.glob", camp["glob"], "must be a file pattern, e.g. \"*.csv\"")
+            raise DefinitionError(str(p), "campaign.glob", camp["glob"], 'must be a file pattern, e.g. "*.csv"')
         listed = {(ddir / r["file"]).resolve() for _, r in items}
         for f in sorted(ddir.glob(camp["glob"])):
             if f.resolve() not in listed:
@@ -617,8 +667,9 @@ def read_campaign(path, data_dir=None) -> dict | None:
         if rx is not None:
             m = rx.search(f.stem)
             if m is None:
-                raise DefinitionError(str(p), "campaign.pattern.regex", rx.pattern,
-                                      f"does not match the file name {f.name!r} ({key})")
+                raise DefinitionError(
+                    str(p), "campaign.pattern.regex", rx.pattern, f"does not match the file name {f.name!r} ({key})"
+                )
             for g, raw in m.groupdict().items():
                 if g in fields and fields[g].get("key") is None:
                     meta[g] = raw
@@ -628,8 +679,9 @@ def read_campaign(path, data_dir=None) -> dict | None:
                     try:
                         num = float(raw)
                     except ValueError:
-                        raise DefinitionError(str(p), f"campaign.pattern.fields.{g}", raw,
-                                              f"{f.name}: the group is not a number") from None
+                        raise DefinitionError(
+                            str(p), f"campaign.pattern.fields.{g}", raw, f"{f.name}: the group is not a number"
+                        ) from None
                     val = float(fd.get("offset", 0.0)) + int(fd.get("direction", 1)) * float(fd.get("scale", 1.0)) * num
                     settings[fd["key"]] = int(val) if val == int(val) and "scale" not in fd else val
                 else:
@@ -637,10 +689,17 @@ def read_campaign(path, data_dir=None) -> dict | None:
         settings.update(st)
         ident = {k: v for k, v in settings.items() if not k.startswith("gas.")}
         ident.update({f"meta.{k}": v for k, v in setting_meta.items()})
-        out.append(dict(file=str(f), name=f.stem, set=settings, setting=ident,
-                        overrides=[f"{kk}={vv!r}" if not isinstance(vv, str) else f"{kk}={vv}"
-                                   for kk, vv in settings.items()],
-                        columns=cols, meta=meta))
+        out.append(
+            dict(
+                file=str(f),
+                name=f.stem,
+                set=settings,
+                setting=ident,
+                overrides=[f"{kk}={vv!r}" if not isinstance(vv, str) else f"{kk}={vv}" for kk, vv in settings.items()],
+                columns=cols,
+                meta=meta,
+            )
+        )
     dam = camp["damper"]
     dam_path = base / dam
     return dict(damper=str(dam_path) if dam_path.is_file() else dam, runs=out, file=str(p), data_dir=str(ddir))
@@ -675,8 +734,18 @@ def _dyno_runs(folder):
     return out
 
 
-def build(measured=None, from_dyno=None, damper=None, overrides=None, gas_force_N=None,
-          curves=None, setting=None, columns=None, n_bins=40, warn=None) -> FVC:
+def build(
+    measured=None,
+    from_dyno=None,
+    damper=None,
+    overrides=None,
+    gas_force_N=None,
+    curves=None,
+    setting=None,
+    columns=None,
+    n_bins=40,
+    warn=None,
+) -> FVC:
     """Build an FVC with each run's own gas force removed (the CLI's ``fvc build``).
 
     Sources, one of: ``measured`` (one run: :meth:`FVC.from_continuous`;
@@ -704,10 +773,11 @@ def build(measured=None, from_dyno=None, damper=None, overrides=None, gas_force_
     warn = warn or (lambda w: None)
     given = [n for n, v in (("measured", measured), ("from_dyno", from_dyno), ("curves", curves)) if v]
     if len(given) > 1 or ((from_dyno or curves) and (damper or gas_force_N is not None)):
-        raise ValueError("give one source: measured runs (with damper or gas_force_N), from_dyno, "
-                         "a campaign as damper, or curves; got " + ", ".join(
-                             given + [n for n, v in (("damper", damper), ("gas_force_N", gas_force_N))
-                                      if v is not None]))
+        raise ValueError(
+            "give one source: measured runs (with damper or gas_force_N), from_dyno, "
+            "a campaign as damper, or curves; got "
+            + ", ".join(given + [n for n, v in (("damper", damper), ("gas_force_N", gas_force_N)) if v is not None])
+        )
     if curves:
         return FVC.from_curves(curves, setting)
     if from_dyno:
@@ -738,18 +808,20 @@ def build(measured=None, from_dyno=None, damper=None, overrides=None, gas_force_
             g, src = float(gas_force_N), "given (gas_force_N)"
         elif dam:
             from .model import Damper
+
             d = Damper.load(dam, list(overrides or []) + list(it["overrides"]))
             g = float(d.gas_force(0.0))
             src = f"model gas_force() of {d.name} at each run's preload"
         else:
             est = estimate_gas_force(m.x, m.v, m.F, m.valid)
             g = est["gas_force_N"]
-            src = ("estimated from each run: " + est["method"])
+            src = "estimated from each run: " + est["method"]
         runs.append(m.run_dict(Path(it["file"]).stem, gas_force_N=g))
     if len(runs) == 1:
         r = runs[0]
-        fv = FVC.from_continuous(r["t"], r["x"], r["v"], r["F"], gas_force_N=r["gas_force_N"],
-                                 n_bins=n_bins, valid=r["valid"])
+        fv = FVC.from_continuous(
+            r["t"], r["x"], r["v"], r["F"], gas_force_N=r["gas_force_N"], n_bins=n_bins, valid=r["valid"]
+        )
         fv.meta["gas_removed"] = [dict(run=r["name"], gas_force_N=r["gas_force_N"])]
     else:
         fv = FVC.from_peak_velocity(runs, gas_force_N=runs[0]["gas_force_N"])

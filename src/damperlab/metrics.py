@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 r"""Accuracy metrics and loop measures (thesis 3.6; docs/theory.md, section 9).
 
 All functions take sampled curves as arrays of equal length, compared point by
@@ -15,8 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["mae", "rmse", "radial_sd", "radial_deviation", "compare", "loop_area",
-           "peak_forces", "loop_measures"]
+__all__ = ["mae", "rmse", "radial_sd", "radial_deviation", "compare", "loop_area", "peak_forces", "loop_measures"]
 
 
 def _pair(a, b, what="F_model and F_meas"):
@@ -68,8 +68,9 @@ def radial_deviation(x_model, F_model, x_meas, F_meas):
         raise ValueError("x_model and F_model must have the same shape")
     Rx, RF = np.ptp(xd), np.ptp(Fd)
     if not (Rx > 0 and RF > 0):
-        raise ValueError("the measured displacement and force must both vary "
-                         "(their ranges normalise the radial deviation)")
+        raise ValueError(
+            "the measured displacement and force must both vary (their ranges normalise the radial deviation)"
+        )
     cx, cF = 0.5 * (xd.max() + xd.min()), 0.5 * (Fd.max() + Fd.min())
     r_mod = np.hypot((xm - cx) / Rx, (Fm - cF) / RF)
     r_meas = np.hypot((xd - cx) / Rx, (Fd - cF) / RF)
@@ -99,8 +100,11 @@ def compare(x_model, F_model, x_meas, F_meas) -> dict:
     dict
         ``{"mae_N", "rmse_N", "radial_sd"}`` as plain floats (JSON-ready).
     """
-    return {"mae_N": mae(F_model, F_meas), "rmse_N": rmse(F_model, F_meas),
-            "radial_sd": radial_sd(x_model, F_model, x_meas, F_meas)}
+    return {
+        "mae_N": mae(F_model, F_meas),
+        "rmse_N": rmse(F_model, F_meas),
+        "radial_sd": radial_sd(x_model, F_model, x_meas, F_meas),
+    }
 
 
 def loop_area(x, F, close=True) -> float:
@@ -138,8 +142,10 @@ def peak_forces(F, v=None) -> dict:
     if v.shape != F.shape:
         raise ValueError("F and v must have the same shape")
     reb, com = v > 0, v < 0
-    return {"rebound_N": float(F[reb].max()) if reb.any() else float("nan"),
-            "compression_N": float(F[com].min()) if com.any() else float("nan")}
+    return {
+        "rebound_N": float(F[reb].max()) if reb.any() else float("nan"),
+        "compression_N": float(F[com].min()) if com.any() else float("nan"),
+    }
 
 
 def loop_measures(x, F, v=None) -> dict:
@@ -154,9 +160,12 @@ def loop_measures(x, F, v=None) -> dict:
         ``stroke_m`` (``max x - min x``).
     """
     pk = peak_forces(F, v)
-    out = {"loop_area_J": loop_area(x, F), "peak_force_rebound_N": pk["rebound_N"],
-           "peak_force_compression_N": pk["compression_N"],
-           "stroke_m": float(np.ptp(np.asarray(x, float)))}
+    out = {
+        "loop_area_J": loop_area(x, F),
+        "peak_force_rebound_N": pk["rebound_N"],
+        "peak_force_compression_N": pk["compression_N"],
+        "stroke_m": float(np.ptp(np.asarray(x, float))),
+    }
     if v is not None:
         out["peak_velocity_m_s"] = float(np.max(np.abs(np.asarray(v, float))))
     return out

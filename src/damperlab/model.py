@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The damper: load a definition, compile it into the core's parameter block,
 simulate an input series.
 
@@ -57,8 +58,9 @@ class ValveTable:
     breakpoints_Pa: np.ndarray | None = None
 
 
-def _table_for_core(dp: ArrayLike, y: ArrayLike, max_rows: int = _core.MAX_TABLE,
-                    name: str = "") -> tuple[np.ndarray, np.ndarray]:
+def _table_for_core(
+    dp: ArrayLike, y: ArrayLike, max_rows: int = _core.MAX_TABLE, name: str = ""
+) -> tuple[np.ndarray, np.ndarray]:
     """Fit an exact piecewise-linear table into the core's capacity.
 
     Collinear interior points are dropped first, which is exact. A table that
@@ -88,8 +90,11 @@ def _table_for_core(dp: ArrayLike, y: ArrayLike, max_rows: int = _core.MAX_TABLE
             break
         tol *= 1.5
     err = float(np.max(np.abs(np.interp(dp, dp[idx], y[idx]) - y)))
-    warnings.warn(f"{name}: lift table of {len(dp)} breakpoints simplified to {len(idx)} rows for the core "
-                  f"(largest lift error {err * 1e6:.3f} um)", stacklevel=2)
+    warnings.warn(
+        f"{name}: lift table of {len(dp)} breakpoints simplified to {len(idx)} rows for the core "
+        f"(largest lift error {err * 1e6:.3f} um)",
+        stacklevel=2,
+    )
     return dp[idx], y[idx]
 
 
@@ -102,8 +107,8 @@ def _douglas_peucker(x: np.ndarray, y: np.ndarray, tol: float) -> np.ndarray:
         a, b = stack.pop()
         if b - a < 2:
             continue
-        seg = y[a] + (y[b] - y[a]) * (x[a + 1:b] - x[a]) / (x[b] - x[a])
-        d = np.abs(y[a + 1:b] - seg)
+        seg = y[a] + (y[b] - y[a]) * (x[a + 1 : b] - x[a]) / (x[b] - x[a])
+        d = np.abs(y[a + 1 : b] - seg)
         k = int(np.argmax(d))
         if d[k] > tol:
             m = a + 1 + k
@@ -191,9 +196,20 @@ class Result:
     cavitation: np.ndarray
     T: np.ndarray
 
-    def __init__(self, t: np.ndarray, x: np.ndarray, v: np.ndarray, arrays: Mapping[str, np.ndarray],
-                 stats: dict[str, Any], elem_names: Iterable[str], name: str = "", *, node_names: Iterable[str],
-                 gas_node: str, lift_names: Iterable[str] | None = None) -> None:
+    def __init__(
+        self,
+        t: np.ndarray,
+        x: np.ndarray,
+        v: np.ndarray,
+        arrays: Mapping[str, np.ndarray],
+        stats: dict[str, Any],
+        elem_names: Iterable[str],
+        name: str = "",
+        *,
+        node_names: Iterable[str],
+        gas_node: str,
+        lift_names: Iterable[str] | None = None,
+    ) -> None:
         self.name = name
         self.t, self.x, self.v = t, x, v
         self.outputs = tuple(arrays)
@@ -234,9 +250,15 @@ class Result:
             return None if a is None else a * k + c
 
         cols = {
-            "time_s": self.t, "displacement_mm": self.x * 1e3, "velocity_m_s": self.v, "force_N": self.F,
-            **self.pressure_columns(), "gas_volume_cm3": scaled(self.V_gas, 1e6),
-            "F_friction_N": self.F_friction, "P_diss_W": self.P_diss, "E_diss_J": self.E_diss,
+            "time_s": self.t,
+            "displacement_mm": self.x * 1e3,
+            "velocity_m_s": self.v,
+            "force_N": self.F,
+            **self.pressure_columns(),
+            "gas_volume_cm3": scaled(self.V_gas, 1e6),
+            "F_friction_N": self.F_friction,
+            "P_diss_W": self.P_diss,
+            "E_diss_J": self.E_diss,
             "oil_temperature_degC": scaled(self.T, 1.0, -273.15),
             "cavitation": self.cavitation,
         }
@@ -248,8 +270,9 @@ class Result:
         return pd.DataFrame(cols)
 
 
-def _check_series(t: ArrayLike, x: ArrayLike, v: ArrayLike,
-                  a: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+def _check_series(
+    t: ArrayLike, x: ArrayLike, v: ArrayLike, a: ArrayLike | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
     """The input series of :meth:`Damper.simulate` as float arrays, or a ValueError saying why not.
 
     Each of ``t, x, v`` (and ``a`` when given) must be 1-D, finite and of one
@@ -281,8 +304,10 @@ def _check_series(t: ArrayLike, x: ArrayLike, v: ArrayLike,
     bad = np.flatnonzero(~(dt > 0))
     if bad.size:
         i = bad[0]
-        raise ValueError(f"simulate: t must be strictly increasing, but t[{i + 1}] = {out['t'][i + 1]:.9g} s "
-                         f"<= t[{i}] = {out['t'][i]:.9g} s")
+        raise ValueError(
+            f"simulate: t must be strictly increasing, but t[{i + 1}] = {out['t'][i + 1]:.9g} s "
+            f"<= t[{i}] = {out['t'][i]:.9g} s"
+        )
     return out["t"], out["x"], out["v"], out.get("a")
 
 
@@ -355,22 +380,38 @@ class Damper:
             vdef = self.definition.data["valves"][name]
             key = f"valves.{name}.stack"
             try:
-                stack, tab = _solve_stack(vdef["stack"], self.definition.file, key,
-                                          max_od_mm=self.definition.data["geometry"]["bore_diameter_mm"])
+                stack, tab = _solve_stack(
+                    vdef["stack"],
+                    self.definition.file,
+                    key,
+                    max_od_mm=self.definition.data["geometry"]["bore_diameter_mm"],
+                )
             except DefinitionError as exc:
                 raise self.definition.error(exc.key, exc.value, exc.reason) from None
             dp, y = _table_for_core(tab.dp_Pa, tab.lift_m, name=f"{self.definition.file}: {key}")
             A_ch = vdef["channel_area_mm2"] * 1e-6
             bleed = float(stack.bleed_area_m2)
-            d_h = math.sqrt(4 * bleed / math.pi) if bleed > 0 else (
-                math.sqrt(4 * A_ch / math.pi) if A_ch > 0 else 1e-3)
-            out.append(ValveTable(
-                name=name, number=num, frm=frm, to=to, dp_Pa=dp, lift_m=y, bleed_area_m2=bleed,
-                seat_diameter_m=float(stack.seat_diameter_m),
-                max_lift_m=float(stack.max_lift_m) if stack.max_lift_m else 0.0,
-                channel_area_m2=A_ch, area_gain=vdef["area_gain"], channel_scale=vdef["channel_scale"],
-                Cd=vdef["discharge_coefficient"], d_h=d_h, stack=stack,
-                breakpoints_Pa=np.asarray(getattr(tab, "breakpoints_Pa", []), float)))
+            d_h = math.sqrt(4 * bleed / math.pi) if bleed > 0 else (math.sqrt(4 * A_ch / math.pi) if A_ch > 0 else 1e-3)
+            out.append(
+                ValveTable(
+                    name=name,
+                    number=num,
+                    frm=frm,
+                    to=to,
+                    dp_Pa=dp,
+                    lift_m=y,
+                    bleed_area_m2=bleed,
+                    seat_diameter_m=float(stack.seat_diameter_m),
+                    max_lift_m=float(stack.max_lift_m) if stack.max_lift_m else 0.0,
+                    channel_area_m2=A_ch,
+                    area_gain=vdef["area_gain"],
+                    channel_scale=vdef["channel_scale"],
+                    Cd=vdef["discharge_coefficient"],
+                    d_h=d_h,
+                    stack=stack,
+                    breakpoints_Pa=np.asarray(getattr(tab, "breakpoints_Pa", []), float),
+                )
+            )
         self._valves = out
         return out
 
@@ -434,8 +475,9 @@ class Damper:
         net = Network(P, self.definition, g, p_gas0, {vt.name: vt for vt in self.valves()})
         tpl.build(P, net)
         if tuple(net.nodes) != tuple(tpl.nodes) or list(net.nodes.values()) != list(range(len(tpl.nodes))):
-            raise RuntimeError(f"template {tpl.name!r}: build added the nodes {list(net.nodes)}, "
-                               f"not {list(tpl.nodes)} in order")
+            raise RuntimeError(
+                f"template {tpl.name!r}: build added the nodes {list(net.nodes)}, not {list(tpl.nodes)} in order"
+            )
         try:
             P.finalize()
         except _core.CoreError as exc:
@@ -448,8 +490,9 @@ class Damper:
         return P
 
     # ---- run time -----------------------------------------------------------
-    def tolerances(self, rtol: float | None = None, atol_bar: float | None = None,
-                   cosim: bool = False) -> tuple[float, float]:
+    def tolerances(
+        self, rtol: float | None = None, atol_bar: float | None = None, cosim: bool = False
+    ) -> tuple[float, float]:
         """The integrator tolerances ``(rtol, atol_bar)`` of the definition's ``[solver]``:
         of in-process runs, or with ``cosim=True`` of the co-simulation step
         (``cosim_rtol``, ``cosim_atol_bar``); a given value overrides."""
@@ -457,8 +500,7 @@ class Damper:
         r, a = (s["cosim_rtol"], s["cosim_atol_bar"]) if cosim else (s["rtol"], s["atol_bar"])
         return (r if rtol is None else rtol), (a if atol_bar is None else atol_bar)
 
-    def simulate(self, t, x, v, a=None, rtol=None, atol_bar=None, name="", temperature_K=None,
-                 outputs=None) -> Result:
+    def simulate(self, t, x, v, a=None, rtol=None, atol_bar=None, name="", temperature_K=None, outputs=None) -> Result:
         """Simulate the damper over an input series in one core call.
 
         Parameters
@@ -500,34 +542,60 @@ class Damper:
             if T_in.shape != t.shape:
                 raise ValueError(f"{self.name}: temperature_K has {T_in.size} samples, t has {t.size}")
             if not P.get("thermal_mode") and not P.get("C_thermal") > 0:
-                raise ValueError(f"{self.name}: temperature_K given but the oil temperature is fixed; set "
-                                 f'[thermal] mode = "measured" (or a heat capacity for self-heating)')
+                raise ValueError(
+                    f"{self.name}: temperature_K given but the oil temperature is fixed; set "
+                    f'[thermal] mode = "measured" (or a heat capacity for self-heating)'
+                )
             bad = np.flatnonzero(~(T_in > 150.0) | ~(T_in < 600.0))
             if bad.size:
                 i = bad[0]
-                raise ValueError(f"{self.name}: temperature_K sample {i} (t = {t[i]:.6g} s) is {T_in[i]:g} K, "
-                                 f"outside (150, 600) K (kelvin expected)")
+                raise ValueError(
+                    f"{self.name}: temperature_K sample {i} (t = {t[i]:.6g} s) is {T_in[i]:g} K, "
+                    f"outside (150, 600) K (kelvin expected)"
+                )
         g = self.geometry
         bad = np.flatnonzero((x < g.x_min) | (x > g.x_max) | ~np.isfinite(x))
         if bad.size:
             i = bad[0]
-            raise ValueError(f"{self.name}: input sample {i} (t = {t[i]:.6g} s) has x = {x[i] * 1e3:.3f} mm, "
-                             f"outside the stroke [{g.x_min * 1e3:.1f}, {g.x_max * 1e3:.1f}] mm")
+            raise ValueError(
+                f"{self.name}: input sample {i} (t = {t[i]:.6g} s) has x = {x[i] * 1e3:.3f} mm, "
+                f"outside the stroke [{g.x_min * 1e3:.1f}, {g.x_max * 1e3:.1f}] mm"
+            )
         rt, at = self.tolerances(rtol, atol_bar)
         t0 = time.perf_counter()
         try:
-            arrays, stats = _core.simulate(P, t, x, v, a, rtol=rt, atol_p=at * 1e5, T_in=T_in,
-                                           outputs=_core.OUTPUTS if outputs is None else outputs)
+            arrays, stats = _core.simulate(
+                P,
+                t,
+                x,
+                v,
+                a,
+                rtol=rt,
+                atol_p=at * 1e5,
+                T_in=T_in,
+                outputs=_core.OUTPUTS if outputs is None else outputs,
+            )
         except ValueError as e:
             raise ValueError(f"{self.name}: {e}") from None
         stats["wall_time_s"] = time.perf_counter() - t0
         if stats["rc"]:
             k = stats["failed_index"]
-            raise _core.CoreError(stats["rc"], f"{self.name}: simulation failed at sample {k} "
-                                               f"(t = {t[max(k, 0)]:.6g} s)")
+            raise _core.CoreError(
+                stats["rc"], f"{self.name}: simulation failed at sample {k} (t = {t[max(k, 0)]:.6g} s)"
+            )
         tpl = self.network_template
-        return Result(t, x, v, arrays, stats, self.element_names, name=name, node_names=tpl.nodes,
-                      gas_node=tpl.gas_node, lift_names=self.lift_names)
+        return Result(
+            t,
+            x,
+            v,
+            arrays,
+            stats,
+            self.element_names,
+            name=name,
+            node_names=tpl.nodes,
+            gas_node=tpl.gas_node,
+            lift_names=self.lift_names,
+        )
 
     def output_bytes(self, outputs=None) -> int:
         """Bytes per sample that :meth:`simulate` keeps for ``outputs`` (default all)."""
@@ -608,6 +676,7 @@ class Damper:
             # pressure of the cavity m between node and known: its own net inflow is zero
             def inflow(pm):
                 return net(node, m, pn, pm, vr) + net(known, m, pk, pm, vr)
+
             a, b = min(pn, pk), max(pn, pk)
             fa, fb = inflow(a), inflow(b)
             if fa <= 0.0:
@@ -620,7 +689,8 @@ class Damper:
 
         def balance(node, known, vias, pn, pk, vr):
             return net(known, node, pk, pn, vr) + sum(
-                net(m, node, cavity(node, known, m, pn, pk, vr), pn, vr) for m in vias)
+                net(m, node, cavity(node, known, m, pn, pk, vr), pn, vr) for m in vias
+            )
 
         def solve(fun):
             # fun falls as the unknown pressure rises
@@ -645,8 +715,11 @@ class Damper:
                     p[m] = cavity(node, known, m, p[node], p[known], vi)
             masses = [P.node_mass(i, p[i], x) for i in range(len(tpl.nodes))]
             Fc_p = Fc + (Fc_per_Pa * max(p[fn] - P_ATM, 0.0) if fn >= 0 else 0.0)
-            y = np.array(masses + [(np.sign(vi) * Fc_p / kz) if (Fc > 0 and kz > 0) else 0.0]
-                         + [P.get("T_oil")] * (P.n_states - len(masses) - 1))
+            y = np.array(
+                masses
+                + [(np.sign(vi) * Fc_p / kz) if (Fc > 0 and kz > 0) else 0.0]
+                + [P.get("T_oil")] * (P.n_states - len(masses) - 1)
+            )
             _, pt = P.rhs(x, vi, y)
             out.append(pt.F if friction else pt.F - pt.F_friction)
         return np.asarray(out)

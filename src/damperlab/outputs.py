@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Output files and folders that never lose data.
 
 Three rules, used by every command that writes:
@@ -85,12 +86,18 @@ def check_folder(path, command: str, force: bool = False) -> Path:
     if not folder.is_dir() or force:
         return folder
     ours = read_marker(folder)
-    foreign = sorted(p.name for p in folder.iterdir()
-                     if p.name != MARKER and not p.name.startswith(_TMP_PREFIX) and p.name not in ours)
+    foreign = sorted(
+        p.name
+        for p in folder.iterdir()
+        if p.name != MARKER and not p.name.startswith(_TMP_PREFIX) and p.name not in ours
+    )
     if foreign:
         shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
-        raise OutputError(folder, f"folder holds files damperlab did not write ({shown}); choose an empty or "
-                                  "new folder, or pass --force (those files are kept)")
+        raise OutputError(
+            folder,
+            f"folder holds files damperlab did not write ({shown}); choose an empty or "
+            "new folder, or pass --force (those files are kept)",
+        )
     return folder
 
 

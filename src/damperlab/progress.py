@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Progress bars for long commands: on stderr when it is a terminal, silent otherwise.
 
 A bar shows the count done of the total, the rate and the time left (ETA),
@@ -57,5 +58,5 @@ def bar(total: int, desc: str, unit: str = "it", enabled: bool = True, file=None
     if not enabled or not (callable(isatty) and isatty()):
         return _Silent()
     from tqdm import tqdm
-    return tqdm(total=int(total), desc=desc, unit=unit, file=stream, leave=False, dynamic_ncols=True,
-                mininterval=0.2)
+
+    return tqdm(total=int(total), desc=desc, unit=unit, file=stream, leave=False, dynamic_ncols=True, mininterval=0.2)

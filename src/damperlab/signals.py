@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Displacement inputs for the virtual dyno and the road rig.
 
 Every input is a :class:`Signal`: sampled time ``t`` (s), rod extension ``x`` (m,
@@ -103,14 +104,14 @@ class Signal:
 # Generators with analytic derivatives
 # --------------------------------------------------------------------------
 
+
 def _check_positive(**kw):
     for k, val in kw.items():
         if not (np.isfinite(val) and val > 0):
             raise ValueError(f"{k} must be a positive finite number, got {val!r}")
 
 
-def sine(amplitude_mm, frequency_hz, cycles, offset_mm=0.0, samples_per_cycle=200,
-         name=None) -> Signal:
+def sine(amplitude_mm, frequency_hz, cycles, offset_mm=0.0, samples_per_cycle=200, name=None) -> Signal:
     r"""Sine displacement, as a sine dyno run.
 
     .. math::
@@ -143,8 +144,9 @@ def sine(amplitude_mm, frequency_hz, cycles, offset_mm=0.0, samples_per_cycle=20
         ``meta`` holds ``kind, amplitude_mm, frequency_hz, offset_mm, cycles,
         peak_velocity_m_s`` (``= 2 pi f A``).
     """
-    _check_positive(amplitude_mm=amplitude_mm, frequency_hz=frequency_hz, cycles=cycles,
-                    samples_per_cycle=samples_per_cycle)
+    _check_positive(
+        amplitude_mm=amplitude_mm, frequency_hz=frequency_hz, cycles=cycles, samples_per_cycle=samples_per_cycle
+    )
     A = amplitude_mm * 1e-3
     x0 = offset_mm * 1e-3
     w = 2.0 * math.pi * frequency_hz
@@ -155,14 +157,20 @@ def sine(amplitude_mm, frequency_hz, cycles, offset_mm=0.0, samples_per_cycle=20
         name = f"sine_{amplitude_mm:g}mm@{frequency_hz:g}Hz"
         if offset_mm:
             name += f"_off{offset_mm:+g}mm"
-    meta = dict(kind="sine", amplitude_mm=float(amplitude_mm),
-                frequency_hz=float(frequency_hz), offset_mm=float(offset_mm),
-                cycles=float(cycles), peak_velocity_m_s=w * A)
+    meta = dict(
+        kind="sine",
+        amplitude_mm=float(amplitude_mm),
+        frequency_hz=float(frequency_hz),
+        offset_mm=float(offset_mm),
+        cycles=float(cycles),
+        peak_velocity_m_s=w * A,
+    )
     return Signal(t, x0 + A * s, A * w * c, -A * w * w * s, name, meta)
 
 
-def triangle(amplitude_mm, velocity_m_s, cycles, offset_mm=0.0, samples_per_cycle=200,
-             corner_fraction=0.05, name=None) -> Signal:
+def triangle(
+    amplitude_mm, velocity_m_s, cycles, offset_mm=0.0, samples_per_cycle=200, corner_fraction=0.05, name=None
+) -> Signal:
     r"""Constant-velocity triangle wave with rounded corners.
 
     The velocity is a trapezoid wave: ``+V`` on the rebound stroke, ``-V`` on the
@@ -208,8 +216,13 @@ def triangle(amplitude_mm, velocity_m_s, cycles, offset_mm=0.0, samples_per_cycl
     Signal
         ``a`` is the (piecewise constant) analytic acceleration.
     """
-    _check_positive(amplitude_mm=amplitude_mm, velocity_m_s=velocity_m_s, cycles=cycles,
-                    samples_per_cycle=samples_per_cycle, corner_fraction=corner_fraction)
+    _check_positive(
+        amplitude_mm=amplitude_mm,
+        velocity_m_s=velocity_m_s,
+        cycles=cycles,
+        samples_per_cycle=samples_per_cycle,
+        corner_fraction=corner_fraction,
+    )
     if corner_fraction >= 0.5:
         raise ValueError("corner_fraction must be below 0.5")
     A = amplitude_mm * 1e-3
@@ -221,28 +234,43 @@ def triangle(amplitude_mm, velocity_m_s, cycles, offset_mm=0.0, samples_per_cycl
     s = np.mod(t + T / 4.0, T)
     h = T / 2.0
     conds = [s < tau, s < h - tau, s < h + tau, s < T - tau]
-    x = np.select(conds, [-A + V * s**2 / (2 * tau),
-                          -A + V * tau / 2 + V * (s - tau),
-                          A - V * (s - h) ** 2 / (2 * tau),
-                          A - V * tau / 2 - V * (s - h - tau)],
-                  default=-A + V * (s - T) ** 2 / (2 * tau))
-    v = np.select(conds, [V * s / tau, np.full_like(s, V), -V * (s - h) / tau,
-                          np.full_like(s, -V)], default=V * (s - T) / tau)
-    a = np.select(conds, [np.full_like(s, V / tau), np.zeros_like(s),
-                          np.full_like(s, -V / tau), np.zeros_like(s)],
-                  default=V / tau)
+    x = np.select(
+        conds,
+        [
+            -A + V * s**2 / (2 * tau),
+            -A + V * tau / 2 + V * (s - tau),
+            A - V * (s - h) ** 2 / (2 * tau),
+            A - V * tau / 2 - V * (s - h - tau),
+        ],
+        default=-A + V * (s - T) ** 2 / (2 * tau),
+    )
+    v = np.select(
+        conds, [V * s / tau, np.full_like(s, V), -V * (s - h) / tau, np.full_like(s, -V)], default=V * (s - T) / tau
+    )
+    a = np.select(
+        conds,
+        [np.full_like(s, V / tau), np.zeros_like(s), np.full_like(s, -V / tau), np.zeros_like(s)],
+        default=V / tau,
+    )
     if name is None:
         name = f"triangle_{amplitude_mm:g}mm_{velocity_m_s:g}m_s"
-    meta = dict(kind="triangle", amplitude_mm=float(amplitude_mm),
-                velocity_m_s=V, offset_mm=float(offset_mm), cycles=float(cycles),
-                period_s=T, corner_time_s=tau, corner_fraction=float(corner_fraction),
-                peak_velocity_m_s=V)
+    meta = dict(
+        kind="triangle",
+        amplitude_mm=float(amplitude_mm),
+        velocity_m_s=V,
+        offset_mm=float(offset_mm),
+        cycles=float(cycles),
+        period_s=T,
+        corner_time_s=tau,
+        corner_fraction=float(corner_fraction),
+        peak_velocity_m_s=V,
+    )
     return Signal(t, offset_mm * 1e-3 + x, v, a, name, meta)
 
 
-
-def rounded_triangle(amplitude_mm, velocity_m_s, cycles, offset_mm=0.0, samples_per_cycle=400,
-                     rounding_fraction=0.1, name=None) -> Signal:
+def rounded_triangle(
+    amplitude_mm, velocity_m_s, cycles, offset_mm=0.0, samples_per_cycle=400, rounding_fraction=0.1, name=None
+) -> Signal:
     r"""Constant-velocity triangle wave whose reversals are quarter-sine arcs (C1 velocity).
 
     Each stroke end is rounded over ``d = r A`` of travel (``r`` =
@@ -289,39 +317,62 @@ def rounded_triangle(amplitude_mm, velocity_m_s, cycles, offset_mm=0.0, samples_
         ``meta`` has ``period_s``, ``reversal_half_time_s`` (``tau``),
         ``rounding_fraction`` and ``peak_velocity_m_s`` (``= V``).
     """
-    _check_positive(amplitude_mm=amplitude_mm, velocity_m_s=velocity_m_s, cycles=cycles,
-                    samples_per_cycle=samples_per_cycle, rounding_fraction=rounding_fraction)
+    _check_positive(
+        amplitude_mm=amplitude_mm,
+        velocity_m_s=velocity_m_s,
+        cycles=cycles,
+        samples_per_cycle=samples_per_cycle,
+        rounding_fraction=rounding_fraction,
+    )
     if rounding_fraction >= 1:
         raise ValueError(f"rounding_fraction must be below 1, got {rounding_fraction!r}")
     A = amplitude_mm * 1e-3
     V = float(velocity_m_s)
     d = rounding_fraction * A
     tau = math.pi * d / (2.0 * V)
-    h = 2.0 * tau + 2.0 * (A - d) / V            # half period
+    h = 2.0 * tau + 2.0 * (A - d) / V  # half period
     T = 2.0 * h
     n = int(round(cycles * samples_per_cycle))
     t = np.arange(n + 1) * (T / samples_per_cycle)
-    s = np.mod(t + T / 4.0, T)                   # s = 0: bottom turning point
+    s = np.mod(t + T / 4.0, T)  # s = 0: bottom turning point
     k = math.pi / (2.0 * tau)
-    R = 2.0 * V * tau / math.pi                  # = d
+    R = 2.0 * V * tau / math.pi  # = d
     u_top = s - h
     u_bot = np.where(s < h, s, s - T)
     conds = [s < tau, s < h - tau, s < h + tau, s < T - tau]
-    x = np.select(conds, [-A + R * (1 - np.cos(k * u_bot)),
-                          -A + d + V * (s - tau),
-                          A - R * (1 - np.cos(k * u_top)),
-                          A - d - V * (s - h - tau)],
-                  default=-A + R * (1 - np.cos(k * u_bot)))
-    v = np.select(conds, [V * np.sin(k * u_bot), np.full_like(s, V), -V * np.sin(k * u_top),
-                          np.full_like(s, -V)], default=V * np.sin(k * u_bot))
-    a = np.select(conds, [V * k * np.cos(k * u_bot), np.zeros_like(s), -V * k * np.cos(k * u_top),
-                          np.zeros_like(s)], default=V * k * np.cos(k * u_bot))
+    x = np.select(
+        conds,
+        [
+            -A + R * (1 - np.cos(k * u_bot)),
+            -A + d + V * (s - tau),
+            A - R * (1 - np.cos(k * u_top)),
+            A - d - V * (s - h - tau),
+        ],
+        default=-A + R * (1 - np.cos(k * u_bot)),
+    )
+    v = np.select(
+        conds,
+        [V * np.sin(k * u_bot), np.full_like(s, V), -V * np.sin(k * u_top), np.full_like(s, -V)],
+        default=V * np.sin(k * u_bot),
+    )
+    a = np.select(
+        conds,
+        [V * k * np.cos(k * u_bot), np.zeros_like(s), -V * k * np.cos(k * u_top), np.zeros_like(s)],
+        default=V * k * np.cos(k * u_bot),
+    )
     if name is None:
         name = f"triangle_{amplitude_mm:g}mm_{velocity_m_s:g}m_s"
-    meta = dict(kind="rounded_triangle", amplitude_mm=float(amplitude_mm), velocity_m_s=V,
-                offset_mm=float(offset_mm), cycles=float(cycles), period_s=T,
-                reversal_half_time_s=tau, rounding_fraction=float(rounding_fraction),
-                peak_velocity_m_s=V)
+    meta = dict(
+        kind="rounded_triangle",
+        amplitude_mm=float(amplitude_mm),
+        velocity_m_s=V,
+        offset_mm=float(offset_mm),
+        cycles=float(cycles),
+        period_s=T,
+        reversal_half_time_s=tau,
+        rounding_fraction=float(rounding_fraction),
+        peak_velocity_m_s=V,
+    )
     return Signal(t, offset_mm * 1e-3 + x, v, a, name, meta)
 
 
@@ -333,8 +384,15 @@ def rounded_triangle_period_s(amplitude_mm, velocity_m_s, rounding_fraction=0.1)
     return 2.0 * (2.0 * tau + 2.0 * (A - d) / velocity_m_s)
 
 
-def sweep(f_start_hz=1.0, f_end_hz=25.0, peak_velocity_m_s=0.1, duration_s=60.0,
-          sample_rate_hz=1000.0, offset_mm=0.0, name=None) -> Signal:
+def sweep(
+    f_start_hz=1.0,
+    f_end_hz=25.0,
+    peak_velocity_m_s=0.1,
+    duration_s=60.0,
+    sample_rate_hz=1000.0,
+    offset_mm=0.0,
+    name=None,
+) -> Signal:
     r"""Logarithmic sine sweep at constant peak velocity (four-post style).
 
     Instantaneous frequency and phase:
@@ -379,9 +437,13 @@ def sweep(f_start_hz=1.0, f_end_hz=25.0, peak_velocity_m_s=0.1, duration_s=60.0,
         ``meta['frequency_hz']`` is not stored; use ``f(t)`` above, or
         ``meta['f_start_hz']``, ``meta['f_end_hz']``, ``meta['duration_s']``.
     """
-    _check_positive(f_start_hz=f_start_hz, f_end_hz=f_end_hz,
-                    peak_velocity_m_s=peak_velocity_m_s, duration_s=duration_s,
-                    sample_rate_hz=sample_rate_hz)
+    _check_positive(
+        f_start_hz=f_start_hz,
+        f_end_hz=f_end_hz,
+        peak_velocity_m_s=peak_velocity_m_s,
+        duration_s=duration_s,
+        sample_rate_hz=sample_rate_hz,
+    )
     V = float(peak_velocity_m_s)
     D = float(duration_s)
     n = int(round(D * sample_rate_hz))
@@ -403,15 +465,22 @@ def sweep(f_start_hz=1.0, f_end_hz=25.0, peak_velocity_m_s=0.1, duration_s=60.0,
     a = -V * (w - eps * rate) * s - V * rate * c
     if name is None:
         name = f"sweep_{f_start_hz:g}-{f_end_hz:g}Hz_{V:g}m_s"
-    meta = dict(kind="sweep", f_start_hz=float(f_start_hz), f_end_hz=float(f_end_hz),
-                peak_velocity_m_s=V, duration_s=D, sample_rate_hz=float(sample_rate_hz),
-                offset_mm=float(offset_mm))
+    meta = dict(
+        kind="sweep",
+        f_start_hz=float(f_start_hz),
+        f_end_hz=float(f_end_hz),
+        peak_velocity_m_s=V,
+        duration_s=D,
+        sample_rate_hz=float(sample_rate_hz),
+        offset_mm=float(offset_mm),
+    )
     return Signal(t, x, v, a, name, meta)
 
 
 # --------------------------------------------------------------------------
 # Zero-phase differentiation of measured displacement
 # --------------------------------------------------------------------------
+
 
 def _savgol_cutoff(window: int, polyorder: int) -> float:
     """-3 dB point, as a fraction of the sample rate, of the SG derivative.
@@ -420,6 +489,7 @@ def _savgol_cutoff(window: int, polyorder: int) -> float:
     (antisymmetric taps), so the cut-off is where ``|G| = 1/sqrt(2)``.
     """
     from scipy.signal import freqz, savgol_coeffs  # scipy.signal costs ~1 s to import: only where used
+
     c = savgol_coeffs(window, polyorder, deriv=1, use="dot")
     w = np.linspace(1e-4, np.pi, 4096)
     _, h = freqz(c[::-1], worN=w)
@@ -428,8 +498,9 @@ def _savgol_cutoff(window: int, polyorder: int) -> float:
     return float(w[below[0]] / (2 * np.pi)) if below.size else 0.5
 
 
-def savgol_window_for_cutoff(cutoff_hz: float, sample_rate_hz: float,
-                             polyorder: int = DEFAULT_POLYORDER) -> tuple[int, float]:
+def savgol_window_for_cutoff(
+    cutoff_hz: float, sample_rate_hz: float, polyorder: int = DEFAULT_POLYORDER
+) -> tuple[int, float]:
     """Odd window length whose SG derivative has its -3 dB point nearest ``cutoff_hz``.
 
     The cut-off of a window is computed from the exact response of its
@@ -525,8 +596,7 @@ def savgol_derivatives(t, x, cutoff_hz=DEFAULT_CUTOFF_HZ, polyorder=DEFAULT_POLY
         # short record: largest odd window that fits, at least polyorder + 2
         window = t.size if t.size % 2 else t.size - 1
         if window < polyorder + 2:
-            raise ValueError(f"record of {t.size} samples is too short to differentiate"
-                             f" with polyorder {polyorder}")
+            raise ValueError(f"record of {t.size} samples is too short to differentiate with polyorder {polyorder}")
         fc = _savgol_cutoff(window, polyorder) * fs
     resampled = bool(np.max(np.abs(dt_all - dt)) > 0.01 * dt)
     if resampled:
@@ -535,19 +605,25 @@ def savgol_derivatives(t, x, cutoff_hz=DEFAULT_CUTOFF_HZ, polyorder=DEFAULT_POLY
     else:
         xu = x
     from scipy.signal import savgol_filter
+
     v = savgol_filter(xu, window, polyorder, deriv=1, delta=dt, mode="interp")
     a = savgol_filter(xu, window, polyorder, deriv=2, delta=dt, mode="interp")
     if resampled:
         v = np.interp(t, tu, v)
         a = np.interp(t, tu, a)
-    info = dict(filter="savitzky-golay", polyorder=int(polyorder), window=int(window),
-                cutoff_hz=float(fc), requested_cutoff_hz=float(cutoff_hz),
-                sample_rate_hz=fs, resampled=resampled)
+    info = dict(
+        filter="savitzky-golay",
+        polyorder=int(polyorder),
+        window=int(window),
+        cutoff_hz=float(fc),
+        requested_cutoff_hz=float(cutoff_hz),
+        sample_rate_hz=fs,
+        resampled=resampled,
+    )
     return v, a, info
 
 
-def from_displacement(t, x_m, cutoff_hz=DEFAULT_CUTOFF_HZ, name="displacement",
-                      polyorder=DEFAULT_POLYORDER) -> Signal:
+def from_displacement(t, x_m, cutoff_hz=DEFAULT_CUTOFF_HZ, name="displacement", polyorder=DEFAULT_POLYORDER) -> Signal:
     """Signal from a sampled displacement, differentiated without phase lag.
 
     Velocity and acceleration come from :func:`savgol_derivatives` (zero-phase
@@ -570,5 +646,4 @@ def from_displacement(t, x_m, cutoff_hz=DEFAULT_CUTOFF_HZ, name="displacement",
     Signal
     """
     v, a, info = savgol_derivatives(t, x_m, cutoff_hz, polyorder)
-    return Signal(np.asarray(t, float), np.asarray(x_m, float), v, a, name,
-                  dict(kind="measured", filter=info))
+    return Signal(np.asarray(t, float), np.asarray(x_m, float), v, a, name, dict(kind="measured", filter=info))

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * damperlab core: the equations of motion of one hydraulic damper and the
  * stiff integrator that advances them.  C99, no globals, no allocation and no
@@ -53,17 +54,17 @@ extern "C" {
 #define DL_MAX_ELEMS 10
 #define DL_MAX_TABLE 256
 #define DL_MAX_STATES (DL_MAX_NODES + 2) /* node masses, friction, oil temperature */
-#define DL_BDF_QMAX 5 /* highest order of the BDF integrator (solver_method 2) */
+#define DL_BDF_QMAX 5                    /* highest order of the BDF integrator (solver_method 2) */
 
 /* Return codes. */
 #define DL_SUCCESS 0
-#define DL_ERR_ARG (-1)       /* bad argument (index, NULL, size)            */
-#define DL_ERR_PARAM (-2)     /* impossible parameter value                  */
-#define DL_ERR_INPUT (-3)     /* NaN/inf input or stroke beyond the stops    */
-#define DL_ERR_STEP (-4)      /* step size underflow / too many steps        */
-#define DL_ERR_SINGULAR (-5)  /* singular iteration matrix                   */
-#define DL_ERR_STATE (-6)     /* call out of order                           */
-#define DL_ERR_PARSE (-7)     /* bad serialized parameter text               */
+#define DL_ERR_ARG (-1)      /* bad argument (index, NULL, size)            */
+#define DL_ERR_PARAM (-2)    /* impossible parameter value                  */
+#define DL_ERR_INPUT (-3)    /* NaN/inf input or stroke beyond the stops    */
+#define DL_ERR_STEP (-4)     /* step size underflow / too many steps        */
+#define DL_ERR_SINGULAR (-5) /* singular iteration matrix                   */
+#define DL_ERR_STATE (-6)    /* call out of order                           */
+#define DL_ERR_PARSE (-7)    /* bad serialized parameter text               */
 
 /* Scalar parameters: one X-macro list is the single source of their names,
  * units and descriptions (the Python binding and the FMU model description
@@ -109,17 +110,17 @@ typedef enum { DL_SCALAR_LIST(DL_SCALAR_ENUM) DL_NSCALAR } dl_scalar;
 
 /* Element kinds of the hydraulic network: tags 1 .. dl_kind_count() index the
  * kind table (core/src/elements.c); dl_kind_index("valve") looks one up by name. */
-#define DL_ELEM_VALVE 1 /* orifice with lift table, bleed, channel, gains   */
-#define DL_ELEM_GAP 2   /* annular leakage gap (Poiseuille + Couette)       */
+#define DL_ELEM_VALVE 1     /* orifice with lift table, bleed, channel, gains   */
+#define DL_ELEM_GAP 2       /* annular leakage gap (Poiseuille + Couette)       */
 #define DL_ELEM_SPEC_MAX 16 /* most spec values of one kind                */
 
 typedef struct {
-  double V0;        /* m3   geometric volume at x = 0                        */
-  double dVdx;      /* m2   dV/dx (rod extension)                            */
-  double c_wall;    /* 1/Pa relative wall compliance dV/V per Pa             */
-  int has_gas;      /*      1: node holds a free gas volume (reservoir)      */
-  double gas_V0;    /* m3   gas volume at x = 0, equilibrium                 */
-  double gas_p0;    /* Pa   absolute gas pressure at x = 0 at T_gas_fill     */
+  double V0;     /* m3   geometric volume at x = 0                        */
+  double dVdx;   /* m2   dV/dx (rod extension)                            */
+  double c_wall; /* 1/Pa relative wall compliance dV/V per Pa             */
+  int has_gas;   /*      1: node holds a free gas volume (reservoir)      */
+  double gas_V0; /* m3   gas volume at x = 0, equilibrium                 */
+  double gas_p0; /* Pa   absolute gas pressure at x = 0 at T_gas_fill     */
 } dl_node;
 
 /* valve (core/src/elements/valve.c) */
@@ -152,10 +153,10 @@ typedef struct {
 
 /* Oil properties at one temperature (model.c uses them; params.c derives them). */
 typedef struct {
-  double va, vb, vc;             /* specific volume law v(p) = va - vb p + vc/(p - p_vap) */
-  double mu;                     /* Pa s  dynamic viscosity */
-  double dp_scale;               /*       laminar-blend pressure relative to T_oil: (rho nu^2)(T)/(rho nu^2)(T_oil) */
-  double gas_scale;              /*       gas p V^n constant relative to T_oil: T/T_oil */
+  double va, vb, vc; /* specific volume law v(p) = va - vb p + vc/(p - p_vap) */
+  double mu;         /* Pa s  dynamic viscosity */
+  double dp_scale;   /*       laminar-blend pressure relative to T_oil: (rho nu^2)(T)/(rho nu^2)(T_oil) */
+  double gas_scale;  /*       gas p V^n constant relative to T_oil: T/T_oil */
 } dl_oil;
 
 typedef struct {
@@ -165,48 +166,48 @@ typedef struct {
   dl_elem elems[DL_MAX_ELEMS];
   /* derived by dl_params_finalize (do not set) */
   int finalized;
-  unsigned long serial;          /* bumped by each finalize: solvers drop cached Jacobians */
-  double rho0, beta, mu, nu;     /* oil at T_oil */
-  dl_oil oil;                    /* the same as a property set */
-  int thermal;                   /* 1: the oil temperature is a state (self-heating, or measured with a lag) */
-  int T_mode;                    /* 0 fixed, 1 self-heating, 2 measured with lag, 3 measured without lag */
-  int fric_node;                 /* node loading the seal friction, -1: the Coulomb level is constant */
-  double gas_C[DL_MAX_NODES];    /* p * V^n constant of each gas node at T_oil */
-  double m_ref[DL_MAX_NODES];    /* oil mass of each node at x = 0, equilibrium */
+  unsigned long serial;       /* bumped by each finalize: solvers drop cached Jacobians */
+  double rho0, beta, mu, nu;  /* oil at T_oil */
+  dl_oil oil;                 /* the same as a property set */
+  int thermal;                /* 1: the oil temperature is a state (self-heating, or measured with a lag) */
+  int T_mode;                 /* 0 fixed, 1 self-heating, 2 measured with lag, 3 measured without lag */
+  int fric_node;              /* node loading the seal friction, -1: the Coulomb level is constant */
+  double gas_C[DL_MAX_NODES]; /* p * V^n constant of each gas node at T_oil */
+  double m_ref[DL_MAX_NODES]; /* oil mass of each node at x = 0, equilibrium */
   double m_total;
 } dl_params;
 
 /* Everything the model reports at one instant. */
 typedef struct {
-  double F;                     /* N    force on the moving end, + tension      */
-  double p[DL_MAX_NODES];       /* Pa   absolute node pressures                 */
-  double lift[DL_MAX_ELEMS];    /* m    valve lift (0 for gaps)                 */
-  double flow[DL_MAX_ELEMS];    /* m3/s volume flow from -> to                  */
-  double V_gas;                 /* m3   total free gas volume                   */
-  double z;                     /* m    friction presliding state               */
-  double F_friction;            /* N                                            */
-  double P_diss;                /* W    dissipated power                        */
-  double oil_mass;              /* kg   sum of node oil masses                  */
-  double T;                     /* K    oil temperature                         */
-  double p_min;                 /* Pa   lowest node pressure                    */
-  int cavitation;               /*      1 when p_min < p_cavitation             */
+  double F;                  /* N    force on the moving end, + tension      */
+  double p[DL_MAX_NODES];    /* Pa   absolute node pressures                 */
+  double lift[DL_MAX_ELEMS]; /* m    valve lift (0 for gaps)                 */
+  double flow[DL_MAX_ELEMS]; /* m3/s volume flow from -> to                  */
+  double V_gas;              /* m3   total free gas volume                   */
+  double z;                  /* m    friction presliding state               */
+  double F_friction;         /* N                                            */
+  double P_diss;             /* W    dissipated power                        */
+  double oil_mass;           /* kg   sum of node oil masses                  */
+  double T;                  /* K    oil temperature                         */
+  double p_min;              /* Pa   lowest node pressure                    */
+  int cavitation;            /*      1 when p_min < p_cavitation             */
 } dl_point;
 
 /* Solver: a plain value (no pointers besides the parameter block) so that
  * a host may copy it to save and restore state. */
 typedef struct {
   const dl_params *P;
-  int n;                        /* number of states = n_nodes + 1 */
+  int n; /* number of states = n_nodes + 1 */
   double t, y[DL_MAX_STATES], f[DL_MAX_STATES];
-  double h;                     /* next step size */
-  double h_acc, err_acc;        /* last accepted step and its error (step-size controller) */
+  double h;              /* next step size */
+  double h_acc, err_acc; /* last accepted step and its error (step-size controller) */
   double rtol, atol_p, h_max;
-  double x, v, a;               /* inputs at t */
-  double E_diss;                /* J   dissipated energy since init (trapezoid per step) */
-  double P_last;                /* W   dissipated power at t */
+  double x, v, a; /* inputs at t */
+  double E_diss;  /* J   dissipated energy since init (trapezoid per step) */
+  double P_last;  /* W   dissipated power at t */
   double p_min;
   int cavitated;
-  dl_point last;                /* outputs at t */
+  dl_point last; /* outputs at t */
   /* model and Jacobian at (t, y, cx, cv), reused by the next step */
   int cvalid;
   unsigned long cserial;
@@ -216,34 +217,34 @@ typedef struct {
   /* co-simulation history (dl_solver_cosim_step) */
   int have_step, have_dv_prev;
   double dv_prev, v_prev, h_prev; /* last given dv/dt and v, and the last step */
-  double xd_end, vd_end;        /* input rates at the end of the last step */
+  double xd_end, vd_end;          /* input rates at the end of the last step */
   long n_steps, n_rejected, n_rhs, n_jac;
   int initialized;
   /* BDF (solver_method 2, solver.c): Nordsieck history and Newton state */
-  int bq;                       /* order 1..DL_BDF_QMAX; 0: history not started */
-  int bqwait;                   /* accepted steps before h or q may change again */
-  int bjvalid, bnj, bnb;        /* bJ held, steps since it was evaluated, coupled block size */
-  int bep_ok;                   /* bep holds the last step's correction at order bq */
+  int bq;                                    /* order 1..DL_BDF_QMAX; 0: history not started */
+  int bqwait;                                /* accepted steps before h or q may change again */
+  int bjvalid, bnj, bnb;                     /* bJ held, steps since it was evaluated, coupled block size */
+  int bep_ok;                                /* bep holds the last step's correction at order bq */
   double bz[DL_BDF_QMAX + 1][DL_MAX_STATES]; /* z_j = h^j y^(j)(t) / j!, j = 0..bq, h = bh */
-  double bh;                    /* step size the history is scaled to */
-  double btau[DL_BDF_QMAX];     /* last accepted step sizes, newest first */
-  double bep[DL_MAX_STATES];    /* last correction y_n - y_n(0), scaled to bh */
+  double bh;                                 /* step size the history is scaled to */
+  double btau[DL_BDF_QMAX];                  /* last accepted step sizes, newest first */
+  double bep[DL_MAX_STATES];                 /* last correction y_n - y_n(0), scaled to bh */
   double bJ[DL_MAX_STATES * DL_MAX_STATES], bM[DL_MAX_STATES * DL_MAX_STATES], bwd[DL_MAX_STATES];
   int bpiv[DL_MAX_STATES];
-  double bgm;                   /* gamma at which bM = I - gamma bJ was factored */
-  double bcrate;                /* Newton convergence rate estimate */
-  double bdpdm[DL_MAX_NODES];   /* dp/dm at (t, y): the error weights of the mass states */
-  long n_newton, n_lu;          /* BDF: Newton iterations, factorizations of the iteration matrix */
+  double bgm;                 /* gamma at which bM = I - gamma bJ was factored */
+  double bcrate;              /* Newton convergence rate estimate */
+  double bdpdm[DL_MAX_NODES]; /* dp/dm at (t, y): the error weights of the mass states */
+  long n_newton, n_lu;        /* BDF: Newton iterations, factorizations of the iteration matrix */
 } dl_solver;
 
 /* Outputs of a bulk run: caller-owned arrays of n samples (any may be NULL). */
 typedef struct {
-  double *F, *p, *lift, *flow;  /* p: n x n_nodes, lift/flow: n x n_elems (row-major) */
+  double *F, *p, *lift, *flow; /* p: n x n_nodes, lift/flow: n x n_elems (row-major) */
   double *V_gas, *z, *F_friction, *P_diss, *E_diss, *oil_mass, *T;
   int *cavitation;
   double p_min;
   long n_steps, n_rejected, n_rhs, n_jac;
-  int failed_index;             /* sample index where a failure occurred, else -1 */
+  int failed_index; /* sample index where a failure occurred, else -1 */
 } dl_outputs;
 
 /* ---- parameter block ---- */

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * elements/check.c: a one-way check valve (the other direction's return
  * path in a TTX-style head): shut below its crack pressure, fully open
@@ -32,10 +33,16 @@ static double check_flow(const dl_params *P, const dl_oil *o, const dl_elem *e, 
   const double *s = e->u.spec;
   double dr, f = dl_ramp_c1(2.0 * (dp - s[CHECK_PCRACK]) / s[CHECK_RAMP] - 0.5, 0.5, 1.0, &dr);
   double c, g, dg, mdot;
-  (void)P; (void)v; (void)dm_dv; (void)F_gap;
+  (void)P;
+  (void)v;
+  (void)dm_dv;
+  (void)F_gap;
   *lift = f * s[CHECK_YFULL];
   if (f == 0.0 && dr == 0.0) { /* shut */
-    if (dm_ddp) { *dm_ddp = 0.0; *dm_drho = 0.0; }
+    if (dm_ddp) {
+      *dm_ddp = 0.0;
+      *dm_drho = 0.0;
+    }
     return 0.0;
   }
   c = s[CHECK_CD] * s[CHECK_AREA] * sqrt(2.0 * rb);

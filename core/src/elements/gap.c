@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * elements/gap.c: the annular leakage gap between piston and tube
  * (Poiseuille flow driven by dp plus Couette flow dragged by the rod).
@@ -18,7 +19,8 @@ static double gap_flow(const dl_params *P, const dl_oil *o, const dl_elem *el, d
   double cp = M_PI * e->D * e->b * e->b * e->b / (12.0 * o->mu * e->l);
   double cv = M_PI * e->D * e->wall_sign * e->b * 0.5;
   double Q = cp * dp + cv * v, mdot;
-  (void)P; (void)lift;
+  (void)P;
+  (void)lift;
   *F_gap = M_PI * e->D * (-e->wall_sign * dp * e->b * 0.5 + o->mu * e->l * v / e->b);
   mdot = rb * Q;
   if (dm_ddp) {

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * elements/linear.c: a laminar (linear) resistance, the simplest element kind
  * and the one the tests use to check the kind table end to end:
@@ -13,7 +14,12 @@ static double linear_flow(const dl_params *P, const dl_oil *o, const dl_elem *e,
                           double rb, double v, double *dm_ddp, double *dm_drho, double *dm_dv,
                           double *lift, double *F_gap) {
   const double G = e->u.spec[0];
-  (void)P; (void)o; (void)v; (void)dm_dv; (void)lift; (void)F_gap;
+  (void)P;
+  (void)o;
+  (void)v;
+  (void)dm_dv;
+  (void)lift;
+  (void)F_gap;
   if (dm_ddp) {
     *dm_ddp = rb * G;
     *dm_drho = G * dp;

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * elements/needle.c: a needle bleed (low-speed adjuster): a fixed area, set at
  * design time from the adjuster clicks, with the regularised orifice law.
@@ -26,7 +27,11 @@ static double needle_flow(const dl_params *P, const dl_oil *o, const dl_elem *e,
   double c = s[NEEDLE_CD] * s[NEEDLE_AREA] * sqrt(2.0 * rb), dg;
   double g = dl_orifice_reg(dp, s[NEEDLE_DPT] * o->dp_scale, dm_ddp ? &dg : NULL);
   double mdot = c * g;
-  (void)P; (void)v; (void)dm_dv; (void)lift; (void)F_gap;
+  (void)P;
+  (void)v;
+  (void)dm_dv;
+  (void)lift;
+  (void)F_gap;
   if (dm_ddp) {
     *dm_ddp = c * dg;
     *dm_drho = 0.5 * mdot / rb;

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * elements/poppet.c: a spring-loaded poppet (high-speed adjuster: the preload
  * is set at design time from the adjuster turns).  One-way, quasi-static lift
@@ -36,10 +37,16 @@ static double poppet_flow(const dl_params *P, const dl_oil *o, const dl_elem *e,
   const double *s = e->u.spec;
   double dr, u = (dp * s[POPPET_AS] - s[POPPET_F0]) / s[POPPET_K];
   double y = dl_ramp_c1(u, s[POPPET_EPS], s[POPPET_YMAX], &dr), c, g, dg, mdot;
-  (void)P; (void)v; (void)dm_dv; (void)F_gap;
+  (void)P;
+  (void)v;
+  (void)dm_dv;
+  (void)F_gap;
   *lift = y;
   if (y == 0.0 && dr == 0.0) { /* shut: no flow and every derivative zero */
-    if (dm_ddp) { *dm_ddp = 0.0; *dm_drho = 0.0; }
+    if (dm_ddp) {
+      *dm_ddp = 0.0;
+      *dm_drho = 0.0;
+    }
     return 0.0;
   }
   c = s[POPPET_CD] * M_PI * s[POPPET_D] * sqrt(2.0 * rb);
@@ -71,7 +78,8 @@ static int poppet_check(const dl_params *P, dl_elem *e, int k, char *buf, size_t
   if (!(s[POPPET_CD] > 0 && s[POPPET_D] > 0 && s[POPPET_K] > 0 && s[POPPET_YMAX] > 0 && s[POPPET_RAMP] > 0 &&
         s[POPPET_DPT] > 0)) {
     snprintf(buf, len, "poppet %d: Cd, seat_diameter_m, spring_rate_N_per_m, max_lift_m, ramp_Pa and "
-             "dp_transition_Pa must be positive", k);
+                       "dp_transition_Pa must be positive",
+             k);
     return 1;
   }
   if (!(s[POPPET_F0] >= 0)) {

@@ -1,3 +1,4 @@
+/* SPDX-License-Identifier: Apache-2.0 */
 /*
  * elements/valve.c: the orifice element: a lift table y(dp) opening a seat
  * (pi D_seat y) beside a bleed area, a channel area in series, a gain K, and
@@ -56,13 +57,17 @@ static double valve_lift(const dl_valve *e, double dp, double *dy) {
     int lo = 0, hi = n - 1;
     while (hi - lo > 1) {
       int mid = (lo + hi) >> 1;
-      if (e->dp_table[mid] <= dp) lo = mid; else hi = mid;
+      if (e->dp_table[mid] <= dp) lo = mid;
+      else hi = mid;
     }
     double s = e->s_table[lo]; /* (y[hi] - y[lo]) / (dp[hi] - dp[lo]), from finalize */
     y = e->y_table[lo] + s * (dp - e->dp_table[lo]);
     *dy = s;
   }
-  if (e->y_max > 0.0 && y >= e->y_max) { y = e->y_max; *dy = 0.0; }
+  if (e->y_max > 0.0 && y >= e->y_max) {
+    y = e->y_max;
+    *dy = 0.0;
+  }
   return y;
 }
 
@@ -75,7 +80,10 @@ static double valve_area(const dl_valve *e, double dp, double *dA, double *lift)
   double Ao = e->A_bleed + M_PI * e->D_seat * y, dAo = M_PI * e->D_seat * dy;
   double A = Ao, dAdAo = 1.0;
   *lift = y;
-  if (Ao <= 0.0) { if (dA) *dA = 0.0; return 0.0; }
+  if (Ao <= 0.0) {
+    if (dA) *dA = 0.0;
+    return 0.0;
+  }
   if (e->A_channel > 0.0) {
     double Ach = e->scale_channel * e->A_channel;
     double r = sqrt(Ao * Ao + Ach * Ach);
@@ -96,9 +104,15 @@ static double valve_flow(const dl_params *P, const dl_oil *o, const dl_elem *el,
   const int deriv = dm_ddp != NULL;
   double dA, r, dr, mdot;
   double A = valve_area(e, dp, deriv ? &dA : NULL, lift);
-  (void)P; (void)v; (void)dm_dv; (void)F_gap;
+  (void)P;
+  (void)v;
+  (void)dm_dv;
+  (void)F_gap;
   if (A == 0.0) { /* shut and without bleed: no flow, and A = dA = 0 zero every derivative */
-    if (deriv) { *dm_ddp = 0.0; *dm_drho = 0.0; }
+    if (deriv) {
+      *dm_ddp = 0.0;
+      *dm_drho = 0.0;
+    }
     return 0.0;
   }
   r = orifice_root(dp, e->dp_tr * o->dp_scale, rb, deriv ? &dr : NULL);
@@ -170,6 +184,9 @@ static int valve_init(dl_elem *el, const double *spec, int n_table, const double
   if (n_table < 0 || n_table > DL_MAX_TABLE || (n_table > 0 && (!dp || !y))) return DL_ERR_ARG;
   dl_kind_store_spec(&kind_valve, el, spec);
   e->n_table = n_table;
-  for (i = 0; i < n_table; ++i) { e->dp_table[i] = dp[i]; e->y_table[i] = y[i]; }
+  for (i = 0; i < n_table; ++i) {
+    e->dp_table[i] = dp[i];
+    e->y_table[i] = y[i];
+  }
   return DL_SUCCESS;
 }

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Files in and out.
 
 * :mod:`.measured`: measured runs and displacement records (CSV/MAT), and the run CSV writer;

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Measured runs in the binary formats dyno software writes, as a table of named columns.
 
 Each reader returns what :func:`damperlab.io.measured.read_table` returns for
@@ -64,8 +65,12 @@ def _table(file, columns: dict):
     n = len(columns[names[0]])
     for k in names[1:]:
         if len(columns[k]) != n:
-            raise MeasurementError(file, None, k, f"has {len(columns[k])} samples, {names[0]!r} has {n}; "
-                                                  "all columns of a run must have the same length")
+            raise MeasurementError(
+                file,
+                None,
+                k,
+                f"has {len(columns[k])} samples, {names[0]!r} has {n}; all columns of a run must have the same length",
+            )
     cells = np.column_stack([columns[k].astype(str) for k in names])
     return names, cells, np.arange(1, n + 1)
 
@@ -92,6 +97,7 @@ def read_mat(path):
             raise MeasurementError(file, None, None, f"cannot read MAT v7.3 (HDF5) file: {e}") from None
     else:
         from scipy.io import loadmat
+
         try:
             data = loadmat(str(path), squeeze_me=True)
         except Exception as e:  # scipy raises several types for bad files

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Force-velocity tables as CSV: ``# key = value`` comment lines, then ``velocity_mm_s,force_N``.
 
 The comment lines carry ``gas_force_N`` (the gas force the table excludes; 0 when
@@ -19,8 +20,7 @@ from .measured import read_table, to_float
 __all__ = ["write_fvc_csv", "read_fvc_csv"]
 
 
-def write_fvc_csv(path, velocity_mm_s, force_N, gas_force_N, extrapolation, source="given",
-                  removed=None) -> Path:
+def write_fvc_csv(path, velocity_mm_s, force_N, gas_force_N, extrapolation, source="given", removed=None) -> Path:
     """Write the ``# key = value`` header then ``velocity_mm_s,force_N`` rows (15 significant digits).
 
     ``removed`` is a list of ``{"run", "gas_force_N"}``: the gas force removed from
@@ -29,17 +29,18 @@ def write_fvc_csv(path, velocity_mm_s, force_N, gas_force_N, extrapolation, sour
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    lines = ["# damperlab force-velocity table (force excludes the gas force)",
-             f"# gas_force_N = {gas_force_N!r}",
-             f"# gas_force_source = {source}"]
+    lines = [
+        "# damperlab force-velocity table (force excludes the gas force)",
+        f"# gas_force_N = {gas_force_N!r}",
+        f"# gas_force_source = {source}",
+    ]
     for r in removed if removed is not None else []:
         lines.append(f"# gas_force_removed_N = {r['gas_force_N']!r} (run {r['run']})")
     if removed is not None and not removed:
         lines.append("# gas_force_removed_N = none (imported curves)")
     lines += [f"# extrapolation = {extrapolation}", "velocity_mm_s,force_N"]
     head = "\n".join(lines)
-    np.savetxt(path, np.column_stack((velocity_mm_s, force_N)), delimiter=",",
-               header=head, comments="", fmt="%.15g")
+    np.savetxt(path, np.column_stack((velocity_mm_s, force_N)), delimiter=",", header=head, comments="", fmt="%.15g")
     return path
 
 
@@ -75,8 +76,7 @@ def read_fvc_csv(path) -> dict:
                 try:
                     gas = float(val)
                 except ValueError:
-                    raise MeasurementError(file, i + 1, "gas_force_N",
-                                           f"not a number: {val.strip()!r}") from None
+                    raise MeasurementError(file, i + 1, "gas_force_N", f"not a number: {val.strip()!r}") from None
             elif k == "extrapolation":
                 extrap = val.strip()
             elif k == "gas_force_source":
@@ -87,13 +87,12 @@ def read_fvc_csv(path) -> dict:
     cols = {}
     for name in ("velocity_mm_s", "force_N"):
         if name not in header:
-            raise MeasurementError(file, None, name,
-                                   f"missing column {name!r}; header has {header}")
+            raise MeasurementError(file, None, name, f"missing column {name!r}; header has {header}")
         cols[name] = to_float(file, cells[:, header.index(name)], lineno, name)
     dv = np.diff(cols["velocity_mm_s"])
     if np.any(dv <= 0):
         k = int(np.argmax(dv <= 0))
-        raise MeasurementError(file, int(lineno[k + 1]), "velocity_mm_s",
-                               "velocities must be strictly increasing")
-    return dict(velocity_mm_s=cols["velocity_mm_s"], force_N=cols["force_N"], gas_force_N=gas,
-                extrapolation=extrap, meta=meta)
+        raise MeasurementError(file, int(lineno[k + 1]), "velocity_mm_s", "velocities must be strictly increasing")
+    return dict(
+        velocity_mm_s=cols["velocity_mm_s"], force_N=cols["force_N"], gas_force_N=gas, extrapolation=extrap, meta=meta
+    )

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """An FVC written for vehicle tools: Adams (TeimOrbit ``.dpr``), CarSim, Simulink (``.mat``).
 
 Each writer takes the table as it is (velocity in mm/s, force in N, the gas
@@ -59,14 +60,29 @@ def write_dpr(fvc, path, comment: str = "damperlab force-velocity table") -> Pat
     from .. import _core
 
     v, f = np.asarray(fvc.velocity_mm_s, float), np.asarray(fvc.force_N, float)
-    lines = [_bar("MDI_HEADER"), "[MDI_HEADER]", "FILE_TYPE = 'dpr'", "FILE_VERSION = 4.0",
-             "FILE_FORMAT = 'ASCII'",
-             f"$ {comment.replace(chr(10), ' ')}", f"$ written by damperlab {_core.version}"]
+    lines = [
+        _bar("MDI_HEADER"),
+        "[MDI_HEADER]",
+        "FILE_TYPE = 'dpr'",
+        "FILE_VERSION = 4.0",
+        "FILE_FORMAT = 'ASCII'",
+        f"$ {comment.replace(chr(10), ' ')}",
+        f"$ written by damperlab {_core.version}",
+    ]
     lines += ["$ " + s for s in _provenance(fvc)]
-    lines += ["$ signs: velocity > 0 in extension (rebound), force > 0 in tension",
-              _bar("UNITS"), "[UNITS]", "LENGTH = 'mm'", "ANGLE = 'degrees'", "FORCE = 'newton'",
-              "MASS = 'kg'", "TIME = 'second'",
-              _bar("CURVE"), "[CURVE]", "{ velocity force }"]
+    lines += [
+        "$ signs: velocity > 0 in extension (rebound), force > 0 in tension",
+        _bar("UNITS"),
+        "[UNITS]",
+        "LENGTH = 'mm'",
+        "ANGLE = 'degrees'",
+        "FORCE = 'newton'",
+        "MASS = 'kg'",
+        "TIME = 'second'",
+        _bar("CURVE"),
+        "[CURVE]",
+        "{ velocity force }",
+    ]
     lines += [f"{a:.10g} {b:.10g}" for a, b in zip(v, f)]
     path = Path(path)
     path.write_text("\n".join(lines) + "\n", encoding="ascii")
@@ -80,9 +96,13 @@ def write_carsim(fvc, path, keyword: str = CARSIM_KEYWORD, title: str = "damperl
     ``force = -F``) and sorted by rate.  ``#`` lines are comments.
     """
     v, f = np.asarray(fvc.velocity_mm_s, float), np.asarray(fvc.force_N, float)
-    rate, force = -v[::-1] + 0.0, -f[::-1] + 0.0     # + 0.0: no "-0" in the file
-    lines = ["PARSFILE", f"#FullDataName Damper`{title}", "#Units: compression rate mm/s, force N",
-             "# signs: compression (jounce) positive, as CarSim's suspension data"]
+    rate, force = -v[::-1] + 0.0, -f[::-1] + 0.0  # + 0.0: no "-0" in the file
+    lines = [
+        "PARSFILE",
+        f"#FullDataName Damper`{title}",
+        "#Units: compression rate mm/s, force N",
+        "# signs: compression (jounce) positive, as CarSim's suspension data",
+    ]
     lines += ["# " + s for s in _provenance(fvc)]
     lines += [keyword]
     lines += [f"{a:.10g}, {b:.10g}" for a, b in zip(rate, force)]
@@ -105,10 +125,18 @@ def write_simulink_mat(fvc, path) -> Path:
     f = np.asarray(fvc.force_N, float)
     desc = "; ".join(["damperlab FVC for a 1-D Lookup Table: F = table(v) + gas_force_N"] + _provenance(fvc))
     path = Path(path)
-    with open(path, "wb") as fh:   # a file object: savemat would append ".mat" to a name without it
-        savemat(fh, {"velocity_breakpoints_m_s": v.reshape(1, -1), "force_table_N": f.reshape(1, -1),
-                     "gas_force_N": float(fvc.gas_force_N), "description": desc}, format="5",
-                oned_as="row")
+    with open(path, "wb") as fh:  # a file object: savemat would append ".mat" to a name without it
+        savemat(
+            fh,
+            {
+                "velocity_breakpoints_m_s": v.reshape(1, -1),
+                "force_table_N": f.reshape(1, -1),
+                "gas_force_N": float(fvc.gas_force_N),
+                "description": desc,
+            },
+            format="5",
+            oned_as="row",
+        )
     return path
 
 
@@ -124,5 +152,6 @@ def export(fvc, to: str, path) -> Path:
         raise ValueError(f"unknown export format {to!r}; choose one of: {', '.join(FORMATS)}")
     if isinstance(fvc, (str, Path)):
         from damperlab.fvc import FVC
+
         fvc = FVC.from_csv(fvc)
     return _WRITERS[to](fvc, path)

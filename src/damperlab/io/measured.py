@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Measured dyno runs: reading, validating and writing force-displacement records.
 
 A measured file is a CSV table with one header row.  Columns are recognised by
@@ -25,8 +26,17 @@ import numpy as np
 from ..errors import MeasurementError
 from ..signals import DEFAULT_CUTOFF_HZ, Signal, from_displacement, savgol_derivatives
 
-__all__ = ["Measurement", "read_measurement", "read_displacement", "write_run_csv", "parse_columns",
-           "clipped_samples", "noise_sd", "OWN_HEADER", "GAP_FACTOR"]
+__all__ = [
+    "Measurement",
+    "read_measurement",
+    "read_displacement",
+    "write_run_csv",
+    "parse_columns",
+    "clipped_samples",
+    "noise_sd",
+    "OWN_HEADER",
+    "GAP_FACTOR",
+]
 
 #: Header of damperlab's own run CSV (first four columns, in this order).
 OWN_HEADER = ("time_s", "displacement_mm", "velocity_m_s", "force_N")
@@ -38,35 +48,43 @@ MAX_FIELD_CHARS = 100
 # quantity -> accepted header names (lower case, single spaces)
 _NAMES = {
     "time": {"time", "t", "timestamp", "zeit"},
-    "displacement": {"displacement", "disp", "position", "pos", "x", "stroke",
-                     "travel"},
+    "displacement": {"displacement", "disp", "position", "pos", "x", "stroke", "travel"},
     "force": {"force", "load", "f"},
     "velocity": {"velocity", "vel", "speed", "v"},
     "temperature": {"temperature", "temp"},
 }
 # quantity -> unit (normalised) -> (scale, offset) to SI
 _UNITS = {
-    "time": {"s": (1.0, 0.0), "sec": (1.0, 0.0), "ms": (1e-3, 0.0),
-             "us": (1e-6, 0.0), "µs": (1e-6, 0.0)},
-    "displacement": {"m": (1.0, 0.0), "mm": (1e-3, 0.0), "cm": (1e-2, 0.0),
-                     "um": (1e-6, 0.0), "µm": (1e-6, 0.0), "in": (0.0254, 0.0),
-                     "inch": (0.0254, 0.0)},
-    "force": {"n": (1.0, 0.0), "kn": (1e3, 0.0), "dan": (10.0, 0.0),
-              "lbf": (4.4482216152605, 0.0)},
+    "time": {"s": (1.0, 0.0), "sec": (1.0, 0.0), "ms": (1e-3, 0.0), "us": (1e-6, 0.0), "µs": (1e-6, 0.0)},
+    "displacement": {
+        "m": (1.0, 0.0),
+        "mm": (1e-3, 0.0),
+        "cm": (1e-2, 0.0),
+        "um": (1e-6, 0.0),
+        "µm": (1e-6, 0.0),
+        "in": (0.0254, 0.0),
+        "inch": (0.0254, 0.0),
+    },
+    "force": {"n": (1.0, 0.0), "kn": (1e3, 0.0), "dan": (10.0, 0.0), "lbf": (4.4482216152605, 0.0)},
     "velocity": {"m/s": (1.0, 0.0), "mm/s": (1e-3, 0.0), "in/s": (0.0254, 0.0)},
-    "temperature": {"c": (1.0, 273.15), "degc": (1.0, 273.15), "°c": (1.0, 273.15),
-                    "k": (1.0, 0.0), "f": (5.0 / 9.0, 273.15 - 32.0 * 5.0 / 9.0),
-                    "degf": (5.0 / 9.0, 273.15 - 32.0 * 5.0 / 9.0)},
+    "temperature": {
+        "c": (1.0, 273.15),
+        "degc": (1.0, 273.15),
+        "°c": (1.0, 273.15),
+        "k": (1.0, 0.0),
+        "f": (5.0 / 9.0, 273.15 - 32.0 * 5.0 / 9.0),
+        "degf": (5.0 / 9.0, 273.15 - 32.0 * 5.0 / 9.0),
+    },
 }
 _VOLT_UNITS = {"v", "mv", "volt", "volts"}
-_SI_UNIT = {"time": "s", "displacement": "m", "force": "N", "velocity": "m/s",
-            "temperature": "K"}
+_SI_UNIT = {"time": "s", "displacement": "m", "force": "N", "velocity": "m/s", "temperature": "K"}
 _BRACKET = re.compile(r"^\s*(.*?)\s*[\(\[]\s*(.*?)\s*[\)\]]\s*$")
 
 
 # --------------------------------------------------------------------------
 # Data class
 # --------------------------------------------------------------------------
+
 
 @dataclass
 class Measurement:
@@ -119,8 +137,9 @@ class Measurement:
 
     def run_dict(self, name=None, **extra) -> dict:
         """``{name, t, x, v, F, valid}`` for the FVC builders (plus ``extra`` keys)."""
-        return dict(name=name or Path(self.file).stem, t=self.t, x=self.x, v=self.v, F=self.F,
-                    valid=self.valid, **extra)
+        return dict(
+            name=name or Path(self.file).stem, t=self.t, x=self.x, v=self.v, F=self.F, valid=self.valid, **extra
+        )
 
     @property
     def sample_rate_hz(self) -> float:
@@ -134,13 +153,20 @@ class Measurement:
 
     def to_signal(self) -> Signal:
         """The displacement input of this run, to drive a model with."""
-        return Signal(self.t, self.x, self.v, self.a, Path(self.file).stem,
-                      dict(kind="measured", file=self.file, filter=self.meta.get("filter")))
+        return Signal(
+            self.t,
+            self.x,
+            self.v,
+            self.a,
+            Path(self.file).stem,
+            dict(kind="measured", file=self.file, filter=self.meta.get("filter")),
+        )
 
 
 # --------------------------------------------------------------------------
 # Column mapping
 # --------------------------------------------------------------------------
+
 
 def parse_columns(spec) -> dict:
     """Parse a column mapping given as a CLI string (or pass a dict through).
@@ -176,8 +202,7 @@ def parse_columns(spec) -> dict:
         if not item:
             continue
         if "=" not in item:
-            raise ValueError(f"column mapping item {item!r} is not 'role=header'"
-                             " (e.g. 'force_N=-Load')")
+            raise ValueError(f"column mapping item {item!r} is not 'role=header' (e.g. 'force_N=-Load')")
         k, v = item.split("=", 1)
         k, v = k.strip(), v.strip()
         if not k or not v:
@@ -222,9 +247,8 @@ def _unit_scale(file, quantity, unit, header):
     table = _UNITS[quantity]
     if unit not in table:
         raise MeasurementError(
-            file, 1, header,
-            f"unrecognised unit {unit!r} for {quantity}; known units: "
-            f"{', '.join(sorted(table))}")
+            file, 1, header, f"unrecognised unit {unit!r} for {quantity}; known units: {', '.join(sorted(table))}"
+        )
     return table[unit]
 
 
@@ -244,10 +268,13 @@ def _resolve_roles(file, header, columns):
         q = _quantity(qname)
         if q is None:
             raise MeasurementError(
-                file, None, None,
+                file,
+                None,
+                None,
                 f"column mapping: unknown role {key!r}; roles are "
                 "time[_s|_ms], displacement_{mm|m|in}, force_{N|kN|lbf}, "
-                "velocity_{m_s|mm_s}, temperature_{C|K}")
+                "velocity_{m_s|mm_s}, temperature_{C|K}",
+            )
         sign = 1.0
         name = val
         if name[:1] in "+-":
@@ -255,9 +282,12 @@ def _resolve_roles(file, header, columns):
             name = name[1:].strip()
         if name not in hdr_index:
             raise MeasurementError(
-                file, 1, name,
+                file,
+                1,
+                name,
                 f"column mapping {key}={val}: no column named {name!r}; header has "
-                + ", ".join(repr(h) for h in header))
+                + ", ".join(repr(h) for h in header),
+            )
         if q == "time" and sign < 0:
             raise MeasurementError(file, 1, name, "time cannot be negated")
         idx = hdr_index[name]
@@ -269,13 +299,15 @@ def _resolve_roles(file, header, columns):
                 unit = None
         if unit is None and q != "time":
             raise MeasurementError(
-                file, 1, name,
+                file,
+                1,
+                name,
                 f"column mapping {key}={val}: no unit; state it in the role, e.g. "
                 f"{q}_{'mm' if q == 'displacement' else _SI_UNIT[q].replace('/', '_')}"
-                f"={val}")
+                f"={val}",
+            )
         sc = _unit_scale(file, q, unit, name)
-        roles[q] = dict(index=idx, header=name, scale=sc, sign=sign, unit=unit,
-                        mapped=True)
+        roles[q] = dict(index=idx, header=name, scale=sc, sign=sign, unit=unit, mapped=True)
         mapped_idx.add(idx)
     stated = set(roles)
     ignored = []
@@ -294,16 +326,22 @@ def _resolve_roles(file, header, columns):
             continue
         if unit is None and q != "time":
             raise MeasurementError(
-                file, 1, h,
+                file,
+                1,
+                h,
                 f"the {q} column has no unit; write it in the header, e.g. "
                 f"'{h} ({'mm' if q == 'displacement' else _SI_UNIT[q]})', or map it "
-                f"with columns")
+                f"with columns",
+            )
         sc = _unit_scale(file, q, unit, h)
         if q in roles:
             raise MeasurementError(
-                file, 1, h,
+                file,
+                1,
+                h,
                 f"two columns look like {q}: {roles[q]['header']!r} and {h!r}; "
-                f"choose one with columns, e.g. '{q}...={h}'")
+                f"choose one with columns, e.g. '{q}...={h}'",
+            )
         roles[q] = dict(index=i, header=h, scale=sc, sign=1.0, unit=unit, mapped=False)
     return roles, ignored, stated, warnings
 
@@ -311,6 +349,7 @@ def _resolve_roles(file, header, columns):
 # --------------------------------------------------------------------------
 # Table reading
 # --------------------------------------------------------------------------
+
 
 def read_table(path):
     """Header, cell matrix (str) and the 1-based file line of each data row.
@@ -320,6 +359,7 @@ def read_table(path):
     sample number), so every rule below applies to them unchanged.
     """
     from .binary import is_binary, read_binary_table
+
     if is_binary(path):
         if not Path(path).is_file():
             raise MeasurementError(str(path), None, None, "cannot read file: no such file")
@@ -353,15 +393,22 @@ def read_table(path):
             j = max(range(len(parts)), key=lambda i: len(parts[i]))
             col = rows[0][j].strip() if rows and j < len(rows[0]) else None
             if len(parts[j]) > MAX_FIELD_CHARS:
-                raise MeasurementError(file, k + 1, col, f"field of {len(parts[j])} characters (more than "
-                                       f"{MAX_FIELD_CHARS}); not a measurement value") from None
+                raise MeasurementError(
+                    file,
+                    k + 1,
+                    col,
+                    f"field of {len(parts[j])} characters (more than {MAX_FIELD_CHARS}); not a measurement value",
+                ) from None
             raise MeasurementError(file, k + 1, None, f"not a readable CSV row: {exc}") from None
         for j, c in enumerate(row):
             if len(c) > MAX_FIELD_CHARS:
                 col = rows[0][j].strip() if rows and j < len(rows[0]) else None
-                raise MeasurementError(file, int(keep[len(rows)]) + 1, col,
-                                       f"field of {len(c)} characters (more than {MAX_FIELD_CHARS}); "
-                                       "not a measurement value")
+                raise MeasurementError(
+                    file,
+                    int(keep[len(rows)]) + 1,
+                    col,
+                    f"field of {len(c)} characters (more than {MAX_FIELD_CHARS}); not a measurement value",
+                )
         rows.append(row)
     header = [h.strip() for h in rows[0]]
     body = rows[1:]
@@ -373,11 +420,13 @@ def read_table(path):
     if bad.size:
         k = bad[0]
         if lens[k] < len(header):
-            raise MeasurementError(file, int(lineno[k]), header[lens[k]],
-                                   f"row has {lens[k]} fields, the header has "
-                                   f"{len(header)}: missing cell")
-        raise MeasurementError(file, int(lineno[k]), None,
-                               f"row has {lens[k]} fields, the header has {len(header)}")
+            raise MeasurementError(
+                file,
+                int(lineno[k]),
+                header[lens[k]],
+                f"row has {lens[k]} fields, the header has {len(header)}: missing cell",
+            )
+        raise MeasurementError(file, int(lineno[k]), None, f"row has {lens[k]} fields, the header has {len(header)}")
     cells = np.array(body, dtype=str)
     return header, cells, lineno
 
@@ -388,8 +437,9 @@ def _ascii_numerals(file, s, lineno, header):
         return
     for k, c in enumerate(s):  # error path only: locate the cell
         if not c.isascii():
-            raise MeasurementError(file, int(lineno[k]), header,
-                                   f"not a number: {str(c)!r} (only ASCII numerals 0-9 are read)")
+            raise MeasurementError(
+                file, int(lineno[k]), header, f"not a number: {str(c)!r} (only ASCII numerals 0-9 are read)"
+            )
 
 
 def _check_finite(file, vals, cells, lineno, header, what="after unit scaling"):
@@ -397,8 +447,7 @@ def _check_finite(file, vals, cells, lineno, header, what="after unit scaling"):
     fin = np.isfinite(vals)
     if not fin.all():
         k = int(np.argmin(fin))
-        raise MeasurementError(file, int(lineno[k]), header,
-                               f"value {str(cells[k]).strip()!r} is not finite {what}")
+        raise MeasurementError(file, int(lineno[k]), header, f"value {str(cells[k]).strip()!r} is not finite {what}")
 
 
 def to_float(file, cells, lineno, header):
@@ -416,8 +465,7 @@ def to_float(file, cells, lineno, header):
             try:
                 float(c)
             except ValueError:
-                raise MeasurementError(file, int(lineno[k]), header,
-                                       f"not a number: {str(c)!r}") from None
+                raise MeasurementError(file, int(lineno[k]), header, f"not a number: {str(c)!r}") from None
     fin = np.isfinite(vals)
     if not fin.all():
         k = int(np.argmin(fin))
@@ -457,9 +505,11 @@ def _to_time(file, cells, lineno, header, unit_scale, warnings):
                 np.datetime64(c, "ns")
             except ValueError:
                 raise MeasurementError(
-                    file, int(lineno[k]), header,
-                    f"not a time: {c!r} (expected seconds or a timestamp such as "
-                    "'2025-11-14 19:25:35.107472')") from None
+                    file,
+                    int(lineno[k]),
+                    header,
+                    f"not a time: {c!r} (expected seconds or a timestamp such as '2025-11-14 19:25:35.107472')",
+                ) from None
         raise
     if np.isnat(ts).any():
         k = int(np.argmax(np.isnat(ts)))
@@ -474,8 +524,7 @@ def _check_time(file, t, lineno, header):
     dt = np.diff(t)
     med = float(np.median(dt))
     if med <= 0:
-        raise MeasurementError(file, int(lineno[1]), header,
-                               "time does not increase (median step <= 0)")
+        raise MeasurementError(file, int(lineno[1]), header, "time does not increase (median step <= 0)")
     bad = (dt <= 0) | (dt > GAP_FACTOR * med)
     if bad.any():
         k = int(np.argmax(bad))
@@ -483,16 +532,16 @@ def _check_time(file, t, lineno, header):
         if dt[k] == 0:
             reason = f"duplicated time {t[k + 1]:.9g} s (same as row {rprev})"
         elif dt[k] < 0:
-            reason = (f"time is not monotonic: {t[k + 1]:.9g} s comes after "
-                      f"{t[k]:.9g} s (row {rprev})")
+            reason = f"time is not monotonic: {t[k + 1]:.9g} s comes after {t[k]:.9g} s (row {rprev})"
         else:
-            reason = (f"gap in time: step {dt[k]:.6g} s after row {rprev} is more than "
-                      f"{GAP_FACTOR:g}x the median step {med:.6g} s")
+            reason = (
+                f"gap in time: step {dt[k]:.6g} s after row {rprev} is more than "
+                f"{GAP_FACTOR:g}x the median step {med:.6g} s"
+            )
         raise MeasurementError(file, r, header, reason)
 
 
-def _read_columns(path, columns=None, sample_rate_hz=None,
-                  required=("time", "displacement", "force")):
+def _read_columns(path, columns=None, sample_rate_hz=None, required=("time", "displacement", "force")):
     """Read and validate the recognised columns of a CSV file, in SI."""
     file = str(path)
     header, cells, lineno = read_table(path)
@@ -502,12 +551,14 @@ def _read_columns(path, columns=None, sample_rate_hz=None,
         if q not in roles:
             hint = " (or pass sample_rate_hz)" if q == "time" else ""
             raise MeasurementError(
-                file, 1, None,
+                file,
+                1,
+                None,
                 f"missing required {q} column{hint}; header has "
                 + ", ".join(repr(h) for h in header)
-                + "; name it with a unit (e.g. 'Displacement (mm)') or map it with columns")
-    out = dict(header=header, lineno=lineno, ignored=ignored, stated=stated,
-               warnings=warnings, used={})
+                + "; name it with a unit (e.g. 'Displacement (mm)') or map it with columns",
+            )
+    out = dict(header=header, lineno=lineno, ignored=ignored, stated=stated, warnings=warnings, used={})
     if sample_rate_hz:
         if not (np.isfinite(sample_rate_hz) and sample_rate_hz > 0):
             raise ValueError(f"sample_rate_hz must be positive, got {sample_rate_hz!r}")
@@ -517,12 +568,10 @@ def _read_columns(path, columns=None, sample_rate_hz=None,
             ignored.append(roles.pop("time")["header"])
     elif "time" in roles:
         r = roles["time"]
-        out["time"] = _to_time(file, cells[:, r["index"]], lineno, r["header"], r["scale"],
-                               warnings)
+        out["time"] = _to_time(file, cells[:, r["index"]], lineno, r["header"], r["scale"], warnings)
         out["used"]["time"] = r["header"]
     if "time" in out:
-        _check_time(file, out["time"], lineno, out["used"]["time"] if not sample_rate_hz
-                    else None)
+        _check_time(file, out["time"], lineno, out["used"]["time"] if not sample_rate_hz else None)
     for q, r in roles.items():
         if q == "time":
             continue
@@ -552,31 +601,37 @@ def _read_mat_displacement(path, columns=None, sample_rate_hz=None):
             continue
         if q not in roles:
             raise MeasurementError(
-                file, None, None,
+                file,
+                None,
+                None,
                 f"no {q} variable; variables are {', '.join(names)}; name them e.g. "
-                "'time_s' and 'displacement_mm' or map them with columns")
+                "'time_s' and 'displacement_mm' or map them with columns",
+            )
     used = {}
 
     def vec(q):
         r = roles[q]
         arr = np.asarray(data[r["header"]])
         if arr.dtype.kind not in "iuf" or arr.ndim > 1:
-            raise MeasurementError(file, None, r["header"],
-                                   f"must be a numeric vector, got {arr.dtype} {arr.shape}")
+            raise MeasurementError(file, None, r["header"], f"must be a numeric vector, got {arr.dtype} {arr.shape}")
         arr = arr.astype(float).ravel()
         fin = np.isfinite(arr)
         if not fin.all():
-            raise MeasurementError(file, int(np.argmin(fin)) + 1, r["header"],
-                                   "NaN or infinite value (row = element index)")
+            raise MeasurementError(
+                file, int(np.argmin(fin)) + 1, r["header"], "NaN or infinite value (row = element index)"
+            )
         scale = r["scale"] if r["scale"] is not None else (1.0, 0.0)
         used[q] = ("-" if r["sign"] < 0 else "") + r["header"]
         with np.errstate(over="ignore", invalid="ignore"):
             out = r["sign"] * arr * scale[0] + scale[1]
         fin = np.isfinite(out)
         if not fin.all():
-            raise MeasurementError(file, int(np.argmin(fin)) + 1, r["header"],
-                                   f"value {arr[np.argmin(fin)]!r} is not finite after unit scaling "
-                                   "(row = element index)")
+            raise MeasurementError(
+                file,
+                int(np.argmin(fin)) + 1,
+                r["header"],
+                f"value {arr[np.argmin(fin)]!r} is not finite after unit scaling (row = element index)",
+            )
         return out
 
     x = vec("displacement")
@@ -586,8 +641,9 @@ def _read_mat_displacement(path, columns=None, sample_rate_hz=None):
     else:
         t = vec("time")
         if t.size != x.size:
-            raise MeasurementError(file, None, roles["time"]["header"],
-                                   f"has {t.size} elements, displacement has {x.size}")
+            raise MeasurementError(
+                file, None, roles["time"]["header"], f"has {t.size} elements, displacement has {x.size}"
+            )
     _check_time(file, t, np.arange(t.size) + 1, used["time"])
     return t, x, used
 
@@ -595,6 +651,7 @@ def _read_mat_displacement(path, columns=None, sample_rate_hz=None):
 # --------------------------------------------------------------------------
 # Start-up trimming and the sign rule
 # --------------------------------------------------------------------------
+
 
 def whole_cycles(x, hysteresis=0.2):
     """Indices of the upward mid-stroke crossings that bound whole cycles.
@@ -650,8 +707,7 @@ def cycle_bounds(x):
         cyc.insert(0, 0)
     n1 = len(x) - 1
     step = x[-1] - x[-2]
-    if (cyc[-1] < n1 and abs(n1 - cyc[-1] - period) <= 0.1 * period and step > 0
-            and 0 <= mid - x[-1] <= 1.5 * step):
+    if cyc[-1] < n1 and abs(n1 - cyc[-1] - period) <= 0.1 * period and step > 0 and 0 <= mid - x[-1] <= 1.5 * step:
         cyc.append(n1)
     return np.asarray(cyc, dtype=int)
 
@@ -766,8 +822,8 @@ def _loop_area(x, F):
 # Public reader / writer
 # --------------------------------------------------------------------------
 
-def read_measurement(path, columns=None, sample_rate_hz=None, trim_s=None,
-                     cutoff_hz=DEFAULT_CUTOFF_HZ) -> Measurement:
+
+def read_measurement(path, columns=None, sample_rate_hz=None, trim_s=None, cutoff_hz=DEFAULT_CUTOFF_HZ) -> Measurement:
     r"""Read a measured force-displacement run into damperlab's conventions.
 
     Rules, in the order they are applied (details in ``docs/signals.md``):
@@ -833,8 +889,7 @@ def read_measurement(path, columns=None, sample_rate_hz=None, trim_s=None,
     damperlab.errors.MeasurementError
     """
     file = str(path)
-    tab = _read_columns(path, columns, sample_rate_hz,
-                        required=("time", "displacement", "force"))
+    tab = _read_columns(path, columns, sample_rate_hz, required=("time", "displacement", "force"))
     warnings = list(tab["warnings"])
     t, x, F = tab["time"], tab["displacement"], tab["force"]
     temp = tab.get("temperature")
@@ -848,8 +903,10 @@ def read_measurement(path, columns=None, sample_rate_hz=None, trim_s=None,
         finfo = dict(finfo, velocity="stored column velocity_m_s")
     elif "velocity" in tab:
         tab["ignored"].append(tab["used"].pop("velocity"))
-        warnings.append("velocity column ignored: velocity is derived from displacement"
-                        f" by the zero-phase filter ({finfo['cutoff_hz']:.3g} Hz)")
+        warnings.append(
+            "velocity column ignored: velocity is derived from displacement"
+            f" by the zero-phase filter ({finfo['cutoff_hz']:.3g} Hz)"
+        )
 
     # ---- trimming
     n = t.size
@@ -861,8 +918,7 @@ def read_measurement(path, columns=None, sample_rate_hz=None, trim_s=None,
             c = whole_cycles(x)
             if c.size >= 2:
                 sl = slice(int(c[0]), int(c[-1]) + 1)
-                rule = (f"whole cycles between upward mid-stroke crossings "
-                        f"({c.size - 1} cycles)")
+                rule = f"whole cycles between upward mid-stroke crossings ({c.size - 1} cycles)"
             else:
                 sl, rule = slice(0, n), "none (less than one whole cycle)"
     else:
@@ -873,13 +929,14 @@ def read_measurement(path, columns=None, sample_rate_hz=None, trim_s=None,
         rel = t - t[0]
         keep = np.nonzero((rel >= t0) & (rel < t1))[0]
         if keep.size < 2:
-            raise MeasurementError(file, None, None,
-                                   f"trim_s={trim_s!r} leaves fewer than 2 rows")
+            raise MeasurementError(file, None, None, f"trim_s={trim_s!r} leaves fewer than 2 rows")
         sl = slice(int(keep[0]), int(keep[-1]) + 1)
         rule = f"trim_s={trim_s!r}"
     if sl.start > 0 or sl.stop < n:
-        warnings.append(f"trimmed to rows {int(lineno[sl.start])}-{int(lineno[sl.stop - 1])}"
-                        f" (t = {t[sl.start]:.4g}-{t[sl.stop - 1]:.4g} s): {rule}")
+        warnings.append(
+            f"trimmed to rows {int(lineno[sl.start])}-{int(lineno[sl.stop - 1])}"
+            f" (t = {t[sl.start]:.4g}-{t[sl.stop - 1]:.4g} s): {rule}"
+        )
     t, x, v, a, F = t[sl], x[sl], v[sl], a[sl], F[sl]
     if temp is not None:
         temp = temp[sl]
@@ -895,14 +952,18 @@ def read_measurement(path, columns=None, sample_rate_hz=None, trim_s=None,
         if loop < -1e-3 * scale:
             col = tab["used"]["force"]
             raise MeasurementError(
-                file, None, col.lstrip("-"),
+                file,
+                None,
+                col.lstrip("-"),
                 f"the force sign stated in columns ({col!r}) makes the loop generate energy: "
                 f"loop integral of F dx = {loop:.4g} J < 0 (F + in tension, x + in extension), "
                 f"but a passive damper dissipates; state the other sign, e.g. "
-                f"'force_N={'' if col.startswith('-') else '-'}{col.lstrip('-')}'")
+                f"'force_N={'' if col.startswith('-') else '-'}{col.lstrip('-')}'",
+            )
     elif abs(loop) < 1e-3 * scale:
-        warnings.append(f"loop integral of F dx ({loop:.3g} J) is too small to check the"
-                        " force sign; force kept as read")
+        warnings.append(
+            f"loop integral of F dx ({loop:.3g} J) is too small to check the force sign; force kept as read"
+        )
     elif loop < 0:
         F = -F
         flipped = True
@@ -911,7 +972,8 @@ def read_measurement(path, columns=None, sample_rate_hz=None, trim_s=None,
             f"force sign flipped to damperlab's convention (F > 0 in tension/rebound, "
             f"x > 0 in extension): the loop integral of F dx was {-loop:.4g} J < 0, but a "
             f"passive damper dissipates; state the signs with columns (e.g. "
-            f"'force_N=-{tab['used']['force']}') to silence this")
+            f"'force_N=-{tab['used']['force']}') to silence this"
+        )
     # ---- load-cell saturation
     clip = clipped_samples(F, cycle_bounds(x))
     valid = ~clip["mask"]
@@ -920,18 +982,32 @@ def read_measurement(path, columns=None, sample_rate_hz=None, trim_s=None,
         warnings.append(
             f"force column {tab['used']['force']!r} looks saturated at {lv['level_N']:.4g} N "
             f"(flat at the {lv['side']} in {lv['cycles']} of {clip['n_cycles']} cycles): rows "
-            f"{_row_ranges(rows)} excluded from fits, FVC builders and metrics")
-    meta = dict(columns=tab["used"], ignored_columns=tab["ignored"],
-                sample_rate_hz=float(1.0 / np.median(np.diff(t))), filter=finfo,
-                trim=dict(rule=rule, first_row=int(lineno[sl.start]),
-                          last_row=int(lineno[sl.stop - 1]),
-                          start_s=float(t[0]), end_s=float(t[-1])),
-                force_sign_flipped=flipped, force_sign_stated=stated, loop_area_J=loop,
-                own_format=own, x_mid_m=float(0.5 * (x.max() + x.min())),
-                clipped=dict(rows=[int(r) for r in lineno[sl][clip["mask"]]],
-                             levels=[{k: lv[k] for k in ("side", "level_N", "cycles")}
-                                     for lv in clip["levels"]],
-                             noise_N=clip["noise_N"], tolerance_N=clip["tolerance_N"]))
+            f"{_row_ranges(rows)} excluded from fits, FVC builders and metrics"
+        )
+    meta = dict(
+        columns=tab["used"],
+        ignored_columns=tab["ignored"],
+        sample_rate_hz=float(1.0 / np.median(np.diff(t))),
+        filter=finfo,
+        trim=dict(
+            rule=rule,
+            first_row=int(lineno[sl.start]),
+            last_row=int(lineno[sl.stop - 1]),
+            start_s=float(t[0]),
+            end_s=float(t[-1]),
+        ),
+        force_sign_flipped=flipped,
+        force_sign_stated=stated,
+        loop_area_J=loop,
+        own_format=own,
+        x_mid_m=float(0.5 * (x.max() + x.min())),
+        clipped=dict(
+            rows=[int(r) for r in lineno[sl][clip["mask"]]],
+            levels=[{k: lv[k] for k in ("side", "level_N", "cycles")} for lv in clip["levels"]],
+            noise_N=clip["noise_N"],
+            tolerance_N=clip["tolerance_N"],
+        ),
+    )
     return Measurement(t, x, v, a, F, temp, file, warnings, meta, valid)
 
 
@@ -956,12 +1032,11 @@ def write_run_csv(path, t, x, v, F, extra=None):
     -------
     Path
     """
-    cols = [np.asarray(t, float), np.asarray(x, float) * 1e3, np.asarray(v, float),
-            np.asarray(F, float)]
+    cols = [np.asarray(t, float), np.asarray(x, float) * 1e3, np.asarray(v, float), np.asarray(F, float)]
     names = list(OWN_HEADER)
     for k, val in (extra or {}).items():
         k = str(k)
-        if not k or any(c in k for c in ",\n\r\"") or k in names:
+        if not k or any(c in k for c in ',\n\r"') or k in names:
             raise ValueError(f"bad or duplicate extra column name {k!r}")
         names.append(k)
         cols.append(np.asarray(val, dtype=float))
@@ -971,13 +1046,11 @@ def write_run_csv(path, t, x, v, F, extra=None):
             raise ValueError(f"column {nm!r} has shape {c.shape}, time has {n}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    np.savetxt(path, np.column_stack(cols), delimiter=",", header=",".join(names),
-               comments="", fmt="%.15g")
+    np.savetxt(path, np.column_stack(cols), delimiter=",", header=",".join(names), comments="", fmt="%.15g")
     return path
 
 
-def read_displacement(path, columns=None, cutoff_hz=DEFAULT_CUTOFF_HZ,
-                      sample_rate_hz=None, name=None) -> Signal:
+def read_displacement(path, columns=None, cutoff_hz=DEFAULT_CUTOFF_HZ, sample_rate_hz=None, name=None) -> Signal:
     """Read a displacement record from CSV or MAT and differentiate it.
 
     CSV files follow the column rules of :func:`read_measurement`
@@ -1017,8 +1090,7 @@ def read_displacement(path, columns=None, cutoff_hz=DEFAULT_CUTOFF_HZ,
     if path.suffix.lower() == ".mat":
         t, x, used = _read_mat_displacement(path, columns, sample_rate_hz)
     else:
-        tab = _read_columns(path, columns, sample_rate_hz,
-                            required=("time", "displacement"))
+        tab = _read_columns(path, columns, sample_rate_hz, required=("time", "displacement"))
         t, x, used = tab["time"], tab["displacement"], tab["used"]
     sig = from_displacement(t, x, cutoff_hz=cutoff_hz, name=name or path.stem)
     sig.meta.update(file=str(path), columns=used)

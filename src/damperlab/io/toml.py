@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """A TOML writer for the small subset that definition files use.
 
 :mod:`tomllib` reads TOML but does not write it; :func:`toml_dumps` writes
@@ -48,8 +49,11 @@ def toml_dumps(data: dict, header: str = "") -> str:
     lines = [("# " + ln if ln else "#") for ln in header.splitlines()] if header else []
 
     def emit(table, prefix, aot=False):
-        scal = {k: v for k, v in table.items()
-                if not isinstance(v, dict) and not (isinstance(v, list) and v and isinstance(v[0], dict))}
+        scal = {
+            k: v
+            for k, v in table.items()
+            if not isinstance(v, dict) and not (isinstance(v, list) and v and isinstance(v[0], dict))
+        }
         subs = {k: v for k, v in table.items() if isinstance(v, dict)}
         arrs = {k: v for k, v in table.items() if isinstance(v, list) and v and isinstance(v[0], dict)}
         if prefix and (scal or aot or not (subs or arrs)):
@@ -75,8 +79,14 @@ def _merge(node, data: dict) -> None:
         old = node.get(k) if k in node else None
         if isinstance(v, dict) and old is not None and hasattr(old, "keys"):
             _merge(old, v)
-        elif (isinstance(v, list) and v and all(isinstance(x, dict) for x in v) and isinstance(old, list)
-              and len(old) == len(v) and all(hasattr(x, "keys") for x in old)):
+        elif (
+            isinstance(v, list)
+            and v
+            and all(isinstance(x, dict) for x in v)
+            and isinstance(old, list)
+            and len(old) == len(v)
+            and all(hasattr(x, "keys") for x in old)
+        ):
             for o, x in zip(old, v):
                 _merge(o, x)
         elif old is None or old != v or (type(old) is not type(v) and not isinstance(old, type(v))):

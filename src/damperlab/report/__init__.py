@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """HTML reports and the plots they embed."""
 
 from .html import (

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Self-contained HTML reports (figures embedded as base64 PNG)."""
 
 from __future__ import annotations
@@ -32,8 +33,10 @@ def table(rows, cols) -> str:
 
 def page(title: str, sections: list[tuple[str, str]]) -> str:
     """A self-contained HTML page: a title and ``(heading, html)`` sections."""
-    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
-             f"<style>{_CSS}</style></head><body><h1>{html.escape(title)}</h1>"]
+    parts = [
+        f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+        f"<style>{_CSS}</style></head><body><h1>{html.escape(title)}</h1>"
+    ]
     for h, content in sections:
         parts.append(f"<h2>{html.escape(h)}</h2>{content}")
     parts.append("</body></html>")
@@ -58,11 +61,13 @@ def dyno_report(res, damper, figures: dict, path) -> Path:
         ("wall (ms)", lambda r: f"{r['wall_time_s'] * 1e3:.1f}"),
     ]
     rows = [r.summary for r in res.runs]
-    intro = (f"<p>Damper <b>{html.escape(damper.name)}</b> from <code>{html.escape(damper.file)}</code>. "
-             f"{len(rows)} runs in {res.wall_time_s:.2f} s of wall time. Gas force at rest at mid-stroke "
-             f"{damper.gas_force(0.0):.1f} N. The FVC is built from the model's own mid-position runs by the "
-             "peak-velocity method; its error against the model (RMSE, normalised radial SD) shows what a "
-             "force-velocity table misses: hysteresis at high frequency and the position dependence.</p>")
+    intro = (
+        f"<p>Damper <b>{html.escape(damper.name)}</b> from <code>{html.escape(damper.file)}</code>. "
+        f"{len(rows)} runs in {res.wall_time_s:.2f} s of wall time. Gas force at rest at mid-stroke "
+        f"{damper.gas_force(0.0):.1f} N. The FVC is built from the model's own mid-position runs by the "
+        "peak-velocity method; its error against the model (RMSE, normalised radial SD) shows what a "
+        "force-velocity table misses: hysteresis at high frequency and the position dependence.</p>"
+    )
     sections = [("Summary", intro + table(rows, cols))]
     if "peak_curve" in figures:
         sections.append(("Peak force vs peak velocity", img(figures["peak_curve"])))
@@ -82,37 +87,46 @@ def _fr_table(fr) -> str:
     """The model's and the FVC's dynamic stiffness and loss angle, one row per frequency."""
     m, f = fr["model"], fr["fvc"]
     rows = list(range(len(fr["frequency_hz"])))
-    cols = [("f (Hz)", lambda i: f"{fr['frequency_hz'][i]:.3g}"),
-            ("model |K| (N/mm)", lambda i: f"{m['dynamic_stiffness_N_per_mm'][i]:.1f}"),
-            ("model loss angle (deg)", lambda i: f"{m['loss_angle_deg'][i]:.1f}"),
-            ("FVC |K| (N/mm)", lambda i: f"{f['dynamic_stiffness_N_per_mm'][i]:.1f}"),
-            ("FVC loss angle (deg)", lambda i: f"{f['loss_angle_deg'][i]:.1f}")]
-    return ("<p>Dynamic stiffness |F|/|x| and loss angle at the fundamental of one settled cycle. "
-            "A force-velocity table has no stiffness: its force is a function of the velocity alone, "
-            "so its loss angle is 90 degrees at every frequency; the model's falls below it where oil "
-            "compressibility, gas and friction store energy.</p>" + table(rows, cols))
+    cols = [
+        ("f (Hz)", lambda i: f"{fr['frequency_hz'][i]:.3g}"),
+        ("model |K| (N/mm)", lambda i: f"{m['dynamic_stiffness_N_per_mm'][i]:.1f}"),
+        ("model loss angle (deg)", lambda i: f"{m['loss_angle_deg'][i]:.1f}"),
+        ("FVC |K| (N/mm)", lambda i: f"{f['dynamic_stiffness_N_per_mm'][i]:.1f}"),
+        ("FVC loss angle (deg)", lambda i: f"{f['loss_angle_deg'][i]:.1f}"),
+    ]
+    return (
+        "<p>Dynamic stiffness |F|/|x| and loss angle at the fundamental of one settled cycle. "
+        "A force-velocity table has no stiffness: its force is a function of the velocity alone, "
+        "so its loss angle is 90 degrees at every frequency; the model's falls below it where oil "
+        "compressibility, gas and friction store energy.</p>" + table(rows, cols)
+    )
 
 
 def variants_report(results, dampers, figures: dict, path) -> Path:
     """Design variants overlaid: one row per variant and run, overlay figures, links to each report."""
     rows = [(k, d, res, r) for k, (d, res) in enumerate(zip(dampers, results), 1) for r in res.runs]
-    cols = [("variant", lambda t: f"v{t[0]} {t[1].name}"),
-            ("run", lambda t: t[3].name),
-            ("v peak (m/s)", lambda t: f"{t[3].summary['peak_velocity_m_s']:.3f}"),
-            ("F reb (N)", lambda t: f"{t[3].summary['peak_force_rebound_N']:.0f}"),
-            ("F comp (N)", lambda t: f"{t[3].summary['peak_force_compression_N']:.0f}"),
-            ("FVC radial SD", lambda t: f"{t[3].summary['fvc_vs_model']['radial_sd']:.4f}")]
-    links = "".join(f"<li>v{k} <b>{html.escape(d.name)}</b> (<code>{html.escape(d.file)}</code>): "
-                    f"<a href='{html.escape(Path(res.report).name) if res.report else ''}'>its report</a></li>"
-                    for k, (d, res) in enumerate(zip(dampers, results), 1))
+    cols = [
+        ("variant", lambda t: f"v{t[0]} {t[1].name}"),
+        ("run", lambda t: t[3].name),
+        ("v peak (m/s)", lambda t: f"{t[3].summary['peak_velocity_m_s']:.3f}"),
+        ("F reb (N)", lambda t: f"{t[3].summary['peak_force_rebound_N']:.0f}"),
+        ("F comp (N)", lambda t: f"{t[3].summary['peak_force_compression_N']:.0f}"),
+        ("FVC radial SD", lambda t: f"{t[3].summary['fvc_vs_model']['radial_sd']:.4f}"),
+    ]
+    links = "".join(
+        f"<li>v{k} <b>{html.escape(d.name)}</b> (<code>{html.escape(d.file)}</code>): "
+        f"<a href='{html.escape(Path(res.report).name) if res.report else ''}'>its report</a></li>"
+        for k, (d, res) in enumerate(zip(dampers, results), 1)
+    )
     sections = [("Variants", f"<ul>{links}</ul>" + table(rows, cols))]
-    for key, head in (("variants_peak_curve", "Peak force vs peak velocity"),
-                      ("variants_frequency_response", "Dynamic stiffness and loss angle")):
+    for key, head in (
+        ("variants_peak_curve", "Peak force vs peak velocity"),
+        ("variants_frequency_response", "Dynamic stiffness and loss angle"),
+    ):
         if key in figures:
             sections.append((head, img(figures[key])))
     path = Path(path)
-    path.write_text(page(f"damperlab dyno: {len(results)} design variants, program {results[0].program}",
-                         sections))
+    path.write_text(page(f"damperlab dyno: {len(results)} design variants, program {results[0].program}", sections))
     return path
 
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Shim-stack valves at design time: stack files, the annular-plate FE, contact tracing, stresses.
 
 * :mod:`.stack`: the :class:`Stack` data and its TOML readers;

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """A user cache of solved lift tables, keyed by the content of their stack.
 
 Solving the shim stacks of a damper costs a few tenths of a second (the plate
@@ -68,15 +69,20 @@ def _canonical(obj):
 
 def stack_key(stack, dp_max_Pa: float, n_elements: int) -> str:
     """SHA-256 hex key of a stack's content, the table range and :data:`SOLVER_VERSION`."""
-    data = {"stack": _canonical(stack), "dp_max_Pa": repr(float(dp_max_Pa)), "n_elements": int(n_elements),
-            "solver": SOLVER_VERSION}
+    data = {
+        "stack": _canonical(stack),
+        "dp_max_Pa": repr(float(dp_max_Pa)),
+        "n_elements": int(n_elements),
+        "solver": SOLVER_VERSION,
+    }
     text = json.dumps(data, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
 
 
 def _to_json(table) -> dict:
     return {
-        "dp_Pa": table.dp_Pa.tolist(), "lift_m": table.lift_m.tolist(),
+        "dp_Pa": table.dp_Pa.tolist(),
+        "lift_m": table.lift_m.tolist(),
         "breakpoints_Pa": table.breakpoints_Pa.tolist(),
         "contact_sets": [[list(p) for p in cs] for cs in table.contact_sets],
         "seat_closed": np.asarray(table.seat_closed, bool).tolist(),
@@ -88,6 +94,7 @@ def _to_json(table) -> dict:
 
 def _from_json(d: dict):
     from .contact import LiftTable
+
     dp = np.array(d["dp_Pa"], float)
     lift = np.array(d["lift_m"], float)
     n = len(dp) - 1
@@ -95,12 +102,22 @@ def _from_json(d: dict):
     radii = [{tuple(int(i) for i in k): tuple(float(r) for r in v) for k, v in seg} for seg in d["contact_radii_m"]]
     seat = np.array(d["seat_closed"], bool)
     stop = np.array(d["on_stop"], bool)
-    ok = (n >= 1 and len(lift) == n + 1 and len(sets) == n and len(radii) == n and len(seat) == n
-          and len(stop) == n and np.all(np.isfinite(dp)) and np.all(np.isfinite(lift)) and np.all(np.diff(dp) > 0))
+    ok = (
+        n >= 1
+        and len(lift) == n + 1
+        and len(sets) == n
+        and len(radii) == n
+        and len(seat) == n
+        and len(stop) == n
+        and np.all(np.isfinite(dp))
+        and np.all(np.isfinite(lift))
+        and np.all(np.diff(dp) > 0)
+    )
     if not ok:
         raise ValueError("inconsistent cache entry")
-    return LiftTable(dp, lift, np.array(d["breakpoints_Pa"], float), sets, seat, stop, radii,
-                     np.array(d["events_Pa"], float))
+    return LiftTable(
+        dp, lift, np.array(d["breakpoints_Pa"], float), sets, seat, stop, radii, np.array(d["events_Pa"], float)
+    )
 
 
 def load(key: str):
@@ -144,6 +161,7 @@ def cached_lift_table(stack, dp_max_Pa: float = 200e5, n_elements: int | None = 
     """
     from .contact import lift_table
     from .plate import DEFAULT_ELEMENTS
+
     n = DEFAULT_ELEMENTS if n_elements is None else int(n_elements)
     key = stack_key(stack, dp_max_Pa, n)
     hit = load(key)

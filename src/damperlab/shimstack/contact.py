@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Contact tracing: the lift table of a stack of plates with unilateral contact.
 
 The plates are those of :mod:`.plate` (annular Kirchhoff plates, cubic Hermite
@@ -53,6 +54,7 @@ def _lcp(G, q, shift=1e-13):
     from scipy.linalg.lapack import dpotrf as _dpotrf
     from scipy.linalg.lapack import dtrtrs as _dtrtrs
     from scipy.optimize import nnls
+
     # the seat and stop rows are +-the same DOF, so G is only semi-definite
     # when a stop exists; a relative 1e-13 shift keeps the factor regular
     eps = shift * float(np.max(np.diag(G)))
@@ -61,9 +63,9 @@ def _lcp(G, q, shift=1e-13):
     Gs = G + eps * np.eye(len(q))
     Lc, info = _dpotrf(Gs, lower=1, clean=1)
     if info != 0:
-        Lc = cholesky(Gs, lower=True)         # raises LinAlgError as before
+        Lc = cholesky(Gs, lower=True)  # raises LinAlgError as before
     y, info = _dtrtrs(Lc, q, lower=1)
-    if info != 0:                             # pragma: no cover - singular factor
+    if info != 0:  # pragma: no cover - singular factor
         y = solve_triangular(Lc, q, lower=True)
     lam, _ = nnls(Lc.T, y, maxiter=50 * len(q))
     return lam
@@ -224,8 +226,7 @@ def _trace_reference(M: PlateModel, dp_max: float):
         lam = np.zeros(m)
         dlam = np.zeros(m)
         if ia.size:
-            sol = np.linalg.solve(G[np.ix_(ia, ia)],
-                                  np.column_stack([q0[ia] + dp * q1[ia], q1[ia]]))
+            sol = np.linalg.solve(G[np.ix_(ia, ia)], np.column_stack([q0[ia] + dp * q1[ia], q1[ia]]))
             lam[ia] = sol[:, 0]
             dlam[ia] = sol[:, 1]
         s = G @ lam - (q0 + dp * q1)
@@ -281,8 +282,11 @@ def _trace_reference(M: PlateModel, dp_max: float):
             A_try[k_ev] = not A[k_ev]
             st = solve_set(A_try, dp)
             lam_t, dlam_t, s_t, ds_t = st
-        ok = ok and (np.all(lam_t[A_try] >= -tol_l) and np.all(s_t[~A_try] >= -tol_s[~A_try])
-              and (dlam_t[k_ev] * dp_max > tol_l if A_try[k_ev] else ds_t[k_ev] * dp_max >= -tol_s[k_ev]))
+        ok = ok and (
+            np.all(lam_t[A_try] >= -tol_l)
+            and np.all(s_t[~A_try] >= -tol_s[~A_try])
+            and (dlam_t[k_ev] * dp_max > tol_l if A_try[k_ev] else ds_t[k_ev] * dp_max >= -tol_s[k_ev])
+        )
         if ok:
             A, state = A_try, st
         else:
@@ -376,6 +380,7 @@ class _Tableau:
 
     def __init__(self, M: PlateModel, dp, q_start=None):
         from scipy.linalg.blas import dger  # imported where used (a cached lift table needs no scipy)
+
         self.dger = dger
         m = len(M.q0)
         self.m = m
@@ -394,8 +399,7 @@ class _Tableau:
         self.A = np.zeros(m, bool)
         nb = -(-(m + 1) * (m + 3) // _BLAS_SERIAL)
         w = -(-(m + 3) // nb)
-        self.blocks = [(a, min(a + w, m + 3), T[:, a:min(a + w, m + 3)])
-                       for a in range(0, m + 3, w)]
+        self.blocks = [(a, min(a + w, m + 3), T[:, a : min(a + w, m + 3)]) for a in range(0, m + 3, w)]
 
     def pivot(self, k):
         """Principal pivot on ``(k, k)``: exchange ``lam_k`` and ``s_k``.
@@ -433,7 +437,7 @@ class _Tableau:
         basic variable below its tolerance at once while their number falls;
         after 3 steps without progress, Murty's single pivot on the last one.
         """
-        vals = self.T[:self.m, self.m]
+        vals = self.T[: self.m, self.m]
         best, spare = self.m + 1, 3
         for _ in range(max_iter):
             bad = np.flatnonzero(vals < -np.where(self.A, tol_l, tol_s))
@@ -469,7 +473,7 @@ def _block_pivot(W, B):
     if B.size == 0:
         return
     Hb = np.linalg.inv(W[np.ix_(B, B)])
-    X = Hb @ W[B]                         # X[:, B] = I
+    X = Hb @ W[B]  # X[:, B] = I
     colsB = W[:, B].copy()
     W -= colsB @ X
     W[:, B] = colsB @ Hb
@@ -524,10 +528,10 @@ def _follow(tab: _Tableau, rc, t_end, tol_l, tol_s, scale, on_event, max_iter):
     return True to stop.  Returns the final tolerances.
     """
     T, A, m = tab.T, tab.A, tab.m
-    vals, rates = T[:m, m], T[:m, rc]              # views into T
+    vals, rates = T[:m, m], T[:m, rc]  # views into T
     eps_t = 1e-12 * scale
-    ntolv = -np.where(A, tol_l, tol_s)             # -(tolerance of each basic value)
-    nrate = ntolv / scale                          # rate below which it is an event
+    ntolv = -np.where(A, tol_l, tol_s)  # -(tolerance of each basic value)
+    nrate = ntolv / scale  # rate below which it is an event
     pos = 0.0
     n_zero = 0
     nonzero, argmin, maximum = np.nonzero, np.argmin, np.maximum
@@ -602,7 +606,7 @@ def _trace(M: PlateModel, dp_max: float, _check=None):
     T, A = tab.T, tab.A
     _follow(tab, m + 2, 1.0, tol_l, tol_s, 1.0, lambda t, k: False, max_iter)
     T[:m, m + 2] = 0.0
-    if not tab.fix_feasibility(tol_l, tol_s, 50 * m + 50):     # pragma: no cover - guard
+    if not tab.fix_feasibility(tol_l, tol_s, 50 * m + 50):  # pragma: no cover - guard
         raise RuntimeError("shim stack: the LCP at dp = 0 did not converge")
     dps = [0.0]
     ys = [float(T[m, m])]
@@ -612,7 +616,7 @@ def _trace(M: PlateModel, dp_max: float, _check=None):
     n_ev = [0]
 
     def on_event(dp, k_ev):
-        if k_ev is not None:                      # a step of non-zero length
+        if k_ev is not None:  # a step of non-zero length
             dps.append(dp)
             ys.append(T[m, m])
             sets.append(A.copy())
@@ -671,7 +675,7 @@ def _finish_table(M: PlateModel, dps, ys, S, dp_max):
     kept = np.ones(nseg, bool)
     kept[1:] = ~(seat_closed[1:] & seat_closed[:-1])
     keep = np.flatnonzero(kept)
-    src = np.append(keep[1:] - 1, nseg - 1)       # the last set of each merged run
+    src = np.append(keep[1:] - 1, nseg - 1)  # the last set of each merged run
     dps = np.append(dps[keep], dps[-1])
     ys = np.append(ys[keep], ys[-1])
     S = S[src]
@@ -682,7 +686,7 @@ def _finish_table(M: PlateModel, dps, ys, S, dp_max):
     ci = np.flatnonzero(M.kind == 0)
     pairs = [(int(i), int(j)) for i, j in M.pair[ci]]
     mid = (0.5 * (M.nodes[M.cnode[ci]] + M.nodes[M.cnode[ci] + 1])).tolist()
-    pos = {}                                       # contact column -> its rank in its pair
+    pos = {}  # contact column -> its rank in its pair
     members = {}
     for c, pr in enumerate(pairs):
         lst = members.setdefault(pr, [])
@@ -754,6 +758,6 @@ def lift_table(stack: Stack, dp_max_Pa: float = 200e5, n_elements: int = DEFAULT
     M = plate_model(stack, n_elements)
     try:
         return _trace(M, float(dp_max_Pa))
-    except (RuntimeError, np.linalg.LinAlgError):   # pragma: no cover - guard
+    except (RuntimeError, np.linalg.LinAlgError):  # pragma: no cover - guard
         # the pivoting did not converge: the first tracer (slow, same table)
         return _trace_reference(M, float(dp_max_Pa))

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The plate model: annular Kirchhoff plates in closed form and by cubic Hermite elements.
 
 Every shim is an axisymmetric Kirchhoff annular plate, clamped at the clamp
@@ -19,8 +20,7 @@ import numpy as np
 
 from .stack import Stack
 
-__all__ = ["DEFAULT_ELEMENTS", "flexural_rigidity", "closed_form_annular_plate", "hermite", "PlateModel",
-           "plate_model"]
+__all__ = ["DEFAULT_ELEMENTS", "flexural_rigidity", "closed_form_annular_plate", "hermite", "PlateModel", "plate_model"]
 
 DEFAULT_ELEMENTS = 24
 """Default number of elements between the clamp and the largest shim OD."""
@@ -67,18 +67,22 @@ def closed_form_annular_plate(a, b, t, E, nu, q=0.0, P=0.0, r=None):
     beta = b / a
     Q = q * a**4 / (64.0 * D)
     lb = math.log(beta)
-    M = np.array([
-        [1.0, beta**2, lb, beta**2 * lb],
-        [0.0, 2 * beta, 1 / beta, 2 * beta * lb + beta],
-        [0.0, 2 + 2 * nu, -1 + nu, 3 + nu],
-        [0.0, 0.0, 0.0, 4.0],
-    ])
-    rhs = np.array([
-        -Q * beta**4,
-        -4 * Q * beta**3,
-        -(12 * Q + 4 * nu * Q),
-        -32 * Q - P * a**2 / (2 * math.pi * D),
-    ])
+    M = np.array(
+        [
+            [1.0, beta**2, lb, beta**2 * lb],
+            [0.0, 2 * beta, 1 / beta, 2 * beta * lb + beta],
+            [0.0, 2 + 2 * nu, -1 + nu, 3 + nu],
+            [0.0, 0.0, 0.0, 4.0],
+        ]
+    )
+    rhs = np.array(
+        [
+            -Q * beta**4,
+            -4 * Q * beta**3,
+            -(12 * Q + 4 * nu * Q),
+            -32 * Q - P * a**2 / (2 * math.pi * D),
+        ]
+    )
     A, B, C, Ee = np.linalg.solve(M, rhs)
     rr = np.asarray(a if r is None else r, dtype=float) / a
     with np.errstate(divide="ignore"):
@@ -108,12 +112,14 @@ def hermite(xi, h):
     x = np.asarray(xi, float)
     h = np.asarray(h, float)
     x, h = np.broadcast_arrays(x, h)
-    N = np.stack([1 - 3 * x**2 + 2 * x**3, h * (x - 2 * x**2 + x**3),
-                  3 * x**2 - 2 * x**3, h * (-x**2 + x**3)], axis=-1)
-    dN = np.stack([-6 * x + 6 * x**2, h * (1 - 4 * x + 3 * x**2),
-                   6 * x - 6 * x**2, h * (-2 * x + 3 * x**2)], axis=-1) / h[..., None]
-    d2N = np.stack([-6 + 12 * x, h * (-4 + 6 * x), 6 - 12 * x, h * (-2 + 6 * x)],
-                   axis=-1) / (h[..., None] ** 2)
+    N = np.stack(
+        [1 - 3 * x**2 + 2 * x**3, h * (x - 2 * x**2 + x**3), 3 * x**2 - 2 * x**3, h * (-(x**2) + x**3)], axis=-1
+    )
+    dN = (
+        np.stack([-6 * x + 6 * x**2, h * (1 - 4 * x + 3 * x**2), 6 * x - 6 * x**2, h * (-2 * x + 3 * x**2)], axis=-1)
+        / h[..., None]
+    )
+    d2N = np.stack([-6 + 12 * x, h * (-4 + 6 * x), 6 - 12 * x, h * (-2 + 6 * x)], axis=-1) / (h[..., None] ** 2)
     return N, dN, d2N
 
 
@@ -122,22 +128,22 @@ class PlateModel:
     """The assembled axisymmetric plate model of a stack: grid, reduced flexibility and contact pairs."""
 
     stack: Stack
-    nodes: np.ndarray          # common radial grid, nodes[0] = clamp radius
-    n_nodes: np.ndarray        # per shim: index of its outer node
-    offset: np.ndarray         # per shim: first global DOF (shared by the shims of one pack)
+    nodes: np.ndarray  # common radial grid, nodes[0] = clamp radius
+    n_nodes: np.ndarray  # per shim: index of its outer node
+    offset: np.ndarray  # per shim: first global DOF (shared by the shims of one pack)
     ndof: int
-    Y: np.ndarray              # Kinv C^T, (ndof, m)
-    u0: np.ndarray             # Kinv f0 (preload)
-    u1: np.ndarray             # Kinv f1 (unit dp)
-    g: np.ndarray              # initial gaps
-    kind: np.ndarray           # 0 contact, 1 seat, 2 stop
-    pair: np.ndarray           # (m, 2) shim indices of contacts (-1 for seat/stop)
-    cnode: np.ndarray          # element index of a contact, node index of seat/stop
-    G: np.ndarray              # C Kinv C^T
-    q0: np.ndarray             # C u0 - g
-    q1: np.ndarray             # C u1
+    Y: np.ndarray  # Kinv C^T, (ndof, m)
+    u0: np.ndarray  # Kinv f0 (preload)
+    u1: np.ndarray  # Kinv f1 (unit dp)
+    g: np.ndarray  # initial gaps
+    kind: np.ndarray  # 0 contact, 1 seat, 2 stop
+    pair: np.ndarray  # (m, 2) shim indices of contacts (-1 for seat/stop)
+    cnode: np.ndarray  # element index of a contact, node index of seat/stop
+    G: np.ndarray  # C Kinv C^T
+    q0: np.ndarray  # C u0 - g
+    q1: np.ndarray  # C u1
     seat_dof: int
-    hseat: np.ndarray          # (Kinv C^T)[seat_dof, :]
+    hseat: np.ndarray  # (Kinv C^T)[seat_dof, :]
 
 
 def _node_of(nodes, r):
@@ -147,8 +153,11 @@ def _node_of(nodes, r):
 
 def _grid(stack: Stack, n_elements: int) -> np.ndarray:
     b = stack.clamp_radius_m
-    radii = [b] + [s.radius_m for s in stack.shims] + [
-        stack.seat_radius_m, stack.port_inner_radius_m, stack.port_outer_radius_m]
+    radii = (
+        [b]
+        + [s.radius_m for s in stack.shims]
+        + [stack.seat_radius_m, stack.port_inner_radius_m, stack.port_outer_radius_m]
+    )
     if stack.spring is not None:
         radii.append(stack.spring.radius_m)
     a_max = max(s.radius_m for s in stack.shims)
@@ -189,19 +198,20 @@ def plate_model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> PlateModel:
     ne = len(nodes) - 1
     h = np.diff(nodes)
     # element matrices for D = 1, all elements at once: (ne, 4, 4)
-    _, dN, d2N = hermite(_GX[None, :], h[:, None])          # (ne, nq, 4)
-    r = nodes[:-1, None] + h[:, None] * _GX[None, :]          # (ne, nq)
-    wq = 2 * math.pi * _GW[None, :] * h[:, None] * r          # 2 pi r dr
-    Bt = dN / r[..., None]                                    # w'/r
-    Ke = (np.einsum("eq,eqi,eqj->eij", wq, d2N, d2N)
-          + nu * (np.einsum("eq,eqi,eqj->eij", wq, d2N, Bt)
-                  + np.einsum("eq,eqi,eqj->eij", wq, Bt, d2N))
-          + np.einsum("eq,eqi,eqj->eij", wq, Bt, Bt))
+    _, dN, d2N = hermite(_GX[None, :], h[:, None])  # (ne, nq, 4)
+    r = nodes[:-1, None] + h[:, None] * _GX[None, :]  # (ne, nq)
+    wq = 2 * math.pi * _GW[None, :] * h[:, None] * r  # 2 pi r dr
+    Bt = dN / r[..., None]  # w'/r
+    Ke = (
+        np.einsum("eq,eqi,eqj->eij", wq, d2N, d2N)
+        + nu * (np.einsum("eq,eqi,eqj->eij", wq, d2N, Bt) + np.einsum("eq,eqi,eqj->eij", wq, Bt, d2N))
+        + np.einsum("eq,eqi,eqj->eij", wq, Bt, Bt)
+    )
     N, _, _ = hermite(_GX[None, :], h[:, None])
-    fe = np.einsum("eq,eqi->ei", wq, N)                       # unit pressure
+    fe = np.einsum("eq,eqi->ei", wq, N)  # unit pressure
 
     packs = _packs(stack.shims)
-    shims = [stack.shims[i] for i, _ in packs]                # one plate per pack
+    shims = [stack.shims[i] for i, _ in packs]  # one plate per pack
     counts = [c for _, c in packs]
     pack_of = np.concatenate([np.full(c, k) for k, (_, c) in enumerate(packs)])
     first = [i for i, _ in packs]
@@ -241,7 +251,7 @@ def plate_model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> PlateModel:
         if i == 0:
             fx = np.zeros(2 * n + 2)
             np.add.at(fx, L[j_pin:j_pout], fe[j_pin:j_pout])
-            f1[offset[0]:offset[0] + 2 * n] = fx[2:]
+            f1[offset[0] : offset[0] + 2 * n] = fx[2:]
         Kblocks.append(np.linalg.inv(K))
 
     # constraints  C w <= g, reactions lam >= 0 enter as K w = f - C^T lam
@@ -253,11 +263,17 @@ def plate_model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> PlateModel:
         return c
 
     seat_dof = wdof(0, j_seat)
-    rows.append(ring(-1.0, seat_dof)); g.append(-stack.seat_preload_m)
-    kind.append(1); pair.append((-1, -1)); cnode.append(j_seat)
+    rows.append(ring(-1.0, seat_dof))
+    g.append(-stack.seat_preload_m)
+    kind.append(1)
+    pair.append((-1, -1))
+    cnode.append(j_seat)
     if stack.max_lift_m is not None:
-        rows.append(ring(1.0, seat_dof)); g.append(stack.seat_preload_m + stack.max_lift_m)
-        kind.append(2); pair.append((-1, -1)); cnode.append(j_seat)
+        rows.append(ring(1.0, seat_dof))
+        g.append(stack.seat_preload_m + stack.max_lift_m)
+        kind.append(2)
+        pair.append((-1, -1))
+        cnode.append(j_seat)
     # contact: uniform contact pressure per element between the two shims that
     # are neighbours on it; the row is the area-weighted mean gap
     # (f_e / A_e) . (u_p - u_q) <= g, with f_e = int N 2 pi r dr, A_e = int 2 pi r dr
@@ -271,22 +287,43 @@ def plate_model(stack: Stack, n_elements: int = DEFAULT_ELEMENTS) -> PlateModel:
                 loc = offset[i] + np.arange(2 * e - 2, 2 * e + 2)
                 ok = loc >= offset[i]
                 c[loc[ok]] += sgn * fe[e][ok] / area[e]
-            rows.append(c); g.append(float(thick[p + 1:qq].sum()))
-            kind.append(0); pair.append((last[p], first[qq])); cnode.append(e)
+            rows.append(c)
+            g.append(float(thick[p + 1 : qq].sum()))
+            kind.append(0)
+            pair.append((last[p], first[qq]))
+            cnode.append(e)
     C = np.array(rows)
     g = np.array(g)
-    Y = np.zeros((ndof, len(rows)))                           # Kinv C^T, block by block
+    Y = np.zeros((ndof, len(rows)))  # Kinv C^T, block by block
     for i in range(nsh):
         o, n2 = int(offset[i]), int(2 * n_nodes[i])
-        Ci = C[:, o:o + n2]
-        ri = np.flatnonzero(np.any(Ci != 0.0, axis=1))   # the rows that touch shim i
-        Y[o:o + n2, ri] = Kblocks[i] @ Ci[ri].T
+        Ci = C[:, o : o + n2]
+        ri = np.flatnonzero(np.any(Ci != 0.0, axis=1))  # the rows that touch shim i
+        Y[o : o + n2, ri] = Kblocks[i] @ Ci[ri].T
     from scipy import sparse  # imported where used (a cached lift table needs no scipy)
+
     G = sparse.csr_matrix(C) @ Y
     G = 0.5 * (G + G.T)
-    u0 = np.concatenate([Kb @ f0[int(o):int(o) + Kb.shape[0]] for Kb, o in zip(Kblocks, offset)])
-    u1 = np.concatenate([Kb @ f1[int(o):int(o) + Kb.shape[0]] for Kb, o in zip(Kblocks, offset)])
+    u0 = np.concatenate([Kb @ f0[int(o) : int(o) + Kb.shape[0]] for Kb, o in zip(Kblocks, offset)])
+    u1 = np.concatenate([Kb @ f1[int(o) : int(o) + Kb.shape[0]] for Kb, o in zip(Kblocks, offset)])
     q0 = C @ u0 - g
     q1 = C @ u1
-    return PlateModel(stack, nodes, n_nodes[pack_of], offset[pack_of], ndof, Y, u0, u1, g,
-                      np.array(kind), np.array(pair), np.array(cnode), G, q0, q1, seat_dof, Y[seat_dof].copy())
+    return PlateModel(
+        stack,
+        nodes,
+        n_nodes[pack_of],
+        offset[pack_of],
+        ndof,
+        Y,
+        u0,
+        u1,
+        g,
+        np.array(kind),
+        np.array(pair),
+        np.array(cnode),
+        G,
+        q0,
+        q1,
+        seat_dof,
+        Y[seat_dof].copy(),
+    )

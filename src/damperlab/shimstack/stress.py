@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Deflected shapes and bending stresses of the shims, and the design summary of a stack.
 
 The stresses come from the curvature of the Hermite solution of :mod:`.plate`
@@ -27,7 +28,7 @@ def _shim_dofs(M: PlateModel, i, w):
     n = int(M.n_nodes[i])
     o = int(M.offset[i])
     v = np.zeros((n + 1, 2))
-    v[1:] = w[o:o + 2 * n].reshape(n, 2)
+    v[1:] = w[o : o + 2 * n].reshape(n, 2)
     return v
 
 
@@ -55,9 +56,9 @@ def deflected_shapes(stack: Stack, dp_Pa: float, n_r: int = 8, n_elements: int =
     for i in range(len(stack.shims)):
         n = int(M.n_nodes[i])
         v = _shim_dofs(M, i, w)
-        h = np.diff(M.nodes[:n + 1])
+        h = np.diff(M.nodes[: n + 1])
         N, _, _ = hermite(x[None, :], h[:, None])
-        ue = np.concatenate([v[:-1], v[1:]], axis=1)          # (n, 4)
+        ue = np.concatenate([v[:-1], v[1:]], axis=1)  # (n, 4)
         we = np.einsum("eqi,ei->eq", N, ue).ravel()
         re = (M.nodes[:n, None] + h[:, None] * x[None, :]).ravel()
         out.append((np.append(re, M.nodes[n]), np.append(we, v[-1, 0])))
@@ -84,7 +85,7 @@ def bending_stresses(stack: Stack, dp_Pa: float, n_elements: int = DEFAULT_ELEME
     for i, s in enumerate(stack.shims):
         n = int(M.n_nodes[i])
         v = _shim_dofs(M, i, w)
-        h = np.diff(M.nodes[:n + 1])
+        h = np.diff(M.nodes[: n + 1])
         _, dN, d2N = hermite(x[None, :], h[:, None])
         ue = np.concatenate([v[:-1], v[1:]], axis=1)
         w1 = np.einsum("eqi,ei->eq", dN, ue)
@@ -117,9 +118,11 @@ def max_stress(stack: Stack, dp_Pa: float, n_elements: int = DEFAULT_ELEMENTS, r
     msgs = []
     if stack.yield_stress_Pa is not None:
         for i in np.flatnonzero(peaks > stack.yield_stress_Pa):
-            msg = (f"{stack.file}: {stack.shims[i].source} (shim {i}) at dp = {dp_Pa / 1e5:g} bar: "
-                   f"peak bending stress {peaks[i] / 1e6:.0f} MPa exceeds yield_stress_MPa = "
-                   f"{stack.yield_stress_Pa / 1e6:g}: the stack would take a set")
+            msg = (
+                f"{stack.file}: {stack.shims[i].source} (shim {i}) at dp = {dp_Pa / 1e5:g} bar: "
+                f"peak bending stress {peaks[i] / 1e6:.0f} MPa exceeds yield_stress_MPa = "
+                f"{stack.yield_stress_Pa / 1e6:g}: the stack would take a set"
+            )
             warnings.warn(msg, UserWarning, stacklevel=2)
             msgs.append(msg)
     return (peaks, msgs) if return_warnings else peaks

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Network templates: one module per topology, found by name in a registry.
 
 A template (:class:`Template`) declares its definition keys, its nodes and gas
@@ -82,22 +83,28 @@ def _check(t: Template) -> None:
         raise ValueError(f"template {t.name!r}: the gas node {t.gas_node!r} is not one of its nodes {nodes}")
     for i, v in enumerate(t.valves, 1):
         if v.number != i:
-            raise ValueError(f"template {t.name!r}: valve {v.name!r} has number {v.number}; valves are numbered "
-                             f"1..n in order (K1, K2, ...)")
+            raise ValueError(
+                f"template {t.name!r}: valve {v.name!r} has number {v.number}; valves are numbered "
+                f"1..n in order (K1, K2, ...)"
+            )
         if v.frm not in nodes or v.to not in nodes:
             raise ValueError(f"template {t.name!r}: valve {v.name!r} joins unknown nodes {v.frm!r} -> {v.to!r}")
         if v.kind != "shim_stack" and v.kind not in t.valve_kinds:
-            raise ValueError(f"template {t.name!r}: valve {v.name!r} has kind {v.kind!r} without a table in "
-                             "valve_kinds")
+            raise ValueError(
+                f"template {t.name!r}: valve {v.name!r} has kind {v.kind!r} without a table in valve_kinds"
+            )
     known = {t.gas_node}
     for s in t.quasi_static:
         if s.known not in known:
-            raise ValueError(f"template {t.name!r}: quasi-static step for {s.node!r} starts from {s.known!r}, "
-                             "whose pressure is not known yet")
+            raise ValueError(
+                f"template {t.name!r}: quasi-static step for {s.node!r} starts from {s.known!r}, "
+                "whose pressure is not known yet"
+            )
         for n in (s.node,) + tuple(s.via):
             if n in known or n not in nodes:
-                raise ValueError(f"template {t.name!r}: quasi-static step for {s.node!r}: {n!r} is not an "
-                                 "unsolved node")
+                raise ValueError(
+                    f"template {t.name!r}: quasi-static step for {s.node!r}: {n!r} is not an unsolved node"
+                )
             known.add(n)
     if known != set(nodes):
         raise ValueError(f"template {t.name!r}: the quasi-static steps leave {sorted(set(nodes) - known)} unsolved")
@@ -105,6 +112,7 @@ def _check(t: Template) -> None:
 
 def _register_builtins():
     from . import mono_tube, ttx, twin_tube
+
     for m in (twin_tube, mono_tube, ttx):
         register(m.TEMPLATE)
 

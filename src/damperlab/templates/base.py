@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The parts of a network template: its valves, its quasi-static flow graph, the
 geometry it derives, the network it builds, and the template record itself.
 
@@ -162,8 +163,9 @@ class Network:
         self.element_nodes: list = []
         self.element_kinds: list = []
 
-    def node(self, name: str, V0: float, dVdx: float, c_wall: float = 0.0, gas: bool = False,
-             gas_V0: float = 0.0) -> int:
+    def node(
+        self, name: str, V0: float, dVdx: float, c_wall: float = 0.0, gas: bool = False, gas_V0: float = 0.0
+    ) -> int:
         """Add a chamber of volume ``V0 + dVdx x`` (m3); a gas node holds ``gas_V0`` (m3)
         of gas at ``p_gas0`` at mid-stroke."""
         if gas:
@@ -188,8 +190,20 @@ class Network:
         """Add the shim-stack valve ``name`` between its nodes (``P.add_valve``)."""
         vt = self.valves[name]
         a, b = self.nodes[vt.frm], self.nodes[vt.to]
-        k = self.P.add_valve(a, b, vt.Cd, vt.bleed_area_m2, vt.seat_diameter_m, vt.channel_area_m2,
-                             vt.area_gain, vt.channel_scale, vt.max_lift_m, vt.d_h, vt.dp_Pa, vt.lift_m)
+        k = self.P.add_valve(
+            a,
+            b,
+            vt.Cd,
+            vt.bleed_area_m2,
+            vt.seat_diameter_m,
+            vt.channel_area_m2,
+            vt.area_gain,
+            vt.channel_scale,
+            vt.max_lift_m,
+            vt.d_h,
+            vt.dp_Pa,
+            vt.lift_m,
+        )
         return self.element(name, vt.frm, vt.to, k)
 
     def gap(self, name: str, frm: str, to: str, D: float, b: float, l: float, wall_sign: float) -> int:

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Pieces that several templates share: piston and rebound-chamber geometry, tube
 wall compliance, the rod and chamber checks, and the piston leakage gap."""
 
@@ -43,16 +44,24 @@ def check_rod_and_chambers(defn: Any, g: dict[str, Any], compression_reason: str
     ``L_R + V_dead,R / A_a > s/2`` and ``L_C + V_dead,C / A_p > s/2``.
     """
     if g["rod_diameter_mm"] >= g["bore_diameter_mm"]:
-        raise defn.error("geometry.rod_diameter_mm", g["rod_diameter_mm"],
-                         f"the rod must be thinner than the bore ({g['bore_diameter_mm']} mm)")
+        raise defn.error(
+            "geometry.rod_diameter_mm",
+            g["rod_diameter_mm"],
+            f"the rod must be thinner than the bore ({g['bore_diameter_mm']} mm)",
+        )
     half = g["stroke_mm"] / 2
     if g["rebound_chamber_length_mm"] + g["dead_volume_rebound_cm3"] * 1e3 / annulus_mm2(g) <= half:
-        raise defn.error("geometry.rebound_chamber_length_mm", g["rebound_chamber_length_mm"],
-                         f"the rebound chamber would reach zero or negative volume before full extension "
-                         f"(half stroke {half} mm)")
+        raise defn.error(
+            "geometry.rebound_chamber_length_mm",
+            g["rebound_chamber_length_mm"],
+            f"the rebound chamber would reach zero or negative volume before full extension (half stroke {half} mm)",
+        )
     if g["compression_chamber_length_mm"] + g["dead_volume_compression_cm3"] * 1e3 / bore_mm2(g) <= half:
-        raise defn.error("geometry.compression_chamber_length_mm", g["compression_chamber_length_mm"],
-                         f"{compression_reason} (half stroke {half} mm)")
+        raise defn.error(
+            "geometry.compression_chamber_length_mm",
+            g["compression_chamber_length_mm"],
+            f"{compression_reason} (half stroke {half} mm)",
+        )
 
 
 def piston_leakage(net: Network, frm: str = "rebound", to: str = "compression") -> int:

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The mono-tube template: one tube, the gas behind a floating piston below the
 compression chamber.
 
@@ -57,9 +58,12 @@ def check(defn: Any) -> None:
     travel = half * (g["rod_diameter_mm"] / g["bore_diameter_mm"]) ** 2
     gas_len = g["gas_chamber_length_mm"] + g["dead_volume_gas_cm3"] * 1e3 / bore_mm2(g)
     if gas_len <= travel:
-        raise defn.error("geometry.gas_chamber_length_mm", g["gas_chamber_length_mm"],
-                         f"the floating piston travels {travel:.1f} mm over half a stroke: the gas chamber "
-                         "would be squeezed to nothing")
+        raise defn.error(
+            "geometry.gas_chamber_length_mm",
+            g["gas_chamber_length_mm"],
+            f"the floating piston travels {travel:.1f} mm over half a stroke: the gas chamber "
+            "would be squeezed to nothing",
+        )
 
 
 def build(P: Params, net: Network) -> None:

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The TTX template: a solid piston with both valve circuits in the cylinder head
 (an Öhlins TTX-type twin-tube, where the oil circulates one way round the loop).
 
@@ -48,11 +49,21 @@ SCHEMA = {
     "geometry": {
         "compression_chamber_length_mm": ("mm", REQUIRED, 0.0, 1000.0, "piston to cylinder head at mid-stroke"),
         "inner_tube_wall_mm": ("mm", 1.5, 0.1, 20.0, "inner tube wall thickness (wall compliance)"),
-        "head_channel_volume_cm3": ("cm3", 2.0, 0.01, 1000.0,
-                                    "oil in the head channel and the tube gap, lumped into the junction"),
+        "head_channel_volume_cm3": (
+            "cm3",
+            2.0,
+            0.01,
+            1000.0,
+            "oil in the head channel and the tube gap, lumped into the junction",
+        ),
         "reservoir_oil_volume_cm3": ("cm3", 5.0, 0.0, 1000.0, "oil in the reservoir at mid-stroke"),
-        "intermediate_volume_cm3": ("cm3", 0.2, 0.001, 100.0,
-                                    "cavity between each shim valve and its poppet (M_c, M_r)"),
+        "intermediate_volume_cm3": (
+            "cm3",
+            0.2,
+            0.001,
+            100.0,
+            "cavity between each shim valve and its poppet (M_c, M_r)",
+        ),
     },
     "gas": {
         "volume_cm3": ("cm3", REQUIRED, 0.1, 2000.0, "gas volume behind the separating piston at mid-stroke"),
@@ -60,8 +71,13 @@ SCHEMA = {
     "adjusters": {
         "lsc_clicks": ("clicks", 12.0, 0.0, 200.0, "low-speed compression needle setting, counted from ls_clicks_from"),
         "lsr_clicks": ("clicks", 12.0, 0.0, 200.0, "low-speed rebound needle setting, counted from ls_clicks_from"),
-        "ls_clicks_from": ("", "closed", None, None,
-                           "\"closed\": clicks = positions open; \"open\": positions open = ls_clicks_total - clicks"),
+        "ls_clicks_from": (
+            "",
+            "closed",
+            None,
+            None,
+            '"closed": clicks = positions open; "open": positions open = ls_clicks_total - clicks',
+        ),
         "ls_clicks_total": ("clicks", 25.0, 1.0, 200.0, "needle positions from fully closed to fully open"),
         "hsc_turns": ("turns", 2.0, 0.0, 20.0, "high-speed compression poppet preload, turns in from the softest"),
         "hsr_turns": ("turns", 2.0, 0.0, 20.0, "high-speed rebound poppet preload, turns in from the softest"),
@@ -74,8 +90,13 @@ NEEDLE = {
     "area_per_click_mm2": ("mm2", REQUIRED, 0.0, 100.0, "a_click: needle area at one position open"),
     "area_exponent": ("", 1.0, 0.2, 3.0, "beta in A = A_0 + a_click n_open^beta"),
     "closed_area_mm2": ("mm2", 0.0, 0.0, 100.0, "A_0: area left when the needle is closed (seat leak)"),
-    "transition_pressure_bar": ("bar", 2.5, 1e-4, 100.0,
-                                "dp_t of the regularised orifice: laminar below, orifice law above"),
+    "transition_pressure_bar": (
+        "bar",
+        2.5,
+        1e-4,
+        100.0,
+        "dp_t of the regularised orifice: laminar below, orifice law above",
+    ),
     "discharge_coefficient": ("", 0.7, 0.05, 1.0, "Cd"),
     "description": ("", "", None, None, "free text"),
 }
@@ -86,8 +107,13 @@ POPPET = {
     "preload_N": ("N", REQUIRED, 0.0, 5000.0, "F_00: spring preload at 0 turns (the softest setting)"),
     "preload_per_turn_N": ("N", 0.0, 0.0, 5000.0, "k_turn: preload added per turn in"),
     "spring_rate_N_per_mm": ("N/mm", REQUIRED, 1e-3, 1e5, "k_0: spring rate at 0 turns"),
-    "spring_rate_growth_per_turn": ("1/turn", 0.0, 0.0, 5.0,
-                                    "c_k in k = k_0 exp(c_k turns) (an effective law; 0 for a plain coil spring)"),
+    "spring_rate_growth_per_turn": (
+        "1/turn",
+        0.0,
+        0.0,
+        5.0,
+        "c_k in k = k_0 exp(c_k turns) (an effective law; 0 for a plain coil spring)",
+    ),
     "max_lift_mm": ("mm", 2.0, 0.01, 20.0, "lift at the stop"),
     "ramp_bar": ("bar", 0.05, 1e-5, 10.0, "pressure width of the smoothed opening and saturation corners"),
     "transition_pressure_bar": ("bar", 0.1, 1e-4, 100.0, "dp_t of the regularised orifice through the curtain"),
@@ -161,45 +187,66 @@ def check(defn):
     the adjusters are inside their ranges; each poppet's smoothed corners fit its lift."""
     d = defn.data
     g = d["geometry"]
-    check_rod_and_chambers(defn, g, "the compression chamber would reach zero or negative volume before "
-                                    "full compression")
+    check_rod_and_chambers(
+        defn, g, "the compression chamber would reach zero or negative volume before full compression"
+    )
     half = g["stroke_mm"] / 2
     rod_cm3 = math.pi / 4 * g["rod_diameter_mm"] ** 2 * half * 1e-3
     if d["gas"]["volume_cm3"] <= rod_cm3:
-        raise defn.error("gas.volume_cm3", d["gas"]["volume_cm3"],
-                         f"smaller than the rod volume entering on half a stroke ({rod_cm3:.2f} cm3): the gas "
-                         "would be squeezed out before full compression")
+        raise defn.error(
+            "gas.volume_cm3",
+            d["gas"]["volume_cm3"],
+            f"smaller than the rod volume entering on half a stroke ({rod_cm3:.2f} cm3): the gas "
+            "would be squeezed out before full compression",
+        )
     if g["reservoir_oil_volume_cm3"] + g["head_channel_volume_cm3"] <= rod_cm3:
-        raise defn.error("geometry.reservoir_oil_volume_cm3", g["reservoir_oil_volume_cm3"],
-                         f"with the head channel, less oil than the rod draws out on half a stroke "
-                         f"({rod_cm3:.2f} cm3): the junction would run dry at full extension")
+        raise defn.error(
+            "geometry.reservoir_oil_volume_cm3",
+            g["reservoir_oil_volume_cm3"],
+            f"with the head channel, less oil than the rod draws out on half a stroke "
+            f"({rod_cm3:.2f} cm3): the junction would run dry at full extension",
+        )
     adj = d["adjusters"]
     if adj["ls_clicks_from"] not in CLICKS_FROM:
-        raise defn.error("adjusters.ls_clicks_from", adj["ls_clicks_from"], "must be \"closed\" or \"open\"")
+        raise defn.error("adjusters.ls_clicks_from", adj["ls_clicks_from"], 'must be "closed" or "open"')
     for which in ("lsc", "lsr"):
         if adj[f"{which}_clicks"] > adj["ls_clicks_total"]:
-            raise defn.error(f"adjusters.{which}_clicks", adj[f"{which}_clicks"],
-                             f"more than the needle's {adj['ls_clicks_total']:g} positions (ls_clicks_total)")
+            raise defn.error(
+                f"adjusters.{which}_clicks",
+                adj[f"{which}_clicks"],
+                f"more than the needle's {adj['ls_clicks_total']:g} positions (ls_clicks_total)",
+            )
     for which in ("hsc", "hsr"):
         if adj[f"{which}_turns"] > adj["hs_turns_max"]:
-            raise defn.error(f"adjusters.{which}_turns", adj[f"{which}_turns"],
-                             f"more than hs_turns_max = {adj['hs_turns_max']:g} turns")
+            raise defn.error(
+                f"adjusters.{which}_turns",
+                adj[f"{which}_turns"],
+                f"more than hs_turns_max = {adj['hs_turns_max']:g} turns",
+            )
     for name, which in (("poppet_c", "hsc"), ("poppet_r", "hsr")):
         v = d["valves"][name]
         F0, k = poppet_spring(v, adj[f"{which}_turns"])
         A_s = math.pi / 4 * (v["seat_diameter_mm"] * 1e-3) ** 2
         eps = v["ramp_bar"] * 1e5 * A_s / k
         if 2 * eps > v["max_lift_mm"] * 1e-3:
-            raise defn.error(f"valves.{name}.ramp_bar", v["ramp_bar"],
-                             f"spans a lift of {eps * 1e3:.3g} mm at {adj[f'{which}_turns']:g} turns, more than "
-                             f"half of max_lift_mm = {v['max_lift_mm']:g}")
+            raise defn.error(
+                f"valves.{name}.ramp_bar",
+                v["ramp_bar"],
+                f"spans a lift of {eps * 1e3:.3g} mm at {adj[f'{which}_turns']:g} turns, more than "
+                f"half of max_lift_mm = {v['max_lift_mm']:g}",
+            )
         if F0 < v["ramp_bar"] * 1e5 * A_s:
-            raise defn.error(f"valves.{name}.preload_N", v["preload_N"],
-                             f"below ramp_bar x seat area ({v['ramp_bar'] * 1e5 * A_s:.3g} N): the poppet would "
-                             "pass flow backwards")
+            raise defn.error(
+                f"valves.{name}.preload_N",
+                v["preload_N"],
+                f"below ramp_bar x seat area ({v['ramp_bar'] * 1e5 * A_s:.3g} N): the poppet would pass flow backwards",
+            )
         if v["seat_diameter_mm"] >= g["bore_diameter_mm"]:
-            raise defn.error(f"valves.{name}.seat_diameter_mm", v["seat_diameter_mm"],
-                             f"must be smaller than the bore ({g['bore_diameter_mm']} mm)")
+            raise defn.error(
+                f"valves.{name}.seat_diameter_mm",
+                v["seat_diameter_mm"],
+                f"must be smaller than the bore ({g['bore_diameter_mm']} mm)",
+            )
     for name in ("shim_c", "shim_r"):
         st = d["valves"][name]["stack"]
         seat = st.get("seat_diameter_mm") if isinstance(st, dict) else None
@@ -207,15 +254,21 @@ def check(defn):
         if isinstance(seat, (int, float)) and isinstance(shims, list) and shims and isinstance(shims[0], dict):
             od = shims[0].get("od_mm")
             if isinstance(od, (int, float)) and od <= seat:
-                raise defn.error(f"valves.{name}.stack.shims[0].od_mm", od,
-                                 f"the first shim must cover its seat ({seat} mm): it lies inside it")
+                raise defn.error(
+                    f"valves.{name}.stack.shims[0].od_mm",
+                    od,
+                    f"the first shim must cover its seat ({seat} mm): it lies inside it",
+                )
 
 
 def _needle(net, name, which):
     d = net.definition.data
     v = d["valves"][name]
-    spec = {"Cd": v["discharge_coefficient"], "area_m2": needle_area_m2(v, clicks_open(d["adjusters"], which)),
-            "dp_transition_Pa": v["transition_pressure_bar"] * 1e5}
+    spec = {
+        "Cd": v["discharge_coefficient"],
+        "area_m2": needle_area_m2(v, clicks_open(d["adjusters"], which)),
+        "dp_transition_Pa": v["transition_pressure_bar"] * 1e5,
+    }
     tv = _VALVE[name]
     return net.element(name, tv.frm, tv.to, net.P.add_element(net.nodes[tv.frm], net.nodes[tv.to], "needle", spec))
 
@@ -224,17 +277,27 @@ def _poppet(net, name, which):
     d = net.definition.data
     v = d["valves"][name]
     F0, k = poppet_spring(v, d["adjusters"][f"{which}_turns"])
-    spec = {"Cd": v["discharge_coefficient"], "seat_diameter_m": v["seat_diameter_mm"] * 1e-3, "preload_N": F0,
-            "spring_rate_N_per_m": k, "max_lift_m": v["max_lift_mm"] * 1e-3, "ramp_Pa": v["ramp_bar"] * 1e5,
-            "dp_transition_Pa": v["transition_pressure_bar"] * 1e5}
+    spec = {
+        "Cd": v["discharge_coefficient"],
+        "seat_diameter_m": v["seat_diameter_mm"] * 1e-3,
+        "preload_N": F0,
+        "spring_rate_N_per_m": k,
+        "max_lift_m": v["max_lift_mm"] * 1e-3,
+        "ramp_Pa": v["ramp_bar"] * 1e5,
+        "dp_transition_Pa": v["transition_pressure_bar"] * 1e5,
+    }
     tv = _VALVE[name]
     return net.element(name, tv.frm, tv.to, net.P.add_element(net.nodes[tv.frm], net.nodes[tv.to], "poppet", spec))
 
 
 def _check(net, name):
     v = net.definition.data["valves"][name]
-    spec = {"Cd": v["discharge_coefficient"], "area_m2": v["flow_area_mm2"] * 1e-6,
-            "crack_pressure_Pa": v["crack_pressure_bar"] * 1e5, "ramp_Pa": v["ramp_bar"] * 1e5}
+    spec = {
+        "Cd": v["discharge_coefficient"],
+        "area_m2": v["flow_area_mm2"] * 1e-6,
+        "crack_pressure_Pa": v["crack_pressure_bar"] * 1e5,
+        "ramp_Pa": v["ramp_bar"] * 1e5,
+    }
     tv = _VALVE[name]
     return net.element(name, tv.frm, tv.to, net.P.add_element(net.nodes[tv.frm], net.nodes[tv.to], "check", spec))
 
@@ -268,7 +331,7 @@ def build(P, net):
 TEMPLATE = Template(
     name="ttx",
     description="TTX: solid piston, head valves per direction (needle || shim + poppet) to the junction, "
-                "check valves back",
+    "check valves back",
     schema=SCHEMA,
     nodes=("rebound", "compression", "junction", "mid_compression", "mid_rebound"),
     gas_node="junction",
@@ -280,7 +343,9 @@ TEMPLATE = Template(
     # passes only the leakage, which the quasi-static solve leaves out: at 10 bar it is
     # about 1e-10 m3/s against A_p v = 1e-5 m3/s at 1 in/s).  The shim-poppet cavity of
     # each circuit is solved inside its chamber's step (no volume change: shim flow = poppet flow).
-    quasi_static=(FlowStep("compression", "junction", lambda g: g.A_piston, via=("mid_compression",)),
-                  FlowStep("rebound", "junction", lambda g: -g.A_annulus, via=("mid_rebound",))),
+    quasi_static=(
+        FlowStep("compression", "junction", lambda g: g.A_piston, via=("mid_compression",)),
+        FlowStep("rebound", "junction", lambda g: -g.A_annulus, via=("mid_rebound",)),
+    ),
     valve_kinds={"needle": NEEDLE, "poppet": POPPET, "check": CHECK},
 )

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The twin-tube template: rebound and compression chambers in the inner tube,
 the reservoir (oil and gas) in the annulus between the tubes.
 
@@ -62,25 +63,39 @@ def check(defn: Any) -> None:
     """The tubes nest, and the gas is not squeezed out at full compression:
     ``(1 - s_rel) V_O > A_r s/2``."""
     g = defn.data["geometry"]
-    check_rod_and_chambers(defn, g, "the compression chamber would reach zero or negative volume before "
-                                    "full compression")
+    check_rod_and_chambers(
+        defn, g, "the compression chamber would reach zero or negative volume before full compression"
+    )
     if g["inner_tube_outer_diameter_mm"] <= g["bore_diameter_mm"]:
-        raise defn.error("geometry.inner_tube_outer_diameter_mm", g["inner_tube_outer_diameter_mm"],
-                         f"the inner tube's outer diameter must exceed the bore ({g['bore_diameter_mm']} mm)")
+        raise defn.error(
+            "geometry.inner_tube_outer_diameter_mm",
+            g["inner_tube_outer_diameter_mm"],
+            f"the inner tube's outer diameter must exceed the bore ({g['bore_diameter_mm']} mm)",
+        )
     if g["reservoir_outer_diameter_mm"] <= g["inner_tube_outer_diameter_mm"]:
-        raise defn.error("geometry.reservoir_outer_diameter_mm", g["reservoir_outer_diameter_mm"],
-                         "the outer tube must be wider than the inner tube: the reservoir volume would be "
-                         "negative")
+        raise defn.error(
+            "geometry.reservoir_outer_diameter_mm",
+            g["reservoir_outer_diameter_mm"],
+            "the outer tube must be wider than the inner tube: the reservoir volume would be negative",
+        )
     half = g["stroke_mm"] / 2
     rod_vol_cm3 = 3.141592653589793 / 4 * g["rod_diameter_mm"] ** 2 * half * 1e-3
-    res_cm3 = (3.141592653589793 / 4 * (g["reservoir_outer_diameter_mm"] ** 2
-                                       - g["inner_tube_outer_diameter_mm"] ** 2)
-               * g["reservoir_length_mm"] * 1e-3 + g["dead_volume_reservoir_cm3"])
+    res_cm3 = (
+        3.141592653589793
+        / 4
+        * (g["reservoir_outer_diameter_mm"] ** 2 - g["inner_tube_outer_diameter_mm"] ** 2)
+        * g["reservoir_length_mm"]
+        * 1e-3
+        + g["dead_volume_reservoir_cm3"]
+    )
     gas_cm3 = (1 - defn.data["gas"]["oil_level_rel"]) * res_cm3
     if gas_cm3 <= rod_vol_cm3:
-        raise defn.error("gas.oil_level_rel", defn.data["gas"]["oil_level_rel"],
-                         f"the gas volume at mid-stroke ({gas_cm3:.1f} cm3) is smaller than the rod volume "
-                         f"entering on half a stroke ({rod_vol_cm3:.1f} cm3): the reservoir would overfill")
+        raise defn.error(
+            "gas.oil_level_rel",
+            defn.data["gas"]["oil_level_rel"],
+            f"the gas volume at mid-stroke ({gas_cm3:.1f} cm3) is smaller than the rod volume "
+            f"entering on half a stroke ({rod_vol_cm3:.1f} cm3): the reservoir would overfill",
+        )
 
 
 def build(P: Params, net: Network) -> None:
@@ -106,7 +121,9 @@ TEMPLATE = Template(
     build=build,
     # the base valves pass the rod volume between O and C (C and R fill through them);
     # the piston valves pass the annulus volume from R to C
-    quasi_static=(FlowStep("compression", "reservoir", lambda g: g.A_rod),
-                  FlowStep("rebound", "compression", lambda g: -g.A_annulus)),
+    quasi_static=(
+        FlowStep("compression", "reservoir", lambda g: g.A_rod),
+        FlowStep("rebound", "compression", lambda g: -g.A_annulus),
+    ),
     aliases={"s_rel": "gas.oil_level_rel"},
 )

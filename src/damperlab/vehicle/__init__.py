@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The vehicle side: the damper in a car on a four-post rig.
 
 * :mod:`.definition`: the vehicle (quarter car or 7-DOF car) read from TOML;
@@ -10,22 +11,46 @@ The public names of the first four are re-exported here (``vehicle.run(...)``).
 """
 
 from .comfort import (
-                      BANDS_HZ,
-                      band_rms,
-                      compare_bands,
-                      frequency_response,
-                      metrics,
-                      spectra,
-                      transmissibility,
-                      weighted,
-                      wk_weighting,
+    BANDS_HZ,
+    band_rms,
+    compare_bands,
+    frequency_response,
+    metrics,
+    spectra,
+    transmissibility,
+    weighted,
+    wk_weighting,
 )
 from .coupling import Coupling, FMUDamper, FVCDamper, LinearDamper, NativeDamper, equivalent_linear_rate, make_couplings
 from .definition import CORNERS, Corner, G, RigError, Vehicle
 from .rig import RigResult, discretise, equilibrium, run, simulate, write
 
-__all__ = ["Vehicle", "Corner", "RigResult", "RigError", "Coupling", "simulate", "run", "equilibrium",
-           "discretise", "metrics", "wk_weighting", "weighted", "band_rms", "frequency_response",
-           "transmissibility", "spectra", "compare_bands", "BANDS_HZ", "write", "make_couplings",
-           "equivalent_linear_rate", "NativeDamper", "FMUDamper", "FVCDamper", "LinearDamper",
-           "CORNERS", "G"]
+__all__ = [
+    "Vehicle",
+    "Corner",
+    "RigResult",
+    "RigError",
+    "Coupling",
+    "simulate",
+    "run",
+    "equilibrium",
+    "discretise",
+    "metrics",
+    "wk_weighting",
+    "weighted",
+    "band_rms",
+    "frequency_response",
+    "transmissibility",
+    "spectra",
+    "compare_bands",
+    "BANDS_HZ",
+    "write",
+    "make_couplings",
+    "equivalent_linear_rate",
+    "NativeDamper",
+    "FMUDamper",
+    "FVCDamper",
+    "LinearDamper",
+    "CORNERS",
+    "G",
+]

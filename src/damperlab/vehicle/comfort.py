@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Comfort and road-holding figures of rig runs: ISO 2631-1 weighting, band RMS, responses.
 
 Every function takes the arrays of a :class:`damperlab.vehicle.rig.RigResult`
@@ -10,8 +11,17 @@ import math
 
 import numpy as np
 
-__all__ = ["wk_weighting", "weighted", "band_rms", "frequency_response", "metrics",
-           "BANDS_HZ", "compare_bands", "transmissibility", "spectra"]
+__all__ = [
+    "wk_weighting",
+    "weighted",
+    "band_rms",
+    "frequency_response",
+    "metrics",
+    "BANDS_HZ",
+    "compare_bands",
+    "transmissibility",
+    "spectra",
+]
 
 
 def wk_weighting(f_hz):
@@ -34,11 +44,14 @@ def wk_weighting(f_hz):
     w = {k: 2 * np.pi * v for k, v in dict(f1=0.4, f2=100.0, f3=12.5, f4=12.5, f5=2.37, f6=3.35).items()}
     q1 = q2 = 1 / math.sqrt(2)
     q4, q5, q6 = 0.63, 0.91, 0.91
-    hh = s ** 2 / (s ** 2 + w["f1"] * s / q1 + w["f1"] ** 2)
-    hl = w["f2"] ** 2 / (s ** 2 + w["f2"] * s / q2 + w["f2"] ** 2)
-    ht = (1 + s / w["f3"]) / (1 + s / (q4 * w["f4"]) + s ** 2 / w["f4"] ** 2)
-    hs = (1 + s / (q5 * w["f5"]) + s ** 2 / w["f5"] ** 2) / (1 + s / (q6 * w["f6"]) + s ** 2 / w["f6"] ** 2) * \
-        (w["f5"] / w["f6"]) ** 2
+    hh = s**2 / (s**2 + w["f1"] * s / q1 + w["f1"] ** 2)
+    hl = w["f2"] ** 2 / (s**2 + w["f2"] * s / q2 + w["f2"] ** 2)
+    ht = (1 + s / w["f3"]) / (1 + s / (q4 * w["f4"]) + s**2 / w["f4"] ** 2)
+    hs = (
+        (1 + s / (q5 * w["f5"]) + s**2 / w["f5"] ** 2)
+        / (1 + s / (q6 * w["f6"]) + s**2 / w["f6"] ** 2)
+        * (w["f5"] / w["f6"]) ** 2
+    )
     return hh * hl * ht * hs
 
 
@@ -92,12 +105,17 @@ def metrics(res) -> dict:
     names = res.corner_names
     dyn = res.tyre_load - res.static_tyre_load_N
     out = {
-        "vehicle": res.vehicle.name, "model": res.vehicle.kind, "coupling": res.coupling,
-        "input": res.input_name, "comm_step_ms": res.comm_step_s * 1e3, "duration_s": float(res.t[-1]),
+        "vehicle": res.vehicle.name,
+        "model": res.vehicle.kind,
+        "coupling": res.coupling,
+        "input": res.input_name,
+        "comm_step_ms": res.comm_step_s * 1e3,
+        "duration_s": float(res.t[-1]),
         "body_acceleration_rms_m_s2": float(np.sqrt(np.mean((a - a.mean()) ** 2))),
         "body_acceleration_weighted_rms_m_s2": float(np.sqrt(np.mean(weighted(a, fs) ** 2))),
-        "dynamic_wheel_load_rel_rms": {nm: float(np.sqrt(np.mean(dyn[:, i] ** 2)) / res.static_tyre_load_N[i])
-                                       for i, nm in enumerate(names)},
+        "dynamic_wheel_load_rel_rms": {
+            nm: float(np.sqrt(np.mean(dyn[:, i] ** 2)) / res.static_tyre_load_N[i]) for i, nm in enumerate(names)
+        },
         "damper_travel_range_mm": {nm: float(np.ptp(res.x_d[:, i]) * 1e3) for i, nm in enumerate(names)},
         "damper_force_rms_N": {nm: float(np.std(res.F[:, i])) for i, nm in enumerate(names)},
         "damper_velocity_rms_m_s": {nm: float(np.std(res.v_d[:, i])) for i, nm in enumerate(names)},
@@ -123,16 +141,21 @@ def compare_bands(a, b, corner="RL", bands=BANDS_HZ):
     """
     fs = 1.0 / a.comm_step_s
     i = a.corner_names.index(corner)
-    outs = {"body acceleration (m/s2)": (a.body_acceleration, b.body_acceleration),
-            f"tyre load {corner} (N)": (a.tyre_load[:, i], b.tyre_load[:, i]),
-            f"damper force {corner} (N)": (a.F[:, i], b.F[:, i]),
-            f"damper velocity {corner} (m/s)": (a.v_d[:, i], b.v_d[:, i])}
+    outs = {
+        "body acceleration (m/s2)": (a.body_acceleration, b.body_acceleration),
+        f"tyre load {corner} (N)": (a.tyre_load[:, i], b.tyre_load[:, i]),
+        f"damper force {corner} (N)": (a.F[:, i], b.F[:, i]),
+        f"damper velocity {corner} (m/s)": (a.v_d[:, i], b.v_d[:, i]),
+    }
     rows = []
     for name, (ya, yb) in outs.items():
         for lo, hi in bands:
             ra, rb = band_rms(ya, fs, lo, hi), band_rms(yb, fs, lo, hi)
-            rows.append(dict(output=name, band_hz=[lo, hi], a=ra, b=rb,
-                             diff_pct=100 * (rb - ra) / ra if ra > 0 else float("nan")))
+            rows.append(
+                dict(
+                    output=name, band_hz=[lo, hi], a=ra, b=rb, diff_pct=100 * (rb - ra) / ra if ra > 0 else float("nan")
+                )
+            )
     return rows
 
 
@@ -167,6 +190,7 @@ def spectra(res, corner="RL"):
         ``f_hz``, ``body_acceleration`` ((m/s2)^2/Hz) and ``tyre_load`` (N^2/Hz).
     """
     from scipy.signal import welch
+
     i = res.corner_names.index(corner)
     fs = 1.0 / res.comm_step_s
     nper = min(len(res.t), int(4 * fs))

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The dampers of the rig: one :class:`Coupling` per corner, whatever steps it.
 
 The native core in-process, an FMU through FMPy, a force-velocity table, or a
@@ -14,8 +15,15 @@ import numpy as np
 
 from .definition import RigError
 
-__all__ = ["Coupling", "NativeDamper", "FMUDamper", "FVCDamper", "LinearDamper",
-           "equivalent_linear_rate", "make_couplings"]
+__all__ = [
+    "Coupling",
+    "NativeDamper",
+    "FMUDamper",
+    "FVCDamper",
+    "LinearDamper",
+    "equivalent_linear_rate",
+    "make_couplings",
+]
 
 
 class Coupling(Protocol):
@@ -61,6 +69,7 @@ class NativeDamper(Coupling):
 
     def start(self, t0, x0):
         from .._core import Solver
+
         self.S = Solver(self.P, t0, x0, 0.0, self.rtol, self.atol_p)
         return self.S.point.F
 
@@ -81,10 +90,10 @@ class FMUDamper(Coupling):
 
     name = "fmu"
 
-    def __init__(self, fmu_path, damper=None, input_derivatives=True, instance_name="damper", rtol=None,
-                 atol_p=None):
+    def __init__(self, fmu_path, damper=None, input_derivatives=True, instance_name="damper", rtol=None, atol_p=None):
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
+
         self.path = str(fmu_path)
         md = read_model_description(self.path)
         if md.coSimulation is None:
@@ -104,8 +113,12 @@ class FMUDamper(Coupling):
         if self.input_derivatives and not md.coSimulation.canInterpolateInputs:
             raise RigError(f"{self.path}: the FMU cannot interpolate inputs; use input_derivatives=False")
         self._dir = extract(self.path)
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
+        self.fmu = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=self._dir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=instance_name,
+        )
         self.damper = damper
         self.P = damper.compile() if damper is not None else None
         if damper is not None:
@@ -150,6 +163,7 @@ class FMUDamper(Coupling):
         except Exception:
             pass
         import shutil
+
         shutil.rmtree(self._dir, ignore_errors=True)
 
 
@@ -196,12 +210,20 @@ class LinearDamper(Coupling):
 def equivalent_linear_rate(damper, v_ref=0.5):
     """Secant rate (N s/m) of a damper's FVC between -v_ref and +v_ref, for ``linear`` coupling."""
     from .. import dyno
+
     fv = dyno.run(damper, progress=False).fvc
     return float((fv.table_force(v_ref) - fv.table_force(-v_ref)) / (2 * v_ref))
 
 
-def make_couplings(dampers, coupling="native", vehicle=None, comm_step_s=1e-3, input_derivatives=True,
-                   fmu_dir=None, linear_rate_N_s_m=None):
+def make_couplings(
+    dampers,
+    coupling="native",
+    vehicle=None,
+    comm_step_s=1e-3,
+    input_derivatives=True,
+    fmu_dir=None,
+    linear_rate_N_s_m=None,
+):
     """One coupling object per corner from damper definitions.
 
     Parameters
@@ -233,6 +255,7 @@ def make_couplings(dampers, coupling="native", vehicle=None, comm_step_s=1e-3, i
             import tempfile
 
             from .. import fmu as fmu_mod
+
             if key not in cache:
                 folder = Path(fmu_dir) if fmu_dir else Path(tempfile.mkdtemp(prefix="damperlab_rig_"))
                 folder.mkdir(parents=True, exist_ok=True)
@@ -241,6 +264,7 @@ def make_couplings(dampers, coupling="native", vehicle=None, comm_step_s=1e-3, i
         elif coupling == "fvc":
             if key not in cache:
                 from .. import dyno
+
                 cache[key] = dyno.run(d, progress=False).fvc
             g = d.geometry
             out.append(FVCDamper(cache[key], g.x_min, g.x_max))

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The vehicle of the rig: a quarter car or a 7-DOF four-post car, read from TOML.
 
 :class:`Vehicle` holds the masses, inertias, springs, anti-roll bars, tyres and
@@ -28,24 +29,40 @@ class RigError(DamperlabError, RuntimeError):
 
 
 _AXLE_KEYS = {  # key -> (required, must be > 0, or >= 0)
-    "track_m": (True, ">0"), "unsprung_mass_kg": (True, ">0"), "spring_rate_N_mm": (True, ">0"),
-    "spring_motion_ratio": (True, ">0"), "damper_motion_ratio": (True, ">0"),
-    "anti_roll_bar_N_mm": (False, ">=0"), "tyre_stiffness_N_mm": (True, ">0"),
-    "tyre_damping_N_s_m": (False, ">=0"), "damper_static_extension_mm": (False, "any"),
-    "top_mount_stiffness_N_mm": (False, ">0"), "top_mount_damping_N_s_m": (False, ">0"),
+    "track_m": (True, ">0"),
+    "unsprung_mass_kg": (True, ">0"),
+    "spring_rate_N_mm": (True, ">0"),
+    "spring_motion_ratio": (True, ">0"),
+    "damper_motion_ratio": (True, ">0"),
+    "anti_roll_bar_N_mm": (False, ">=0"),
+    "tyre_stiffness_N_mm": (True, ">0"),
+    "tyre_damping_N_s_m": (False, ">=0"),
+    "damper_static_extension_mm": (False, "any"),
+    "top_mount_stiffness_N_mm": (False, ">0"),
+    "top_mount_damping_N_s_m": (False, ">0"),
 }
 
 
-_BODY_KEYS = {"sprung_mass_kg": ">0", "pitch_inertia_kg_m2": ">0", "roll_inertia_kg_m2": ">0",
-              "wheelbase_m": ">0", "cg_to_front_axle_m": ">0"}
+_BODY_KEYS = {
+    "sprung_mass_kg": ">0",
+    "pitch_inertia_kg_m2": ">0",
+    "roll_inertia_kg_m2": ">0",
+    "wheelbase_m": ">0",
+    "cg_to_front_axle_m": ">0",
+}
 
 
 def _check(file, key, value, rule):
     if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
         raise DefinitionError(file, key, value, "must be a finite number")
     if rule == ">0" and not value > 0:
-        raise DefinitionError(file, key, value, "must be positive" + (
-            " (a motion ratio of 0 would disconnect the part from the wheel)" if "ratio" in key else ""))
+        raise DefinitionError(
+            file,
+            key,
+            value,
+            "must be positive"
+            + (" (a motion ratio of 0 would disconnect the part from the wheel)" if "ratio" in key else ""),
+        )
     if rule == ">=0" and value < 0:
         raise DefinitionError(file, key, value, "must not be negative")
     return float(value)
@@ -59,9 +76,9 @@ class Corner:
     x_m: float
     y_m: float
     unsprung_mass_kg: float
-    wheel_rate_N_m: float          # spring rate times spring motion ratio squared
-    damper_motion_ratio: float     # damper travel / wheel travel
-    arb_N_m: float                 # anti-roll bar wheel rate of the axle
+    wheel_rate_N_m: float  # spring rate times spring motion ratio squared
+    damper_motion_ratio: float  # damper travel / wheel travel
+    arb_N_m: float  # anti-roll bar wheel rate of the axle
     tyre_stiffness_N_m: float
     tyre_damping_N_s_m: float
     damper_static_extension_m: float = 0.0
@@ -83,7 +100,7 @@ class Vehicle:
     """
 
     name: str
-    kind: str                      # "full" or "quarter"
+    kind: str  # "full" or "quarter"
     sprung_mass_kg: float
     pitch_inertia_kg_m2: float
     roll_inertia_kg_m2: float
@@ -115,6 +132,7 @@ class Vehicle:
             the file and the key.
         """
         from ..definition import parse_overrides, resolve_path, set_dotted
+
         path = resolve_path(path, "vehicles")
         try:
             data = tomllib.loads(path.read_text())
@@ -152,29 +170,53 @@ class Vehicle:
                 v[k] = _check(file, f"axle.{axle}.{k}", ax[k], rule)
             unknown = set(ax) - set(_AXLE_KEYS)
             if unknown:
-                raise DefinitionError(file, f"axle.{axle}.{sorted(unknown)[0]}", ax[sorted(unknown)[0]],
-                                      f"unknown key (known: {', '.join(_AXLE_KEYS)})")
+                raise DefinitionError(
+                    file,
+                    f"axle.{axle}.{sorted(unknown)[0]}",
+                    ax[sorted(unknown)[0]],
+                    f"unknown key (known: {', '.join(_AXLE_KEYS)})",
+                )
             if ("top_mount_stiffness_N_mm" in v) != ("top_mount_damping_N_s_m" in v):
-                raise DefinitionError(file, f"axle.{axle}.top_mount_damping_N_s_m", None,
-                                      "a top mount needs both top_mount_stiffness_N_mm and "
-                                      "top_mount_damping_N_s_m (a massless mount without damping has no state)")
+                raise DefinitionError(
+                    file,
+                    f"axle.{axle}.top_mount_damping_N_s_m",
+                    None,
+                    "a top mount needs both top_mount_stiffness_N_mm and "
+                    "top_mount_damping_N_s_m (a massless mount without damping has no state)",
+                )
             for side, y in (("L", v["track_m"] / 2), ("R", -v["track_m"] / 2)):
-                corners.append(Corner(
-                    name=("F" if axle == "front" else "R") + side, x_m=x, y_m=y,
-                    unsprung_mass_kg=v["unsprung_mass_kg"],
-                    wheel_rate_N_m=v["spring_rate_N_mm"] * 1e3 * v["spring_motion_ratio"] ** 2,
-                    damper_motion_ratio=v["damper_motion_ratio"],
-                    arb_N_m=v.get("anti_roll_bar_N_mm", 0.0) * 1e3,
-                    tyre_stiffness_N_m=v["tyre_stiffness_N_mm"] * 1e3,
-                    tyre_damping_N_s_m=v.get("tyre_damping_N_s_m", 0.0),
-                    damper_static_extension_m=v.get("damper_static_extension_mm", 0.0) * 1e-3,
-                    top_mount_stiffness_N_m=(v["top_mount_stiffness_N_mm"] * 1e3
-                                             if "top_mount_stiffness_N_mm" in v else None),
-                    top_mount_damping_N_s_m=v.get("top_mount_damping_N_s_m"),
-                    static_body_load_N=m * G * share / 2))
+                corners.append(
+                    Corner(
+                        name=("F" if axle == "front" else "R") + side,
+                        x_m=x,
+                        y_m=y,
+                        unsprung_mass_kg=v["unsprung_mass_kg"],
+                        wheel_rate_N_m=v["spring_rate_N_mm"] * 1e3 * v["spring_motion_ratio"] ** 2,
+                        damper_motion_ratio=v["damper_motion_ratio"],
+                        arb_N_m=v.get("anti_roll_bar_N_mm", 0.0) * 1e3,
+                        tyre_stiffness_N_m=v["tyre_stiffness_N_mm"] * 1e3,
+                        tyre_damping_N_s_m=v.get("tyre_damping_N_s_m", 0.0),
+                        damper_static_extension_m=v.get("damper_static_extension_mm", 0.0) * 1e-3,
+                        top_mount_stiffness_N_m=(
+                            v["top_mount_stiffness_N_mm"] * 1e3 if "top_mount_stiffness_N_mm" in v else None
+                        ),
+                        top_mount_damping_N_s_m=v.get("top_mount_damping_N_s_m"),
+                        static_body_load_N=m * G * share / 2,
+                    )
+                )
         meta = data.get("vehicle", {})
-        return cls(meta.get("name", Path(file).stem), "full", m, b["pitch_inertia_kg_m2"],
-                   b["roll_inertia_kg_m2"], L, a, corners, file, meta.get("source", ""))
+        return cls(
+            meta.get("name", Path(file).stem),
+            "full",
+            m,
+            b["pitch_inertia_kg_m2"],
+            b["roll_inertia_kg_m2"],
+            L,
+            a,
+            corners,
+            file,
+            meta.get("source", ""),
+        )
 
     def quarter(self, corner="RL") -> Vehicle:
         """The quarter car of one corner: its static sprung-mass share and its suspension
@@ -184,21 +226,46 @@ class Vehicle:
             raise RigError(f"no corner {corner!r} (use {', '.join(CORNERS)})")
         q = Corner(**{**c.__dict__, "x_m": 0.0, "y_m": 0.0, "arb_N_m": 0.0})
         ms = c.static_body_load_N / G
-        return Vehicle(f"{self.name} quarter {c.name}", "quarter", ms, 1.0, 1.0, self.wheelbase_m, 0.0, [q],
-                       self.file, self.source)
+        return Vehicle(
+            f"{self.name} quarter {c.name}", "quarter", ms, 1.0, 1.0, self.wheelbase_m, 0.0, [q], self.file, self.source
+        )
 
     @classmethod
-    def quarter_car(cls, sprung_mass_kg, unsprung_mass_kg, spring_rate_N_m, tyre_stiffness_N_m,
-                    tyre_damping_N_s_m=0.0, damper_motion_ratio=1.0, top_mount_stiffness_N_m=None,
-                    top_mount_damping_N_s_m=None) -> Vehicle:
+    def quarter_car(
+        cls,
+        sprung_mass_kg,
+        unsprung_mass_kg,
+        spring_rate_N_m,
+        tyre_stiffness_N_m,
+        tyre_damping_N_s_m=0.0,
+        damper_motion_ratio=1.0,
+        top_mount_stiffness_N_m=None,
+        top_mount_damping_N_s_m=None,
+    ) -> Vehicle:
         """A quarter car from numbers (wheel rate ``spring_rate_N_m`` at the wheel)."""
-        for k, val in dict(sprung_mass_kg=sprung_mass_kg, unsprung_mass_kg=unsprung_mass_kg,
-                           spring_rate_N_m=spring_rate_N_m, tyre_stiffness_N_m=tyre_stiffness_N_m,
-                           damper_motion_ratio=damper_motion_ratio).items():
+        for k, val in dict(
+            sprung_mass_kg=sprung_mass_kg,
+            unsprung_mass_kg=unsprung_mass_kg,
+            spring_rate_N_m=spring_rate_N_m,
+            tyre_stiffness_N_m=tyre_stiffness_N_m,
+            damper_motion_ratio=damper_motion_ratio,
+        ).items():
             _check("<quarter_car>", k, val, ">0")
-        c = Corner("RL", 0.0, 0.0, unsprung_mass_kg, spring_rate_N_m, damper_motion_ratio, 0.0,
-                   tyre_stiffness_N_m, tyre_damping_N_s_m, 0.0, top_mount_stiffness_N_m,
-                   top_mount_damping_N_s_m, sprung_mass_kg * G)
+        c = Corner(
+            "RL",
+            0.0,
+            0.0,
+            unsprung_mass_kg,
+            spring_rate_N_m,
+            damper_motion_ratio,
+            0.0,
+            tyre_stiffness_N_m,
+            tyre_damping_N_s_m,
+            0.0,
+            top_mount_stiffness_N_m,
+            top_mount_damping_N_s_m,
+            sprung_mass_kg * G,
+        )
         return cls("quarter car", "quarter", sprung_mass_kg, 1.0, 1.0, 2.7, 0.0, [c])
 
     # ------------------------------------------------------------------ matrices
@@ -253,19 +320,18 @@ class Vehicle:
         n = 2 * nq + nm
         Minv = np.linalg.inv(M)
         A = np.zeros((n, n))
-        A[:nq, nq:2 * nq] = np.eye(nq)
-        A[nq:2 * nq, :nq] = -Minv @ K
-        A[nq:2 * nq, nq:2 * nq] = -Minv @ C
+        A[:nq, nq : 2 * nq] = np.eye(nq)
+        A[nq : 2 * nq, :nq] = -Minv @ K
+        A[nq : 2 * nq, nq : 2 * nq] = -Minv @ C
         B = np.zeros((n, 3 * nc))
-        B[nq:2 * nq, :nc] = Minv @ Br
-        B[nq:2 * nq, nc:2 * nc] = Minv @ Brd
-        B[nq:2 * nq, 2 * nc:] = Minv @ BF
+        B[nq : 2 * nq, :nc] = Minv @ Br
+        B[nq : 2 * nq, nc : 2 * nc] = Minv @ Brd
+        B[nq : 2 * nq, 2 * nc :] = Minv @ BF
         for k, i in enumerate(mount):
             kb, cb = cs[i].top_mount_stiffness_N_m, cs[i].top_mount_damping_N_s_m
             A[2 * nq + k, 2 * nq + k] = -kb / cb
             B[2 * nq + k, 2 * nc + i] = 1.0 / cb
-        return dict(A=A, B=B, M=M, K=K, C=C, T=T, nb=nb, nc=nc, nq=nq, mount=mount, mr=mr, kt=kt, ct=ct,
-                    BF=BF, Ks=Ks)
+        return dict(A=A, B=B, M=M, K=K, C=C, T=T, nb=nb, nc=nc, nq=nq, mount=mount, mr=mr, kt=kt, ct=ct, BF=BF, Ks=Ks)
 
     def modal(self, damper_rate_N_s_m=None):
         """Undamped eigenfrequencies (Hz) of ``M q'' + K q = 0``, ascending (numpy ``eig``)."""

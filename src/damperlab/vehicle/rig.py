@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 r"""Four-post rig and vehicle ride models: the damper in a car.
 
 Two ride models in vertical dynamics share one co-simulation master:
@@ -54,7 +55,6 @@ With a top mount, the damper sees :math:`\dot x_d = i_d \dot s - \dot\delta`; th
 coupling of the massless mount is stable when the mount damping :math:`c_b` exceeds the
 damper's local slope :math:`\partial F/\partial v` (see docs/rig.md).
 """
-
 
 from __future__ import annotations
 
@@ -134,13 +134,14 @@ def discretise(A, B, h):
     :math:`[\Phi, \Gamma_0, \Gamma_1]` in its first block row.
     """
     from scipy.linalg import expm
+
     n, m = B.shape
     Z = np.zeros((n + 2 * m, n + 2 * m))
     Z[:n, :n] = A * h
-    Z[:n, n:n + m] = B * h
-    Z[n:n + m, n + m:] = np.eye(m)
+    Z[:n, n : n + m] = B * h
+    Z[n : n + m, n + m :] = np.eye(m)
     E = expm(Z)
-    return E[:n, :n], E[:n, n:n + m], E[:n, n + m:]
+    return E[:n, :n], E[:n, n : n + m], E[:n, n + m :]
 
 
 def equilibrium(vehicle: Vehicle, couplings, r0=None, iterations=20):
@@ -205,6 +206,7 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
         A damper beyond its stroke, or a failed damper step.
     """
     from .._core import CoreError
+
     h = float(comm_step_s)
     if not (h > 0 and math.isfinite(h)):
         raise RigError(f"comm_step_s must be positive, got {comm_step_s!r}")
@@ -224,11 +226,11 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
     mr = m["mr"]
     n = A.shape[0]
     Phi, G0, G1 = discretise(A, B, h)
-    Gd = G0 - G1                     # X1 = Phi X0 + Gd u0 + G1 u1
+    Gd = G0 - G1  # X1 = Phi X0 + Gd u0 + G1 u1
     q_eq, d_eq, F_eq, xd_eq = equilibrium(vehicle, couplings, r[0])
     X = np.zeros(n)
     X[:nq] = q_eq
-    X[2 * nq:] = d_eq
+    X[2 * nq :] = d_eq
     xd0 = np.array([c.damper_static_extension_m for c in cs])
     # damper extension, velocity from X:  x_d = xd0 + Cx X,  v_d = Cx Xdot (mount: minus delta)
     S = np.zeros((nc, n))
@@ -237,12 +239,12 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
     Cx = np.zeros((nc, n))
     Cx[:, :nq] = mr[:, None] * S[:, :nq]
     Cv = np.zeros((nc, n))
-    Cv[:, nq:2 * nq] = Cx[:, :nq]
+    Cv[:, nq : 2 * nq] = Cx[:, :nq]
     for k, i in enumerate(mount):
         Cx[i, 2 * nq + k] = -1.0
-    CxA = Cx @ A                      # v_d = Cx (A X + B u)
+    CxA = Cx @ A  # v_d = Cx (A X + B u)
     CxB = Cx @ B
-    CvA = Cv @ A                      # slope of the rigid part of v_d (mount rate term added below)
+    CvA = Cv @ A  # slope of the rigid part of v_d (mount rate term added below)
     CvB = Cv @ B
     x_lo = np.array([cp.x_min for cp in couplings])
     x_hi = np.array([cp.x_max for cp in couplings])
@@ -257,8 +259,9 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
     steps = [cp.step for cp in couplings]
     t0w = time.perf_counter()
     from ..progress import bar as progress_bar
+
     shown = progress_bar(N - 1, "rig", unit="step", enabled=progress)
-    every = max(1, (N - 1) // 200)          # update the bar ~200 times, not once a step
+    every = max(1, (N - 1) // 200)  # update the bar ~200 times, not once a step
     try:
         for k in range(N - 1):
             if k % every == 0 and k:
@@ -266,13 +269,15 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
             xdam = xd0 + Cx @ X
             vdam = CxA @ X + CxB @ u
             adam = CvA @ X + CvB @ u
-            if mount and vd_prev is not None:   # with a mount, the slope of v_d by a backward difference
+            if mount and vd_prev is not None:  # with a mount, the slope of v_d by a backward difference
                 adam[mount] = (vdam[mount] - vd_prev[mount]) / h
             if np.any(xdam < x_lo) or np.any(xdam > x_hi):
                 i = int(np.argmax((xdam < x_lo) | (xdam > x_hi)))
-                raise RigError(f"damper at corner {cs[i].name} reached the end of its stroke at t = {t[k]:.3f} s "
-                               f"(extension {xdam[i] * 1e3:.1f} mm, stroke [{x_lo[i] * 1e3:.1f}, "
-                               f"{x_hi[i] * 1e3:.1f}] mm): reduce the excitation; end stops are not modelled")
+                raise RigError(
+                    f"damper at corner {cs[i].name} reached the end of its stroke at t = {t[k]:.3f} s "
+                    f"(extension {xdam[i] * 1e3:.1f} mm, stroke [{x_lo[i] * 1e3:.1f}, "
+                    f"{x_hi[i] * 1e3:.1f}] mm): reduce the excitation; end stops are not modelled"
+                )
             t1 = t[k + 1]
             Fn = np.array([st(t1, h, xdam[i], vdam[i], vdam[i], adam[i]) for i, st in enumerate(steps)])
             u1 = np.concatenate([r[k + 1], rd[k + 1], Fn])
@@ -282,8 +287,10 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
             Xs[k + 1] = X
             Fs[k + 1] = Fn
             if not np.all(np.isfinite(X)):
-                raise RigError(f"the rig state became non-finite at t = {t1:.3f} s (unstable coupling: "
-                               "reduce comm_step_s, or raise the top-mount damping)")
+                raise RigError(
+                    f"the rig state became non-finite at t = {t1:.3f} s (unstable coupling: "
+                    "reduce comm_step_s, or raise the top-mount damping)"
+                )
     except CoreError as exc:
         raise RigError(f"damper step failed at t = {t[k]:.3f} s: {exc}") from None
     finally:
@@ -293,24 +300,53 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
     wall = time.perf_counter() - t0w
     U = np.concatenate([r, rd, Fs], axis=1)
     Xd = Xs @ A.T + U @ B.T
-    q, qd, qdd = Xs[:, :nq], Xs[:, nq:2 * nq], Xd[:, nq:2 * nq]
+    q, qd, qdd = Xs[:, :nq], Xs[:, nq : 2 * nq], Xd[:, nq : 2 * nq]
     x_d = xd0 + Xs @ Cx.T
     v_d = Xd @ Cx.T
     w, wdot = q[:, nb:], qd[:, nb:]
     static_tyre = np.array([c.static_body_load_N + c.unsprung_mass_kg * G for c in cs])
     tyre = static_tyre + m["kt"] * (r - w) + m["ct"] * (rd - wdot)
     static_tyre_eq = static_tyre + m["kt"] * (r[0] - q_eq[nb:])
-    res = RigResult(t, r, rd, q, qd, qdd, x_d, v_d, Fs, tyre, static_tyre_eq,
-                    dict(q_m=q_eq.tolist(), damper_extension_mm=(xd_eq * 1e3).tolist(),
-                         damper_static_force_N=F_eq.tolist(),
-                         body_rise_from_gas_mm=float(q_eq[0] * 1e3)),
-                    vehicle, couplings[0].name if couplings else "", h, inp.name, wall, q_eq)
+    res = RigResult(
+        t,
+        r,
+        rd,
+        q,
+        qd,
+        qdd,
+        x_d,
+        v_d,
+        Fs,
+        tyre,
+        static_tyre_eq,
+        dict(
+            q_m=q_eq.tolist(),
+            damper_extension_mm=(xd_eq * 1e3).tolist(),
+            damper_static_force_N=F_eq.tolist(),
+            body_rise_from_gas_mm=float(q_eq[0] * 1e3),
+        ),
+        vehicle,
+        couplings[0].name if couplings else "",
+        h,
+        inp.name,
+        wall,
+        q_eq,
+    )
     res.metrics = metrics(res)
     return res
 
 
-def run(vehicle, dampers, inp, coupling="native", comm_step_ms=1.0, input_derivatives=True, fmu_dir=None,
-        linear_rate_N_s_m=None, progress=False) -> RigResult:
+def run(
+    vehicle,
+    dampers,
+    inp,
+    coupling="native",
+    comm_step_ms=1.0,
+    input_derivatives=True,
+    fmu_dir=None,
+    linear_rate_N_s_m=None,
+    progress=False,
+) -> RigResult:
     """Convenience: build the couplings and :func:`simulate`.
 
     Examples
@@ -340,24 +376,30 @@ def write(results: dict, out_dir, title=None, corner="RL"):
 
     from .. import report
     from ..report.plot import rig as prig
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     labels = list(results)
     ref = results[labels[0]]
     figs = [prig.time_histories(results, out / "time_histories.png", corner)]
     if "sweep" in ref.input_name:
-        figs.append(prig.transmissibility({lab: transmissibility(r, corner) for lab, r in results.items()},
-                                          out / "transmissibility.png", corner))
-    figs.append(prig.spectra({lab: spectra(r, corner) for lab, r in results.items()},
-                             out / "spectra.png", corner))
+        figs.append(
+            prig.transmissibility(
+                {lab: transmissibility(r, corner) for lab, r in results.items()}, out / "transmissibility.png", corner
+            )
+        )
+    figs.append(prig.spectra({lab: spectra(r, corner) for lab, r in results.items()}, out / "spectra.png", corner))
     bands = {lab: compare_bands(ref, results[lab], corner) for lab in labels[1:]}
     summary = {lab: r.metrics for lab, r in results.items()}
     summary["bands_vs_" + labels[0]] = bands
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
     import html as _h
+
     rows = []
-    keys = [("body accel RMS (m/s2)", lambda m: m["body_acceleration_rms_m_s2"], "{:.3f}"),
-            ("Wk-weighted RMS (m/s2)", lambda m: m["body_acceleration_weighted_rms_m_s2"], "{:.3f}")]
+    keys = [
+        ("body accel RMS (m/s2)", lambda m: m["body_acceleration_rms_m_s2"], "{:.3f}"),
+        ("Wk-weighted RMS (m/s2)", lambda m: m["body_acceleration_weighted_rms_m_s2"], "{:.3f}"),
+    ]
     for c in ref.corner_names:
         keys.append((f"dyn. wheel load {c} (rel. RMS)", lambda m, c=c: m["dynamic_wheel_load_rel_rms"][c], "{:.3f}"))
     for c in ref.corner_names:
@@ -365,21 +407,33 @@ def write(results: dict, out_dir, title=None, corner="RL"):
     keys.append(("wall time (s)", lambda m: m["wall_time_s"], "{:.2f}"))
     head = "<tr><th>figure</th>" + "".join(f"<th>{_h.escape(lab)}</th>" for lab in labels) + "</tr>"
     for name, get, fmt in keys:
-        rows.append(f"<tr><td>{_h.escape(name)}</td>" + "".join(
-            f"<td>{fmt.format(get(results[lab].metrics))}</td>" for lab in labels) + "</tr>")
-    text = (f"<p>Vehicle <b>{_h.escape(ref.vehicle.name)}</b> ({ref.vehicle.kind}), input "
-            f"<code>{_h.escape(ref.input_name)}</code>, communication step {ref.comm_step_s * 1e3:g} ms. "
-            "Static equilibrium with the dampers' gas forces solved first (body rise "
-            f"{ref.equilibrium['body_rise_from_gas_mm']:.2f} mm). Comfort: RMS and ISO 2631-1 Wk-weighted heave "
-            "acceleration; road holding: RMS dynamic wheel load over static load.</p>"
-            f"<table>{head}{''.join(rows)}</table>")
+        rows.append(
+            f"<tr><td>{_h.escape(name)}</td>"
+            + "".join(f"<td>{fmt.format(get(results[lab].metrics))}</td>" for lab in labels)
+            + "</tr>"
+        )
+    text = (
+        f"<p>Vehicle <b>{_h.escape(ref.vehicle.name)}</b> ({ref.vehicle.kind}), input "
+        f"<code>{_h.escape(ref.input_name)}</code>, communication step {ref.comm_step_s * 1e3:g} ms. "
+        "Static equilibrium with the dampers' gas forces solved first (body rise "
+        f"{ref.equilibrium['body_rise_from_gas_mm']:.2f} mm). Comfort: RMS and ISO 2631-1 Wk-weighted heave "
+        "acceleration; road holding: RMS dynamic wheel load over static load.</p>"
+        f"<table>{head}{''.join(rows)}</table>"
+    )
     sections = [("Summary", text)]
     for lab, rows_b in bands.items():
-        th = "<tr><th>output</th><th>band (Hz)</th><th>" + _h.escape(labels[0]) + "</th><th>" + _h.escape(lab) + \
-             "</th><th>difference (%)</th></tr>"
-        tr = "".join(f"<tr><td>{_h.escape(rw['output'])}</td><td>{rw['band_hz'][0]:g}-{rw['band_hz'][1]:g}</td>"
-                     f"<td>{rw['a']:.4g}</td><td>{rw['b']:.4g}</td><td>{rw['diff_pct']:+.1f}</td></tr>"
-                     for rw in rows_b)
+        th = (
+            "<tr><th>output</th><th>band (Hz)</th><th>"
+            + _h.escape(labels[0])
+            + "</th><th>"
+            + _h.escape(lab)
+            + "</th><th>difference (%)</th></tr>"
+        )
+        tr = "".join(
+            f"<tr><td>{_h.escape(rw['output'])}</td><td>{rw['band_hz'][0]:g}-{rw['band_hz'][1]:g}</td>"
+            f"<td>{rw['a']:.4g}</td><td>{rw['b']:.4g}</td><td>{rw['diff_pct']:+.1f}</td></tr>"
+            for rw in rows_b
+        )
         sections.append((f"Where {lab} differs from {labels[0]} (band RMS)", f"<table>{th}{tr}</table>"))
     for f in figs:
         sections.append((Path(f).stem.replace("_", " "), report.img(f)))

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Loop figures: force-displacement and force-velocity loops, peak-force curves.
 
 Force-displacement is the view the thesis found clearest (ch. 5); force-velocity
@@ -59,9 +60,13 @@ def peak_curve(runs, fvc, path, title="peak force vs peak velocity"):
     for r in runs:
         s = r.summary
         mark = {"mid": "o", "high": "^", "low": "v"}[r.spec.position]
-        ax.plot([s["peak_velocity_m_s"], -s["peak_velocity_m_s"]],
-                [s["peak_force_rebound_N"], s["peak_force_compression_N"]], mark,
-                color=plt.cm.viridis(min(r.spec.frequency_hz / 30, 1)), ms=6)
+        ax.plot(
+            [s["peak_velocity_m_s"], -s["peak_velocity_m_s"]],
+            [s["peak_force_rebound_N"], s["peak_force_compression_N"]],
+            mark,
+            color=plt.cm.viridis(min(r.spec.frequency_hz / 30, 1)),
+            ms=6,
+        )
     vv = np.linspace(fvc.velocity_mm_s.min(), fvc.velocity_mm_s.max(), 200) * 1e-3
     ax.plot(vv, fvc.force(vv), "k-", lw=1, label="FVC (peak-velocity method) + gas")
     sm = plt.cm.ScalarMappable(cmap="viridis", norm=plt.Normalize(0, 30))
@@ -80,15 +85,23 @@ def dyno_figures(res, out: Path, prefix: str = "") -> dict:
     figs = {}
     for r in res.runs:
         Ff = res.fvc.force(r.v)
-        figs[r.name] = loop_pair(r.x, r.F, r.v, out / f"{prefix}{r.name}.png",
-                                 title=f"{res.damper_name}: {r.name}",
-                                 overlays=[("FVC + gas", r.x, Ff, r.v, "C3--")])
-    figs["peak_curve"] = peak_curve(res.runs, res.fvc, out / f"{prefix}peak_curve.png",
-                                    title=f"{res.damper_name}: peak force vs peak velocity")
+        figs[r.name] = loop_pair(
+            r.x,
+            r.F,
+            r.v,
+            out / f"{prefix}{r.name}.png",
+            title=f"{res.damper_name}: {r.name}",
+            overlays=[("FVC + gas", r.x, Ff, r.v, "C3--")],
+        )
+    figs["peak_curve"] = peak_curve(
+        res.runs, res.fvc, out / f"{prefix}peak_curve.png", title=f"{res.damper_name}: peak force vs peak velocity"
+    )
     if res.frequency_response:
         figs["frequency_response"] = frequency_response(
-            [(res.damper_name, fr) for fr in res.frequency_response], out / f"{prefix}frequency_response.png",
-            title=f"{res.damper_name}: dynamic stiffness and loss angle")
+            [(res.damper_name, fr) for fr in res.frequency_response],
+            out / f"{prefix}frequency_response.png",
+            title=f"{res.damper_name}: dynamic stiffness and loss angle",
+        )
     return figs
 
 
@@ -136,9 +149,9 @@ def variant_figures(results, out: Path) -> dict:
     figs["variants_peak_curve"] = save(fig, out / "variants_peak_curve.png")
     sweeps = [(f"v{i + 1} {res.damper_name}", fr) for i, res in enumerate(results) for fr in res.frequency_response]
     if sweeps:
-        figs["variants_frequency_response"] = frequency_response(sweeps, out / "variants_frequency_response.png",
-                                                                 title="design variants: dynamic stiffness "
-                                                                       "and loss angle")
+        figs["variants_frequency_response"] = frequency_response(
+            sweeps, out / "variants_frequency_response.png", title="design variants: dynamic stiffness and loss angle"
+        )
     return figs
 
 

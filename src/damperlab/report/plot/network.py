@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Schematic of a network template: its nodes as boxes, its elements as labelled arrows.
 
 It draws what the template declares (:class:`damperlab.templates.Template`: nodes,
@@ -11,8 +12,13 @@ from __future__ import annotations
 import sys
 
 #: Node positions (x, y) of the built-in TTX layout: chambers left, head centre.
-TTX_LAYOUT = {"rebound": (0.0, 3.0), "compression": (0.0, -3.0), "junction": (5.5, 0.0),
-              "mid_rebound": (3.2, 3.0), "mid_compression": (3.2, -3.0)}
+TTX_LAYOUT = {
+    "rebound": (0.0, 3.0),
+    "compression": (0.0, -3.0),
+    "junction": (5.5, 0.0),
+    "mid_rebound": (3.2, 3.0),
+    "mid_compression": (3.2, -3.0),
+}
 
 
 def network_figure(template, layout, path, extra=(("leakage", "rebound", "compression", "gap"),)):
@@ -28,6 +34,7 @@ def network_figure(template, layout, path, extra=(("leakage", "rebound", "compre
         Elements that are not valves (the leakage gap).
     """
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.patches import FancyArrowPatch, FancyBboxPatch
@@ -35,8 +42,11 @@ def network_figure(template, layout, path, extra=(("leakage", "rebound", "compre
     fig, ax = plt.subplots(figsize=(9, 6))
     for name, (x, y) in layout.items():
         gas = name == template.gas_node
-        ax.add_patch(FancyBboxPatch((x - 0.75, y - 0.35), 1.5, 0.7, boxstyle="round,pad=0.05",
-                                    fc="#fde9c9" if gas else "#dde8f5", ec="k"))
+        ax.add_patch(
+            FancyBboxPatch(
+                (x - 0.75, y - 0.35), 1.5, 0.7, boxstyle="round,pad=0.05", fc="#fde9c9" if gas else "#dde8f5", ec="k"
+            )
+        )
         ax.text(x, y, name + ("\n(gas)" if gas else ""), ha="center", va="center", fontsize=9)
     edges = [(f"{v.number} {v.name}\n({v.kind})", v.frm, v.to) for v in template.valves]
     edges += [(f"{n} ({k})", a, b) for n, a, b, k in extra]
@@ -52,13 +62,30 @@ def network_figure(template, layout, path, extra=(("leakage", "rebound", "compre
         # a second edge between the same nodes bends toward the middle of the figure
         if rad and ((y1 - y0) * (cx - (x0 + x1) / 2) - (x1 - x0) * (cy - (y0 + y1) / 2)) < 0:
             rad = -rad
-        ax.add_patch(FancyArrowPatch((x0, y0), (x1, y1), connectionstyle=f"arc3,rad={rad}",
-                                     arrowstyle="-|>", mutation_scale=14, shrinkA=28, shrinkB=28, lw=1.2))
+        ax.add_patch(
+            FancyArrowPatch(
+                (x0, y0),
+                (x1, y1),
+                connectionstyle=f"arc3,rad={rad}",
+                arrowstyle="-|>",
+                mutation_scale=14,
+                shrinkA=28,
+                shrinkB=28,
+                lw=1.2,
+            )
+        )
         mx, my = (x0 + x1) / 2, (y0 + y1) / 2
         dx, dy = x1 - x0, y1 - y0
         # the midpoint of matplotlib's arc3 curve: mid + rad/2 (dy, -dx)
-        ax.text(mx + 0.5 * rad * dy, my - 0.5 * rad * dx, label, fontsize=7, ha="center", va="center",
-                bbox=dict(fc="white", ec="none", alpha=0.8))
+        ax.text(
+            mx + 0.5 * rad * dy,
+            my - 0.5 * rad * dx,
+            label,
+            fontsize=7,
+            ha="center",
+            va="center",
+            bbox=dict(fc="white", ec="none", alpha=0.8),
+        )
     xs = [p[0] for p in layout.values()]
     ys = [p[1] for p in layout.values()]
     ax.set_xlim(min(xs) - 1.3, max(xs) + 1.3)
@@ -75,8 +102,9 @@ def network_figure(template, layout, path, extra=(("leakage", "rebound", "compre
 def main(argv=None):
     """Draw the ttx template's network schematic (the figure in docs/theory.md)."""
     from damperlab import templates
+
     argv = sys.argv[1:] if argv is None else argv
-    name, path = (argv + ["ttx", "ttx_network.svg"][len(argv):])[:2]
+    name, path = (argv + ["ttx", "ttx_network.svg"][len(argv) :])[:2]
     layout = {"ttx": TTX_LAYOUT}.get(name)
     if layout is None:
         raise SystemExit(f"no layout for template {name!r}; known: ttx")

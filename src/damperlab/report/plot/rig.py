@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Rig figures: time histories, transmissibility from the sweep, spectra.
 
 Drawing only: every number comes from :mod:`damperlab.vehicle.rig`.
@@ -26,8 +27,15 @@ def time_histories(results: dict, path, corner="RL"):
         axs[1].plot(r.t, r.tyre_load[:, i], st, lw=0.8, label=lab)
         axs[2].plot(r.t, r.F[:, i], st, lw=0.8, label=lab)
         axs[3].plot(r.t, r.x_d[:, i] * 1e3, st, lw=0.8, label=lab)
-    for ax, yl in zip(axs, ("body heave acc. (m/s2)", f"tyre load {corner} (N)", f"damper force {corner} (N)",
-                            f"damper extension {corner} (mm)")):
+    for ax, yl in zip(
+        axs,
+        (
+            "body heave acc. (m/s2)",
+            f"tyre load {corner} (N)",
+            f"damper force {corner} (N)",
+            f"damper extension {corner} (mm)",
+        ),
+    ):
         ax.set_ylabel(yl, fontsize=8)
         ax.grid(alpha=0.3)
     axs[0].legend(fontsize=8)

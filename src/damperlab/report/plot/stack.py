@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Shim-stack figure: lift curve and deflected shapes (matplotlib, Agg)."""
 
 from __future__ import annotations
@@ -35,8 +36,14 @@ def plot_stack(stack, table, out_png, dp_bar_list=(1.0, 5.0, 10.0)):
     dp = np.union1d(dp, table.dp_Pa)
     ax1.plot(dp / 1e5, table.lift(dp) * 1e3, "k-", lw=1.5, label="lift at seat")
     if len(table.breakpoints_Pa) <= 60:
-        ax1.plot(table.breakpoints_Pa / 1e5, table.lift(table.breakpoints_Pa) * 1e3, "o",
-                 ms=3, color="C3", label="breakpoints")
+        ax1.plot(
+            table.breakpoints_Pa / 1e5,
+            table.lift(table.breakpoints_Pa) * 1e3,
+            "o",
+            ms=3,
+            color="C3",
+            label="breakpoints",
+        )
     if stack.max_lift_m is not None:
         ax1.axhline(stack.max_lift_m * 1e3, color="0.5", ls="--", lw=1, label="stop")
     dpl = np.asarray(dp_bar_list, float)
@@ -52,8 +59,7 @@ def plot_stack(stack, table, out_png, dp_bar_list=(1.0, 5.0, 10.0)):
     for k, p in enumerate(dpl):
         shapes = shimstack.deflected_shapes(stack, p * 1e5)
         for i, (r, w) in enumerate(shapes):
-            ax2.plot(r * 1e3, (z[i] + w) * 1e3, color=f"C{k}", lw=1,
-                     label=f"{p:g} bar" if i == 0 else None)
+            ax2.plot(r * 1e3, (z[i] + w) * 1e3, color=f"C{k}", lw=1, label=f"{p:g} bar" if i == 0 else None)
     ax2.axvline(stack.clamp_radius_m * 1e3, color="0.3", lw=1, ls=":")
     ax2.plot([stack.seat_radius_m * 1e3], [stack.seat_preload_m * 1e3], "k^", ms=7, label="seat")
     ax2.set_xlabel("r [mm]")

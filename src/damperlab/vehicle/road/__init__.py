@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 r"""Post inputs for the four-post rig, one module per road format.
 
 Every input is a :class:`PostInput` (:mod:`.posts`): post displacement ``r`` (m, up
@@ -21,6 +22,24 @@ from .posts import POSTS, PostInput, RoadError, sine, sweep, taper
 from .rpc3 import from_rsp, read_rsp, write_rsp
 from .spec import parse_input
 
-__all__ = ["POSTS", "ISO8608_GD_N0", "ISO8608_N0", "RoadError", "PostInput", "taper", "sweep", "sine",
-           "iso8608", "spatial_psd_class", "CRG", "read_crg", "crg_tracks", "from_crg", "write_rsp",
-           "read_rsp", "from_rsp", "from_csv", "parse_input"]
+__all__ = [
+    "POSTS",
+    "ISO8608_GD_N0",
+    "ISO8608_N0",
+    "RoadError",
+    "PostInput",
+    "taper",
+    "sweep",
+    "sine",
+    "iso8608",
+    "spatial_psd_class",
+    "CRG",
+    "read_crg",
+    "crg_tracks",
+    "from_crg",
+    "write_rsp",
+    "read_rsp",
+    "from_rsp",
+    "from_csv",
+    "parse_input",
+]

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """OpenCRG road surfaces: :func:`read_crg` parses the header and the data blocks
 (``LRFI`` formatted, ``KRBI`` / ``KDBI`` big-endian IEEE binary) itself.
 """
@@ -17,6 +18,7 @@ __all__ = ["CRG", "read_crg", "crg_tracks", "from_crg"]
 
 
 # ---------------------------------------------------------------------------- OpenCRG
+
 
 @dataclass
 class CRG:
@@ -53,8 +55,9 @@ class CRG:
         """Elevation along ``u`` at lateral position ``v_m`` (linear in ``v``; NaN gaps filled
         by linear interpolation along ``u``)."""
         if not (self.v[0] <= v_m <= self.v[-1]):
-            raise RoadError(f"{self.path}: lateral position {v_m:g} m outside the road "
-                            f"[{self.v[0]:g}, {self.v[-1]:g}] m")
+            raise RoadError(
+                f"{self.path}: lateral position {v_m:g} m outside the road [{self.v[0]:g}, {self.v[-1]:g}] m"
+            )
         j = int(np.clip(np.searchsorted(self.v, v_m) - 1, 0, self.v.size - 2))
         a = (v_m - self.v[j]) / (self.v[j + 1] - self.v[j])
         z = (1 - a) * self.z[:, j] + a * self.z[:, j + 1]
@@ -105,8 +108,8 @@ def read_crg(path) -> CRG:
     m = re.search(rb"\n\$\$\$\$+\r?\n", raw)
     if not raw.startswith(b"$") or m is None:
         raise RoadError(f"{path}: not an OpenCRG file (no '$' header or no '$$$$' end of header)")
-    head = raw[:m.start()].decode("latin-1")
-    data = raw[m.end():]
+    head = raw[: m.start()].decode("latin-1")
+    data = raw[m.end() :]
     blocks, cur = {}, None
     for line in head.splitlines():
         s = line.strip()
@@ -132,8 +135,14 @@ def read_crg(path) -> CRG:
             fmt = s[2:].strip().upper()
         elif s[:2] in ("U:", "D:"):
             chans.append((s[0], s[2:].split(",")[0].strip().lower()))
-    need = ["reference_line_start_u", "reference_line_end_u", "reference_line_increment",
-            "long_section_v_right", "long_section_v_left", "long_section_v_increment"]
+    need = [
+        "reference_line_start_u",
+        "reference_line_end_u",
+        "reference_line_increment",
+        "long_section_v_right",
+        "long_section_v_left",
+        "long_section_v_increment",
+    ]
     miss = [k for k in need if not isinstance(hdr.get(k), float)]
     if miss:
         raise RoadError(f"{path}: $ROAD_CRG lacks numeric {', '.join(miss)}")
@@ -142,15 +151,18 @@ def read_crg(path) -> CRG:
     if not (du > 0 and dv > 0):
         raise RoadError(f"{path}: increments must be positive (u {du!r}, v {dv!r})")
     u = hdr["reference_line_start_u"] + du * np.arange(
-        int(round((hdr["reference_line_end_u"] - hdr["reference_line_start_u"]) / du)) + 1)
+        int(round((hdr["reference_line_end_u"] - hdr["reference_line_start_u"]) / du)) + 1
+    )
     v = hdr["long_section_v_right"] + dv * np.arange(
-        int(round((hdr["long_section_v_left"] - hdr["long_section_v_right"]) / dv)) + 1)
+        int(round((hdr["long_section_v_left"] - hdr["long_section_v_right"]) / dv)) + 1
+    )
     dchan = [name for kind, name in chans if kind == "D"]
     ls = [i for i, nme in enumerate(dchan) if nme.startswith("long section")]
     nch = len(dchan)
     if len(ls) != v.size:
-        raise RoadError(f"{path}: {len(ls)} long sections in $KD_DEFINITION, but v_right..v_left "
-                        f"step {dv:g} gives {v.size}")
+        raise RoadError(
+            f"{path}: {len(ls)} long sections in $KD_DEFINITION, but v_right..v_left step {dv:g} gives {v.size}"
+        )
     warnings = []
     repaired = 0
     if fmt in ("KRBI", "KDBI"):
@@ -159,15 +171,17 @@ def read_crg(path) -> CRG:
         rec = nch * size
         if len(data) < u.size * rec - rec // 2 or _garbage(data, rec, dt, u.size, ls):
             data, repaired = _repair_crlf(data, rec, dt, u.size, ls, path)
-            warnings.append(f"{path}: restored {repaired} carriage return(s) lost in a text-mode "
-                            "transfer of the binary data")
+            warnings.append(
+                f"{path}: restored {repaired} carriage return(s) lost in a text-mode transfer of the binary data"
+            )
         if len(data) < u.size * rec:
-            raise RoadError(f"{path}: data block is {u.size * rec - len(data)} bytes short of "
-                            f"{u.size} records of {nch} values")
+            raise RoadError(
+                f"{path}: data block is {u.size * rec - len(data)} bytes short of {u.size} records of {nch} values"
+            )
         extra = len(data) - u.size * rec
         if extra > 128:
             warnings.append(f"{path}: {extra} bytes after the last of {u.size} records ignored")
-        arr = np.frombuffer(data[:u.size * rec], dtype=dt).reshape(u.size, nch).astype(float)
+        arr = np.frombuffer(data[: u.size * rec], dtype=dt).reshape(u.size, nch).astype(float)
     elif fmt in ("LRFI", "LDFI"):
         try:
             vals = np.array(data.decode("latin-1").split(), dtype=float)
@@ -175,7 +189,7 @@ def read_crg(path) -> CRG:
             raise RoadError(f"{path}: formatted data block holds a non-number") from None
         if vals.size < u.size * nch:
             raise RoadError(f"{path}: {vals.size} values, {u.size * nch} expected")
-        arr = vals[:u.size * nch].reshape(u.size, nch)
+        arr = vals[: u.size * nch].reshape(u.size, nch)
     else:
         raise RoadError(f"{path}: OpenCRG data format {fmt!r} not supported (LRFI, KRBI, KDBI)")
     z = arr[:, ls]
@@ -189,7 +203,7 @@ def _garbage(data, rec, dt, nrec, ls):
     """True when the records hold values no road has (|z| > 10 km): misaligned data."""
     n = min(len(data) // rec, nrec)
     with np.errstate(invalid="ignore", over="ignore"):
-        z = np.frombuffer(data[:n * rec], dtype=dt).reshape(n, -1)[:, ls].astype(float)
+        z = np.frombuffer(data[: n * rec], dtype=dt).reshape(n, -1)[:, ls].astype(float)
         return bool(np.any(np.abs(z[np.isfinite(z)]) > 1e4)) or n < nrec
 
 
@@ -203,7 +217,7 @@ def _repair_crlf(data, rec, dt, nrec, ls, path):
             z = np.frombuffer(bytes(row_bytes), dtype=dt).astype(float)[ls]
             z[np.abs(z) > 1e4] = 1e4
             d = np.abs(z - prev)
-        d = np.minimum(d[np.isfinite(d)], 1.0)      # a misaligned value scores 1 (m)
+        d = np.minimum(d[np.isfinite(d)], 1.0)  # a misaligned value scores 1 (m)
         nan_mis = np.sum(np.isfinite(z) != np.isfinite(prev))
         return (np.sum(d) + nan_mis) / z.size
 
@@ -213,7 +227,7 @@ def _repair_crlf(data, rec, dt, nrec, ls, path):
         a = k * rec
         if a + rec > len(buf):
             break
-        row = buf[a:a + rec]
+        row = buf[a : a + rec]
         base = rough(row, prev)
         best = None
         # candidate LF bytes from the previous record's start to this record's end
@@ -221,19 +235,21 @@ def _repair_crlf(data, rec, dt, nrec, ls, path):
         for p in range(max(lo, a), a + rec):
             if buf[p] != 0x0A:
                 continue
-            cand = buf[a:p] + b"\r" + buf[p:a + rec - 1]
+            cand = buf[a:p] + b"\r" + buf[p : a + rec - 1]
             sc = rough(cand, prev)
             if best is None or sc < best[0]:
                 best = (sc, p)
         if best is not None and best[0] < 0.5 * base and base > 1e-2:
-            buf[best[1]:best[1]] = b"\r"
+            buf[best[1] : best[1]] = b"\r"
             restored += 1
-            row = buf[a:a + rec]
+            row = buf[a : a + rec]
         with np.errstate(invalid="ignore", over="ignore"):
             prev = np.frombuffer(bytes(row), dtype=dt).astype(float)[ls]
     if len(buf) < nrec * rec:
-        raise RoadError(f"{path}: data block is {nrec * rec - len(buf)} bytes short of {nrec} records "
-                        f"after restoring {restored} carriage return(s)")
+        raise RoadError(
+            f"{path}: data block is {nrec * rec - len(buf)} bytes short of {nrec} records "
+            f"after restoring {restored} carriage return(s)"
+        )
     return bytes(buf), restored
 
 
@@ -254,15 +270,25 @@ def _periodic_extend(s, z, length_needed, blend_m):
     nb = max(int(round(blend_m / ds)), 1)
     w = 0.5 * (1 - np.cos(np.pi * np.arange(nb) / nb))
     core = z[:-nb].copy()
-    core[:nb] = w * z[:nb] + (1 - w) * z[-nb:]      # periodic: end blends into the start
+    core[:nb] = w * z[:nb] + (1 - w) * z[-nb:]  # periodic: end blends into the start
     period = core.size
     reps = int(math.ceil(length_needed / (period * ds))) + 1
     zz = np.tile(core, reps)
     return s[0] + ds * np.arange(zz.size), zz
 
 
-def from_crg(path, speed_m_s, duration_s=None, wheelbase_m=2.7, track_m=1.55, sample_rate_hz=1000.0,
-             offset_m=0.0, cutoff_hz=40.0, blend_m=0.5, fade_s=0.5) -> PostInput:
+def from_crg(
+    path,
+    speed_m_s,
+    duration_s=None,
+    wheelbase_m=2.7,
+    track_m=1.55,
+    sample_rate_hz=1000.0,
+    offset_m=0.0,
+    cutoff_hz=40.0,
+    blend_m=0.5,
+    fade_s=0.5,
+) -> PostInput:
     r"""Four-post input from an OpenCRG road driven at ``speed_m_s``.
 
     The left and right tracks at :math:`\pm B/2` (plus ``offset_m``) are sampled along
@@ -281,6 +307,7 @@ def from_crg(path, speed_m_s, duration_s=None, wheelbase_m=2.7, track_m=1.55, sa
     """
     from scipy.interpolate import CubicSpline
     from scipy.signal import butter, sosfiltfilt
+
     V = positive("road speed_m_s", speed_m_s)
     positive("wheelbase_m", wheelbase_m)
     fs = positive("sample_rate_hz", sample_rate_hz)
@@ -308,7 +335,21 @@ def from_crg(path, speed_m_s, duration_s=None, wheelbase_m=2.7, track_m=1.55, sa
     r = r - r[0]
     rd = CubicSpline(t, r, axis=0)(t, 1)
     r, rd = fade_in(t, r, rd, fade_s)
-    return PostInput(t, r, rd, f"crg_{Path(crg.path).stem}@{V:g}m_s",
-                     dict(kind="crg", file=crg.path, speed_m_s=V, track_m=track_m, wheelbase_m=wheelbase_m,
-                          cutoff_hz=cutoff_hz, road_length_m=crg.length_m, repeats=need > s[-1],
-                          repaired_bytes=crg.repaired_bytes, warnings=list(crg.warnings)))
+    return PostInput(
+        t,
+        r,
+        rd,
+        f"crg_{Path(crg.path).stem}@{V:g}m_s",
+        dict(
+            kind="crg",
+            file=crg.path,
+            speed_m_s=V,
+            track_m=track_m,
+            wheelbase_m=wheelbase_m,
+            cutoff_hz=cutoff_hz,
+            road_length_m=crg.length_m,
+            repeats=need > s[-1],
+            repaired_bytes=crg.repaired_bytes,
+            warnings=list(crg.warnings),
+        ),
+    )

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Post displacements from a CSV table (a time column and one column per post)."""
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ def from_csv(path, cutoff_hz=40.0, fade_s=0.5) -> PostInput:
     named by post and unit (``FL_mm``, ``fr_m``, ``rear_left_mm`` ...).  Velocity as in
     :func:`~damperlab.vehicle.road.rpc3.from_rsp`."""
     import csv
+
     path = Path(path)
     try:
         with path.open(newline="") as fh:
@@ -44,8 +46,7 @@ def from_csv(path, cutoff_hz=40.0, fade_s=0.5) -> PostInput:
                 found = (i, UNIT_SCALE[m.group(2)])
                 break
         if found is None:
-            raise MeasurementError(str(path), 1, None, f"no displacement column for post {p} "
-                                                       f"(e.g. {p}_mm) in {head}")
+            raise MeasurementError(str(path), 1, None, f"no displacement column for post {p} (e.g. {p}_mm) in {head}")
         cols.append(found)
     t = arr[:, low.index("time_s")]
     r = np.stack([arr[:, i] * s for i, s in cols], axis=1)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """ISO 8608 random roads, synthesised in the frequency domain.
 
 PyPI's ``roadprofile`` (1.0.4) was inspected: it is GPL-3.0 (damperlab is
@@ -20,8 +21,7 @@ __all__ = ["ISO8608_GD_N0", "ISO8608_N0", "iso8608", "spatial_psd_class"]
 
 #: ISO 8608:2016 table 2: geometric mean of the displacement PSD at n0 = 0.1 cycles/m,
 #: in 1e-6 m^3 (class A..H; each class is a factor 4 above the previous one).
-ISO8608_GD_N0 = {"A": 16.0, "B": 64.0, "C": 256.0, "D": 1024.0, "E": 4096.0,
-                 "F": 16384.0, "G": 65536.0, "H": 262144.0}
+ISO8608_GD_N0 = {"A": 16.0, "B": 64.0, "C": 256.0, "D": 1024.0, "E": 4096.0, "F": 16384.0, "G": 65536.0, "H": 262144.0}
 
 
 ISO8608_N0 = 0.1  # cycles/m
@@ -29,9 +29,20 @@ ISO8608_N0 = 0.1  # cycles/m
 
 # ---------------------------------------------------------------------------- ISO 8608
 
-def iso8608(road_class="C", speed_m_s=20.0, duration_s=20.0, wheelbase_m=2.7, track_m=1.55,
-            sample_rate_hz=1000.0, seed=0, coherence_length_m=None, n_min=0.011, n_max=2.83,
-            fade_s=1.0) -> PostInput:
+
+def iso8608(
+    road_class="C",
+    speed_m_s=20.0,
+    duration_s=20.0,
+    wheelbase_m=2.7,
+    track_m=1.55,
+    sample_rate_hz=1000.0,
+    seed=0,
+    coherence_length_m=None,
+    n_min=0.011,
+    n_max=2.83,
+    fade_s=1.0,
+) -> PostInput:
     r"""ISO 8608 random road for the four posts, with left/right coherence and wheelbase delay.
 
     Each track has the ISO 8608 displacement PSD
@@ -75,13 +86,13 @@ def iso8608(road_class="C", speed_m_s=20.0, duration_s=20.0, wheelbase_m=2.7, tr
     df = fs / N
     Gd = ISO8608_GD_N0[cls] * 1e-6 * (np.maximum(nn, 1e-12) / ISO8608_N0) ** -2
     band = (nn >= n_min) & (nn <= n_max)
-    amp = np.where(band, np.sqrt(2 * Gd * df / V), 0.0)   # G_d(n) dn with dn = df / V
+    amp = np.where(band, np.sqrt(2 * Gd * df / V), 0.0)  # G_d(n) dn with dn = df / V
     rng = np.random.default_rng(seed)
     pl = np.exp(2j * np.pi * rng.random(f.size))
     pu = np.exp(2j * np.pi * rng.random(f.size))
     gam = np.exp(-nn * track_m / lc)
     L = amp * pl
-    R = amp * (gam * pl + np.sqrt(1 - gam ** 2) * pu)
+    R = amp * (gam * pl + np.sqrt(1 - gam**2) * pu)
     w = 2 * np.pi * f
     delay = np.exp(-1j * w * wheelbase_m / V)
     spec = np.stack([L, R, L * delay, R * delay], axis=1)
@@ -91,10 +102,24 @@ def iso8608(road_class="C", speed_m_s=20.0, duration_s=20.0, wheelbase_m=2.7, tr
     rd = np.fft.irfft(1j * w[:, None] * spec * scale, N, axis=0)[:n]
     t = np.arange(n) / fs
     r, rd = fade_in(t, r, rd, fade_s)
-    return PostInput(t, r, rd, f"iso8608_{cls}@{V:g}m_s",
-                     dict(kind="iso8608", road_class=cls, speed_m_s=V, Gd_n0_m3=ISO8608_GD_N0[cls] * 1e-6,
-                          n_band_cycles_m=[n_min, n_max], seed=seed, coherence_length_m=lc,
-                          wheelbase_m=wheelbase_m, track_m=track_m, fade_s=fade_s))
+    return PostInput(
+        t,
+        r,
+        rd,
+        f"iso8608_{cls}@{V:g}m_s",
+        dict(
+            kind="iso8608",
+            road_class=cls,
+            speed_m_s=V,
+            Gd_n0_m3=ISO8608_GD_N0[cls] * 1e-6,
+            n_band_cycles_m=[n_min, n_max],
+            seed=seed,
+            coherence_length_m=lc,
+            wheelbase_m=wheelbase_m,
+            track_m=track_m,
+            fade_s=fade_s,
+        ),
+    )
 
 
 def spatial_psd_class(x_m, z_m):
@@ -105,6 +130,7 @@ def spatial_psd_class(x_m, z_m):
     whose geometric-mean band (a factor 2 either side) holds the fit.
     """
     from scipy.signal import welch
+
     dx = float(np.median(np.diff(x_m)))
     nper = min(len(z_m), int(round(2.0 / dx)))
     n, G = welch(z_m - np.mean(z_m), fs=1 / dx, nperseg=nper)

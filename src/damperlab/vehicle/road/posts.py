@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Post inputs for the four-post rig: the :class:`PostInput`, sweeps and sines.
 
 Every input is a :class:`PostInput`: post displacement ``r`` (m, up positive) and a
@@ -17,8 +18,20 @@ import numpy as np
 
 from ...errors import DamperlabError, MeasurementError
 
-__all__ = ["POSTS", "RoadError", "PostInput", "positive", "taper", "sweep", "sine", "fade_in", "UNIT_SCALE",
-           "post_of", "from_post_displacement", "map_channels"]
+__all__ = [
+    "POSTS",
+    "RoadError",
+    "PostInput",
+    "positive",
+    "taper",
+    "sweep",
+    "sine",
+    "fade_in",
+    "UNIT_SCALE",
+    "post_of",
+    "from_post_displacement",
+    "map_channels",
+]
 
 
 POSTS = ("FL", "FR", "RL", "RR")
@@ -58,8 +71,9 @@ class PostInput:
         self.rd = np.asarray(self.rd, float)
         n = self.t.size
         if self.r.shape != (n, 4) or self.rd.shape != (n, 4):
-            raise RoadError(f"PostInput {self.name}: r and rd must have shape ({n}, 4), "
-                            f"got {self.r.shape} and {self.rd.shape}")
+            raise RoadError(
+                f"PostInput {self.name}: r and rd must have shape ({n}, 4), got {self.r.shape} and {self.rd.shape}"
+            )
         if n < 2 or np.any(np.diff(self.t) <= 0):
             raise RoadError(f"PostInput {self.name}: time must be strictly increasing with >= 2 samples")
         if not (np.isfinite(self.r).all() and np.isfinite(self.rd).all()):
@@ -126,8 +140,16 @@ def _append_rest(t, r, rd, rest_s):
     return np.concatenate([t, t2]), np.vstack([r, z + r[-1]]), np.vstack([rd, z])
 
 
-def sweep(f_start_hz=1.0, f_end_hz=25.0, peak_velocity_m_s=0.1, duration_s=30.0, sample_rate_hz=1000.0,
-          posts=POSTS, fade_s=0.5, rest_s=2.0) -> PostInput:
+def sweep(
+    f_start_hz=1.0,
+    f_end_hz=25.0,
+    peak_velocity_m_s=0.1,
+    duration_s=30.0,
+    sample_rate_hz=1000.0,
+    posts=POSTS,
+    fade_s=0.5,
+    rest_s=2.0,
+) -> PostInput:
     """Log sine sweep at constant peak velocity on the chosen posts (thesis 3.7: 1-25 Hz).
 
     The sweep is :func:`damperlab.signals.sweep` (exact ``v``), faded in and out over
@@ -144,16 +166,17 @@ def sweep(f_start_hz=1.0, f_end_hz=25.0, peak_velocity_m_s=0.1, duration_s=30.0,
         Fade-in/out time and trailing rest, s.
     """
     from ... import signals
+
     s = signals.sweep(f_start_hz, f_end_hz, peak_velocity_m_s, duration_s, sample_rate_hz)
     x, v = taper(s.t, s.x, s.v, fade_s)
     m = _posts_mask(posts)
     t, r, rd = _append_rest(s.t, np.outer(x, m), np.outer(v, m), rest_s)
-    return PostInput(t, r, rd, s.name, dict(s.meta, kind="sweep", posts=list(posts), fade_s=fade_s,
-                                            rest_s=rest_s))
+    return PostInput(t, r, rd, s.name, dict(s.meta, kind="sweep", posts=list(posts), fade_s=fade_s, rest_s=rest_s))
 
 
-def sine(amplitude_mm, frequency_hz, duration_s, sample_rate_hz=1000.0, posts=POSTS, phase_deg=None,
-         fade_s=0.5) -> PostInput:
+def sine(
+    amplitude_mm, frequency_hz, duration_s, sample_rate_hz=1000.0, posts=POSTS, phase_deg=None, fade_s=0.5
+) -> PostInput:
     """Single sine ``r = A sin(2 pi f t + phase)`` with exact velocity, faded in over ``fade_s``.
 
     ``phase_deg`` optionally gives one phase per post (e.g. ``(0, 180, 0, 180)`` for roll).
@@ -166,8 +189,13 @@ def sine(amplitude_mm, frequency_hz, duration_s, sample_rate_hz=1000.0, posts=PO
     arg = 2 * np.pi * f * t[:, None] + ph[None, :]
     m = _posts_mask(posts)
     x, v = fade_in(t, A * np.sin(arg) * m, A * 2 * np.pi * f * np.cos(arg) * m, fade_s)
-    return PostInput(t, x, v, f"sine_{amplitude_mm:g}mm@{f:g}Hz",
-                     dict(kind="sine", amplitude_mm=amplitude_mm, frequency_hz=f, posts=list(posts)))
+    return PostInput(
+        t,
+        x,
+        v,
+        f"sine_{amplitude_mm:g}mm@{f:g}Hz",
+        dict(kind="sine", amplitude_mm=amplitude_mm, frequency_hz=f, posts=list(posts)),
+    )
 
 
 def fade_in(t, r, rd, fade_s):
@@ -186,8 +214,12 @@ def fade_in(t, r, rd, fade_s):
 UNIT_SCALE = {"m": 1.0, "mm": 1e-3, "cm": 1e-2, "in": 0.0254, "inch": 0.0254}
 
 
-_ALIASES = {"FL": ("fl", "lf", "front_left", "frontleft"), "FR": ("fr", "rf", "front_right", "frontright"),
-            "RL": ("rl", "lr", "rear_left", "rearleft"), "RR": ("rr", "rear_right", "rearright")}
+_ALIASES = {
+    "FL": ("fl", "lf", "front_left", "frontleft"),
+    "FR": ("fr", "rf", "front_right", "frontright"),
+    "RL": ("rl", "lr", "rear_left", "rearleft"),
+    "RR": ("rr", "rear_right", "rearright"),
+}
 
 
 def post_of(name):
@@ -204,6 +236,7 @@ def from_post_displacement(t, r, name, meta, cutoff_hz, fade_s):
     """Post displacements ``r`` (m) as a :class:`PostInput`: low-pass filtered, zeroed, differentiated, faded in."""
     from scipy.interpolate import CubicSpline
     from scipy.signal import butter, sosfiltfilt
+
     fs = 1.0 / float(np.median(np.diff(t)))
     if cutoff_hz and cutoff_hz < fs / 2:
         r = sosfiltfilt(butter(4, cutoff_hz, fs=fs, output="sos"), r, axis=0)
@@ -224,5 +257,9 @@ def map_channels(names, file):
         return [idx[p] for p in POSTS]
     if len(names) == 4:
         return [0, 1, 2, 3]
-    raise MeasurementError(str(file), None, None, f"cannot map channels {names} to posts {POSTS}; name them "
-                                                  "FL/FR/RL/RR or give exactly four channels")
+    raise MeasurementError(
+        str(file),
+        None,
+        None,
+        f"cannot map channels {names} to posts {POSTS}; name them FL/FR/RL/RR or give exactly four channels",
+    )

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """RPC III drive files (MTS ``.rsp``/``.rpc``/``.drv``).
 
 :func:`read_rsp` is a small reader of the ``SHORT_INTEGER`` and ``FLOATING_POINT``
@@ -21,6 +22,7 @@ __all__ = ["write_rsp", "read_rsp", "from_rsp"]
 
 
 # ---------------------------------------------------------------------------- RPC III
+
 
 def _rpc_key(key, value):
     return key.encode("latin-1").ljust(32, b"\0")[:32] + str(value).encode("latin-1").ljust(96, b"\0")[:96]
@@ -48,20 +50,37 @@ def write_rsp(path, channels, dt, names=None, units="mm", pts_per_group=1024, fl
     names = names or (list(POSTS) if nch == 4 else [f"chan{i + 1}" for i in range(nch)])
     units = [units] * nch if isinstance(units, str) else list(units)
     frames = int(math.ceil(n / pts_per_group))
-    params = [("FORMAT", "BINARY"), ("NUM_HEADER_BLOCKS", 0), ("NUM_PARAMS", 0),
-              ("FILE_TYPE", "TIME_HISTORY"), ("TIME_TYPE", "DRIVE"), ("DATA_TYPE",
-                                                                      "FLOATING_POINT" if float_data else "SHORT_INTEGER"),
-              ("DELTA_T", repr(float(dt))), ("CHANNELS", nch), ("PTS_PER_FRAME", pts_per_group),
-              ("PTS_PER_GROUP", pts_per_group), ("FRAMES", frames), ("SAMPLES", n), ("HALF_FRAMES", 0),
-              ("INT_FULL_SCALE", 32768), ("BYPASS_FILTER", 0), ("REPEATS", 1)]
+    params = [
+        ("FORMAT", "BINARY"),
+        ("NUM_HEADER_BLOCKS", 0),
+        ("NUM_PARAMS", 0),
+        ("FILE_TYPE", "TIME_HISTORY"),
+        ("TIME_TYPE", "DRIVE"),
+        ("DATA_TYPE", "FLOATING_POINT" if float_data else "SHORT_INTEGER"),
+        ("DELTA_T", repr(float(dt))),
+        ("CHANNELS", nch),
+        ("PTS_PER_FRAME", pts_per_group),
+        ("PTS_PER_GROUP", pts_per_group),
+        ("FRAMES", frames),
+        ("SAMPLES", n),
+        ("HALF_FRAMES", 0),
+        ("INT_FULL_SCALE", 32768),
+        ("BYPASS_FILTER", 0),
+        ("REPEATS", 1),
+    ]
     scales = []
     for i in range(nch):
         pk = float(np.max(np.abs(data[:, i]))) or 1.0
         sc = 1.0 if float_data else pk / 32752.0
         scales.append(sc)
-        params += [(f"DESC.CHAN_{i + 1}", names[i]), (f"UNITS.CHAN_{i + 1}", units[i]),
-                   (f"SCALE.CHAN_{i + 1}", repr(sc)), (f"LOWER_LIMIT.CHAN_{i + 1}", -pk),
-                   (f"UPPER_LIMIT.CHAN_{i + 1}", pk), (f"MAP.CHAN_{i + 1}", i + 1)]
+        params += [
+            (f"DESC.CHAN_{i + 1}", names[i]),
+            (f"UNITS.CHAN_{i + 1}", units[i]),
+            (f"SCALE.CHAN_{i + 1}", repr(sc)),
+            (f"LOWER_LIMIT.CHAN_{i + 1}", -pk),
+            (f"UPPER_LIMIT.CHAN_{i + 1}", pk),
+            (f"MAP.CHAN_{i + 1}", i + 1),
+        ]
     nparam = len(params)
     nblocks = (nparam + 3) // 4
     params[1] = ("NUM_HEADER_BLOCKS", nblocks)
@@ -72,7 +91,7 @@ def write_rsp(path, channels, dt, names=None, units="mm", pts_per_group=1024, fl
     out += b"\0" * (nblocks * 512 - len(out))
     padded = np.vstack([data, np.repeat(data[-1:], frames * pts_per_group - n, axis=0)])
     for g in range(frames):
-        blk = padded[g * pts_per_group:(g + 1) * pts_per_group]
+        blk = padded[g * pts_per_group : (g + 1) * pts_per_group]
         for i in range(nch):
             col = blk[:, i]
             if float_data:
@@ -109,19 +128,21 @@ def read_rsp(path):
         raise MeasurementError(str(path), None, None, f"cannot read RPC III file: {exc.strerror}") from None
 
     def rec(i):
-        b = raw[i * 128:(i + 1) * 128]
+        b = raw[i * 128 : (i + 1) * 128]
         return (b[:32].decode("latin-1").strip("\0 "), b[32:].decode("latin-1").strip("\0 "))
 
     if len(raw) < 512 or rec(0)[0] != "FORMAT" or rec(1)[0] != "NUM_HEADER_BLOCKS" or rec(2)[0] != "NUM_PARAMS":
-        raise MeasurementError(str(path), None, None, "not an RPC III file (header must start with FORMAT, "
-                                                      "NUM_HEADER_BLOCKS, NUM_PARAMS)")
+        raise MeasurementError(
+            str(path), None, None, "not an RPC III file (header must start with FORMAT, NUM_HEADER_BLOCKS, NUM_PARAMS)"
+        )
     try:
         nblocks, nparam = int(rec(1)[1]), int(rec(2)[1])
     except ValueError:
         raise MeasurementError(str(path), None, None, "NUM_HEADER_BLOCKS / NUM_PARAMS are not integers") from None
     if nparam > nblocks * 4 or nblocks * 512 > len(raw):
-        raise MeasurementError(str(path), None, None, f"{nparam} parameters do not fit {nblocks} header blocks "
-                                                      f"of a {len(raw)}-byte file")
+        raise MeasurementError(
+            str(path), None, None, f"{nparam} parameters do not fit {nblocks} header blocks of a {len(raw)}-byte file"
+        )
     h = dict(rec(i) for i in range(nparam))
     fmt = h["FORMAT"].upper()
     endian = ">" if "BIG" in fmt else "<"
@@ -143,7 +164,7 @@ def read_rsp(path):
     npts = frames * ppf
     groups = int(math.ceil(npts / ppg))
     need = groups * ppg * nch * dtype.itemsize
-    body = raw[nblocks * 512:]
+    body = raw[nblocks * 512 :]
     if len(body) < need:
         raise MeasurementError(str(path), None, None, f"data truncated: {len(body)} bytes, {need} expected")
     a = np.frombuffer(body[:need], dtype=dtype).reshape(groups, nch, ppg).transpose(1, 0, 2).reshape(nch, -1)
@@ -152,7 +173,7 @@ def read_rsp(path):
         for i in range(nch):
             a[i] *= float(h.get(f"SCALE.CHAN_{i + 1}", 1.0))
     if "SAMPLES" in h:
-        a = a[:, :int(h["SAMPLES"])]
+        a = a[:, : int(h["SAMPLES"])]
     names = [h.get(f"DESC.CHAN_{i + 1}", f"chan{i + 1}") for i in range(nch)]
     units = [h.get(f"UNITS.CHAN_{i + 1}", "") for i in range(nch)]
     return dict(dt=dt, names=names, units=units, data=a.T.copy(), header=h)
@@ -172,8 +193,9 @@ def from_rsp(path, cutoff_hz=40.0, fade_s=0.5) -> PostInput:
     for j, c in enumerate(cols):
         u = d["units"][c].strip().lower() or "mm"
         if u not in UNIT_SCALE:
-            raise MeasurementError(str(path), None, d["names"][c], f"unit {u!r} is not a displacement unit "
-                                                                   f"({', '.join(UNIT_SCALE)})")
+            raise MeasurementError(
+                str(path), None, d["names"][c], f"unit {u!r} is not a displacement unit ({', '.join(UNIT_SCALE)})"
+            )
         r[:, j] = d["data"][:, c] * UNIT_SCALE[u]
     t = np.arange(r.shape[0]) * d["dt"]
     return from_post_displacement(t, r, f"rsp_{Path(path).stem}", dict(kind="rsp", file=str(path)), cutoff_hz, fade_s)

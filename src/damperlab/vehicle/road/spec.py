@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The input spec of the rig command line (``sweep``, ``iso8608:C@20``, a file, ...)."""
 
 from __future__ import annotations
@@ -50,5 +51,7 @@ def parse_input(spec: str, vehicle=None, duration_s=None, sample_rate_hz=1000.0,
         if isinstance(exc, DamperlabError):
             raise
         raise RoadError(f"--input {spec!r}: {exc}") from None
-    raise RoadError(f"--input {spec!r}: use sweep, sweep:F0-F1@V, sine:AMP_MM@F, iso8608:CLASS@SPEED_M_S, "
-                    "crg:PATH@SPEED_M_S, rsp:PATH or csv:PATH")
+    raise RoadError(
+        f"--input {spec!r}: use sweep, sweep:F0-F1@V, sine:AMP_MM@F, iso8608:CLASS@SPEED_M_S, "
+        "crg:PATH@SPEED_M_S, rsp:PATH or csv:PATH"
+    )
