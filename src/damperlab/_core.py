@@ -517,7 +517,16 @@ class Solver:
         lib.dl_solver_output(self._buf, C.byref(self._pt))
         return self._pt.F
 
-    def step_many(self, t1, x, v, a=None, dx=None, dv=None, outputs=("F",)):
+    def step_many(
+        self,
+        t1: ArrayLike,
+        x: ArrayLike,
+        v: ArrayLike,
+        a: ArrayLike | None = None,
+        dx: ArrayLike | None = None,
+        dv: ArrayLike | None = None,
+        outputs: tuple[str, ...] = ("F",),
+    ) -> dict[str, np.ndarray]:
         """Many co-simulation steps in one core call (``dl_solver_cosim_steps``).
 
         Step ``k`` is :meth:`step` to ``t1[k]`` from ``x[k]``, ``v[k]``, ``a[k]`` with
@@ -549,7 +558,7 @@ class Solver:
         v = np.ascontiguousarray(np.broadcast_to(np.asarray(v, float), (m,)))
         a = None if a is None else np.ascontiguousarray(np.broadcast_to(np.asarray(a, float), (m,)))
 
-        def coeffs(d):
+        def coeffs(d: Any) -> Any:
             if d is None:
                 return None, 0
             d = np.asarray(d, float).reshape(m, -1)
@@ -596,7 +605,7 @@ class Solver:
 OUTPUTS = ("F", "p", "lift", "flow", "V_gas", "z", "F_friction", "P_diss", "E_diss", "oil_mass", "T", "cavitation")
 
 
-def output_bytes(params: Params, outputs=OUTPUTS) -> int:
+def output_bytes(params: Params, outputs: tuple[str, ...] | list[str] = OUTPUTS) -> int:
     """Bytes per sample of the arrays :func:`simulate` keeps for ``outputs``: 8 per float
     (``p`` one per node, ``lift`` and ``flow`` one per element), 1 for ``cavitation``."""
     nn = lib.dl_params_node_count(params.handle)
@@ -605,7 +614,7 @@ def output_bytes(params: Params, outputs=OUTPUTS) -> int:
     return sum(1 if k == "cavitation" else 8 * width.get(k, 1) for k in _check_outputs(outputs))
 
 
-def _check_outputs(outputs):
+def _check_outputs(outputs: Any) -> tuple[str, ...]:
     outputs = tuple(OUTPUTS if outputs is None else outputs)
     bad = [k for k in outputs if k not in OUTPUTS]
     if bad:
@@ -613,14 +622,14 @@ def _check_outputs(outputs):
     return outputs
 
 
-def _output_arrays(params: Params, n: int, outputs):
+def _output_arrays(params: Params, n: int, outputs: Any) -> tuple[dict[str, np.ndarray], Outputs]:
     """Caller-owned arrays for the wanted outputs and the ``Outputs`` struct pointing at them
     (NULL for the others: the core then skips them)."""
     outputs = _check_outputs(outputs)
     nn = lib.dl_params_node_count(params.handle)
     ne = lib.dl_params_elem_count(params.handle)
     shape = {"p": (n, nn), "lift": (n, ne), "flow": (n, ne)}  # p: one column per node, lift, flow: per element
-    arrays = {}
+    arrays: dict[str, np.ndarray] = {}
     out = Outputs()
     for k in outputs:
         if k == "cavitation":
@@ -632,7 +641,7 @@ def _output_arrays(params: Params, n: int, outputs):
     return arrays, out
 
 
-def _finish(arrays, out, rc):
+def _finish(arrays: dict[str, np.ndarray], out: Outputs, rc: int) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     if "cavitation" in arrays:
         arrays["cavitation"] = arrays["cavitation"].astype(bool)
     stats = {
@@ -647,7 +656,17 @@ def _finish(arrays, out, rc):
     return arrays, stats
 
 
-def simulate(params: Params, t, x, v, a=None, rtol=1e-4, atol_p=100.0, T_in=None, outputs=OUTPUTS):
+def simulate(
+    params: Params,
+    t: ArrayLike,
+    x: ArrayLike,
+    v: ArrayLike,
+    a: ArrayLike | None = None,
+    rtol: float = 1e-4,
+    atol_p: float = 100.0,
+    T_in: ArrayLike | None = None,
+    outputs: Any = OUTPUTS,
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Run the core's bulk call over a whole input series.
 
     Parameters

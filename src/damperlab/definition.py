@@ -724,7 +724,7 @@ def builtin(name: str, kind: str = "dampers") -> Path:
     return p
 
 
-def resolve_path(path_or_name, kind: str = "dampers") -> Path:
+def resolve_path(path_or_name: str | Path, kind: str = "dampers") -> Path:
     """A file path, or the name of a built-in definition (a damper by default, see :func:`builtin`)."""
     p = Path(path_or_name)
     if p.is_file():
@@ -734,7 +734,7 @@ def resolve_path(path_or_name, kind: str = "dampers") -> Path:
     return p
 
 
-def set_dotted(data: dict, key: str, value, file: str = "<dict>") -> None:
+def set_dotted(data: dict, key: str, value: Any, file: str = "<dict>") -> None:
     """Set ``data[a][b]...`` from the dotted path ``key`` (``a.b.c``; ``shims[0]`` picks a list item).
 
     Used for ``--set`` on files that are not damper definitions (stack files,
@@ -743,7 +743,7 @@ def set_dotted(data: dict, key: str, value, file: str = "<dict>") -> None:
     through a value that is not a table (or a list index out of range) is a
     :class:`DefinitionError` naming the key.
     """
-    parts = []
+    parts: list[str] = []
     for k in str(key).strip().split("."):
         m = re.match(r"^(.*)\[(\d+)\]$", k)
         parts += [m.group(1), m.group(2)] if m else [k]
@@ -774,7 +774,7 @@ def set_dotted(data: dict, key: str, value, file: str = "<dict>") -> None:
             node = node.setdefault(k, {})
 
 
-def parse_overrides(overrides, file: str = "<dict>"):
+def parse_overrides(overrides: Any, file: str = "<dict>") -> list[tuple[str, Any]]:
     """``KEY=VALUE`` strings (or a dict) as a list of ``(key, value)`` with TOML-typed values."""
     if not overrides:
         return []
@@ -790,7 +790,7 @@ def parse_overrides(overrides, file: str = "<dict>"):
 
 
 # ---- the key reference (``damperlab schema``) ------------------------------------
-def _fmt_num(v) -> str:
+def _fmt_num(v: Any) -> str:
     if v is None:
         return ""
     if isinstance(v, float) and math.isinf(v):

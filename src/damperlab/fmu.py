@@ -109,7 +109,7 @@ PARAM_RANGES: dict[str, tuple[float, float, bool, bool, bool]] = {
 MAX_ELEMS = 10  # DL_MAX_ELEMS of damperlab.h: K1..K10
 
 
-def param_range(name: str):
+def param_range(name: str) -> tuple[float, float, bool, bool, bool] | None:
     """(min, max, min open, max open, integer) of an FMU parameter, or None."""
     m = re.fullmatch(r"(K|ScaleAch)(\d+)", name)
     return PARAM_RANGES.get(m.group(1) + "#" if m else name)
@@ -391,8 +391,9 @@ def variables(damper: Damper, params: _core.Params, rtol: float, atol_p: float) 
         if r is None:
             continue
         v.min, v.max = r[0], r[1]
-        lo_ok = v.start > r[0] if r[2] else v.start >= r[0]
-        hi_ok = v.start < r[1] if r[3] else v.start <= r[1]
+        start = float(v.start) if v.start is not None else r[0]
+        lo_ok = start > r[0] if r[2] else start >= r[0]
+        hi_ok = start < r[1] if r[3] else start <= r[1]
         if not (lo_ok and hi_ok):
             raise ValueError(
                 f"{damper.name}: FMU parameter {v.name} = {v.start:g} is outside its range "
@@ -501,7 +502,7 @@ def model_description(
             if v.derivative_of is not None:
                 a.append(f'derivative="{v.derivative_of}"')
             if v.min is not None:
-                a.append(f'min="{_g(v.min)}" max="{_g(v.max)}"')
+                a.append(f'min="{_g(v.min)}" max="{_g(v.max if v.max is not None else v.min)}"')
             if v.start is not None:
                 a.append(f'start="{_g(v.start)}"')
             L.append(f"    <{typ} " + " ".join(a) + "/>")
@@ -511,7 +512,7 @@ def model_description(
                 if v.unit:
                     inner.append(f"unit={quoteattr(v.unit)}")
                 if v.min is not None:
-                    inner.append(f'min="{_g(v.min)}" max="{_g(v.max)}"')
+                    inner.append(f'min="{_g(v.min)}" max="{_g(v.max if v.max is not None else v.min)}"')
                 if v.start is not None:
                     inner.append(f'start="{_g(v.start)}"')
                 if v.derivative_of is not None:

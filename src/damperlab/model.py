@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -246,7 +246,7 @@ class Result:
         """A DataFrame with one column per quantity (units in the names)."""
         import pandas as pd
 
-        def scaled(a, k=1.0, c=0.0):
+        def scaled(a: Any, k: float = 1.0, c: float = 0.0) -> Any:
             return None if a is None else a * k + c
 
         cols = {
@@ -500,7 +500,18 @@ class Damper:
         r, a = (s["cosim_rtol"], s["cosim_atol_bar"]) if cosim else (s["rtol"], s["atol_bar"])
         return (r if rtol is None else rtol), (a if atol_bar is None else atol_bar)
 
-    def simulate(self, t, x, v, a=None, rtol=None, atol_bar=None, name="", temperature_K=None, outputs=None) -> Result:
+    def simulate(
+        self,
+        t: ArrayLike,
+        x: ArrayLike,
+        v: ArrayLike,
+        a: ArrayLike | None = None,
+        rtol: float | None = None,
+        atol_bar: float | None = None,
+        name: str = "",
+        temperature_K: ArrayLike | None = None,
+        outputs: tuple[str, ...] | list[str] | None = None,
+    ) -> Result:
         """Simulate the damper over an input series in one core call.
 
         Parameters
@@ -597,11 +608,11 @@ class Damper:
             lift_names=self.lift_names,
         )
 
-    def output_bytes(self, outputs=None) -> int:
+    def output_bytes(self, outputs: tuple[str, ...] | list[str] | None = None) -> int:
         """Bytes per sample that :meth:`simulate` keeps for ``outputs`` (default all)."""
         return _core.output_bytes(self.compile(), _core.OUTPUTS if outputs is None else outputs)
 
-    def simulate_signal(self, sig, **kw) -> Result:
+    def simulate_signal(self, sig: Any, **kw: Any) -> Result:
         """Simulate a :class:`damperlab.signals.Signal`."""
         return self.simulate(sig.t, sig.x, sig.v, getattr(sig, "a", None), name=sig.name, **kw)
 
@@ -619,7 +630,7 @@ class Damper:
         """Gas pressure at rest at extension ``x0`` (Pa, absolute)."""
         return self.rest_point(x0).p[self.gas_node]
 
-    def quasi_static_force(self, v, x: float = 0.0, friction: bool = True) -> np.ndarray:
+    def quasi_static_force(self, v: ArrayLike, x: float = 0.0, friction: bool = True) -> np.ndarray:
         """Force in the incompressible, quasi-static limit, from the valve laws alone.
 
         In that limit the flows are fixed by the kinematics.  The template's flow
@@ -672,9 +683,9 @@ class Damper:
                     q -= P.element_flow(k, pb, pa, vr)[0]
             return q
 
-        def cavity(node, known, m, pn, pk, vr):
+        def cavity(node: int, known: int, m: int, pn: float, pk: float, vr: float) -> float:
             # pressure of the cavity m between node and known: its own net inflow is zero
-            def inflow(pm):
+            def inflow(pm: float) -> float:
                 return net(node, m, pn, pm, vr) + net(known, m, pk, pm, vr)
 
             a, b = min(pn, pk), max(pn, pk)
@@ -687,12 +698,12 @@ class Damper:
                 pm = brentq(inflow, a, b, xtol=1e-9, rtol=1e-13)
             return pm
 
-        def balance(node, known, vias, pn, pk, vr):
+        def balance(node: int, known: int, vias: Any, pn: float, pk: float, vr: float) -> float:
             return net(known, node, pk, pn, vr) + sum(
                 net(m, node, cavity(node, known, m, pn, pk, vr), pn, vr) for m in vias
             )
 
-        def solve(fun):
+        def solve(fun: Callable[[float], float]) -> float:
             # fun falls as the unknown pressure rises
             if fun(lo) < 0:
                 return lo

@@ -110,7 +110,7 @@ def _check(t: Template) -> None:
         raise ValueError(f"template {t.name!r}: the quasi-static steps leave {sorted(set(nodes) - known)} unsolved")
 
 
-def _register_builtins():
+def _register_builtins() -> None:
     from . import mono_tube, ttx, twin_tube
 
     for m in (twin_tube, mono_tube, ttx):

@@ -41,9 +41,15 @@ and the poppets' preloads and spring rates when the definition is compiled.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 from .base import REQUIRED, FlowStep, Geometry, Template, Valve
 from .common import check_rod_and_chambers, piston_and_rebound, piston_leakage, wall_compliance
+
+if TYPE_CHECKING:
+    from .._core import Params
+    from ..definition import Definition
+    from .base import Network
 
 SCHEMA = {
     "geometry": {
@@ -144,25 +150,25 @@ VALVES = (
 CLICKS_FROM = ("closed", "open")
 
 
-def clicks_open(adj, which) -> float:
+def clicks_open(adj: dict, which: str) -> float:
     """Needle positions open: ``n = clicks`` counted from closed, ``n = total - clicks`` from open."""
     clicks = adj[f"{which}_clicks"]
     return clicks if adj["ls_clicks_from"] == "closed" else adj["ls_clicks_total"] - clicks
 
 
-def needle_area_m2(vdef, n_open) -> float:
+def needle_area_m2(vdef: dict, n_open: float) -> float:
     """Needle area ``A = A_0 + a_click n_open^beta`` (m2)."""
     return (vdef["closed_area_mm2"] + vdef["area_per_click_mm2"] * n_open ** vdef["area_exponent"]) * 1e-6
 
 
-def poppet_spring(vdef, turns):
+def poppet_spring(vdef: dict, turns: float) -> tuple[float, float]:
     """Preload and rate at ``turns``: ``F_0 = F_00 + k_turn turns`` (N), ``k = k_0 exp(c_k turns)`` (N/m)."""
     F0 = vdef["preload_N"] + vdef["preload_per_turn_N"] * turns
     k = vdef["spring_rate_N_per_mm"] * 1e3 * math.exp(vdef["spring_rate_growth_per_turn"] * turns)
     return F0, k
 
 
-def geometry(d) -> Geometry:
+def geometry(d: Definition) -> Geometry:
     """Geometry of the TTX template.
 
     ``V_R0 = A_a L_R + V_dead,R``, ``V_C0 = A_p L_C + V_dead,C``; the junction holds
@@ -181,7 +187,7 @@ def geometry(d) -> Geometry:
     return Geometry(Ap, Ar, Aa, Vr, Vc, Vj, Vgas, -half, half, c_wall, D)
 
 
-def check(defn):
+def check(defn: Definition) -> None:
     """The chambers keep a positive volume over the stroke; the gas is not squeezed out
     (``V_gas > A_r s/2``) and the reservoir oil not drawn dry (``V_res,oil + V_head > A_r s/2``);
     the adjusters are inside their ranges; each poppet's smoothed corners fit its lift."""
@@ -261,7 +267,7 @@ def check(defn):
                 )
 
 
-def _needle(net, name, which):
+def _needle(net: Network, name: str, which: str) -> int:
     d = net.definition.data
     v = d["valves"][name]
     spec = {
@@ -273,7 +279,7 @@ def _needle(net, name, which):
     return net.element(name, tv.frm, tv.to, net.P.add_element(net.nodes[tv.frm], net.nodes[tv.to], "needle", spec))
 
 
-def _poppet(net, name, which):
+def _poppet(net: Network, name: str, which: str) -> int:
     d = net.definition.data
     v = d["valves"][name]
     F0, k = poppet_spring(v, d["adjusters"][f"{which}_turns"])
@@ -290,7 +296,7 @@ def _poppet(net, name, which):
     return net.element(name, tv.frm, tv.to, net.P.add_element(net.nodes[tv.frm], net.nodes[tv.to], "poppet", spec))
 
 
-def _check(net, name):
+def _check(net: Network, name: str) -> int:
     v = net.definition.data["valves"][name]
     spec = {
         "Cd": v["discharge_coefficient"],
@@ -305,7 +311,7 @@ def _check(net, name):
 _VALVE = {v.name: v for v in VALVES}
 
 
-def build(P, net):
+def build(P: Params, net: Network) -> None:
     """R and C (inner tube, wall compliance), J (rigid, with the gas), M_c and M_r (rigid);
     the eight valves in their numbers' order; the leakage.  The seal friction's node is R
     (the rod seal faces the rebound chamber): ``[friction] coulomb_N_per_bar`` loads it."""
