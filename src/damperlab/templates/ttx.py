@@ -41,14 +41,13 @@ and the poppets' preloads and spring rates when the definition is compiled.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from .base import REQUIRED, FlowStep, Geometry, Template, Valve
 from .common import check_rod_and_chambers, piston_and_rebound, piston_leakage, wall_compliance
 
 if TYPE_CHECKING:
     from .._core import Params
-    from ..definition import Definition
     from .base import Network
 
 SCHEMA = {
@@ -168,7 +167,7 @@ def poppet_spring(vdef: dict, turns: float) -> tuple[float, float]:
     return F0, k
 
 
-def geometry(d: Definition) -> Geometry:
+def geometry(d: Any) -> Geometry:
     """Geometry of the TTX template.
 
     ``V_R0 = A_a L_R + V_dead,R``, ``V_C0 = A_p L_C + V_dead,C``; the junction holds
@@ -187,7 +186,7 @@ def geometry(d: Definition) -> Geometry:
     return Geometry(Ap, Ar, Aa, Vr, Vc, Vj, Vgas, -half, half, c_wall, D)
 
 
-def check(defn: Definition) -> None:
+def check(defn: Any) -> None:
     """The chambers keep a positive volume over the stroke; the gas is not squeezed out
     (``V_gas > A_r s/2``) and the reservoir oil not drawn dry (``V_res,oil + V_head > A_r s/2``);
     the adjusters are inside their ranges; each poppet's smoothed corners fit its lift."""
