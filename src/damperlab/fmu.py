@@ -650,7 +650,7 @@ def build_binary(
             cc or os.environ.get("CC", "cc"),
             "-shared",
             "-fPIC",
-            "-O2",
+            "-O3",
             "-std=c99",
             "-fvisibility=hidden",
             "-Wl,-Bsymbolic",
@@ -668,7 +668,7 @@ def build_binary(
         cmd = [
             gcc,
             "-shared",
-            "-O2",
+            "-O3",
             "-std=c99",
             "-static-libgcc",
             "-DFMI3_Export=__declspec(dllexport)",
