@@ -118,21 +118,16 @@ def _options(parser, path=()):
             yield path, a
 
 
-OWN = {("simulate",), ("stack",), ("rig",), ("schema",)}  # the commands this grammar covers so far
-
-
-def test_every_option_of_these_commands_states_its_default():
+def test_every_option_of_every_command_states_its_default():
     checked = 0
     for path, a in _options(cli.build_parser()):
-        if path not in OWN:
-            continue
         text = a.help or ""
         assert a.required or "default" in text, f"{' '.join(path)} {a.option_strings[0]}: help gives no default"
         if a.default not in (None, False, argparse.SUPPRESS) and "%(default)" not in text:
             shown = a.default if not isinstance(a.default, list) else ",".join(f"{x:g}" for x in a.default)
             assert str(shown) in text, f"{' '.join(path)} {a.option_strings[0]}: default {a.default} not shown"
         checked += 1
-    assert checked >= 20
+    assert checked >= 130  # every option of every command (139 when this was written)
 
 
 @pytest.mark.parametrize("opt", ["--sine", "--cycles", "--settle-cycles", "--samples-per-cycle", "--offset-mm"])

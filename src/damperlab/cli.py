@@ -680,6 +680,15 @@ def _sub(sp, name, help_, func):
     return p
 
 
+#: The --columns help of every command that reads a measured run.
+COLUMNS_HELP = (
+    "column mapping, e.g. time=Timestamp,displacement_mm=Pos,force_N=-Load "
+    "(default: the columns named by their units, as the user manual lists)"
+)
+#: The --cutoff-hz help of every command that differentiates a measured displacement.
+CUTOFF_HELP = "cut-off of the zero-phase velocity filter, Hz (default: %(default)s)"
+
+
 def _set(p, what="a definition value"):
     p.add_argument(
         "--set",
@@ -758,7 +767,7 @@ def build_parser():
             """),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    ap.add_argument("--debug", action="store_true", help="show the traceback of an error (any position)")
+    ap.add_argument("--debug", action="store_true", help="show the traceback of an error (any position; default: off)")
     ap.add_argument(
         "--no-cache",
         action="store_true",
@@ -802,17 +811,20 @@ def build_parser():
         "--set",
         action="append",
         metavar="KEY=VALUE",
-        help="override a definition value by dotted key path (repeatable, every variant), e.g. "
+        help="override a definition value by dotted key path (repeatable, every variant; default: none), e.g. "
         "gas.preload_bar_gauge=6.9 or K1=1.1",
     )
     p.add_argument(
-        "--json", action="store_true", help='one JSON object on stdout ({"variants": [...]} with several files)'
+        "--json",
+        action="store_true",
+        help='one JSON object on stdout ({"variants": [...]} with several files; default: off)',
     )
     p.add_argument(
         "--program",
         default="table1",
         help="program TOML file or built-in name: table1 (thesis table 1, 16 runs), low_speed "
-        "(5-94 mm/s), velocity_points (0.01-1 m/s), frequency_response (1 mm, 0.5-50 Hz)",
+        "(5-94 mm/s), velocity_points (0.01-1 m/s), frequency_response (1 mm, 0.5-50 Hz) "
+        "(default: %(default)s)",
     )
     p.add_argument("--out", required=True, help="output folder")
     _force(p)
@@ -861,18 +873,20 @@ def build_parser():
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     b.set_defaults(fvc_func=cmd_fvc_build)
-    b.add_argument("--measured", nargs="+", help="measured or simulated run CSVs")
-    b.add_argument("--from-dyno", help="output folder of `damperlab dyno` (gas forces from its summary.json)")
+    b.add_argument("--measured", nargs="+", help="measured or simulated run files (CSV, MAT, MDF4; default: none)")
+    b.add_argument(
+        "--from-dyno", help="output folder of `damperlab dyno` (gas forces from its summary.json; default: none)"
+    )
     b.add_argument(
         "--damper",
         help="damper definition whose gas_force() at the runs' preload is removed, "
-        "or a campaign TOML ([campaign] damper = ..., [[runs]] file, [runs.set])",
+        "or a campaign TOML ([campaign] damper = ..., [[runs]] file, [runs.set]) (default: none)",
     )
     b.add_argument(
         "--set",
         action="append",
         metavar="KEY=VALUE",
-        help="definition override for --damper, e.g. gas.preload_bar_gauge=3.447 (repeatable)",
+        help="definition override for --damper, e.g. gas.preload_bar_gauge=3.447 (repeatable; default: none)",
     )
     b.add_argument(
         "--gas-force-N",
@@ -881,27 +895,27 @@ def build_parser():
         help="gas force removed from every run (N, negative: pushes out); default: from "
         "--damper, else estimated from each run's reversal points",
     )
-    b.add_argument("--curves", help="external force-velocity curves CSV (direction, velocity, force)")
-    b.add_argument("--setting", help="the curve to take from --curves")
-    b.add_argument("--columns", help="column mapping, e.g. time=Timestamp,displacement_mm=Pos,force_N=-Load")
+    b.add_argument("--curves", help="external force-velocity curves CSV (direction, velocity, force; default: none)")
+    b.add_argument("--setting", help="the curve to take from --curves (default: the only one)")
+    b.add_argument("--columns", help=COLUMNS_HELP)
     b.add_argument(
         "--program",
         help="with --damper FILE: the model's own F-v through this dyno program "
-        "(file or built-in name, e.g. velocity_points), each run's gas force removed",
+        "(file or built-in name, e.g. velocity_points), each run's gas force removed (default: none)",
     )
     b.add_argument("--out", required=True, help="FVC CSV to write")
     _force(b)
-    b.add_argument("--json", action="store_true")
+    _json_flag(b)
     b = fsp.add_parser(
         "import",
         help="import external force-velocity curves (a manufacturer's chart, a dyno program's export) as an FVC",
     )
     b.set_defaults(fvc_func=cmd_fvc_import)
     b.add_argument("curves", help="CSV with direction, velocity (in/s, m/s, mm/s) and force (lbf, N, kN)")
-    b.add_argument("--setting", help="the curve to take when the file holds several")
+    b.add_argument("--setting", help="the curve to take when the file holds several (default: the only one)")
     b.add_argument("--out", required=True, help="FVC CSV to write")
     _force(b)
-    b.add_argument("--json", action="store_true")
+    _json_flag(b)
     b = fsp.add_parser(
         "export",
         help="write an FVC CSV for a vehicle tool: Adams damper property file (dpr), "
@@ -920,22 +934,25 @@ def build_parser():
     )
     b.add_argument("--out", required=True, help="file to write")
     _force(b)
-    b.add_argument("--json", action="store_true")
+    _json_flag(b)
 
     p = _sub(sp, "compare", "drive the model with a measured run; metrics for the model and an FVC", cmd_compare)
     _common_damper(p)
     p.add_argument("--measured", required=True, help="measured run CSV")
-    p.add_argument("--fvc", help="FVC CSV (gets the definition's static gas force)")
-    p.add_argument("--curves", help="external force-velocity curves CSV, compared as an FVC (with --setting)")
-    p.add_argument("--setting", help="the curve to take from --curves")
-    p.add_argument("--columns", help="column mapping, e.g. time=Timestamp,displacement_mm=Pos,force_N=-Load")
-    p.add_argument("--out", help="folder for overlay plots")
+    p.add_argument("--fvc", help="FVC CSV (gets the definition's static gas force; default: none)")
+    p.add_argument(
+        "--curves",
+        help="external force-velocity curves CSV, compared as an FVC (with --setting; default: none)",
+    )
+    p.add_argument("--setting", help="the curve to take from --curves (default: the only one)")
+    p.add_argument("--columns", help=COLUMNS_HELP)
+    p.add_argument("--out", help="folder for the overlay plots, compare.json and report.html (default: none)")
 
     p = _sub(sp, "road", "drive the model with a measured displacement (CSV or MAT)", cmd_road)
     _common_damper(p)
     p.add_argument("--input", required=True, help="displacement CSV or MAT")
-    p.add_argument("--columns", help="column mapping")
-    p.add_argument("--cutoff-hz", type=_positive, default=30.0, help="cut-off of the zero-phase velocity filter")
+    p.add_argument("--columns", help=COLUMNS_HELP)
+    p.add_argument("--cutoff-hz", type=_positive, default=30.0, help=CUTOFF_HELP)
     p.add_argument("--out", required=True, help="output folder")
 
     def fit_flags(p):
@@ -944,43 +961,67 @@ def build_parser():
             help="comma-separated key paths or thesis names to fit, shared by all runs "
             "(default K1..K4,ScaleAch1..4,leakageGap,s_rel)",
         )
-        p.add_argument("--columns", help="column mapping, e.g. time=Timestamp,displacement_mm=Pos,force_N=-Load")
-        p.add_argument("--sample-rate-hz", type=_positive, default=None, help="derive time from the row index")
-        p.add_argument("--cutoff-hz", type=_positive, default=30.0, help="cut-off of the zero-phase velocity filter")
-        p.add_argument("--settle-cycles", type=_SETTLE, default=1, help="leading whole cycles driven but not scored")
+        p.add_argument("--columns", help=COLUMNS_HELP)
+        p.add_argument(
+            "--sample-rate-hz",
+            type=_positive,
+            default=None,
+            help="sample rate, Hz: derive time from the row index (default: the file's time column)",
+        )
+        p.add_argument("--cutoff-hz", type=_positive, default=30.0, help=CUTOFF_HELP)
+        p.add_argument(
+            "--settle-cycles",
+            type=_SETTLE,
+            default=1,
+            help="leading whole cycles driven but not scored (default: %(default)s)",
+        )
         p.add_argument(
             "--max-cycles",
             type=_int_range(1, 100000),
             default=None,
-            help="score at most this many whole cycles of each run",
+            help="score at most this many whole cycles of each run (default: all)",
         )
         p.add_argument(
             "--no-measured-temperature",
             action="store_true",
-            help="keep the definition's oil temperature even where a run has a temperature column",
+            help="keep the definition's oil temperature even where a run has a temperature column (default: off)",
         )
-        p.add_argument("--data-dir", default=None, help="folder of a campaign's run files (overrides its data_dir)")
         p.add_argument(
-            "--radial-weight", type=_float_range(0.0), default=0.0, help="weight of the loop-shape (radial) residuals"
+            "--data-dir", default=None, help="folder of a campaign's run files (default: the campaign's data_dir)"
         )
-        p.add_argument("--no-delay", action="store_true", help="do not fit the force-channel time delay")
         p.add_argument(
-            "--fit-offset", action="store_true", help="fit the force channel's zero offset (N, the load-cell zero)"
+            "--radial-weight",
+            type=_float_range(0.0),
+            default=0.0,
+            help="weight of the loop-shape (radial) residuals, 1 (default: %(default)s)",
+        )
+        p.add_argument(
+            "--no-delay",
+            action="store_true",
+            help="do not fit the force-channel time delay (default: off, the delay is fitted)",
+        )
+        p.add_argument(
+            "--fit-offset",
+            action="store_true",
+            help="fit the force channel's zero offset (N, the load-cell zero; default: off)",
         )
         p.add_argument(
             "--nuisance",
             choices=("campaign", "run"),
             default="campaign",
-            help="one delay and offset for all runs, or one per run",
+            help="one delay and offset for all runs, or one per run (default: %(default)s)",
         )
         p.add_argument(
             "--fit-rod",
             choices=("auto", "yes", "no"),
             default="auto",
-            help="fit geometry.rod_diameter_mm (auto: when the runs have two gas preloads)",
+            help="fit geometry.rod_diameter_mm (auto: when the runs have two gas preloads; default: %(default)s)",
         )
         p.add_argument(
-            "--starts", type=_int_range(1, 1000), default=1, help="least-squares starts (nominal + Latin hypercube)"
+            "--starts",
+            type=_int_range(1, 1000),
+            default=1,
+            help="least-squares starts (nominal + Latin hypercube; default: %(default)s)",
         )
         p.add_argument(
             "--max-nfev",
@@ -988,16 +1029,27 @@ def build_parser():
             default=None,
             help="least-squares evaluations per start (default 60)",
         )
-        p.add_argument("--seed", type=_integer, default=0)
+        p.add_argument(
+            "--seed", type=_integer, default=0, help="seed of the Latin-hypercube starts (default: %(default)s)"
+        )
         p.add_argument(
             "--scheduler",
             default=None,
             metavar="ADDRESS",
             help="dask scheduler address (default: a LocalCluster of processes; 'serial': no Dask)",
         )
-        p.add_argument("--workers", type=_int_range(1, 1024), default=None, help="worker processes of the LocalCluster")
-        p.add_argument("--progress", action="store_true", help="progress line on stderr even when it is not a terminal")
-        p.add_argument("--no-report", action="store_true", help="skip report.html and the PNGs")
+        p.add_argument(
+            "--workers",
+            type=_int_range(1, 1024),
+            default=None,
+            help="worker processes of the LocalCluster (default: the cores)",
+        )
+        p.add_argument(
+            "--progress",
+            action="store_true",
+            help="progress line on stderr even when it is not a terminal (default: off)",
+        )
+        p.add_argument("--no-report", action="store_true", help="skip report.html and the PNGs (default: off)")
 
     p = _sub(
         sp,
@@ -1012,16 +1064,18 @@ def build_parser():
         "--measured",
         "--run-set",
         "measured_runs",
-        "training run (CSV), one per flag (repeatable)",
-        "definition value at the nearest --measured run before it (repeatable), e.g. gas.preload_bar_gauge=3.447",
+        "training run (CSV, MAT, MDF4), one per flag (repeatable; default: none, a campaign's runs)",
+        "definition value at the nearest --measured run before it (repeatable; default: none), "
+        "e.g. gas.preload_bar_gauge=3.447",
     )
     _run_flags(
         p,
         "--holdout",
         "--holdout-set",
         "holdout_runs",
-        "run the fit never sees, only scored; one per flag (repeatable)",
-        "definition value at the nearest --holdout run before it (repeatable), e.g. gas.preload_bar_gauge=10.342",
+        "run the fit never sees, only scored; one per flag (repeatable; default: none)",
+        "definition value at the nearest --holdout run before it (repeatable; default: none), "
+        "e.g. gas.preload_bar_gauge=10.342",
     )
     fit_flags(p)
     p.add_argument("--out", required=True, help="output folder: calibrated.toml, calibration.json, report.html")
@@ -1035,14 +1089,17 @@ def build_parser():
     )
     p.add_argument("campaign", help="campaign TOML ([campaign] damper = ..., [[runs]])")
     p.add_argument(
-        "--set", action="append", metavar="KEY=VALUE", help="override a definition value for every run (repeatable)"
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a definition value for every run (repeatable; default: none)",
     )
-    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
+    _json_flag(p)
     p.add_argument(
         "--mode",
         choices=("run", "setting"),
         default="run",
-        help="without --holdout: leave one run out, or one adjuster setting out",
+        help="without --holdout: leave one run out, or one adjuster setting out (default: %(default)s)",
     )
     _run_flags(
         p,
@@ -1050,22 +1107,30 @@ def build_parser():
         "--holdout-set",
         "holdout_runs",
         "run to predict after training on the whole campaign (repeatable; removed from training "
-        "when it is in the campaign)",
-        "definition value at the nearest --holdout run before it (repeatable)",
+        "when it is in the campaign; default: none, leave-one-out)",
+        "definition value at the nearest --holdout run before it (repeatable; default: none)",
     )
     fit_flags(p)
     p.add_argument(
         "--no-bands",
         action="store_true",
-        help="skip the 95%% force bands (one model run per fitted value and held-out run)",
+        help="skip the 95%% force bands (one model run per fitted value and held-out run; default: off)",
     )
     p.add_argument("--out", required=True, help="output folder: validation.json, validation.csv, report.html")
 
     p = _sub(sp, "export-fmu", "export an FMU (Model Exchange + Co-Simulation) of a damper definition", cmd_export_fmu)
     _common_damper(p)
-    p.add_argument("--fmi", type=_integer, choices=(2, 3), default=2, help="FMI version (2: Adams, Simulink; 3)")
-    p.add_argument("--platforms", default="linux64", help="comma-separated: linux64, win64 (mingw-w64)")
-    p.add_argument("--source", action="store_true", help="also ship the C sources (source FMU)")
+    p.add_argument(
+        "--fmi",
+        type=_integer,
+        choices=(2, 3),
+        default=2,
+        help="FMI version (2: Adams, Simulink; 3; default: %(default)s)",
+    )
+    p.add_argument(
+        "--platforms", default="linux64", help="comma-separated: linux64, win64 (mingw-w64) (default: %(default)s)"
+    )
+    p.add_argument("--source", action="store_true", help="also ship the C sources (source FMU; default: off)")
     p.add_argument("--out", required=True, help="the .fmu file to write")
     _force(p)
 
