@@ -17,7 +17,7 @@ FMU, **both hosted the same way in each row**, at equal accuracy:
   ways (its internal difference quotient, "fd", and the FMU's directional derivatives,
   "dd"), each at its own equal-accuracy tolerance; the faster one is the row's peer;
 - row "C host, instructions": the same two C programs counted in executed instructions
-  (valgrind callgrind; fmi2DoStep's inclusive count per call in host.c's timed loop, and
+  (valgrind callgrind; fmi2DoStep's inclusive count per call over host.c's doStep calls, and
   the steady count inside CVode per simulated second, the slope between 10 and 5
   periods), for each Jacobian, the lower one used: the C-host ratio free of the
   machine's load (instructions are not time: the two sides' instructions per cycle
@@ -190,7 +190,12 @@ def callgrind_ir(cmd, toggle, td):
     )
     lines = out.read_text().splitlines()
     total = next(int(x.split()[-1]) for x in lines if x.startswith(("summary:", "totals:")))
-    ids = {x.split()[0][4:] for x in lines if x.startswith("cfn=(") and x.split()[-1] == toggle}
+    # callgrind names a function once, as "fn=(id) name" or "cfn=(id) name", then by id alone
+    ids = {
+        x.split()[0].split("=", 1)[1]
+        for x in lines
+        if x.startswith(("fn=(", "cfn=(")) and len(x.split()) > 1 and x.split()[-1] == toggle
+    }
     sites = []
     for i, x in enumerate(lines):
         if x.startswith("cfn=") and x.split()[0][4:] in ids and lines[i + 1].startswith("calls="):
@@ -341,7 +346,9 @@ def main(damper="damper_a", repeat=REPEAT):
             if cg is None:
                 print("C host instructions: skipped (valgrind not installed)")
             else:
-                ir_step = next(ir / c for c, ir in cg[1] if c == 4 * n_cg)
+                # the mean over every doStep call: callgrind may split one call site's
+                # count across several records, and every call steps the same run
+                ir_step = sum(ir for _c, ir in cg[1]) / sum(c for c, _ir in cg[1])
                 ir_s = {}
                 for jac, res in peers.items():
                     ir = [
