@@ -98,6 +98,7 @@ from pathlib import Path
 import numpy as np
 
 from . import metrics
+from .cluster import Cluster
 from .definition import Definition, schema_entry
 from .errors import DamperlabError
 from .io.measured import Measurement, cycle_bounds, parse_columns, read_measurement
@@ -480,29 +481,12 @@ class _Evaluator:
         self.n_model_runs = 0
         self.n_points = 0
         self.eval_time_s = 0.0
-        self.client = None
-        self._own_cluster = None
-        self.scheduler_desc = "serial (in-process)"
-        if isinstance(scheduler, str) and scheduler.lower() in ("serial", "none", "local-thread"):
+        self._cluster = Cluster(scheduler, n_workers or max(1, min(os.cpu_count() or 1, 8)))
+        self.client = self._cluster.client
+        self.scheduler_desc = self._cluster.description
+        if self.client is None:
             return
-        from dask.distributed import Client
-
-        if scheduler is None:
-            from dask.distributed import LocalCluster
-
-            nw = n_workers or max(1, min(os.cpu_count() or 1, 8))
-            self._own_cluster = LocalCluster(
-                n_workers=nw, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
-            )
-            self.client = Client(self._own_cluster)
-            self.scheduler_desc = f"dask LocalCluster ({nw} worker processes)"
-        elif isinstance(scheduler, str):
-            self.client = Client(scheduler)
-            self.scheduler_desc = f"dask scheduler {scheduler}"
-        else:  # an existing Client
-            self.client = scheduler
-            self.scheduler_desc = f"dask client {getattr(scheduler, 'scheduler', scheduler)}"
-        nw = len(self.client.scheduler_info().get("workers", {})) or 1
+        nw = self._cluster.n_workers
         self.n_workers = nw
         # split the runs into about as many chunks as workers (at most one run per chunk)
         k = max(1, min(len(runs), nw))
@@ -512,10 +496,8 @@ class _Evaluator:
         self._chunk_f = [self.client.scatter([runs[i] for i in c], broadcast=True) for c in self.chunks]
 
     def close(self):
-        if self._own_cluster is not None:
-            self.client.close()
-            self._own_cluster.close()
-            self.client = None
+        self._cluster.close()
+        self.client = None
 
     def evaluate(self, override_list):
         """Force histories for each parameter point: ``[[F_run0, F_run1, ...], ...]``."""
