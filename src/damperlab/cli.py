@@ -629,6 +629,49 @@ def cmd_rig(args):
     return 0
 
 
+def cmd_sweep(args):
+    from . import sweep
+
+    res = sweep.run_sweep(
+        args.file,
+        sweep.parse_vary(args.vary),
+        program=args.program,
+        lhs=args.lhs,
+        scheduler=args.scheduler,
+        seed=args.seed,
+        n_workers=args.workers,
+        overrides=args.set or None,
+        settle_cycles=args.settle_cycles,
+        cycles=args.cycles,
+        samples_per_cycle=args.samples_per_cycle,
+        rtol=args.rtol,
+        atol_bar=args.atol_bar,
+        out_dir=args.out,
+        force=args.force,
+        plots=not args.no_plots,
+        progress=True,
+    )
+    keys = res.keys
+    _eprint(
+        f"{'design':>6s} "
+        + " ".join(f"{k[-24:]:>24s}" for k in keys)
+        + f" {'F_reb max N':>11s} {'F_comp min N':>12s} {'E_diss J':>9s}"
+    )
+    for row in res.rows:
+        vals = " ".join(f"{row[k]:>24.6g}" if isinstance(row[k], float) else f"{row[k]!s:>24s}" for k in keys)
+        _eprint(
+            f"{row['design']:6d} {vals} {row['program.peak_force_rebound_N']:11.0f} "
+            f"{row['program.peak_force_compression_N']:12.0f} {row['program.dissipated_J']:9.1f}"
+        )
+    _eprint(
+        f"{len(res.rows)} designs ({res.method}) of {res.program} on {res.scheduler} in {res.wall_time_s:.1f} s; "
+        f"table {res.table} ({res.table_format}); report {res.report}"
+    )
+    if args.json:
+        _json(res.to_dict())
+    return 0
+
+
 def cmd_schema(args):
     from . import definition
 
@@ -663,6 +706,8 @@ EXAMPLES = {
     "validate": "damperlab validate campaign.toml --mode run --out val --json",
     "export-fmu": "damperlab export-fmu damper_a --fmi 2 --platforms linux64,win64 --source --out damper_a.fmu",
     "schema": "damperlab schema twin_tube --json",
+    "sweep": "damperlab sweep damper_a --vary gas.preload_bar_gauge=4,8 "
+    "--vary valves.piston_rebound.stack.shims[0].thickness_mm=0.15,0.25 --program low_speed --out sweep_a --json",
     "rig": "damperlab rig passenger_car --damper damper_a,damper_b --coupling native "
     "--input crg:../shared/data/road/belgian_block.crg@3 --duration-s 20 --out rig_bb --json",
 }
@@ -1129,6 +1174,55 @@ def build_parser():
     )
     p.add_argument("--out", required=True, help="output folder: report.html, summary.json, PNGs (required)")
     _json_flag(p)
+
+    p = _sub(
+        sp,
+        "sweep",
+        "design-space sweep: one dyno program on every design of a full factorial or a Latin "
+        "hypercube of definition values, on Dask; table (Parquet or CSV), sweep.json, report.html",
+        cmd_sweep,
+    )
+    p.add_argument("file", help="damper definition (TOML) or a built-in name: damper_a, damper_b, ...")
+    _set(p, "a value of the base definition every design starts from")
+    _json_flag(p)
+    p.add_argument(
+        "--vary",
+        action="append",
+        required=True,
+        metavar="KEY=V1,V2,...",
+        help="a definition key (dotted, as --set takes it) and its values (repeatable, required), e.g. "
+        "gas.preload_bar_gauge=4,6,8; without --lhs every combination runs",
+    )
+    p.add_argument(
+        "--lhs",
+        type=_int_range(1, 100000),
+        default=None,
+        metavar="N",
+        help="N designs of a Latin hypercube between each --vary list's min and max (default: off, full factorial)",
+    )
+    p.add_argument("--seed", type=_integer, default=0, help="seed of the Latin hypercube (default: %(default)s)")
+    p.add_argument(
+        "--program",
+        default="table1",
+        help="dyno program TOML file or built-in name every design runs (default: %(default)s, thesis table 1)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="dask scheduler address (default: a LocalCluster of processes, one per core; 'serial': no Dask)",
+    )
+    p.add_argument(
+        "--workers",
+        type=_int_range(1, 1024),
+        default=None,
+        help="worker processes of the LocalCluster (default: the cores)",
+    )
+    p.add_argument("--out", required=True, help="output folder: sweep.parquet or sweep.csv, sweep.json, report.html")
+    _force(p)
+    _cycle_options(p)
+    p.add_argument("--no-plots", action="store_true", help="skip the F-v families figure of the report (default: off)")
+    _solver(p)
 
     p = _sub(sp, "schema", "list every definition key with its unit, default, range and meaning", cmd_schema)
     p.add_argument(

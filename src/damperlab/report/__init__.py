@@ -6,6 +6,7 @@ from .html import (
     img,
     page,
     simple_report,
+    sweep_report,
     table,
     variants_report,
 )
@@ -15,6 +16,7 @@ __all__ = [
     "img",
     "page",
     "simple_report",
+    "sweep_report",
     "table",
     "variants_report",
 ]

@@ -136,3 +136,42 @@ def simple_report(title, text_html, figures, path) -> Path:
     path = Path(path)
     path.write_text(page(title, sections))
     return path
+
+
+def sweep_report(res, figures: dict, path) -> Path:
+    """The sweep report: what was varied, one row per design (its settings and program columns), the F-v families."""
+    keys = list(res.keys)
+
+    def cell(v):
+        return f"{v:.6g}" if isinstance(v, float) else str(v)
+
+    cols = [("design", lambda r: str(r["design"]))] + [(k, lambda r, k=k: cell(r[k])) for k in keys]
+    cols += [
+        ("F reb max (N)", lambda r: f"{r['program.peak_force_rebound_N']:.0f}"),
+        ("F comp min (N)", lambda r: f"{r['program.peak_force_compression_N']:.0f}"),
+        ("dissipated (J)", lambda r: f"{r['program.dissipated_J']:.1f}"),
+        ("p min (bar)", lambda r: f"{r['program.min_pressure_bar']:.2f}"),
+        ("cavitation", lambda r: "yes" if r["program.cavitation"] else "no"),
+    ]
+    table_name = Path(res.table).name if res.table else ""
+    intro = (
+        f"<p>Damper <b>{html.escape(res.damper_name)}</b> from <code>{html.escape(res.damper_file)}</code>: "
+        f"{len(res.rows)} designs ({html.escape(res.method)}) of "
+        + ", ".join(f"<code>{html.escape(k)}</code>" for k in keys)
+        + f", each through the dyno program <b>{html.escape(res.program)}</b>, on {html.escape(res.scheduler)} "
+        f"in {res.wall_time_s:.1f} s. The full table, every run's figures of merit, is "
+        f"<code>{html.escape(table_name)}</code> ({html.escape(str(res.table_format))}); the peak forces and the "
+        "dissipated energy below combine all runs of the program (largest, most negative, sum).</p>"
+    )
+    sections = [("Designs", intro + table(res.rows, cols))]
+    if "fv_families" in figures:
+        sections.append(
+            (
+                "F-v families",
+                "<p>Each design's force-velocity table by the peak-velocity method (gas force included), "
+                "coloured by design index.</p>" + img(figures["fv_families"]),
+            )
+        )
+    path = Path(path)
+    path.write_text(page(f"damperlab sweep: {res.damper_name}, {len(res.rows)} designs", sections))
+    return path

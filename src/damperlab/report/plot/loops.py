@@ -166,3 +166,30 @@ def time_overlay(t, series, path, title=""):
     ax.legend(fontsize=8)
     ax.set_title(title)
     return save(fig, path)
+
+
+def fv_families(curves, path, title="F-v families", label="design"):
+    """One force-velocity curve per design, coloured by its index (viridis, with a colour bar).
+
+    ``curves`` is ``[(velocity_mm_s, force_N, gas_force_N), ...]``, each design's
+    FVC table points (without the gas force) and its gas force; the curve drawn
+    is the rig force, table + gas, at the table's points.
+    """
+    from matplotlib.ticker import MaxNLocator
+
+    fig, ax = plt.subplots(figsize=(7, 4.8))
+    n = len(curves)
+    cmap = plt.cm.viridis
+    norm = plt.Normalize(0, max(n - 1, 1))
+    for i, (v, F, gas) in enumerate(curves):
+        ax.plot(np.asarray(v, float) * 1e-3, np.asarray(F, float) + gas, "-", color=cmap(norm(i)), lw=1.0, alpha=0.85)
+    sm = plt.cm.ScalarMappable(cmap=cmap, norm=norm)
+    cb = fig.colorbar(sm, ax=ax, label=label)
+    cb.locator = MaxNLocator(integer=True)
+    cb.update_ticks()
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xlabel("peak velocity (m/s, + rebound)")
+    ax.set_ylabel("peak force (N, + tension)")
+    ax.grid(alpha=0.3)
+    ax.set_title(title)
+    return save(fig, path)
