@@ -1,0 +1,106 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Benchmark: a 200-design sweep of the 16-run table-1 program, serial against a LocalCluster.
+
+Damper A, a seeded Latin hypercube over the gas preload (3-8 bar) and the
+rebound and compression valve gains K1, K3 (0.8-1.2); none of them changes a
+shim stack, so the lift tables are solved once (warm cache) before anything is
+timed and every design costs the same 16 dyno runs.  The same designs run
+serially in this process and then on a LocalCluster of 1, 2, ..., n_cores
+worker processes (one thread each).  The cluster is started before its timer
+(its start-up is printed apart) and each cluster's rows are checked to equal
+the serial rows bit for bit.
+
+Prints, per worker count, the wall time, the speed-up against the serial run
+of this same script and the ratio speed-up / workers against the target
+(>= 0.8, i.e. at least 80 % parallel efficiency), and whether it is met, with
+the machine's load average (other processes share the cores).  It prints; it
+never asserts.
+
+    python benchmarks/bench_sweep.py [--designs 200] [--max-workers N] [--program table1]   # after pip install .
+"""
+
+import argparse
+import os
+import time
+
+TARGET = 0.8  # speed-up per worker
+
+
+def _load():
+    try:
+        return "load average " + ", ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "load average unknown"
+
+
+def _warm(definition, program):
+    """One design on a worker before the timer starts (its imports, its first compile)."""
+    from damperlab import sweep
+
+    sweep.run_design(definition, program, sweep.RunOptions(settle_cycles=0, cycles=1))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--designs", type=int, default=200, help="designs of the hypercube (default: 200)")
+    ap.add_argument(
+        "--max-workers", type=int, default=os.cpu_count() or 1, help="largest worker count (default: cores)"
+    )
+    ap.add_argument("--program", default="table1", help="dyno program (default: table1, 16 runs)")
+    ap.add_argument("--seed", type=int, default=0)
+    a = ap.parse_args(argv)
+
+    from damperlab import Damper
+    from damperlab.cluster import Cluster
+    from damperlab.sweep import run_sweep
+
+    vary = {"gas.preload_bar_gauge": [3.0, 8.0], "K1": [0.8, 1.2], "K3": [0.8, 1.2]}
+    base = Damper.load("damper_a")
+    base.compile()  # the lift tables, once: the varied keys leave every stack as it is
+    kw = dict(program=a.program, lhs=a.designs, seed=a.seed, progress=False)
+    print(f"{a.designs} designs of program {a.program} on damper_a ({os.cpu_count()} cores; {_load()})")
+
+    run_sweep(base, vary, scheduler="serial", **{**kw, "lhs": 2})  # warm-up: imports, first compile
+
+    def timed_serial():
+        t0 = time.perf_counter()
+        res = run_sweep(base, vary, scheduler="serial", **kw)
+        return res, time.perf_counter() - t0
+
+    serial, t_serial = timed_serial()
+    n_runs = sum(len(s["runs"]) for s in serial.summaries)
+    print(f"serial            {t_serial:8.2f} s  ({n_runs} dyno runs, {t_serial / a.designs * 1e3:.0f} ms per design)")
+    times = {}
+    for nw in range(1, a.max_workers + 1):
+        t0 = time.perf_counter()
+        with Cluster(None, n_workers=nw) as cluster:  # the LocalCluster a sweep starts by default
+            cluster.client.wait_for_workers(nw)
+            cluster.client.run(_warm, base.definition, a.program)  # as for serial: imports, a first design
+            t_start = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            res = run_sweep(base, vary, scheduler=cluster.client, **kw)
+            t = time.perf_counter() - t0
+        times[nw] = (t, t_start)
+        same = all(
+            list(x) == list(y) and all(x[k] == y[k] or (x[k] != x[k] and y[k] != y[k]) for k in x)
+            for x, y in zip(serial.rows, res.rows)
+        ) and len(serial.rows) == len(res.rows)
+        print(
+            f"{nw} worker{'s' if nw > 1 else ' '}         {t:8.2f} s  (cluster start {t_start:.1f} s apart); "
+            f"rows identical to serial: {'yes' if same else 'NO'}; {_load()}"
+        )
+    _, t_serial2 = timed_serial()  # again: the load of a shared machine drifts
+    t_ref = 0.5 * (t_serial + t_serial2)
+    print(f"serial again      {t_serial2:8.2f} s  (reference: the mean of both serial runs, {t_ref:.2f} s)")
+    for nw, (t, _) in times.items():
+        speedup = t_ref / t
+        ratio = speedup / nw
+        print(
+            f"{nw} worker{'s' if nw > 1 else ' '}: speed-up {speedup:5.2f} x against serial, {ratio:4.2f} per worker "
+            f"(target >= {TARGET}: {'met' if ratio >= TARGET else 'NOT met'})"
+        )
+    print(_load())
+
+
+if __name__ == "__main__":
+    main()
