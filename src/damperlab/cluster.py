@@ -69,7 +69,14 @@ class Cluster:
             nw = int(n_workers or max(1, os.cpu_count() or 1))
             with dask.config.set({PROFILER: False}):  # the workers take the config they start with
                 self._own_cluster = LocalCluster(
-                    n_workers=nw, threads_per_worker=1, processes=True, dashboard_address=None, silence_logs=40
+                    n_workers=nw,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    # no dashboard; the scheduler's HTTP routes on a free local port, not 8787 (which
+                    # another cluster on the machine may hold: a warning on stderr each time)
+                    scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
+                    silence_logs=40,
                 )
             self.client = Client(self._own_cluster)
             self._own_client = True
