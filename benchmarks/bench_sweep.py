@@ -13,8 +13,10 @@ the serial rows bit for bit.
 Prints, per worker count, the wall time, the speed-up against the serial run
 of this same script and the ratio speed-up / workers against the target
 (>= 0.8, i.e. at least 80 % parallel efficiency), and whether it is met, with
-the machine's load average (other processes share the cores).  It prints; it
-never asserts.
+the machine's load average (other processes share the cores).  As the wall
+times of a loaded machine say little, it also prints the CPU seconds per
+design on the workers against those of the serial run: their ratio bounds the
+speed-up per worker on idle cores.  It prints; it never asserts.
 
     python benchmarks/bench_sweep.py [--designs 200] [--max-workers N] [--program table1]   # after pip install .
 """
@@ -40,6 +42,12 @@ def _warm(definition, program):
     sweep.run_design(definition, program, sweep.RunOptions(settle_cycles=0, cycles=1))
 
 
+def _cpu_s():
+    """CPU seconds of this process (user + system); on a worker, the worker's."""
+    t = os.times()
+    return t.user + t.system
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--designs", type=int, default=200, help="designs of the hypercube (default: 200)")
@@ -63,10 +71,12 @@ def main(argv=None):
     run_sweep(base, vary, scheduler="serial", **{**kw, "lhs": 2})  # warm-up: imports, first compile
 
     def timed_serial():
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _cpu_s()
         res = run_sweep(base, vary, scheduler="serial", **kw)
+        cpu["serial"] = cpu.get("serial", 0.0) + _cpu_s() - c0
         return res, time.perf_counter() - t0
 
+    cpu: dict = {}
     serial, t_serial = timed_serial()
     n_runs = sum(len(s["runs"]) for s in serial.summaries)
     print(f"serial            {t_serial:8.2f} s  ({n_runs} dyno runs, {t_serial / a.designs * 1e3:.0f} ms per design)")
@@ -77,9 +87,10 @@ def main(argv=None):
             cluster.client.wait_for_workers(nw)
             cluster.client.run(_warm, base.definition, a.program)  # as for serial: imports, a first design
             t_start = time.perf_counter() - t0
-            t0 = time.perf_counter()
+            t0, w0 = time.perf_counter(), cluster.client.run(_cpu_s)
             res = run_sweep(base, vary, scheduler=cluster.client, **kw)
             t = time.perf_counter() - t0
+            cpu[nw] = sum(cluster.client.run(_cpu_s).values()) - sum(w0.values())
         times[nw] = (t, t_start)
         same = all(
             list(x) == list(y) and all(x[k] == y[k] or (x[k] != x[k] and y[k] != y[k]) for k in x)
@@ -98,6 +109,15 @@ def main(argv=None):
         print(
             f"{nw} worker{'s' if nw > 1 else ' '}: speed-up {speedup:5.2f} x against serial, {ratio:4.2f} per worker "
             f"(target >= {TARGET}: {'met' if ratio >= TARGET else 'NOT met'})"
+        )
+    # load-independent: CPU seconds per design in this process and on the workers; on idle
+    # cores the speed-up with n workers is at most n x (serial CPU / worker CPU)
+    c_serial = cpu["serial"] / 2
+    for nw in times:
+        print(
+            f"{nw} worker{'s' if nw > 1 else ' '}: CPU {cpu[nw] / a.designs * 1e3:.0f} ms per design on the workers "
+            f"against {c_serial / a.designs * 1e3:.0f} ms serial: idle-core bound of the speed-up per worker "
+            f"{c_serial / cpu[nw]:.2f}"
         )
     print(_load())
 
