@@ -201,6 +201,28 @@ def test_lhs_needs_numbers(capsys, tmp_path):
     assert rc == 2 and "--vary solver.method" in err and "numbers" in err
 
 
+def test_progress_bar_counts_every_design(monkeypatch, tiny):
+    totals, steps = [], []
+
+    class Bar:
+        def update(self, n=1):
+            steps.append(n)
+
+        def __enter__(self):
+            return self
+
+        def __exit__(self, *exc):
+            return False
+
+    def bar(total, desc, unit="it", enabled=True):
+        totals.append((total, unit, enabled))
+        return Bar()
+
+    monkeypatch.setattr(sweep, "progress_bar", bar)
+    sweep.run_sweep("damper_a", {"gas.preload_bar_gauge": [4.0, 6.0, 8.0]}, tiny, scheduler="serial", **FAST)
+    assert totals == [(3, "design", True)] and sum(steps) == 3
+
+
 # ------------------------------------------------------------------ Dask
 def test_local_cluster_gives_the_serial_result_bit_for_bit(tiny):
     pytest.importorskip("dask.distributed")
