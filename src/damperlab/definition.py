@@ -862,3 +862,82 @@ def schema_markdown(template: str | None = None) -> str:
         meaning = r["meaning"].replace("|", "\\|")
         lines.append(f"| `{r['key']}` | {r['unit']} | {default} | {rng} | {meaning} | {', '.join(r['templates'])} |")
     return head + "\n".join(lines) + "\n"
+
+
+# Unit suffixes of key names (``bore_diameter_mm``), longest first: the unit of a
+# key that no schema table lists (shim-stack keys) is read from its name.
+_UNIT_SUFFIXES = (
+    "N_per_mm",
+    "N_s_per_m",
+    "bar_per_K",
+    "bar_gauge",
+    "kg_m3",
+    "per_K",
+    "degC",
+    "cSt",
+    "GPa",
+    "MPa",
+    "cm3",
+    "mm2",
+    "mm",
+    "bar",
+    "kg",
+    "Hz",
+    "N",
+    "s",
+)
+
+
+def _unit_of_name(key: str) -> str:
+    """The unit a key's name ends with (``seat_diameter_mm`` -> ``mm``), or ``""``."""
+    name = key.rsplit(".", 1)[-1].split("[", 1)[0]
+    for suffix in _UNIT_SUFFIXES:
+        if name.endswith("_" + suffix):
+            return suffix
+    return ""
+
+
+def parameter_rows(defn: Definition) -> list[dict[str, Any]]:
+    """Every value a definition holds, with its unit and meaning, in file order.
+
+    The unit and meaning come from the template's schema (:func:`template_schema`,
+    :func:`valve_schema`); keys no schema lists (shim-stack tables) take the unit
+    their name ends with.  Lists of tables are numbered (``stack.shims[0].od_mm``).
+
+    Parameters
+    ----------
+    defn : Definition
+
+    Returns
+    -------
+    list of dict
+        ``key`` (dotted), ``value``, ``unit`` (``""``: dimensionless or text),
+        ``meaning`` (``""`` when the schema has none).
+    """
+    schemas, _ = template_schema(defn.template)
+    t = defn.network_template
+    valves = {v.name: valve_schema(t, v.kind) for v in t.valves}
+    rows: list[dict[str, Any]] = []
+
+    def entry(parts: list[str]) -> tuple[Any, ...] | None:
+        if len(parts) == 2 and parts[0] in schemas:
+            return schemas[parts[0]].get(parts[1])
+        if len(parts) == 3 and parts[0] == "valves" and parts[1] in valves:
+            return valves[parts[1]].get(parts[2])
+        return None
+
+    def walk(prefix: str, node: Any) -> None:
+        if isinstance(node, dict):
+            for k, v in node.items():
+                walk(f"{prefix}.{k}" if prefix else str(k), v)
+            return
+        if isinstance(node, list) and node and all(isinstance(v, dict) for v in node):
+            for i, v in enumerate(node):
+                walk(f"{prefix}[{i}]", v)
+            return
+        e = entry(prefix.split("."))
+        unit = e[0] if e is not None and e[0] else _unit_of_name(prefix)
+        rows.append({"key": prefix, "value": node, "unit": unit, "meaning": e[4] if e is not None else ""})
+
+    walk("", defn.data)
+    return rows
