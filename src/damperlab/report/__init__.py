@@ -2,19 +2,29 @@
 """HTML reports and the plots they embed."""
 
 from .html import (
+    command_line,
     dyno_report,
+    file_name,
+    fvc_table,
     img,
     page,
+    parameters,
     simple_report,
+    strip_paths,
     table,
     variants_report,
 )
 
 __all__ = [
+    "command_line",
     "dyno_report",
+    "file_name",
+    "fvc_table",
     "img",
     "page",
+    "parameters",
     "simple_report",
+    "strip_paths",
     "table",
     "variants_report",
 ]

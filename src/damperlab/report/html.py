@@ -1,15 +1,60 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Self-contained HTML reports (figures embedded as base64 PNG)."""
+"""Self-contained HTML reports: one file, viewable offline.
+
+Every page has a table of contents, and ends with where it came from: the
+damperlab version and the command that made it.  Interactive figures are Bokeh
+models (:mod:`damperlab.report.plot.interactive`) with BokehJS inlined once per
+page; static pictures are PNGs embedded as base64.  No machine path appears in
+a page: files are named by their file name (:func:`file_name`, :func:`command_line`).
+"""
 
 from __future__ import annotations
 
 import base64
 import html
+import re
+import shlex
 from pathlib import Path
 
 _CSS = """body{font-family:system-ui,sans-serif;margin:2em;max-width:1100px}
 table{border-collapse:collapse;font-size:13px}td,th{border:1px solid #ccc;padding:3px 7px;text-align:right}
-th{background:#f0f0f0}td:first-child{text-align:left}img{max-width:100%}h2{margin-top:1.6em}"""
+th{background:#f0f0f0}td:first-child{text-align:left}img{max-width:100%}h2{margin-top:1.6em}
+nav.toc ol{columns:2;font-size:14px}.figure{margin:0.6em 0}td.text{text-align:left}"""
+
+# A run of characters holding a path separator, up to a delimiter of an option
+# value ("--input crg:../road/x.crg@3", "KEY=dir/file.csv").
+_PATHLIKE = re.compile(r"[^\s=:,;@'\"]*[/\\][^\s=:,;@'\"]*")
+
+
+def file_name(path) -> str:
+    """The file name of ``path`` (what a report shows instead of a machine path)."""
+    return Path(str(path)).name if path not in (None, "") else ""
+
+
+def strip_paths(text: str) -> str:
+    """``text`` with every path in it reduced to its file name (``crg:../road/bb.crg@3`` -> ``crg:bb.crg@3``)."""
+    return _PATHLIKE.sub(lambda m: file_name(m.group()) or m.group(), str(text))
+
+
+def command_line(argv=None) -> str:
+    """The command that made a report: ``argv`` joined, paths reduced to file names.
+
+    ``argv`` defaults to :func:`damperlab.provenance.command` (the CLI's words, else ``sys.argv``).
+
+    The program is shown by its name (``damperlab``), each path inside an
+    argument by its file name: ``--input crg:../data/road/bb.crg@3`` becomes
+    ``--input crg:bb.crg@3``.
+    """
+    if argv is None:
+        from ..provenance import command
+
+        argv = command()
+    argv = list(argv)
+    if not argv:
+        return ""
+    prog = file_name(argv[0]) or argv[0]
+    words = [prog] + [strip_paths(a) for a in argv[1:]]
+    return shlex.join(words)
 
 
 def img(path) -> str:
@@ -31,14 +76,81 @@ def table(rows, cols) -> str:
     return f"<table><tr>{head}</tr>{''.join(body)}</table>"
 
 
-def page(title: str, sections: list[tuple[str, str]]) -> str:
-    """A self-contained HTML page: a title and ``(heading, html)`` sections."""
+def _value_text(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    return str(v)
+
+
+def parameters(definition) -> str:
+    """The damper's parameters: every key of the definition with its value, unit and meaning.
+
+    ``definition`` is a :class:`damperlab.Definition` (a damper's ``.definition``);
+    the units and meanings are the schema's (:func:`damperlab.definition.parameter_rows`).
+    """
+    from ..definition import parameter_rows
+
+    rows = parameter_rows(definition)
+    return "<p>The definition as it was run (file values, overrides and defaults).</p>" + table(
+        rows,
+        [
+            ("key", lambda r: r["key"]),
+            ("value", lambda r: _value_text(r["value"])),
+            ("unit", lambda r: r["unit"]),
+            ("meaning", lambda r: r["meaning"]),
+        ],
+    )
+
+
+def fvc_table(fvc) -> str:
+    """The force-velocity table: velocity, table force (gas force removed) and rig force (gas force added)."""
+    rows = list(zip(fvc.velocity_mm_s, fvc.force_N))
+    gas = (
+        f"gas force {fvc.gas_force_N:.1f} N added on the rig"
+        if fvc.gas_force_N
+        else "the gas force of each run is added to the table force where it predicts that run"
+    )
+    return f"<p>{len(rows)} points; {gas}. Between points the force is linear in the velocity.</p>" + table(
+        rows,
+        [
+            ("velocity (m/s)", lambda r: f"{r[0] * 1e-3:.4f}"),
+            ("table force (N)", lambda r: f"{r[1]:.1f}"),
+            ("rig force (N)", lambda r: f"{r[1] + fvc.gas_force_N:.1f}"),
+        ],
+    )
+
+
+def _anchor(k: int, heading: str) -> str:
+    return f"s{k}-" + (re.sub(r"[^a-z0-9]+", "-", heading.lower()).strip("-")[:40] or "section")
+
+
+def page(title: str, sections: list[tuple[str, str]], argv=None) -> str:
+    """A self-contained HTML page: a title, a table of contents, the ``(heading, html)`` sections
+    and an "About this report" section (damperlab version, the command that made it).
+
+    BokehJS is inlined in the head when a section holds an interactive figure.
+    """
+    from .._core import version  # damperlab.__version__
+
+    about = (
+        f"<p>Made by damperlab {html.escape(version)} with the command</p>"
+        f"<pre><code>{html.escape(command_line(argv))}</code></pre>"
+    )
+    sections = list(sections) + [("About this report", about)]
+    anchors = [_anchor(k, h) for k, (h, _) in enumerate(sections)]
+    toc = "".join(f"<li><a href='#{a}'>{html.escape(h)}</a></li>" for a, (h, _) in zip(anchors, sections))
+    scripts = ""
+    if any("data-root-id" in c for _, c in sections):
+        from .plot.interactive import resources
+
+        scripts = resources()
     parts = [
         f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
-        f"<style>{_CSS}</style></head><body><h1>{html.escape(title)}</h1>"
+        f"<style>{_CSS}</style>{scripts}</head><body><h1>{html.escape(title)}</h1>"
+        f"<nav class='toc'><h2>Contents</h2><ol>{toc}</ol></nav>"
     ]
-    for h, content in sections:
-        parts.append(f"<h2>{html.escape(h)}</h2>{content}")
+    for a, (h, content) in zip(anchors, sections):
+        parts.append(f"<section id='{a}'><h2>{html.escape(h)}</h2>{content}</section>")
     parts.append("</body></html>")
     return "".join(parts)
 
@@ -62,22 +174,40 @@ def dyno_report(res, damper, figures: dict, path) -> Path:
     ]
     rows = [r.summary for r in res.runs]
     intro = (
-        f"<p>Damper <b>{html.escape(damper.name)}</b> from <code>{html.escape(damper.file)}</code>. "
+        f"<p>Damper <b>{html.escape(damper.name)}</b> from <code>{html.escape(file_name(damper.file))}</code>, "
+        f"program <b>{html.escape(str(res.program))}</b>. "
         f"{len(rows)} runs in {res.wall_time_s:.2f} s of wall time. Gas force at rest at mid-stroke "
         f"{damper.gas_force(0.0):.1f} N. The FVC is built from the model's own mid-position runs by the "
         "peak-velocity method; its error against the model (RMSE, normalised radial SD) shows what a "
         "force-velocity table misses: hysteresis at high frequency and the position dependence.</p>"
     )
     sections = [("Summary", intro + table(rows, cols))]
+    if figures:
+        from .plot import interactive as ia
+
     if "peak_curve" in figures:
-        sections.append(("Peak force vs peak velocity", img(figures["peak_curve"])))
+        fig = ia.peak_curve(res.runs, res.fvc, title=f"{res.damper_name}: peak force vs peak velocity")
+        sections.append(("Peak force vs peak velocity", ia.embed(fig)))
     for fr in getattr(res, "frequency_response", []):
         sections.append((f"Frequency response, {fr['amplitude_mm']:g} mm", _fr_table(fr)))
     if "frequency_response" in figures:
-        sections.append(("Dynamic stiffness and loss angle", img(figures["frequency_response"])))
+        fig = ia.frequency_response(
+            [(res.damper_name, fr) for fr in res.frequency_response],
+            title=f"{res.damper_name}: dynamic stiffness and loss angle",
+        )
+        sections.append(("Dynamic stiffness and loss angle", ia.embed(fig)))
+    sections.append(("Force-velocity table (FVC)", fvc_table(res.fvc)))
     for r in res.runs:
         if r.name in figures:
-            sections.append((r.name, img(figures[r.name])))
+            fig = ia.loop_pair(
+                r.x,
+                r.F,
+                r.v,
+                title=f"{res.damper_name}: {r.name}",
+                overlays=[("FVC + gas", r.x, res.fvc.force(r.v), r.v, "C3--")],
+            )
+            sections.append((r.name, ia.embed(fig)))
+    sections.append((f"Parameters of {damper.name}", parameters(damper.definition)))
     path = Path(path)
     path.write_text(page(f"damperlab dyno report: {damper.name}", sections))
     return path
@@ -114,17 +244,24 @@ def variants_report(results, dampers, figures: dict, path) -> Path:
         ("FVC radial SD", lambda t: f"{t[3].summary['fvc_vs_model']['radial_sd']:.4f}"),
     ]
     links = "".join(
-        f"<li>v{k} <b>{html.escape(d.name)}</b> (<code>{html.escape(d.file)}</code>): "
+        f"<li>v{k} <b>{html.escape(d.name)}</b> (<code>{html.escape(file_name(d.file))}</code>): "
         f"<a href='{html.escape(Path(res.report).name) if res.report else ''}'>its report</a></li>"
         for k, (d, res) in enumerate(zip(dampers, results), 1)
     )
     sections = [("Variants", f"<ul>{links}</ul>" + table(rows, cols))]
-    for key, head in (
-        ("variants_peak_curve", "Peak force vs peak velocity"),
-        ("variants_frequency_response", "Dynamic stiffness and loss angle"),
-    ):
-        if key in figures:
-            sections.append((head, img(figures[key])))
+    if figures:
+        from .plot import interactive as ia
+
+    if "variants_peak_curve" in figures:
+        sections.append(("Peak force vs peak velocity", ia.embed(ia.variants_peak_curve(results))))
+    sweeps = [(f"v{i + 1} {res.damper_name}", fr) for i, res in enumerate(results) for fr in res.frequency_response]
+    if "variants_frequency_response" in figures:
+        fig = ia.frequency_response(sweeps, title="design variants: dynamic stiffness and loss angle")
+        sections.append(("Dynamic stiffness and loss angle", ia.embed(fig)))
+    for k, (d, res) in enumerate(zip(dampers, results), 1):
+        sections.append((f"FVC of v{k} {d.name}", fvc_table(res.fvc)))
+    for k, d in enumerate(dampers, 1):
+        sections.append((f"Parameters of v{k} {d.name}", parameters(d.definition)))
     path = Path(path)
     path.write_text(page(f"damperlab dyno: {len(results)} design variants, program {results[0].program}", sections))
     return path
