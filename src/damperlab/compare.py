@@ -132,7 +132,7 @@ def compare(file, measured, overrides=None, fvc_path=None, out_dir=None, columns
         "n_excluded_samples": int(np.count_nonzero(~ok)),
         "warnings": list(m.warnings),
     }
-    F_fvc = None
+    F_fvc, fv = None, None
     if fvc_path or curves:
         fv = FVC.from_curves(curves, setting) if curves else FVC.from_csv(fvc_path)
         gas = d.gas_force(0.0)
@@ -162,7 +162,51 @@ def compare(file, measured, overrides=None, fvc_path=None, out_dir=None, columns
         loops.time_overlay(m.t, series, o / "time.png", title=f"{d.name} vs {Path(measured).name}")
         (o / "compare.json").write_text(json.dumps({k: v for k, v in out.items() if k != "warnings"}, indent=2))
         out["figures"] = [str(o / "loops.png"), str(o / "time.png")]
+        out["report"] = str(write_report(out, d, m, x, F, fv, F_fvc, o))
     return out
+
+
+def write_report(out: dict, damper, meas: Measurement, x, F, fvc, F_fvc, o: Path) -> Path:
+    """``report.html``: the metrics, interactive loops and time overlay (measured, model, FVC),
+    the FVC table (when one was compared) and the damper's parameters."""
+    import html
+
+    from . import report as rep
+    from .report.plot import interactive as ia
+
+    name = rep.file_name(meas.file)
+    rows = [(k, out[k]) for k in ("physical", "fvc") if out.get(k)]
+    tab = rep.table(
+        rows,
+        [
+            ("model", lambda r: {"physical": "physical model", "fvc": "FVC + gas"}[r[0]]),
+            ("MAE (N)", lambda r: f"{r[1]['mae_N']:.1f}"),
+            ("RMSE (N)", lambda r: f"{r[1]['rmse_N']:.1f}"),
+            ("radial SD", lambda r: f"{r[1]['radial_sd']:.4f}"),
+        ],
+    )
+    intro = (
+        f"<p>Damper <b>{html.escape(damper.name)}</b> (<code>{html.escape(rep.file_name(damper.file))}</code>) "
+        f"driven with the measured displacement of <code>{html.escape(name)}</code>, centred on mid-stroke, "
+        f"after one measured cycle of pre-roll. {out['n_excluded_samples']} measured samples marked invalid "
+        "are left out of the metrics.</p>"
+    )
+    overlays = [("measured", x, meas.F, meas.v, "k-")]
+    series = [("measured", meas.F, "k-"), ("model", F, "C0-")]
+    if F_fvc is not None:
+        overlays.append(("FVC + gas", x, F_fvc, meas.v, "C3--"))
+        series.append(("FVC + gas", F_fvc, "C3--"))
+    sections = [
+        ("Summary", intro + tab),
+        ("Loops", ia.embed(ia.loop_pair(x, F, meas.v, title=f"{damper.name} vs {name}", overlays=overlays))),
+        ("Force against time", ia.embed(ia.time_overlay(meas.t, series, title=f"{damper.name} vs {name}"))),
+    ]
+    if fvc is not None:
+        sections.append(("Force-velocity table (FVC)", rep.fvc_table(fvc)))
+    sections.append((f"Parameters of {damper.name}", rep.parameters(damper.definition)))
+    path = o / "report.html"
+    path.write_text(rep.page(f"damperlab compare: {damper.name} vs {name}", sections))
+    return path
 
 
 def road(file, input_path, overrides=None, out_dir=None, columns=None, cutoff_hz=30.0):
