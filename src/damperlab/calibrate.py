@@ -1365,7 +1365,7 @@ class Calibration:
         o.mkdir(parents=True, exist_ok=True)
         res.calibrated_file = str(write_definition(self.calibrated, o / "calibrated.toml", res))
         if report:
-            res.report = str(write_report(res, o))
+            res.report = str(write_report(res, o, fvc=self.table))
         (o / "calibration.json").write_text(json.dumps(jsonable(res.to_dict()), indent=2))
         return res
 
@@ -1648,9 +1648,11 @@ def write_definition(defn: Definition, path, result: CalibrationResult | None = 
 # --------------------------------------------------------------------------
 
 
-def write_report(res: CalibrationResult, out: Path) -> Path:
-    """``report.html`` with PNGs: loops and time overlays per run (measured, model, FVC),
-    the metrics table with the ratio to the FVC, the parameter table and the correlations."""
+def write_report(res: CalibrationResult, out: Path, fvc=None) -> Path:
+    """``report.html`` and its PNGs: loops and time overlays per run (measured, model, FVC;
+    interactive in the page), the metrics table with the ratio to the FVC, the fitted
+    values, the correlations, the FVC table (``fvc``: the training runs' table, gas
+    force removed) and the calibrated damper's parameters."""
     import html
 
     import matplotlib
@@ -1659,10 +1661,12 @@ def write_report(res: CalibrationResult, out: Path) -> Path:
     import matplotlib.pyplot as plt
 
     from . import report as rep
+    from .report.plot import interactive as ia
     from .report.plot import loops
 
     out = Path(out)
     figs = []
+    views = []
     for role in ("train", "holdout"):
         for r, F, Ff in res.series[role]:
             x = r.x_scored
@@ -1685,6 +1689,11 @@ def write_report(res: CalibrationResult, out: Path) -> Path:
                     title=f"{role}: {r.name}",
                 )
             )
+            overlays = [("measured", x, r.F, r.v_scored, "k-"), ("FVC + gas", x, Ff, r.v_scored, "C3--")]
+            loop = ia.loop_pair(x, F, r.v_scored, title=f"{role}: {r.name} (model = calibrated)", overlays=overlays)
+            series = [("measured", r.F, "k-"), ("model", F, "C0-"), ("FVC + gas", Ff, "C3--")]
+            views.append((f"{stem}_loops", ia.embed(loop)))
+            views.append((f"{stem}_time", ia.embed(ia.time_overlay(r.t_scored, series, title=f"{role}: {r.name}"))))
     names = res.correlation["names"]
     C = np.array(res.correlation["matrix"])
     fig, ax = plt.subplots(figsize=(1 + 0.55 * len(names), 0.8 + 0.5 * len(names)))
@@ -1742,8 +1751,8 @@ def write_report(res: CalibrationResult, out: Path) -> Path:
     )
     d = res.delay_s
     intro = (
-        f"<p>Definition <code>{html.escape(res.settings['file'])}</code>; calibrated file "
-        f"<code>{html.escape(str(res.calibrated_file))}</code>. {res.n_evaluations} model evaluations "
+        f"<p>Definition <code>{html.escape(rep.file_name(res.settings['file']))}</code>; calibrated file "
+        f"<code>{html.escape(rep.file_name(res.calibrated_file))}</code>. {res.n_evaluations} model evaluations "
         f"({res.n_model_runs} run simulations) on {html.escape(res.scheduler)}. Loss soft_l1, f_scale "
         f"{F_SCALE:g} of each run's force range; radial weight {res.settings['radial_weight']:g}. "
         + (f"Fitted force-channel delay {d * 1e3:.2f} ms (applied to model and FVC alike). " if d is not None else "")
@@ -1764,7 +1773,10 @@ def write_report(res: CalibrationResult, out: Path) -> Path:
         ("Metrics", mtab),
         ("Correlation", rep.img(out / "correlation.png")),
     ]
-    sections += [(Path(f).stem, rep.img(f)) for f in figs]
+    sections += views
+    if fvc is not None:
+        sections.append(("Force-velocity table (FVC) of the training runs", rep.fvc_table(fvc)))
+    sections.append((f"Parameters of {res.definition.name} (calibrated)", rep.parameters(res.definition)))
     path = out / "report.html"
     path.write_text(rep.page("damperlab calibration report", sections))
     return path
@@ -1985,9 +1997,11 @@ def validate(
                 f"{campaign}: a fold has no training run left (the campaign needs "
                 "at least two runs, or two settings with --mode setting)"
             )
-    rows, plots = [], []
+    rows, plots, tables = [], [], []
+    definition = None
     for train, hold, removed in folds:
         cal = Calibration(camp["damper"], overrides, read=read, fit=fit)
+        definition = definition or cal.base.definition
         cal.prepare(train)
         res = cal.fit()
         hruns = _as_runs(hold, read)
@@ -2017,7 +2031,7 @@ def validate(
                     f"gas force {cal.gas(r):.2f} N added (model gas_force() at its preload)"
                 )
             else:
-                Ff, fvc = None, None
+                table, Ff, fvc = None, None, None
                 src = f"no training run has the setting {_setting_label(st)}: no FVC can be built for it"
             fl = repeatability_floor(r)
             rows.append(
@@ -2044,6 +2058,7 @@ def validate(
                 }
             )
             plots.append((r, F, Ff, B))
+            tables.append(table)
     out = {
         "campaign": str(campaign),
         "damper": camp["damper"],
@@ -2056,12 +2071,14 @@ def validate(
         ),
     }
     if out_dir is not None:
-        write_validation(out, plots, out_dir, report)
+        write_validation(out, plots, out_dir, report, definition=definition, tables=tables)
     return out
 
 
-def write_validation(out: dict, plots, out_dir, report=True):
-    """``validation.json``, ``validation.csv`` and (``report``) ``report.html`` with loops per held-out run."""
+def write_validation(out: dict, plots, out_dir, report=True, definition=None, tables=None):
+    """``validation.json``, ``validation.csv`` and (``report``) ``report.html`` with loops per held-out run,
+    each held-out run's FVC table (``tables``, None where none could be built) and the
+    parameters of the campaign's ``definition``."""
     import csv
 
     o = Path(out_dir)
@@ -2105,12 +2122,12 @@ def write_validation(out: dict, plots, out_dir, report=True):
                 ]
             )
     if report:
-        out["report"] = str(_validation_report(out, plots, o))
+        out["report"] = str(_validation_report(out, plots, o, definition, tables or [None] * len(plots)))
         (o / "validation.json").write_text(json.dumps(jsonable(out), indent=2))
     return o
 
 
-def _validation_report(out, plots, o: Path) -> Path:
+def _validation_report(out, plots, o: Path, definition, tables) -> Path:
     import html
 
     import matplotlib
@@ -2119,6 +2136,7 @@ def _validation_report(out, plots, o: Path) -> Path:
     import matplotlib.pyplot as plt
 
     from . import report as rep
+    from .report.plot import interactive as ia
 
     sections = []
 
@@ -2142,8 +2160,8 @@ def _validation_report(out, plots, o: Path) -> Path:
         ],
     )
     intro = (
-        f"<p>Campaign <code>{html.escape(out['campaign'])}</code>, damper "
-        f"<code>{html.escape(str(out['damper']))}</code>, mode {out['mode']}. Each held-out run is predicted "
+        f"<p>Campaign <code>{html.escape(rep.file_name(out['campaign']))}</code>, damper "
+        f"<code>{html.escape(rep.file_name(out['damper']))}</code>, mode {out['mode']}. Each held-out run is predicted "
         "by the physical model fitted to the other runs and by the FVC built from the training runs of the "
         "same setting (gas force removed per run, the held-out run's added). The floor is the run's own "
         "mean cycle. The shaded band is the 95% force band of the physical model from the intervals of the "
@@ -2172,7 +2190,21 @@ def _validation_report(out, plots, o: Path) -> Path:
         png = o / f"holdout_{r.name}.png".replace("#", "_")
         fig.savefig(png, dpi=100)
         plt.close(fig)
-        sections.append((r.name, rep.img(png)))
+        panels = []
+        for abscissa, lab in ((x, "displacement (mm)"), (v, "velocity (m/s)")):
+            curves = [("measured", abscissa[k], r.F[k], "k.")]
+            if B is not None:
+                curves += [("95% band", abscissa, F + B, "C0:"), ("95% band", abscissa, F - B, "C0:")]
+            curves.append(("physical", abscissa, F, "C0-"))
+            if Ff is not None:
+                curves.append(("FVC + gas", abscissa, Ff, "C3--"))
+            panels.append(ia.xy(curves, lab, "force (N)", f"held out: {r.name}" if not panels else ""))
+        sections.append((r.name, ia.embed(ia.grid(panels))))
+    for (r, *_), table in zip(plots, tables):
+        if table is not None:
+            sections.append((f"FVC for {r.name} (training runs of its setting)", rep.fvc_table(table)))
+    if definition is not None:
+        sections.append((f"Parameters of {definition.name} (before fitting)", rep.parameters(definition)))
     path = o / "report.html"
     path.write_text(rep.page("damperlab validation report", sections))
     return path
