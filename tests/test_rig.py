@@ -204,7 +204,7 @@ def test_native_fvc_linear_run_and_report(car, dampers, tmp_path, sweep_in):
     html = path.read_text()
     for fig in ("time histories", "transmissibility", "spectra"):
         assert fig in html
-    assert "Where fvc differs from native" in html and "<img" in html
+    assert "Where fvc differs from native" in html and "data-root-id" in html  # interactive figures
     rows = vehicle.compare_bands(res["native"], res["fvc"])
     worst = sorted(rows, key=lambda r: -abs(r["diff_pct"]))[:4]
     for w in worst:

@@ -597,7 +597,7 @@ def cmd_rig(args):
         results[c] = rig.run(
             car, dampers, inp, coupling=c, comm_step_ms=args.comm_step_ms, fmu_dir=Path(args.out) / "fmu", progress=True
         )
-    report = rig.write(results, args.out)
+    report = rig.write(results, args.out, dampers=dampers)
     out = dict(results[args.coupling].metrics)
     out["report"] = str(report)
     out["compared"] = {
@@ -1164,6 +1164,9 @@ def main(argv=None):
     ``--debug`` (anywhere on the line) shows the traceback instead.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
+    from . import provenance
+
+    provenance.record(argv)  # the command a report names
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]
     if "--no-cache" in argv:

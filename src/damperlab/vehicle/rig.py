@@ -69,7 +69,16 @@ from .comfort import compare_bands, metrics, spectra, transmissibility
 from .coupling import make_couplings
 from .definition import CORNERS, G, RigError, Vehicle
 
-__all__ = ["RigResult", "discretise", "equilibrium", "simulate", "run", "write"]
+__all__ = [
+    "RigResult",
+    "discretise",
+    "equilibrium",
+    "excited_band",
+    "simulate",
+    "run",
+    "transmissibility_curves",
+    "write",
+]
 
 
 @dataclass
@@ -88,6 +97,8 @@ class RigResult:
     static_tyre_load_N : (nc,)
     equilibrium : dict
     metrics : dict (see :func:`metrics`)
+    input_meta : dict, the post input's ``meta`` (a sweep's ``f_start_hz``, ``f_end_hz``)
+    tables : dict, corner name -> the force-velocity table of an ``fvc`` coupling
     """
 
     t: np.ndarray
@@ -109,6 +120,8 @@ class RigResult:
     wall_time_s: float
     q_eq: np.ndarray = None
     metrics: dict = field(default_factory=dict)
+    input_meta: dict = field(default_factory=dict)
+    tables: dict = field(default_factory=dict)
 
     @property
     def body_acceleration(self):
@@ -331,6 +344,8 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
         inp.name,
         wall,
         q_eq,
+        input_meta=dict(getattr(inp, "meta", None) or {}),
+        tables={c.name: cp.fvc for c, cp in zip(cs, couplings) if getattr(cp, "fvc", None) is not None},
     )
     res.metrics = metrics(res)
     return res
@@ -367,14 +382,41 @@ def run(
     return res
 
 
-def write(results: dict, out_dir, title=None, corner="RL"):
+def excited_band(res: RigResult) -> tuple[float, float] | None:
+    """The frequency band a sweep input excites, ``(f_lo, f_hi)`` Hz, or None for other inputs.
+
+    From the input's ``f_start_hz`` and ``f_end_hz`` (either order); outside it the
+    post moves too little for a transmissibility to mean anything.
+    """
+    m = res.input_meta
+    if "f_start_hz" in m and "f_end_hz" in m:
+        f = sorted((float(m["f_start_hz"]), float(m["f_end_hz"])))
+        return f[0], f[1]
+    return None
+
+
+def transmissibility_curves(results: dict, corner="RL") -> dict | None:
+    """Each run's transmissibility at ``corner`` over the reference run's excited band
+    (:func:`excited_band`, :func:`damperlab.vehicle.comfort.transmissibility`), or None
+    when the input is not a sweep."""
+    band = excited_band(next(iter(results.values())))
+    if band is None:
+        return None
+    return {lab: transmissibility(r, corner, f_lo=band[0], f_hi=band[1]) for lab, r in results.items()}
+
+
+def write(results: dict, out_dir, title=None, corner="RL", dampers=()):
     """Figures, ``summary.json`` and a side-by-side ``report.html`` for runs keyed by label.
 
     The first run is the reference; each other run gets a band table against it.
+    A sweep input's transmissibility is computed and drawn over the band it
+    excites (:func:`excited_band`).  ``dampers`` (:class:`damperlab.Damper`) are
+    listed with their parameters.
     """
     import json
 
     from .. import report
+    from ..report.plot import interactive as ia
     from ..report.plot import rig as prig
 
     out = Path(out_dir)
@@ -382,13 +424,14 @@ def write(results: dict, out_dir, title=None, corner="RL"):
     labels = list(results)
     ref = results[labels[0]]
     figs = [prig.time_histories(results, out / "time_histories.png", corner)]
-    if "sweep" in ref.input_name:
-        figs.append(
-            prig.transmissibility(
-                {lab: transmissibility(r, corner) for lab, r in results.items()}, out / "transmissibility.png", corner
-            )
-        )
-    figs.append(prig.spectra({lab: spectra(r, corner) for lab, r in results.items()}, out / "spectra.png", corner))
+    views = [("time histories", ia.embed(ia.rig_time_histories(results, corner)))]
+    curves = transmissibility_curves(results, corner)
+    if curves is not None:
+        figs.append(prig.transmissibility(curves, out / "transmissibility.png", corner))
+        views.append(("transmissibility", ia.embed(ia.rig_transmissibility(curves, corner))))
+    spec = {lab: spectra(r, corner) for lab, r in results.items()}
+    figs.append(prig.spectra(spec, out / "spectra.png", corner))
+    views.append(("spectra", ia.embed(ia.rig_spectra(spec, corner))))
     bands = {lab: compare_bands(ref, results[lab], corner) for lab in labels[1:]}
     summary = {lab: r.metrics for lab, r in results.items()}
     summary["bands_vs_" + labels[0]] = bands
@@ -414,7 +457,7 @@ def write(results: dict, out_dir, title=None, corner="RL"):
         )
     text = (
         f"<p>Vehicle <b>{_h.escape(ref.vehicle.name)}</b> ({ref.vehicle.kind}), input "
-        f"<code>{_h.escape(ref.input_name)}</code>, communication step {ref.comm_step_s * 1e3:g} ms. "
+        f"<code>{_h.escape(report.strip_paths(ref.input_name))}</code>, communication step {ref.comm_step_s * 1e3:g} ms. "
         "Static equilibrium with the dampers' gas forces solved first (body rise "
         f"{ref.equilibrium['body_rise_from_gas_mm']:.2f} mm). Comfort: RMS and ISO 2631-1 Wk-weighted heave "
         "acceleration; road holding: RMS dynamic wheel load over static load.</p>"
@@ -435,8 +478,21 @@ def write(results: dict, out_dir, title=None, corner="RL"):
             for rw in rows_b
         )
         sections.append((f"Where {lab} differs from {labels[0]} (band RMS)", f"<table>{th}{tr}</table>"))
-    for f in figs:
-        sections.append((Path(f).stem.replace("_", " "), report.img(f)))
+    sections += views
+    for lab, r in results.items():
+        corners: dict = {}  # one table per FVC, with the corners that share it
+        for c, fv in r.tables.items():
+            corners.setdefault(id(fv), (fv, []))[1].append(c)
+        for fv, cs in corners.values():
+            sections.append(
+                (f"FVC of {lab}, {'corners' if len(cs) > 1 else 'corner'} {', '.join(cs)}", report.fvc_table(fv))
+            )
+    seen = set()
+    for d in dampers:
+        if d.name not in seen:
+            seen.add(d.name)
+            sections.append((f"Parameters of {d.name}", report.parameters(d.definition)))
+    name = report.strip_paths(ref.input_name)
     path = out / "report.html"
-    path.write_text(report.page(title or f"damperlab rig: {ref.vehicle.name}, {ref.input_name}", sections))
+    path.write_text(report.page(title or f"damperlab rig: {ref.vehicle.name}, {name}", sections))
     return path
