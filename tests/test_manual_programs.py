@@ -76,6 +76,18 @@ def test_frequency_response_example_numbers(ran):
     assert (cwd / "dyno_fr" / "frequency_response.png").is_file()
 
 
+def test_report_example_names_the_command(ran):
+    # the manual quotes the report's last section for the frequency-response example
+    cwd, _ = ran
+    import damperlab
+
+    text = (cwd / "dyno_fr" / "report.html").read_text()
+    quoted = re.search(r"^Made by damperlab <version> with the command\n(damperlab [^\n]+)$", MANUAL.read_text(), re.M)
+    assert f"Made by damperlab {damperlab.__version__} with the command" in text
+    assert f"<pre><code>{quoted.group(1)}</code></pre>" in text
+    assert str(cwd) not in text and "<nav class='toc'>" in text
+
+
 def test_variants_example(ran):
     cwd, outs = ran
     js = json.loads(next(v for k, v in outs.items() if "damper_a damper_b" in k))
