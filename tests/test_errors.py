@@ -232,6 +232,23 @@ def test_cycles_zero_never_reaches_json(capsys):
     assert out == ""
 
 
+def test_run_length_is_bounded_by_its_samples_not_its_cycles(capsys):
+    """The bound is the outputs' memory: (settle + cycles) x samples per cycle <= 20 M samples
+    (dyno.MAX_RUN_SAMPLES).  300 s of 8 mm @ 30 Hz (9000 cycles, 200 samples a cycle: 1.8 M
+    samples) is a run the speed benchmarks use and must pass the check; 200 000 cycles
+    (40 M samples) is refused before anything runs."""
+    from damperlab import dyno
+
+    spec = dyno.RunSpec(0, 8, 30)
+    dyno.check_run_options(spec, 3, 9000, 200)  # no exception
+    assert cli._CYCLES("9000") == 9000
+    with pytest.raises(ValueError, match="40000600 output samples, above 20000000"):
+        dyno.check_run_options(spec, 3, 200_000, 200)
+    rc, out, err = run_cli(capsys, "simulate", "damper_a", "--sine", "5@1", "--cycles", "200000", "--json")
+    assert_clean(rc, err, "output samples")
+    assert out == ""
+
+
 # ---------------------------------------------------------------- Damper.simulate
 @pytest.fixture(scope="module")
 def damper():

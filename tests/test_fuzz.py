@@ -183,7 +183,7 @@ def test_flag_values(text):
     for parse, check in [
         (cli._number, lambda v: math.isfinite(v)),
         (cli._rtol, lambda v: 0 < v < 0.1),
-        (cli._CYCLES, lambda v: 1 <= v <= 1000),
+        (cli._CYCLES, lambda v: 1 <= v <= 1_000_000),
         (cli._SPC, lambda v: v >= cli.MIN_SAMPLES_PER_CYCLE),
         (cli._floats, lambda v: all(math.isfinite(x) for x in v)),
         (cli._sine, lambda v: 2 * math.pi * v[0] * v[1] * 1e-3 <= cli.MAX_PEAK_VELOCITY_M_S),

@@ -112,8 +112,8 @@ def _float_range(lo=None, hi=None, lo_open=False, hi_open=False, why=""):
 
 
 _positive = _float_range(0.0, lo_open=True)
-_CYCLES = _int_range(1, 1000)
-_SETTLE = _int_range(0, 1000)
+_CYCLES = _int_range(1, 1_000_000)  # the run's sample count is bounded by dyno.check_run_options
+_SETTLE = _int_range(0, 1_000_000)
 _SPC = _int_range(MIN_SAMPLES_PER_CYCLE, 100000, why=" (the loop's peak and area need >= 20 samples a cycle)")
 _rtol = _float_range(0.0, 0.1, lo_open=True, hi_open=True, why=" (relative tolerance)")
 
@@ -769,13 +769,16 @@ def _force(p):
 
 def _cycle_options(p, settle=3):
     p.add_argument(
-        "--cycles", type=_CYCLES, default=5, help="recorded cycles of each run, 1 to 1000 (default: %(default)s)"
+        "--cycles",
+        type=_CYCLES,
+        default=5,
+        help="recorded cycles of each run, at least 1; at most 20 M output samples a run (default: %(default)s)",
     )
     p.add_argument(
         "--settle-cycles",
         type=_SETTLE,
         default=settle,
-        help="cycles run before recording, 0 to 1000 (default: %(default)s)",
+        help="cycles run before recording, at least 0 (default: %(default)s)",
     )
     p.add_argument(
         "--samples-per-cycle",

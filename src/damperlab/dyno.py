@@ -432,14 +432,18 @@ class RunResult:
 
 MIN_SAMPLES_PER_CYCLE = 20  # fewer cannot resolve the peak or the loop area of a sine
 MAX_PEAK_VELOCITY_M_S = 10.0  # beyond any dyno, and beyond the valve data
+#: Output samples of one run at most: 20 M samples hold about 3.4 GB with every output of a
+#: three-node damper (169 bytes a sample), the most a run should ask of a workstation.
+MAX_RUN_SAMPLES = 20_000_000
 
 
 def check_run_options(spec, settle_cycles, cycles, samples_per_cycle):
     """Refuse run options without physical meaning (ValueError naming the option).
 
     ``cycles >= 1`` (a figure of merit needs a recorded cycle), ``settle_cycles >= 0``,
-    ``samples_per_cycle >= 20``, amplitude and frequency finite and > 0, and a
-    peak velocity ``2 pi f A <= 10 m/s``.
+    ``samples_per_cycle >= 20``, ``(settle_cycles + cycles) samples_per_cycle <=``
+    :data:`MAX_RUN_SAMPLES` (the outputs' memory), amplitude and frequency finite and > 0,
+    and a peak velocity ``2 pi f A <= 10 m/s``.
     """
     for name, v, lo in (
         ("cycles", cycles, 1),
@@ -448,6 +452,12 @@ def check_run_options(spec, settle_cycles, cycles, samples_per_cycle):
     ):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo:
             raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+    n = (settle_cycles + cycles) * samples_per_cycle
+    if n > MAX_RUN_SAMPLES:
+        raise ValueError(
+            f"{spec.name}: (settle_cycles + cycles) x samples_per_cycle = {n} output samples, "
+            f"above {MAX_RUN_SAMPLES}: use fewer cycles or fewer samples per cycle"
+        )
     for name, v in (("amplitude_mm", spec.amplitude_mm), ("frequency_hz", spec.frequency_hz)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
             raise ValueError(f"{spec.name}: {name} must be a finite number > 0, got {v!r}")
