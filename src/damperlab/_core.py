@@ -580,6 +580,17 @@ class Solver:
             raise CoreError(rc, f"dl_solver_cosim_steps: step {k} (t1={t1[max(k, 0)]})")
         return _finish(arrays, out, rc)[0]
 
+    def save(self) -> bytes:
+        """A copy of the whole solver (``dl_solver`` is a plain value: fixed-size arrays),
+        for :meth:`restore`; a rig that solves its coupling implicitly retakes a step."""
+        return bytes(self._buf.raw)
+
+    def restore(self, saved: bytes) -> None:
+        """Go back to a :meth:`save` of this solver (same parameter block)."""
+        if len(saved) != len(self._buf.raw):
+            raise ValueError("Solver.restore: not a saved state of this solver")
+        C.memmove(self._buf, saved, len(saved))
+
     @property
     def point(self) -> Point:
         """All outputs at the current time (pressures, lifts, flows, ...)."""
