@@ -107,6 +107,30 @@ SCHEMA: dict[str, dict[str, tuple[Any, ...]]] = {
         "viscous_Ns_per_m": ("N.s/m", 0.0, 0.0, 1e5, "viscous seal friction"),
         "moving_mass_kg": ("kg", 0.0, 0.0, 100.0, "mass between the load cell and the moving end"),
     },
+    "stops": {
+        "bump_travel_mm": (
+            "mm",
+            0.0,
+            0.0,
+            300.0,
+            "compression from mid-stroke at which the bump stop touches (rig; below half the stroke)",
+        ),
+        "bump_stiffness_N_per_mm": ("N/mm", 0.0, 0.0, 1e5, "bump stop rate beyond its touch point (0: no bump stop)"),
+        "rebound_travel_mm": (
+            "mm",
+            0.0,
+            0.0,
+            300.0,
+            "extension from mid-stroke at which the rebound stop touches (rig; below half the stroke)",
+        ),
+        "rebound_stiffness_N_per_mm": (
+            "N/mm",
+            0.0,
+            0.0,
+            1e5,
+            "rebound stop rate beyond its touch point (0: no rebound stop)",
+        ),
+    },
     "thermal": {
         "heat_capacity_J_per_K": (
             "J/K",
@@ -553,6 +577,15 @@ class Definition:
                 d["oil"]["viscosity_100degC_cSt"],
                 "viscosity must fall with temperature (below the 40 degC value)",
             )
+        half = d["geometry"]["stroke_mm"] / 2
+        for end in ("bump", "rebound"):
+            travel = d["stops"][f"{end}_travel_mm"]
+            if d["stops"][f"{end}_stiffness_N_per_mm"] > 0 and not 0 < travel < half:
+                raise self.error(
+                    f"stops.{end}_travel_mm",
+                    travel,
+                    f"a {end} stop must touch between mid-stroke and the end of the stroke (0 < travel < {half:g} mm)",
+                )
         th = self.data["thermal"]
         if th["mode"] not in ("", *THERMAL_MODES):
             raise self.error("thermal.mode", th["mode"], f"unknown mode; choose one of {sorted(THERMAL_MODES)}")
