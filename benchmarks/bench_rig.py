@@ -3,7 +3,10 @@
 
 Native coupling (target <= 5 s of wall time on one core), against the ``fvc`` table and
 the ``fmu`` coupling (FMI 2 through FMPy, input derivatives) at a 1 ms communication
-step, same process, same input.  Prints, never asserts.
+step, same process, same input; then native with a stiff top mount on every corner
+(1500 N/mm, 300 N s/m: the implicit coupling iterates) against native without.
+Prints the damper steps per communication step, the switches (tyre lift-off, end stops)
+and ratios, never asserts.
 
     python benchmarks/bench_rig.py [--speed-m-s 3] [--duration-s 20]      # after pip install .
 """
@@ -56,8 +59,24 @@ def main():
             print(
                 f"{c:7s} stepping {res.wall_time_s:6.2f} s (with set-up {total:6.2f} s), "
                 f"{res.wall_time_s / m['steps'] * 1e6:6.1f} us/step; body acc RMS "
-                f"{m['body_acceleration_rms_m_s2']:.3f} m/s2, Wk {m['body_acceleration_weighted_rms_m_s2']:.3f}"
+                f"{m['body_acceleration_rms_m_s2']:.3f} m/s2, Wk {m['body_acceleration_weighted_rms_m_s2']:.3f}; "
+                f"{m['damper_calls_per_step']:.2f} damper steps per step, {res.switch_events} switches, "
+                f"off the ground {max(m['wheel_lift_time_s'].values()):.3f} s (worst corner)"
             )
+    mounted = vehicle.Vehicle.load(
+        ROOT / "vehicles" / "passenger_car.toml",
+        [
+            f"axle.{ax}.{k}={v}"
+            for ax in ("front", "rear")
+            for k, v in (("top_mount_stiffness_N_mm", 1500.0), ("top_mount_damping_N_s_m", 300.0))
+        ],
+    )
+    res = vehicle.run(mounted, dampers, inp, "native", 1.0)
+    m = res.metrics
+    print(
+        f"native + top mounts: stepping {res.wall_time_s:6.2f} s, {m['damper_calls_per_step']:.2f} damper steps "
+        f"per step; ratio to native without mounts {res.wall_time_s / wall['native']:.2f}"
+    )
     print(f"native target <= 5 s: {'met' if wall['native'] <= 5 else 'NOT met'} ({wall['native']:.2f} s)")
     print(f"ratio native / fvc = {wall['native'] / wall['fvc']:.2f}, native / fmu = {wall['native'] / wall['fmu']:.2f}")
     return 0

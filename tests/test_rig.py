@@ -443,3 +443,232 @@ def test_cli_rig_json(tmp_path, capsys):
     assert (tmp_path / "o" / "report.html").is_file()
     rc = main(["rig", str(CAR), "--damper", "damper_a", "--input", "iso8608:C@0", "--out", str(tmp_path / "p")])
     assert rc == 2
+
+
+# ------------------------------------------------------------------ tyre lift-off, end stops, top mount
+
+
+def post_drop(depth_m, duration_s, total_s, up=False, fs=1000.0):
+    """Rear-left post: a half-cosine drop (or, ``up``, a full-cosine bump) then at rest."""
+    t = np.arange(int(total_s * fs) + 1) / fs
+    tau = np.clip(t / duration_s, 0.0, 1.0)
+    moving = t < duration_s
+    if up:
+        x = depth_m * 0.5 * (1 - np.cos(2 * np.pi * tau))
+        xd = np.where(moving, depth_m * np.pi / duration_s * np.sin(2 * np.pi * tau), 0.0)
+    else:
+        x = -depth_m * 0.5 * (1 - np.cos(np.pi * tau))
+        xd = np.where(moving, -depth_m * np.pi / (2 * duration_s) * np.sin(np.pi * tau), 0.0)
+    r = np.zeros((t.size, 4))
+    rd = np.zeros_like(r)
+    r[:, 2], rd[:, 2] = x, xd
+    return road.PostInput(t, r, rd, "drop" if not up else "bump")
+
+
+QC = dict(ms=300.0, mu=40.0, k=25e3, kt=230e3, mr=0.85)
+
+
+def test_wheel_lifts_off_and_the_car_falls_freely():
+    q = QC
+    v = vehicle.Vehicle.quarter_car(q["ms"], q["mu"], q["k"], q["kt"], 100.0, q["mr"])
+    # the post drops 100 mm in 80 ms: peak downward acceleration 77 m/s2, far above g
+    res = vehicle.simulate(v, [vehicle.LinearDamper(1500.0)], post_drop(0.1, 0.08, 1.5), 1e-3)
+    air = ~res.contact[:, 0]
+    assert air.any() and res.contact[-1, 0]  # it lifted off and landed again
+    # the tyre carries no tension: every sample >= 0 (the linear tyre of before pulled to -2.9 kN here)
+    assert res.tyre_load.min() >= 0.0
+    assert np.all(res.tyre_load[air] == 0.0)
+    # closed form: off the ground only internal forces (spring, damper) act on the car, so its
+    # centre of mass falls freely, z(t) = z0 + v0 t - g t^2 / 2, from the first airborne sample
+    ms, mu = q["ms"], q["mu"]
+    zc = (ms * res.q[:, 0] + mu * res.q[:, 1]) / (ms + mu)
+    vc = (ms * res.qd[:, 0] + mu * res.qd[:, 1]) / (ms + mu)
+    idx = np.flatnonzero(air)
+    runs = np.split(idx, np.flatnonzero(np.diff(idx) > 1) + 1)
+    worst = 0.0
+    for run in runs:
+        a, b = run[0], run[-1]  # steps a..b are airborne from start to end (b + 1 lands within its step)
+        tt = res.t[a : b + 1] - res.t[a]
+        worst = max(worst, np.max(np.abs(zc[a : b + 1] - (zc[a] + vc[a] * tt - vehicle.G / 2 * tt**2))))
+    print(
+        f"airborne {air.sum()} samples in {len(runs)} flight(s); free fall of the centre of mass: max error {worst:.1e} m"
+    )
+    assert worst < 1e-12  # measured 2e-17: the airborne steps are exact (expm)
+    # the JSON's time off the ground counts the same steps
+    assert res.metrics["wheel_lift_time_s"]["RL"] == pytest.approx(air[:-1].sum() * 1e-3)
+    assert res.metrics["wheel_lift_fraction"]["RL"] == pytest.approx(air.mean())
+
+
+def stops_energy(res, q, stops):
+    """Energy of the undamped quarter car: kinetic + spring + tyre + stop (design coordinates:
+    gravity and the preloads cancel; off the post the tyre's potential continues as F_static d)."""
+    z, w, zd, wd = res.q[:, 0], res.q[:, 1], res.qd[:, 0], res.qd[:, 1]
+    s = z - w
+    x = q["mr"] * s
+    d = w - res.r[:, 0]
+    fst = (q["ms"] + q["mu"]) * vehicle.G
+    vt = np.where(d < fst / q["kt"], 0.5 * q["kt"] * d**2, fst * d - 0.5 * fst**2 / q["kt"])
+    vs = 0.5 * stops.bump_N_m * np.minimum(x - stops.bump_x_m, 0.0) ** 2
+    vs += 0.5 * stops.rebound_N_m * np.maximum(x - stops.rebound_x_m, 0.0) ** 2
+    return 0.5 * q["ms"] * zd**2 + 0.5 * q["mu"] * wd**2 + 0.5 * q["k"] * s**2 + vt + vs
+
+
+def test_end_stops_and_lift_off_conserve_energy():
+    q = QC
+    stops = vehicle.Stops(-0.02, 100e3, 0.02, 100e3)  # 100 N/mm stops 20 mm either side of mid-stroke
+    v = vehicle.Vehicle.quarter_car(q["ms"], q["mu"], q["k"], q["kt"], 0.0, q["mr"])
+    # a 60 mm bump in 50 ms throws the wheel into the bump stop; undamped (c = 0, no tyre damping),
+    # the car then bounces between both stops and off the post
+    res = vehicle.simulate(v, [vehicle.LinearDamper(0.0, stops=stops)], post_drop(0.06, 0.05, 3.0, up=True), 1e-3)
+    m = res.metrics
+    print(
+        f"bump stop {m['bump_stop_time_s']['RL']:.3f} s, rebound stop {m['rebound_stop_time_s']['RL']:.3f} s, "
+        f"off the post {m['wheel_lift_time_s']['RL']:.3f} s, {res.switch_events} switches, "
+        f"peak stop force {m['stop_force_max_N']['RL']:.0f} N"
+    )
+    assert min(m["bump_stop_time_s"]["RL"], m["rebound_stop_time_s"]["RL"], m["wheel_lift_time_s"]["RL"]) > 0.1
+    assert res.tyre_load.min() >= 0.0
+    # the stop force is the stop's spring beyond its touch point, on every sample
+    x = res.x_d[:, 0]
+    assert np.allclose(res.F_stop[:, 0], stops.force(x), atol=1e-9 * 100e3)
+    # invariant: once the post is at rest the energy stays (exact steps between switches; each
+    # switch located within its step by the secant of the switching function)
+    E = stops_energy(res, q, stops)
+    after = res.t > 0.05 + 1e-9
+    drift = np.ptp(E[after]) / np.mean(E[after])
+    print(f"energy after the bump {np.mean(E[after]):.1f} J, spread {drift:.3%} over 3 s")
+    assert drift < 0.005  # measured 0.22 % (0.05 % per second of bouncing, ~2.6 % without locating switches)
+
+
+def test_static_equilibrium_on_the_rebound_stop_closed_form():
+    q = QC
+    v = vehicle.Vehicle.quarter_car(q["ms"], q["mu"], q["k"], q["kt"], 100.0, q["mr"])
+    k_r, x_r, F_gas = 100e3, 0.002, -300.0  # gas force pushes the damper out onto a stop 2 mm up
+    stops = vehicle.Stops(rebound_x_m=x_r, rebound_N_m=k_r)
+    t = np.arange(2001) * 1e-3
+    z = np.zeros((t.size, 4))
+    res = vehicle.simulate(
+        v, [vehicle.LinearDamper(1500.0, gas_force_N=F_gas, stops=stops)], road.PostInput(t, z, z, "rest"), 1e-3
+    )
+    # closed form: k s = -i (F_gas + k_r (i s - x_r))  =>  s = i (k_r x_r - F_gas) / (k + i^2 k_r)
+    i = q["mr"]
+    s = i * (k_r * x_r - F_gas) / (q["k"] + i**2 * k_r)
+    print(f"static suspension extension on the rebound stop {s * 1e3:.3f} mm, stop force {k_r * (i * s - x_r):.1f} N")
+    assert res.q[0, 0] - res.q[0, 1] == pytest.approx(s, rel=1e-12)
+    assert res.F_stop[0, 0] == pytest.approx(k_r * (i * s - x_r), rel=1e-9)
+    assert res.stop_state[0, 0] == 1
+    # invariant: started at that equilibrium, nothing moves
+    assert np.ptp(res.q, axis=0).max() < 1e-12
+
+
+def test_stops_from_the_damper_definition(car, dampers):
+    with pytest.raises(DefinitionError, match="stops.bump_travel_mm.*between mid-stroke"):
+        Damper.load("damper_b", ["stops.bump_stiffness_N_per_mm=150", "stops.bump_travel_mm=120"])
+    with pytest.raises(DefinitionError, match="stops.rebound_stiffness_N_per_mm"):
+        Damper.load("damper_b", ["stops.rebound_stiffness_N_per_mm=-1"])
+    d = Damper.load("damper_b", ["stops.bump_stiffness_N_per_mm=150", "stops.bump_travel_mm=60"])
+    st = vehicle.Stops.of(d)
+    assert (st.bump_x_m, st.bump_N_m, st.rebound_N_m) == (-0.06, 150e3, 0.0)
+    # the sine that ran damper B past the end of its stroke (test_stroke_end_is_a_clear_error) now
+    # lands on the bump stop and stays inside the stroke
+    on_stops = ["stops.bump_stiffness_N_per_mm=500", "stops.bump_travel_mm=50"]
+    stopped = [Damper.load(n, on_stops) for n in ("damper_a", "damper_b")]
+    res = vehicle.run(car, stopped, road.sine(60.0, 1.2, 3.0), "fvc")
+    g = stopped[1].geometry
+    print(
+        "60 mm sine at 1.2 Hz on 500 N/mm stops: bump stop time "
+        + ", ".join(f"{c} {v:.2f} s" for c, v in res.metrics["bump_stop_time_s"].items())
+        + f"; lowest extension {res.x_d.min() * 1e3:.1f} mm (stroke end {g.x_min * 1e3:.1f} mm)"
+    )
+    assert res.x_d.min() > min(s.geometry.x_min for s in stopped)
+    assert max(res.metrics["bump_stop_time_s"].values()) > 0
+    assert np.all(res.F_stop <= 0.0)  # a bump stop only pushes
+
+
+def series_mount_tf(f, ms, mu, k, kt, ct, mr, c, kb, cb):
+    """Closed-form quarter-car transmissibility with a linear damper c in series with a
+    Kelvin-Voigt top mount (kb, cb): the damper axis sees F = s X / (1/c + s/(kb + cb s)),
+    so the suspension's dynamic stiffness at the wheel is P = k + mr^2 s / (1/c + s/(kb + cb s));
+    then (ms s^2 + P) Z = P W and (mu s^2 + P + ct s + kt) W = P Z + (ct s + kt) R."""
+    s = 2j * np.pi * f
+    P = k + mr**2 * s / (1 / c + s / (kb + cb * s))
+    Pb = ms * s**2 + P
+    W = (ct * s + kt) * Pb / (Pb * (mu * s**2 + P + ct * s + kt) - P**2)
+    return P / Pb * W, W
+
+
+def test_top_mount_coupling_is_stable_for_any_damping(monkeypatch):
+    q = QC
+    ct, kb, cb = 1500.0, 1.5e6, 3000.0  # tyre damping high enough that 6 s reach the steady state
+    v = vehicle.Vehicle.quarter_car(q["ms"], q["mu"], q["k"], q["kt"], ct, q["mr"], kb, cb)
+    h, T = 1e-3, 6.0
+    t = np.arange(int(T / h) + 1) * h
+    worst = 0.0
+    for c in (1e3, 1e4, 1e5, 1e6, 1e7):  # damper rate over decades, up to 3000 x the mount damping
+        for f0 in (2.0, 12.0):
+            r = np.zeros((t.size, 4))
+            rd = np.zeros_like(r)
+            r[:, 2] = 1e-3 * np.sin(2 * np.pi * f0 * t)
+            rd[:, 2] = 1e-3 * 2 * np.pi * f0 * np.cos(2 * np.pi * f0 * t)
+            res = vehicle.simulate(v, [vehicle.LinearDamper(c)], road.PostInput(t, r, rd, "sine"), h)
+            assert np.all(np.isfinite(res.q)) and np.abs(res.x_d).max() < 0.01  # bounded
+            sel = res.t > T - 2.0
+            basis = np.stack([np.sin(2 * np.pi * f0 * res.t[sel]), np.cos(2 * np.pi * f0 * res.t[sel])], axis=1)
+            Zc, Wc = series_mount_tf(f0, q["ms"], q["mu"], q["k"], q["kt"], ct, q["mr"], c, kb, cb)
+            for j, Hc in ((0, Zc), (1, Wc)):
+                a, b = np.linalg.lstsq(basis, res.q[sel, j] - res.q[sel, j].mean(), rcond=None)[0]
+                e = abs((a + 1j * b) / 1e-3 - Hc) / abs(Hc)  # complex: amplitude and phase
+                worst = max(worst, e)
+            print(f"c = {c:8.0f} N s/m, {f0:4.1f} Hz: {res.metrics['damper_calls_per_step']:.2f} damper steps per step")
+    print(f"series damper + top mount vs closed form: worst complex error {worst:.2%}")
+    assert worst < 0.015  # measured 0.82 % (12 Hz wheel, c >= 1e5)
+    # the explicit coupling of the same steps (one damper step, no iteration) diverges when the
+    # damper is stiffer than the mount damping
+    from damperlab.vehicle import rig
+
+    monkeypatch.setattr(rig, "MAX_ITERATIONS", 0)
+    with pytest.raises(vehicle.RigError, match="non-finite"), np.errstate(over="ignore", invalid="ignore"):
+        vehicle.simulate(v, [vehicle.LinearDamper(1e5)], road.PostInput(t, r, rd, "sine"), h)
+
+
+def test_rig_manual_worked_example_runs_as_written(tmp_path):
+    """docs/rig.md's ``shell tested`` block runs as written; the numbers it quotes hold."""
+    import re
+    import shlex
+    import subprocess
+    import sys
+
+    text = (ROOT / "docs" / "rig.md").read_text()
+    blocks = re.findall(r"^```shell tested\n(.*?)^```", text, re.S | re.M)
+    assert len(blocks) == 1
+    (line,) = blocks[0].strip().splitlines()
+    argv = shlex.split(line)
+    assert argv[0] == "damperlab"
+    r = subprocess.run([sys.executable, "-m", "damperlab.cli", *argv[1:]], cwd=tmp_path, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    # the numbers of the manual's paragraph, to the digits it gives
+    bump = out["bump_stop_time_s"]
+    assert bump["FL"] == pytest.approx(0.46, abs=0.01) and bump["RL"] == pytest.approx(0.32, abs=0.01)
+    force = out["stop_force_max_N"]
+    assert force["FL"] == pytest.approx(6.7e3, abs=0.05e3) and force["RL"] == pytest.approx(2.0e3, abs=0.05e3)
+    assert out["damper_travel_range_mm"]["FL"] == pytest.approx(150.0, abs=1.0)
+    assert all(v == 0.0 for v in out["wheel_lift_time_s"].values())
+    assert out["damper_calls_per_step"] == 4.0
+    assert (tmp_path / "rig_stops" / "report.html").is_file()
+
+
+@pytest.mark.skipif(not fmu_available(), reason="damperlab.fmu.export or FMPy not available")
+def test_fmu_top_mount_iterates_with_saved_states_like_native(fmu_dir):
+    # a top mount makes the coupling iterate: the FMU retakes its steps from fmi2GetFMUstate /
+    # fmi2SetFMUstate, the native solver from its copy; both run dl_solver_cosim_step, so the
+    # forces agree to round-off (measured: identical)
+    v = vehicle.Vehicle.quarter_car(300.0, 40.0, 25e3, 230e3, 100.0, 0.85, 1.5e6, 300.0)
+    d = [Damper.load("damper_b")]
+    inp = road.sine(10.0, 3.0, 1.0)
+    nat = vehicle.run(v, d, inp, "native", 1.0)
+    fm = vehicle.run(v, d, inp, "fmu", 1.0, fmu_dir=fmu_dir)
+    print(f"top mount: {nat.metrics['damper_calls_per_step']:.2f} damper steps per step (native and FMU)")
+    assert nat.metrics["damper_calls_per_step"] > 1.5  # it iterated
+    assert fm.metrics["damper_calls_per_step"] == nat.metrics["damper_calls_per_step"]
+    assert np.max(np.abs(fm.F - nat.F)) <= 1e-9 * np.max(np.abs(nat.F))

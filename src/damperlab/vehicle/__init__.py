@@ -21,7 +21,16 @@ from .comfort import (
     weighted,
     wk_weighting,
 )
-from .coupling import Coupling, FMUDamper, FVCDamper, LinearDamper, NativeDamper, equivalent_linear_rate, make_couplings
+from .coupling import (
+    Coupling,
+    FMUDamper,
+    FVCDamper,
+    LinearDamper,
+    NativeDamper,
+    Stops,
+    equivalent_linear_rate,
+    make_couplings,
+)
 from .definition import CORNERS, Corner, G, RigError, Vehicle
 from .rig import RigResult, discretise, equilibrium, run, simulate, write
 
@@ -46,6 +55,7 @@ __all__ = [
     "BANDS_HZ",
     "write",
     "make_couplings",
+    "Stops",
     "equivalent_linear_rate",
     "NativeDamper",
     "FMUDamper",

@@ -96,14 +96,21 @@ def metrics(res) -> dict:
     - ``dynamic_wheel_load_rel_rms``: per corner, RMS of the tyre-load variation over the
       static load (road holding);
     - ``damper_travel_range_mm``: per corner, max - min damper extension;
-    - ``wheel_lift_fraction``: per corner, share of the time the tyre load is below 0 (the
-      linear tyre keeps pulling: lift-off is flagged, not modelled);
-    - damper force and velocity RMS, pitch and roll acceleration RMS, ``wall_time_s``.
+    - ``wheel_lift_fraction``: per corner, share of the time the wheel is off its post (the
+      tyre carries no tension: it lifts off), and ``wheel_lift_time_s``, that time in s;
+    - ``bump_stop_time_s``, ``rebound_stop_time_s``, ``stop_force_max_N``: per corner, the
+      time on each end stop and the largest stop force (magnitude);
+    - damper force and velocity RMS, pitch and roll acceleration RMS, ``wall_time_s``, and
+      ``damper_calls_per_step`` (damper steps per communication step, the implicit coupling's
+      cost).
     """
     fs = 1.0 / res.comm_step_s
     a = res.body_acceleration
     names = res.corner_names
     dyn = res.tyre_load - res.static_tyre_load_N
+    airborne = ~res.contact if res.contact is not None else res.tyre_load <= 0
+    stop = res.stop_state if res.stop_state is not None else np.zeros(res.F.shape, dtype=int)
+    f_stop = res.F_stop if res.F_stop is not None else np.zeros(res.F.shape)
     out = {
         "vehicle": res.vehicle.name,
         "model": res.vehicle.kind,
@@ -119,7 +126,12 @@ def metrics(res) -> dict:
         "damper_travel_range_mm": {nm: float(np.ptp(res.x_d[:, i]) * 1e3) for i, nm in enumerate(names)},
         "damper_force_rms_N": {nm: float(np.std(res.F[:, i])) for i, nm in enumerate(names)},
         "damper_velocity_rms_m_s": {nm: float(np.std(res.v_d[:, i])) for i, nm in enumerate(names)},
-        "wheel_lift_fraction": {nm: float(np.mean(res.tyre_load[:, i] < 0)) for i, nm in enumerate(names)},
+        "wheel_lift_fraction": {nm: float(np.mean(airborne[:, i])) for i, nm in enumerate(names)},
+        "wheel_lift_time_s": {nm: float(np.sum(airborne[:-1, i]) * res.comm_step_s) for i, nm in enumerate(names)},
+        "bump_stop_time_s": {nm: float(np.sum(stop[:-1, i] < 0) * res.comm_step_s) for i, nm in enumerate(names)},
+        "rebound_stop_time_s": {nm: float(np.sum(stop[:-1, i] > 0) * res.comm_step_s) for i, nm in enumerate(names)},
+        "stop_force_max_N": {nm: float(np.max(np.abs(f_stop[:, i]))) for i, nm in enumerate(names)},
+        "damper_calls_per_step": float(res.damper_calls_per_step),
         "equilibrium": res.equilibrium,
         "wall_time_s": res.wall_time_s,
         "steps": int(res.t.size - 1),

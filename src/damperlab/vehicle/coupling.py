@@ -8,6 +8,7 @@ linear rate; :func:`make_couplings` builds them from damper definitions.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
@@ -17,6 +18,7 @@ from .definition import RigError
 
 __all__ = [
     "Coupling",
+    "Stops",
     "NativeDamper",
     "FMUDamper",
     "FVCDamper",
@@ -26,6 +28,64 @@ __all__ = [
 ]
 
 
+@dataclass(frozen=True)
+class Stops:
+    r"""The end stops of a damper: linear springs beyond their touch points, in parallel.
+
+    :math:`F_{stop} = k_b (x - x_b)` for :math:`x < x_b` (bump: pushes out, negative in
+    the tension-positive sign of the damper force) and :math:`k_r (x - x_r)` for
+    :math:`x > x_r` (rebound: pulls in); zero between.  ``x`` is the damper extension
+    (m, 0 at mid-stroke), rates in N/m.  A rate of 0 means no stop at that end.
+    """
+
+    bump_x_m: float = -math.inf
+    bump_N_m: float = 0.0
+    rebound_x_m: float = math.inf
+    rebound_N_m: float = 0.0
+
+    @classmethod
+    def of(cls, damper) -> Stops:
+        """The ``[stops]`` table of a damper definition (travel from mid-stroke, mm; N/mm)."""
+        st = damper.definition.data.get("stops", {})
+        kb = float(st.get("bump_stiffness_N_per_mm", 0.0)) * 1e3
+        kr = float(st.get("rebound_stiffness_N_per_mm", 0.0)) * 1e3
+        return cls(
+            -float(st.get("bump_travel_mm", 0.0)) * 1e-3 if kb > 0 else -math.inf,
+            kb,
+            float(st.get("rebound_travel_mm", 0.0)) * 1e-3 if kr > 0 else math.inf,
+            kr,
+        )
+
+    def state(self, x: float) -> int:
+        """-1 on the bump stop, +1 on the rebound stop, 0 free."""
+        if self.bump_N_m > 0 and x < self.bump_x_m:
+            return -1
+        if self.rebound_N_m > 0 and x > self.rebound_x_m:
+            return 1
+        return 0
+
+    def engaged(self, state: int) -> tuple[float, float]:
+        """``(rate N/m, touch point m)`` of the stop of a :meth:`state` (``(0, 0)`` when free)."""
+        if state < 0:
+            return self.bump_N_m, self.bump_x_m
+        if state > 0:
+            return self.rebound_N_m, self.rebound_x_m
+        return 0.0, 0.0
+
+    def force(self, x):
+        """Stop force (N, + tension) at extension(s) ``x`` (m)."""
+        x = np.asarray(x, float)
+        out = np.zeros_like(x)
+        if self.bump_N_m > 0:
+            out = np.where(x < self.bump_x_m, self.bump_N_m * (x - self.bump_x_m), out)
+        if self.rebound_N_m > 0:
+            out = np.where(x > self.rebound_x_m, self.rebound_N_m * (x - self.rebound_x_m), out)
+        return out
+
+
+NO_STOPS = Stops()
+
+
 class Coupling(Protocol):
     """What the rig needs of a damper at one corner, whatever steps it.
 
@@ -33,9 +93,22 @@ class Coupling(Protocol):
     :meth:`start` once at the equilibrium, then :meth:`step` once per
     communication step and :meth:`close` at the end.  Extensions ``x`` are in
     m (positive in rebound), velocities in m/s, forces in N (positive in tension).
+
+    The rig solves the force of a step implicitly (docs/rig.md, coupling): it may call
+    :meth:`save` before a step and :meth:`restore` to take the same step again with
+    other inputs.  ``rate_N_s_m`` is an estimate of the largest slope dF/dv, the first
+    guess of the iteration; ``stops`` are the end stops (:class:`Stops`).
     """
 
     name = "?"
+    rate_N_s_m = 0.0
+    stops = NO_STOPS
+
+    def save(self):  # remember the state before a step
+        pass
+
+    def restore(self):  # go back to the state of the last save
+        pass
 
     def static_force(self, x):  # force at rest at extension x (N)
         raise NotImplementedError
@@ -55,8 +128,11 @@ class NativeDamper(Coupling):
 
     name = "native"
 
-    def __init__(self, damper, rtol=None, atol_p=None):
+    def __init__(self, damper, rtol=None, atol_p=None, rate_N_s_m=None):
         self.damper = damper
+        self.stops = Stops.of(damper)
+        self.rate_N_s_m = quasi_static_rate(damper) if rate_N_s_m is None else float(rate_N_s_m)
+        self._saved = None
         self.P = damper.compile(cosim=True)  # the FMU's co-simulation integrator ([solver] cosim_*)
         r, a = damper.tolerances(cosim=True)
         self.rtol = r if rtol is None else rtol
@@ -78,6 +154,12 @@ class NativeDamper(Coupling):
         # same first derivatives; a = dv/dt feeds the moving-mass inertia
         return self.S.step(t1, x, v, vd, dx=(xd,), dv=(vd,))
 
+    def save(self):
+        self._saved = self.S.save()
+
+    def restore(self):
+        self.S.restore(self._saved)
+
 
 class FMUDamper(Coupling):
     """A damper FMU (FMI 2 co-simulation) through FMPy at the rig's communication step.
@@ -90,7 +172,16 @@ class FMUDamper(Coupling):
 
     name = "fmu"
 
-    def __init__(self, fmu_path, damper=None, input_derivatives=True, instance_name="damper", rtol=None, atol_p=None):
+    def __init__(
+        self,
+        fmu_path,
+        damper=None,
+        input_derivatives=True,
+        instance_name="damper",
+        rtol=None,
+        atol_p=None,
+        rate_N_s_m=None,
+    ):
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
 
@@ -124,9 +215,12 @@ class FMUDamper(Coupling):
         if damper is not None:
             g = damper.geometry
             self.x_min, self.x_max = g.x_min, g.x_max
+            self.stops = Stops.of(damper)
+            self.rate_N_s_m = quasi_static_rate(damper) if rate_N_s_m is None else float(rate_N_s_m)
         else:
             self.x_min, self.x_max = -math.inf, math.inf
         self._t = 0.0
+        self._saved = None
 
     def static_force(self, x):
         if self.damper is not None:
@@ -156,8 +250,21 @@ class FMUDamper(Coupling):
         self._t = t1
         return f.getReal(self.vr_F)[0]
 
+    def save(self):
+        # fmi2GetFMUstate (the FMU declares canGetAndSetFMUstate); the previous copy is freed
+        if self._saved is not None:
+            self.fmu.freeFMUstate(self._saved[1])
+        self._saved = (self._t, self.fmu.getFMUstate())
+
+    def restore(self):
+        self._t = self._saved[0]
+        self.fmu.setFMUstate(self._saved[1])
+
     def close(self):
         try:
+            if self._saved is not None:
+                self.fmu.freeFMUstate(self._saved[1])
+                self._saved = None
             self.fmu.terminate()
             self.fmu.freeInstance()
         except Exception:
@@ -172,9 +279,12 @@ class FVCDamper(Coupling):
 
     name = "fvc"
 
-    def __init__(self, fvc, x_min=-math.inf, x_max=math.inf):
+    def __init__(self, fvc, x_min=-math.inf, x_max=math.inf, stops=NO_STOPS):
         self.fvc = fvc
         self.x_min, self.x_max = x_min, x_max
+        self.stops = stops
+        v = np.linspace(-2.0, 2.0, 81)
+        self.rate_N_s_m = float(max(0.0, np.max(np.diff(fvc.force(v)) / np.diff(v))))
 
     def static_force(self, x):
         return float(self.fvc.force(0.0))
@@ -191,11 +301,13 @@ class LinearDamper(Coupling):
 
     name = "linear"
 
-    def __init__(self, c_N_s_m, gas_force_N=0.0, x_min=-math.inf, x_max=math.inf):
+    def __init__(self, c_N_s_m, gas_force_N=0.0, x_min=-math.inf, x_max=math.inf, stops=NO_STOPS):
         if not (math.isfinite(c_N_s_m) and c_N_s_m >= 0):
             raise RigError(f"linear damper rate must be >= 0, got {c_N_s_m!r}")
         self.c, self.gas = float(c_N_s_m), float(gas_force_N)
         self.x_min, self.x_max = x_min, x_max
+        self.stops = stops
+        self.rate_N_s_m = self.c
 
     def static_force(self, x):
         return self.gas
@@ -205,6 +317,14 @@ class LinearDamper(Coupling):
 
     def step(self, t1, h, x, xd, v, vd):
         return self.c * (v + vd * h) + self.gas
+
+
+def quasi_static_rate(damper, v_max=1.0, n=21):
+    """Largest slope dF/dv (N s/m) of a damper's quasi-static force over +-v_max (the
+    rig's first guess of the tangent damping; friction left out)."""
+    v = np.linspace(-v_max, v_max, n)
+    f = np.asarray(damper.quasi_static_force(v, friction=False), float)
+    return float(max(0.0, np.max(np.diff(f) / np.diff(v))))
 
 
 def equivalent_linear_rate(damper, v_ref=0.5):
@@ -246,11 +366,13 @@ def make_couplings(
         per = list(dampers)
     else:
         raise RigError(f"give 1, 2 (front, rear) or {nc} dampers, got {len(dampers)}")
-    out, cache = [], {}
+    out, cache, rates = [], {}, {}
     for i, d in enumerate(per):
         key = id(d)
+        if coupling in ("native", "fmu") and key not in rates:
+            rates[key] = quasi_static_rate(d)
         if coupling == "native":
-            out.append(NativeDamper(d))
+            out.append(NativeDamper(d, rate_N_s_m=rates[key]))
         elif coupling == "fmu":
             import tempfile
 
@@ -260,14 +382,14 @@ def make_couplings(
                 folder = Path(fmu_dir) if fmu_dir else Path(tempfile.mkdtemp(prefix="damperlab_rig_"))
                 folder.mkdir(parents=True, exist_ok=True)
                 cache[key] = fmu_mod.export(d, folder / f"{Path(d.file).stem or 'damper'}_{i}.fmu", fmi_version=2)
-            out.append(FMUDamper(cache[key], d, input_derivatives, instance_name=f"damper_{i}"))
+            out.append(FMUDamper(cache[key], d, input_derivatives, instance_name=f"damper_{i}", rate_N_s_m=rates[key]))
         elif coupling == "fvc":
             if key not in cache:
                 from .. import dyno
 
                 cache[key] = dyno.run(d, progress=False).fvc
             g = d.geometry
-            out.append(FVCDamper(cache[key], g.x_min, g.x_max))
+            out.append(FVCDamper(cache[key], g.x_min, g.x_max, Stops.of(d)))
         elif coupling == "linear":
             if linear_rate_N_s_m is None:
                 if key not in cache:
@@ -276,7 +398,7 @@ def make_couplings(
             else:
                 c = linear_rate_N_s_m[i] if np.ndim(linear_rate_N_s_m) else linear_rate_N_s_m
             g = d.geometry
-            out.append(LinearDamper(c, d.gas_force(0.0), g.x_min, g.x_max))
+            out.append(LinearDamper(c, d.gas_force(0.0), g.x_min, g.x_max, Stops.of(d)))
         else:
             raise RigError(f"unknown coupling {coupling!r}: use native, fmu, fvc or linear")
     return out

@@ -36,24 +36,42 @@ displacement, post velocity and damper force):
 :math:`\Phi, \Gamma_0, \Gamma_1` the blocks of ``scipy.linalg.expm`` of the augmented
 matrix :math:`[[A h, B h, 0], [0, 0, I], [0, 0, 0]]`.
 
-**Coupling (Gauss-Seidel).**  At :math:`t_n` each damper gets its extension, velocity
-and their slopes (velocity and acceleration, from :math:`\dot X_n = A X_n + B u_n`), is
-advanced to :math:`t_{n+1}` (native core: linearly extrapolated inputs; FMU:
-``fmi2SetRealInputDerivatives``; table and linear: evaluated at the extrapolated
-velocity) and returns :math:`F_{n+1}`; then the vehicle is advanced with the force
-interpolated between :math:`F_n` and :math:`F_{n+1}`.  Post inputs are displacement with
-a consistent velocity, never acceleration alone.  The master is a Python loop over
-communication steps (a handful of small matrix products per step); the dampers' own
-stiff integration runs in C.
+**Tyres and end stops (piecewise linear).**  The tyre is unilateral:
+:math:`F_{tyre} = \max(0, F_{static} + k_t (r - w) + c_t (\dot r - \dot w))`.  An
+end stop is a spring :math:`k (x_d - x_s)` beyond its touch point :math:`x_s`, in parallel
+with the damper (:class:`~damperlab.vehicle.coupling.Stops`).  Both are linear once it is
+known which tyres touch and which stops are engaged, so each such pattern is its own
+linear vehicle, discretised exactly as above (once, when first met).  The pattern of a
+step is the one at its start; when the end of the step has another one, the switch is
+located by the secant of the switching function (tyre load, stop clearance) and the step
+is split there, so the wheel leaves the post and lands within the step, not on the grid.
+
+**Coupling (implicit).**  The end state is affine in the end force,
+:math:`X_{n+1} = X_b + \Gamma_F F_{n+1}`, and so are the dampers' end extension and
+velocity (:math:`v_{n+1} = V_0 + V_1 F_{n+1}`).  Each damper is advanced from
+:math:`t_n` to :math:`t_{n+1}` with inputs that go linearly from their values at
+:math:`t_n` to those ends (native core: ``dl_solver_cosim_step``; FMU:
+``fmi2SetRealInputDerivatives``; table and linear: evaluated at the end velocity) and
+returns :math:`D(F_{n+1})`; the rig solves :math:`D(F) = F` by Newton with a secant
+estimate :math:`\hat c` of the damper's tangent damping,
+:math:`F \leftarrow F + (D - F)/(1 - \hat c V_{1,ii})`, taking the step again from a
+saved damper state (``save``/``restore``; ``fmi2GetFMUstate``/``SetFMUstate``) until
+:math:`|\hat c V_{1,ii} \Delta F|` is below ``FORCE_RTOL |F| + FORCE_TOL_N``.  A corner with a
+top mount always iterates (its :math:`V_{1,ii} \approx -1/c_b`, so the loop gain
+:math:`c/c_b` of an explicit coupling would exceed 1 for a damper stiffer than the mount
+damping); a corner without one iterates only when its loop gain
+:math:`\hat c |V_{1,ii}|` exceeds ``EXPLICIT_GAIN``, else one damper step is taken.  Post
+inputs are displacement with a consistent velocity, never acceleration alone.  The
+master is a Python loop over communication steps (a handful of small matrix products per
+step); the dampers' own stiff integration runs in C.
 
 **Equilibrium first.**  Before the excitation, the static equilibrium with the dampers'
 gas forces is solved (:math:`K q = B_F F_{gas}(x_d(q))`, fixed point on the gas force);
 the run starts there, at rest, with each damper initialised at its own equilibrium, so
 there is no start-up transient ("built-in wave", thesis 5.2.4).
 
-With a top mount, the damper sees :math:`\dot x_d = i_d \dot s - \dot\delta`; the explicit
-coupling of the massless mount is stable when the mount damping :math:`c_b` exceeds the
-damper's local slope :math:`\partial F/\partial v` (see docs/rig.md).
+With a top mount, the damper sees :math:`\dot x_d = i_d \dot s - \dot\delta`; with the
+implicit coupling the series element is stable for any damper rate (docs/rig.md).
 """
 
 from __future__ import annotations
@@ -84,7 +102,11 @@ class RigResult:
         accelerations: body ``z`` (m), ``theta``, ``phi`` (rad) for the full vehicle, then
         the wheels (m)
     x_d, v_d, F : (n, nc) damper extension (m), velocity (m/s), force (N, + tension)
-    tyre_load : (n, nc) tyre force (N, + compression), static included
+    tyre_load : (n, nc) tyre force (N, + compression), static included; 0 while airborne
+    contact : (n, nc) bool, the tyre on its post over the step from each sample
+    stop_state : (n, nc) int, -1 on the bump stop, +1 on the rebound stop, 0 free
+    F_stop : (n, nc) end-stop force (N, + tension), in parallel with ``F``
+    damper_calls_per_step : float, damper steps taken per communication step (implicit coupling)
     static_tyre_load_N : (nc,)
     equilibrium : dict
     metrics : dict (see :func:`metrics`)
@@ -108,6 +130,11 @@ class RigResult:
     input_name: str
     wall_time_s: float
     q_eq: np.ndarray = None
+    contact: np.ndarray = None
+    stop_state: np.ndarray = None
+    F_stop: np.ndarray = None
+    damper_calls_per_step: float = 1.0
+    switch_events: int = 0
     metrics: dict = field(default_factory=dict)
 
     @property
@@ -127,13 +154,35 @@ class RigResult:
         return self.q[:, nb:] - self.r, body - self.r
 
 
-def discretise(A, B, h):
+def _expm_taylor(Z):
+    r"""Matrix exponential by scaling and squaring a Taylor series (for the short split
+    steps at a switch: cheaper than scipy's Pade 13 on these small matrices).
+
+    :math:`e^Z = (e^{Z/2^s})^{2^s}` with :math:`\|Z/2^s\|_1 \le 1/4` and 14 terms, whose
+    truncation error :math:`0.25^{15}/15! \approx 10^{-21}` is below round-off.
+    """
+    nrm = float(np.max(np.sum(np.abs(Z), axis=0)))
+    sq = max(0, math.ceil(math.log2(nrm / 0.25))) if nrm > 0.25 else 0
+    Zs = Z / 2.0**sq
+    E = np.eye(Z.shape[0])
+    term = np.eye(Z.shape[0])
+    for j in range(1, 15):
+        term = term @ Zs / j
+        E = E + term
+    for _ in range(sq):
+        E = E @ E
+    return E
+
+
+def discretise(A, B, h, expm=None):
     r"""Exact first-order-hold discretisation: ``X1 = Phi X0 + G0 u0 + G1 (u1 - u0)``.
 
     ``expm([[A h, B h, 0], [0, 0, I], [0, 0, 0]])`` has the blocks
-    :math:`[\Phi, \Gamma_0, \Gamma_1]` in its first block row.
+    :math:`[\Phi, \Gamma_0, \Gamma_1]` in its first block row (``scipy.linalg.expm``
+    unless another ``expm`` is given).
     """
-    from scipy.linalg import expm
+    if expm is None:
+        from scipy.linalg import expm
 
     n, m = B.shape
     Z = np.zeros((n + 2 * m, n + 2 * m))
@@ -144,42 +193,134 @@ def discretise(A, B, h):
     return E[:n, :n], E[:n, n : n + m], E[:n, n + m :]
 
 
-def equilibrium(vehicle: Vehicle, couplings, r0=None, iterations=20):
-    r"""Static equilibrium with the dampers' static (gas) forces.
+def equilibrium(vehicle: Vehicle, couplings, r0=None, iterations=30):
+    r"""Static equilibrium with the dampers' static (gas) forces and their end stops.
 
-    Solves :math:`K q = B_F F_{st}(x_d(q)) + B_r r_0` by fixed-point iteration on the
-    static force (the gas spring is far softer than the suspension), then the top-mount
-    deflection :math:`\delta = F_{st}/k_b`.
+    Solves :math:`K q = B_F (F_{st}(x_d) + F_{stop}(x_d)) + B_r r_0` with
+    :math:`x_d = x_{d0} + i_d s(q) - \delta` and the top-mount deflection
+    :math:`\delta = (F_{st} + F_{stop})/k_b`.  The stops are linear once it is known
+    which of them touch, so each iteration is one linear solve in :math:`(q, x_d)` with the
+    gas force of the last iterate (the gas spring is far softer than the suspension) and
+    the stops that touched there; it ends when neither changes.
 
     Returns
     -------
     q : ndarray (nq,)
     delta : ndarray (n_mount,)
-    F : ndarray (nc,) static damper forces, N
+    F : ndarray (nc,) static damper forces (gas), N
     x_d : ndarray (nc,) damper extensions, m
     """
     m = vehicle.matrices()
-    nc, nb = m["nc"], m["nb"]
+    nc, nb, nq = m["nc"], m["nb"], m["nq"]
     cs = vehicle.corners
     xd0 = np.array([c.damper_static_extension_m for c in cs])
     r0 = np.zeros(nc) if r0 is None else np.asarray(r0, float)
-    Br = np.zeros((m["nq"], nc))
+    Br = np.zeros((nq, nc))
     Br[nb:, :] = np.diag(m["kt"])
-    kb = np.array([cs[i].top_mount_stiffness_N_m for i in m["mount"]])
-    F = np.array([cp.static_force(x) for cp, x in zip(couplings, xd0)])
-    q = np.zeros(m["nq"])
+    S = np.hstack([m["T"], -np.eye(nc)])
+    inv_kb = np.zeros(nc)
+    for i in m["mount"]:
+        inv_kb[i] = 1.0 / cs[i].top_mount_stiffness_N_m
+    x = xd0.copy()
+    F = np.array([cp.static_force(xi) for cp, xi in zip(couplings, x)])
+    state = [cp.stops.state(xi) for cp, xi in zip(couplings, x)]
+    q = np.zeros(nq)
     for _ in range(iterations):
-        q = np.linalg.solve(m["K"], m["BF"] @ F + Br @ r0)
-        s = m["T"] @ q[:nb] - q[nb:]
-        delta = np.zeros(nc)
-        delta[m["mount"]] = F[m["mount"]] / kb if m["mount"] else 0.0
-        xd = xd0 + m["mr"] * s - delta
-        Fn = np.array([cp.static_force(x) for cp, x in zip(couplings, xd)])
-        if np.max(np.abs(Fn - F)) < 1e-6:
-            F = Fn
+        ks = np.zeros(nc)
+        xs = np.zeros(nc)
+        for i, cp in enumerate(couplings):
+            ks[i], xs[i] = cp.stops.engaged(state[i])
+        Mx = np.zeros((nq + nc, nq + nc))
+        rhs = np.zeros(nq + nc)
+        Mx[:nq, :nq] = m["K"]
+        Mx[:nq, nq:] = -m["BF"] * ks
+        rhs[:nq] = m["BF"] @ (F - ks * xs) + Br @ r0
+        Mx[nq:, :nq] = -m["mr"][:, None] * S
+        Mx[nq:, nq:] = np.diag(1.0 + ks * inv_kb)
+        rhs[nq:] = xd0 - inv_kb * (F - ks * xs)
+        y = np.linalg.solve(Mx, rhs)
+        q, x = y[:nq], y[nq:]
+        Fn = np.array([cp.static_force(xi) for cp, xi in zip(couplings, x)])
+        new_state = [cp.stops.state(xi) for cp, xi in zip(couplings, x)]
+        done = np.max(np.abs(Fn - F)) < 1e-6 and new_state == state
+        F, state = Fn, new_state
+        if done:
             break
-        F = Fn
-    return q, delta[m["mount"]], F, xd
+    F_stop = np.array([float(cp.stops.force(xi)) for cp, xi in zip(couplings, x)])
+    delta = (F + F_stop) * inv_kb
+    return q, delta[m["mount"]], F, x
+
+
+def _mode_system(A, B, h, m, Cx, xd0, static_tyre, stops, contact, stop_state):
+    r"""The vehicle of one contact pattern, discretised (see the module docstring).
+
+    An airborne tyre (``contact[i]`` false) carries no force: its spring and damper rows
+    are removed and the constant input (last column of ``B``) carries
+    :math:`-F_{tyre,static}` instead, so the dynamic tyre force is :math:`-F_{static}` and
+    the total zero.  A touching stop :math:`F = k (x_d - x_s)` acts like a damper force
+    that is linear in the state: :math:`A \mathrel{+}= k\,b_F C_x`,
+    :math:`B_1 \mathrel{+}= k (x_{d0} - x_s) b_F`.
+    """
+    nc, nb, nq = m["nc"], m["nb"], m["nq"]
+    A = A.copy()
+    B = B.copy()
+    for i in range(nc):
+        row = nq + nb + i
+        mu = m["M"][nb + i, nb + i]
+        if not contact[i]:
+            A[row, nb + i] += m["kt"][i] / mu
+            A[row, nq + nb + i] += m["ct"][i] / mu
+            B[row, i] = 0.0
+            B[row, nc + i] = 0.0
+            B[row, -1] -= static_tyre[i] / mu
+        if stop_state[i]:
+            k, xs = stops[i].engaged(stop_state[i])
+            bF = B[:, 2 * nc + i].copy()
+            A += k * np.outer(bF, Cx[i])
+            B[:, -1] += k * (xd0[i] - xs) * bF
+    Phi, G0, G1 = discretise(A, B, h)
+    Fc = slice(2 * nc, 3 * nc)
+    GF = G1[:, Fc]
+    CxA, CxB = Cx @ A, Cx @ B
+    return dict(
+        A=A,
+        B=B,
+        Phi=Phi,
+        Gd=G0 - G1,
+        G1=G1,
+        GF=GF,
+        CxA=CxA,
+        CxB=CxB,
+        V1=CxA @ GF + CxB[:, Fc],  # end velocity of the dampers per N of end force
+        X1=Cx @ GF,  # end extension per N of end force
+    )
+
+
+def _trial(steps, which, Fg, implicit, t1, h, xdam, vdam, adam, V0, V1, x0e, X1):
+    r"""Step the dampers ``which`` to ``t1``; the ``implicit`` ones for assumed end forces ``Fg``.
+
+    The end velocity and extension are affine in the end force,
+    :math:`v_e = V_0 + V_1 F_g`, :math:`x_e = x_{0e} + X_1 F_g`; an implicit damper is
+    driven linearly from ``(xdam, vdam)`` to them, the others with the slopes at the
+    start (``vdam``, ``adam``: one explicit step).  Returns ``(v_e, [D_i])``.
+    """
+    ve = V0 + V1 @ Fg
+    xe = x0e + X1 @ Fg
+    return ve, [
+        steps[i](t1, h, xdam[i], (xe[i] - xdam[i]) / h, vdam[i], (ve[i] - vdam[i]) / h)
+        if implicit[i]
+        else steps[i](t1, h, xdam[i], vdam[i], vdam[i], adam[i])
+        for i in which
+    ]
+
+
+#: the implicit coupling: a step's force is accepted when the damper velocity it still
+#: leaves unmatched, times the tangent damping, is below this share of the force + FORCE_TOL_N
+FORCE_RTOL = 1e-4
+FORCE_TOL_N = 0.01
+MAX_ITERATIONS = 12
+#: explicit (one damper step) where the loop gain c |dv_end/dF| stays below this
+EXPLICIT_GAIN = 0.25
 
 
 def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False) -> RigResult:
@@ -195,6 +336,8 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
         its corner).
     comm_step_s : float
         Communication step, s; the input is linearly interpolated onto its grid.
+    progress : bool
+        A progress bar with total and ETA on stderr when it is a terminal.
 
     Returns
     -------
@@ -203,7 +346,7 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
     Raises
     ------
     RigError
-        A damper beyond its stroke, or a failed damper step.
+        A damper beyond its stroke (past its stops, or without stops), or a failed damper step.
     """
     from .._core import CoreError
 
@@ -222,75 +365,177 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
     rd = np.stack([np.interp(t, t_in, inp.rd[:, j]) for j in col], axis=1)
 
     m = vehicle.matrices()
-    A, B, T, nb, nq, mount = m["A"], m["B"], m["T"], m["nb"], m["nq"], m["mount"]
-    mr = m["mr"]
+    A, T, nb, nq, mount = m["A"], m["T"], m["nb"], m["nq"], m["mount"]
+    B = np.hstack([m["B"], np.zeros((A.shape[0], 1))])  # inputs u = (r, r', F, 1)
+    mr, kt, ct = m["mr"], m["kt"], m["ct"]
     n = A.shape[0]
-    Phi, G0, G1 = discretise(A, B, h)
-    Gd = G0 - G1  # X1 = Phi X0 + Gd u0 + G1 u1
     q_eq, d_eq, F_eq, xd_eq = equilibrium(vehicle, couplings, r[0])
     X = np.zeros(n)
     X[:nq] = q_eq
     X[2 * nq :] = d_eq
     xd0 = np.array([c.damper_static_extension_m for c in cs])
-    # damper extension, velocity from X:  x_d = xd0 + Cx X,  v_d = Cx Xdot (mount: minus delta)
+    # damper extension from X:  x_d = xd0 + Cx X (mount: minus delta); velocity v_d = Cx Xdot
     S = np.zeros((nc, n))
     S[:, :nb] = T
     S[:, nb:nq] = -np.eye(nc)
     Cx = np.zeros((nc, n))
     Cx[:, :nq] = mr[:, None] * S[:, :nq]
     Cv = np.zeros((nc, n))
-    Cv[:, nq : 2 * nq] = Cx[:, :nq]
+    Cv[:, nq : 2 * nq] = Cx[:, :nq]  # picks the accelerations: the slope of the rigid part of v_d
     for k, i in enumerate(mount):
         Cx[i, 2 * nq + k] = -1.0
-    CxA = Cx @ A  # v_d = Cx (A X + B u)
-    CxB = Cx @ B
-    CvA = Cv @ A  # slope of the rigid part of v_d (mount rate term added below)
-    CvB = Cv @ B
     x_lo = np.array([cp.x_min for cp in couplings])
     x_hi = np.array([cp.x_max for cp in couplings])
+    stops = [cp.stops for cp in couplings]
+    static_tyre = np.array([c.static_body_load_N + c.unsprung_mass_kg * G for c in cs])
+    static_tyre_eq = static_tyre + kt * (r[0] - q_eq[nb:])
+    systems: dict = {}
+
+    x_b = np.array([st.bump_x_m if st.bump_N_m > 0 else -np.inf for st in stops])
+    x_r = np.array([st.rebound_x_m if st.rebound_N_m > 0 else np.inf for st in stops])
+
+    # the switching functions g = Sg X + Su u + g_const: tyre loads, clearances to the bump and
+    # rebound stops (an absent stop has an infinite clearance)
+    Sg = np.zeros((3 * nc, n))
+    Su = np.zeros((3 * nc, B.shape[1]))
+    for i in range(nc):
+        Sg[i, nb + i], Sg[i, nq + nb + i] = -kt[i], -ct[i]
+        Su[i, i], Su[i, nc + i] = kt[i], ct[i]
+    Sg[nc : 2 * nc] = Cx
+    Sg[2 * nc :] = -Cx
+    g_const = np.concatenate([static_tyre, xd0 - x_b, x_r - xd0])
+
+    def switches(X, u):
+        """The switching functions at ``(X, u)``."""
+        return Sg @ X + Su @ u + g_const
+
+    def system(X, u):
+        """The contact pattern at the start of a step, and its discretised vehicle."""
+        g = switches(X, u)
+        pattern = g > 0
+        key = pattern.tobytes()
+        if key not in systems:
+            contact = tuple(bool(v) for v in pattern[:nc])
+            state = tuple(-1 if not pattern[nc + i] else (1 if not pattern[2 * nc + i] else 0) for i in range(nc))
+            sy = _mode_system(A, B, h, m, Cx, xd0, static_tyre, stops, contact, state)
+            sy["pattern"] = (contact, state)
+            sy["implicit"] = [
+                i for i in range(nc) if i in mount or couplings[i].rate_N_s_m * abs(sy["V1"][i, i]) > EXPLICIT_GAIN
+            ]
+            sy["implicit_mask"] = [i in sy["implicit"] for i in range(nc)]
+            sy["CvA"], sy["CvB"] = Cv @ sy["A"], Cv @ sy["B"]
+            sy["index"] = len(systems)
+            systems[key] = sy
+        return key, systems[key]
 
     Xs = np.empty((N, n))
     Fs = np.empty((N, nc))
+    mode_of = np.zeros(N, dtype=int)
     F = np.array([cp.start(0.0, x) for cp, x in zip(couplings, xd_eq)])
+    F_prev = F
+    vd_prev = None
     Xs[0] = X
     Fs[0] = F
-    u = np.concatenate([r[0], rd[0], F])
-    vd_prev = None
+    U = np.zeros((N, B.shape[1]))  # the inputs of every sample; the forces are filled in as they come
+    U[:, :nc], U[:, nc : 2 * nc], U[:, -1] = r, rd, 1.0
+    U[0, 2 * nc : 3 * nc] = F
+    u = U[0]
+    fin = np.isfinite(x_lo) & np.isfinite(x_hi)  # the stroke as mid +- half (no limit: half = inf)
+    lo_f, hi_f = np.where(fin, x_lo, -1.0), np.where(fin, x_hi, 1.0)
+    mid = (lo_f + hi_f) / 2
+    half = np.where(fin, (hi_f - lo_f) / 2, np.inf)
+    if not np.all(fin | (np.isinf(x_lo) & np.isinf(x_hi))):
+        raise RigError("a damper with a one-sided stroke: give both x_min and x_max, or neither")
     steps = [cp.step for cp in couplings]
+    c_hat = np.array([max(cp.rate_N_s_m, 1.0) for cp in couplings])  # tangent damping, secant-updated
+    n_calls = 0
+    n_events = 0
     t0w = time.perf_counter()
     from ..progress import bar as progress_bar
 
-    shown = progress_bar(N - 1, "rig", unit="step", enabled=progress)
+    shown = progress_bar(N - 1, f"rig {couplings[0].name}" if couplings else "rig", unit="step", enabled=progress)
     every = max(1, (N - 1) // 200)  # update the bar ~200 times, not once a step
+    k = 0
     try:
+        key, sy = system(X, u)
         for k in range(N - 1):
             if k % every == 0 and k:
                 shown.update(every)
+            mode_of[k] = sy["index"]
             xdam = xd0 + Cx @ X
-            vdam = CxA @ X + CxB @ u
-            adam = CvA @ X + CvB @ u
-            if mount and vd_prev is not None:  # with a mount, the slope of v_d by a backward difference
+            vdam = sy["CxA"] @ X + sy["CxB"] @ u
+            adam = sy["CvA"] @ X + sy["CvB"] @ u  # slope of the rigid part of v_d
+            if mount and vd_prev is not None:  # with a mount, by a backward difference
                 adam[mount] = (vdam[mount] - vd_prev[mount]) / h
-            if np.any(xdam < x_lo) or np.any(xdam > x_hi):
+            vd_prev = vdam
+            if (np.abs(xdam - mid) - half).max() > 0:
                 i = int(np.argmax((xdam < x_lo) | (xdam > x_hi)))
+                what = (
+                    "stiffen or move its end stops ([stops] in the damper definition)"
+                    if stops[i].bump_N_m > 0 or stops[i].rebound_N_m > 0
+                    else "give the damper end stops ([stops] in the damper definition)"
+                )
                 raise RigError(
                     f"damper at corner {cs[i].name} reached the end of its stroke at t = {t[k]:.3f} s "
                     f"(extension {xdam[i] * 1e3:.1f} mm, stroke [{x_lo[i] * 1e3:.1f}, "
-                    f"{x_hi[i] * 1e3:.1f}] mm): reduce the excitation; end stops are not modelled"
+                    f"{x_hi[i] * 1e3:.1f}] mm): reduce the excitation, or {what}"
                 )
             t1 = t[k + 1]
-            Fn = np.array([st(t1, h, xdam[i], vdam[i], vdam[i], adam[i]) for i, st in enumerate(steps)])
-            u1 = np.concatenate([r[k + 1], rd[k + 1], Fn])
-            X = Phi @ X + Gd @ u + G1 @ u1
+            u1 = U[k + 1]  # its forces are still 0
+            Xb = sy["Phi"] @ X + sy["Gd"] @ u + sy["G1"] @ u1  # the end state without the end force
+            V0 = sy["CxA"] @ Xb + sy["CxB"] @ u1
+            x0e = xd0 + Cx @ Xb
+            V1, X1 = sy["V1"], sy["X1"]
+            implicit = sy["implicit"]
+            for i in implicit:
+                couplings[i].save()
+
+            ends = (sy["implicit_mask"], t1, h, xdam, vdam, adam, V0, V1, x0e, X1)
+            Fg = 2.0 * F - F_prev  # the guess of the end force: extrapolated from the last two
+            ve, D = _trial(steps, range(nc), Fg, *ends)
+            D = np.array(D)
+            n_calls += nc
+            for i in implicit:
+                Fi, Di, vi = Fg[i], D[i], ve[i]
+                for _ in range(MAX_ITERATIONS):
+                    g = c_hat[i] * V1[i, i]  # dD/dF through the end velocity
+                    dF = (Di - Fi) / (1.0 - g) if g < 0.5 else Di - Fi
+                    if abs(g * dF) <= FORCE_RTOL * abs(Di) + FORCE_TOL_N:
+                        break
+                    couplings[i].restore()
+                    Fn = Fg.copy()
+                    Fn[i] = Fi + dF
+                    ven, (Dn,) = _trial(steps, (i,), Fn, *ends)
+                    n_calls += 1
+                    if abs(ven[i] - vi) > 1e-12:
+                        cs_ = (Dn - Di) / (ven[i] - vi)
+                        if cs_ > 0:
+                            c_hat[i] = cs_
+                    Fi, Di, vi = Fn[i], Dn, ven[i]
+                D[i] = Di
+            F1 = D
+            u1[2 * nc : 3 * nc] = F1
+            X1_ = Xb + sy["GF"] @ F1
+            if not math.isfinite(X1_.sum()):
+                raise RigError(f"the rig state became non-finite at t = {t1:.3f} s (reduce comm_step_s)")
+            key1, sy1 = system(X1_, u1)
+            if key1 != key:  # a tyre or a stop switched within the step: locate it, split the step
+                g0, g1 = switches(X, u), switches(X1_, u1)
+                ch = (g0 > 0) != (g1 > 0)
+                theta = float(np.clip(np.min(g0[ch] / (g0[ch] - g1[ch])), 1e-6, 1 - 1e-6)) if ch.any() else 1.0
+                uth = u + theta * (u1 - u)
+                P_, G0_, G1_ = discretise(sy["A"], sy["B"], theta * h, expm=_expm_taylor)
+                Xth = P_ @ X + (G0_ - G1_) @ u + G1_ @ uth
+                P_, G0_, G1_ = discretise(sy1["A"], sy1["B"], (1 - theta) * h, expm=_expm_taylor)
+                X1_ = P_ @ Xth + (G0_ - G1_) @ uth + G1_ @ u1
+                n_events += 1
+            X = X1_
             u = u1
-            vd_prev = vdam
+            key, sy = key1, sy1
+            F_prev, F = F, F1
             Xs[k + 1] = X
-            Fs[k + 1] = Fn
-            if not np.all(np.isfinite(X)):
-                raise RigError(
-                    f"the rig state became non-finite at t = {t1:.3f} s (unstable coupling: "
-                    "reduce comm_step_s, or raise the top-mount damping)"
-                )
+            Fs[k + 1] = F1
+        mode_of[N - 1] = sy["index"]
     except CoreError as exc:
         raise RigError(f"damper step failed at t = {t[k]:.3f} s: {exc}") from None
     finally:
@@ -298,15 +543,26 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
         for cp in couplings:
             cp.close()
     wall = time.perf_counter() - t0w
-    U = np.concatenate([r, rd, Fs], axis=1)
-    Xd = Xs @ A.T + U @ B.T
+    Xd = np.empty_like(Xs)
+    by_index = {sy["index"]: (key, sy) for key, sy in systems.items()}
+    contact = np.ones((N, nc), dtype=bool)
+    stop_state = np.zeros((N, nc), dtype=int)
+    for idx, (_key, sy) in by_index.items():
+        sel = mode_of == idx
+        Xd[sel] = Xs[sel] @ sy["A"].T + U[sel] @ sy["B"].T
+        contact[sel] = sy["pattern"][0]
+        stop_state[sel] = sy["pattern"][1]
     q, qd, qdd = Xs[:, :nq], Xs[:, nq : 2 * nq], Xd[:, nq : 2 * nq]
     x_d = xd0 + Xs @ Cx.T
     v_d = Xd @ Cx.T
     w, wdot = q[:, nb:], qd[:, nb:]
-    static_tyre = np.array([c.static_body_load_N + c.unsprung_mass_kg * G for c in cs])
-    tyre = static_tyre + m["kt"] * (r - w) + m["ct"] * (rd - wdot)
-    static_tyre_eq = static_tyre + m["kt"] * (r[0] - q_eq[nb:])
+    tyre = np.where(contact, static_tyre + kt * (r - w) + ct * (rd - wdot), 0.0)
+    F_stop = np.zeros((N, nc))
+    for i, st in enumerate(stops):
+        for sgn in (-1, 1):
+            ks, xs = st.engaged(sgn)
+            sel = stop_state[:, i] == sgn
+            F_stop[sel, i] = ks * (x_d[sel, i] - xs)
     res = RigResult(
         t,
         r,
@@ -331,6 +587,11 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
         inp.name,
         wall,
         q_eq,
+        contact=contact,
+        stop_state=stop_state,
+        F_stop=F_stop,
+        damper_calls_per_step=n_calls / max(N - 1, 1),
+        switch_events=n_events,
     )
     res.metrics = metrics(res)
     return res
