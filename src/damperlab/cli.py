@@ -558,7 +558,13 @@ def cmd_export_fmu(args):
     outputs.check_file(args.out, "export-fmu", args.force)
     with outputs.output_file(args.out, "export-fmu", args.force) as tmp:
         fmu.export(
-            args.file, tmp, fmi_version=args.fmi, platforms=platforms, source=args.source, overrides=args.set or None
+            args.file,
+            tmp,
+            fmi_version=args.fmi,
+            platforms=platforms,
+            source=args.source,
+            overrides=args.set or None,
+            progress=True,
         )
     path = Path(args.out)
     res = {"fmu": str(path), "fmi_version": args.fmi, "platforms": platforms, "source": args.source}

@@ -696,6 +696,7 @@ def export(
     source: bool = False,
     overrides: Any = None,
     stop_time: float = 1.0,
+    progress: bool = False,
 ) -> Path:
     """Export a damper as an FMU (ME + CS in one archive).
 
@@ -712,6 +713,9 @@ def export(
         Also ship the C sources (FMI 2 ``SourceFiles``, FMI 3 ``buildDescription.xml``).
     overrides : list of "KEY=VALUE", optional
         Definition overrides (``K1=1.1``) applied before compiling.
+    progress : bool
+        A progress bar of the build's steps (compile linux64, cross-compile win64, zip,
+        check) with total and ETA on stderr when it is a terminal.
 
     Returns
     -------
@@ -767,12 +771,17 @@ def export(
     md = md0.replace("@TOKEN@", token)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory() as td:
+    from .progress import bar
+
+    shown = bar(len(platforms) + 2, "export-fmu", unit="step", enabled=progress)
+    with tempfile.TemporaryDirectory() as td, shown:
         root = Path(td) / "fmu"
         src = Path(td) / "src"
         files = stage_sources(src, fmi_version, token, rtol, atol_p, ident)
         for p in platforms:
+            shown.set_postfix_str(("compile " if p == "linux64" else "cross-compile ") + p)
             build_binary(src, files, ident, p, root / "binaries" / PLATFORM_DIRS[fmi_version][p])
+            shown.update(1)
         (root / "resources").mkdir(parents=True)
         (root / "resources" / "damper.params").write_text(text)
         if damper.file and Path(damper.file).is_file():
@@ -788,16 +797,44 @@ def export(
                 )
         (root / "modelDescription.xml").write_text(md)
         tmp = path.with_suffix(path.suffix + ".part")
+        shown.set_postfix_str("zip")
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
             for f in sorted(root.rglob("*")):
                 if f.is_file():
                     z.write(f, f.relative_to(root).as_posix())
+        shown.update(1)
+        shown.set_postfix_str("check")
+        check_archive(tmp, ident, fmi_version, platforms)
+        shown.update(1)
         os.replace(tmp, path)
     return path
 
 
+def check_archive(path: str | Path, ident: str, fmi_version: int, platforms: Sequence[str]) -> None:
+    """The last step of an export: the archive holds a model description that names
+    ``ident`` and a binary for every platform, and nothing in it is empty.
+
+    Raises
+    ------
+    RuntimeError
+        Naming what is missing (a bug of the export, never of the definition).
+    """
+    suffix = {"linux64": ".so", "win64": ".dll"}
+    with zipfile.ZipFile(path) as z:
+        names = set(z.namelist())
+        want = ["modelDescription.xml", "resources/damper.params"] + [
+            f"binaries/{PLATFORM_DIRS[fmi_version][p]}/{ident}{suffix[p]}" for p in platforms
+        ]
+        for n in want:
+            if n not in names or z.getinfo(n).file_size == 0:
+                raise RuntimeError(f"{path}: the FMU archive lacks {n} (or it is empty)")
+        if f'modelIdentifier="{ident}"' not in z.read("modelDescription.xml").decode():
+            raise RuntimeError(f"{path}: modelDescription.xml does not name the model identifier {ident!r}")
+
+
 __all__ = [
     "export",
+    "check_archive",
     "variables",
     "PARAM_RANGES",
     "param_range",
