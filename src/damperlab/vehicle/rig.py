@@ -536,6 +536,8 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
             Xs[k + 1] = X
             Fs[k + 1] = F1
         mode_of[N - 1] = sy["index"]
+        shown.update((N - 1) - ((N - 2) // every) * every if N > 1 else 0)  # the last partial chunk
+        shown.refresh()  # draw the finished count and rate once, however fast the run was
     except CoreError as exc:
         raise RigError(f"damper step failed at t = {t[k]:.3f} s: {exc}") from None
     finally:
