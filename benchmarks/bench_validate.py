@@ -13,14 +13,15 @@ runs have two or more gas preloads) and predicts it; the FVC is built from the
 training runs with the same adjuster setting.
 
 Prints per run: physical and FVC RMSE and radial SD, their ratios, the run's
-repeatability floor (its own mean cycle) and the physical RMSE as a fraction
+repeatability floor (its own mean cycle, over all its whole cycles after the first) and the physical RMSE as a fraction
 of the run's force range.  Targets: on the three HS 1/1 LS 18/18 runs,
 physical radial SD <= 0.6 x the FVC's and a lower RMSE on each; on the three
 runs whose setting is unique, physical RMSE within 15 % of the run's force
 range.  It prints whether each is met; it never asserts.
 
     python benchmarks/bench_validate.py [--damper dampers/ttx25_generic.toml] [--max-nfev N]
-        [--params K1,K2,...] [--max-cycles N] [--scheduler serial|ADDRESS]
+        [--params K1,K2,...] [--max-cycles N] [--scheduler serial|ADDRESS] [--adjusters]
+        [--set KEY=VALUE ...] [--chart-start]
 """
 
 import argparse
@@ -32,6 +33,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from _paths import ttx_runs  # noqa: E402
 from damperlab import calibrate as cal  # noqa: E402
@@ -87,8 +89,24 @@ def main():
     ap.add_argument("--params", default=",".join(PARAMS))
     ap.add_argument("--max-nfev", type=int, default=10)
     ap.add_argument("--max-cycles", type=int, default=4)
+    ap.add_argument("--settle-cycles", type=int, default=1)
+    ap.add_argument(
+        "--only",
+        action="append",
+        default=[],
+        metavar="RUN.csv",
+        help="hold out only these runs, one fold each (folds in separate processes; default: every run)",
+    )
     ap.add_argument("--scheduler", default="serial")
     ap.add_argument("--out", default=None)
+    ap.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="change the definition for every run"
+    )
+    ap.add_argument(
+        "--chart-start",
+        action="store_true",
+        help="start every fold from bench_ttx_dyno.py's start point (the chart fit, round values), not from the file",
+    )
     a = ap.parse_args()
     runs = ttx_runs()
     if not runs:
@@ -104,18 +122,43 @@ def main():
             max_nfev=a.max_nfev,
             progress=True,
         )
+        overrides = {}
+        if a.chart_start:
+            from bench_ttx_dyno import start_overrides
+
+            overrides.update(start_overrides(fit.params))
+        for kv in a.set:
+            k, _, v = kv.partition("=")
+            try:
+                overrides[k] = float(v)
+            except ValueError:
+                overrides[k] = v
         t0 = time.perf_counter()
-        res = cal.validate(
-            c,
-            mode="run",
-            read=cal.ReadOptions(max_cycles=a.max_cycles),
-            fit=fit,
-            out_dir=a.out,
-            report=bool(a.out),
-            bands=False,
-        )
+        rows = []
+        for hold in a.only or [None]:
+            rows += cal.validate(
+                c,
+                holdout=[(runs[0].parent / hold, {})] if hold else (),
+                mode="run",
+                overrides=overrides or None,
+                read=cal.ReadOptions(max_cycles=a.max_cycles, settle_cycles=a.settle_cycles),
+                fit=fit,
+                out_dir=a.out,
+                report=bool(a.out),
+                bands=False,
+            )["runs"]
+        res = {"runs": rows}
         wall = time.perf_counter() - t0
-    print(f"\n{a.damper}; params {a.params}; max_nfev {a.max_nfev}; max_cycles {a.max_cycles}; {wall:.0f} s\n")
+    # the floor over every whole cycle of the run (the scored cycles may be fewer than two)
+    floors = {}
+    for r in res["runs"]:
+        whole = cal.prepare_run(r["file"], settle_cycles=1, overrides=r["settings"])
+        floors[r["run"]] = cal.repeatability_floor(whole)
+    print(
+        f"\n{a.damper}; params {a.params}; max_nfev {a.max_nfev}; max_cycles {a.max_cycles}; "
+        f"settle_cycles {a.settle_cycles}; "
+        f"overrides {overrides}; {wall:.0f} s\n"
+    )
     hdr = (
         f"{'run':32s} {'phys RMSE':>9s} {'FVC RMSE':>9s} {'ratio':>6s} {'phys rSD':>9s} {'FVC rSD':>9s} "
         f"{'ratio':>6s} {'floor RMSE':>10s} {'floor rSD':>9s} {'phys/range':>10s}"
@@ -123,7 +166,7 @@ def main():
     print(hdr)
     met = []
     for r in res["runs"]:
-        p, f, fl = r["physical"], r["fvc"], r["floor"]
+        p, f, fl = r["physical"], r["fvc"], floors[r["run"]]
         rr = p["rmse_N"] / f["rmse_N"] if f else None
         rs = p["radial_sd"] / f["radial_sd"] if f else None
         rel = p["rmse_N"] / r["force_range_N"]
@@ -141,6 +184,7 @@ def main():
         else:
             met.append((r["run"], "RMSE <= 15 % of range", rel <= 0.15))
         print(f"{'':32s} fvc: {r['fvc_source']}")
+        print(f"{'':32s} fitted: {json.dumps({k: round(v, 4) for k, v in r['parameters'].items()})}")
     print()
     for run, what, ok in met:
         print(f"target {what:34s} {run:32s} {'met' if ok else 'NOT met'}")

@@ -1,0 +1,194 @@
+# SPDX-License-Identifier: Apache-2.0
+"""Calibrate the TTX25 dyno unit (``dampers/ttx25.toml``) on the six Öhlins TTX25 dyno runs.
+
+Reads the runs from ../shared/data/dyno/ohlins_ttx25/runs at run time (never copied into
+the repository; the script exits with a message when they are absent) and fits, once over
+all six runs (a campaign: the gas preload and the four adjuster positions of each run come
+from its file name), the values of the unit that the chart cannot give:
+
+- per direction, the adjuster laws of the head valves: the needle area per click
+  (``valves.needle_{c,r}.area_per_click_mm2``) and the poppet preload at 0 turns and per
+  turn (``valves.poppet_{c,r}.preload_N``, ``preload_per_turn_N``);
+- the rod seal friction ``F_c = coulomb_N + coulomb_N_per_bar (p_R - p_atm)``;
+- the rod diameter (the runs have three gas preloads: the gas force identifies the rod area);
+- the nuisance values of the rig: one force-channel delay and one load-cell zero.
+
+Everything else (the needle exponents and transition pressure, the poppet spring rates and
+their growth per turn, the geometry, the oil) stays as the chart fit and the file give it.
+Start point: the chart fit (``dampers/ttx25_catalogue.toml``) for the valve laws and the
+round values of :data:`START` for the rest, never the result of an earlier dyno fit, so that
+``bench_validate.py --chart-start`` can refit the same values without the held-out run from
+the same start.
+
+Prints the fitted values with their 95 % intervals, the per-run RMSE and radial SD, and the
+model's change of the compression and rebound peaks between HS settings against the dyno's.
+``--write`` writes the fitted values (and nothing else) into ``dampers/ttx25.toml``.
+
+    python benchmarks/bench_ttx_dyno.py [--write] [--max-nfev N] [--max-cycles N] [--settle-cycles N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from bench_validate import campaign_text  # noqa: E402
+
+from _paths import ttx_runs  # noqa: E402
+from damperlab import calibrate as cal  # noqa: E402
+from damperlab.definition import Definition  # noqa: E402
+
+UNIT = ROOT / "dampers" / "ttx25.toml"
+CATALOGUE = ROOT / "dampers" / "ttx25_catalogue.toml"
+
+#: The values fitted on the dyno campaign (shared over all runs; the rod is added by the
+#: calibration because the runs have several gas preloads).
+PARAMS = (
+    "valves.needle_c.area_per_click_mm2",
+    "valves.needle_r.area_per_click_mm2",
+    "valves.poppet_c.preload_N",
+    "valves.poppet_c.preload_per_turn_N",
+    "valves.poppet_r.preload_N",
+    "valves.poppet_r.preload_per_turn_N",
+    "friction.coulomb_N",
+    "friction.coulomb_N_per_bar",
+)
+
+#: Start values that do not come from the chart: round numbers, not an earlier fit.
+START = {
+    "friction.coulomb_N": 20.0,
+    "friction.coulomb_N_per_bar": 0.5,
+    "geometry.rod_diameter_mm": 10.0,
+}
+
+
+#: How the model is run during the fit: BDF needs about half the model evaluations of the
+#: file's RODAS4 at the same tolerances (docs/develop.md); the file's own method is kept.
+FIT_SET = {"solver.method": "bdf"}
+
+
+def start_overrides(params=PARAMS) -> dict:
+    """The start point: the chart fit's value of every ``valves.*`` key in *params*
+    (``dampers/ttx25_catalogue.toml``), and :data:`START` for the others."""
+    chart = Definition.load(CATALOGUE)
+    out = {k: float(chart.get(k)) for k in params if k.startswith("valves.")}
+    out.update(START)
+    return out
+
+
+def peak_changes(cal_obj, runs) -> dict:
+    """Model and measured change of the cycle-mean compression / rebound peaks (N) between
+    the runs named in :data:`PAIRS`, each on its own scored cycles."""
+    import numpy as np
+
+    F = cal_obj.predict(runs)
+    by = {r.name: (r, f) for r, f in zip(runs, F)}
+    out = {}
+    for a, b in PAIRS:
+        if a not in by or b not in by:
+            continue
+        (ra, fa), (rb, fb) = by[a], by[b]
+        ka, kb = ra.ok, rb.ok
+        d = {
+            "comp_model": float(np.min(fb[kb]) - np.min(fa[ka])),
+            "comp_data": float(np.min(rb.F[kb]) - np.min(ra.F[ka])),
+            "reb_model": float(np.max(fb[kb]) - np.max(fa[ka])),
+            "reb_data": float(np.max(rb.F[kb]) - np.max(ra.F[ka])),
+        }
+        out[f"{a} -> {b}"] = d
+    return out
+
+
+#: HS changes at one LS setting and gas charge (the HS-turn checks of tests/test_ttx.py).
+PAIRS = (
+    ("t1_1_1_18_18_s5_n10_50psi", "t1_3_3_18_18_s5_n100_50psi"),
+    ("t1_2_2_24_24_s5_n10_100psi", "t1_3_3_24_24_s5_n10_100psi"),
+)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--max-nfev", type=int, default=12, help="least-squares evaluations (default 12)")
+    ap.add_argument("--max-cycles", type=int, default=1, help="cycles scored per run (default 1)")
+    ap.add_argument("--settle-cycles", type=int, default=0, help="cycles run before scoring (default 0)")
+    ap.add_argument("--scheduler", default="serial", help="serial (default), dask, or a scheduler address")
+    ap.add_argument("--write", action="store_true", help="write the fitted values into dampers/ttx25.toml")
+    a = ap.parse_args(argv)
+    runs = ttx_runs()
+    if not runs:
+        print("TTX25 runs not found (../shared/data/dyno/ohlins_ttx25/runs): nothing to do")
+        return 0
+    with tempfile.TemporaryDirectory() as tmp:
+        c = Path(tmp) / "campaign.toml"
+        c.write_text(campaign_text(UNIT, runs[0].parent, True))
+        camp = cal.read_campaign_runs(c)
+        fit = cal.FitOptions(
+            params=PARAMS,
+            fit_offset=True,
+            scheduler=None if a.scheduler == "dask" else a.scheduler,
+            max_nfev=a.max_nfev,
+            progress=True,
+        )
+        t0 = time.perf_counter()
+        c_obj = cal.Calibration(
+            UNIT,
+            {**start_overrides(), **FIT_SET},
+            read=cal.ReadOptions(max_cycles=a.max_cycles, settle_cycles=a.settle_cycles),
+            fit=fit,
+        )
+        res = c_obj.prepare(camp["runs"]).fit()
+        wall = time.perf_counter() - t0
+        changes = peak_changes(c_obj, c_obj.train)
+    print(f"\nfit on {len(runs)} runs; max_nfev {a.max_nfev}; max_cycles {a.max_cycles}; {wall:.0f} s")
+    print(f"rod: {res.settings.get('rod')}")
+    for k, v in res.parameters.items():
+        iv = res.intervals[k]
+        print(
+            f"  {k:40s} {v:10.5g}  [{iv['low']:.4g}, {iv['high']:.4g}]  start {res.nominal[k]:.5g}"
+            f"{'  !' if res.flags.get(k) else ''}"
+        )
+    print(f"  delay {res.delay_s * 1e3:.2f} ms, offset {res.offset_N:+.2f} N")
+    print(f"\n{'run':32s} {'RMSE':>7s} {'rSD':>8s}   FVC: {'RMSE':>7s} {'rSD':>8s}")
+    for m, f in zip(res.metrics["train"], res.fvc_metrics["train"]):
+        print(
+            f"{m['run']:32s} {m['rmse_N']:7.1f} {m['radial_sd']:8.4f}        {f['rmse_N']:7.1f} {f['radial_sd']:8.4f}"
+        )
+    print("\npeak changes between HS settings (N), model / data:")
+    for k, d in changes.items():
+        print(
+            f"  {k}: compression {d['comp_model']:+.1f} / {d['comp_data']:+.1f}, "
+            f"rebound {d['reb_model']:+.1f} / {d['reb_data']:+.1f}"
+        )
+    if a.write:
+        write_back(res.parameters)
+        print(f"wrote the fitted values into {UNIT}")
+    return 0
+
+
+def write_back(values: dict) -> None:
+    """Write *values* (key path -> value) into ``dampers/ttx25.toml``, comments kept."""
+    import tomllib
+
+    from damperlab.io.toml import toml_update
+
+    text = UNIT.read_text(encoding="utf-8")
+    data = tomllib.loads(text)
+    for k, v in values.items():
+        node = data
+        *head, leaf = Definition.resolve(k).split(".")
+        for part in head:
+            node = node[part]
+        node[leaf] = float(f"{v:.5g}")
+    UNIT.write_text(toml_update(text, data))
+    Definition.load(UNIT)  # validates
+
+
+if __name__ == "__main__":
+    sys.exit(main())
