@@ -69,11 +69,6 @@ START = {
 }
 
 
-#: How the model is run during the fit: BDF needs about half the model evaluations of the
-#: file's RODAS4 at the same tolerances (docs/develop.md); the file's own method is kept.
-FIT_SET = {"solver.method": "bdf"}
-
-
 def start_overrides(params=PARAMS) -> dict:
     """The start point: the chart fit's value of every ``valves.*`` key in *params*
     (``dampers/ttx25_catalogue.toml``), and :data:`START` for the others."""
@@ -115,7 +110,12 @@ PAIRS = (
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--max-nfev", type=int, default=12, help="least-squares evaluations (default 12)")
+    ap.add_argument(
+        "--max-nfev",
+        type=int,
+        default=5,
+        help="least-squares evaluations (default 5: the values in dampers/ttx25.toml)",
+    )
     ap.add_argument("--max-cycles", type=int, default=1, help="cycles scored per run (default 1)")
     ap.add_argument("--settle-cycles", type=int, default=0, help="cycles run before scoring (default 0)")
     ap.add_argument("--scheduler", default="serial", help="serial (default), dask, or a scheduler address")
@@ -139,7 +139,7 @@ def main(argv=None):
         t0 = time.perf_counter()
         c_obj = cal.Calibration(
             UNIT,
-            {**start_overrides(), **FIT_SET},
+            start_overrides(),
             read=cal.ReadOptions(max_cycles=a.max_cycles, settle_cycles=a.settle_cycles),
             fit=fit,
         )
