@@ -62,21 +62,19 @@ def test_force_at_rest_is_gas_force(ttx, x0_mm):
     assert ttx.gas_force(x0) == pytest.approx(-(p - P_ATM) * g.A_rod, rel=2e-3)
 
 
-def test_clicks_counted_from_open_mirror_the_catalogue():
+def test_clicks_counted_from_open_mirror_the_clicks_from_closed():
     # counting rule: from open, clicks c leave total - c positions open; from closed, c open.
-    # The two files share the mechanics, so LS c (unit) and LS 25 - c (chart) are one damper.
+    # So LS c counted from open and LS 25 - c counted from closed are one damper.  (The unit
+    # counts from open, the chart from closed; since the unit's valve laws were refitted on
+    # its dyno runs, the two files no longer share the mechanics, so the rule is checked on one.)
+    assert Definition.load(UNIT).data["adjusters"]["ls_clicks_from"] == "open"
+    assert Definition.load(CATALOGUE).data["adjusters"]["ls_clicks_from"] == "closed"
     v = np.array([-0.25, -0.05, 0.05, 0.25])
     for c in (0, 7, 18, 25):
-        a = Damper.load(UNIT, {"adjusters.lsc_clicks": c, "adjusters.lsr_clicks": c})
-        b = Damper.load(
-            CATALOGUE,
-            {
-                "adjusters.lsc_clicks": 25 - c,
-                "adjusters.lsr_clicks": 25 - c,
-                "adjusters.hsc_turns": a.definition.data["adjusters"]["hsc_turns"],
-                "adjusters.hsr_turns": a.definition.data["adjusters"]["hsr_turns"],
-            },
+        a = Damper.load(
+            CATALOGUE, {"adjusters.ls_clicks_from": "open", "adjusters.lsc_clicks": c, "adjusters.lsr_clicks": c}
         )
+        b = Damper.load(CATALOGUE, {"adjusters.lsc_clicks": 25 - c, "adjusters.lsr_clicks": 25 - c})
         assert a.quasi_static_force(v, friction=False) == pytest.approx(
             b.quasi_static_force(v, friction=False), rel=1e-9
         )
@@ -301,8 +299,8 @@ def test_positive_pressure_balance_on_the_dyno_runs(name, psi, hs, ls):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="the chart-fitted poppet laws respond to the HS turns differently "
-    "from the dyno unit (a later calibration refits per-direction laws)",
+    reason="the unit's poppet laws respond to the HS turns differently from the dyno unit: "
+    "the per-direction refit (benchmarks/bench_ttx_dyno.py, 5 evaluations) does not reach the trend",
 )
 @pytest.mark.parametrize(
     "a,b,psi,ls",
@@ -312,9 +310,10 @@ def test_positive_pressure_balance_on_the_dyno_runs(name, psi, hs, ls):
     ],
 )
 def test_hs_turns_change_the_peak_force_as_measured(a, b, psi, ls):
-    # measured changes in the compression peak (cycle extremes): HS 1 -> 3 at LS 18, 50 psi:
-    # data -117 N, model -146 N (+24 %); HS 2 -> 3 at LS 24, 100 psi: data -174 N, model -129 N
-    # (-26 %).  Rebound HS 1 -> 3: data +25 N, model +103 N.  Target: within 20 % of the data.
+    # measured changes in the compression peak (run extremes): HS 1 -> 3 at LS 18, 50 psi:
+    # data -117 N; HS 2 -> 3 at LS 24, 100 psi: data -174 N.  Target: within 20 % of the data.
+    # Model with the chart's laws: -146 N (+24 %) and -129 N (-26 %).  With the laws refitted
+    # on these six runs (a fit check, not a prediction): -148 N (+26 %) and -133 N (-24 %).
     (ma, _, ra), (mb, _, rb) = _drive(a[0], psi, a[1], ls), _drive(b[0], psi, b[1], ls)
     d_model = rb.F.min() - ra.F.min()
     d_data = mb.F.min() - ma.F.min()
