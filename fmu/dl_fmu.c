@@ -19,6 +19,9 @@
 #ifndef DL_FMU_ATOL
 #define DL_FMU_ATOL 100.0
 #endif
+#ifndef DL_FMU_TAU_X
+#define DL_FMU_TAU_X 0.1
+#endif
 
 #define STATE_MAGIC 0x444c4653u /* "DLFS" */
 
@@ -146,6 +149,7 @@ static void defaults(dlf *F) {
   d->P = F->P0;
   d->rtol = DL_FMU_RTOL;
   d->atol_p = DL_FMU_ATOL;
+  d->tau_x = DL_FMU_TAU_X;
   d->mode = DLF_INSTANTIATED;
   d->dirty = !dl_params_is_finalized(&d->P);
 }
@@ -258,6 +262,81 @@ static int finalize(dlf *F) {
 
 static const double *cur_y(dlf *F) { return F->kind == DLF_CS ? dl_solver_state(&F->d.S) : F->d.y; }
 
+/* The FMU's states (both interfaces describe them): the core's, then x_rod. */
+static int n_states(const dlf *F) { return dl_me_state_count(&F->d.P); }
+
+/* The host's states (ME; CS reads them too): for node i
+ *   s_i = m_i - mref_i - cref_i x_rod,
+ * the oil mass beyond what the node holds at its reference pressure at the
+ * rod position, so that |s_i| follows the node's pressure, not the stroke:
+ * a host's relative tolerance then acts on pressure (m_i - mref_i alone
+ * grows with x to some 2000 times the 1 bar nominal at 15 mm).  Its rate is
+ * ds_i/dt = dm_i/dt - cref_i dx_rod/dt.  Other states are the core's. */
+static double host_state(const dlf *F, const double *y, double x_rod, int i) {
+  const dlf_data *d = &F->d;
+  int N = dl_params_node_count(&d->P), n = dl_state_count(&d->P);
+  if (i < N) return y[i] - d->mref[i] - d->cref[i] * x_rod;
+  return i == n ? x_rod : y[i];
+}
+
+static double host_rate(const dlf *F, const double *ydot, int i) {
+  const dlf_data *d = &F->d;
+  int N = dl_params_node_count(&d->P);
+  return i < N ? ydot[i] - d->cref[i] * ydot[dl_state_count(&d->P)] : ydot[i];
+}
+
+/* mref_i: the node's mass at x = 0 in equilibrium; cref_i = dm_i/dx at the
+ * pressure of that equilibrium (central difference over +-1 mm: the node
+ * mass is linear in x at a fixed pressure, so it is exact to round-off). */
+static void set_references(dlf *F) {
+  dlf_data *d = &F->d;
+  double y0[DL_MAX_STATES], f0[DL_MAX_STATES];
+  dl_point o;
+  int i, N = dl_params_node_count(&d->P), ok;
+  ok = dl_model_equilibrium(&d->P, 0.0, y0) == 0 && dl_model_rhs(&d->P, 0.0, 0.0, 0.0, y0, f0, &o) == 0;
+  for (i = 0; i < N; ++i) {
+    double mp = ok ? dl_node_mass(&d->P, i, o.p[i], 1e-3) : 0.0, mm = ok ? dl_node_mass(&d->P, i, o.p[i], -1e-3) : 0.0;
+    d->mref[i] = dl_node_reference_mass(&d->P, i);
+    d->cref[i] = (isfinite(mp) && isfinite(mm)) ? (mp - mm) / 2e-3 : 0.0;
+  }
+}
+
+/* Model Exchange: the host sets x or v at its current time (FMI orders
+ * setTime before the inputs).  A new time starts a new sample; the one before
+ * is kept for the slope of v (dl_me_input). */
+static void me_new_sample(dlf *F) {
+  dlf_data *d = &F->d;
+  if (F->kind != DLF_ME) return;
+  if (d->me_n == 0) {
+    d->me_n = 1;
+  } else if (d->t != d->me_t) {
+    d->me_tp = d->me_t;
+    d->me_vp = d->v;
+    d->me_n = 2;
+  }
+  d->me_t = d->t;
+}
+
+/* The input dl_me_rhs sees at the current time, the sample x, v shifted by dx, dv. */
+static dl_me_input me_input(const dlf *F, double dx, double dv, double da) {
+  const dlf_data *d = &F->d;
+  dl_me_input u;
+  u.x = d->x + dx;
+  u.v = d->v + dv;
+  u.a = d->a + da;
+  u.age = d->me_n ? d->t - d->me_t : 0.0;
+  u.v_prev = d->me_vp;
+  u.span = (d->me_n == 2 && d->me_t > d->me_tp) ? d->me_t - d->me_tp : 0.0;
+  return u;
+}
+
+/* Co-simulation rates after a step: the solver's, and der(x_rod) = v. */
+static void cs_rates(dlf *F) {
+  dlf_data *d = &F->d;
+  memcpy(d->ydot, dl_solver_rates(&d->S), DL_MAX_STATES * sizeof(double));
+  d->ydot[dl_state_count(&d->P)] = d->v;
+}
+
 static int ensure_outputs(dlf *F) {
   dlf_data *d = &F->d;
   int rc;
@@ -266,14 +345,21 @@ static int ensure_outputs(dlf *F) {
   if (d->mode == DLF_INSTANTIATED || d->mode == DLF_INIT) {
     rc = dl_model_equilibrium(&d->P, d->x, d->y);
     if (rc) return err(F, "equilibrium at x = %g m: %s", d->x, rc_text(rc));
+    d->y[dl_state_count(&d->P)] = d->x; /* x_rod starts at the input */
     if (F->kind == DLF_CS) dl_solver_set_state(&d->S, d->y, DL_MAX_STATES);
     {
       int i;
-      for (i = 0; i < dl_params_node_count(&d->P); ++i) d->mref[i] = dl_node_reference_mass(&d->P, i);
+      set_references(F);
     }
   }
-  rc = dl_model_rhs(&d->P, d->x, d->v, d->a, (d->mode == DLF_INSTANTIATED || d->mode == DLF_INIT) ? d->y : cur_y(F),
-                    d->ydot, &d->out);
+  if (F->kind == DLF_ME) { /* the volumes follow the state x_rod (dl_me_rhs) */
+    dl_me_input u = me_input(F, 0.0, 0.0, 0.0);
+    rc = dl_me_rhs(&d->P, &u, d->tau_x, d->y, d->ydot, &d->out, NULL, NULL, NULL);
+  } else {
+    rc = dl_model_rhs(&d->P, d->x, d->v, d->a, (d->mode == DLF_INSTANTIATED || d->mode == DLF_INIT) ? d->y : cur_y(F),
+                      d->ydot, &d->out);
+    d->ydot[dl_state_count(&d->P)] = d->v;
+  }
   if (rc) return err(F, "model evaluation at x = %g m, v = %g m/s: %s", d->x, d->v, rc_text(rc));
   d->out_valid = 1;
   return DLF_OK;
@@ -322,7 +408,7 @@ static int point_value(dlf *F, const dl_point *o, const double *ydot, unsigned v
   else if (vr == VR_Z) *v = o->z;
   else if (vr == VR_PMIN) *v = o->p_min;
   else if (vr == VR_TOIL) *v = o->T;
-  else if (vr >= VR_DER0 && vr < VR_DER0 + (unsigned)dl_state_count(P)) *v = ydot[vr - VR_DER0];
+  else if (vr >= VR_DER0 && vr < VR_DER0 + (unsigned)dl_me_state_count(P)) *v = host_rate(F, ydot, (int)(vr - VR_DER0));
   else return -1;
   return 0;
 }
@@ -330,7 +416,7 @@ static int point_value(dlf *F, const dl_point *o, const double *ydot, unsigned v
 static int is_output_vr(dlf *F, unsigned vr) {
   double v;
   dl_point o;
-  double yd[DL_MAX_STATES] = {0};
+  double yd[DL_MAX_ME_STATES] = {0};
   memset(&o, 0, sizeof o);
   return point_value(F, &o, yd, vr, &v) == 0;
 }
@@ -353,9 +439,10 @@ int dlf_get_real(dlf *F, const unsigned *vr, size_t n, double *value) {
     else if (r == VR_TAMB) value[k] = dl_params_get(&d->P, DL_T_ambient);
     else if (r == VR_RTOL) value[k] = d->rtol;
     else if (r == VR_ATOL) value[k] = d->atol_p;
+    else if (r == VR_TAUX) value[k] = d->tau_x;
     else if ((pn = param_name(r, buf, sizeof buf)) != NULL) {
       if (dl_access_get(&d->P, pn, &value[k])) return err(F, "getReal: no parameter %s in this damper", pn);
-    } else if (r >= VR_STATE0 && r < VR_STATE0 + (unsigned)dl_state_count(&d->P)) {
+    } else if (r >= VR_STATE0 && r < VR_STATE0 + (unsigned)n_states(F)) {
       int i = (int)(r - VR_STATE0);
       const double *y;
       if (d->mode == DLF_INSTANTIATED || d->mode == DLF_INIT) {
@@ -364,7 +451,8 @@ int dlf_get_real(dlf *F, const unsigned *vr, size_t n, double *value) {
       } else {
         y = cur_y(F);
       }
-      value[k] = i < dl_params_node_count(&d->P) ? y[i] - d->mref[i] : y[i];
+      if (i == dl_state_count(&d->P)) value[k] = F->kind == DLF_ME ? d->y[i] : d->x; /* x_rod; CS: the solver's x */
+      else value[k] = host_state(F, y, F->kind == DLF_ME ? d->y[dl_state_count(&d->P)] : d->x, i);
     } else {
       if (d->mode == DLF_INSTANTIATED) return err(F, "getReal: outputs are not available before initialization mode");
       if (ensure_outputs(F)) return DLF_ERROR;
@@ -406,6 +494,7 @@ int dlf_set_real(dlf *F, const unsigned *vr, size_t n, const double *value) {
     if (F->in_iu && r != VR_X && r != VR_V && r != VR_A && r != VR_TAMB)
       return err(F, "setReal: value reference %u cannot be set in intermediate update mode (inputs only)", r);
     if (r == VR_X || r == VR_V || r == VR_A) {
+      if (r != VR_A) me_new_sample(F);
       if (r == VR_X) {
         double lo = dl_params_get(&d->P, DL_x_min), hi = dl_params_get(&d->P, DL_x_max);
         if (v < lo || v > hi)
@@ -438,6 +527,11 @@ int dlf_set_real(dlf *F, const unsigned *vr, size_t n, const double *value) {
       if (r == VR_RTOL) d->rtol = v;
       else d->atol_p = v;
       if (d->mode == DLF_STEP) dl_solver_set_tolerances(&d->S, d->rtol, d->atol_p);
+    } else if (r == VR_TAUX) {
+      if (range_check(F, "tau_x", v, "setReal")) return DLF_ERROR;
+      if (d->mode == DLF_CONT) return err(F, "setReal: parameters cannot change in continuous-time mode");
+      d->tau_x = v;
+      d->out_valid = 0;
     } else if ((pn = param_name(r, buf, sizeof buf)) != NULL) {
       int rc;
       if (d->mode != DLF_INSTANTIATED && d->mode != DLF_INIT) {
@@ -450,7 +544,7 @@ int dlf_set_real(dlf *F, const unsigned *vr, size_t n, const double *value) {
       if (rc) return err(F, "setReal: %s = %g rejected (%s)", pn, v, rc_text(rc));
       d->dirty = 1;
       d->out_valid = 0;
-    } else if (is_output_vr(F, r) || (r >= VR_STATE0 && r < VR_STATE0 + DL_MAX_STATES)) {
+    } else if (is_output_vr(F, r) || (r >= VR_STATE0 && r < VR_STATE0 + DL_MAX_ME_STATES)) {
       return err(F, "setReal: value reference %u is not an input or parameter", r);
     } else {
       return err(F, "setReal: unknown value reference %u", r);
@@ -496,7 +590,7 @@ int dlf_get_output_derivatives(dlf *F, const unsigned *vr, size_t n, const int *
                                double *value) {
   dlf_data *d;
   size_t k;
-  double yp[DL_MAX_STATES], ym[DL_MAX_STATES], fp[DL_MAX_STATES], fm[DL_MAX_STATES];
+  double yp[DL_MAX_STATES], ym[DL_MAX_STATES], fp[DL_MAX_ME_STATES] = {0}, fm[DL_MAX_ME_STATES] = {0};
   dl_point op, om;
   int i, ns, rc;
   const double eps = 1e-7;
@@ -514,6 +608,8 @@ int dlf_get_output_derivatives(dlf *F, const unsigned *vr, size_t n, const int *
   rc = dl_model_rhs(&d->P, d->x + eps * d->xd_end, d->v + eps * d->vd_end, d->a, yp, fp, &op);
   if (!rc) rc = dl_model_rhs(&d->P, d->x - eps * d->xd_end, d->v - eps * d->vd_end, d->a, ym, fm, &om);
   if (rc) return err(F, "getRealOutputDerivatives: %s", rc_text(rc));
+  fp[ns] = d->v + eps * d->vd_end; /* der(x_rod) = v */
+  fm[ns] = d->v - eps * d->vd_end;
   for (k = 0; k < n; ++k) {
     double a, b;
     if (order[k] != 1) return err(F, "getRealOutputDerivatives: order %d not provided (maxOutputDerivativeOrder = 1)", order[k]);
@@ -547,16 +643,16 @@ int dlf_exit_init(dlf *F) {
   d = &F->d;
   if (dlf_check_ranges(F, &d->P, "exitInitializationMode")) return DLF_ERROR;
   if (finalize(F)) return DLF_ERROR;
-  for (i = 0; i < dl_params_node_count(&d->P); ++i) d->mref[i] = dl_node_reference_mass(&d->P, i);
+  set_references(F);
   if (F->kind == DLF_CS) {
     rc = dl_solver_init(&d->S, &d->P, d->t_start, d->x, d->v, d->rtol, d->atol_p);
     if (rc) return err(F, "exitInitializationMode: solver init at x = %g m: %s", d->x, rc_text(rc));
-    d->ydot[0] = 0;
-    memcpy(d->ydot, dl_solver_rates(&d->S), sizeof d->ydot);
+    cs_rates(F);
     d->mode = DLF_STEP;
   } else {
     rc = dl_model_equilibrium(&d->P, d->x, d->y);
     if (rc) return err(F, "exitInitializationMode: equilibrium at x = %g m: %s", d->x, rc_text(rc));
+    d->y[dl_state_count(&d->P)] = d->x; /* x_rod starts at the input */
     d->mode = DLF_EVENT;
   }
   d->t = d->t_start;
@@ -626,7 +722,7 @@ static int step_with_intermediate_updates(dlf *F, double t1) {
     xs = d->x = Sx;
     vs = d->v = Sv;
     dl_solver_output(&d->S, &d->out);
-    memcpy(d->ydot, dl_solver_rates(&d->S), sizeof d->ydot);
+    cs_rates(F);
     d->out_valid = 1;
     F->in_iu = 1;
     F->iu(F->iu_ctx, ts);
@@ -714,7 +810,7 @@ int dlf_do_step(dlf *F, double t, double h) {
   memset(d->dv_set, 0, sizeof d->dv_set);
   memset(d->dv, 0, sizeof d->dv);
   dl_solver_output(&d->S, &d->out);
-  memcpy(d->ydot, dl_solver_rates(&d->S), sizeof d->ydot);
+  cs_rates(F);
   d->out_valid = 1;
   if (d->dT_set) {
     /* the input at the step end; der(T_state) and the next step's start follow it */
@@ -731,11 +827,12 @@ int dlf_do_step(dlf *F, double t, double h) {
 }
 
 /* ---- model exchange ---- */
-int dlf_n_states(const dlf *F) { return F ? dl_state_count(&F->d.P) : 0; }
+int dlf_n_states(const dlf *F) { return F ? n_states(F) : 0; }
 
 int dlf_set_time(dlf *F, double t) {
   if (dlf_mode_check(F, "setTime", DLF_M(DLF_INIT) | DLF_M(DLF_EVENT) | DLF_M(DLF_CONT))) return DLF_ERROR;
   if (!isfinite(t)) return err(F, "setTime: not finite");
+  if (t != F->d.t) F->d.out_valid = 0; /* ME: the held input moves on with time */
   F->d.t = t;
   return DLF_OK;
 }
@@ -745,11 +842,12 @@ int dlf_set_states(dlf *F, const double *x, size_t n) {
   int N;
   if (dlf_mode_check(F, "setContinuousStates", DLF_M(DLF_EVENT) | DLF_M(DLF_CONT))) return DLF_ERROR;
   N = dl_params_node_count(&F->d.P);
-  if (!x || n != (size_t)dl_state_count(&F->d.P))
-    return err(F, "setContinuousStates: expected %d states", dl_state_count(&F->d.P));
+  if (!x || n != (size_t)n_states(F))
+    return err(F, "setContinuousStates: expected %d states", n_states(F));
   for (i = 0; i < n; ++i)
     if (!isfinite(x[i])) return err(F, "setContinuousStates: state %d is not finite", (int)i);
-  for (i = 0; i < n; ++i) F->d.y[i] = ((int)i < N ? F->d.mref[i] : 0.0) + x[i];
+  for (i = 0; i < n; ++i) F->d.y[i] = x[i];
+  for (i = 0; i < (size_t)N; ++i) F->d.y[i] += F->d.mref[i] + F->d.cref[i] * x[n - 1];
   F->d.out_valid = 0;
   return DLF_OK;
 }
@@ -759,25 +857,26 @@ int dlf_get_states(dlf *F, double *x, size_t n) {
   int N;
   if (dlf_mode_check(F, "getContinuousStates", DLF_M(DLF_INIT) | DLF_M(DLF_EVENT) | DLF_M(DLF_CONT) | DLF_M(DLF_TERMINATED))) return DLF_ERROR;
   N = dl_params_node_count(&F->d.P);
-  if (!x || n != (size_t)dl_state_count(&F->d.P))
-    return err(F, "getContinuousStates: expected %d states", dl_state_count(&F->d.P));
+  if (!x || n != (size_t)n_states(F))
+    return err(F, "getContinuousStates: expected %d states", n_states(F));
   if (F->d.mode == DLF_INIT && ensure_outputs(F)) return DLF_ERROR;
-  for (i = 0; i < n; ++i) x[i] = F->d.y[i] - ((int)i < N ? F->d.mref[i] : 0.0);
+  for (i = 0; i < n; ++i) x[i] = host_state(F, F->d.y, F->d.y[n - 1], (int)i);
   return DLF_OK;
 }
 
 int dlf_get_derivatives(dlf *F, double *dx, size_t n) {
+  size_t i;
   if (dlf_mode_check(F, "getDerivatives", DLF_M(DLF_INIT) | DLF_M(DLF_EVENT) | DLF_M(DLF_CONT) | DLF_M(DLF_TERMINATED))) return DLF_ERROR;
-  if (!dx || n != (size_t)dl_state_count(&F->d.P))
-    return err(F, "getDerivatives: expected %d states", dl_state_count(&F->d.P));
+  if (!dx || n != (size_t)n_states(F))
+    return err(F, "getDerivatives: expected %d states", n_states(F));
   if (ensure_outputs(F)) return DLF_ERROR;
-  memcpy(dx, F->d.ydot, n * sizeof(double));
+  for (i = 0; i < n; ++i) dx[i] = host_rate(F, F->d.ydot, (int)i);
   return DLF_OK;
 }
 
 /* Nominal state sizes: the oil mass that changes a node's pressure by 1 bar
- * (m dp / beta), the presliding deflection F_c / k of the friction, and 1 K
- * for the oil temperature of the self-heating model. */
+ * (m dp / beta), the presliding deflection F_c / k of the friction, 1 K for
+ * the oil temperature of the self-heating model and 1 mm for the rod position. */
 int dlf_get_nominals(dlf *F, double *x, size_t n) {
   const dl_params *P;
   size_t i;
@@ -786,8 +885,8 @@ int dlf_get_nominals(dlf *F, double *x, size_t n) {
   if (finalize(F)) return DLF_ERROR;
   P = &F->d.P;
   N = dl_params_node_count(P);
-  if (!x || n != (size_t)dl_state_count(P))
-    return err(F, "getNominalsOfContinuousStates: expected %d states", dl_state_count(P));
+  if (!x || n != (size_t)n_states(F))
+    return err(F, "getNominalsOfContinuousStates: expected %d states", n_states(F));
   for (i = 0; i < (size_t)N; ++i) {
     double nom = dl_node_reference_mass(P, i) * 1e5 / dl_params_oil_beta(P);
     x[i] = nom > 0 ? nom : 1e-6;
@@ -797,7 +896,22 @@ int dlf_get_nominals(dlf *F, double *x, size_t n) {
     x[N] = (Fc > 0 && kz > 0) ? Fc / kz : 1e-4;
   }
   if (dl_params_is_thermal(P)) x[N + 1] = 1.0; /* oil temperature, K */
+  x[dl_state_count(P)] = 1e-3;                 /* x_rod, m */
   return DLF_OK;
+}
+
+/* The model at the given inputs and states, for this instance's kind: Model
+ * Exchange (dl_me_rhs, x_rod the last state) or the core's states alone (CS). */
+static int eval_at(dlf *F, double x, double v, double a, const double *y, double *ydot, dl_point *out, double *J,
+                   double *fx, double *fv) {
+  dlf_data *d = &F->d;
+  int n = dl_state_count(&d->P);
+  if (F->kind == DLF_ME) {
+    dl_me_input u = me_input(F, x - d->x, v - d->v, a - d->a);
+    return dl_me_rhs(&d->P, &u, d->tau_x, y, ydot, out, J, fx, fv);
+  }
+  ydot[n] = v;
+  return dl_model_sensitivities(&d->P, x, v, a, y, ydot, out, J, fx, fv);
 }
 
 /* Directional derivative: unknowns are state derivatives (analytic, from the
@@ -810,9 +924,9 @@ int dlf_get_nominals(dlf *F, double *x, size_t n) {
 int dlf_directional(dlf *F, const unsigned *unknown, size_t nu, const unsigned *known, size_t nk,
                     const double *dknown, double *dunknown) {
   dlf_data *d;
-  double dy[DL_MAX_STATES] = {0}, dxi = 0, dvi = 0, dai = 0, dti = 0;
-  double J[DL_MAX_STATES * DL_MAX_STATES], fx[DL_MAX_STATES], fv[DL_MAX_STATES], f0[DL_MAX_STATES];
-  double y[DL_MAX_STATES];
+  double dy[DL_MAX_ME_STATES] = {0}, dxi = 0, dvi = 0, dai = 0, dti = 0;
+  double J[DL_MAX_ME_STATES * DL_MAX_ME_STATES], fx[DL_MAX_ME_STATES], fv[DL_MAX_ME_STATES], f0[DL_MAX_ME_STATES];
+  double y[DL_MAX_ME_STATES], dr[DL_MAX_ME_STATES] = {0};
   dl_point o0;
   size_t k;
   int i, j, n, rc, need_fd = 0;
@@ -822,8 +936,8 @@ int dlf_directional(dlf *F, const unsigned *unknown, size_t nu, const unsigned *
   if (dlf_mode_check(F, "getDirectionalDerivative", DLF_M(DLF_INIT) | DLF_M(DLF_STEP) | DLF_M(DLF_EVENT) | DLF_M(DLF_CONT))) return DLF_ERROR;
   if (ensure_outputs(F)) return DLF_ERROR;
   d = &F->d;
-  n = dl_state_count(&d->P);
-  memcpy(y, (d->mode == DLF_INIT) ? d->y : cur_y(F), sizeof y);
+  n = F->kind == DLF_ME ? n_states(F) : dl_state_count(&d->P);
+  memcpy(y, (d->mode == DLF_INIT || F->kind == DLF_ME) ? d->y : cur_y(F), (size_t)n * sizeof(double));
   for (k = 0; k < nk; ++k) {
     unsigned r = known[k];
     if (!isfinite(dknown[k])) return err(F, "getDirectionalDerivative: seed not finite");
@@ -834,17 +948,23 @@ int dlf_directional(dlf *F, const unsigned *unknown, size_t nu, const unsigned *
     else if (r >= VR_STATE0 && r < VR_STATE0 + (unsigned)n && F->kind == DLF_ME) dy[r - VR_STATE0] += dknown[k];
     else return err(F, "getDirectionalDerivative: value reference %u is not a known (input or state)", r);
   }
-  rc = dl_model_sensitivities(&d->P, d->x, d->v, d->a, y, f0, &o0, J, fx, fv);
+  /* the host's state seed (host_state) in core masses: dm_i = ds_i + cref_i dx_rod */
+  if (F->kind == DLF_ME)
+    for (i = 0; i < dl_params_node_count(&d->P); ++i) dy[i] += d->cref[i] * dy[n - 1];
+  rc = eval_at(F, d->x, d->v, d->a, y, f0, &o0, J, fx, fv);
   if (rc) return err(F, "getDirectionalDerivative: %s", rc_text(rc));
-  for (k = 0; k < nu; ++k) {
-    unsigned r = unknown[k];
-    if (r >= VR_DER0 && r < VR_DER0 + (unsigned)n && F->kind == DLF_ME) {
-      double s = fx[r - VR_DER0] * dxi + fv[r - VR_DER0] * dvi;
-      i = (int)(r - VR_DER0);
+  if (F->kind == DLF_ME) /* the rates' change, core coordinates; host_rate maps it */
+    for (i = 0; i < n; ++i) {
+      double s = fx[i] * dxi + fv[i] * dvi;
       for (j = 0; j < n; ++j) s += J[i * n + j] * dy[j];
       if (dl_params_is_thermal(&d->P) && i == dl_params_node_count(&d->P) + 1)
         s -= J[i * n + i] * dti; /* dT/dt is linear in T_ambient with the gain -d(dT/dt)/dT */
-      dunknown[k] = s;
+      dr[i] = s;
+    }
+  for (k = 0; k < nu; ++k) {
+    unsigned r = unknown[k];
+    if (r >= VR_DER0 && r < VR_DER0 + (unsigned)n && F->kind == DLF_ME) {
+      dunknown[k] = host_rate(F, dr, (int)(r - VR_DER0));
     } else if (is_output_vr(F, r)) {
       need_fd = 1;
     } else {
@@ -852,9 +972,10 @@ int dlf_directional(dlf *F, const unsigned *unknown, size_t nu, const unsigned *
     }
   }
   if (need_fd) {
-    double nom[DL_MAX_STATES], sc = 0, eps, yp[DL_MAX_STATES], ym[DL_MAX_STATES], fp[DL_MAX_STATES], fm[DL_MAX_STATES];
+    double nom[DL_MAX_ME_STATES], sc = 0, eps, yp[DL_MAX_ME_STATES], ym[DL_MAX_ME_STATES], fp[DL_MAX_ME_STATES],
+                                  fm[DL_MAX_ME_STATES];
     dl_point op, om;
-    dlf_get_nominals(F, nom, (size_t)n);
+    dlf_get_nominals(F, nom, (size_t)n_states(F));
     sc = fmax(fabs(dxi) / 1e-3, fmax(fabs(dvi) / 1e-2, fabs(dai)));
     for (j = 0; j < n; ++j) sc = fmax(sc, fabs(dy[j]) / nom[j]);
     eps = sc > 0 ? 1e-4 / sc : 0.0;
@@ -863,8 +984,8 @@ int dlf_directional(dlf *F, const unsigned *unknown, size_t nu, const unsigned *
       ym[j] = y[j] - eps * dy[j];
     }
     if (eps > 0) {
-      rc = dl_model_rhs(&d->P, d->x + eps * dxi, d->v + eps * dvi, d->a + eps * dai, yp, fp, &op);
-      if (!rc) rc = dl_model_rhs(&d->P, d->x - eps * dxi, d->v - eps * dvi, d->a - eps * dai, ym, fm, &om);
+      rc = eval_at(F, d->x + eps * dxi, d->v + eps * dvi, d->a + eps * dai, yp, fp, &op, NULL, NULL, NULL);
+      if (!rc) rc = eval_at(F, d->x - eps * dxi, d->v - eps * dvi, d->a - eps * dai, ym, fm, &om, NULL, NULL, NULL);
       if (rc) return err(F, "getDirectionalDerivative: %s", rc_text(rc));
     }
     for (k = 0; k < nu; ++k) {
@@ -953,15 +1074,18 @@ int dlf_state_check(dlf *F, const dlf_data *s, const char *fn) {
   {
     const double sc[] = {s->x, s->v, s->a, s->dx[0], s->dx[1], s->dx[2], s->dv[0], s->dv[1], s->dv[2], s->dT[0], s->dT[1],
                          s->dT[2], s->t, s->t_start, s->rtol, s->atol_p, s->xd_end, s->vd_end, s->iu_t, s->iu_v,
+                         s->me_t, s->me_tp, s->me_vp,
                          o->F, o->V_gas, o->z, o->F_friction, o->P_diss, o->oil_mass, o->T, o->p_min};
-    if (!finite_n(sc, (int)(sizeof sc / sizeof sc[0])) || !finite_n(s->y, DL_MAX_STATES) ||
-        !finite_n(s->mref, DL_MAX_STATES) || !finite_n(s->ydot, DL_MAX_STATES) || !finite_n(o->p, DL_MAX_NODES) ||
+    if (!finite_n(sc, (int)(sizeof sc / sizeof sc[0])) || !finite_n(s->y, DL_MAX_ME_STATES) ||
+        !finite_n(s->mref, DL_MAX_STATES) || !finite_n(s->cref, DL_MAX_NODES) || !finite_n(s->ydot, DL_MAX_ME_STATES) || !finite_n(o->p, DL_MAX_NODES) ||
         !finite_n(o->lift, DL_MAX_ELEMS) || !finite_n(o->flow, DL_MAX_ELEMS))
       return err(F, "%s: a number in the state is not finite", fn);
   }
   for (i = 0; i < dl_params_node_count(&s->P); ++i)
     if (s->mref[i] < 0) return err(F, "%s: reference mass of node %d is negative", fn, i);
   if (!(s->rtol > 0 && s->rtol < 1) || !(s->atol_p > 0)) return err(F, "%s: the state's tolerances are out of range", fn);
+  if (range_check(F, "tau_x", s->tau_x, fn)) return DLF_ERROR;
+  if (s->me_n < 0 || s->me_n > 2) return err(F, "%s: the state's input sample count %d is not 0, 1 or 2", fn, s->me_n);
   if (s->x < dl_params_get(&s->P, DL_x_min) || s->x > dl_params_get(&s->P, DL_x_max))
     return err(F, "%s: the state's x = %g m is beyond the end stops", fn, s->x);
   return DLF_OK;

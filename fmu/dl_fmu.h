@@ -15,7 +15,10 @@
  *   100+i scalar i of DL_SCALAR_LIST (not T_ambient: it is the input 4)
  *   200+k K(k+1)   210+k ScaleAch(k+1)   220 leakageGap  221 s_rel  222 gas_preload
  *   230 rtol  231 atol_p (Pa)        solver tolerances (co-simulation)
- *   300+i ME state i: node oil mass minus its reference (kg), last: z (m)
+ *   232 tau_x (s)                    relaxation time of the rod-position state (ME)
+ *   300+i ME state i: node oil masses minus the mass each holds at its
+ *         reference pressure at x_rod, m_i - mref_i - cref_i x_rod (kg), z (m),
+ *         T_state (K, self-heating only), last: the rod position x_rod (m)
  *   310+i its derivative
  */
 #ifndef DL_FMU_H
@@ -62,10 +65,11 @@ enum { DLF_INSTANTIATED = 1,
 #define VR_PRELOAD 222
 #define VR_RTOL 230
 #define VR_ATOL 231
+#define VR_TAUX 232
 #define VR_STATE0 300
 #define VR_DER0 310
 /* the per-node, per-element and per-state ranges above are 10 wide at most */
-#if DL_MAX_NODES > 9 || DL_MAX_ELEMS > 10 || DL_MAX_STATES > 10
+#if DL_MAX_NODES > 9 || DL_MAX_ELEMS > 10 || DL_MAX_ME_STATES > 10
 #error "the core's limits exceed the FMU value-reference ranges (dl_fmu.h)"
 #endif
 
@@ -87,17 +91,23 @@ typedef struct {
   int dx_set[3], dv_set[3];
   double dT[3]; /* T_ambient Taylor coefficients (FMI 2 CS) for the next step */
   int dT_set;
-  double y[DL_MAX_STATES];    /* model-exchange states (absolute core states) */
+  double y[DL_MAX_ME_STATES]; /* model-exchange states (absolute core states, then x_rod) */
   double mref[DL_MAX_STATES]; /* reference node masses of the run (ME state offset) */
+  double cref[DL_MAX_NODES];  /* dm/dx of each node at its reference pressure (kg/m) */
   double t;                   /* time (ME: set by host; CS: S.t) */
   double t_start;
   double rtol, atol_p;
+  double tau_x; /* relaxation time of x_rod toward the input x (ME, s) */
+  /* ME: the time of the host's last sample of x, v (set at the time last set
+   * with setTime), and the time and v of the sample before (dl_me_input) */
+  double me_t, me_tp, me_vp;
+  int me_n;              /* samples so far: 0, 1, or 2 (a sample before exists) */
   double xd_end, vd_end; /* input rates at the end of the last step */
   double iu_t, iu_v;     /* FMI 3 intermediate update: the host's last sample of v */
   int iu_have;           /* 1 once the host has set v in an intermediate update */
   int mode, dirty, out_valid;
-  dl_point out; /* outputs at the current time and inputs */
-  double ydot[DL_MAX_STATES];
+  dl_point out;                  /* outputs at the current time and inputs */
+  double ydot[DL_MAX_ME_STATES]; /* CS: the solver's rates, then v */
 } dlf_data;
 
 struct dlf_state;
@@ -174,7 +184,7 @@ int dlf_check_ranges(dlf *F, const dl_params *P, const char *fn);
  * header words 0..6 and the payload.  Every field of a state read back is
  * validated before use (dlf_state_check). */
 #define DLF_HDR_WORDS 8
-#define DLF_STATE_FORMAT 2u
+#define DLF_STATE_FORMAT 3u
 unsigned dlf_fnv1a32(const unsigned char *p, size_t n, unsigned h);
 void *dlf_state_get(dlf *F, void *reuse);
 int dlf_state_set(dlf *F, const void *s);

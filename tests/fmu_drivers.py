@@ -2,7 +2,8 @@
 """FMPy-based drivers for the FMU tests and the benchmark.
 
 FMPy's ``simulate_fmu`` applies continuous inputs of a Model Exchange FMU only at
-output points (zero-order hold, and CVODE in CV_NORMAL mode steps past them), and its
+output points (zero-order hold, and CVODE in CV_NORMAL mode steps past them; the FMU
+copes with that, tests/test_fmu.py runs it plainly too), and its
 Co-Simulation input-derivative path sizes its derivative buffer for 9 inputs.  These
 drivers therefore call FMPy's FMU classes and its CVODE wrapper directly, with the
 input evaluated at every right-hand-side call (ME) or set with its derivatives at

@@ -170,6 +170,57 @@ def test_fmi3_cs_and_me(fmus, damper):
     assert e < 0.02
 
 
+@pytest.mark.parametrize("ver", [2, 3])
+def test_me_with_inputs_held_between_output_points(fmus, damper, ver):
+    """Plain FMPy Model Exchange: ``simulate_fmu`` sets x and v only at its 0.1 ms output
+    points and CVODE (at the FMU's default tolerance, 1e-4) steps past them with the
+    inputs held.  The volumes follow the rod-position state and v runs on the line
+    through the host's last two samples (dl_me_rhs), so every output sample of 15 mm @
+    6 Hz matches the in-process model on the exact sine."""
+    from fmpy import simulate_fmu
+
+    f, A, h = 6, 15, 1e-4
+    T = 3 / f
+    t = np.arange(0, T + 1e-9, h)
+    xf, vf, _ = sine(A * 1e-3, f)
+    sig = np.zeros(len(t), dtype=[("time", float), ("x", float), ("v", float)])
+    sig["time"], sig["x"], sig["v"] = t, xf(t), vf(t)
+    Fr = damper.simulate(t, xf(t), vf(t), rtol=1e-7, atol_bar=1e-4).F
+    r = simulate_fmu(
+        str(fmus[(ver, False)]), fmi_type="ModelExchange", input=sig, output=["F"], stop_time=T, output_interval=h
+    )
+    assert len(r) == len(t) and np.allclose(r["time"], t, rtol=0, atol=1e-9)
+    e = np.abs(r["F"] - Fr).max() / np.abs(Fr).max()
+    print(f"\nFMI {ver} ME in plain simulate_fmu, inputs held over 0.1 ms: max error {100 * e:.3f} % of peak")
+    # measured 0.27 % (both FMI versions; 47 % before the rod-position state and the line
+    # through the samples, with the volumes taken from the held x)
+    assert e < 0.005
+
+
+@pytest.mark.parametrize("ver", [2, 3])
+def test_me_rod_position_relaxes_toward_x(fmus, ver):
+    """der(x_rod) = v + (x - x_rod) / tau_x at the sample's own time (closed form of the
+    state equation), and the host's x_rod seed moves only der(x_rod) among the rates by
+    -1 / tau_x (directional derivative against that closed form)."""
+    op = Opened(fmus[(ver, False)])
+    vr = op.vr
+    m, set_r, get_r, dd = _me_in_continuous_time(op)
+    nx = op.md.numberOfContinuousStates
+    assert [v.name for v in op.md.modelVariables if v.valueReference == 300 + nx - 1] == ["x_rod"]
+    tau = get_r([vr["tau_x"]])[0]
+    assert tau == fmu.TAU_X_S
+    set_r([vr["x"], vr["v"]], [2e-3, 0.1])  # x moved 2 mm away from x_rod = 0
+    x = _states(m, nx)
+    assert x[-1] == 0.0
+    d = _derivatives(m, nx)
+    assert d[-1] == pytest.approx(0.1 + 2e-3 / tau, rel=1e-14)
+    ders = [vr[f"der({n})"] for n in ("m_rebound_dev", "m_compression_dev", "m_reservoir_dev", "z", "x_rod")]
+    s = np.array(dd(ders, [vr["x_rod"]], [1.0]))
+    assert s[-1] == pytest.approx(-1.0 / tau, rel=1e-14)
+    m.terminate()
+    m.freeInstance()
+
+
 def test_four_instances(fmus):
     op = Opened(fmus[(2, False)])
     xf, vf, af = sine(8e-3, 30)
@@ -418,6 +469,15 @@ def hot_fmus(tmp_path_factory, hot_damper):
     }
 
 
+def _states(m, nx):
+    """Continuous states of an FMPy FMU2Model / FMU3Model as a numpy array."""
+    import ctypes as C
+
+    buf = (C.c_double * nx)()
+    m.getContinuousStates(buf, nx)
+    return np.array(buf)
+
+
 def _derivatives(m, nx):
     """State derivatives of an FMPy FMU2Model / FMU3Model as a numpy array."""
     import ctypes as C
@@ -568,12 +628,13 @@ def test_t_ambient_directional_derivative_me(hot_fmus, ver):
     m, set_r, get_r, dd = _me_in_continuous_time(op)
     der_names = [f"der({n})" for n in ("m_rebound_dev", "m_compression_dev", "m_reservoir_dev", "z", "T_state")]
     unknowns = [vr[n] for n in der_names] + [vr["F"], vr["oil_temperature"]]
-    f0 = _derivatives(m, 5)
+    f0 = _derivatives(m, 6)  # the states above, then x_rod
     set_r([vr["T_ambient"]], [T_DEF + 10.0])
-    f1 = _derivatives(m, 5)
+    f1 = _derivatives(m, 6)
     # dT/dt = (P_diss - hA (T - T_amb)) / C: +10 K of ambient is +10 hA / C = +20 K/s at once
-    assert f1[-1] - f0[-1] == pytest.approx(10.0 * HOT_HA / HOT_C, rel=1e-9)
-    np.testing.assert_array_equal(f1[:-1], f0[:-1])  # no other derivative sees the ambient
+    assert f1[4] - f0[4] == pytest.approx(10.0 * HOT_HA / HOT_C, rel=1e-9)
+    others = [0, 1, 2, 3, 5]
+    np.testing.assert_array_equal(f1[others], f0[others])  # no other derivative sees the ambient
     s = np.array(dd(unknowns, [vr["T_ambient"]], [1.0]))
     print(f"\nFMI {ver} ME: d der(T_state) / d T_ambient = {s[4]:.12g} 1/s (hA/C = {HOT_HA / HOT_C:g})")
     assert s[4] == pytest.approx(HOT_HA / HOT_C, rel=1e-12)
@@ -644,7 +705,7 @@ def test_t_ambient_bad_values_are_errors(hot_fmus, ver, kind, capfd):
         inst.doStep(0.0, 1e-3)
     else:
         inst.enterContinuousTimeMode()
-        assert np.all(np.isfinite(_derivatives(inst, 5)))
+        assert np.all(np.isfinite(_derivatives(inst, op.md.numberOfContinuousStates)))
     T = get_r([vr["oil_temperature"]])[0]
     assert T == pytest.approx(T_DEF, abs=1e-6)
     inst.terminate()

@@ -247,6 +247,61 @@ int dl_model_jacobian(const dl_params *P, double x, double v, double a, const do
   return dl_model_eval(P, x, v, a, y, f, NULL, J, NULL, NULL, NULL);
 }
 
+/* Model Exchange states: the core's and the rod position x_r. */
+int dl_me_state_count(const dl_params *P) { return P ? dl_state_count(P) + 1 : 0; }
+
+/* The Model Exchange right-hand side, y = [core states, x_r] (damperlab.h):
+ *   v_e = v + s_v tc,  x_e = x + v t + s_v tc (t - tc / 2),  tc = min(t, 64 span),
+ *   f_core = f(x_r, v_e, a, y_core),  dx_r/dt = v_e + (x_e - x_r) / tau_x.
+ * Jacobian (m = n + 1 states, row-major m x m) from the core's df/dy and df/dx:
+ *   J[i][j] = df_i/dy_j,  J[i][n] = df_i/dx,  J[n][j] = 0,  J[n][n] = -1/tau_x;
+ * sensitivities to the sample, with g = dv_e/dv = 1 + tc / span and
+ * q = dx_e/dv = t + tc (t - tc / 2) / span (g = 1, q = t without a span):
+ *   fx = (0, .., 0, 1/tau_x),  fv = (g df/dv, g + q / tau_x). */
+int dl_me_rhs(const dl_params *P, const dl_me_input *u, double tau_x, const double *y,
+              double *ydot, dl_point *out, double *J, double *fx, double *fv) {
+  double Jc[DL_MAX_STATES * DL_MAX_STATES], fxc[DL_MAX_STATES], fvc[DL_MAX_STATES];
+  double t, tc = 0.0, sv = 0.0, g = 1.0, q, ve, xe;
+  const int deriv = J || fx || fv;
+  int n, m, i, j, rc;
+  if (!P || !P->finalized || !u || !y || !ydot) return DL_ERR_ARG;
+  if (!(tau_x > 0.0) || !isfinite(tau_x)) return DL_ERR_ARG;
+  if (!(isfinite(u->age) && isfinite(u->v_prev) && isfinite(u->span))) return DL_ERR_INPUT;
+  t = u->age > 0.0 ? u->age : 0.0;
+  q = t;
+  if (u->span > 0.0) {
+    tc = t < DL_ME_SLOPE_SPANS * u->span ? t : DL_ME_SLOPE_SPANS * u->span;
+    sv = (u->v - u->v_prev) / u->span;
+    g = 1.0 + tc / u->span;
+    q = t + tc * (t - 0.5 * tc) / u->span;
+  }
+  ve = u->v + sv * tc;
+  xe = u->x + u->v * t + sv * tc * (t - 0.5 * tc);
+  n = dl_state_count(P);
+  m = n + 1;
+  rc = dl_model_eval(P, y[n], ve, u->a, y, ydot, out, deriv ? Jc : NULL, deriv ? fxc : NULL,
+                     deriv ? fvc : NULL, NULL);
+  if (rc) return rc;
+  ydot[n] = ve + (xe - y[n]) / tau_x;
+  if (J) {
+    for (i = 0; i < n; ++i) {
+      for (j = 0; j < n; ++j) J[i * m + j] = Jc[i * n + j];
+      J[i * m + n] = fxc[i];
+    }
+    for (j = 0; j < n; ++j) J[n * m + j] = 0.0;
+    J[n * m + n] = -1.0 / tau_x;
+  }
+  if (fx) {
+    for (i = 0; i < n; ++i) fx[i] = 0.0;
+    fx[n] = 1.0 / tau_x;
+  }
+  if (fv) {
+    for (i = 0; i < n; ++i) fv[i] = g * fvc[i];
+    fv[n] = g + q / tau_x;
+  }
+  return DL_SUCCESS;
+}
+
 /* Static equilibrium at extension x0: all nodes at one pressure p with the
  * total oil mass of the reference state,  sum_i m_i(p, x0) = m_total.
  * Each m_i(p) is increasing in p, so bisection on p is safe. */

@@ -21,9 +21,12 @@ Variables (value references are fixed by ``fmu/dl_fmu.h``):
   gas fill temperature and ``C_thermal``, whose sign sets the number of states), ``K1..K4``,
   ``ScaleAch1..4``, ``leakageGap`` and ``gas_preload`` (tunable; a new preload during a run
   recharges the gas at its current volume), ``s_rel`` (fixed: it is the oil fill), solver
-  ``rtol``/``atol_p``;
+  ``rtol``/``atol_p``, and ``tau_x`` (s), the relaxation time of the rod-position state;
 - Model Exchange states: node oil masses minus their reference (kg), the friction
-  presliding state ``z`` (m) and, with the self-heating model, ``T_state`` (K).
+  presliding state ``z`` (m), with the self-heating model ``T_state`` (K), and last the
+  rod position ``x_rod`` (m), ``der(x_rod) = v + (x - x_rod) / tau_x``: the chamber
+  volumes follow ``x_rod``, so a host that holds ``x`` and ``v`` between its output
+  points moves them continuously (docs/theory.md, Model Exchange with held inputs).
 """
 
 from __future__ import annotations
@@ -53,7 +56,13 @@ VR_TIME, VR_X, VR_V, VR_A, VR_TAMB = 0, 1, 2, 3, 4
 VR_F, VR_P0, VR_LIFT0 = 10, 11, 20
 VR_VGAS, VR_PDISS, VR_FFRIC, VR_PMIN, VR_TOIL, VR_FLOW0, VR_CAV = 30, 31, 32, 34, 35, 40, 50
 VR_SCALAR0, VR_K0, VR_SCALE0, VR_GAP, VR_SREL, VR_PRELOAD = 100, 200, 210, 220, 221, 222
-VR_RTOL, VR_ATOL, VR_STATE0, VR_DER0 = 230, 231, 300, 310
+VR_RTOL, VR_ATOL, VR_TAUX, VR_STATE0, VR_DER0 = 230, 231, 232, 300, 310
+
+#: default relaxation time (s) of the Model Exchange rod-position state x_rod toward the
+#: input x: slow beside a host's output interval h (the ripple it adds to dx_rod/dt is
+#: h / (2 tau_x) of v, 0.05 % at h = 0.1 ms), fast enough to pull x_rod back onto x
+#: within a fraction of a second when the host's v is not the derivative of its x
+TAU_X_S = 0.1
 
 # C_thermal > 0, thermal_mode and T_lag_s > 0 set the state count; friction_node is structure
 FIXED_SCALARS = {"x_min", "x_max", "T_gas_fill", "C_thermal", "thermal_mode", "T_lag_s", "friction_node"}
@@ -105,6 +114,7 @@ PARAM_RANGES: dict[str, tuple[float, float, bool, bool, bool]] = {
     "friction_node": (-1.0, 5.0, False, False, True),  # a node index (DL_MAX_NODES - 1), or -1: none
     "thermal_mode": (0.0, 2.0, False, False, True),
     "T_lag_s": (0.0, 1e5, False, False, False),
+    "tau_x": (0.0, 1e3, True, False, False),
 }
 MAX_ELEMS = 10  # DL_MAX_ELEMS of damperlab.h: K1..K10
 
@@ -197,7 +207,7 @@ def variables(damper: Damper, params: _core.Params, rtol: float, atol_p: float) 
         raise ValueError(f"{damper.name}: the template names {len(nodes)} nodes, the parameter block has {nn}")
     elems = list(getattr(damper, "element_names", None) or [f"elem{k}" for k in range(params.n_elems)])
     lifted = set(getattr(damper, "lift_names", None) or (set(elems) - {"leakage"}))  # valves, not gaps
-    ns = params.n_states  # node masses, friction, and the oil temperature when self-heating
+    ns = params.n_states + 1  # node masses, friction, the oil temperature when self-heating, x_rod
     states = [VR_STATE0 + i for i in range(ns)]
     inp = (VR_X, VR_V)
     T_amb = params.get("T_ambient")
@@ -363,13 +373,28 @@ def variables(damper: Damper, params: _core.Params, rtol: float, atol_p: float) 
             "absolute pressure tolerance of the co-simulation integrator",
         )
     )
+    V.append(
+        Var(
+            "tau_x",
+            VR_TAUX,
+            "parameter",
+            "tunable",
+            "exact",
+            TAU_X_S,
+            "s",
+            "relaxation time of the Model Exchange rod position x_rod toward the input x",
+        )
+    )
     # model-exchange states and derivatives
-    snames = [f"m_{n}_dev" for n in nodes] + ["z"] + (["T_state"] if ns > nn + 1 else [])
-    units = ["kg"] * nn + ["m", "K"]
-    descs = [f"oil mass of the {n} chamber minus its reference" for n in nodes] + [
-        "presliding deflection of the seal friction",
-        "oil temperature (self-heating model)",
-    ]
+    thermal = ns > nn + 2
+    snames = [f"m_{n}_dev" for n in nodes] + ["z"] + (["T_state"] if thermal else []) + ["x_rod"]
+    units = ["kg"] * nn + ["m"] + (["K"] if thermal else []) + ["m"]
+    descs = (
+        [f"oil mass of the {n} chamber minus what it holds at its reference pressure at x_rod" for n in nodes]
+        + ["presliding deflection of the seal friction"]
+        + (["oil temperature (self-heating model)"] if thermal else [])
+        + ["rod position of Model Exchange, der(x_rod) = v + (x - x_rod) / tau_x (Co-Simulation: x)"]
+    )
     for i, n in enumerate(snames):
         V.append(Var(n, VR_STATE0 + i, "local", initial="calculated", unit=units[i], state=True, description=descs[i]))
     for i, n in enumerate(snames):
@@ -382,7 +407,8 @@ def variables(damper: Damper, params: _core.Params, rtol: float, atol_p: float) 
                 initial="calculated",
                 unit=units[i] + "/s",
                 derivative_of=VR_STATE0 + i,
-                deps=tuple(states) + inp + ((VR_TAMB,) if n == "T_state" else ()),
+                deps=((VR_STATE0 + i,) + inp if n == "x_rod" else tuple(states) + inp)
+                + ((VR_TAMB,) if n == "T_state" else ()),
                 description=f"time derivative of {n}",
             )
         )
@@ -631,6 +657,7 @@ def stage_sources(
         "/* generated by damperlab.fmu.export: ties this source to its model description */\n"
         "#ifndef DL_FMU_CONFIG_H\n#define DL_FMU_CONFIG_H\n"
         f'#define DL_FMU_GUID "{token}"\n#define DL_FMU_RTOL {rtol!r}\n#define DL_FMU_ATOL {atol_p!r}\n'
+        f"#define DL_FMU_TAU_X {TAU_X_S!r}\n"
         "/* parameter ranges: name, min, max, min open, max open, integer (damperlab.fmu.PARAM_RANGES) */\n"
         f"#define DL_FMU_RANGES \\\n  {ranges_c()}\n#endif\n"
     )

@@ -53,8 +53,9 @@ extern "C" {
 #define DL_MAX_NODES 6
 #define DL_MAX_ELEMS 10
 #define DL_MAX_TABLE 256
-#define DL_MAX_STATES (DL_MAX_NODES + 2) /* node masses, friction, oil temperature */
-#define DL_BDF_QMAX 5                    /* highest order of the BDF integrator (solver_method 2) */
+#define DL_MAX_STATES (DL_MAX_NODES + 2)     /* node masses, friction, oil temperature */
+#define DL_MAX_ME_STATES (DL_MAX_STATES + 1) /* and the rod position (dl_me_rhs) */
+#define DL_BDF_QMAX 5                        /* highest order of the BDF integrator (solver_method 2) */
 
 /* Return codes. */
 #define DL_SUCCESS 0
@@ -321,6 +322,29 @@ DL_API int dl_model_rhs(const dl_params *P, double x, double v, double a,
 DL_API int dl_model_jacobian(const dl_params *P, double x, double v, double a,
                              const double *y, double *J /* n x n row-major */);
 DL_API int dl_model_equilibrium(const dl_params *P, double x0, double *y);
+/* Model Exchange for hosts that hold the inputs between their own points
+ * (docs/theory.md, Model Exchange with held inputs).  The input is the host's
+ * last sample x, v, a, taken age s ago, and the v of the sample before it,
+ * span s earlier (span 0: none).  Between samples v continues on the line
+ * through the two, for at most DL_ME_SLOPE_SPANS spans (then it is held, so
+ * a noisy slope cannot run away), and x moves at that v:
+ *   v_e = v + s_v tc,   x_e = x + v t + s_v tc (t - tc / 2),
+ *   t = max(age, 0),  tc = min(t, DL_ME_SLOPE_SPANS span),  s_v = (v - v_prev) / span.
+ * The rod position x_r is the last state, y = [core states, x_r]:
+ *   dx_r/dt = v_e + (x_e - x_r) / tau_x      (tau_x > 0, s)
+ * and the network is evaluated at (x_r, v_e, a), so the chamber volumes are
+ * continuous whatever the host does.  J (n x n row-major, n =
+ * dl_me_state_count), fx = df/dx and fv = df/dv (the sample's x and v) are
+ * filled when not NULL. */
+#define DL_ME_SLOPE_SPANS 64.0
+typedef struct {
+  double x, v, a;      /* m, m/s, m/s2: the host's last sample */
+  double age;          /* s: time since that sample */
+  double v_prev, span; /* m/s, s: the sample of v before it and how long before (0: none) */
+} dl_me_input;
+DL_API int dl_me_state_count(const dl_params *P);
+DL_API int dl_me_rhs(const dl_params *P, const dl_me_input *u, double tau_x, const double *y,
+                     double *ydot, dl_point *out, double *J, double *fx, double *fv);
 /* Oil mass (kg) node i holds at pressure p (Pa) and extension x (m). */
 DL_API double dl_node_mass(const dl_params *P, int i, double p, double x);
 /* Volume flow (m3/s) through element k at the given pressures and velocity. */
