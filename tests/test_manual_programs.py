@@ -99,3 +99,13 @@ def test_export_examples_read_back(ran):
     m = loadmat(cwd / "damper_a_hot.mat")
     assert m["force_table_N"].ravel() == pytest.approx(fv.force_N, rel=1e-12)
     assert "ENDTABLE" in (cwd / "damper_a_hot.par").read_text().splitlines()
+
+
+def test_output_folder_example(ran):
+    cwd, outs = ran
+    js = json.loads(outs["damperlab compare damper_b --measured run_b.csv --out compare_b --json"])
+    assert js["figures"] == [str(Path("compare_b") / "loops.png"), str(Path("compare_b") / "time.png")]
+    marker = json.loads((cwd / "compare_b" / ".damperlab-out.json").read_text())["files"]
+    # the rerun replaced the first run's files: the marker lists them once, as compare's
+    assert marker == {"compare.json": "compare", "loops.png": "compare", "time.png": "compare"}
+    assert sorted(p.name for p in (cwd / "compare_b").iterdir()) == sorted([".damperlab-out.json", *marker])

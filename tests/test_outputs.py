@@ -132,3 +132,91 @@ def test_dyno_refuses_a_foreign_folder_before_running(capsys, tmp_path):
     rc, _, err = run_cli(capsys, "dyno", "damper_a", "--out", str(out))
     assert rc == 2 and "thesis.pdf" in err and "--force" in err
     assert sorted(p.name for p in out.iterdir()) == ["thesis.pdf"]
+
+
+# ---------------------------------------------------------------- every command that writes a folder
+def _inputs(capsys, folder):
+    """Two model runs of damper B as measured CSVs (time, displacement, force) in ``folder``."""
+    folder.mkdir()
+    runs = []
+    for name, sine in (("a.csv", "15@6"), ("b.csv", "25@3")):
+        p = folder / name
+        assert run_cli(capsys, "simulate", "damper_b", "--sine", sine, "--cycles", "3", "--out", str(p))[0] == 0
+        runs.append(p)
+    return runs
+
+
+def _folder_rules(capsys, tmp_path, command, argv_for):
+    """Check the three rules of damperlab.outputs on one command's output folder.
+
+    A rerun replaces the command's files and drops its stale ones (another command's file
+    stays); a folder with a file damperlab did not write is refused before the command
+    runs, and with --force written beside that file, which is kept."""
+    out = tmp_path / f"{command}_out"
+    rc, _, err = run_cli(capsys, *argv_for(out))
+    assert rc == 0, err
+    files = json.loads((out / MARKER).read_text())["files"]
+    assert files and set(files.values()) == {command}
+    assert sorted(p.name for p in out.iterdir()) == sorted([MARKER, *files])
+    (out / "run_stale.png").write_text("old")
+    (out / "loop.csv").write_text("simulate's")
+    (out / MARKER).write_text(
+        json.dumps({"format": 1, "files": {**files, "run_stale.png": command, "loop.csv": "simulate"}})
+    )
+    rc, _, err = run_cli(capsys, *argv_for(out))
+    assert rc == 0, err
+    assert not (out / "run_stale.png").exists() and (out / "loop.csv").read_text() == "simulate's"
+    assert json.loads((out / MARKER).read_text())["files"] == {**files, "loop.csv": "simulate"}
+    foreign = tmp_path / f"{command}_foreign"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    rc, _, err = run_cli(capsys, *argv_for(foreign))
+    assert rc == 2 and "notes.txt" in err and "--force" in err
+    assert sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]  # refused before it ran
+    rc, _, err = run_cli(capsys, *argv_for(foreign), "--force")
+    assert rc == 0, err
+    assert (foreign / "notes.txt").read_text() == "mine"
+    assert json.loads((foreign / MARKER).read_text())["files"] == files
+    return files
+
+
+def test_compare_out_folder(capsys, tmp_path):
+    a, _ = _inputs(capsys, tmp_path / "in")
+    files = _folder_rules(
+        capsys, tmp_path, "compare", lambda o: ["compare", "damper_b", "--measured", str(a), "--out", str(o)]
+    )
+    assert set(files) == {"compare.json", "loops.png", "time.png"}
+
+
+def test_road_out_folder(capsys, tmp_path):
+    a, _ = _inputs(capsys, tmp_path / "in")
+    files = _folder_rules(capsys, tmp_path, "road", lambda o: ["road", "damper_b", "--input", str(a), "--out", str(o)])
+    assert set(files) == {"road.csv", "force.png"}
+
+
+def test_calibrate_out_folder(capsys, tmp_path):
+    a, _ = _inputs(capsys, tmp_path / "in")
+    argv = ["calibrate", "damper_b", "--measured", str(a), "--params", "K1", "--scheduler", "serial"]
+    files = _folder_rules(capsys, tmp_path, "calibrate", lambda o: [*argv, "--max-nfev", "3", "--out", str(o)])
+    assert {"calibrated.toml", "calibration.json", "report.html"} <= set(files)
+    js = json.loads((tmp_path / "calibrate_out" / "calibration.json").read_text())
+    assert js["calibrated_file"] == str(tmp_path / "calibrate_out" / "calibrated.toml")  # the final path, not the stage
+
+
+def test_validate_out_folder(capsys, tmp_path):
+    a, b = _inputs(capsys, tmp_path / "in")
+    camp = tmp_path / "in" / "campaign.toml"
+    camp.write_text(f'[campaign]\ndamper = "damper_b"\n\n[[runs]]\nfile = "{a.name}"\n\n[[runs]]\nfile = "{b.name}"\n')
+    argv = ["validate", str(camp), "--params", "K1", "--scheduler", "serial", "--max-nfev", "3", "--no-bands"]
+    files = _folder_rules(capsys, tmp_path, "validate", lambda o: [*argv, "--out", str(o)])
+    assert {"validation.json", "validation.csv", "report.html"} <= set(files)
+    js = json.loads((tmp_path / "validate_out" / "validation.json").read_text())
+    assert js["report"] == str(tmp_path / "validate_out" / "report.html")
+
+
+def test_rig_out_folder(capsys, tmp_path):
+    argv = ["rig", "passenger_car", "--damper", "damper_a", "--coupling", "fmu", "--compare", "native"]
+    argv += ["--input", "sine:10@1.5", "--duration-s", "0.5"]
+    files = _folder_rules(capsys, tmp_path, "rig", lambda o: [*argv, "--out", str(o)])
+    assert {"report.html", "summary.json"} <= set(files)
+    assert any(n.endswith(".fmu") for n in files)  # the exported FMU, kept beside the report

@@ -97,7 +97,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import metrics
+from . import metrics, outputs
 from .definition import Definition, schema_entry
 from .errors import DamperlabError
 from .io.measured import Measurement, cycle_bounds, parse_columns, read_measurement
@@ -795,10 +795,12 @@ class FitOptions:
 
 @dataclass
 class OutputOptions:
-    """What is written: ``out_dir`` (None: nothing) and the HTML ``report``."""
+    """What is written: ``out_dir`` (None: nothing) and the HTML ``report``; ``force``
+    writes into a folder with files damperlab did not write (they are kept)."""
 
     out_dir: object = None
     report: bool = True
+    force: bool = False
 
 
 #: The key of the rod diameter, fitted when the runs have two gas preloads.
@@ -1354,19 +1356,27 @@ class Calibration:
         return out, fout
 
     # ------------------------------------------------------------------ write
-    def write(self, out_dir=None, report=None):
-        """Write ``calibrated.toml``, ``calibration.json`` and (with ``report``) ``report.html``."""
+    def write(self, out_dir=None, report=None, force=None):
+        """Write ``calibrated.toml``, ``calibration.json`` and (with ``report``) ``report.html``.
+
+        Through :class:`damperlab.outputs.OutputFolder`: a rerun replaces the files of
+        the last calibration in ``out_dir`` and drops its stale ones; a folder with
+        files damperlab did not write is refused unless ``force`` (they are kept).
+        """
         res = self.result
         if res is None:
             raise DamperlabError("calibrate: fit() before write()")
         out_dir = out_dir if out_dir is not None else self.output.out_dir
         report = self.output.report if report is None else report
+        force = self.output.force if force is None else force
         o = Path(out_dir)
-        o.mkdir(parents=True, exist_ok=True)
-        res.calibrated_file = str(write_definition(self.calibrated, o / "calibrated.toml", res))
-        if report:
-            res.report = str(write_report(res, o))
-        (o / "calibration.json").write_text(json.dumps(jsonable(res.to_dict()), indent=2))
+        with outputs.OutputFolder(o, "calibrate", force=force) as of:
+            write_definition(self.calibrated, of.stage / "calibrated.toml", res)
+            res.calibrated_file = str(o / "calibrated.toml")
+            if report:
+                write_report(res, of.stage)
+                res.report = str(o / "report.html")
+            (of.stage / "calibration.json").write_text(json.dumps(jsonable(res.to_dict()), indent=2))
         return res
 
 
@@ -1395,6 +1405,7 @@ def calibrate(
     max_nfev=None,
     out_dir=None,
     report=True,
+    force=False,
     x_scale=None,
     centre=True,
     progress=None,
@@ -1458,7 +1469,10 @@ def calibrate(
         Progress line on stderr (``None``: when stderr is a terminal).
     out_dir : str or Path, optional
         Where to write ``calibrated.toml``, ``calibration.json`` and (with
-        ``report``) ``report.html`` plus PNGs.
+        ``report``) ``report.html`` plus PNGs (:meth:`Calibration.write`); a
+        folder with files damperlab did not write is refused before the fit.
+    force : bool
+        Write into such a folder anyway (its files are kept).
 
     Returns
     -------
@@ -1498,8 +1512,10 @@ def calibrate(
         x_scale=x_scale,
         progress=progress,
     )
+    if out_dir is not None:
+        outputs.check_folder(out_dir, "calibrate", force)  # refuse before the fit, not after
     t0 = time.perf_counter()
-    cal = Calibration(file, overrides, read=read, fit=fit, output=OutputOptions(out_dir, report))
+    cal = Calibration(file, overrides, read=read, fit=fit, output=OutputOptions(out_dir, report, force))
     res = cal.prepare(measured, holdout).fit()
     if out_dir is not None:
         cal.write(out_dir, report)
@@ -1893,6 +1909,7 @@ def validate(
     out_dir=None,
     report=True,
     bands=True,
+    force=False,
 ) -> dict:
     r"""Validate the physical model against the FVC on runs it was not fitted to.
 
@@ -1927,16 +1944,22 @@ def validate(
         Changes to the campaign's definition for every run (``--set``).
     read, fit : ReadOptions, FitOptions
     out_dir : str or Path, optional
-        Writes ``validation.json``, ``validation.csv`` and (``report``) ``report.html``.
+        Writes ``validation.json``, ``validation.csv`` and (``report``) ``report.html``
+        (:func:`write_validation`); a folder with files damperlab did not write is
+        refused before the folds run.
     bands : bool
         Draw the 95 % force band of the physical prediction (one model run
         per shared value and held-out run).
+    force : bool
+        Write into a folder with files damperlab did not write (they are kept).
 
     Returns
     -------
     dict
         ``{"runs": [{"file", "settings", "physical", "fvc", "floor", "fvc_source", ...}], ...}``
     """
+    if out_dir is not None:
+        outputs.check_folder(out_dir, "validate", force)  # refuse before the folds, not after
     camp = read_campaign_runs(campaign, data_dir)
     items = camp["runs"]
     read = read or ReadOptions()
@@ -2056,16 +2079,26 @@ def validate(
         ),
     }
     if out_dir is not None:
-        write_validation(out, plots, out_dir, report)
+        write_validation(out, plots, out_dir, report, force)
     return out
 
 
-def write_validation(out: dict, plots, out_dir, report=True):
-    """``validation.json``, ``validation.csv`` and (``report``) ``report.html`` with loops per held-out run."""
+def write_validation(out: dict, plots, out_dir, report=True, force=False):
+    """``validation.json``, ``validation.csv`` and (``report``) ``report.html`` with loops per held-out run.
+
+    Through :class:`damperlab.outputs.OutputFolder` (command ``validate``): a rerun
+    replaces the last validation's files and drops its stale ones; a folder with
+    files damperlab did not write is refused unless ``force`` (they are kept).
+    """
+    folder = Path(out_dir)
+    with outputs.OutputFolder(folder, "validate", force=force) as of:
+        _write_validation_files(out, plots, of.stage, folder, report)
+    return folder
+
+
+def _write_validation_files(out: dict, plots, o: Path, folder: Path, report):
     import csv
 
-    o = Path(out_dir)
-    o.mkdir(parents=True, exist_ok=True)
     (o / "validation.json").write_text(json.dumps(jsonable(out), indent=2))
     cols = [
         "run",
@@ -2105,9 +2138,9 @@ def write_validation(out: dict, plots, out_dir, report=True):
                 ]
             )
     if report:
-        out["report"] = str(_validation_report(out, plots, o))
+        _validation_report(out, plots, o)
+        out["report"] = str(folder / "report.html")
         (o / "validation.json").write_text(json.dumps(jsonable(out), indent=2))
-    return o
 
 
 def _validation_report(out, plots, o: Path) -> Path:

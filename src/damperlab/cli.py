@@ -13,6 +13,7 @@ import json
 import math
 import re
 import sys
+import tempfile
 import textwrap
 import time
 from pathlib import Path
@@ -390,6 +391,7 @@ def cmd_compare(args):
         columns=args.columns,
         curves=args.curves,
         setting=args.setting,
+        force=args.force,
     )
     for w in res.pop("warnings", []):
         _eprint("warning: " + w)
@@ -409,7 +411,13 @@ def cmd_road(args):
     from . import compare
 
     res = compare.road(
-        args.file, args.input, overrides=args.set, out_dir=args.out, columns=args.columns, cutoff_hz=args.cutoff_hz
+        args.file,
+        args.input,
+        overrides=args.set,
+        out_dir=args.out,
+        columns=args.columns,
+        cutoff_hz=args.cutoff_hz,
+        force=args.force,
     )
     _emit(res, args.json)
     return 0
@@ -487,6 +495,7 @@ def cmd_calibrate(args):
         data_dir=args.data_dir,
         out_dir=args.out,
         report=not args.no_report,
+        force=args.force,
         **fo,
     )
     out = res.to_dict()
@@ -538,6 +547,7 @@ def cmd_validate(args):
         out_dir=args.out,
         report=not args.no_report,
         bands=not args.no_bands,
+        force=args.force,
     )
     for r in res["runs"]:
         f = r["fvc"]
@@ -581,23 +591,26 @@ def cmd_rig(args):
     names = [n.strip() for n in args.damper.split(",") if n.strip()]
     dampers = [Damper.load(n, args.set) for n in names]
     inp = road.parse_input(args.input, car, duration_s=args.duration_s, seed=args.seed)
-    results = {
-        args.coupling: rig.run(
-            car,
-            dampers,
-            inp,
-            coupling=args.coupling,
-            comm_step_ms=args.comm_step_ms,
-            input_derivatives=not args.no_input_derivatives,
-            fmu_dir=Path(args.out) / "fmu",
-            progress=True,
-        )
-    }
-    for c in [c.strip() for c in (args.compare or "").split(",") if c.strip() and c.strip() != args.coupling]:
-        results[c] = rig.run(
-            car, dampers, inp, coupling=c, comm_step_ms=args.comm_step_ms, fmu_dir=Path(args.out) / "fmu", progress=True
-        )
-    report = rig.write(results, args.out)
+    outputs.check_folder(args.out, "rig", args.force)  # refuse before the runs, not after
+    with tempfile.TemporaryDirectory(prefix="damperlab_rig_") as fmu_dir:
+        results = {
+            args.coupling: rig.run(
+                car,
+                dampers,
+                inp,
+                coupling=args.coupling,
+                comm_step_ms=args.comm_step_ms,
+                input_derivatives=not args.no_input_derivatives,
+                fmu_dir=fmu_dir,
+                progress=True,
+            )
+        }
+        for c in [c.strip() for c in (args.compare or "").split(",") if c.strip() and c.strip() != args.coupling]:
+            results[c] = rig.run(
+                car, dampers, inp, coupling=c, comm_step_ms=args.comm_step_ms, fmu_dir=fmu_dir, progress=True
+            )
+        # the exported FMUs (fmu coupling) are kept beside the report
+        report = rig.write(results, args.out, force=args.force, attach=sorted(Path(fmu_dir).glob("*.fmu")))
     out = dict(results[args.coupling].metrics)
     out["report"] = str(report)
     out["compared"] = {
@@ -929,7 +942,8 @@ def build_parser():
     p.add_argument("--curves", help="external force-velocity curves CSV, compared as an FVC (with --setting)")
     p.add_argument("--setting", help="the curve to take from --curves")
     p.add_argument("--columns", help="column mapping, e.g. time=Timestamp,displacement_mm=Pos,force_N=-Load")
-    p.add_argument("--out", help="folder for overlay plots")
+    p.add_argument("--out", help="folder for overlay plots and compare.json")
+    _force(p)
 
     p = _sub(sp, "road", "drive the model with a measured displacement (CSV or MAT)", cmd_road)
     _common_damper(p)
@@ -937,6 +951,7 @@ def build_parser():
     p.add_argument("--columns", help="column mapping")
     p.add_argument("--cutoff-hz", type=_positive, default=30.0, help="cut-off of the zero-phase velocity filter")
     p.add_argument("--out", required=True, help="output folder")
+    _force(p)
 
     def fit_flags(p):
         p.add_argument(
@@ -1025,6 +1040,7 @@ def build_parser():
     )
     fit_flags(p)
     p.add_argument("--out", required=True, help="output folder: calibrated.toml, calibration.json, report.html")
+    _force(p)
 
     p = _sub(
         sp,
@@ -1060,6 +1076,7 @@ def build_parser():
         help="skip the 95%% force bands (one model run per fitted value and held-out run)",
     )
     p.add_argument("--out", required=True, help="output folder: validation.json, validation.csv, report.html")
+    _force(p)
 
     p = _sub(sp, "export-fmu", "export an FMU (Model Exchange + Co-Simulation) of a damper definition", cmd_export_fmu)
     _common_damper(p)
@@ -1127,7 +1144,8 @@ def build_parser():
         help="other couplings run on the same input for the report "
         "(comma-separated; '' for none; default: %(default)s)",
     )
-    p.add_argument("--out", required=True, help="output folder: report.html, summary.json, PNGs (required)")
+    p.add_argument("--out", required=True, help="output folder: report.html, summary.json, PNGs, exported FMUs")
+    _force(p)
     _json_flag(p)
 
     p = _sub(sp, "schema", "list every definition key with its unit, default, range and meaning", cmd_schema)

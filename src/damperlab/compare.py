@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import metrics
+from . import metrics, outputs
 from .fvc import FVC
 from .io.measured import Measurement, cycle_bounds, parse_columns, read_measurement
 
@@ -84,7 +84,9 @@ def drive(damper, meas: Measurement, with_preroll=True, rtol=None, atol_bar=None
     return res.F[n0:], res
 
 
-def compare(file, measured, overrides=None, fvc_path=None, out_dir=None, columns=None, curves=None, setting=None):
+def compare(
+    file, measured, overrides=None, fvc_path=None, out_dir=None, columns=None, curves=None, setting=None, force=False
+):
     """Metrics of the physical model (and an FVC) against a measured run.
 
     Parameters
@@ -99,12 +101,17 @@ def compare(file, measured, overrides=None, fvc_path=None, out_dir=None, columns
         FVC CSV.  It gets the definition's static gas force added, so both
         models know the same gas pressure.
     out_dir : str, optional
-        Folder for overlay plots (force-displacement, force-velocity, time).
+        Folder for overlay plots (force-displacement, force-velocity, time) and
+        ``compare.json``, written through :class:`damperlab.outputs.OutputFolder`
+        (a folder with files damperlab did not write is refused before the run).
     columns : str or dict, optional
         Column mapping for the measured file.
     curves, setting : str, optional
         External force-velocity curves (:meth:`damperlab.fvc.FVC.from_curves`)
         compared as the FVC instead of ``fvc_path``.
+    force : bool
+        Write into ``out_dir`` even when it holds files damperlab did not write
+        (they are kept).
 
     Returns
     -------
@@ -118,6 +125,8 @@ def compare(file, measured, overrides=None, fvc_path=None, out_dir=None, columns
     """
     from .model import Damper
 
+    if out_dir:
+        outputs.check_folder(out_dir, "compare", force)  # refuse before the run, not after
     d = Damper.load(file, overrides)
     cols = parse_columns(columns) if isinstance(columns, str) else columns
     m = read_measurement(measured, columns=cols)
@@ -151,44 +160,50 @@ def compare(file, measured, overrides=None, fvc_path=None, out_dir=None, columns
         from .report.plot import loops
 
         o = Path(out_dir)
-        o.mkdir(parents=True, exist_ok=True)
         overlays = [("measured", x, m.F, m.v, "k-")]
         if F_fvc is not None:
             overlays.append(("FVC + gas", x, F_fvc, m.v, "C3--"))
-        loops.loop_pair(x, F, m.v, o / "loops.png", title=f"{d.name} vs {Path(measured).name}", overlays=overlays)
         series = [("measured", m.F, "k-"), ("model", F, "C0-")]
         if F_fvc is not None:
             series.append(("FVC + gas", F_fvc, "C3--"))
-        loops.time_overlay(m.t, series, o / "time.png", title=f"{d.name} vs {Path(measured).name}")
-        (o / "compare.json").write_text(json.dumps({k: v for k, v in out.items() if k != "warnings"}, indent=2))
+        title = f"{d.name} vs {Path(measured).name}"
+        with outputs.OutputFolder(o, "compare", force=force) as of:
+            loops.loop_pair(x, F, m.v, of.stage / "loops.png", title=title, overlays=overlays)
+            loops.time_overlay(m.t, series, of.stage / "time.png", title=title)
+            text = json.dumps({k: v for k, v in out.items() if k != "warnings"}, indent=2)
+            (of.stage / "compare.json").write_text(text)
         out["figures"] = [str(o / "loops.png"), str(o / "time.png")]
     return out
 
 
-def road(file, input_path, overrides=None, out_dir=None, columns=None, cutoff_hz=30.0):
+def road(file, input_path, overrides=None, out_dir=None, columns=None, cutoff_hz=30.0, force=False):
     """Drive the model with a measured displacement (CSV or MAT) and write the result.
 
     Velocity and acceleration come from the zero-phase Savitzky-Golay filter of
     :func:`damperlab.signals.from_displacement` with the given cut-off.
+    ``road.csv`` and ``force.png`` go into ``out_dir`` through
+    :class:`damperlab.outputs.OutputFolder`; a folder with files damperlab did
+    not write is refused before the run unless ``force`` (they are kept).
     """
     from .io.measured import read_displacement, write_run_csv
     from .model import Damper
 
+    outputs.check_folder(out_dir, "road", force)  # refuse before the run, not after
     d = Damper.load(file, overrides)
     sig = read_displacement(
         input_path, columns=parse_columns(columns) if isinstance(columns, str) else columns, cutoff_hz=cutoff_hz
     )
     res = d.simulate_signal(sig)
     o = Path(out_dir)
-    o.mkdir(parents=True, exist_ok=True)
-    csv = write_run_csv(o / "road.csv", res.t, res.x, res.v, res.F, extra=res.pressure_columns())
     from .report.plot import loops
 
-    loops.time_overlay(res.t, [("model", res.F, "C0-")], o / "force.png", title=f"{d.name}: road input")
+    with outputs.OutputFolder(o, "road", force=force) as of:
+        write_run_csv(of.stage / "road.csv", res.t, res.x, res.v, res.F, extra=res.pressure_columns())
+        loops.time_overlay(res.t, [("model", res.F, "C0-")], of.stage / "force.png", title=f"{d.name}: road input")
     return {
         "damper": d.name,
         "input": str(input_path),
-        "csv": str(csv),
+        "csv": str(o / "road.csv"),
         "peak_force_rebound_N": float(res.F.max()),
         "peak_force_compression_N": float(res.F.min()),
         "rms_force_N": float(np.sqrt(np.mean(res.F**2))),

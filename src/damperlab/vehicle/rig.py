@@ -367,18 +367,34 @@ def run(
     return res
 
 
-def write(results: dict, out_dir, title=None, corner="RL"):
+def write(results: dict, out_dir, title=None, corner="RL", force=False, attach=()):
     """Figures, ``summary.json`` and a side-by-side ``report.html`` for runs keyed by label.
 
     The first run is the reference; each other run gets a band table against it.
+    The files (and copies of the files in ``attach``, e.g. the exported FMUs) go
+    into ``out_dir`` through :class:`damperlab.outputs.OutputFolder` (command
+    ``rig``): a rerun replaces the last rig run's files and drops its stale ones; a
+    folder with files damperlab did not write is refused unless ``force`` (they are
+    kept).  Returns the final path of ``report.html``.
     """
+    import shutil
+
+    from .. import outputs
+
+    folder = Path(out_dir)
+    with outputs.OutputFolder(folder, "rig", force=force) as of:
+        for f in attach:
+            shutil.copyfile(f, of.stage / Path(f).name)
+        _write_files(results, of.stage, title, corner)
+    return folder / "report.html"
+
+
+def _write_files(results: dict, out: Path, title, corner):
     import json
 
     from .. import report
     from ..report.plot import rig as prig
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     labels = list(results)
     ref = results[labels[0]]
     figs = [prig.time_histories(results, out / "time_histories.png", corner)]
