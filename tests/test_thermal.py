@@ -101,12 +101,13 @@ def test_heated_damper_fmu_has_the_temperature_state(tmp_path):
     assert validation.validate_fmu(str(path)) == []
     md = read_model_description(str(path))
     states = [d.variable.derivative.name for d in md.derivatives]
-    assert len(states) == 5 and states[-1] == "T_state"  # 3 node masses, friction, temperature
+    # 3 node masses, friction, temperature, and the Model Exchange rod position
+    assert states == ["m_rebound_dev", "m_compression_dev", "m_reservoir_dev", "z", "T_state", "x_rod"]
     assert "oil_temperature" in {v.name for v in md.modelVariables}
     # the ambient is the FMU input T_ambient (K), and dT/dt depends on it (C dT/dt = ... + hA T_amb)
     tamb = [v for v in md.modelVariables if v.name == "T_ambient"]
     assert [(v.causality, v.unit, float(v.start)) for v in tamb] == [("input", "K", 293.15)]
-    assert "T_ambient" in {v.name for v in md.derivatives[-1].dependencies}
+    assert "T_ambient" in {v.name for v in md.derivatives[4].dependencies}
 
 
 # ---- measured oil temperature ([thermal] mode = "measured"; thermal_mode 2) ----------
