@@ -119,5 +119,10 @@ def test_output_folder_example(ran):
     assert js["figures"] == [str(Path("compare_b") / "loops.png"), str(Path("compare_b") / "time.png")]
     marker = json.loads((cwd / "compare_b" / ".damperlab-out.json").read_text())["files"]
     # the rerun replaced the first run's files: the marker lists them once, as compare's
-    assert marker == {"compare.json": "compare", "loops.png": "compare", "time.png": "compare", "report.html": "compare"}
+    assert marker == {
+        "compare.json": "compare",
+        "loops.png": "compare",
+        "time.png": "compare",
+        "report.html": "compare",
+    }
     assert sorted(p.name for p in (cwd / "compare_b").iterdir()) == sorted([".damperlab-out.json", *marker])
