@@ -765,6 +765,22 @@ def _set(p, what="a definition value"):
     )
 
 
+def _cluster_flags(p):
+    """--scheduler and --workers of the commands that run on Dask (damperlab.cluster)."""
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="dask scheduler address (default: a LocalCluster of processes, one per core; 'serial': no Dask)",
+    )
+    p.add_argument(
+        "--workers",
+        type=_int_range(1, 1024),
+        default=None,
+        help="worker processes of the LocalCluster (default: the cores)",
+    )
+
+
 def _json_flag(p):
     p.add_argument(
         "--json",
@@ -1103,18 +1119,7 @@ def build_parser():
         p.add_argument(
             "--seed", type=_integer, default=0, help="seed of the Latin-hypercube starts (default: %(default)s)"
         )
-        p.add_argument(
-            "--scheduler",
-            default=None,
-            metavar="ADDRESS",
-            help="dask scheduler address (default: a LocalCluster of processes; 'serial': no Dask)",
-        )
-        p.add_argument(
-            "--workers",
-            type=_int_range(1, 1024),
-            default=None,
-            help="worker processes of the LocalCluster (default: the cores)",
-        )
+        _cluster_flags(p)
         p.add_argument(
             "--progress",
             action="store_true",
@@ -1300,18 +1305,7 @@ def build_parser():
         default="table1",
         help="dyno program TOML file or built-in name every design runs (default: %(default)s, thesis table 1)",
     )
-    p.add_argument(
-        "--scheduler",
-        default=None,
-        metavar="ADDRESS",
-        help="dask scheduler address (default: a LocalCluster of processes, one per core; 'serial': no Dask)",
-    )
-    p.add_argument(
-        "--workers",
-        type=_int_range(1, 1024),
-        default=None,
-        help="worker processes of the LocalCluster (default: the cores)",
-    )
+    _cluster_flags(p)
     p.add_argument("--out", required=True, help="output folder: sweep.parquet or sweep.csv, sweep.json, report.html")
     _force(p)
     _cycle_options(p)

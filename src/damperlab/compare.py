@@ -172,15 +172,18 @@ def compare(
             loops.time_overlay(m.t, series, of.stage / "time.png", title=title)
             text = json.dumps({k: v for k, v in out.items() if k != "warnings"}, indent=2)
             (of.stage / "compare.json").write_text(text)
-            write_report(out, d, m, x, F, fv, F_fvc, of.stage)
+            write_report(out, d, m, x, F, fv, overlays, series, of.stage)
         out["figures"] = [str(o / "loops.png"), str(o / "time.png")]
         out["report"] = str(o / "report.html")
     return out
 
 
-def write_report(out: dict, damper, meas: Measurement, x, F, fvc, F_fvc, o: Path) -> Path:
+def write_report(out: dict, damper, meas: Measurement, x, F, fvc, overlays, series, o: Path) -> Path:
     """``report.html``: the metrics, interactive loops and time overlay (measured, model, FVC),
-    the FVC table (when one was compared) and the damper's parameters."""
+    the FVC table (when one was compared) and the damper's parameters.
+
+    ``overlays`` and ``series`` are the curves of the PNG figures (:func:`compare`), drawn
+    here again as interactive figures."""
     import html
 
     from . import report as rep
@@ -203,11 +206,6 @@ def write_report(out: dict, damper, meas: Measurement, x, F, fvc, F_fvc, o: Path
         f"after one measured cycle of pre-roll. {out['n_excluded_samples']} measured samples marked invalid "
         "are left out of the metrics.</p>"
     )
-    overlays = [("measured", x, meas.F, meas.v, "k-")]
-    series = [("measured", meas.F, "k-"), ("model", F, "C0-")]
-    if F_fvc is not None:
-        overlays.append(("FVC + gas", x, F_fvc, meas.v, "C3--"))
-        series.append(("FVC + gas", F_fvc, "C3--"))
     sections = [
         ("Summary", intro + tab),
         ("Loops", ia.embed(ia.loop_pair(x, F, meas.v, title=f"{damper.name} vs {name}", overlays=overlays))),
