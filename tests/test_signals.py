@@ -213,3 +213,53 @@ def test_read_displacement_mat_errors(tmp_path):
     savemat(p, {"time_s": np.arange(5.0), "x_mm": xs})
     with pytest.raises(MeasurementError, match=r"row 4, column 'x_mm'"):
         read_displacement(p)
+
+
+def test_read_displacement_rpc3(tmp_path):
+    """An RPC III drive file: one channel, or the displacement among several (by name or by
+    ``columns``), in the file's unit.  Expected values: the written record, within the
+    int16 quantisation of the file (peak / 32752), and the channel as rpc3-file (an
+    independent reader, in the test extras) decodes it."""
+    from damperlab.io import rpc3 as rpc
+
+    t, x, v = _sine_record()
+    dt = float(t[1] - t[0])
+    p = rpc.write_rsp(tmp_path / "drive.rsp", (x * 1e3)[:, None], dt, names=["Stroke"], units="mm")
+    sig = read_displacement(p)
+    q = np.max(np.abs(x)) / 32752  # m, one step of the int16 quantisation
+    assert np.max(np.abs(sig.x - x)) <= 0.5 * q * 1.001 and np.allclose(sig.t, t, rtol=0, atol=1e-12)
+    assert sig.meta["columns"]["displacement"] == "Stroke (mm)"
+    import rpc3  # rpc3-file: no silent skip
+
+    chans, _ = rpc3.read(str(p))  # float32 values: equal to 2 float32 steps of the peak
+    assert np.allclose(chans[0].data[: x.size] * 1e-3, sig.x, rtol=0, atol=2**-22 * np.max(np.abs(x)))
+    # two channels in inches and N: the displacement by name, or named by columns, negated
+    p2 = rpc.write_rsp(tmp_path / "two.rsp", np.c_[x / 0.0254, 3 * x], dt, names=["LVDT 1", "Load"], units=["in", "N"])
+    with pytest.raises(
+        MeasurementError,
+        match=r"no displacement channel; channels are LVDT 1 \(in\), Load \(N\); name one with columns \(e.g. .displacement=LVDT 1 \(in\).\)",
+    ):
+        read_displacement(p2)
+    sig = read_displacement(p2, columns={"displacement": "-LVDT 1 (in)"})
+    assert np.max(np.abs(sig.x + x)) <= 0.5 * q * 1.001
+
+
+def test_road_reads_an_rpc3_drive_file(tmp_path, capsys):
+    """``damperlab road`` takes an RPC III drive file and gives the force the CSV of the same
+    record gives (the same samples, to the int16 quantisation: a 5e-5 relative bound on the
+    RMS force; measured 6.6e-6)."""
+    import json
+
+    from damperlab.cli import main
+    from damperlab.io import rpc3 as rpc
+
+    t, x, _ = _sine_record()
+    p = rpc.write_rsp(tmp_path / "drive.rsp", (x * 1e3)[:, None], float(t[1] - t[0]), names=["Stroke"], units="mm")
+    c = tmp_path / "drive.csv"
+    c.write_text("time_s,displacement_mm\n" + "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in zip(t, x * 1e3)))
+    out = {}
+    for name, f in (("rsp", p), ("csv", c)):
+        assert main(["road", "damper_b", "--input", str(f), "--out", str(tmp_path / name), "--json"]) == 0
+        out[name] = json.loads(capsys.readouterr().out)
+    assert out["rsp"]["simulated_s"] == out["csv"]["simulated_s"]
+    assert abs(out["rsp"]["rms_force_N"] / out["csv"]["rms_force_N"] - 1) < 5e-5

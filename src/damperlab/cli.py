@@ -1034,9 +1034,13 @@ def build_parser():
     p.add_argument("--out", help="folder for the overlay plots, compare.json and report.html (default: none)")
     _force(p)
 
-    p = _sub(sp, "road", "drive the model with a measured displacement (CSV or MAT)", cmd_road)
+    p = _sub(sp, "road", "drive the model with a measured displacement (CSV, MAT or an RPC III drive file)", cmd_road)
     _common_damper(p)
-    p.add_argument("--input", required=True, help="displacement CSV or MAT")
+    p.add_argument(
+        "--input",
+        required=True,
+        help="displacement record: CSV, MAT, or RPC III (.rsp/.rpc/.drv/.tim; one channel, or the one --columns names)",
+    )
     p.add_argument("--columns", help=COLUMNS_HELP)
     p.add_argument("--cutoff-hz", type=_positive, default=30.0, help=CUTOFF_HELP)
     p.add_argument("--out", required=True, help="output folder")

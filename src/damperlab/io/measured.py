@@ -585,6 +585,70 @@ def _read_columns(path, columns=None, sample_rate_hz=None, required=("time", "di
     return out
 
 
+def _role_vector(file, q, arr, r, used) -> np.ndarray:
+    """One role's variable of a MAT or RPC III file as a float vector in SI units.
+
+    ``arr`` is the file's variable, ``r`` its role entry from :func:`_resolve_roles`
+    (header, sign, scale); ``used[q]`` records the header that was used.  A non-numeric or
+    2-D variable, or a value that is not finite before or after the unit scaling, is a
+    :class:`MeasurementError` naming the element (as the row) and the variable (as the
+    column).
+    """
+    if arr.dtype.kind not in "iuf" or arr.ndim > 1:
+        raise MeasurementError(file, None, r["header"], f"must be a numeric vector, got {arr.dtype} {arr.shape}")
+    arr = arr.astype(float).ravel()
+    fin = np.isfinite(arr)
+    if not fin.all():
+        raise MeasurementError(
+            file, int(np.argmin(fin)) + 1, r["header"], "NaN or infinite value (row = element index)"
+        )
+    scale = r["scale"] if r["scale"] is not None else (1.0, 0.0)
+    used[q] = ("-" if r["sign"] < 0 else "") + r["header"]
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = r["sign"] * arr * scale[0] + scale[1]
+    fin = np.isfinite(out)
+    if not fin.all():
+        raise MeasurementError(
+            file,
+            int(np.argmin(fin)) + 1,
+            r["header"],
+            f"value {arr[np.argmin(fin)]!r} is not finite after unit scaling (row = element index)",
+        )
+    return out
+
+
+def _read_rpc_displacement(path, columns=None):
+    """Time (s) and displacement (m) from an RPC III drive file; see :func:`read_displacement`.
+
+    The channels' headers are ``DESC.CHAN_i (UNITS.CHAN_i)`` and follow the column rules
+    (a displacement channel by name, or ``columns``); a file of one channel is that
+    channel's displacement.  Time is ``k DELTA_T``.
+    """
+    from .rpc3 import read_rsp
+
+    file = str(path)
+    d = read_rsp(path)
+    headers = [f"{n} ({u})" if u.strip() else n for n, u in zip(d["names"], d["units"])]
+    cols = parse_columns(columns)
+    if not cols and len(headers) == 1:
+        cols = {"displacement": headers[0]}
+    roles, _, _, _ = _resolve_roles(file, headers, cols)
+    if "displacement" not in roles:
+        raise MeasurementError(
+            file,
+            None,
+            None,
+            f"no displacement channel; channels are {', '.join(headers)}; name one with columns "
+            f"(e.g. 'displacement={headers[0]}')",
+        )
+    used: dict = {}
+    r = roles["displacement"]
+    x = _role_vector(file, "displacement", d["data"][:, r["index"]], r, used)
+    t = np.arange(x.size) * d["dt"]
+    used["time"] = f"row index x DELTA_T {d['dt']:g} s"
+    return t, x, used
+
+
 def _read_mat_displacement(path, columns=None, sample_rate_hz=None):
     """Time (s) and displacement (m) from a MAT file; see :func:`read_displacement`."""
     from scipy.io import loadmat
@@ -607,32 +671,10 @@ def _read_mat_displacement(path, columns=None, sample_rate_hz=None):
                 f"no {q} variable; variables are {', '.join(names)}; name them e.g. "
                 "'time_s' and 'displacement_mm' or map them with columns",
             )
-    used = {}
+    used: dict = {}
 
     def vec(q):
-        r = roles[q]
-        arr = np.asarray(data[r["header"]])
-        if arr.dtype.kind not in "iuf" or arr.ndim > 1:
-            raise MeasurementError(file, None, r["header"], f"must be a numeric vector, got {arr.dtype} {arr.shape}")
-        arr = arr.astype(float).ravel()
-        fin = np.isfinite(arr)
-        if not fin.all():
-            raise MeasurementError(
-                file, int(np.argmin(fin)) + 1, r["header"], "NaN or infinite value (row = element index)"
-            )
-        scale = r["scale"] if r["scale"] is not None else (1.0, 0.0)
-        used[q] = ("-" if r["sign"] < 0 else "") + r["header"]
-        with np.errstate(over="ignore", invalid="ignore"):
-            out = r["sign"] * arr * scale[0] + scale[1]
-        fin = np.isfinite(out)
-        if not fin.all():
-            raise MeasurementError(
-                file,
-                int(np.argmin(fin)) + 1,
-                r["header"],
-                f"value {arr[np.argmin(fin)]!r} is not finite after unit scaling (row = element index)",
-            )
-        return out
+        return _role_vector(file, q, np.asarray(data[roles[q]["header"]]), roles[q], used)
 
     x = vec("displacement")
     if sample_rate_hz:
@@ -1051,7 +1093,7 @@ def write_run_csv(path, t, x, v, F, extra=None):
 
 
 def read_displacement(path, columns=None, cutoff_hz=DEFAULT_CUTOFF_HZ, sample_rate_hz=None, name=None) -> Signal:
-    """Read a displacement record from CSV or MAT and differentiate it.
+    """Read a displacement record from CSV, MAT or RPC III and differentiate it.
 
     CSV files follow the column rules of :func:`read_measurement`
     (header names with units, e.g. ``time_s``, ``Displacement (mm)``, or the
@@ -1063,6 +1105,10 @@ def read_displacement(path, columns=None, cutoff_hz=DEFAULT_CUTOFF_HZ, sample_ra
     ``displacement_m``, ``x_mm``, ``x_m``; or named by ``columns``, e.g.
     ``{"time_s": "tt", "displacement_mm": "-zr"}``.  Without a time variable,
     ``sample_rate_hz`` gives ``t = k / fs``.
+
+    RPC III drive files (``.rsp``, ``.rpc``, ``.drv``, ``.tim``; :mod:`damperlab.io.rpc3`)
+    name their channels ``DESC.CHAN_i`` with the unit ``UNITS.CHAN_i`` and follow the same
+    rules; a one-channel file is read as the displacement, and time is ``k DELTA_T``.
 
     Parameters
     ----------
@@ -1086,9 +1132,13 @@ def read_displacement(path, columns=None, cutoff_hz=DEFAULT_CUTOFF_HZ, sample_ra
     damperlab.errors.MeasurementError
         With the file, row and column of the problem.
     """
+    from .rpc3 import SUFFIXES
+
     path = Path(path)
     if path.suffix.lower() == ".mat":
         t, x, used = _read_mat_displacement(path, columns, sample_rate_hz)
+    elif path.suffix.lower() in SUFFIXES:
+        t, x, used = _read_rpc_displacement(path, columns)
     else:
         tab = _read_columns(path, columns, sample_rate_hz, required=("time", "displacement"))
         t, x, used = tab["time"], tab["displacement"], tab["used"]
