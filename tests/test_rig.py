@@ -499,7 +499,7 @@ def test_wheel_lifts_off_and_the_car_falls_freely():
     assert res.metrics["wheel_lift_fraction"]["RL"] == pytest.approx(air.mean())
 
 
-def stops_energy(res, q, stops):
+def stops_energy(res, q, stops, potential=None):
     """Energy of the undamped quarter car: kinetic + spring + tyre + stop (design coordinates:
     gravity and the preloads cancel; off the post the tyre's potential continues as F_static d)."""
     z, w, zd, wd = res.q[:, 0], res.q[:, 1], res.qd[:, 0], res.qd[:, 1]
@@ -508,8 +508,11 @@ def stops_energy(res, q, stops):
     d = w - res.r[:, 0]
     fst = (q["ms"] + q["mu"]) * vehicle.G
     vt = np.where(d < fst / q["kt"], 0.5 * q["kt"] * d**2, fst * d - 0.5 * fst**2 / q["kt"])
-    vs = 0.5 * stops.bump_N_m * np.minimum(x - stops.bump_x_m, 0.0) ** 2
-    vs += 0.5 * stops.rebound_N_m * np.maximum(x - stops.rebound_x_m, 0.0) ** 2
+    if potential is None:  # linear stops: 1/2 k d^2 beyond each touch point
+        vs = 0.5 * stops.bump_N_m * np.minimum(x - stops.bump_x_m, 0.0) ** 2
+        vs += 0.5 * stops.rebound_N_m * np.maximum(x - stops.rebound_x_m, 0.0) ** 2
+    else:
+        vs = potential(x)
     return 0.5 * q["ms"] * zd**2 + 0.5 * q["mu"] * wd**2 + 0.5 * q["k"] * s**2 + vt + vs
 
 
@@ -538,6 +541,108 @@ def test_end_stops_and_lift_off_conserve_energy():
     drift = np.ptp(E[after]) / np.mean(E[after])
     print(f"energy after the bump {np.mean(E[after]):.1f} J, spread {drift:.3%} over 3 s")
     assert drift < 0.005  # measured 0.22 % (0.05 % per second of bouncing, ~2.6 % without locating switches)
+
+
+def curve_potential(x_touch, d_pts, f_pts, sign):
+    """The elastic energy (J) of a stop whose force is the piecewise-linear curve through
+    (0, 0) and the points (deflection m, force N), the last rate continuing: the integral of
+    the curve, by the trapezoid rule on a grid through every breakpoint (exact for a
+    piecewise-linear force), then linear between grid points (0.05 mm apart)."""
+    d_pts, f_pts = np.r_[0.0, d_pts], np.r_[0.0, f_pts]
+    grid = np.union1d(np.linspace(0.0, 0.2, 4001), d_pts)
+    slope = (f_pts[-1] - f_pts[-2]) / (d_pts[-1] - d_pts[-2])
+    f = np.where(grid <= d_pts[-1], np.interp(grid, d_pts, f_pts), f_pts[-1] + slope * (grid - d_pts[-1]))
+    V = np.r_[0.0, np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(grid))]
+
+    def potential(x):
+        return np.interp(np.maximum(sign * (x - x_touch), 0.0), grid, V)
+
+    return potential
+
+
+def test_progressive_stops_follow_their_curve_and_conserve_energy():
+    q = QC
+    # a progressive bump stop 20 mm in (rates 50, 150, 400 N/mm) and a linear rebound stop
+    d_b, f_b = np.array([5e-3, 10e-3, 15e-3]), np.array([250.0, 1000.0, 3000.0])
+    stops = vehicle.Stops(-0.02, 0.0, 0.02, 100e3, bump_curve=tuple(zip(d_b, f_b)))
+    v = vehicle.Vehicle.quarter_car(q["ms"], q["mu"], q["k"], q["kt"], 0.0, q["mr"])
+    res = vehicle.simulate(v, [vehicle.LinearDamper(0.0, stops=stops)], post_drop(0.07, 0.05, 3.0, up=True), 1e-3)
+    x = res.x_d[:, 0]
+    deepest = -0.02 - x.min()
+    print(
+        f"deepest bump-stop deflection {deepest * 1e3:.1f} mm, {res.switch_events} switches, "
+        f"states {sorted(set(res.stop_state[:, 0].tolist()))}"
+    )
+    assert deepest > d_b[-1]  # it reached the last segment (the rate that continues)
+    assert set(res.stop_state[:, 0].tolist()) >= {-3, -2, -1, 0, 1}  # every segment and the rebound stop
+    # the stop force is the curve's, on every sample: np.interp through (0, 0) and the points,
+    # extrapolated with the last rate (an independent evaluation of the same definition)
+    depth = np.maximum(-0.02 - x, 0.0)
+    slope = (f_b[-1] - f_b[-2]) / (d_b[-1] - d_b[-2])
+    f_curve = np.where(
+        depth <= d_b[-1], np.interp(depth, np.r_[0, d_b], np.r_[0, f_b]), f_b[-1] + slope * (depth - d_b[-1])
+    )
+    f_reb = 100e3 * np.maximum(x - 0.02, 0.0)
+    assert np.allclose(res.F_stop[:, 0], f_reb - f_curve, rtol=0, atol=1e-9 * 400e3)
+    # invariant: the energy stays once the post is at rest, with the curve's potential
+    bump = curve_potential(-0.02, d_b, f_b, -1.0)
+
+    def potential(xx):
+        return bump(xx) + 0.5 * 100e3 * np.maximum(xx - 0.02, 0.0) ** 2
+
+    E = stops_energy(res, q, stops, potential)
+    after = res.t > 0.05 + 1e-9
+    drift = np.ptp(E[after]) / np.mean(E[after])
+    print(f"energy after the bump {np.mean(E[after]):.1f} J, spread {drift:.3%} over 3 s")
+    assert drift < 0.005  # measured 0.14 % (the linear stops' test: 0.22 %)
+
+
+def test_stop_curves_in_the_definition():
+    with pytest.raises(DefinitionError, match=r"stops.bump_curve_force_N.*has 2 entries.*has 3"):
+        Damper.load(
+            "damper_b",
+            [
+                "stops.bump_travel_mm=50",
+                "stops.bump_curve_deflection_mm=[2, 4, 6]",
+                "stops.bump_curve_force_N=[100, 400]",
+            ],
+        )
+    with pytest.raises(DefinitionError, match=r"stops.bump_curve_deflection_mm\[1\].*rise strictly"):
+        Damper.load(
+            "damper_b",
+            ["stops.bump_travel_mm=50", "stops.bump_curve_deflection_mm=[2, 2]", "stops.bump_curve_force_N=[100, 400]"],
+        )
+    with pytest.raises(DefinitionError, match="either a linear rate or"):
+        Damper.load(
+            "damper_b",
+            [
+                "stops.bump_travel_mm=50",
+                "stops.bump_stiffness_N_per_mm=100",
+                "stops.bump_curve_deflection_mm=[2]",
+                "stops.bump_curve_force_N=[100]",
+            ],
+        )
+    with pytest.raises(DefinitionError, match=r"stops.rebound_curve_force_N\[0\].*must be a finite number"):
+        Damper.load(
+            "damper_b",
+            [
+                "stops.rebound_travel_mm=50",
+                "stops.rebound_curve_deflection_mm=[2]",
+                'stops.rebound_curve_force_N=["a"]',
+            ],
+        )
+    with pytest.raises(DefinitionError, match="stops.bump_travel_mm.*between mid-stroke"):
+        Damper.load("damper_b", ["stops.bump_curve_deflection_mm=[2]", "stops.bump_curve_force_N=[100]"])
+    d = Damper.load(
+        "damper_b",
+        ["stops.bump_travel_mm=50", "stops.bump_curve_deflection_mm=[5, 10]", "stops.bump_curve_force_N=[250, 1000]"],
+    )
+    st = vehicle.Stops.of(d)
+    # the curve in SI: (5 mm, 250 N), (10 mm, 1000 N); ramps at the touch point (50 N/mm) and at
+    # 5 mm deeper (150 - 50 N/mm)
+    assert st.bump_curve == ((0.005, 250.0), (0.01, 1000.0))
+    assert np.allclose(st.ramps(-1), [(-0.05, 50e3), (-0.055, 100e3)], rtol=1e-12, atol=0)
+    assert st.force(-0.06) == pytest.approx(-1000.0) and st.state(-0.06) == -2
 
 
 def test_static_equilibrium_on_the_rebound_stop_closed_form():

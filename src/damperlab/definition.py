@@ -130,6 +130,35 @@ SCHEMA: dict[str, dict[str, tuple[Any, ...]]] = {
             1e5,
             "rebound stop rate beyond its touch point (0: no rebound stop)",
         ),
+        "bump_curve_deflection_mm": (
+            "mm",
+            (),
+            0.0,
+            300.0,
+            "progressive bump stop: deflections beyond the touch point, increasing (with bump_curve_force_N, "
+            "instead of bump_stiffness_N_per_mm; piecewise linear, the last rate continues beyond)",
+        ),
+        "bump_curve_force_N": (
+            "N",
+            (),
+            0.0,
+            1e6,
+            "progressive bump stop: the force at each bump_curve_deflection_mm, increasing (0 N at 0 mm implied)",
+        ),
+        "rebound_curve_deflection_mm": (
+            "mm",
+            (),
+            0.0,
+            300.0,
+            "progressive rebound stop: deflections beyond the touch point, increasing (with rebound_curve_force_N)",
+        ),
+        "rebound_curve_force_N": (
+            "N",
+            (),
+            0.0,
+            1e6,
+            "progressive rebound stop: the force at each rebound_curve_deflection_mm, increasing",
+        ),
     },
     "thermal": {
         "heat_capacity_J_per_K": (
@@ -406,6 +435,37 @@ class Definition:
         return new
 
     # ---- access -----------------------------------------------------------------
+    def _check_stop_curve(self, end: str) -> bool:
+        """Check a stop's force-deflection curve (``stops.<end>_curve_*``); True when one is given.
+
+        The two lists have the same length, the deflections and the forces both rise
+        strictly from (0 mm, 0 N), and the linear rate key is then 0 (one law per stop).
+        """
+        st = self.data["stops"]
+        dk, fk = f"stops.{end}_curve_deflection_mm", f"stops.{end}_curve_force_N"
+        d, f = st[f"{end}_curve_deflection_mm"], st[f"{end}_curve_force_N"]
+        if not d and not f:
+            return False
+        if len(d) != len(f):
+            raise self.error(fk, f, f"has {len(f)} entries, {dk} has {len(d)}: one force per deflection")
+        for key, vals, unit in ((dk, d, "mm"), (fk, f, "N")):
+            prev = 0.0
+            for i, v in enumerate(vals):
+                if not v > prev:
+                    raise self.error(
+                        f"{key}[{i}]",
+                        v,
+                        f"must rise strictly from {prev:g} {unit} (the curve starts at 0 mm, 0 N at the touch point)",
+                    )
+                prev = v
+        if st[f"{end}_stiffness_N_per_mm"] > 0:
+            raise self.error(
+                f"stops.{end}_stiffness_N_per_mm",
+                st[f"{end}_stiffness_N_per_mm"],
+                f"give either a linear rate or {dk} / {fk}, not both",
+            )
+        return True
+
     def error(self, key: str, value: Any, reason: str) -> DefinitionError:
         line = _line_of(self.text, key)
         file = f"{self.file}:{line}" if line else self.file
@@ -579,8 +639,10 @@ class Definition:
             )
         half = d["geometry"]["stroke_mm"] / 2
         for end in ("bump", "rebound"):
-            travel = d["stops"][f"{end}_travel_mm"]
-            if d["stops"][f"{end}_stiffness_N_per_mm"] > 0 and not 0 < travel < half:
+            st = d["stops"]
+            travel = st[f"{end}_travel_mm"]
+            curve = self._check_stop_curve(end)
+            if (st[f"{end}_stiffness_N_per_mm"] > 0 or curve) and not 0 < travel < half:
                 raise self.error(
                     f"stops.{end}_travel_mm",
                     travel,
@@ -696,6 +758,26 @@ def parse_toml(text: str, path: str | Path) -> dict:
     return data
 
 
+#: Points of a list-valued key (a stop's force-deflection curve), at most.
+MAX_LIST_POINTS = 64
+
+
+def _number_list(defn: Definition, path: str, value: Any, unit: str, lo: Any, hi: Any, desc: str) -> list[float]:
+    """A list-valued key as floats, every entry a finite number in ``[lo, hi]``."""
+    if not isinstance(value, (list, tuple)):
+        raise defn.error(path, value, f"must be a list of numbers in {unit or 'dimensionless units'}")
+    if len(value) > MAX_LIST_POINTS:
+        raise defn.error(path, f"<{len(value)} entries>", f"more than {MAX_LIST_POINTS} entries")
+    out = []
+    for i, v in enumerate(value):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(float(v)):
+            raise defn.error(f"{path}[{i}]", v, f"must be a finite number in {unit or 'dimensionless units'}")
+        if (lo is not None and v < lo) or (hi is not None and v > hi):
+            raise defn.error(f"{path}[{i}]", v, f"outside the physical range [{lo}, {hi}] {unit} ({desc})")
+        out.append(float(v))
+    return out
+
+
 def _check_table(defn: Definition, prefix: str, section: dict, schema: dict) -> None:
     for key in list(section):
         if key not in schema:
@@ -705,9 +787,12 @@ def _check_table(defn: Definition, prefix: str, section: dict, schema: dict) -> 
         if key not in section:
             if default is REQUIRED:
                 raise defn.error(path, None, f"missing required key ({desc}, {unit or 'dimensionless'})")
-            section[key] = default
+            section[key] = list(default) if isinstance(default, tuple) else default
             continue
         value = section[key]
+        if isinstance(default, tuple):  # a list of numbers (a curve's points)
+            section[key] = _number_list(defn, path, value, unit, lo, hi, desc)
+            continue
         if isinstance(default, str) or (default is REQUIRED and lo is None):
             if not isinstance(value, str):
                 raise defn.error(path, value, "must be a string")
@@ -889,7 +974,11 @@ def schema_markdown(template: str | None = None) -> str:
         default = (
             "required"
             if r["required"]
-            else (f'"{r["default"]}"' if isinstance(r["default"], str) else _fmt_num(r["default"]))
+            else (
+                f'"{r["default"]}"'
+                if isinstance(r["default"], str)
+                else ("[] (none)" if isinstance(r["default"], tuple) else _fmt_num(r["default"]))
+            )
         )
         rng = f"[{_fmt_num(r['min'])}, {_fmt_num(r['max'])}]" if r["min"] is not None or r["max"] is not None else ""
         meaning = r["meaning"].replace("|", "\\|")

@@ -30,56 +30,107 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Stops:
-    r"""The end stops of a damper: linear springs beyond their touch points, in parallel.
+    r"""The end stops of a damper: springs beyond their touch points, in parallel.
 
-    :math:`F_{stop} = k_b (x - x_b)` for :math:`x < x_b` (bump: pushes out, negative in
-    the tension-positive sign of the damper force) and :math:`k_r (x - x_r)` for
-    :math:`x > x_r` (rebound: pulls in); zero between.  ``x`` is the damper extension
+    Linear: :math:`F_{stop} = k_b (x - x_b)` for :math:`x < x_b` (bump: pushes out,
+    negative in the tension-positive sign of the damper force) and :math:`k_r (x - x_r)`
+    for :math:`x > x_r` (rebound: pulls in); zero between.  ``x`` is the damper extension
     (m, 0 at mid-stroke), rates in N/m.  A rate of 0 means no stop at that end.
+
+    Progressive: ``bump_curve`` / ``rebound_curve`` give ``(deflection m, force N)``
+    points beyond the touch point (both rising from (0, 0)); the force is the piecewise-
+    linear curve through them, the last segment's rate continuing beyond.  It is written
+    as a sum of ramps, one per breakpoint :math:`x_j` (the touch point first),
+
+    .. math:: F_{bump}(x) = \sum_j \Delta k_j \min(0, x - x_j),
+
+    with :math:`\Delta k_j` the rise of the rate at :math:`x_j`; on segment :math:`m`
+    (past :math:`m` breakpoints) it is :math:`K_m (x - x_{s,m})` with
+    :math:`K_m = \sum_{j<m} \Delta k_j` and :math:`K_m x_{s,m} = \sum_{j<m} \Delta k_j x_j`,
+    which is the form the rig's piecewise-linear vehicle takes (:meth:`engaged`).
+    A curve replaces the end's linear rate.
     """
 
     bump_x_m: float = -math.inf
     bump_N_m: float = 0.0
     rebound_x_m: float = math.inf
     rebound_N_m: float = 0.0
+    bump_curve: tuple = ()
+    rebound_curve: tuple = ()
 
     @classmethod
     def of(cls, damper) -> Stops:
-        """The ``[stops]`` table of a damper definition (travel from mid-stroke, mm; N/mm)."""
+        """The ``[stops]`` table of a damper definition (travel from mid-stroke, mm; N/mm;
+        curves in mm and N)."""
         st = damper.definition.data.get("stops", {})
+
+        def curve(end):
+            d = st.get(f"{end}_curve_deflection_mm") or []
+            f = st.get(f"{end}_curve_force_N") or []
+            return tuple((float(a) * 1e-3, float(b)) for a, b in zip(d, f))
+
+        cb, cr = curve("bump"), curve("rebound")
         kb = float(st.get("bump_stiffness_N_per_mm", 0.0)) * 1e3
         kr = float(st.get("rebound_stiffness_N_per_mm", 0.0)) * 1e3
         return cls(
-            -float(st.get("bump_travel_mm", 0.0)) * 1e-3 if kb > 0 else -math.inf,
+            -float(st.get("bump_travel_mm", 0.0)) * 1e-3 if kb > 0 or cb else -math.inf,
             kb,
-            float(st.get("rebound_travel_mm", 0.0)) * 1e-3 if kr > 0 else math.inf,
+            float(st.get("rebound_travel_mm", 0.0)) * 1e-3 if kr > 0 or cr else math.inf,
             kr,
+            cb,
+            cr,
         )
 
+    def ramps(self, end: int) -> tuple[tuple[float, float], ...]:
+        """``((x_j m, delta k_j N/m), ...)`` of the bump (``end < 0``) or rebound stop: its
+        breakpoints in damper extension, from the touch point outwards, and the rise of
+        the rate at each (empty: no stop at that end)."""
+        x0, k, curve = (
+            (self.bump_x_m, self.bump_N_m, self.bump_curve)
+            if end < 0
+            else (self.rebound_x_m, self.rebound_N_m, self.rebound_curve)
+        )
+        sgn = -1.0 if end < 0 else 1.0
+        if not curve:
+            return ((x0, k),) if k > 0 else ()
+        out = []
+        d_prev, f_prev, k_prev = 0.0, 0.0, 0.0
+        for d, f in curve:
+            rate = (f - f_prev) / (d - d_prev)
+            out.append((x0 + sgn * d_prev, rate - k_prev))
+            d_prev, f_prev, k_prev = d, f, rate
+        return tuple(out)
+
+    @property
+    def present(self) -> bool:
+        """True when the damper has a stop at either end."""
+        return bool(self.ramps(-1) or self.ramps(1))
+
     def state(self, x: float) -> int:
-        """-1 on the bump stop, +1 on the rebound stop, 0 free."""
-        if self.bump_N_m > 0 and x < self.bump_x_m:
-            return -1
-        if self.rebound_N_m > 0 and x > self.rebound_x_m:
-            return 1
-        return 0
+        """``-m`` past the ``m``-th breakpoint of the bump stop, ``+m`` of the rebound stop,
+        0 free (a linear stop has one breakpoint: -1, 0, +1)."""
+        m = sum(1 for xj, _ in self.ramps(-1) if x < xj)
+        if m:
+            return -m
+        return sum(1 for xj, _ in self.ramps(1) if x > xj)
 
     def engaged(self, state: int) -> tuple[float, float]:
-        """``(rate N/m, touch point m)`` of the stop of a :meth:`state` (``(0, 0)`` when free)."""
-        if state < 0:
-            return self.bump_N_m, self.bump_x_m
-        if state > 0:
-            return self.rebound_N_m, self.rebound_x_m
-        return 0.0, 0.0
+        """``(rate N/m, effective touch point m)`` of a :meth:`state`: the stop force there is
+        ``rate (x - touch)`` (``(0, 0)`` when free)."""
+        if state == 0:
+            return 0.0, 0.0
+        r = self.ramps(-1 if state < 0 else 1)[: abs(state)]
+        K = sum(dk for _, dk in r)
+        return K, sum(dk * xj for xj, dk in r) / K
 
     def force(self, x):
-        """Stop force (N, + tension) at extension(s) ``x`` (m)."""
+        """Stop force (N, + tension) at extension(s) ``x`` (m): the sum of the ramps."""
         x = np.asarray(x, float)
         out = np.zeros_like(x)
-        if self.bump_N_m > 0:
-            out = np.where(x < self.bump_x_m, self.bump_N_m * (x - self.bump_x_m), out)
-        if self.rebound_N_m > 0:
-            out = np.where(x > self.rebound_x_m, self.rebound_N_m * (x - self.rebound_x_m), out)
+        for xj, dk in self.ramps(-1):
+            out = out + dk * np.minimum(x - xj, 0.0)
+        for xj, dk in self.ramps(1):
+            out = out + dk * np.maximum(x - xj, 0.0)
         return out
 
 

@@ -113,7 +113,7 @@ class RigResult:
     x_d, v_d, F : (n, nc) damper extension (m), velocity (m/s), force (N, + tension)
     tyre_load : (n, nc) tyre force (N, + compression), static included; 0 while airborne
     contact : (n, nc) bool, the tyre on its post over the step from each sample
-    stop_state : (n, nc) int, -1 on the bump stop, +1 on the rebound stop, 0 free
+    stop_state : (n, nc) int, -m past the m-th breakpoint of the bump stop, +m of the rebound stop, 0 free
     F_stop : (n, nc) end-stop force (N, + tension), in parallel with ``F``
     damper_calls_per_step : float, damper steps taken per communication step (implicit coupling)
     static_tyre_load_N : (nc,)
@@ -404,23 +404,32 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
     static_tyre_eq = static_tyre + kt * (r[0] - q_eq[nb:])
     systems: dict = {}
 
-    x_b = np.array([st.bump_x_m if st.bump_N_m > 0 else -np.inf for st in stops])
-    x_r = np.array([st.rebound_x_m if st.rebound_N_m > 0 else np.inf for st in stops])
-
-    # the switching functions g = Sg X + Su u + g_const: tyre loads, clearances to the bump and
-    # rebound stops (an absent stop has an infinite clearance)
-    Sg = np.zeros((3 * nc, n))
-    Su = np.zeros((3 * nc, B.shape[1]))
+    # the switching functions g = Sg X + Su u + g_const: tyre loads, then the clearance to each
+    # breakpoint of each stop (a linear stop has one, its touch point; no stop, none)
+    rows = [(i, -1, xj) for i, st in enumerate(stops) for xj, _ in st.ramps(-1)]
+    rows += [(i, 1, xj) for i, st in enumerate(stops) for xj, _ in st.ramps(1)]
+    Sg = np.zeros((nc + len(rows), n))
+    Su = np.zeros((nc + len(rows), B.shape[1]))
+    g_const = np.zeros(nc + len(rows))
     for i in range(nc):
         Sg[i, nb + i], Sg[i, nq + nb + i] = -kt[i], -ct[i]
         Su[i, i], Su[i, nc + i] = kt[i], ct[i]
-    Sg[nc : 2 * nc] = Cx
-    Sg[2 * nc :] = -Cx
-    g_const = np.concatenate([static_tyre, xd0 - x_b, x_r - xd0])
+    g_const[:nc] = static_tyre
+    for r_, (i, end, xj) in enumerate(rows):  # bump: x_d - x_j; rebound: x_j - x_d
+        Sg[nc + r_] = -end * Cx[i]
+        g_const[nc + r_] = -end * (xd0[i] - xj)
+    row_corner = np.array([i for i, _, _ in rows], dtype=int)
+    row_end = np.array([end for _, end, _ in rows], dtype=int)
 
     def switches(X, u):
         """The switching functions at ``(X, u)``."""
         return Sg @ X + Su @ u + g_const
+
+    def stop_states(passed):
+        """Each corner's stop state from the breakpoints passed (``g <= 0``)."""
+        st = np.zeros(nc, dtype=int)
+        np.add.at(st, row_corner[passed], row_end[passed])
+        return tuple(int(v) for v in st)
 
     def system(X, u):
         """The contact pattern at the start of a step, and its discretised vehicle."""
@@ -429,7 +438,7 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
         key = pattern.tobytes()
         if key not in systems:
             contact = tuple(bool(v) for v in pattern[:nc])
-            state = tuple(-1 if not pattern[nc + i] else (1 if not pattern[2 * nc + i] else 0) for i in range(nc))
+            state = stop_states(~pattern[nc:])
             sy = _mode_system(A, B, h, m, Cx, xd0, static_tyre, stops, contact, state)
             sy["pattern"] = (contact, state)
             sy["implicit"] = [
@@ -485,7 +494,7 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
                 i = int(np.argmax((xdam < x_lo) | (xdam > x_hi)))
                 what = (
                     "stiffen or move its end stops ([stops] in the damper definition)"
-                    if stops[i].bump_N_m > 0 or stops[i].rebound_N_m > 0
+                    if stops[i].present
                     else "give the damper end stops ([stops] in the damper definition)"
                 )
                 raise RigError(
@@ -574,9 +583,9 @@ def simulate(vehicle: Vehicle, couplings, inp, comm_step_s=1e-3, progress=False)
     tyre = np.where(contact, static_tyre + kt * (r - w) + ct * (rd - wdot), 0.0)
     F_stop = np.zeros((N, nc))
     for i, st in enumerate(stops):
-        for sgn in (-1, 1):
-            ks, xs = st.engaged(sgn)
-            sel = stop_state[:, i] == sgn
+        for state in np.unique(stop_state[:, i]):
+            ks, xs = st.engaged(int(state))
+            sel = stop_state[:, i] == state
             F_stop[sel, i] = ks * (x_d[sel, i] - xs)
     res = RigResult(
         t,
