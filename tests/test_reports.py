@@ -5,8 +5,8 @@ renders in a real browser with every figure drawn and no console error.
 Each report is made once, by the command line (``cli.main``), from small inputs:
 a two-run dyno program (one sine, a two-point frequency sweep), the dyno's own
 run CSV and FVC as the "measured" run of ``compare`` and ``calibrate``, two
-synthetic runs of damper B as a ``validate`` campaign, and a short sweep on the
-rig with the physical and the FVC damper.
+synthetic runs of damper B as a ``validate`` campaign, a short sweep on the
+rig with the physical and the FVC damper, and a two-design sweep of the dyno program.
 """
 
 from __future__ import annotations
@@ -83,10 +83,15 @@ def reports(tmp_path_factory):
     )
     # time histories, transmissibility, spectra; one FVC (damper B's) for the four corners
     out["rig"] = (tmp / "rig" / "report.html", 3, 1)
+    _main(
+        ["sweep", "damper_a", "--vary", "gas.preload_bar_gauge=4,8", "--program", prog, "--scheduler", "serial"]
+        + ["--settle-cycles", "0", "--cycles", "1", "--out", tmp / "sweep"]
+    )
+    out["sweep"] = (tmp / "sweep" / "report.html", 1, 0)  # the F-v families; no one FVC of its own
     return out
 
 
-KINDS = ("dyno", "compare", "calibrate", "validate", "rig")
+KINDS = ("dyno", "compare", "calibrate", "validate", "rig", "sweep")
 
 
 @pytest.mark.parametrize("kind", KINDS)

@@ -261,6 +261,8 @@ class SweepResult:
     report: Path | None = None
     seed: int = 0
     extra: dict = field(default_factory=dict)
+    #: The base definition every design starts from (the report lists its parameters).
+    definition: Definition | None = None
 
     def to_dict(self) -> dict:
         """The JSON of ``damperlab sweep --json``: ``designs`` (``settings``, ``summary``) and ``table``.
@@ -438,6 +440,7 @@ def run_sweep(
         rows=[table_row(i, s, m) for i, (s, m) in enumerate(zip(settings, summaries))],
         scheduler=where,
         seed=seed,
+        definition=base,
     )
     res.wall_time_s = time.perf_counter() - t0
     if out_dir is not None:

@@ -302,11 +302,31 @@ def sweep_report(res, figures: dict, path) -> Path:
     )
     sections = [("Designs", intro + table(res.rows, cols))]
     if "fv_families" in figures:
+        from .plot import interactive as ia
+
+        designs = [
+            (
+                f"design {i}: " + ", ".join(f"{k}={cell(v)}" for k, v in st.items()),
+                sm["fvc"]["velocity_mm_s"],
+                sm["fvc"]["force_N"],
+                sm["fvc"]["gas_force_N"],
+            )
+            for i, (st, sm) in enumerate(zip(res.settings, res.summaries))
+        ]
+        fig = ia.fv_families(designs, title=f"{res.damper_name}: F-v of {len(designs)} designs")
         sections.append(
             (
                 "F-v families",
                 "<p>Each design's force-velocity table by the peak-velocity method (gas force included), "
-                "coloured by design index.</p>" + img(figures["fv_families"]),
+                f"coloured by design index (viridis; <code>{html.escape(Path(figures['fv_families']).name)}</code> "
+                "is the same figure as a picture).</p>" + ia.embed(fig),
+            )
+        )
+    if res.definition is not None:
+        sections.append(
+            (
+                "Parameters of the base design",
+                "<p>Every design is this definition with its row's settings.</p>" + parameters(res.definition),
             )
         )
     path = Path(path)

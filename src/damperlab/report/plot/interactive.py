@@ -35,11 +35,14 @@ def _style(style: str) -> tuple[str, str, str | None]:
     return colour, line, marker
 
 
-def xy(curves, xlabel: str, ylabel: str, title: str = "", x_log=False, y_log=False, height=330, y_range=None):
-    """One panel of curves: ``curves`` is ``[(label, x, y, style), ...]``.
+def xy(
+    curves, xlabel: str, ylabel: str, title: str = "", x_log=False, y_log=False, height=330, y_range=None, legend=True
+):
+    """One panel of curves: ``curves`` is ``[(label, x, y, style), ...]``; a style may also be
+    a ``#rrggbb`` colour (a solid line).
 
     Hovering shows the curve's label and the nearest sample's ``x`` and ``y``;
-    clicking a legend entry hides that curve.
+    clicking a legend entry hides that curve (``legend=False``: no legend, for many curves).
     """
     from bokeh.models import HoverTool, Range1d
     from bokeh.plotting import figure
@@ -58,16 +61,15 @@ def xy(curves, xlabel: str, ylabel: str, title: str = "", x_log=False, y_log=Fal
     if y_range is not None:
         fig.y_range = Range1d(*y_range)
     for label, x, y, style in curves:
-        colour, dash, marker = _style(style)
+        colour, dash, marker = (style, "solid", None) if style.startswith("#") else _style(style)
         data = {"x": np.asarray(x, float), "y": np.asarray(y, float)}
+        leg = {"legend_label": label} if legend else {}
         if dash:
-            fig.line(
-                "x", "y", source=data, color=colour, line_dash=dash, line_width=1.5, legend_label=label, name=label
-            )
+            fig.line("x", "y", source=data, color=colour, line_dash=dash, line_width=1.5, name=label, **leg)
         if marker:
             size = 3 if marker == "." else 7
             kind = {"o": "circle", ".": "circle", "^": "triangle", "v": "inverted_triangle"}[marker]
-            fig.scatter("x", "y", source=data, color=colour, marker=kind, size=size, legend_label=label, name=label)
+            fig.scatter("x", "y", source=data, color=colour, marker=kind, size=size, name=label, **leg)
     fig.add_tools(HoverTool(tooltips=[("", "$name"), (xlabel, "@x{0.[000]}"), (ylabel, "@y{0.[000]}")]))
     if fig.legend:
         fig.legend.click_policy = "hide"
@@ -148,6 +150,39 @@ def variants_peak_curve(results, title="design variants: peak force vs peak velo
             (f"v{i + 1} {res.damper_name}: FVC + gas", vv, res.fvc.force(vv), f"C{i % 10}-"),
         ]
     return xy(curves, "peak velocity (m/s)", "peak force (N)", title, height=420)
+
+
+#: Designs of a sweep drawn with a legend entry each; more get hover labels only.
+MAX_LEGEND = 12
+
+
+def fv_families(designs, title="F-v families"):
+    """One force-velocity curve per design of a sweep, coloured by its index (viridis).
+
+    ``designs`` is ``[(label, velocity_mm_s, force_N, gas_force_N), ...]``: each design's FVC
+    table points (without the gas force) and its gas force; the curve is the rig force,
+    table + gas, at the table's points.  Hovering names the design and its settings.
+    """
+    from bokeh.palettes import Viridis256
+
+    n = len(designs)
+    curves = [
+        (
+            label,
+            np.asarray(v, float) * 1e-3,
+            np.asarray(F, float) + gas,
+            Viridis256[int(round(255 * i / max(n - 1, 1)))],
+        )
+        for i, (label, v, F, gas) in enumerate(designs)
+    ]
+    return xy(
+        curves,
+        "peak velocity (m/s, + rebound)",
+        "peak force (N, + tension)",
+        title,
+        height=420,
+        legend=n <= MAX_LEGEND,
+    )
 
 
 def frequency_response(sweeps, title="dynamic stiffness and loss angle"):
