@@ -50,7 +50,10 @@ def test_the_model_is_driven_by_the_measured_slider_crank_displacement(tmp_path)
     F, res = compare.drive(Damper.load("damper_b"), m)
     n0 = res.x.size - m.x.size  # the pre-roll cycle comes first
     assert np.array_equal(res.x[n0:], compare.model_input(m))
-    assert np.array_equal(compare.model_input(m), m.x - 0.5 * (m.x.max() + m.x.min()))
+    assert np.array_equal(compare.model_input(m), m.x_drive - 0.5 * (m.x.max() + m.x.min()))
+    # the drive is the measured displacement through the velocity's own (cubic-exact) filter:
+    # on this noise-free crank it is the measured one to 2e-7 m (measured 5.8e-8 m)
+    assert np.max(np.abs(m.x_drive - m.x)) < 2e-7
     xs = (
         0.5
         * np.ptp(m.x)
@@ -63,6 +66,27 @@ def test_the_model_is_driven_by_the_measured_slider_crank_displacement(tmp_path)
     # calibrate drives the same way: its scored samples are the measured ones
     run = prepare_run(m, settle_cycles=0)
     assert np.array_equal(run.x[-m.x.size :], compare.model_input(m))
+
+
+def test_the_drive_is_the_displacement_the_velocity_belongs_to(tmp_path):
+    # sensor noise on the displacement (white, 50 um RMS, seeded) reaches the model only as
+    # far as the velocity's filter passes it: the drive is the displacement smoothed by the
+    # same Savitzky-Golay window, whose white-noise gain is the square root of its centre
+    # tap (closed form: the filter is a projection, sum h_k^2 = h_0); measured 0.414 against
+    # 0.415 for the 13-sample cubic window of the 30 Hz default at 300 Hz
+    from scipy.signal import savgol_coeffs
+
+    p, t, x = slider_crank(tmp_path)
+    d = np.loadtxt(p, delimiter=",", skiprows=1)
+    d[:, 1] += np.random.default_rng(3).normal(0.0, 0.05, len(d))
+    q = tmp_path / "noisy.csv"
+    np.savetxt(q, d, delimiter=",", header="Time (s),Displacement (mm),Force (N)", comments="", fmt="%.12g")
+    m = read_measurement(q)
+    clean = np.interp(m.t, t, x)
+    w = m.meta["filter"]["window"]
+    gain = np.sqrt(savgol_coeffs(w, 3)[w // 2])
+    ratio = np.std(m.x_drive - clean) / np.std(m.x - clean)
+    assert ratio == pytest.approx(gain, rel=0.1)
 
 
 def test_compare_says_which_gas_force_it_added(capsys, tmp_path):

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from _paths import shared_file
-from damperlab import Damper, DefinitionError, dyno, templates
+from damperlab import Damper, DefinitionError, compare, dyno, templates
 from damperlab.definition import Definition
 from damperlab.model import P_ATM
 
@@ -237,7 +237,7 @@ def _run(name):
 
 
 def _drive(name, psi, hs, ls):
-    """The unit at a run's setting driven by the run's own displacement (centred)."""
+    """The unit at a run's setting driven by the run's own displacement (centred, smoothed by the velocity's filter)."""
     m = _run(name)
     d = Damper.load(
         UNIT,
@@ -249,7 +249,7 @@ def _drive(name, psi, hs, ls):
             "adjusters.lsr_clicks": ls,
         },
     )
-    return m, d, d.simulate(m.t, m.x - m.meta["x_mid_m"], m.v)
+    return m, d, d.simulate(m.t, compare.model_input(m), m.v)
 
 
 def reversal_band(x, F):

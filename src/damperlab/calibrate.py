@@ -78,7 +78,8 @@ them as "how well the data *could* separate this value", not as a coverage
 guarantee.  A value is **flagged as not identifiable** when
 
 - its 95 % relative half-width :math:`e^{1.96\sigma} - 1` exceeds
-  :data:`REL_WIDTH_FLAG` (5 %), or
+  :data:`REL_WIDTH_FLAG` (2 %: a value is called identifiable only when the
+  data pin it to the precision the recovery test holds it to), or
 - its interval is wider than its fit range, or
 - :math:`|\rho| >` :data:`CORR_FLAG` (0.95) with another fitted value (both
   are flagged: the data see only a combination), or
@@ -148,8 +149,10 @@ FIT_BOUNDS = {
 }
 #: Robust loss scale, in units of each run's measured force range (see module docstring).
 F_SCALE = 0.02
-#: Flag a value whose 95 % relative half-width exceeds this.
-REL_WIDTH_FLAG = 0.05
+#: Flag a value whose 95 % relative half-width exceeds this.  2 %: in the synthetic
+#: recovery (tests/test_calibrate.py) a value with a +-4.3 % interval was off by 3.3 %, so a
+#: 5 % threshold called values identifiable that the data do not pin to 2 %.
+REL_WIDTH_FLAG = 0.02
 #: Flag two values whose correlation magnitude exceeds this.
 CORR_FLAG = 0.95
 #: Forward-difference step in ``u = ln(p/p0)`` (0.5 % relative change).
@@ -271,13 +274,13 @@ def prepare_run(
     if not isinstance(meas, Measurement):
         cols = parse_columns(columns) if isinstance(columns, str) else columns
         meas = read_measurement(meas, columns=cols, sample_rate_hz=sample_rate_hz, trim_s=trim_s, cutoff_hz=cutoff_hz)
-    from .compare import model_input, preroll
+    from .compare import measured_cycles, model_input, preroll
 
     settle_cycles = int(settle_cycles)
     if settle_cycles < 0:
         raise ValueError(f"settle_cycles must be >= 0, got {settle_cycles}")
     t, x, v, F = meas.t, model_input(meas, centre=centre), meas.v, meas.F
-    cyc = cycle_bounds(x)
+    cyc = measured_cycles(meas, centre=centre)
     n_whole = max(len(cyc) - 1, 0)
     label = name or Path(meas.file).stem
     if n_whole < settle_cycles + 1:

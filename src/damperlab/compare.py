@@ -21,9 +21,21 @@ from .io.measured import Measurement, cycle_bounds, parse_columns, read_measurem
 
 
 def model_input(meas: Measurement, centre: bool = True):
-    """Model extension (m) for a measurement: centred on mid-stroke when ``centre``."""
-    x_mid = meas.meta.get("x_mid_m", 0.5 * (meas.x.max() + meas.x.min())) if centre else 0.0
-    return meas.x - x_mid
+    """Model extension (m) for a measurement: its displacement smoothed by the velocity's
+    own filter (``meas.x_drive``, so that x and v are one consistent pair), centred on
+    mid-stroke when ``centre``."""
+    return meas.x_drive - _x_mid(meas, centre)
+
+
+def _x_mid(meas: Measurement, centre: bool) -> float:
+    return meas.meta.get("x_mid_m", 0.5 * (meas.x.max() + meas.x.min())) if centre else 0.0
+
+
+def measured_cycles(meas: Measurement, centre: bool = True):
+    """Cycle bounds of a measurement (:func:`damperlab.io.measured.cycle_bounds`) on its
+    displacement as measured, centred like :func:`model_input`: the crossings the reader
+    trimmed the record to, which the smoothed drive can miss by a sample at the ends."""
+    return cycle_bounds(meas.x - _x_mid(meas, centre))
 
 
 def preroll(t, x, v, cyc):
@@ -77,7 +89,7 @@ def drive(damper, meas: Measurement, with_preroll=True, rtol=None, atol_bar=None
     t, x, v = meas.t, model_input(meas), meas.v
     n0 = 0
     if with_preroll:
-        cyc = cycle_bounds(x)
+        cyc = measured_cycles(meas)
         if len(cyc) >= 2 and cyc[0] == 0:
             t, x, v, n0 = preroll(t, x, v, cyc)
     res = damper.simulate(t, x, v, rtol=rtol, atol_bar=atol_bar, name=Path(meas.file).stem)

@@ -623,6 +623,40 @@ def savgol_derivatives(t, x, cutoff_hz=DEFAULT_CUTOFF_HZ, polyorder=DEFAULT_POLY
     return v, a, info
 
 
+def savgol_position(t, x, info):
+    """The displacement smoothed by the same filter as its :func:`savgol_derivatives`.
+
+    The zeroth-derivative taps of the window and order in ``info`` (symmetric, so zero
+    phase; exact for cubic motion), on the same uniform grid when the derivatives were
+    resampled.  The smoothed displacement and the filtered velocity are then one
+    consistent pair: the velocity is this curve's derivative.  Driving a model with the
+    raw displacement and the filtered velocity feeds it sensor noise through the
+    displacement alone (on the TTX25 dyno runs, 50-60 um RMS above the cut-off, which a
+    stiff oil column turns into +-100 N of chatter at the reversals).
+
+    Parameters
+    ----------
+    t, x : array_like
+        As given to :func:`savgol_derivatives`.
+    info : dict
+        Its returned ``info`` (``window``, ``polyorder``, ``resampled``).
+
+    Returns
+    -------
+    ndarray
+        The smoothed displacement at ``t``.
+    """
+    from scipy.signal import savgol_filter
+
+    t = np.asarray(t, dtype=float)
+    x = np.asarray(x, dtype=float)
+    if info["resampled"]:
+        dt = float(np.median(np.diff(t)))
+        tu = t[0] + dt * np.arange(int(math.floor((t[-1] - t[0]) / dt)) + 1)
+        return np.interp(t, tu, savgol_filter(np.interp(tu, t, x), info["window"], info["polyorder"], mode="interp"))
+    return savgol_filter(x, info["window"], info["polyorder"], mode="interp")
+
+
 def from_displacement(t, x_m, cutoff_hz=DEFAULT_CUTOFF_HZ, name="displacement", polyorder=DEFAULT_POLYORDER) -> Signal:
     """Signal from a sampled displacement, differentiated without phase lag.
 

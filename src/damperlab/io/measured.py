@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import MeasurementError
-from ..signals import DEFAULT_CUTOFF_HZ, Signal, from_displacement, savgol_derivatives
+from ..signals import DEFAULT_CUTOFF_HZ, Signal, from_displacement, savgol_derivatives, savgol_position
 
 __all__ = [
     "Measurement",
@@ -118,6 +118,11 @@ class Measurement:
     valid : ndarray of bool
         False on samples that fits, FVC builders and metrics must skip
         (load-cell saturation).
+    x_drive : ndarray
+        Displacement, m, smoothed by the velocity's own filter
+        (:func:`damperlab.signals.savgol_position`): with ``v`` the consistent pair a
+        model is driven with (:func:`damperlab.compare.model_input`).  ``x`` itself for
+        damperlab's own run files and where none is given.
     """
 
     t: np.ndarray
@@ -130,10 +135,13 @@ class Measurement:
     warnings: list = field(default_factory=list)
     meta: dict = field(default_factory=dict)
     valid: np.ndarray | None = None
+    x_drive: np.ndarray | None = None
 
     def __post_init__(self):
         if self.valid is None:
             self.valid = np.ones(np.shape(self.t), dtype=bool)
+        if self.x_drive is None:
+            self.x_drive = self.x
 
     def run_dict(self, name=None, **extra) -> dict:
         """``{name, t, x, v, F, valid}`` for the FVC builders (plus ``extra`` keys)."""
@@ -940,8 +948,10 @@ def read_measurement(path, columns=None, sample_rate_hz=None, trim_s=None, cutof
         v, a, finfo = savgol_derivatives(t, x, cutoff_hz)
     except ValueError as e:
         raise MeasurementError(file, None, tab["used"]["displacement"], str(e)) from None
+    x_drive = savgol_position(t, x, finfo)  # the displacement the filtered velocity belongs to
     if own and "velocity" in tab:
         v = tab["velocity"]
+        x_drive = x  # a damperlab run file: x and v are the model's own pair
         finfo = dict(finfo, velocity="stored column velocity_m_s")
     elif "velocity" in tab:
         tab["ignored"].append(tab["used"].pop("velocity"))
@@ -979,7 +989,7 @@ def read_measurement(path, columns=None, sample_rate_hz=None, trim_s=None, cutof
             f"trimmed to rows {int(lineno[sl.start])}-{int(lineno[sl.stop - 1])}"
             f" (t = {t[sl.start]:.4g}-{t[sl.stop - 1]:.4g} s): {rule}"
         )
-    t, x, v, a, F = t[sl], x[sl], v[sl], a[sl], F[sl]
+    t, x, v, a, F, x_drive = t[sl], x[sl], v[sl], a[sl], F[sl], x_drive[sl]
     if temp is not None:
         temp = temp[sl]
 
@@ -1050,7 +1060,7 @@ def read_measurement(path, columns=None, sample_rate_hz=None, trim_s=None, cutof
             tolerance_N=clip["tolerance_N"],
         ),
     )
-    return Measurement(t, x, v, a, F, temp, file, warnings, meta, valid)
+    return Measurement(t, x, v, a, F, temp, file, warnings, meta, valid, x_drive)
 
 
 def write_run_csv(path, t, x, v, F, extra=None):
