@@ -61,6 +61,19 @@ PARAMS = (
     "friction.coulomb_N_per_bar",
 )
 
+#: With ``--free-springs`` (a second stage, after a fit of :data:`PARAMS` was written): the
+#: poppet spring rates and their growth per turn, per direction (the chart fit shares one law
+#: between the two poppets), with the seal friction held at the file's value.  Freed
+#: together with the friction, the fit lowers the friction (15.9 N + 0.469 N/bar) to buy the
+#: LS 24 runs' blow-off plateau, and the model's reversal band falls to 20.5 N against the
+#: dyno's 24.8 N at 50 psi: the band measures the friction directly, so the friction stays.
+SPRINGS = (
+    "valves.poppet_c.spring_rate_N_per_mm",
+    "valves.poppet_c.spring_rate_growth_per_turn",
+    "valves.poppet_r.spring_rate_N_per_mm",
+    "valves.poppet_r.spring_rate_growth_per_turn",
+)
+
 #: Start values that do not come from the chart: round numbers, not an earlier fit.
 START = {
     "friction.coulomb_N": 20.0,
@@ -71,10 +84,11 @@ START = {
 
 def start_overrides(params=PARAMS) -> dict:
     """The start point: the chart fit's value of every ``valves.*`` key in *params*
-    (``dampers/ttx25_catalogue.toml``), and :data:`START` for the others."""
+    (``dampers/ttx25_catalogue.toml``), and :data:`START` for the others that are fitted
+    (and the rod, which the calibration adds)."""
     chart = Definition.load(CATALOGUE)
     out = {k: float(chart.get(k)) for k in params if k.startswith("valves.")}
-    out.update(START)
+    out.update({k: v for k, v in START.items() if k in params or k.startswith("geometry.")})
     return out
 
 
@@ -119,6 +133,16 @@ def main(argv=None):
     ap.add_argument("--max-cycles", type=int, default=1, help="cycles scored per run (default 1)")
     ap.add_argument("--settle-cycles", type=int, default=0, help="cycles run before scoring (default 0)")
     ap.add_argument("--scheduler", default="serial", help="serial (default), dask, or a scheduler address")
+    ap.add_argument(
+        "--free-springs",
+        action="store_true",
+        help="also fit the poppet spring rates and their growth per turn, per direction (default off)",
+    )
+    ap.add_argument(
+        "--hold-friction",
+        action="store_true",
+        help="keep the seal friction at the file's value (a second stage after a fit that wrote it; default off)",
+    )
     ap.add_argument("--write", action="store_true", help="write the fitted values into dampers/ttx25.toml")
     a = ap.parse_args(argv)
     runs = ttx_runs()
@@ -129,8 +153,11 @@ def main(argv=None):
         c = Path(tmp) / "campaign.toml"
         c.write_text(campaign_text(UNIT, runs[0].parent, True))
         camp = cal.read_campaign_runs(c)
+        params = PARAMS + SPRINGS if a.free_springs else PARAMS
+        if a.hold_friction:
+            params = tuple(p for p in params if not p.startswith("friction."))
         fit = cal.FitOptions(
-            params=PARAMS,
+            params=params,
             fit_offset=True,
             scheduler=None if a.scheduler == "dask" else a.scheduler,
             max_nfev=a.max_nfev,
@@ -139,7 +166,7 @@ def main(argv=None):
         t0 = time.perf_counter()
         c_obj = cal.Calibration(
             UNIT,
-            start_overrides(),
+            start_overrides(params),
             read=cal.ReadOptions(max_cycles=a.max_cycles, settle_cycles=a.settle_cycles),
             fit=fit,
         )

@@ -220,6 +220,10 @@ def test_catalogue_reproduces_the_manufacturer_chart():
 
 # ---------------------------------------------------------------- against the dyno runs
 PSI_BAR = 6894.757e-5
+#: The force channel's delay on this dyno, fitted with the file's values as a nuisance
+#: parameter of the rig (benchmarks/bench_ttx_dyno.py prints it; it is not in the file).
+#: With it the model's reversal band is 25.9 / 33.2 N against the data's 24.8 / 34.8 N.
+DYNO_DELAY_S = 9.29e-3
 
 
 def _run(name):
@@ -268,10 +272,13 @@ def reversal_band(x, F):
     "name,psi,target", [("t1_1_1_18_18_s5_n10_50psi.csv", 50, 27.0), ("t1_1_1_18_18_s5_n10_150psi.csv", 150, 35.0)]
 )
 def test_friction_band_at_the_reversals(name, psi, target):
-    # the dyno's reversal band, one estimator on model and data: quoted about +-27 / +-35 N;
-    # measured: model 26.6 / 34.6 N, data 24.8 / 34.8 N
+    # the dyno's reversal band, one estimator on model and data: quoted about +-27 / +-35 N.
+    # The force jumps by the band within milliseconds of a reversal, so the estimator sees the
+    # force channel's delay: the model's force is compared as the dyno records it, delayed by
+    # DYNO_DELAY_S (without it the band reads 3-4 N narrower)
     m, d, r = _drive(name, psi, 1, 18)
-    model = reversal_band(m.x - m.meta["x_mid_m"], r.F)
+    model = reversal_band(m.x - m.meta["x_mid_m"], np.interp(m.t - DYNO_DELAY_S, m.t, r.F))
+    print(f"reversal band: model {model:.1f} N, data {reversal_band(m.x, m.F):.1f} N")
     assert model == pytest.approx(target, abs=3.0)
     assert model == pytest.approx(reversal_band(m.x, m.F), abs=3.0)
 
@@ -297,26 +304,33 @@ def test_positive_pressure_balance_on_the_dyno_runs(name, psi, hs, ls):
     assert not r.cavitation.any()
 
 
-@pytest.mark.xfail(
+LS18_TREND_XFAIL = pytest.mark.xfail(
     strict=True,
-    reason="the unit's poppet laws respond to the HS turns differently from the dyno unit: "
-    "the per-direction refit (benchmarks/bench_ttx_dyno.py, 5 evaluations) does not reach the trend",
+    reason="at LS 18 the unit's HS 1 -> 3 change is 24 % short of the dyno's (-90 N against -117 N) "
+    "with every poppet law refitted on the six runs (benchmarks/bench_ttx_dyno.py --free-springs); at LS 24 "
+    "it is within 16 %",
 )
+
+
 @pytest.mark.parametrize(
     "a,b,psi,ls",
     [
-        (("t1_1_1_18_18_s5_n10_50psi.csv", 1), ("t1_3_3_18_18_s5_n100_50psi.csv", 3), 50, 18),
+        pytest.param(
+            ("t1_1_1_18_18_s5_n10_50psi.csv", 1), ("t1_3_3_18_18_s5_n100_50psi.csv", 3), 50, 18, marks=LS18_TREND_XFAIL
+        ),
         (("t1_2_2_24_24_s5_n10_100psi.csv", 2), ("t1_3_3_24_24_s5_n10_100psi.csv", 3), 100, 24),
     ],
 )
 def test_hs_turns_change_the_peak_force_as_measured(a, b, psi, ls):
     # measured changes in the compression peak (run extremes): HS 1 -> 3 at LS 18, 50 psi:
     # data -117 N; HS 2 -> 3 at LS 24, 100 psi: data -174 N.  Target: within 20 % of the data.
-    # Model with the chart's laws: -146 N (+24 %) and -129 N (-26 %).  With the laws refitted
-    # on these six runs (a fit check, not a prediction): -148 N (+26 %) and -133 N (-24 %).
+    # Model with the chart's laws: -146 N (+24 %) and -129 N (-26 %).  With the file's laws,
+    # every poppet law refitted on these six runs (a fit check, not a prediction): -89.6 N
+    # (-24 %) and -145.5 N (-16 %).
     (ma, _, ra), (mb, _, rb) = _drive(a[0], psi, a[1], ls), _drive(b[0], psi, b[1], ls)
     d_model = rb.F.min() - ra.F.min()
     d_data = mb.F.min() - ma.F.min()
+    print(f"LS {ls}: compression peak change model {d_model:.1f} N, data {d_data:.1f} N")
     assert d_model == pytest.approx(d_data, rel=0.2)
 
 
