@@ -134,7 +134,7 @@ def test_parameters_list_every_value_with_its_schema_unit():
     html = parameters(d.definition)
     # one row per value: the dotted keys a --set names, shim lists numbered
     assert "<td>valves.shim_c.stack.shims[0].od_mm</td><td>17</td><td>mm</td>" in html
-    mu = d.definition.data["friction"]["coulomb_N_per_bar"]  # the file's value (0.48883 when written)
+    mu = d.definition.data["friction"]["coulomb_N_per_bar"]  # the file's value (0.47312 when written)
     assert f"<td>friction.coulomb_N_per_bar</td><td>{mu:g}</td><td>N/bar</td>" in html  # schema unit, not the name's
     assert "<td>oil.entrained_gas_fraction</td><td>0.001</td><td></td>" in html
 
