@@ -13,7 +13,10 @@ the serial rows bit for bit.
 Prints, per worker count, the wall time, the speed-up against the serial run
 of this same script and the ratio speed-up / workers against the target
 (>= 0.8, i.e. at least 80 % parallel efficiency), and whether it is met, with
-the machine's load average (other processes share the cores).  As the wall
+the machine's load average (other processes share the cores).  The same designs
+also run in 1, 2, ... plain processes started together (no Dask at all): their
+speed-up is the ceiling of the cores themselves, and the script prints how much
+of it the Dask cluster reaches.  As the wall
 times of a loaded machine say little, it also prints the CPU seconds per
 design on the workers against those of the serial run: their ratio bounds the
 speed-up per worker on idle cores.  It prints; it never asserts.
@@ -46,6 +49,40 @@ def _cpu_s():
     """CPU seconds of this process (user + system); on a worker, the worker's."""
     t = os.times()
     return t.user + t.system
+
+
+def _plain_share(definitions, program, options, barrier, out):
+    """One plain process of :func:`plain_processes`: warm up, wait for the others, run its designs."""
+    from damperlab import sweep
+
+    sweep.run_design(definitions[0], program, options)  # imports, first compile: before the timer
+    barrier.wait()
+    t0, c0 = time.perf_counter(), _cpu_s()
+    for d in definitions:
+        sweep.run_design(d, program, options)
+    out.put((time.perf_counter() - t0, _cpu_s() - c0))
+
+
+def plain_processes(nw, definitions, program, options):
+    """The machine's own ceiling: ``nw`` independent processes (no Dask, no scheduler, no
+    transfers), each running its share of the designs in order, started together.
+
+    Returns the wall time until the last one finished and their CPU seconds in total.  Its
+    speed-up against one process bounds what any scheduler can reach on these cores: two
+    vCPUs that share a physical core, or a shared memory bus, slow each process down.
+    """
+    import multiprocessing as mp
+
+    ctx = mp.get_context("spawn")
+    barrier, out = ctx.Barrier(nw), ctx.Queue()
+    shares = [definitions[i::nw] for i in range(nw)]
+    procs = [ctx.Process(target=_plain_share, args=(sh, program, options, barrier, out)) for sh in shares]
+    for p in procs:
+        p.start()
+    got = [out.get() for _ in procs]
+    for p in procs:
+        p.join()
+    return max(w for w, _ in got), sum(c for _, c in got)
 
 
 def main(argv=None):
@@ -100,6 +137,17 @@ def main(argv=None):
             f"{nw} worker{'s' if nw > 1 else ' '}         {t:8.2f} s  (cluster start {t_start:.1f} s apart); "
             f"rows identical to serial: {'yes' if same else 'NO'}; {_load()}"
         )
+    # the ceiling of the cores themselves: the same designs in plain processes, no Dask
+    from damperlab import dyno, sweep
+
+    defns = sweep.check_designs(base.definition, sweep.designs(vary, a.designs, a.seed))
+    prog = dyno.load_program(a.program)
+    plain = {nw: plain_processes(nw, defns, prog, sweep.RunOptions()) for nw in range(1, a.max_workers + 1)}
+    for nw, (t, c) in plain.items():
+        print(
+            f"{nw} plain process{'es' if nw > 1 else '  '} {t:8.2f} s  (no Dask: the designs split in {nw}, "
+            f"CPU {c / a.designs * 1e3:.0f} ms per design); {_load()}"
+        )
     _, t_serial2 = timed_serial()  # again: the load of a shared machine drifts
     t_ref = 0.5 * (t_serial + t_serial2)
     print(f"serial again      {t_serial2:8.2f} s  (reference: the mean of both serial runs, {t_ref:.2f} s)")
@@ -110,6 +158,13 @@ def main(argv=None):
             f"{nw} worker{'s' if nw > 1 else ' '}: speed-up {speedup:5.2f} x against serial, {ratio:4.2f} per worker "
             f"(target >= {TARGET}: {'met' if ratio >= TARGET else 'NOT met'})"
         )
+    for nw, (t, _) in plain.items():
+        if nw > 1:
+            ceiling = plain[1][0] / t
+            print(
+                f"{nw} plain processes: speed-up {ceiling:5.2f} x against one, {ceiling / nw:4.2f} per process: the "
+                f"cores' own ceiling; Dask reaches {t_ref / times[nw][0] / ceiling:.0%} of it"
+            )
     # load-independent: CPU seconds per design in this process and on the workers; on idle
     # cores the speed-up with n workers is at most n x (serial CPU / worker CPU)
     c_serial = cpu["serial"] / 2
