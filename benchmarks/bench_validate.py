@@ -10,7 +10,10 @@ definition without an ``[adjusters]`` table, or ``adjusters.*`` keys with
 ``--adjusters``).  Each run is held out in turn; the physical model is fitted
 to the other five (shared values; the rod diameter too, since the training
 runs have two or more gas preloads) and predicts it; the FVC is built from the
-training runs with the same adjuster setting.
+training runs with the same adjuster setting.  With ``--mode setting`` every run
+of one adjuster setting is held out at once (four folds on these runs): no
+training run has the held-out setting, so there is no FVC, and the physical
+model predicts a setting it never saw through its adjuster laws.
 
 Prints per run: physical and FVC RMSE and radial SD, their ratios, the run's
 repeatability floor (its own mean cycle, over all its whole cycles after the first) and the physical RMSE as a fraction
@@ -21,7 +24,7 @@ range.  It prints whether each is met; it never asserts.
 
     python benchmarks/bench_validate.py [--damper dampers/ttx25_generic.toml] [--max-nfev N]
         [--params K1,K2,...] [--max-cycles N] [--scheduler serial|ADDRESS] [--adjusters]
-        [--set KEY=VALUE ...] [--chart-start]
+        [--set KEY=VALUE ...] [--chart-start] [--mode run|setting]
 """
 
 import argparse
@@ -97,6 +100,12 @@ def main():
         metavar="RUN.csv",
         help="hold out only these runs, one fold each (folds in separate processes; default: every run)",
     )
+    ap.add_argument(
+        "--mode",
+        choices=("run", "setting"),
+        default="run",
+        help="leave one run out (default) or one adjuster setting out (every run of it at once; --only is ignored)",
+    )
     ap.add_argument("--scheduler", default="serial")
     ap.add_argument("--out", default=None)
     ap.add_argument(
@@ -135,11 +144,11 @@ def main():
                 overrides[k] = v
         t0 = time.perf_counter()
         rows = []
-        for hold in a.only or [None]:
+        for hold in (a.only if a.mode == "run" else []) or [None]:
             rows += cal.validate(
                 c,
                 holdout=[(runs[0].parent / hold, {})] if hold else (),
-                mode="run",
+                mode=a.mode,
                 overrides=overrides or None,
                 read=cal.ReadOptions(max_cycles=a.max_cycles, settle_cycles=a.settle_cycles),
                 fit=fit,
