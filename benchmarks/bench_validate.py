@@ -186,7 +186,7 @@ def main():
             f"{fl['rmse_N'] if fl['rmse_N'] is not None else float('nan'):10.1f} "
             f"{fl['radial_sd'] if fl['radial_sd'] is not None else float('nan'):9.4f} {rel:10.3f}"
         )
-        base = "_1_1_18_18_" in r["run"]
+        base = "_1_1_18_18_" in r["run"] and a.mode == "run"  # leaving a setting out leaves no FVC
         if base:
             ok = f is not None and rs <= 0.6 and rr < 1.0
             met.append((r["run"], "rSD <= 0.6 x FVC and lower RMSE", ok))
