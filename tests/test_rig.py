@@ -543,15 +543,22 @@ def test_end_stops_and_lift_off_conserve_energy():
     assert drift < 0.005  # measured 0.22 % (0.05 % per second of bouncing, ~2.6 % without locating switches)
 
 
+def curve_force(depth, d_pts, f_pts):
+    """The force (N) of a stop curve at deflection(s) ``depth`` (m): np.interp through (0, 0)
+    and the points, extrapolated with the last segment's rate (the curve as the definition
+    states it, evaluated independently of the rig's ramps)."""
+    d_pts, f_pts = np.r_[0.0, d_pts], np.r_[0.0, f_pts]
+    slope = (f_pts[-1] - f_pts[-2]) / (d_pts[-1] - d_pts[-2])
+    return np.where(depth <= d_pts[-1], np.interp(depth, d_pts, f_pts), f_pts[-1] + slope * (depth - d_pts[-1]))
+
+
 def curve_potential(x_touch, d_pts, f_pts, sign):
     """The elastic energy (J) of a stop whose force is the piecewise-linear curve through
     (0, 0) and the points (deflection m, force N), the last rate continuing: the integral of
     the curve, by the trapezoid rule on a grid through every breakpoint (exact for a
     piecewise-linear force), then linear between grid points (0.05 mm apart)."""
-    d_pts, f_pts = np.r_[0.0, d_pts], np.r_[0.0, f_pts]
-    grid = np.union1d(np.linspace(0.0, 0.2, 4001), d_pts)
-    slope = (f_pts[-1] - f_pts[-2]) / (d_pts[-1] - d_pts[-2])
-    f = np.where(grid <= d_pts[-1], np.interp(grid, d_pts, f_pts), f_pts[-1] + slope * (grid - d_pts[-1]))
+    grid = np.union1d(np.linspace(0.0, 0.2, 4001), np.r_[0.0, d_pts])
+    f = curve_force(grid, d_pts, f_pts)
     V = np.r_[0.0, np.cumsum(0.5 * (f[1:] + f[:-1]) * np.diff(grid))]
 
     def potential(x):
@@ -577,11 +584,7 @@ def test_progressive_stops_follow_their_curve_and_conserve_energy():
     assert set(res.stop_state[:, 0].tolist()) >= {-3, -2, -1, 0, 1}  # every segment and the rebound stop
     # the stop force is the curve's, on every sample: np.interp through (0, 0) and the points,
     # extrapolated with the last rate (an independent evaluation of the same definition)
-    depth = np.maximum(-0.02 - x, 0.0)
-    slope = (f_b[-1] - f_b[-2]) / (d_b[-1] - d_b[-2])
-    f_curve = np.where(
-        depth <= d_b[-1], np.interp(depth, np.r_[0, d_b], np.r_[0, f_b]), f_b[-1] + slope * (depth - d_b[-1])
-    )
+    f_curve = curve_force(np.maximum(-0.02 - x, 0.0), d_b, f_b)
     f_reb = 100e3 * np.maximum(x - 0.02, 0.0)
     assert np.allclose(res.F_stop[:, 0], f_reb - f_curve, rtol=0, atol=1e-9 * 400e3)
     # invariant: the energy stays once the post is at rest, with the curve's potential

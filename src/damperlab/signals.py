@@ -544,6 +544,12 @@ def savgol_window_for_cutoff(
     return 2 * m + 1, fc(m) * sample_rate_hz
 
 
+def _uniform_grid(t, dt):
+    """The uniform grid from ``t[0]`` at step ``dt`` within ``t`` (non-uniform records are
+    filtered on it)."""
+    return t[0] + dt * np.arange(int(math.floor((t[-1] - t[0]) / dt)) + 1)
+
+
 def savgol_derivatives(t, x, cutoff_hz=DEFAULT_CUTOFF_HZ, polyorder=DEFAULT_POLYORDER):
     r"""Zero-phase velocity and acceleration of a sampled displacement.
 
@@ -600,7 +606,7 @@ def savgol_derivatives(t, x, cutoff_hz=DEFAULT_CUTOFF_HZ, polyorder=DEFAULT_POLY
         fc = _savgol_cutoff(window, polyorder) * fs
     resampled = bool(np.max(np.abs(dt_all - dt)) > 0.01 * dt)
     if resampled:
-        tu = t[0] + dt * np.arange(int(math.floor((t[-1] - t[0]) / dt)) + 1)
+        tu = _uniform_grid(t, dt)
         xu = np.interp(tu, t, x)
     else:
         xu = x
@@ -651,8 +657,7 @@ def savgol_position(t, x, info):
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
     if info["resampled"]:
-        dt = float(np.median(np.diff(t)))
-        tu = t[0] + dt * np.arange(int(math.floor((t[-1] - t[0]) / dt)) + 1)
+        tu = _uniform_grid(t, float(np.median(np.diff(t))))
         return np.interp(t, tu, savgol_filter(np.interp(tu, t, x), info["window"], info["polyorder"], mode="interp"))
     return savgol_filter(x, info["window"], info["polyorder"], mode="interp")
 

@@ -948,10 +948,11 @@ def read_measurement(path, columns=None, sample_rate_hz=None, trim_s=None, cutof
         v, a, finfo = savgol_derivatives(t, x, cutoff_hz)
     except ValueError as e:
         raise MeasurementError(file, None, tab["used"]["displacement"], str(e)) from None
-    x_drive = savgol_position(t, x, finfo)  # the displacement the filtered velocity belongs to
-    if own and "velocity" in tab:
+    stored_v = own and "velocity" in tab  # a damperlab run file: x and v are the model's own pair
+    # the displacement the filtered velocity belongs to (the model's drive)
+    x_drive = x if stored_v else savgol_position(t, x, finfo)
+    if stored_v:
         v = tab["velocity"]
-        x_drive = x  # a damperlab run file: x and v are the model's own pair
         finfo = dict(finfo, velocity="stored column velocity_m_s")
     elif "velocity" in tab:
         tab["ignored"].append(tab["used"].pop("velocity"))
