@@ -13,7 +13,10 @@ the serial rows bit for bit.
 Prints, per worker count, the wall time, the speed-up against the serial run
 of this same script and the ratio speed-up / workers against the target
 (>= 0.8, i.e. at least 80 % parallel efficiency), and whether it is met, with
-the machine's load average (other processes share the cores).  The same designs
+the machine's load average (other processes share the cores).  Every
+configuration runs once per round (``--repeat`` rounds, interleaved, so that a
+drift of the machine's speed touches all of them alike) and the best round
+counts, for the serial reference as for the clusters.  The same designs
 also run in 1, 2, ... plain processes started together (no Dask at all): their
 speed-up is the ceiling of the cores themselves, and the script prints how much
 of it the Dask cluster reaches.  As the wall
@@ -21,7 +24,7 @@ times of a loaded machine say little, it also prints the CPU seconds per
 design on the workers against those of the serial run: their ratio bounds the
 speed-up per worker on idle cores.  It prints; it never asserts.
 
-    python benchmarks/bench_sweep.py [--designs 200] [--max-workers N] [--program table1]   # after pip install .
+    python benchmarks/bench_sweep.py [--designs 200] [--max-workers N] [--program table1] [--repeat 3]   # after pip install .
 """
 
 import argparse
@@ -93,9 +96,15 @@ def main(argv=None):
     )
     ap.add_argument("--program", default="table1", help="dyno program (default: table1, 16 runs)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--repeat",
+        type=int,
+        default=3,
+        help="rounds; every configuration runs once a round and its best time counts (default: 3)",
+    )
     a = ap.parse_args(argv)
 
-    from damperlab import Damper
+    from damperlab import Damper, dyno, sweep
     from damperlab.cluster import Cluster
     from damperlab.sweep import run_sweep
 
@@ -104,75 +113,77 @@ def main(argv=None):
     base.compile()  # the lift tables, once: the varied keys leave every stack as it is
     kw = dict(program=a.program, lhs=a.designs, seed=a.seed, progress=False)
     print(f"{a.designs} designs of program {a.program} on damper_a ({os.cpu_count()} cores; {_load()})")
+    print(f"{a.repeat} rounds; each round runs every configuration once; the best of the rounds counts")
 
     run_sweep(base, vary, scheduler="serial", **{**kw, "lhs": 2})  # warm-up: imports, first compile
-
-    def timed_serial():
-        t0, c0 = time.perf_counter(), _cpu_s()
-        res = run_sweep(base, vary, scheduler="serial", **kw)
-        cpu["serial"] = cpu.get("serial", 0.0) + _cpu_s() - c0
-        return res, time.perf_counter() - t0
-
-    cpu: dict = {}
-    serial, t_serial = timed_serial()
-    n_runs = sum(len(s["runs"]) for s in serial.summaries)
-    print(f"serial            {t_serial:8.2f} s  ({n_runs} dyno runs, {t_serial / a.designs * 1e3:.0f} ms per design)")
-    times = {}
-    for nw in range(1, a.max_workers + 1):
-        t0 = time.perf_counter()
-        with Cluster(None, n_workers=nw) as cluster:  # the LocalCluster a sweep starts by default
-            cluster.client.wait_for_workers(nw)
-            cluster.client.run(_warm, base.definition, a.program)  # as for serial: imports, a first design
-            t_start = time.perf_counter() - t0
-            t0, w0 = time.perf_counter(), cluster.client.run(_cpu_s)
-            res = run_sweep(base, vary, scheduler=cluster.client, **kw)
-            t = time.perf_counter() - t0
-            cpu[nw] = sum(cluster.client.run(_cpu_s).values()) - sum(w0.values())
-        times[nw] = (t, t_start)
-        same = all(
-            list(x) == list(y) and all(x[k] == y[k] or (x[k] != x[k] and y[k] != y[k]) for k in x)
-            for x, y in zip(serial.rows, res.rows)
-        ) and len(serial.rows) == len(res.rows)
-        print(
-            f"{nw} worker{'s' if nw > 1 else ' '}         {t:8.2f} s  (cluster start {t_start:.1f} s apart); "
-            f"rows identical to serial: {'yes' if same else 'NO'}; {_load()}"
-        )
-    # the ceiling of the cores themselves: the same designs in plain processes, no Dask
-    from damperlab import dyno, sweep
-
     defns = sweep.check_designs(base.definition, sweep.designs(vary, a.designs, a.seed))
     prog = dyno.load_program(a.program)
-    plain = {nw: plain_processes(nw, defns, prog, sweep.RunOptions()) for nw in range(1, a.max_workers + 1)}
-    for nw, (t, c) in plain.items():
+    counts = range(1, a.max_workers + 1)
+    # best (wall s, CPU s) of each configuration over the rounds
+    best: dict = {}
+
+    def keep(key, t, c):
+        if key not in best or t < best[key][0]:
+            best[key] = (t, c)
+
+    serial_rows = None
+    for rnd in range(1, a.repeat + 1):
+        t0, c0 = time.perf_counter(), _cpu_s()
+        serial = run_sweep(base, vary, scheduler="serial", **kw)
+        keep("serial", time.perf_counter() - t0, _cpu_s() - c0)
+        serial_rows = serial_rows or serial.rows
+        for nw in counts:
+            with Cluster(None, n_workers=nw) as cluster:  # the LocalCluster a sweep starts by default
+                cluster.client.wait_for_workers(nw)
+                cluster.client.run(_warm, base.definition, a.program)  # as for serial: imports, a first design
+                t0, w0 = time.perf_counter(), cluster.client.run(_cpu_s)
+                res = run_sweep(base, vary, scheduler=cluster.client, **kw)
+                t = time.perf_counter() - t0
+                keep(nw, t, sum(cluster.client.run(_cpu_s).values()) - sum(w0.values()))
+            same = len(serial_rows) == len(res.rows) and all(
+                list(x) == list(y) and all(x[k] == y[k] or (x[k] != x[k] and y[k] != y[k]) for k in x)
+                for x, y in zip(serial_rows, res.rows)
+            )
+            if not same:
+                print(f"round {rnd}: the rows of {nw} worker(s) differ from the serial rows")
+        for nw in counts:  # the ceiling of the cores themselves: plain processes, no Dask
+            keep(("plain", nw), *plain_processes(nw, defns, prog, sweep.RunOptions()))
         print(
-            f"{nw} plain process{'es' if nw > 1 else '  '} {t:8.2f} s  (no Dask: the designs split in {nw}, "
-            f"CPU {c / a.designs * 1e3:.0f} ms per design); {_load()}"
+            f"round {rnd}: serial {best['serial'][0]:.2f} s best so far; "
+            + ", ".join(f"{nw} worker(s) {best[nw][0]:.2f} s" for nw in counts)
+            + f"; {_load()}",
+            flush=True,
         )
-    _, t_serial2 = timed_serial()  # again: the load of a shared machine drifts
-    t_ref = 0.5 * (t_serial + t_serial2)
-    print(f"serial again      {t_serial2:8.2f} s  (reference: the mean of both serial runs, {t_ref:.2f} s)")
-    for nw, (t, _) in times.items():
+
+    t_ref, c_serial = best["serial"]
+    print(f"serial            {t_ref:8.2f} s  ({t_ref / a.designs * 1e3:.0f} ms per design)")
+    for nw in counts:
+        t, c = best[nw]
         speedup = t_ref / t
         ratio = speedup / nw
         print(
-            f"{nw} worker{'s' if nw > 1 else ' '}: speed-up {speedup:5.2f} x against serial, {ratio:4.2f} per worker "
-            f"(target >= {TARGET}: {'met' if ratio >= TARGET else 'NOT met'})"
+            f"{nw} worker{'s' if nw > 1 else ' '}         {t:8.2f} s  speed-up {speedup:5.2f} x against serial, "
+            f"{ratio:4.2f} per worker (target >= {TARGET}: {'met' if ratio >= TARGET else 'NOT met'}); "
+            f"rows identical to serial in every round unless said above"
         )
-    for nw, (t, _) in plain.items():
+    for nw in counts:
+        t, c = best[("plain", nw)]
+        line = f"{nw} plain process{'es' if nw > 1 else '  '} {t:8.2f} s  (no Dask, CPU {c / a.designs * 1e3:.0f} ms per design)"
         if nw > 1:
-            ceiling = plain[1][0] / t
-            print(
-                f"{nw} plain processes: speed-up {ceiling:5.2f} x against one, {ceiling / nw:4.2f} per process: the "
-                f"cores' own ceiling; Dask reaches {t_ref / times[nw][0] / ceiling:.0%} of it"
+            ceiling = best[("plain", 1)][0] / t
+            line += (
+                f": speed-up {ceiling:5.2f} x against one, {ceiling / nw:4.2f} per process, the cores' own "
+                f"ceiling; Dask reaches {t_ref / best[nw][0] / ceiling:.0%} of it"
             )
+        print(line)
     # load-independent: CPU seconds per design in this process and on the workers; on idle
     # cores the speed-up with n workers is at most n x (serial CPU / worker CPU)
-    c_serial = cpu["serial"] / 2
-    for nw in times:
+    for nw in counts:
+        c = best[nw][1]
         print(
-            f"{nw} worker{'s' if nw > 1 else ' '}: CPU {cpu[nw] / a.designs * 1e3:.0f} ms per design on the workers "
-            f"against {c_serial / a.designs * 1e3:.0f} ms serial: idle-core bound of the speed-up per worker "
-            f"{c_serial / cpu[nw]:.2f}"
+            f"{nw} worker{'s' if nw > 1 else ' '}: CPU {c / a.designs * 1e3:.0f} ms per design on the workers "
+            f"against {c_serial / a.designs * 1e3:.0f} ms serial (best rounds): idle-core bound of the speed-up "
+            f"per worker {c_serial / c:.2f}"
         )
     print(_load())
 
