@@ -199,6 +199,85 @@ def test_cli_run_set_needs_a_run_before_it(capsys):
     assert "--run-set" in capsys.readouterr().err
 
 
+def _renamed_force_copy(src: Path, dst: Path) -> Path:
+    """``src`` with its force column named ``Load`` and negated (exact: -(-F) == F)."""
+    header, *rows = src.read_text().splitlines()
+    names = header.split(",")
+    k = [i for i, n in enumerate(names) if n.lower().startswith("force")]
+    assert len(k) == 1, names
+    names[k[0]] = "Load"
+    out = [",".join(names)]
+    for row in rows:
+        cells = row.split(",")
+        cells[k[0]] = repr(-float(cells[k[0]]))
+        out.append(",".join(cells))
+    dst.write_text("\n".join(out) + "\n")
+    return dst
+
+
+def test_run_columns_apply_to_one_run(campaign, tmp_path):
+    """A run's own column mapping reads a file whose force column has another name and sign.
+
+    Expected: the same run as the original file, bit for bit; without the mapping the copy
+    has no force column, which is an error."""
+    item = read_campaign(campaign)["runs"][1]
+    copy = _renamed_force_copy(Path(item["file"]), tmp_path / "renamed.csv")
+    read = ReadOptions()
+    orig = cal._as_runs([(item["file"], {})], read)[0]
+    mapped = cal._as_runs([(str(copy), {}, "force_N=-Load")], read)[0]
+    assert np.array_equal(mapped.F, orig.F) and np.array_equal(mapped.x, orig.x)
+    with pytest.raises(DamperlabError):
+        cal._as_runs([(str(copy), {})], read)
+    # a holdout with its own mapping predicts exactly as a plain copy of the original (both
+    # copies are outside the campaign: the same four training runs)
+    plain = tmp_path / "plain.csv"
+    plain.write_bytes(Path(item["file"]).read_bytes())
+    fit = FitOptions(params=PARAMS, fit_offset=True, fit_delay=False, scheduler="serial", max_nfev=1)
+    st = dict(item["set"])
+    a = cal.validate(campaign, holdout=[(str(plain), st)], overrides=START, fit=fit, bands=False)["runs"][0]
+    b = cal.validate(campaign, holdout=[(str(copy), st, "force_N=-Load")], overrides=START, fit=fit, bands=False)
+    b = b["runs"][0]
+    assert len(b["training"]) == 4 and not b["removed_from_training"]
+    assert b["physical"] == a["physical"] and b["fvc"] == a["fvc"]
+
+
+def test_cli_run_columns_follow_their_run():
+    ns = cli.build_parser().parse_args(
+        [
+            "calibrate",
+            "damper_b",
+            "--measured",
+            "a.csv",
+            "--run-set",
+            "gas.preload_bar_gauge=3",
+            "--run-columns",
+            "force_N=-Load",
+            "--measured",
+            "b.csv",
+            "--holdout",
+            "c.csv",
+            "--holdout-columns",
+            "displacement_mm=Pos",
+            "--out",
+            "o",
+        ]
+    )
+    assert ns.measured_runs == [("a.csv", {"gas.preload_bar_gauge": 3}, "force_N=-Load"), ("b.csv", {}, None)]
+    assert ns.holdout_runs == [("c.csv", {}, "displacement_mm=Pos")]
+
+
+def test_cli_run_columns_need_their_run_once(capsys):
+    with pytest.raises(SystemExit):
+        cli.main(["calibrate", "damper_b", "--run-columns", "force_N=-Load", "--measured", "x.csv", "--out", "o"])
+    assert "--run-columns" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli.main(
+            ["calibrate", "damper_b", "--measured", "x.csv", "--run-columns", "force_N=F", "--run-columns", "force_N=G"]
+            + ["--out", "o"]
+        )
+    assert "has its columns already" in capsys.readouterr().err
+
+
 # ---------------------------------------------------------------- reader and floor
 
 

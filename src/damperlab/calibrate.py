@@ -825,8 +825,9 @@ class _Progress:
 
 
 def _as_runs(items, read: ReadOptions):
-    """Training or holdout items (paths, Measurements, Runs, ``(item, overrides)`` pairs,
-    or campaign-run dicts with ``file``, ``set``, ``columns``) as :class:`Run` objects."""
+    """Training or holdout items (paths, Measurements, Runs, ``(item, overrides)`` pairs or
+    ``(item, overrides, columns)`` triples, or campaign-run dicts with ``file``, ``set``,
+    ``columns``) as :class:`Run` objects; a run's own columns win over ``read.columns``."""
     out = []
     for it in items:
         ov, cols = {}, read.columns
@@ -834,7 +835,9 @@ def _as_runs(items, read: ReadOptions):
             ov, cols = dict(it.get("set") or {}), it.get("columns") or read.columns
             it = it["file"]
         elif isinstance(it, tuple):
-            it, ov = it
+            it, ov, *rest = it  # (item, overrides) or (item, overrides, columns)
+            if rest and rest[0] is not None:
+                cols = rest[0]
         if isinstance(it, Run):
             r = it
             r.overrides = {**r.overrides, **(ov or {})}
@@ -1415,8 +1418,10 @@ def calibrate(
     measured : sequence
         Training runs: CSV paths, :class:`~damperlab.io.measured.Measurement` or
         :class:`Run` objects, ``(path_or_measurement, {overrides})`` pairs
-        for runs measured at other settings (e.g. another gas preload), or
-        campaign-run dicts (``file``, ``set``, ``columns``).
+        for runs measured at other settings (e.g. another gas preload),
+        ``(path, {overrides}, columns)`` triples for a run with its own column
+        mapping (``--run-columns``), or campaign-run dicts (``file``, ``set``,
+        ``columns``).
     holdout : sequence
         Runs the fit never sees, in the same forms; predicted with the
         calibrated values (plus their own overrides) and scored.
@@ -1933,7 +1938,9 @@ def validate(
     ----------
     campaign : str or Path
         Campaign TOML (:func:`damperlab.fvc.read_campaign`).
-    holdout : sequence of (path, dict)
+    holdout : sequence of (path, dict) or (path, dict, columns)
+        Each run's settings, and optionally its own column mapping (a mapping
+        string or dict; default: ``read.columns``).
     mode : {"run", "setting"}
     data_dir : str or Path, optional
         Overrides the campaign's ``data_dir``.
@@ -1966,7 +1973,7 @@ def validate(
     folds = []  # (train items, held-out items, removed names)
     if holdout:
         hold = []
-        for f, st in holdout:
+        for f, st, *rest in holdout:
             p = _resolve_holdout(f, camp)
             if not p.is_file():
                 raise DamperlabError(f"--holdout {f}: no such file")
@@ -1976,6 +1983,7 @@ def validate(
                     name=p.stem,
                     set=dict(st or {}),
                     setting={k: v for k, v in (st or {}).items() if not k.startswith("gas.")},
+                    **({"columns": rest[0]} if rest and rest[0] is not None else {}),
                 )
             )
         held = {Path(h["file"]).resolve() for h in hold}

@@ -424,24 +424,31 @@ def cmd_road(args):
 
 
 class _RunAction(argparse.Action):
-    """``--measured``/``--holdout FILE`` (one file each) and ``--run-set``/``--holdout-set KEY=VALUE``,
-    which applies to the nearest file flag of its kind before it."""
+    """``--measured``/``--holdout FILE`` (one file each), and ``--run-set``/``--holdout-set
+    KEY=VALUE`` and ``--run-columns``/``--holdout-columns MAPPING``, which apply to the nearest
+    file flag of their kind before them.  Each run is ``(file, settings, columns)``."""
 
     def __call__(self, parser, ns, value, option_string=None):
         dest = self.const  # "measured_runs" or "holdout_runs"
         runs = getattr(ns, dest, None) or []
-        if self.dest.endswith("_set"):
+        if self.dest.endswith(("_set", "_columns")):
             if not runs:
                 file_flag = "--measured" if dest == "measured_runs" else "--holdout"
                 parser.error(f"{option_string} {value}: give it after the {file_flag} RUN it applies to")
+        if self.dest.endswith("_set"):
             if "=" not in value:
                 parser.error(f"{option_string} {value!r}: must read KEY=VALUE")
             from .definition import parse_value
 
             k, v = value.split("=", 1)
             runs[-1][1][k.strip()] = parse_value(v.strip())
+        elif self.dest.endswith("_columns"):
+            f, st, cols = runs[-1]
+            if cols is not None:
+                parser.error(f"{option_string} {value!r}: {f} has its columns already ({cols!r})")
+            runs[-1] = (f, st, value)
         else:
-            runs.append((value, {}))
+            runs.append((value, {}, None))
         setattr(ns, dest, runs)
 
 
@@ -451,6 +458,15 @@ def _run_flags(p, file_flag, set_flag, dest, help_file, help_set):
     )
     p.add_argument(
         set_flag, action=_RunAction, const=dest, dest=dest.replace("_runs", "_set"), metavar="KEY=VALUE", help=help_set
+    )
+    p.add_argument(
+        file_flag.replace("--measured", "--run") + "-columns",
+        action=_RunAction,
+        const=dest,
+        dest=dest.replace("_runs", "_columns"),
+        metavar="MAPPING",
+        help=f"column mapping of the nearest {file_flag} run before it, e.g. force_N=-Load "
+        "(that run's own --columns; default: --columns)",
     )
 
 
