@@ -224,13 +224,29 @@ def test_progress_bar_counts_every_design(monkeypatch, tiny):
 
 
 # ------------------------------------------------------------------ Dask
-def test_local_cluster_gives_the_serial_result_bit_for_bit(tiny):
+@pytest.mark.parametrize("n", [0, 1, 2, 5, 16, 17, 200])
+@pytest.mark.parametrize("workers, per", [(1, 8), (2, 8), (2, 1), (3, 4)])
+def test_batches_cover_every_design_once_in_order(n, workers, per):
+    parts = sweep.batches(n, workers, per)
+    # invariants: every design exactly once, in order; min(n, workers x per) batches
+    # (one empty batch for no design); sizes differ by at most one
+    assert [i for b in parts for i in b] == list(range(n))
+    assert len(parts) == max(1, min(n, workers * per))
+    sizes = [len(b) for b in parts]
+    assert max(sizes) - min(sizes) <= 1
+
+
+def test_local_cluster_gives_the_serial_result_bit_for_bit(monkeypatch, tiny):
     pytest.importorskip("dask.distributed")
-    vary = {"gas.preload_bar_gauge": [4.0, 8.0]}
+    # five designs on two workers, one task each: batches of three and two designs, so each
+    # design's results must come back to its own row from batches that finish in either
+    # order (a row's settings come from the design list, its numbers from the task)
+    monkeypatch.setattr(sweep, "TASKS_PER_WORKER", 1)
+    vary = {"gas.preload_bar_gauge": [4.0, 5.0, 6.0, 7.0, 8.0]}
     serial = sweep.run_sweep("damper_a", vary, tiny, scheduler="serial", progress=False, **FAST)
     dask = sweep.run_sweep("damper_a", vary, tiny, scheduler=None, n_workers=2, progress=False, **FAST)
     assert dask.scheduler == "dask LocalCluster (2 worker processes)"
-    assert len(serial.rows) == len(dask.rows) == 2
+    assert len(serial.rows) == len(dask.rows) == 5
     for a, b in zip(serial.rows, dask.rows):
         assert list(a) == list(b)
         assert all(_same(a[k], b[k]) for k in a), [k for k in a if not _same(a[k], b[k])]

@@ -21,9 +21,11 @@ included) over lists of values and runs the same dyno program
 Every design's definition is built and validated before any run, so a bad key
 or value stops the sweep at once, naming the ``--vary`` key.  The designs are
 independent Dask tasks (:mod:`damperlab.cluster`: a LocalCluster of processes
-by default, a scheduler address, or ``"serial"``); each task is
-:func:`run_design`, a pure function of the validated definition, so the
-results do not depend on where they ran.
+by default, a scheduler address, or ``"serial"``).  A task runs
+:func:`run_design`, a pure function of the validated definition, on a batch of
+consecutive designs (:func:`batches`: about :data:`TASKS_PER_WORKER` tasks per
+worker), so the results do not depend on where they ran, and a design costs one
+Dask task only when there are few.
 
 The outputs (:func:`write`): a table with one row per design (``sweep.parquet``
 when :mod:`pyarrow` is importable, else ``sweep.csv``), ``sweep.json``, the F-v
@@ -59,6 +61,12 @@ PROGRAM_COLUMNS = (
     ("program.cavitation", "cavitation", any),
 )
 COMMAND = "sweep"
+#: Tasks per worker that a sweep on Dask submits (each a batch of consecutive designs).
+#: One task per design cost 6-14 ms of scheduling per design on a 2-core machine (about
+#: 57 ms a design for the table-1 program), enough to take a worker from 0.95 to 0.8 of
+#: its plain-process speed; eight batches per worker keep the load balanced when the
+#: designs differ in cost.
+TASKS_PER_WORKER = 8
 
 
 # ------------------------------------------------------------------ the designs
@@ -308,8 +316,34 @@ def _finite(o):
     return o
 
 
+def run_designs(definitions, program, options: RunOptions) -> list:
+    """:func:`run_design` on each of ``definitions`` in turn (one Dask task of a sweep)."""
+    return [run_design(d, program, options) for d in definitions]
+
+
+def batches(n: int, n_workers: int, per_worker: int | None = None) -> list[range]:
+    """Split designs ``0..n-1`` into consecutive batches, one Dask task each.
+
+    ``k = min(n, n_workers * per_worker)`` batches (``per_worker`` default
+    :data:`TASKS_PER_WORKER`) whose sizes differ by at most one (the first
+    ``n mod k`` hold one design more).
+
+    >>> [list(b) for b in batches(5, 1, 2)]
+    [[0, 1, 2], [3, 4]]
+    """
+    per = TASKS_PER_WORKER if per_worker is None else int(per_worker)
+    k = max(1, min(n, max(1, int(n_workers)) * per))
+    size, extra = divmod(n, k)
+    out, start = [], 0
+    for i in range(k):
+        stop = start + size + (1 if i < extra else 0)
+        out.append(range(start, stop))
+        start = stop
+    return out
+
+
 def _evaluate(defns, program, options, cluster: Cluster, progress: bool) -> list:
-    """``run_design`` on every design: in order in this process, or as Dask tasks."""
+    """``run_design`` on every design: in order in this process, or as Dask tasks of batches."""
     out: list = [None] * len(defns)
     with progress_bar(len(defns), "sweep", unit="design", enabled=progress) as bar:
         if cluster.client is None:
@@ -321,11 +355,13 @@ def _evaluate(defns, program, options, cluster: Cluster, progress: bool) -> list
 
         client = cluster.client
         prog_f = client.scatter(program, broadcast=True)
-        futs = [client.submit(run_design, d, prog_f, options, pure=False) for d in defns]
-        index = {f.key: i for i, f in enumerate(futs)}
+        parts = batches(len(defns), cluster.n_workers)
+        futs = [client.submit(run_designs, [defns[i] for i in b], prog_f, options, pure=False) for b in parts]
+        index = {f.key: b for f, b in zip(futs, parts)}
         for f in as_completed(futs):
-            out[index[f.key]] = f.result()
-            bar.update(1)
+            b = index[f.key]
+            out[b.start : b.stop] = f.result()
+            bar.update(len(b))
     return out
 
 
