@@ -25,6 +25,7 @@ model's change of the compression and rebound peaks between HS settings against 
 ``--write`` writes the fitted values (and nothing else) into ``dampers/ttx25.toml``.
 
     python benchmarks/bench_ttx_dyno.py [--write] [--max-nfev N] [--max-cycles N] [--settle-cycles N]
+        [--free-springs] [--hold-friction] [--from-file]
 """
 
 from __future__ import annotations
@@ -143,6 +144,12 @@ def main(argv=None):
         action="store_true",
         help="keep the seal friction at the file's value (a second stage after a fit that wrote it; default off)",
     )
+    ap.add_argument(
+        "--from-file",
+        action="store_true",
+        help="start from the values in dampers/ttx25.toml (a further stage of an earlier fit), "
+        "not from the chart fit and round values (default off)",
+    )
     ap.add_argument("--write", action="store_true", help="write the fitted values into dampers/ttx25.toml")
     a = ap.parse_args(argv)
     runs = ttx_runs()
@@ -166,7 +173,7 @@ def main(argv=None):
         t0 = time.perf_counter()
         c_obj = cal.Calibration(
             UNIT,
-            start_overrides(params),
+            {} if a.from_file else start_overrides(params),
             read=cal.ReadOptions(max_cycles=a.max_cycles, settle_cycles=a.settle_cycles),
             fit=fit,
         )
