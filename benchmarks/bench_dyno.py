@@ -9,6 +9,9 @@ Prints (never asserts):
   its RMS force error over peak against the rtol 1e-8 reference (measured on 8 cycles,
   recorded from the 4th), for the definition's in-process integrator and, in the same
   run, RODAS4 at rtol 1e-3 / atol 0.01 bar (the default before BDF);
+- the same long run through ``dyno.run_sine`` keeping every output against the summary's
+  outputs only (``dyno.SUMMARY_OUTPUTS``, what ``damperlab simulate`` keeps without
+  ``--out``), and the whole ``damperlab simulate`` command in a fresh process, best of 3;
 - the ratio against the FVC table model on the same inputs (the cost floor);
 - the ratio against scipy ``solve_ivp(method="BDF")`` integrating the same
   equations (the core's right-hand side and Jacobian through the binding) at
@@ -31,7 +34,9 @@ Targets: >= 1000x real time for the program, >= 200x for the long 8 mm @ 30 Hz r
 >= 50x faster than scipy BDF.
 """
 
+import json
 import math
+import subprocess
 import sys
 import time
 
@@ -44,12 +49,15 @@ LONG_CYCLES = 9000  # 300 s of 8 mm @ 30 Hz
 
 
 def best_of(fn, n=5):
+    """The fastest of ``n`` calls of ``fn``: its wall time (s) and its result."""
     best = float("inf")
     out = None
     for _ in range(n):
         t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
+        got = fn()
+        t = time.perf_counter() - t0
+        if t < best:
+            best, out = t, got
     return best, out
 
 
@@ -144,6 +152,26 @@ def main(name="damper_b"):
             f"{rl.stats['n_steps'] / LONG_CYCLES:.0f} steps and {rl.stats['n_rhs'] / LONG_CYCLES:.0f} model "
             f"evaluations per cycle  [target >= 200x]"
         )
+
+    # what the simulate command keeps: every output against the summary's outputs, in process
+    long_spec = dyno.RunSpec(0, 8, 30)
+    w_all, _ = best_of(lambda: dyno.run_sine(d, long_spec, 0, LONG_CYCLES), n=3)
+    w_sum, _ = best_of(lambda: dyno.run_sine(d, long_spec, 0, LONG_CYCLES, outputs=dyno.SUMMARY_OUTPUTS), n=3)
+    print(
+        f"the same run through dyno.run_sine (summary included): every output {w_all:.2f} s "
+        f"({d.output_bytes()} bytes a sample), the summary's outputs {w_sum:.2f} s "
+        f"({d.output_bytes(dyno.SUMMARY_OUTPUTS)} bytes a sample, what `simulate` keeps without --out)"
+    )
+    # the whole command in a fresh process, as a user runs it (interpreter, imports, summary)
+    cmd = [sys.executable, "-m", "damperlab.cli", "simulate", "damper_b", "--sine", "8@30"]
+    cmd += ["--cycles", str(LONG_CYCLES), "--json"]
+    w_cmd, out = best_of(lambda: subprocess.run(cmd, capture_output=True, text=True, check=True), n=3)
+    js = json.loads(out.stdout)
+    print(
+        f"`damperlab simulate damper_b --sine 8@30 --cycles {LONG_CYCLES} --json`, a fresh "
+        f"process: {w_cmd:.2f} s, {js['simulated_s'] / w_cmd:.0f}x real time (its integrator {js['wall_time_s']:.2f} s, "
+        f"command_time_s {js['command_time_s']:.2f} s)  [target >= 150x]"
+    )
 
     # FVC on the same inputs: the cost floor of any model
     fv = res.fvc

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from scipy.io import loadmat
 
-from damperlab import Damper, dyno, signals
+from damperlab import Damper, cli, dyno, signals
 from damperlab.errors import DefinitionError
 from damperlab.fvc import FVC
 from damperlab.io import fvc_export
@@ -384,3 +384,35 @@ def test_variants_json_is_one_single_file_json_each(tmp_path):
     assert (tmp_path / "ab" / "v2_Damper_B_report.html").is_file()
     summ = json.loads((tmp_path / "ab" / "summary.json").read_text())
     assert len(summ["variants"]) == 2
+
+
+def test_summary_outputs_give_the_full_summary(damper_a):
+    # Keeping fewer outputs per sample changes what is stored, not what is integrated:
+    # the summary of a run that keeps only SUMMARY_OUTPUTS equals, number for number, the
+    # summary of the same run keeping every output (invariant: the same integration).
+    spec = dyno.RunSpec(3, 8.0, 30.0)
+    full = dyno.run_sine(damper_a, spec, settle_cycles=1, cycles=2)
+    lean = dyno.run_sine(damper_a, spec, settle_cycles=1, cycles=2, outputs=dyno.SUMMARY_OUTPUTS)
+    same = {k: v for k, v in full.summary.items() if k != "wall_time_s"}
+    assert {k: v for k, v in lean.summary.items() if k != "wall_time_s"} == same
+    assert lean.result.pressure == {} and lean.result.lift == {}
+    # F, E_diss and oil_mass are doubles, cavitation one byte: 25 bytes a sample
+    assert damper_a.output_bytes(dyno.SUMMARY_OUTPUTS) == 3 * 8 + 1
+    # a program run without an output folder keeps what it is asked to keep; with one,
+    # every output (the CSVs hold the pressures)
+    res = dyno.run(damper_a, "low_speed", settle_cycles=0, cycles=1, progress=False, outputs=dyno.SUMMARY_OUTPUTS)
+    assert all(r.result.pressure == {} for r in res.runs)
+
+
+def test_simulate_cli_keeps_the_pressures_only_when_it_writes_them(tmp_path, capsys):
+    # the same summary with and without --out; with it, the CSV has the pressure columns
+    args = ["simulate", "damper_a", "--sine", "8@5", "--cycles", "2", "--json"]
+    assert cli.main(args) == 0
+    a = json.loads(capsys.readouterr().out)
+    out = tmp_path / "run.csv"
+    assert cli.main([*args, "--out", str(out)]) == 0
+    b = json.loads(capsys.readouterr().out)
+    skip = ("wall_time_s", "command_time_s", "csv")
+    assert {k: v for k, v in a.items() if k not in skip} == {k: v for k, v in b.items() if k not in skip}
+    header = next(line for line in out.read_text().splitlines() if not line.startswith("#"))
+    assert "p_rebound_bar" in header and "p_compression_bar" in header

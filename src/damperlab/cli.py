@@ -178,6 +178,8 @@ def cmd_simulate(args):
         samples_per_cycle=args.samples_per_cycle,
         rtol=args.rtol,
         atol_bar=args.atol_bar,
+        # the summary's outputs only, and the pressures when they are written
+        outputs=dyno.SUMMARY_OUTPUTS + (("p",) if args.out else ()),
     )
     s = dict(run.summary)
     s["damper"] = d.name

@@ -17,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import metrics, outputs, signals
+from . import metrics, signals
+from . import outputs as out_files  # not `outputs`: that is the name of the kept-outputs argument
 from .fvc import FVC
 from .io.measured import write_run_csv
 from .progress import bar as progress_bar
@@ -466,8 +467,23 @@ def check_run_options(spec, settle_cycles, cycles, samples_per_cycle):
         raise ValueError(f"{spec.name}: peak velocity {v_pk:.3g} m/s is above {MAX_PEAK_VELOCITY_M_S:g} m/s")
 
 
+#: The outputs per sample that a run's summary (:func:`run_sine`) and the FVC need: the
+#: force, the dissipated energy, the oil mass (its drift) and the cavitation flag.  A run
+#: that keeps only these stores 25 bytes a sample instead of all the outputs (169 for
+#: damper B), which is most of the cost of a long run at 200 samples a cycle.
+SUMMARY_OUTPUTS = ("F", "E_diss", "oil_mass", "cavitation")
+
+
 def run_sine(
-    damper, spec: RunSpec, settle_cycles=3, cycles=5, samples_per_cycle=200, margin_mm=5.0, rtol=None, atol_bar=None
+    damper,
+    spec: RunSpec,
+    settle_cycles=3,
+    cycles=5,
+    samples_per_cycle=200,
+    margin_mm=5.0,
+    rtol=None,
+    atol_bar=None,
+    outputs=None,
 ) -> RunResult:
     """Simulate one run (sine, triangle or frequency-response sine) and compute its figures of merit.
 
@@ -481,6 +497,9 @@ def run_sine(
         Output samples per period (the integrator lands on each).
     margin_mm : float
         Distance kept from the end stop for the ``high``/``low`` positions.
+    outputs : sequence of str, optional
+        The outputs kept per sample (:meth:`damperlab.Damper.simulate`); default
+        all.  :data:`SUMMARY_OUTPUTS` is the least the summary needs.
 
     Returns
     -------
@@ -520,7 +539,8 @@ def run_sine(
             name=spec.name,
         )
     t0 = time.perf_counter()
-    res = damper.simulate(sig.t, sig.x, sig.v, rtol=rtol, atol_bar=atol_bar, name=spec.name)
+    keep = None if outputs is None else tuple(dict.fromkeys((*SUMMARY_OUTPUTS, *outputs)))
+    res = damper.simulate(sig.t, sig.x, sig.v, rtol=rtol, atol_bar=atol_bar, name=spec.name, outputs=keep)
     wall = time.perf_counter() - t0
     k0 = settle_cycles * samples_per_cycle
     rec = slice(k0, None)
@@ -719,6 +739,7 @@ def run(
     rtol=None,
     atol_bar=None,
     force=False,
+    outputs=None,
 ) -> DynoResult:
     """Run a test program on a damper; optionally write CSVs, loop plots and a report.
 
@@ -740,6 +761,9 @@ def run(
     force : bool
         Write into an ``out_dir`` that holds files damperlab did not write
         (they are kept; see :mod:`damperlab.outputs`).
+    outputs : sequence of str, optional
+        The outputs kept per sample of every run (see :func:`run_sine`); default
+        all, which ``out_dir`` needs (the CSVs hold the pressures).
 
     Returns
     -------
@@ -758,7 +782,7 @@ def run(
     prog = load_program(program_name)
     specs = fit_to_stroke(prog.runs, damper.definition.data["geometry"]["stroke_mm"], margin_mm)
     if out_dir is not None:
-        outputs.check_folder(out_dir, "dyno", force)  # refuse before the runs, not after
+        out_files.check_folder(out_dir, "dyno", force)  # refuse before the runs, not after
     for spec in specs:  # refuse a bad run before any is simulated
         check_run_options(spec, settle_cycles, cycles, samples_per_cycle)
     at = {None: damper}
@@ -782,6 +806,7 @@ def run(
                     margin_mm,
                     rtol=rtol,
                     atol_bar=atol_bar,
+                    outputs=None if out_dir is not None else outputs,
                 )
             )
             bar.update(1)
@@ -818,6 +843,7 @@ def fvc_from_program(
         cycles=cycles,
         samples_per_cycle=samples_per_cycle,
         progress=progress,
+        outputs=SUMMARY_OUTPUTS,
     )
     fv = res.fvc
     fv.meta["program"] = res.program
@@ -840,11 +866,11 @@ def run_variants(dampers, program_name="table1", out_dir=None, plots=True, force
         In the order of ``dampers``.
     """
     if out_dir is not None:
-        outputs.check_folder(out_dir, "dyno", force)
+        out_files.check_folder(out_dir, "dyno", force)
     results = [run(d, program_name, out_dir=None, plots=False, **kw) for d in dampers]
     if out_dir is not None:
         out = Path(out_dir)
-        with outputs.OutputFolder(out, "dyno", force=force) as of:
+        with out_files.OutputFolder(out, "dyno", force=force) as of:
             for k, (res, d) in enumerate(zip(results, dampers), 1):
                 _write_staged(res, d, out, of.stage, plots, prefix=variant_prefix(k, d.name))
             figures = {}
@@ -885,7 +911,7 @@ def write(res: DynoResult, damper, out: Path, plots=True, force=False):
     a previous dyno run in ``out`` is replaced whole, its stale files removed.
     """
     out = Path(out)
-    with outputs.OutputFolder(out, "dyno", force=force) as of:
+    with out_files.OutputFolder(out, "dyno", force=force) as of:
         _write_staged(res, damper, out, of.stage, plots)
     return res
 

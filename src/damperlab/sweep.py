@@ -202,6 +202,7 @@ def run_design(definition: Definition, program, options: RunOptions) -> dict:
             progress=False,
             rtol=options.rtol,
             atol_bar=options.atol_bar,
+            outputs=dyno.SUMMARY_OUTPUTS,  # a row holds only the summaries and the FVC
         )
     except (DamperlabError, ValueError, RuntimeError, OSError) as exc:
         return {"error": str(exc).splitlines()[0] if str(exc) else type(exc).__name__}
