@@ -155,8 +155,12 @@ def main(name="damper_b"):
 
     # what the simulate command keeps: every output against the summary's outputs, in process
     long_spec = dyno.RunSpec(0, 8, 30)
-    w_all, _ = best_of(lambda: dyno.run_sine(d, long_spec, 0, LONG_CYCLES), n=3)
-    w_sum, _ = best_of(lambda: dyno.run_sine(d, long_spec, 0, LONG_CYCLES, outputs=dyno.SUMMARY_OUTPUTS), n=3)
+    w_all = w_sum = float("inf")
+    for _ in range(3):  # best of 3, interleaved: a drift of the machine's speed touches both alike
+        w_all = min(w_all, best_of(lambda: dyno.run_sine(d, long_spec, 0, LONG_CYCLES), n=1)[0])
+        w_sum = min(
+            w_sum, best_of(lambda: dyno.run_sine(d, long_spec, 0, LONG_CYCLES, outputs=dyno.SUMMARY_OUTPUTS), n=1)[0]
+        )
     print(
         f"the same run through dyno.run_sine (summary included): every output {w_all:.2f} s "
         f"({d.output_bytes()} bytes a sample), the summary's outputs {w_sum:.2f} s "

@@ -158,7 +158,7 @@ def main(argv=None):
     t_ref, c_serial = best["serial"]
     print(f"serial            {t_ref:8.2f} s  ({t_ref / a.designs * 1e3:.0f} ms per design)")
     for nw in counts:
-        t, c = best[nw]
+        t = best[nw][0]
         speedup = t_ref / t
         ratio = speedup / nw
         print(

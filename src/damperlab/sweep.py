@@ -63,9 +63,9 @@ PROGRAM_COLUMNS = (
 COMMAND = "sweep"
 #: Tasks per worker that a sweep on Dask submits (each a batch of consecutive designs).
 #: One task per design cost 6-14 ms of scheduling per design on a 2-core machine (about
-#: 57 ms a design for the table-1 program), enough to take a worker from 0.95 to 0.8 of
-#: its plain-process speed; eight batches per worker keep the load balanced when the
-#: designs differ in cost.
+#: 57 ms a design for the table-1 program): two workers reached 0.67 of serial speed per
+#: worker where two plain processes reached 0.95.  Eight batches per worker keep the load
+#: balanced when the designs differ in cost.
 TASKS_PER_WORKER = 8
 
 
