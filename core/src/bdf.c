@@ -105,19 +105,46 @@ static void bdf_rescale(dl_solver *S, double eta) {
 /* z <- z A (Taylor shift of the history polynomial by one step):
  *   z_j <- sum_{i=j}^q binom(i, j) z_i,
  * each new z_j a short sum of its own (not the repeated additions of Pascal's
- * triangle, whose chain of dependent additions is q(q+1)/2 long) */
-static const double BDF_BINOM[DL_BDF_QMAX + 1][DL_BDF_QMAX + 1] = {
-    {1}, {1, 1}, {1, 2, 1}, {1, 3, 3, 1}, {1, 4, 6, 4, 1}, {1, 5, 10, 10, 5, 1}};
+ * triangle, whose chain of dependent additions is q(q+1)/2 long), written out
+ * for each order so that every sum runs over the states as one vector loop
+ * (left to right, as the sums were formed before: the same bits). */
 static void bdf_predict(dl_solver *S) {
-  int i, j, k, n = S->n, q = S->bq;
-  for (i = 0; i < n; ++i) {
-    double z[DL_BDF_QMAX + 1];
-    for (j = 0; j <= q; ++j) z[j] = S->bz[j][i];
-    for (j = 0; j < q; ++j) {
-      double s = z[j];
-      for (k = j + 1; k <= q; ++k) s += BDF_BINOM[k][j] * z[k];
-      S->bz[j][i] = s;
+  double(*z)[DL_MAX_STATES] = S->bz;
+  int i, n = S->n;
+  switch (S->bq) {
+  case 1:
+    for (i = 0; i < n; ++i) z[0][i] = z[0][i] + z[1][i];
+    break;
+  case 2:
+    for (i = 0; i < n; ++i) {
+      z[0][i] = z[0][i] + z[1][i] + z[2][i];
+      z[1][i] = z[1][i] + 2.0 * z[2][i];
     }
+    break;
+  case 3:
+    for (i = 0; i < n; ++i) {
+      z[0][i] = z[0][i] + z[1][i] + z[2][i] + z[3][i];
+      z[1][i] = z[1][i] + 2.0 * z[2][i] + 3.0 * z[3][i];
+      z[2][i] = z[2][i] + 3.0 * z[3][i];
+    }
+    break;
+  case 4:
+    for (i = 0; i < n; ++i) {
+      z[0][i] = z[0][i] + z[1][i] + z[2][i] + z[3][i] + z[4][i];
+      z[1][i] = z[1][i] + 2.0 * z[2][i] + 3.0 * z[3][i] + 4.0 * z[4][i];
+      z[2][i] = z[2][i] + 3.0 * z[3][i] + 6.0 * z[4][i];
+      z[3][i] = z[3][i] + 4.0 * z[4][i];
+    }
+    break;
+  default: /* 5 = DL_BDF_QMAX */
+    for (i = 0; i < n; ++i) {
+      z[0][i] = z[0][i] + z[1][i] + z[2][i] + z[3][i] + z[4][i] + z[5][i];
+      z[1][i] = z[1][i] + 2.0 * z[2][i] + 3.0 * z[3][i] + 4.0 * z[4][i] + 5.0 * z[5][i];
+      z[2][i] = z[2][i] + 3.0 * z[3][i] + 6.0 * z[4][i] + 10.0 * z[5][i];
+      z[3][i] = z[3][i] + 4.0 * z[4][i] + 10.0 * z[5][i];
+      z[4][i] = z[4][i] + 5.0 * z[5][i];
+    }
+    break;
   }
 }
 
