@@ -45,6 +45,39 @@ def test_step_many_is_the_per_step_path(damper_b):
     assert np.all(np.diff(o["E_diss"]) >= 0)
 
 
+def _point_fields(pt):
+    return {
+        name: (list(getattr(pt, name)) if name in ("p", "lift", "flow") else getattr(pt, name))
+        for name, _ in pt._fields_
+    }
+
+
+@pytest.mark.parametrize("cosim", [True, False])
+def test_light_step_ends_are_completed_on_request(damper_b, cosim):
+    """Steps whose outputs keep no lift, flow or P_diss end light (the force's outputs
+    only); the solver's point is then completed by the full model at the step end.
+
+    Source: the same steps taken with every output kept (full step ends): every field
+    of the point after each batch, and the forces of every step, bit for bit."""
+    P = damper_b.compile(cosim=cosim)
+    rt, at = damper_b.tolerances(cosim=cosim)
+    t, x, v, a = _inputs()
+    light = _core.Solver(P, t[0], x[0], v[0], rt, at * 1e5)
+    full = _core.Solver(P, t[0], x[0], v[0], rt, at * 1e5)
+    for i in range(0, 400, 100):
+        sl = slice(i, i + 100)
+        args = (t[i + 1 : i + 101], x[sl], v[sl], a[sl])
+        kw = {"dx": v[sl, None], "dv": a[sl, None]}
+        o_light = light.step_many(*args, **kw, outputs=("F", "E_diss"))
+        o_full = full.step_many(*args, **kw, outputs=_core.OUTPUTS)
+        assert np.array_equal(o_light["F"], o_full["F"])
+        assert np.array_equal(o_light["E_diss"], o_full["E_diss"])
+        pl, pf = _point_fields(light.point), _point_fields(full.point)
+        assert pl == pf
+        assert all(np.isfinite(pl["lift"])) and all(np.isfinite(pl["flow"])) and np.isfinite(pl["P_diss"])
+    assert light.stats == full.stats
+
+
 def test_step_many_in_chunks_equals_one_batch(damper_b):
     P = damper_b.compile(cosim=True)
     rt, at = damper_b.tolerances(cosim=True)

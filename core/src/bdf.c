@@ -49,8 +49,10 @@
  * split into two equal steps.
  * Dissipated energy: E_diss += h (P_n + P_n+1) / 2 per accepted step, P_n+1
  * the dissipated power of the last Newton iterate (within the iteration
- * tolerance of y_n+1; at t1 the model at the state there), so the Newton
- * evaluations carry the power (one pressure potential per node).
+ * tolerance of y_n+1, at t1 too), so the Newton evaluations carry the power
+ * (one pressure potential per node).  A step landing on t1 evaluates the model
+ * at the state there for the outputs: in full, or with S->light only what the
+ * force needs (dl_model_point).
   *
  * The step is split into its parts: bdf_start (the history), bdf_predict,
  * bdf_matrix (J and the iteration matrix), bdf_newton (the corrector),
@@ -338,12 +340,14 @@ static int bdf_error_test(dl_solver *S, double errn, int q, double h, int *nef,
 }
 
 /* Accept: z = z(0) + l e, the step into the history, the outputs at the new
- * point (at t1 the model at the state there, with P_diss) */
+ * point (at t1 the model at the state there: in full, or with S->light the
+ * force's outputs alone, dl_model_point) */
 static int bdf_accept(dl_solver *S, const double *l, const double *e, int q, double h, double t,
                       double t1, int last, double x1, double v1, double a, double *F1, dl_point *o1,
                       const double *dpdm1) {
   const dl_params *P = S->P;
   const int n = S->n, N = P->n_nodes;
+  const double P_end = o1->P_diss; /* the last Newton iterate's power */
   int i, j, rc;
   for (j = 0; j <= q; ++j)
     for (i = 0; i < n; ++i) S->bz[j][i] += l[j] * e[i];
@@ -351,18 +355,25 @@ static int bdf_accept(dl_solver *S, const double *l, const double *e, int q, dou
   S->btau[0] = h;
   S->t = last ? t1 : t + h;
   memcpy(S->y, S->bz[0], sizeof(double) * n);
+  S->last_light = 0;
   if (last) {
-    /* the output at t1 is the model at the state at t1 */
-    rc = dl_model_eval(P, x1, v1, a, S->y, F1, o1, NULL, NULL, NULL, NULL);
+    /* the output at t1 is the model at the state at t1 (light: the force's
+     * outputs only; F1 then keeps the last iterate's rates) */
+    if (S->light) {
+      rc = dl_model_point(P, x1, v1, a, S->y, o1);
+      S->last_light = 1;
+    } else {
+      rc = dl_model_eval(P, x1, v1, a, S->y, F1, o1, NULL, NULL, NULL, NULL);
+    }
     S->n_rhs++;
     if (rc) return rc;
   }
   memcpy(S->f, F1, sizeof(double) * n);
   /* dissipated energy: the trapezoid over the step, the power at its end from
-   * the last Newton iterate (within the iteration tolerance of y_n+1) or, at
-   * t1, from the model at the state there */
-  S->E_diss += 0.5 * h * (S->P_last + o1->P_diss);
-  S->P_last = o1->P_diss;
+   * the last Newton iterate (within the iteration tolerance of y_n+1), at t1
+   * too: E_diss is the same whichever outputs a step end forms */
+  S->E_diss += 0.5 * h * (S->P_last + P_end);
+  S->P_last = P_end;
   S->last = *o1;
   if (o1->p_min < S->p_min) S->p_min = o1->p_min;
   if (o1->cavitation) S->cavitated = 1;

@@ -69,10 +69,12 @@ int dl_solver_cosim_step(dl_solver *S, double t1, double x, double v, double a,
 int dl_solver_cosim_steps(dl_solver *S, int m, const double *t1, const double *x,
                           const double *v, const double *a, const double *dx, int dx_mask,
                           const double *dv, int dv_mask, dl_outputs *out) {
-  int k, rc = DL_SUCCESS;
+  int k, rc = DL_SUCCESS, light;
   if (!S || !t1 || !x || !v || !out || m < 0) return DL_ERR_ARG;
   if (!S->initialized) return DL_ERR_STATE;
   out->failed_index = -1;
+  light = S->light;
+  S->light = dl_outputs_light(out); /* the step ends form only what out keeps */
   for (k = 0; k < m; ++k) {
     rc = dl_solver_cosim_step(S, t1[k], x[k], v[k], a ? a[k] : 0.0, dx ? dx + 3 * (size_t)k : NULL,
                               dx_mask, dv ? dv + 3 * (size_t)k : NULL, dv_mask);
@@ -82,6 +84,7 @@ int dl_solver_cosim_steps(dl_solver *S, int m, const double *t1, const double *x
     }
     dl_outputs_store(S->P, out, (size_t)k, &S->last, S->E_diss);
   }
+  S->light = light;
   out->p_min = S->p_min;
   out->n_steps = S->n_steps;
   out->n_rejected = S->n_rejected;

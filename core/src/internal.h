@@ -53,6 +53,9 @@ typedef struct {
   const dl_tunable *tunables;
   /* table access for serialization (has_table only) */
   int (*table)(const dl_elem *e, const double **dp, const double **y);
+  /* 1: the flow law returns a force on the rod (*F_gap); a light evaluation
+   * (dl_model_point) calls only these kinds */
+  int exerts_force;
 } dl_kind;
 
 /* The kind table: dl_kind_table()[tag - 1] for tags 1 .. dl_kind_count()
@@ -129,12 +132,13 @@ int dl_bdf_advance(dl_solver *S, double t1, const double xc[4], const double vc[
 /* Row k of every non-NULL array of out from the point o and the solver's
  * dissipated energy E_diss (solver.c; the bulk run and the batched cosim) */
 void dl_outputs_store(const dl_params *P, dl_outputs *out, size_t k, const dl_point *o, double E_diss);
+/* 1 when out keeps no lift, flow or P_diss: its steps may end light (dl_solver.light) */
+int dl_outputs_light(const dl_outputs *out);
 
 /* ---- model (model.c) ---- */
 int dl_model_eval(const dl_params *P, double x, double v, double a, const double *y,
                   double *ydot, dl_point *out, double *J, double *fx, double *fv,
                   double *dpdm_out);
-int dl_model_eval_np(const dl_params *P, double x, double v, double a, const double *y,
-                     double *ydot, dl_point *out, double *J, double *fx, double *fv,
-                     double *dpdm_out);
+int dl_model_point(const dl_params *P, double x, double v, double a, const double *y,
+                   dl_point *out);
 #endif

@@ -41,11 +41,15 @@ int dl_element_flow(const dl_params *P, int k, double p_from, double p_to, doubl
  * Jacobian J = df/dy (row-major n x n) and the input sensitivities
  * fx = df/dx, fv = df/dv.  With power = 0 the outputs leave out the
  * dissipated power (out->P_diss = NaN; its pressure potentials take a log per
- * node), unless the thermal model needs it for dT/dt.
+ * node), unless the thermal model needs it for dT/dt.  With light = 1 only
+ * what the force needs is formed (dl_model_point): the node pressures, the
+ * seal friction and the kinds that exert a force (gaps); the other elements'
+ * flows are skipped, so ydot is not formed and out->lift, out->flow and
+ * out->P_diss are NaN.
  * Returns DL_SUCCESS or DL_ERR_INPUT. */
 static inline int model_eval(const dl_params *P, double x, double v, double a, const double *y,
                              double *ydot, dl_point *out, double *J, double *fx, double *fv,
-                             double *dpdm_out, int power) {
+                             double *dpdm_out, int power, int light) {
   const int N = P->n_nodes, n = dl_state_count(P);
   double p[DL_MAX_NODES], dpdm[DL_MAX_NODES], dpdx[DL_MAX_NODES], rho[DL_MAX_NODES],
       drho[DL_MAX_NODES], G[DL_MAX_NODES];
@@ -56,7 +60,7 @@ static inline int model_eval(const dl_params *P, double x, double v, double a, c
   const dl_oil *o = &P->oil;
   const int deriv = J || fx || fv;     /* stage evaluations skip every derivative */
   const int dnode = deriv || dpdm_out; /* dp/dm of the nodes alone is cheap */
-  const int want_G = (out && power) || P->T_mode == 1;
+  const int want_G = !light && ((out && power) || P->T_mode == 1);
   const dl_kind *const *kinds = dl_kind_table(); /* flow laws by tag (elements.c) */
   int i, k;
 
@@ -101,7 +105,12 @@ static inline int model_eval(const dl_params *P, double x, double v, double a, c
     const dl_elem *e = &P->elems[k];
     int fi = e->from, ti = e->to;
     double mdot, dm_ddp = 0.0, dm_drho = 0.0, dm_dv = 0.0, lift = 0.0, Fg = 0.0;
-    double rb = 0.5 * (rho[fi] + rho[ti]);
+    double rb;
+    if (light && !kinds[e->kind - 1]->exerts_force) {
+      if (out) out->lift[k] = out->flow[k] = NAN;
+      continue;
+    }
+    rb = 0.5 * (rho[fi] + rho[ti]);
     /* the kind's flow law (elements/<kind>.c), through the kind table */
     mdot = kinds[e->kind - 1]->flow(P, o, e, p[fi] - p[ti], rb, v, deriv ? &dm_ddp : NULL,
                                     deriv ? &dm_drho : NULL, deriv ? &dm_dv : NULL, &lift, &Fg);
@@ -220,14 +229,17 @@ static inline int model_eval(const dl_params *P, double x, double v, double a, c
 int dl_model_eval(const dl_params *P, double x, double v, double a, const double *y,
                   double *ydot, dl_point *out, double *J, double *fx, double *fv,
                   double *dpdm_out) {
-  return model_eval(P, x, v, a, y, ydot, out, J, fx, fv, dpdm_out, 1);
+  return model_eval(P, x, v, a, y, ydot, out, J, fx, fv, dpdm_out, 1, 0);
 }
 
-/* dl_model_eval without the dissipated power in *out (see model_eval) */
-int dl_model_eval_np(const dl_params *P, double x, double v, double a, const double *y,
-                     double *ydot, dl_point *out, double *J, double *fx, double *fv,
-                     double *dpdm_out) {
-  return model_eval(P, x, v, a, y, ydot, out, J, fx, fv, dpdm_out, 0);
+/* The outputs the force needs at (x, v, a, y), without the flows of the
+ * elements that exert no force (see model_eval, light): out->F, p, V_gas, z,
+ * F_friction, oil_mass, T, p_min and cavitation are those of dl_model_eval,
+ * bit for bit; out->lift, out->flow and out->P_diss are NaN. */
+int dl_model_point(const dl_params *P, double x, double v, double a, const double *y,
+                   dl_point *out) {
+  double ydot[DL_MAX_STATES];
+  return model_eval(P, x, v, a, y, ydot, out, NULL, NULL, NULL, NULL, 0, 1);
 }
 
 /* States: node masses, the friction state, and the oil temperature when the

@@ -93,6 +93,7 @@ int dl_simulate(const dl_params *P, int n, const double *t, const double *x, con
     out->failed_index = 0;
     return rc;
   }
+  S.light = dl_outputs_light(out); /* the step ends form only what out keeps */
   if (T_in && P->T_mode == 2) {
     /* the measured temperature starts at its first sample, the oil masses at their fill */
     S.y[nn + 1] = T_in[0];

@@ -45,9 +45,14 @@ int dl_solver_init(dl_solver *S, const dl_params *P, double t0, double x0, doubl
   return DL_SUCCESS;
 }
 
+/* The outputs at t: the step end's point, completed (a full model evaluation
+ * at the inputs and state at t, the one a full step end makes) when the step
+ * formed only the force's outputs (S->last_light). */
 int dl_solver_output(const dl_solver *S, dl_point *out) {
+  double f[DL_MAX_STATES];
   if (!S || !out) return DL_ERR_ARG;
   if (!S->initialized) return DL_ERR_STATE;
+  if (S->last_light) return dl_model_eval(S->P, S->x, S->v, S->a, S->y, f, out, NULL, NULL, NULL, NULL);
   *out = S->last;
   return DL_SUCCESS;
 }
@@ -67,6 +72,10 @@ int dl_solver_stats(const dl_solver *S, long *counts, int n) {
   for (i = 0; i < n; ++i) counts[i] = c[i];
   return n;
 }
+
+/* 1 when out keeps none of the outputs a light step end leaves out (lift,
+ * flow, P_diss): the steps that fill it may then end light (S->light). */
+int dl_outputs_light(const dl_outputs *out) { return !out->lift && !out->flow && !out->P_diss; }
 
 void dl_outputs_store(const dl_params *P, dl_outputs *out, size_t k, const dl_point *o, double E_diss) {
   /* rows of the actual node and element counts: memory per sample does not grow with the limits */

@@ -116,7 +116,8 @@ int dl_solver_validate(const dl_solver *S, const dl_params *P, char *msg, size_t
     return bad(msg, len, buf);
   }
   if (!flag(S->cavitated) || !flag(S->cvalid) || !flag(S->have_step) || !flag(S->have_dv_prev) ||
-      !flag(S->bjvalid) || !flag(S->bep_ok) || !flag(S->last.cavitation))
+      !flag(S->bjvalid) || !flag(S->bep_ok) || !flag(S->last.cavitation) || !flag(S->light) ||
+      !flag(S->last_light))
     return bad(msg, len, "solver: a flag is neither 0 nor 1");
   if (S->bq < 0 || S->bq > DL_BDF_QMAX) {
     snprintf(buf, sizeof buf, "solver: BDF order %d outside 0..%d", S->bq, DL_BDF_QMAX);
@@ -160,8 +161,9 @@ int dl_solver_validate(const dl_solver *S, const dl_params *P, char *msg, size_t
   {
     const dl_point *o = &S->last;
     const double pv[] = {o->F, o->V_gas, o->z, o->F_friction, o->P_diss, o->oil_mass, o->T, o->p_min};
-    if (!all_finite(pv, 8) || !all_finite(o->p, DL_MAX_NODES) || !all_finite(o->lift, DL_MAX_ELEMS) ||
-        !all_finite(o->flow, DL_MAX_ELEMS))
+    /* a light point (last_light) leaves the flows, lifts and P_diss NaN */
+    if (!all_finite(pv, S->last_light ? 4 : 8) || !all_finite(pv + 5, 3) || !all_finite(o->p, DL_MAX_NODES) ||
+        (!S->last_light && (!all_finite(o->lift, DL_MAX_ELEMS) || !all_finite(o->flow, DL_MAX_ELEMS))))
       return bad(msg, len, "solver: a last output is not finite");
   }
   if (msg && len) msg[0] = 0;

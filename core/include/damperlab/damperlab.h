@@ -236,6 +236,11 @@ typedef struct {
   double bcrate;              /* Newton convergence rate estimate */
   double bdpdm[DL_MAX_NODES]; /* dp/dm at (t, y): the error weights of the mass states */
   long n_newton, n_lu;        /* BDF: Newton iterations, factorizations of the iteration matrix */
+  /* Light step ends (BDF): with light = 1 a step that lands on t1 forms only the
+   * outputs the force needs (dl_model_point): last.lift, last.flow and
+   * last.P_diss are NaN and f holds the last Newton iterate's rates; last_light
+   * says that last is such a point.  dl_solver_output completes it. */
+  int light, last_light;
 } dl_solver;
 
 /* Outputs of a bulk run: caller-owned arrays of n samples (any may be NULL). */

@@ -79,4 +79,4 @@ static int check_check(const dl_params *P, dl_elem *e, int k, char *buf, size_t 
 
 static const dl_kind kind_check = {
     "check", 4, check_names, check_units, 0, dl_kind_plain_spec, NULL, check_check, check_flow,
-    0, NULL, NULL};
+    0, NULL, NULL, 0};

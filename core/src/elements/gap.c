@@ -53,4 +53,4 @@ static int gap_check(const dl_params *P, dl_elem *el, int k, char *buf, size_t l
 }
 
 static const dl_kind kind_gap = {
-    "gap", 4, gap_names, gap_units, 0, gap_spec, NULL, gap_check, gap_flow, 1, gap_tunables, NULL};
+    "gap", 4, gap_names, gap_units, 0, gap_spec, NULL, gap_check, gap_flow, 1, gap_tunables, NULL, 1};

@@ -42,4 +42,4 @@ static int linear_check(const dl_params *P, dl_elem *e, int k, char *buf, size_t
 
 static const dl_kind kind_linear = {
     "linear", 1, linear_names, linear_units, 0, dl_kind_plain_spec, NULL, linear_check, linear_flow,
-    0, NULL, NULL};
+    0, NULL, NULL, 0};

@@ -57,4 +57,4 @@ static int needle_check(const dl_params *P, dl_elem *e, int k, char *buf, size_t
 
 static const dl_kind kind_needle = {
     "needle", 3, needle_names, needle_units, 0, dl_kind_plain_spec, NULL, needle_check, needle_flow,
-    0, NULL, NULL};
+    0, NULL, NULL, 0};

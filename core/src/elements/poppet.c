@@ -98,4 +98,4 @@ static int poppet_check(const dl_params *P, dl_elem *e, int k, char *buf, size_t
 
 static const dl_kind kind_poppet = {
     "poppet", 7, poppet_names, poppet_units, 0, dl_kind_plain_spec, NULL, poppet_check, poppet_flow,
-    0, NULL, NULL};
+    0, NULL, NULL, 0};

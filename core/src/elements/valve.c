@@ -176,7 +176,7 @@ static int valve_check(const dl_params *P, dl_elem *el, int k, char *buf, size_t
 
 static const dl_kind kind_valve = {
     "valve", 8, valve_names, valve_units, 1, valve_spec, valve_init, valve_check, valve_flow,
-    2, valve_tunables, valve_table};
+    2, valve_tunables, valve_table, 0};
 
 static int valve_init(dl_elem *el, const double *spec, int n_table, const double *dp, const double *y) {
   dl_valve *e = &el->u.valve;
