@@ -121,7 +121,10 @@ def sine(amplitude_mm, frequency_hz, cycles, offset_mm=0.0, samples_per_cycle=20
         a(t) = -(2\pi f)^2 A \sin(2\pi f t)
 
     sampled at ``t_k = k / (f N)``, ``k = 0 .. cycles*N`` (the end point is
-    included, so the loop closes).
+    included, so the loop closes).  With an integer ``N`` the phase ``2 pi k / N``
+    is reduced exactly: one period is evaluated and repeated, so every cycle has the
+    same samples (on a long run this also avoids the rounding of ``w t`` at large
+    ``t``, 1e-13 m at 300 s of 30 Hz).
 
     Parameters
     ----------
@@ -152,7 +155,17 @@ def sine(amplitude_mm, frequency_hz, cycles, offset_mm=0.0, samples_per_cycle=20
     w = 2.0 * math.pi * frequency_hz
     n = int(round(cycles * samples_per_cycle))
     t = np.arange(n + 1) / (frequency_hz * samples_per_cycle)
-    s, c = np.sin(w * t), np.cos(w * t)
+    if float(samples_per_cycle).is_integer():
+        # w t_k = 2 pi k / N: every cycle repeats the first one's samples, so one period
+        # is evaluated (its phase exact) and repeated (a long run then costs copies,
+        # not two transcendentals a sample)
+        N = int(samples_per_cycle)
+        ph = 2.0 * math.pi * np.arange(N) / N
+        s1, c1 = np.sin(ph), np.cos(ph)
+        x, v, a = (np.resize(p, n + 1) for p in (x0 + A * s1, A * w * c1, -A * w * w * s1))
+    else:
+        s, c = np.sin(w * t), np.cos(w * t)
+        x, v, a = x0 + A * s, A * w * c, -A * w * w * s
     if name is None:
         name = f"sine_{amplitude_mm:g}mm@{frequency_hz:g}Hz"
         if offset_mm:
@@ -165,7 +178,7 @@ def sine(amplitude_mm, frequency_hz, cycles, offset_mm=0.0, samples_per_cycle=20
         cycles=float(cycles),
         peak_velocity_m_s=w * A,
     )
-    return Signal(t, x0 + A * s, A * w * c, -A * w * w * s, name, meta)
+    return Signal(t, x, v, a, name, meta)
 
 
 def triangle(
