@@ -117,6 +117,20 @@ def test_outputs_selection_keeps_only_those(damper_b):
         damper_b.simulate(s.t, s.x, s.v, outputs=("Q",))
 
 
+@pytest.mark.parametrize("name", ["damper_a", "monotube_generic", "ttx25"])
+def test_light_step_ends_give_the_same_force_on_every_template(name):
+    """Source: the same run with every output kept (full step ends), every sample bit for
+    bit.  Covers each element kind of the built-in dampers (valves, gaps, check valves,
+    poppets, needles): a kind that exerts a force on the rod and were skipped at a light
+    step end would change F."""
+    d = Damper.load(name)
+    s = signals.sine(8, 10, 2)
+    full = d.simulate(s.t, s.x, s.v)
+    few = d.simulate(s.t, s.x, s.v, outputs=("F", "E_diss", "oil_mass", "cavitation"))
+    assert np.array_equal(full.F, few.F) and np.array_equal(full.E_diss, few.E_diss)
+    assert np.array_equal(full.oil_mass, few.oil_mass) and full.stats["n_steps"] == few.stats["n_steps"]
+
+
 def test_output_bytes_closed_form(damper_b):
     nn, ne = len(damper_b.network_template.nodes), len(damper_b.element_names)
     assert damper_b.output_bytes() == 8 * (1 + nn + 2 * ne + 7) + 1  # F, p, lift, flow, 7 scalars, the flag
