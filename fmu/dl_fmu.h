@@ -184,7 +184,7 @@ int dlf_check_ranges(dlf *F, const dl_params *P, const char *fn);
  * header words 0..6 and the payload.  Every field of a state read back is
  * validated before use (dlf_state_check). */
 #define DLF_HDR_WORDS 8
-#define DLF_STATE_FORMAT 3u
+#define DLF_STATE_FORMAT 4u /* 4: the integrator carries its light-step-end flags */
 unsigned dlf_fnv1a32(const unsigned char *p, size_t n, unsigned h);
 void *dlf_state_get(dlf *F, void *reuse);
 int dlf_state_set(dlf *F, const void *s);
