@@ -160,9 +160,9 @@ int dl_solver_validate(const dl_solver *S, const dl_params *P, char *msg, size_t
     return bad(msg, len, "solver: a state, rate, Jacobian or history value is not finite");
   {
     const dl_point *o = &S->last;
-    const double pv[] = {o->F, o->V_gas, o->z, o->F_friction, o->P_diss, o->oil_mass, o->T, o->p_min};
-    /* a light point (last_light) leaves the flows, lifts and P_diss NaN */
-    if (!all_finite(pv, S->last_light ? 4 : 8) || !all_finite(pv + 5, 3) || !all_finite(o->p, DL_MAX_NODES) ||
+    /* P_diss last: a light point (last_light) leaves it, the flows and the lifts NaN */
+    const double pv[] = {o->F, o->V_gas, o->z, o->F_friction, o->oil_mass, o->T, o->p_min, o->P_diss};
+    if (!all_finite(pv, S->last_light ? 7 : 8) || !all_finite(o->p, DL_MAX_NODES) ||
         (!S->last_light && (!all_finite(o->lift, DL_MAX_ELEMS) || !all_finite(o->flow, DL_MAX_ELEMS))))
       return bad(msg, len, "solver: a last output is not finite");
   }

@@ -161,11 +161,9 @@ def sine(amplitude_mm, frequency_hz, cycles, offset_mm=0.0, samples_per_cycle=20
         # not two transcendentals a sample)
         N = int(samples_per_cycle)
         ph = 2.0 * math.pi * np.arange(N) / N
-        s1, c1 = np.sin(ph), np.cos(ph)
-        x, v, a = (np.resize(p, n + 1) for p in (x0 + A * s1, A * w * c1, -A * w * w * s1))
+        s, c = np.resize(np.sin(ph), n + 1), np.resize(np.cos(ph), n + 1)
     else:
         s, c = np.sin(w * t), np.cos(w * t)
-        x, v, a = x0 + A * s, A * w * c, -A * w * w * s
     if name is None:
         name = f"sine_{amplitude_mm:g}mm@{frequency_hz:g}Hz"
         if offset_mm:
@@ -178,7 +176,7 @@ def sine(amplitude_mm, frequency_hz, cycles, offset_mm=0.0, samples_per_cycle=20
         cycles=float(cycles),
         peak_velocity_m_s=w * A,
     )
-    return Signal(t, x, v, a, name, meta)
+    return Signal(t, x0 + A * s, A * w * c, -A * w * w * s, name, meta)
 
 
 def triangle(
