@@ -120,7 +120,13 @@ POPPET = {
         "c_k in k = k_0 exp(c_k turns) (an effective law; 0 for a plain coil spring)",
     ),
     "max_lift_mm": ("mm", 2.0, 0.01, 20.0, "lift at the stop"),
-    "ramp_bar": ("bar", 0.05, 1e-5, 10.0, "pressure width of the smoothed opening and saturation corners"),
+    "ramp_bar": (
+        "bar",
+        0.05,
+        1e-5,
+        10.0,
+        "pressure width of the smoothed opening and saturation corners (at most the cracking pressure F_0 / A_s)",
+    ),
     "transition_pressure_bar": ("bar", 0.1, 1e-4, 100.0, "dp_t of the regularised orifice through the curtain"),
     "discharge_coefficient": ("", 0.7, 0.05, 1.0, "Cd"),
     "description": ("", "", None, None, "free text"),
@@ -165,6 +171,18 @@ def poppet_spring(vdef: dict, turns: float) -> tuple[float, float]:
     F0 = vdef["preload_N"] + vdef["preload_per_turn_N"] * turns
     k = vdef["spring_rate_N_per_mm"] * 1e3 * math.exp(vdef["spring_rate_growth_per_turn"] * turns)
     return F0, k
+
+
+def poppet_ramp_Pa(vdef: dict, F0: float) -> float:
+    """Width of the poppet's smoothed opening (Pa): ``min(ramp_bar, F_0 / A_s)``.
+
+    The opening is smoothed over ``F_0/A_s -+ ramp`` (``A_s = pi d_s^2 / 4``), so a ramp
+    wider than the cracking pressure ``F_0/A_s`` would lift the poppet at ``dp <= 0`` and pass
+    flow backwards.  Capped, the opening starts at ``dp >= 0`` at every adjuster position (at
+    small preloads, e.g. 0 turns, the corner is narrower than ``ramp_bar``).
+    """
+    A_s = math.pi / 4 * (vdef["seat_diameter_mm"] * 1e-3) ** 2
+    return min(vdef["ramp_bar"] * 1e5, F0 / A_s)
 
 
 def geometry(d: Any) -> Geometry:
@@ -230,27 +248,28 @@ def check(defn: Any) -> None:
             )
     for name, which in (("poppet_c", "hsc"), ("poppet_r", "hsr")):
         v = d["valves"][name]
+        if v["seat_diameter_mm"] >= g["bore_diameter_mm"]:
+            raise defn.error(
+                f"valves.{name}.seat_diameter_mm",
+                v["seat_diameter_mm"],
+                f"must be smaller than the bore ({g['bore_diameter_mm']} mm)",
+            )
         F0, k = poppet_spring(v, adj[f"{which}_turns"])
+        if not F0 > 0.0:
+            raise defn.error(
+                f"valves.{name}.preload_N",
+                v["preload_N"],
+                f"gives a preload of {F0:g} N at {adj[f'{which}_turns']:g} turns: a poppet needs a positive "
+                "preload to stay shut at dp = 0",
+            )
         A_s = math.pi / 4 * (v["seat_diameter_mm"] * 1e-3) ** 2
-        eps = v["ramp_bar"] * 1e5 * A_s / k
+        eps = poppet_ramp_Pa(v, F0) * A_s / k
         if 2 * eps > v["max_lift_mm"] * 1e-3:
             raise defn.error(
                 f"valves.{name}.ramp_bar",
                 v["ramp_bar"],
                 f"spans a lift of {eps * 1e3:.3g} mm at {adj[f'{which}_turns']:g} turns, more than "
                 f"half of max_lift_mm = {v['max_lift_mm']:g}",
-            )
-        if F0 < v["ramp_bar"] * 1e5 * A_s:
-            raise defn.error(
-                f"valves.{name}.preload_N",
-                v["preload_N"],
-                f"below ramp_bar x seat area ({v['ramp_bar'] * 1e5 * A_s:.3g} N): the poppet would pass flow backwards",
-            )
-        if v["seat_diameter_mm"] >= g["bore_diameter_mm"]:
-            raise defn.error(
-                f"valves.{name}.seat_diameter_mm",
-                v["seat_diameter_mm"],
-                f"must be smaller than the bore ({g['bore_diameter_mm']} mm)",
             )
     for name in ("shim_c", "shim_r"):
         st = d["valves"][name]["stack"]
@@ -288,7 +307,7 @@ def _poppet(net: Network, name: str, which: str) -> int:
         "preload_N": F0,
         "spring_rate_N_per_m": k,
         "max_lift_m": v["max_lift_mm"] * 1e-3,
-        "ramp_Pa": v["ramp_bar"] * 1e5,
+        "ramp_Pa": poppet_ramp_Pa(v, F0),
         "dp_transition_Pa": v["transition_pressure_bar"] * 1e5,
     }
     tv = _VALVE[name]
