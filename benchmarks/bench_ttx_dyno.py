@@ -13,8 +13,11 @@ from its file name), the values of the unit that the chart cannot give:
 - the rod diameter (the runs have three gas preloads: the gas force identifies the rod area);
 - the nuisance values of the rig: one force-channel delay and one load-cell zero.
 
-Everything else (the needle exponents and transition pressure, the poppet spring rates and
-their growth per turn, the geometry, the oil) stays as the chart fit and the file give it.
+Options add, per direction, the poppet spring rates and their growth per turn
+(``--free-springs``) and the width of each poppet's opening (``--free-ramps``), and the seal's
+presliding stiffness (``--free-presliding``); ``dampers/ttx25.toml`` holds the fit with all
+three.  Everything else (the needle exponents and transition pressure, the geometry, the oil)
+stays as the chart fit and the file give it.
 Start point: the chart fit (``dampers/ttx25_catalogue.toml``) for the valve laws and the
 round values of :data:`START` for the rest, never the result of an earlier dyno fit, so that
 ``bench_validate.py --chart-start`` can refit the same values without the held-out run from
@@ -25,7 +28,7 @@ model's change of the compression and rebound peaks between HS settings against 
 ``--write`` writes the fitted values (and nothing else) into ``dampers/ttx25.toml``.
 
     python benchmarks/bench_ttx_dyno.py [--write] [--max-nfev N] [--max-cycles N] [--settle-cycles N]
-        [--free-springs] [--hold-friction] [--from-file]
+        [--free-springs] [--free-presliding] [--free-ramps] [--hold-friction] [--from-file]
 """
 
 from __future__ import annotations
@@ -75,18 +78,33 @@ SPRINGS = (
     "valves.poppet_r.spring_rate_growth_per_turn",
 )
 
+#: With ``--free-presliding``: the rod seal's elastic presliding stiffness.  Left out, it stays
+#: at the file's value; the earlier files had the generic calibration's 7.6 N/mm (2 to 3 mm of
+#: elastic travel before the seal slides), and freed it fits to about 100 N/mm
+#: (docs/calibration.md, "The seal's presliding stiffness and the poppets' opening").
+PRESLIDING = ("friction.presliding_stiffness_N_per_mm",)
+
+#: With ``--free-ramps``: the width of each poppet's regularised opening (``ramp_bar``, the
+#: pressure over which the lift leaves the seat).  The chart fit does not fit it (0.05 bar,
+#: representative); its start is a round 0.5 bar.
+RAMPS = ("valves.poppet_c.ramp_bar", "valves.poppet_r.ramp_bar")
+
 #: Start values that do not come from the chart: round numbers, not an earlier fit.
 START = {
     "friction.coulomb_N": 20.0,
     "friction.coulomb_N_per_bar": 0.5,
+    "friction.presliding_stiffness_N_per_mm": 100.0,
+    "valves.poppet_c.ramp_bar": 0.5,
+    "valves.poppet_r.ramp_bar": 0.5,
     "geometry.rod_diameter_mm": 10.0,
 }
 
 
 def start_overrides(params=PARAMS) -> dict:
     """The start point: the chart fit's value of every ``valves.*`` key in *params*
-    (``dampers/ttx25_catalogue.toml``), and :data:`START` for the others that are fitted
-    (and the rod, which the calibration adds)."""
+    (``dampers/ttx25_catalogue.toml``), then :data:`START` for every fitted key it names
+    (the values the chart fit did not fit, such as the poppets' ``ramp_bar``, and the
+    friction) and for the rod, which the calibration adds."""
     chart = Definition.load(CATALOGUE)
     out = {k: float(chart.get(k)) for k in params if k.startswith("valves.")}
     out.update({k: v for k, v in START.items() if k in params or k.startswith("geometry.")})
@@ -140,6 +158,16 @@ def main(argv=None):
         help="also fit the poppet spring rates and their growth per turn, per direction (default off)",
     )
     ap.add_argument(
+        "--free-presliding",
+        action="store_true",
+        help="also fit the rod seal's presliding stiffness (start 100 N/mm; default off: the file's value)",
+    )
+    ap.add_argument(
+        "--free-ramps",
+        action="store_true",
+        help="also fit the width of each poppet's opening, ramp_bar (start 0.5 bar; default off)",
+    )
+    ap.add_argument(
         "--hold-friction",
         action="store_true",
         help="keep the seal friction at the file's value (a second stage after a fit that wrote it; default off)",
@@ -161,6 +189,10 @@ def main(argv=None):
         c.write_text(campaign_text(UNIT, runs[0].parent, True))
         camp = cal.read_campaign_runs(c)
         params = PARAMS + SPRINGS if a.free_springs else PARAMS
+        if a.free_presliding:
+            params = params + PRESLIDING
+        if a.free_ramps:
+            params = params + RAMPS
         if a.hold_friction:
             params = tuple(p for p in params if not p.startswith("friction."))
         fit = cal.FitOptions(

@@ -107,6 +107,12 @@ def main():
         help="leave one run out (default) or one adjuster setting out (every run of it at once; --only is ignored)",
     )
     ap.add_argument("--scheduler", default="serial")
+    ap.add_argument(
+        "--radial-weight",
+        type=float,
+        default=0.0,
+        help="weight of the loop-shape (radial) residuals beside the force residuals (default 0: force only)",
+    )
     ap.add_argument("--out", default=None)
     ap.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="change the definition for every run"
@@ -129,6 +135,7 @@ def main():
             fit_offset=True,
             scheduler=None if a.scheduler == "dask" else a.scheduler,
             max_nfev=a.max_nfev,
+            radial_weight=a.radial_weight,
             progress=True,
         )
         overrides = {}
@@ -165,7 +172,7 @@ def main():
         floors[r["run"]] = cal.repeatability_floor(whole)
     print(
         f"\n{a.damper}; params {a.params}; max_nfev {a.max_nfev}; max_cycles {a.max_cycles}; "
-        f"settle_cycles {a.settle_cycles}; "
+        f"settle_cycles {a.settle_cycles}; radial_weight {a.radial_weight:g}; "
         f"overrides {overrides}; {wall:.0f} s\n"
     )
     hdr = (
