@@ -173,6 +173,11 @@ def poppet_spring(vdef: dict, turns: float) -> tuple[float, float]:
     return F0, k
 
 
+def poppet_seat_area_m2(vdef: dict) -> float:
+    """Seat area of a poppet (m^2): ``A_s = pi d_s^2 / 4``."""
+    return math.pi / 4 * (vdef["seat_diameter_mm"] * 1e-3) ** 2
+
+
 def poppet_ramp_Pa(vdef: dict, F0: float) -> float:
     """Width of the poppet's smoothed opening (Pa): ``min(ramp_bar, F_0 / A_s)``.
 
@@ -181,8 +186,7 @@ def poppet_ramp_Pa(vdef: dict, F0: float) -> float:
     flow backwards.  Capped, the opening starts at ``dp >= 0`` at every adjuster position (at
     small preloads, e.g. 0 turns, the corner is narrower than ``ramp_bar``).
     """
-    A_s = math.pi / 4 * (vdef["seat_diameter_mm"] * 1e-3) ** 2
-    return min(vdef["ramp_bar"] * 1e5, F0 / A_s)
+    return min(vdef["ramp_bar"] * 1e5, F0 / poppet_seat_area_m2(vdef))
 
 
 def geometry(d: Any) -> Geometry:
@@ -262,8 +266,7 @@ def check(defn: Any) -> None:
                 f"gives a preload of {F0:g} N at {adj[f'{which}_turns']:g} turns: a poppet needs a positive "
                 "preload to stay shut at dp = 0",
             )
-        A_s = math.pi / 4 * (v["seat_diameter_mm"] * 1e-3) ** 2
-        eps = poppet_ramp_Pa(v, F0) * A_s / k
+        eps = poppet_ramp_Pa(v, F0) * poppet_seat_area_m2(v) / k
         if 2 * eps > v["max_lift_mm"] * 1e-3:
             raise defn.error(
                 f"valves.{name}.ramp_bar",
