@@ -2,7 +2,7 @@
 /*
  * bdf.c: the BDF integrator, solver_method 2.
  *
- * Variable-order (1..5), variable-step backward differentiation formulas in
+ * Variable-order (1..DL_BDF_QMAX = 4), variable-step backward differentiation formulas in
  * the fixed-leading-coefficient form with a Nordsieck history (Byrne &
  * Hindmarsh 1975; Jackson & Sacks-Davis 1980; Hindmarsh et al., ACM TOMS 31,
  * 2005, and the CVODE theory guide), with modified Newton on the exact Jacobian.
@@ -68,8 +68,9 @@
 #define BDF_ETA_MAX 10.0
 
 /* sum_{k=1}^q 1/k, q = 0..6 (a table: the step needs it several times) */
-static const double BDF_HARM[DL_BDF_QMAX + 2] = {0.0, 1.0, 1.5, 11.0 / 6.0, 25.0 / 12.0, 137.0 / 60.0, 49.0 / 20.0};
+static const double BDF_HARM[7] = {0.0, 1.0, 1.5, 11.0 / 6.0, 25.0 / 12.0, 137.0 / 60.0, 49.0 / 20.0};
 static double bdf_harmonic(int q) { return BDF_HARM[q]; }
+typedef char bdf_qmax_at_most_5[(DL_BDF_QMAX >= 1 && DL_BDF_QMAX <= 5) ? 1 : -1];
 
 /* Coefficients l_0..l_q of Lambda(x) for a step h after the steps tau[0], tau[1], ... */
 static void bdf_coeffs(int q, double h, const double *tau, double *l) {
@@ -138,7 +139,7 @@ static void bdf_predict(dl_solver *S) {
       z[3][i] = z[3][i] + 4.0 * z[4][i];
     }
     break;
-  default: /* 5 = DL_BDF_QMAX */
+  default: /* 5 (when DL_BDF_QMAX is 5) */
     for (i = 0; i < n; ++i) {
       z[0][i] = z[0][i] + z[1][i] + z[2][i] + z[3][i] + z[4][i] + z[5][i];
       z[1][i] = z[1][i] + 2.0 * z[2][i] + 3.0 * z[3][i] + 4.0 * z[4][i] + 5.0 * z[5][i];

@@ -5,7 +5,7 @@
  * checks the inputs and hands the interval to one method:
  *   solver_method 0  Rosenbrock 2(3), Shampine & Reichelt   (rosenbrock.c)
  *   solver_method 1  RODAS4, Hairer & Wanner (default)       (rosenbrock.c)
- *   solver_method 2  BDF orders 1-5, modified Newton         (bdf.c)
+ *   solver_method 2  BDF orders 1-4, modified Newton         (bdf.c)
  * The linear algebra is lu.c, the co-simulation step cosim.c, the bulk run
  * simulate.c.  Every method measures the error of the mass states as the
  * pressure error it causes (dp/dm e_m), against atol_p + rtol |p|, in the RMS

@@ -192,7 +192,7 @@ SCHEMA: dict[str, dict[str, tuple[Any, ...]]] = {
             "bdf",
             None,
             None,
-            "integrator: bdf (orders 1-5, Newton; default), rodas4 (order 4) or ros23 (order 2(3))",
+            "integrator: bdf (orders 1-4, Newton; default), rodas4 (order 4) or ros23 (order 2(3))",
         ),
         "rtol": ("", 1e-5, 1e-10, 0.1, "relative tolerance"),
         "atol_bar": ("bar", 1e-4, 1e-9, 10.0, "absolute pressure tolerance"),

@@ -55,7 +55,7 @@ extern "C" {
 #define DL_MAX_TABLE 256
 #define DL_MAX_STATES (DL_MAX_NODES + 2)     /* node masses, friction, oil temperature */
 #define DL_MAX_ME_STATES (DL_MAX_STATES + 1) /* and the rod position (dl_me_rhs) */
-#define DL_BDF_QMAX 5                        /* highest order of the BDF integrator (solver_method 2) */
+#define DL_BDF_QMAX 4                        /* highest order of the BDF integrator (solver_method 2), at most 5 */
 
 /* Return codes. */
 #define DL_SUCCESS 0
@@ -99,7 +99,7 @@ extern "C" {
   X(C_thermal, "J/K", 0.0, "lumped heat capacity of oil and tubes for self-heating (0: temperature fixed)") \
   X(hA_thermal, "W/K", 5.0, "heat transfer conductance from the damper to ambient") \
   X(T_ambient, "K", 293.15, "ambient temperature of the self-heating model") \
-  X(solver_method, "1", 1.0, "integrator: 1 RODAS4 (Hairer-Wanner, order 4), 0 Rosenbrock 2(3) (Shampine), 2 BDF (orders 1-5, Newton)") \
+  X(solver_method, "1", 1.0, "integrator: 1 RODAS4 (Hairer-Wanner, order 4), 0 Rosenbrock 2(3) (Shampine), 2 BDF (orders 1-4, Newton)") \
   X(F_coulomb_per_Pa, "N/Pa", 0.0, "growth of the seal Coulomb level with the gauge pressure of friction_node") \
   X(friction_node, "1", -1.0, "index of the node whose pressure loads the rod seal (-1: none)") \
   X(thermal_mode, "1", 0.0, "oil temperature: 0 fixed at T_oil (self-heating when C_thermal > 0), 1 self-heating, 2 measured (follows T_ambient / the bulk call's T_in through the lag T_lag_s)") \
