@@ -104,7 +104,7 @@ def estimate_gas_force(x, v, F, valid=None) -> dict:
 
     .. math::
 
-        \hat F_{gas} = 	frac12 (ar F_{top} + ar F_{bot}).
+        \hat F_{gas} = \tfrac12 (\bar F_{top} + \bar F_{bot}).
 
     For a symmetric friction band (the same :math:`F_c` turning from one sign to
     the other at each end) and a symmetric acceleration (a sine or a
