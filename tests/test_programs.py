@@ -416,3 +416,30 @@ def test_simulate_cli_keeps_the_pressures_only_when_it_writes_them(tmp_path, cap
     assert {k: v for k, v in a.items() if k not in skip} == {k: v for k, v in b.items() if k not in skip}
     header = next(line for line in out.read_text().splitlines() if not line.startswith("#"))
     assert "p_rebound_bar" in header and "p_compression_bar" in header
+
+
+def test_program_file_read_again_when_edited_and_copies_are_independent(tmp_path):
+    # invariant: a parsed program is cached per version of its file; an edit is seen, and
+    # one caller's change to its runs does not reach the next caller
+    p = tmp_path / "c.toml"
+    p.write_text('[program]\nname = "c"\n[[runs]]\nkind = "sine"\namplitude_mm = 10.0\nfrequency_hz = 2.0\n')
+    a = dyno.load_program(p)
+    a.runs[0].amplitude_mm = 99.0
+    assert dyno.load_program(p).runs[0].amplitude_mm == 10.0
+    p.write_text('[program]\nname = "c"\n[[runs]]\nkind = "sine"\namplitude_mm = 12.5\nfrequency_hz = 2.0\n')
+    assert dyno.load_program(p).runs[0].amplitude_mm == 12.5
+
+
+def test_variants_files_keep_the_pressures_when_the_runs_keep_only_the_summary(damper_a, tmp_path):
+    # invariant: with out_dir every output is written, whatever `outputs` asks (as run() does)
+    p = tmp_path / "one.toml"
+    p.write_text('[program]\nname = "one"\n[[runs]]\nkind = "sine"\namplitude_mm = 10.0\nfrequency_hz = 2.0\n')
+    b = damper_a.with_overrides({"gas.preload_bar_gauge": 12.0})
+    res = dyno.run_variants(
+        [damper_a, b], p, out_dir=tmp_path / "v", plots=False, progress=False, outputs=dyno.SUMMARY_OUTPUTS
+    )
+    assert all(r.runs[0].result.p_rebound is not None for r in res)
+    for k, d in enumerate((damper_a, b), 1):
+        head = next((tmp_path / "v").glob(f"{dyno.variant_prefix(k, d.name)}run01*.csv")).read_text().splitlines()
+        header = next(line for line in head if not line.startswith("#"))
+        assert "p_rebound" in header, header

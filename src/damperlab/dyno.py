@@ -9,6 +9,7 @@ periodic state and records ``cycles`` more.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import time
@@ -367,9 +368,6 @@ def parse_program(data: dict, file: str = "<dict>") -> Program:
 
 def load_program(path_or_name) -> Program:
     """A program from a TOML file, or a built-in by name (:func:`builtin_programs`)."""
-    import tomllib
-
-    from .definition import read_text
     from .errors import DefinitionError
 
     if isinstance(path_or_name, Program):
@@ -388,11 +386,26 @@ def load_program(path_or_name) -> Program:
             p = q
         else:
             raise DefinitionError(str(p), "<file>", None, "no such program file")
+    st = p.stat()
+    prog = _parsed_program(str(p), st.st_mtime_ns, st.st_size)
+    # a copy: the caller may change its runs, the cache keeps the file's
+    return Program(prog.name, [dataclasses.replace(r) for r in prog.runs], prog.file)
+
+
+@functools.lru_cache(maxsize=32)
+def _parsed_program(path: str, mtime_ns: int, size: int) -> Program:
+    """The program file at ``path``, parsed once per version of the file (its
+    modification time and size are part of the key, so an edited file is read again)."""
+    import tomllib
+
+    from .definition import read_text
+    from .errors import DefinitionError
+
     try:
-        data = tomllib.loads(read_text(p))
+        data = tomllib.loads(read_text(Path(path)))
     except tomllib.TOMLDecodeError as e:
-        raise DefinitionError(str(p), "<file>", None, f"not valid TOML: {e}") from None
-    return parse_program(data, str(p))
+        raise DefinitionError(path, "<file>", None, f"not valid TOML: {e}") from None
+    return parse_program(data, path)
 
 
 def program(name="table1") -> list[RunSpec]:
@@ -867,6 +880,7 @@ def run_variants(dampers, program_name="table1", out_dir=None, plots=True, force
     """
     if out_dir is not None:
         out_files.check_folder(out_dir, "dyno", force)
+        kw["outputs"] = None  # the files hold every output, as run() keeps them with out_dir
     results = [run(d, program_name, out_dir=None, plots=False, **kw) for d in dampers]
     if out_dir is not None:
         out = Path(out_dir)
