@@ -3,7 +3,9 @@
 
 Prints (never asserts):
 - wall time and real-time factor of the whole 16-run program (3 settle + 5
-  recorded cycles per run), and of the hardest run alone (8 mm @ 30 Hz);
+  recorded cycles per run), keeping every output (as ``damperlab dyno --out`` does) and
+  the summary's outputs only (as ``damperlab dyno`` does without ``--out``), and of the
+  hardest run alone (8 mm @ 30 Hz);
 - the 30 Hz run over a long run (8 mm @ 30 Hz, ``LONG_CYCLES`` cycles = 300 s, as
   ``damperlab simulate damper_b --sine 8@30 --cycles 9000``): real-time factor and
   its RMS force error over peak against the rtol 1e-8 reference (measured on 8 cycles,
@@ -103,13 +105,25 @@ def main(name="damper_b"):
     d.compile()
     specs = dyno.program("table1")
     sim_s = 0.0
-    wall, res = best_of(lambda: dyno.run(d, progress=False), n=5)
+    # every output (what `damperlab dyno --out` keeps) and the summary's outputs only (what
+    # `damperlab dyno` keeps without --out), best of 5 each, interleaved
+    wall = w_sum = float("inf")
+    for _ in range(5):
+        w, r = best_of(lambda: dyno.run(d, progress=False), n=1)
+        if w < wall:
+            wall, res = w, r
+        w, r = best_of(lambda: dyno.run(d, progress=False, outputs=dyno.SUMMARY_OUTPUTS), n=1)
+        if w < w_sum:
+            w_sum, res_sum = w, r
     sim_s = sum(r.summary["simulated_s"] for r in res.runs)
     core_s = sum(r.summary["wall_time_s"] for r in res.runs)
+    core_sum = sum(r.summary["wall_time_s"] for r in res_sum.runs)
     print(f"damper: {d.name}")
     print(
-        f"table-1 program: {len(specs)} runs, {sim_s:.1f} s simulated, wall {wall * 1e3:.1f} ms "
-        f"(core {core_s * 1e3:.1f} ms) -> {sim_s / wall:.0f}x real time  [target >= 1000x]"
+        f"table-1 program: {len(specs)} runs, {sim_s:.1f} s simulated, every output: wall {wall * 1e3:.1f} ms "
+        f"(core {core_s * 1e3:.1f} ms) -> {sim_s / wall:.0f}x real time; the summary's outputs "
+        f"(`damperlab dyno` without --out): wall {w_sum * 1e3:.1f} ms (core {core_sum * 1e3:.1f} ms) -> "
+        f"{sim_s / w_sum:.0f}x  [target >= 1000x]"
     )
 
     old_prog = d.with_overrides({"solver.method": "rodas4", "solver.rtol": 1e-3, "solver.atol_bar": 0.01})
