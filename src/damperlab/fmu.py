@@ -678,6 +678,7 @@ def build_binary(
             "-shared",
             "-fPIC",
             "-O3",
+            "-fno-math-errno",  # the core never reads errno; the same bits (CMakeLists.txt)
             "-std=c99",
             "-fvisibility=hidden",
             "-Wl,-Bsymbolic",
@@ -696,6 +697,7 @@ def build_binary(
             gcc,
             "-shared",
             "-O3",
+            "-fno-math-errno",  # the core never reads errno; the same bits (CMakeLists.txt)
             "-std=c99",
             "-static-libgcc",
             "-DFMI3_Export=__declspec(dllexport)",
