@@ -38,6 +38,7 @@ Targets: >= 1000x real time for the program, >= 200x for the long 8 mm @ 30 Hz r
 
 import json
 import math
+import os
 import subprocess
 import sys
 import time
@@ -180,10 +181,15 @@ def main(name="damper_b"):
         f"({d.output_bytes()} bytes a sample), the summary's outputs {w_sum:.2f} s "
         f"({d.output_bytes(dyno.SUMMARY_OUTPUTS)} bytes a sample, what `simulate` keeps without --out)"
     )
-    # the whole command in a fresh process, as a user runs it (interpreter, imports, summary)
+    # the whole command in a fresh process, as a user runs it (interpreter, imports, summary).
+    # An installed package has its bytecode compiled: PYTHONDONTWRITEBYTECODE (set on some
+    # machines) is dropped for these runs and one untimed run writes the caches, so a run
+    # from the source tree does not time the compiling of its modules either.
     cmd = [sys.executable, "-m", "damperlab.cli", "simulate", "damper_b", "--sine", "8@30"]
     cmd += ["--cycles", str(LONG_CYCLES), "--json"]
-    w_cmd, out = best_of(lambda: subprocess.run(cmd, capture_output=True, text=True, check=True), n=3)
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    subprocess.run(cmd, capture_output=True, text=True, check=True, env=env)
+    w_cmd, out = best_of(lambda: subprocess.run(cmd, capture_output=True, text=True, check=True, env=env), n=3)
     js = json.loads(out.stdout)
     print(
         f"`damperlab simulate damper_b --sine 8@30 --cycles {LONG_CYCLES} --json`, a fresh "
@@ -250,4 +256,7 @@ def equal_accuracy_rtol(P, sig, ref, rec, peak, target, lo=1e-9, hi=1e-2, iters=
 
 
 if __name__ == "__main__":
+    if {"-h", "--help"} & set(sys.argv[1:]):
+        print(__doc__)
+        raise SystemExit(0)
     main(*sys.argv[1:])

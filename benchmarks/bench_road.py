@@ -134,4 +134,7 @@ def main(name="damper_b", duration_s="3600"):
 
 
 if __name__ == "__main__":
+    if {"-h", "--help"} & set(sys.argv[1:]):
+        print(__doc__)
+        raise SystemExit(0)
     main(*sys.argv[1:])
