@@ -28,7 +28,7 @@ model's change of the compression and rebound peaks between HS settings against 
 ``--write`` writes the fitted values (and nothing else) into ``dampers/ttx25.toml``.
 
     python benchmarks/bench_ttx_dyno.py [--write] [--max-nfev N] [--max-cycles N] [--settle-cycles N]
-        [--free-springs] [--free-presliding] [--free-ramps] [--hold-friction] [--from-file]
+        [--free-springs] [--free-presliding] [--free-ramps] [--free-needles] [--hold-friction] [--from-file]
 """
 
 from __future__ import annotations
@@ -88,6 +88,16 @@ PRESLIDING = ("friction.presliding_stiffness_N_per_mm",)
 #: pressure over which the lift leaves the seat).  The chart fit does not fit it (0.05 bar,
 #: representative); its start is a round 0.5 bar.
 RAMPS = ("valves.poppet_c.ramp_bar", "valves.poppet_r.ramp_bar")
+
+#: With ``--free-needles``: the shape of each needle's law, its laminar-turbulent transition
+#: pressure and the exponent of its area against the open clicks (the chart fit's values are
+#: the start; they were never refitted on the dyno runs).
+NEEDLES = (
+    "valves.needle_c.transition_pressure_bar",
+    "valves.needle_r.transition_pressure_bar",
+    "valves.needle_c.area_exponent",
+    "valves.needle_r.area_exponent",
+)
 
 #: Start values that do not come from the chart: round numbers, not an earlier fit.
 START = {
@@ -168,6 +178,11 @@ def main(argv=None):
         help="also fit the width of each poppet's opening, ramp_bar (start 0.5 bar; default off)",
     )
     ap.add_argument(
+        "--free-needles",
+        action="store_true",
+        help="also fit each needle's transition pressure and area exponent (start: the chart fit; default off)",
+    )
+    ap.add_argument(
         "--hold-friction",
         action="store_true",
         help="keep the seal friction at the file's value (a second stage after a fit that wrote it; default off)",
@@ -193,6 +208,8 @@ def main(argv=None):
             params = params + PRESLIDING
         if a.free_ramps:
             params = params + RAMPS
+        if a.free_needles:
+            params = params + NEEDLES
         if a.hold_friction:
             params = tuple(p for p in params if not p.startswith("friction."))
         fit = cal.FitOptions(
