@@ -365,25 +365,37 @@ LS18_TREND_XFAIL = pytest.mark.xfail(
 )
 
 
+LS18_REBOUND_XFAIL = pytest.mark.xfail(
+    strict=True,
+    reason="at LS 18 the unit's HS 1 -> 3 change of the rebound peak is 34 % over the dyno's (+33.0 N "
+    "against +24.7 N) with the file's laws; at LS 24 it is within 18 %",
+)
+
+_LS18 = (("t1_1_1_18_18_s5_n10_50psi.csv", 1), ("t1_3_3_18_18_s5_n100_50psi.csv", 3), 50, 18)
+_LS24 = (("t1_2_2_24_24_s5_n10_100psi.csv", 2), ("t1_3_3_24_24_s5_n10_100psi.csv", 3), 100, 24)
+
+
 @pytest.mark.parametrize(
-    "a,b,psi,ls",
+    "a,b,psi,ls,direction",
     [
-        pytest.param(
-            ("t1_1_1_18_18_s5_n10_50psi.csv", 1), ("t1_3_3_18_18_s5_n100_50psi.csv", 3), 50, 18, marks=LS18_TREND_XFAIL
-        ),
-        (("t1_2_2_24_24_s5_n10_100psi.csv", 2), ("t1_3_3_24_24_s5_n10_100psi.csv", 3), 100, 24),
+        pytest.param(*_LS18, "compression", marks=LS18_TREND_XFAIL),
+        (*_LS24, "compression"),
+        pytest.param(*_LS18, "rebound", marks=LS18_REBOUND_XFAIL),
+        (*_LS24, "rebound"),
     ],
 )
-def test_hs_turns_change_the_peak_force_as_measured(a, b, psi, ls):
-    # measured changes in the compression peak (run extremes): HS 1 -> 3 at LS 18, 50 psi:
-    # data -117 N; HS 2 -> 3 at LS 24, 100 psi: data -174 N.  Target: within 20 % of the data.
-    # Model with the chart's laws: -146 N (+24 %) and -129 N (-26 %).  With the file's laws,
-    # every poppet law refitted on these six runs (a fit check, not a prediction): -86.7 N
-    # (-26 %) and -144.8 N (-17 %).
+def test_hs_turns_change_the_peak_force_as_measured(a, b, psi, ls, direction):
+    # measured changes in each peak (run extremes): HS 1 -> 3 at LS 18, 50 psi: compression
+    # -117.3 N, rebound +24.7 N; HS 2 -> 3 at LS 24, 100 psi: compression -173.8 N, rebound
+    # +143.8 N.  Target: within 20 % of the data.  Compression with the chart's laws: -146 N
+    # (+24 %) and -129 N (-26 %).  With the file's laws, every poppet law refitted on these six
+    # runs (a fit check, not a prediction): compression -86.7 N (-26 %) and -144.8 N (-17 %),
+    # rebound +33.0 N (+34 %) and +118.5 N (-18 %).
     (ma, _, ra), (mb, _, rb) = _drive(a[0], psi, a[1], ls), _drive(b[0], psi, b[1], ls)
-    d_model = rb.F.min() - ra.F.min()
-    d_data = mb.F.min() - ma.F.min()
-    print(f"LS {ls}: compression peak change model {d_model:.1f} N, data {d_data:.1f} N")
+    peak = np.min if direction == "compression" else np.max
+    d_model = peak(rb.F) - peak(ra.F)
+    d_data = peak(mb.F) - peak(ma.F)
+    print(f"LS {ls}: {direction} peak change model {d_model:.1f} N, data {d_data:.1f} N")
     assert d_model == pytest.approx(d_data, rel=0.2)
 
 
