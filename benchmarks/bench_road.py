@@ -18,6 +18,10 @@ real-time factor, bytes kept per sample, and the ratios against the peer:
   ``_core.Solver.step`` per ms (as the rig steps it), over the first ``PEER_S``
   seconds; its real-time factor is that of those seconds.
 
+A further row times the one call at the co-simulation tolerances (for a caller who
+accepts that accuracy; not the target's row).  Then each path's accuracy: its RMS force error over the peak force over the first
+``ACC_S`` seconds against the same path at rtol 1e-8 (the speed at a stated accuracy).
+
 The batched and the per-step paths take the same steps: their forces over the
 peer's seconds are compared sample by sample (printed as the largest difference).
 Bytes per sample are those of the outputs kept, besides the input series
@@ -38,6 +42,7 @@ from damperlab.vehicle import road
 REPEAT = 3
 CHUNK_S = 60.0
 PEER_S = 60.0
+ACC_S = 20.0
 
 
 def best_of(fn, n=REPEAT):
@@ -60,10 +65,11 @@ def road_input(damper, duration_s):
     return r.t, x, v, a
 
 
-def batched(damper, t, x, v, a):
-    """The co-simulation steps t[k] -> t[k+1] in chunks of CHUNK_S through step_many."""
+def batched(damper, t, x, v, a, tol=None):
+    """The co-simulation steps t[k] -> t[k+1] in chunks of CHUNK_S through step_many
+    (at the definition's co-simulation tolerances, or ``tol = (rtol, atol_bar)``)."""
     P = damper.compile(cosim=True)
-    rt, at = damper.tolerances(cosim=True)
+    rt, at = tol or damper.tolerances(cosim=True)
     S = _core.Solver(P, t[0], x[0], v[0], rt, at * 1e5)
     m = int(round(CHUNK_S * 1000))
     F = np.empty(len(t) - 1)
@@ -109,6 +115,16 @@ def main(name="damper_b", duration_s="3600"):
         f"{r1.stats['n_steps']} steps  [target <= 10 s for the hour]"
     )
 
+    # the same call at the co-simulation tolerances: what a caller who accepts the
+    # co-simulation's accuracy (printed below) pays in one call; not the target's row
+    rc_, ac_ = d.tolerances(cosim=True)
+    w1c, r1c = best_of(lambda: d.simulate(t, x, v, outputs=("F",), rtol=rc_, atol_bar=ac_))
+    print(
+        f"one call at the co-simulation tolerances (rtol {rc_:g}, atol {ac_:g} bar; "
+        f"Damper.simulate(..., rtol=, atol_bar=)): wall {w1c:.2f} s, {sim / w1c:.0f}x real time, "
+        f"{r1c.stats['n_steps']} steps"
+    )
+
     wb, Fb = best_of(lambda: batched(d, t, x, v, a))
     print(
         f"batched co-simulation ({s['cosim_method']}, rtol {s['cosim_rtol']:g}, "
@@ -130,6 +146,22 @@ def main(name="damper_b", duration_s="3600"):
     print(
         f"ratios against the peer (real-time factor): batched co-simulation {sim / wb / rt_peer:.1f}x, "
         f"one call {sim / w1 / rt_peer:.1f}x"
+    )
+
+    # what each path's speed buys: its RMS force error over the peak force over the first
+    # ACC_S seconds, against the same path at rtol 1e-8 / atol 1e-6 bar (the same inputs and
+    # interpolation, so only the integration error is measured)
+    n_acc = min(len(t), int(round(ACC_S * 1000)) + 1)
+    sl = slice(0, n_acc)
+    ref1 = d.simulate(t[sl], x[sl], v[sl], rtol=1e-8, atol_bar=1e-6, outputs=("F",)).F
+    refb = batched(d, t[sl], x[sl], v[sl], a[sl], tol=(1e-8, 1e-6))
+    e1 = np.sqrt(np.mean((r1.F[:n_acc] - ref1) ** 2)) / np.abs(ref1).max()
+    e1c = np.sqrt(np.mean((r1c.F[:n_acc] - ref1) ** 2)) / np.abs(ref1).max()
+    eb = np.sqrt(np.mean((Fb[: n_acc - 1] - refb) ** 2)) / np.abs(refb).max()
+    print(
+        f"accuracy over the first {t[n_acc - 1] - t[0]:.0f} s (RMS force error over peak against the same "
+        f"path at rtol 1e-8): one call {e1:.2e}, one call at the co-simulation tolerances {e1c:.2e}, "
+        f"batched co-simulation {eb:.2e}"
     )
 
 
