@@ -4,7 +4,7 @@
 Prints (never asserts):
 - wall time and real-time factor of the whole 16-run program (3 settle + 5
   recorded cycles per run), keeping every output (as ``damperlab dyno --out`` does) and
-  the summary's outputs only (as ``damperlab dyno`` does without ``--out``), and of the
+  the summary's outputs only (as ``damperlab sweep`` does for each design), and of the
   hardest run alone (8 mm @ 30 Hz);
 - the 30 Hz run over a long run (8 mm @ 30 Hz, ``LONG_CYCLES`` cycles = 300 s, as
   ``damperlab simulate damper_b --sine 8@30 --cycles 9000``): real-time factor and
@@ -107,7 +107,7 @@ def main(name="damper_b"):
     specs = dyno.program("table1")
     sim_s = 0.0
     # every output (what `damperlab dyno --out` keeps) and the summary's outputs only (what
-    # `damperlab dyno` keeps without --out), best of 5 each, interleaved
+    # `damperlab sweep` keeps for each design's program), best of 5 each, interleaved
     wall = w_sum = float("inf")
     for _ in range(5):
         w, r = best_of(lambda: dyno.run(d, progress=False), n=1)
@@ -123,7 +123,7 @@ def main(name="damper_b"):
     print(
         f"table-1 program: {len(specs)} runs, {sim_s:.1f} s simulated, every output: wall {wall * 1e3:.1f} ms "
         f"(core {core_s * 1e3:.1f} ms) -> {sim_s / wall:.0f}x real time; the summary's outputs "
-        f"(`damperlab dyno` without --out): wall {w_sum * 1e3:.1f} ms (core {core_sum * 1e3:.1f} ms) -> "
+        f"(a sweep's program per design): wall {w_sum * 1e3:.1f} ms (core {core_sum * 1e3:.1f} ms) -> "
         f"{sim_s / w_sum:.0f}x  [target >= 1000x]"
     )
 

@@ -258,7 +258,6 @@ def cmd_dyno(args):
         rtol=args.rtol,
         atol_bar=args.atol_bar,
         force=args.force,
-        outputs=dyno.SUMMARY_OUTPUTS,  # what the table needs; with --out every output is kept
     )
     if len(dampers) == 1:
         results = [dyno.run(dampers[0], args.program, out_dir=args.out, **kw)]
