@@ -199,3 +199,43 @@ def test_reports_are_one_file(reports):
 def test_cli_json_keys_unchanged(reports):
     s = json.loads((reports["dyno"][0].parent / "summary.json").read_text())
     assert set(s) == {"damper", "program", "runs", "frequency_response", "report", "wall_time_s"}
+
+
+def _small_dyno(tmp_path):
+    p = tmp_path / "two.toml"
+    p.write_text(
+        '[program]\nname = "two"\n[[runs]]\nkind = "sine"\namplitude_mm = 10.0\nfrequency_hz = 2.0\n'
+        '[[runs]]\nkind = "sine"\namplitude_mm = 10.0\nfrequency_hz = 6.0\n'
+    )
+    return dyno.run(Damper.load("damper_a"), p, progress=False, settle_cycles=1, cycles=1)
+
+
+def test_dyno_figures_drawn_beside_the_report_are_the_same_files(tmp_path):
+    # invariant: the PNGs drawn in the forked process (while the report is written) are the
+    # bytes dyno_figures writes in this one, and the report names exactly the figures drawn
+    from damperlab.report.plot import loops
+
+    res = _small_dyno(tmp_path)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    with dyno._Figures(res, tmp_path / "a", "", True) as f:
+        names = dict(f.names)
+    here = loops.dyno_figures(res, tmp_path / "b")
+    assert set(names) == set(here) == {r.name for r in res.runs} | {"peak_curve"}
+    for k, path in here.items():
+        assert (tmp_path / "a" / Path(path).name).read_bytes() == Path(path).read_bytes(), k
+
+
+def test_dyno_figures_failure_reaches_the_caller_with_its_reason(tmp_path, monkeypatch):
+    # a failure in the process that draws the figures is raised in the caller, with its text
+    from damperlab.report.plot import loops
+
+    res = _small_dyno(tmp_path)
+
+    def broken(*a, **k):
+        raise ValueError("no ink")
+
+    monkeypatch.setattr(loops, "dyno_figures", broken)
+    with pytest.raises((RuntimeError, ValueError), match="no ink"):  # ValueError: drawn here, without fork
+        with dyno._Figures(res, tmp_path, "", True):
+            pass

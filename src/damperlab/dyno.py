@@ -930,7 +930,91 @@ def write(res: DynoResult, damper, out: Path, plots=True, force=False):
     return res
 
 
+class _Figures:
+    """The dyno's PNG figures (:func:`damperlab.report.plot.loops.dyno_figures`), drawn in a
+    forked process while the caller writes the HTML report, or in this one.
+
+    The PNGs and the report's interactive figures take about the same time (4.8 s and
+    3.4 s for the table-1 program), so on two cores the pair takes the longer of the
+    two.  Without ``fork`` (Windows, macOS's default) or on one core the PNGs are drawn
+    here, first.  A failure in the child is raised here with its message.
+
+    Use as a context manager: ``names`` (the figures' names, all the report needs)
+    inside, the PNGs written when it exits.
+    """
+
+    def __init__(self, res, stage: Path, prefix: str, plots: bool):
+        self.res, self.stage, self.prefix, self.plots = res, stage, prefix, plots
+        self.names: dict = {}
+        self._proc = self._conn = None
+
+    def __enter__(self):
+        if not self.plots:
+            return self
+        import multiprocessing as mp
+        import os
+
+        # the names as dyno_figures makes them, without importing matplotlib here
+        r = self.res
+        self.names = dict.fromkeys(
+            [x.name for x in r.runs] + ["peak_curve"] + (["frequency_response"] if r.frequency_response else []), True
+        )
+        if "fork" not in mp.get_all_start_methods() or (os.cpu_count() or 1) < 2:
+            from .report.plot import loops
+
+            self.names = loops.dyno_figures(self.res, self.stage, prefix=self.prefix)
+            return self
+        import sys
+
+        sys.stdout.flush()  # the child must not write out the parent's pending output again
+        sys.stderr.flush()
+        ctx = mp.get_context("fork")
+        self._conn, child = ctx.Pipe(duplex=False)
+        self._proc = ctx.Process(target=_draw_figures, args=(self.res, self.stage, self.prefix, child), daemon=True)
+        self._proc.start()
+        child.close()
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if self._proc is None:
+            return False
+        if exc_type is not None:  # the report failed: its figures are not wanted
+            self._proc.terminate()
+            self._proc.join(10)
+            self._conn.close()
+            return False
+        try:
+            msg = self._conn.recv() if self._conn.poll(600) else ("error", "no answer in 600 s")
+        except EOFError:
+            msg = ("error", "the process drawing them ended without an answer")
+        self._proc.join(60)
+        self._conn.close()
+        if msg[0] == "error":
+            raise RuntimeError(f"dyno: drawing the figures failed: {msg[1]}")
+        if set(msg[1]) != set(self.names):  # the report named figures that were not drawn
+            raise RuntimeError(f"dyno: figures drawn {sorted(msg[1])}, the report expected {sorted(self.names)}")
+        return False
+
+
+def _draw_figures(res, stage, prefix, conn):
+    """The forked child of :class:`_Figures`: draw the PNGs, answer ("ok", paths) or ("error", why)."""
+    try:
+        from .report.plot import loops
+
+        conn.send(("ok", {k: str(v) for k, v in loops.dyno_figures(res, stage, prefix=prefix).items()}))
+    except BaseException as e:  # every failure goes back to the parent as text
+        conn.send(("error", f"{type(e).__name__}: {e}"))
+    finally:
+        conn.close()
+
+
 def _write_staged(res, damper, out: Path, stage: Path, plots, prefix=""):
+    with _Figures(res, stage, prefix, plots) as figures:  # the PNGs are drawn meanwhile
+        _write_files(res, damper, out, stage, figures.names, prefix)
+
+
+def _write_files(res, damper, out: Path, stage: Path, figures: dict, prefix=""):
+    """The run CSVs, ``fvc.csv``, ``report.html`` (given the figures' names) and ``summary.json``."""
     for r in res.runs:
         csv = stage / f"{prefix}{r.name}.csv"
         rr = r.result
@@ -949,11 +1033,6 @@ def _write_staged(res, damper, out: Path, stage: Path, plots, prefix=""):
         )
         r.summary["csv"] = str(out / csv.name)
     res.fvc.to_csv(stage / f"{prefix}fvc.csv")
-    figures = {}
-    if plots:
-        from .report.plot import loops
-
-        figures = loops.dyno_figures(res, stage, prefix=prefix)
     from . import report
 
     res.out_dir = out
