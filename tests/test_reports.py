@@ -218,8 +218,15 @@ def test_dyno_figures_drawn_beside_the_report_are_the_same_files(tmp_path):
     res = _small_dyno(tmp_path)
     (tmp_path / "a").mkdir()
     (tmp_path / "b").mkdir()
+    import multiprocessing as mp
+    import os
+    import threading
+
     with dyno._Figures(res, tmp_path / "a", "", True) as f:
         names = dict(f.names)
+        forked = f._proc is not None
+    if "fork" in mp.get_all_start_methods() and (os.cpu_count() or 1) > 1 and threading.active_count() == 1:
+        assert forked  # the comparison below is of the two ways, not of one way with itself
     here = loops.dyno_figures(res, tmp_path / "b")
     assert set(names) == set(here) == {r.name for r in res.runs} | {"peak_curve"}
     for k, path in here.items():

@@ -936,8 +936,8 @@ class _Figures:
 
     The PNGs and the report's interactive figures take about the same time (4.8 s and
     3.4 s for the table-1 program), so on two cores the pair takes the longer of the
-    two.  Without ``fork`` (Windows, macOS's default), on one core or in a daemonic process
-    the PNGs are drawn here, first.  A failure in the child is raised here with its message.
+    two.  Without ``fork`` (Windows, macOS's default), on one core, in a daemonic process or
+    beside other threads the PNGs are drawn here, first.  A failure in the child is raised here with its message.
 
     Use as a context manager: ``names`` (the figures' names, all the report needs)
     inside, the PNGs written when it exits.
@@ -959,9 +959,17 @@ class _Figures:
         self.names = dict.fromkeys(
             [x.name for x in r.runs] + ["peak_curve"] + (["frequency_response"] if r.frequency_response else []), True
         )
-        # drawn here without fork, on one core, or in a daemonic process (a Dask worker's
-        # or a pool's: it may not have children)
-        if "fork" not in mp.get_all_start_methods() or (os.cpu_count() or 1) < 2 or mp.current_process().daemon:
+        import threading
+
+        # drawn here without fork, on one core, in a daemonic process (a Dask worker's or a
+        # pool's: it may not have children), or beside other threads (a notebook kernel's:
+        # a forked child would find their locks held)
+        if (
+            "fork" not in mp.get_all_start_methods()
+            or (os.cpu_count() or 1) < 2
+            or mp.current_process().daemon
+            or threading.active_count() > 1
+        ):
             from .report.plot import loops
 
             self.names = loops.dyno_figures(self.res, self.stage, prefix=self.prefix)
