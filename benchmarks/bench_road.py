@@ -36,7 +36,7 @@ import time
 
 import numpy as np
 
-from damperlab import Damper, _core
+from damperlab import Damper, _core, metrics
 from damperlab.vehicle import road
 
 REPEAT = 3
@@ -155,9 +155,8 @@ def main(name="damper_b", duration_s="3600"):
     sl = slice(0, n_acc)
     ref1 = d.simulate(t[sl], x[sl], v[sl], rtol=1e-8, atol_bar=1e-6, outputs=("F",)).F
     refb = batched(d, t[sl], x[sl], v[sl], a[sl], tol=(1e-8, 1e-6))
-    e1 = np.sqrt(np.mean((r1.F[:n_acc] - ref1) ** 2)) / np.abs(ref1).max()
-    e1c = np.sqrt(np.mean((r1c.F[:n_acc] - ref1) ** 2)) / np.abs(ref1).max()
-    eb = np.sqrt(np.mean((Fb[: n_acc - 1] - refb) ** 2)) / np.abs(refb).max()
+    e1, e1c = (metrics.rmse(r.F[:n_acc], ref1) / np.abs(ref1).max() for r in (r1, r1c))
+    eb = metrics.rmse(Fb[: n_acc - 1], refb) / np.abs(refb).max()
     print(
         f"accuracy over the first {t[n_acc - 1] - t[0]:.0f} s (RMS force error over peak against the same "
         f"path at rtol 1e-8): one call {e1:.2e}, one call at the co-simulation tolerances {e1c:.2e}, "

@@ -953,14 +953,15 @@ class _Figures:
             return self
         import multiprocessing as mp
         import os
+        import sys
+        import threading
 
-        # the names as dyno_figures makes them, without importing matplotlib here
+        # the names as dyno_figures makes them, without importing matplotlib here (__exit__
+        # checks them against the child's)
         r = self.res
         self.names = dict.fromkeys(
             [x.name for x in r.runs] + ["peak_curve"] + (["frequency_response"] if r.frequency_response else []), True
         )
-        import threading
-
         # drawn here without fork, on one core, in a daemonic process (a Dask worker's or a
         # pool's: it may not have children), or beside other threads (a notebook kernel's:
         # a forked child would find their locks held)
@@ -974,8 +975,6 @@ class _Figures:
 
             self.names = loops.dyno_figures(self.res, self.stage, prefix=self.prefix)
             return self
-        import sys
-
         sys.stdout.flush()  # the child must not write out the parent's pending output again
         sys.stderr.flush()
         ctx = mp.get_context("fork")
