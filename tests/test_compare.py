@@ -68,6 +68,29 @@ def test_the_model_is_driven_by_the_measured_slider_crank_displacement(tmp_path)
     assert np.array_equal(run.x[-m.x.size :], compare.model_input(m))
 
 
+def test_the_pre_roll_joins_the_record_with_the_records_own_step(tmp_path):
+    # a crank at 1.0537 Hz sampled at 300 Hz has 284.71 samples a cycle, so the copied first
+    # cycle's next sample and the record's first sit 0.29 of a sample apart in phase.  The
+    # copy's end is blended into the record (compare.preroll): the step into the record is
+    # the crank's own (closed form, x(t0) - x(t0 - dt); measured 0.47 um off, against 123 um
+    # joined as copied), and the model's first recorded force is its periodic one, the force
+    # one period later (measured 0.22 N off on damper B, against 57.6 N joined as copied)
+    f, r_mm, l_mm = 1.0537, 18.65, 60.0
+    p, t, _ = slider_crank(tmp_path, r_mm=r_mm, l_mm=l_mm, f=f)
+    m = read_measurement(p)
+    F, res = compare.drive(Damper.load("damper_b"), m)
+    n0 = res.x.size - m.x.size
+
+    def crank(tt):
+        w = 2 * np.pi * f * tt
+        return (r_mm * np.cos(w) + np.sqrt(l_mm**2 - (r_mm * np.sin(w)) ** 2) - l_mm) * 1e-3
+
+    dt = m.t[1] - m.t[0]
+    step = crank(m.t[0]) - crank(m.t[0] - dt)
+    assert abs((res.x[n0] - res.x[n0 - 1]) - step) < 5e-6, (res.x[n0] - res.x[n0 - 1], step)
+    assert abs(F[0] - np.interp(m.t[0] + 1.0 / f, m.t, F)) < 1.0
+
+
 def test_the_drive_is_the_displacement_the_velocity_belongs_to(tmp_path):
     # sensor noise on the displacement (white, 50 um RMS, seeded) reaches the model only as
     # far as the velocity's filter passes it: the drive is the displacement smoothed by the

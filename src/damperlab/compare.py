@@ -39,10 +39,26 @@ def measured_cycles(meas: Measurement, centre: bool = True):
 
 
 def preroll(t, x, v, cyc):
-    """Prepend the first whole cycle, shifted back by one period.
+    r"""Prepend the first whole cycle, shifted back by one period, its end blended into the record.
 
-    For periodic input the copy joins the record continuously, so a model that
-    starts at rest reaches the periodic state before the first recorded sample.
+    A cycle's bounds are whole samples, so the sample after the copy's last one (the first
+    of the second cycle, ``i1``) and the record's first (``i0``) sit at different
+    fractions of a sample from the crossing: joined as they are, the input's step into the
+    record is off by up to one sample's travel (on a 5 in/s record at 300 Hz, a step of
+    0.80 mm where the record moves 0.42 mm a sample), and the model's first recorded force
+    jumps with it.  The copy is therefore shifted by the difference, spread smoothly over
+    the cycle:
+
+    .. math::
+
+        x_{pre}(s) = x(s) + \Delta x\,S(s), \qquad
+        v_{pre}(s) = v(s) + \Delta v\,S(s) + \Delta x\,S'(s) / T,
+
+    with :math:`\Delta x = x_{i_0} - x_{i_1}`, :math:`\Delta v = v_{i_0} - v_{i_1}`,
+    :math:`S(s) = 3 s^2 - 2 s^3` over the copy's phase :math:`s = (t - t_{i_0}) / T \in
+    [0, 1)` and :math:`T = t_{i_1} - t_{i_0}`.  The copy starts where the record starts
+    (:math:`S(0) = 0`) and reaches it one period later with the record's own step
+    (:math:`S(1) = 1`, :math:`S'(0) = S'(1) = 0`, so the velocity is continuous too).
 
     Parameters
     ----------
@@ -61,10 +77,13 @@ def preroll(t, x, v, cyc):
     i0, i1 = int(cyc[0]), int(cyc[1])
     T = t[i1] - t[i0]
     pre = slice(i0, i1)
+    s = (t[pre] - t[i0]) / T
+    S, dS = s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s)
+    dx, dv = x[i0] - x[i1], v[i0] - v[i1]
     return (
         np.concatenate([t[pre] - T, t[i0:]]),
-        np.concatenate([x[pre], x[i0:]]),
-        np.concatenate([v[pre], v[i0:]]),
+        np.concatenate([x[pre] + dx * S, x[i0:]]),
+        np.concatenate([v[pre] + dv * S + dx * dS / T, v[i0:]]),
         i1 - i0,
     )
 
