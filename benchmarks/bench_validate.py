@@ -108,6 +108,12 @@ def main():
     )
     ap.add_argument("--scheduler", default="serial")
     ap.add_argument(
+        "--starts",
+        type=int,
+        default=1,
+        help="least-squares starts per fold: the start point plus a seeded Latin hypercube (default 1)",
+    )
+    ap.add_argument(
         "--radial-weight",
         type=float,
         default=0.0,
@@ -136,6 +142,7 @@ def main():
             scheduler=None if a.scheduler == "dask" else a.scheduler,
             max_nfev=a.max_nfev,
             radial_weight=a.radial_weight,
+            starts=a.starts,
             progress=True,
         )
         overrides = {}
@@ -172,7 +179,7 @@ def main():
         floors[r["run"]] = cal.repeatability_floor(whole)
     print(
         f"\n{a.damper}; params {a.params}; max_nfev {a.max_nfev}; max_cycles {a.max_cycles}; "
-        f"settle_cycles {a.settle_cycles}; radial_weight {a.radial_weight:g}; "
+        f"settle_cycles {a.settle_cycles}; starts {a.starts}; radial_weight {a.radial_weight:g}; "
         f"overrides {overrides}; {wall:.0f} s\n"
     )
     hdr = (
