@@ -247,9 +247,9 @@ def test_catalogue_reproduces_the_manufacturer_chart():
 PSI_BAR = 6894.757e-5
 #: The force channel's delay on this dyno, fitted with the file's values as a nuisance
 #: parameter of the rig (benchmarks/bench_ttx_dyno.py prints it; it is not in the file).
-#: With it the model's reversal band is 27.9 / 34.4 N against the data's 24.8 / 34.8 N (the file
+#: With it the model's reversal band is 28.0 / 34.4 N against the data's 24.8 / 34.8 N (the file
 #: refitted with RODAS4 at rtol 1e-5; at rtol 1e-4 it read 28.7 / 36.9 N through 12.4 ms).
-DYNO_DELAY_S = 14.59e-3
+DYNO_DELAY_S = 14.60e-3
 
 
 def _run(name):
@@ -311,7 +311,7 @@ def test_friction_band_at_the_reversals(name, psi, target):
     # the dyno's reversal band as quoted for these runs: about +-27 / +-35 N, within 3 N.
     # The force jumps by the band within milliseconds of a reversal, so the estimator sees the
     # force channel's delay: the model's force is compared as the dyno records it, delayed by
-    # DYNO_DELAY_S (about 1 N of band per ms of delay).  Measured: 27.9 / 34.4 N
+    # DYNO_DELAY_S (about 1 N of band per ms of delay).  Measured: 28.0 / 34.4 N
     model, _ = _bands(name, psi)
     assert model == pytest.approx(target, abs=3.0)
 
@@ -319,7 +319,7 @@ def test_friction_band_at_the_reversals(name, psi, target):
 BAND_50PSI_XFAIL = pytest.mark.xfail(
     strict=True,
     reason="refitted with RODAS4 at rtol 1e-5, the fitted delay is 14.6 ms and the model's band at 50 psi "
-    "reads 27.9 N against this estimator's 24.8 N on the data (3.1 N; at rtol 1e-4 the file read 28.7 N "
+    "reads 28.0 N against this estimator's 24.8 N on the data (3.2 N; at rtol 1e-4 the file read 28.7 N "
     "through a 12.4 ms delay): docs/calibration.md",
 )
 
@@ -382,8 +382,9 @@ def test_hs_turns_change_the_peak_force_as_measured(a, b, psi, ls, direction):
     # -117.3 N, rebound +24.7 N; HS 2 -> 3 at LS 24, 100 psi: compression -173.8 N, rebound
     # +143.8 N.  Target: within 20 % of the data.  Compression with the chart's laws: -146 N
     # (+24 %) and -129 N (-26 %).  With the file's laws, every poppet law refitted on these six
-    # runs with RODAS4 at rtol 1e-5 (a fit check, not a prediction): compression -138.4 N
-    # (+18 %) and -177.6 N (+2 %), rebound +30.6 N (+24 %) and +143.7 N (0 %).  At rtol 1e-4 the
+    # runs with RODAS4 at rtol 1e-5, the pre-roll joined continuously (a fit check, not a
+    # prediction): compression -138.4 N (+18 %) and -178.9 N (+3 %), rebound +30.6 N (+24 %)
+    # and +143.7 N (0 %).  At rtol 1e-4 the
     # same fit had read -86.7 N (-26 %), -144.8 N (-17 %), +33.0 N (+34 %), +118.5 N (-18 %).
     (ma, _, ra), (mb, _, rb) = _drive(a[0], psi, a[1], ls), _drive(b[0], psi, b[1], ls)
     peak = np.min if direction == "compression" else np.max
