@@ -16,8 +16,9 @@ from its file name), the values of the unit that the chart cannot give:
 Options add, per direction, the poppet spring rates and their growth per turn
 (``--free-springs``) and the width of each poppet's opening (``--free-ramps``), and the seal's
 presliding stiffness (``--free-presliding``); ``dampers/ttx25.toml`` holds the fit with all
-three.  Everything else (the needle exponents and transition pressure, the geometry, the oil)
-stays as the chart fit and the file give it.
+three.  ``--free-needles`` and ``--free-gas-volume`` are measured alternatives that the file
+does not take (docs/calibration.md says why).  Everything else (the needle exponents and
+transition pressure, the geometry, the oil) stays as the chart fit and the file give it.
 Start point: the chart fit (``dampers/ttx25_catalogue.toml``) for the valve laws and the
 round values of :data:`START` for the rest, never the result of an earlier dyno fit, so that
 ``bench_validate.py --chart-start`` can refit the same values without the held-out run from
@@ -28,7 +29,8 @@ model's change of the compression and rebound peaks between HS settings against 
 ``--write`` writes the fitted values (and nothing else) into ``dampers/ttx25.toml``.
 
     python benchmarks/bench_ttx_dyno.py [--write] [--max-nfev N] [--max-cycles N] [--settle-cycles N]
-        [--free-springs] [--free-presliding] [--free-ramps] [--free-needles] [--hold-friction] [--from-file]
+        [--free-springs] [--free-presliding] [--free-ramps] [--free-gas-volume] [--free-needles]
+        [--hold-friction] [--from-file]
 """
 
 from __future__ import annotations
@@ -99,6 +101,12 @@ NEEDLES = (
     "valves.needle_r.area_exponent",
 )
 
+#: With ``--free-gas-volume``: the reservoir's gas volume at rest (representative in the file,
+#: 15 cm^3).  Its gas spring, ``p0 A_rod^2 / V_gas`` per unit stroke, grows with the preload, so
+#: runs at several preloads see it as a force that changes along the stroke.  Its start is the
+#: representative 15 cm^3 (:data:`START`).
+GAS = ("gas.volume_cm3",)
+
 #: Start values that do not come from the chart: round numbers, not an earlier fit.
 START = {
     "friction.coulomb_N": 20.0,
@@ -107,6 +115,7 @@ START = {
     "valves.poppet_c.ramp_bar": 0.5,
     "valves.poppet_r.ramp_bar": 0.5,
     "geometry.rod_diameter_mm": 10.0,
+    "gas.volume_cm3": 15.0,
 }
 
 
@@ -184,6 +193,11 @@ def main(argv=None):
         help="also fit each needle's transition pressure and area exponent (start: the chart fit; default off)",
     )
     ap.add_argument(
+        "--free-gas-volume",
+        action="store_true",
+        help="also fit the reservoir's gas volume at rest (start 15 cm^3; default off)",
+    )
+    ap.add_argument(
         "--hold-friction",
         action="store_true",
         help="keep the seal friction at the file's value (a second stage after a fit that wrote it; default off)",
@@ -211,6 +225,8 @@ def main(argv=None):
             params = params + RAMPS
         if a.free_needles:
             params = params + NEEDLES
+        if a.free_gas_volume:
+            params = params + GAS
         if a.hold_friction:
             params = tuple(p for p in params if not p.startswith("friction."))
         fit = cal.FitOptions(
