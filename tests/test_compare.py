@@ -87,7 +87,7 @@ def test_the_pre_roll_joins_the_record_with_the_records_own_step(tmp_path):
 
     dt = m.t[1] - m.t[0]
     step = crank(m.t[0]) - crank(m.t[0] - dt)
-    assert abs((res.x[n0] - res.x[n0 - 1]) - step) < 5e-6, (res.x[n0] - res.x[n0 - 1], step)
+    assert abs((res.x[n0] - res.x[n0 - 1]) - step) < 2e-6, (res.x[n0] - res.x[n0 - 1], step)
     assert abs(F[0] - np.interp(m.t[0] + 1.0 / f, m.t, F)) < 1.0
 
 
