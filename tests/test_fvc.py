@@ -52,6 +52,46 @@ def test_peak_velocity_reproduces_linear_damper():
     assert np.allclose(table.force(v), linear_damper(v), atol=1e-6)
 
 
+def _stroke_peaks_by_definition(v, F, valid=None):
+    """The half-stroke peaks written out stroke by stroke (the docstring of
+    fvc._stroke_peaks): runs of one sign of v, the last sample at each run's top
+    speed, runs below PEAK_FRACTION of the direction's top speed or with an
+    invalid peak dropped."""
+    out = {}
+    for d in (1.0, -1.0):
+        peaks, k = [], 0
+        while k < len(v):
+            if np.sign(v[k]) != d:
+                k += 1
+                continue
+            j = k
+            while j + 1 < len(v) and np.sign(v[j + 1]) == d:
+                j += 1
+            top = max(abs(v[i]) for i in range(k, j + 1))
+            peaks.append(max(i for i in range(k, j + 1) if abs(v[i]) == top))
+            k = j + 1
+        top = max((abs(v[i]) for i in peaks), default=0.0)
+        keep = [i for i in peaks if abs(v[i]) >= fvc.PEAK_FRACTION * top and (valid is None or valid[i])]
+        out[d] = (v[keep], F[keep])
+    return out
+
+
+def test_stroke_peaks_match_their_definition_on_ties_zeros_and_nan():
+    # every sample of 600 random records (ties, zeros, NaN, single samples), against
+    # the stroke-by-stroke definition above: the same samples, exactly
+    rng = np.random.default_rng(7)
+    for k in range(600):
+        n = int(rng.integers(1, 40))
+        v = rng.integers(-3, 4, size=n).astype(float) if k % 3 == 0 else rng.normal(size=n)
+        if k % 3 == 2:
+            v[rng.random(n) < 0.2] = np.nan
+        F = rng.normal(size=n)
+        valid = rng.random(n) < 0.7 if k % 2 else None
+        got, want = fvc._stroke_peaks(v, F, valid), _stroke_peaks_by_definition(v, F, valid)
+        for d in (1.0, -1.0):
+            assert np.array_equal(got[d][0], want[d][0]) and np.array_equal(got[d][1], want[d][1]), (v, d)
+
+
 def test_peak_velocity_merges_equal_speeds_and_one_cycle():
     # 15 mm @ 6 Hz at mid, high and low position: one point per direction
     runs = []

@@ -58,24 +58,32 @@ def _stroke_peaks(v, F, valid=None):
     (zeros end a stroke).  Returns arrays ``(v_peak, F_at_peak)`` for rebound
     (v > 0) and compression (v < 0), keeping strokes whose peak ``|v|`` is at
     least :data:`PEAK_FRACTION` of the largest one in that direction and, with
-    ``valid``, whose peak sample is valid.
+    ``valid``, whose peak sample is valid.  Of equal speeds in one stroke the
+    last sample is its peak.
+
+    One pass over the samples for both directions: the runs of one sign start
+    where ``sign(v)`` changes, ``numpy.maximum.reduceat`` gives each run's top
+    speed, and each run's last sample at that speed is its peak.
     """
     sgn = np.sign(v)
+    n = sgn.size
+    starts = np.flatnonzero(np.concatenate(([n > 0], sgn[1:] != sgn[:-1])))
+    spd = np.abs(v)
+    peak = np.zeros(starts.size, dtype=np.intp)  # sample of peak speed per run
+    if starts.size:
+        lens = np.diff(np.append(starts, n))
+        at = np.flatnonzero(spd == np.repeat(np.maximum.reduceat(spd, starts), lens))
+        run = np.repeat(np.arange(starts.size), lens)[at]
+        last = np.ones(run.size, dtype=bool)  # the last sample at the top speed of its run
+        last[:-1] = run[1:] != run[:-1]
+        peak[run[last]] = at[last]
     out = {}
     for d in (1.0, -1.0):
-        m = sgn == d
-        if not m.any():
+        pk = peak[sgn[starts] == d]  # runs of NaN (sign NaN) or zeros are no stroke
+        if not pk.size:
             out[d] = (np.zeros(0), np.zeros(0))
             continue
-        start = m & ~np.concatenate(([False], m[:-1]))
-        label = np.cumsum(start) - 1  # stroke index for samples in m
-        idx = np.nonzero(m)[0]
-        lab = label[idx]
-        spd = np.abs(v[idx])
-        order = np.lexsort((spd, lab))  # by stroke, then speed
-        last = np.nonzero(np.diff(np.concatenate((lab[order], [lab.max() + 1]))))[0]
-        pk = idx[order[last]]  # sample of peak speed per stroke
-        keep = np.abs(v[pk]) >= PEAK_FRACTION * np.abs(v[pk]).max()
+        keep = spd[pk] >= PEAK_FRACTION * spd[pk].max()
         if valid is not None:
             keep &= np.asarray(valid, bool)[pk]
         out[d] = (v[pk[keep]], F[pk[keep]])

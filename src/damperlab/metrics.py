@@ -66,12 +66,13 @@ def radial_deviation(x_model, F_model, x_meas, F_meas):
     Fm, Fd = _pair(F_model, F_meas)
     if xm.shape != Fm.shape:
         raise ValueError("x_model and F_model must have the same shape")
-    Rx, RF = np.ptp(xd), np.ptp(Fd)
+    (x_hi, x_lo), (F_hi, F_lo) = (xd.max(), xd.min()), (Fd.max(), Fd.min())
+    Rx, RF = x_hi - x_lo, F_hi - F_lo
     if not (Rx > 0 and RF > 0):
         raise ValueError(
             "the measured displacement and force must both vary (their ranges normalise the radial deviation)"
         )
-    cx, cF = 0.5 * (xd.max() + xd.min()), 0.5 * (Fd.max() + Fd.min())
+    cx, cF = 0.5 * (x_hi + x_lo), 0.5 * (F_hi + F_lo)
     r_mod = np.hypot((xm - cx) / Rx, (Fm - cF) / RF)
     r_meas = np.hypot((xd - cx) / Rx, (Fd - cF) / RF)
     return r_mod - r_meas

@@ -297,13 +297,12 @@ def _check_series(
     if n < 2:
         raise ValueError(f"simulate: need at least 2 samples, got {n}")
     for k, arr in out.items():
-        bad = np.flatnonzero(~np.isfinite(arr))
-        if bad.size:
+        if not np.isfinite(arr).all():
+            bad = np.flatnonzero(~np.isfinite(arr))
             raise ValueError(f"simulate: {k}[{bad[0]}] = {arr[bad[0]]} is not finite")
     dt = np.diff(out["t"])
-    bad = np.flatnonzero(~(dt > 0))
-    if bad.size:
-        i = bad[0]
+    if not dt.min() > 0:
+        i = np.flatnonzero(~(dt > 0))[0]
         raise ValueError(
             f"simulate: t must be strictly increasing, but t[{i + 1}] = {out['t'][i + 1]:.9g} s "
             f"<= t[{i}] = {out['t'][i]:.9g} s"
@@ -571,9 +570,8 @@ class Damper:
                     f"outside ({lo:g}, {hi:g}) K (kelvin expected)"
                 )
         g = self.geometry
-        bad = np.flatnonzero((x < g.x_min) | (x > g.x_max) | ~np.isfinite(x))
-        if bad.size:
-            i = bad[0]
+        if not (x.min() >= g.x_min and x.max() <= g.x_max):  # x is finite (_check_series)
+            i = np.flatnonzero((x < g.x_min) | (x > g.x_max))[0]
             raise ValueError(
                 f"{self.name}: input sample {i} (t = {t[i]:.6g} s) has x = {x[i] * 1e3:.3f} mm, "
                 f"outside the stroke [{g.x_min * 1e3:.1f}, {g.x_max * 1e3:.1f}] mm"
