@@ -438,7 +438,9 @@ def simulate_runs(data, file, overrides, runs, rtol=None, atol_bar=None):
         try:
             d = base.with_overrides({**overrides, **r.overrides})
             kw = {"temperature_K": r.T} if getattr(r, "T", None) is not None else {}
-            res = d.simulate(r.t, r.x, r.v, rtol=rtol, atol_bar=atol_bar, name=r.name, **kw)
+            # the force alone: the fit reads nothing else, and a BDF definition's step ends
+            # then form only the force's outputs (the same forces, bit for bit)
+            res = d.simulate(r.t, r.x, r.v, rtol=rtol, atol_bar=atol_bar, name=r.name, outputs=("F",), **kw)
             F = res.F
             out.append(F if np.all(np.isfinite(F)) else None)
         except (DamperlabError, ValueError, RuntimeError):
@@ -1588,7 +1590,7 @@ def synthetic_runs(
         w = 2 * math.pi * f
         xs = off * 1e-3 + A * np.sin(w * ts)
         vs = A * w * np.cos(w * ts)
-        res = damper.simulate(ts, xs, vs, rtol=1e-6, atol_bar=1e-5, name=s.name)
+        res = damper.simulate(ts, xs, vs, rtol=1e-6, atol_bar=1e-5, name=s.name, outputs=("F",))
         keep = t >= (settle_cycles - 0.5) / f
         x = off * 1e-3 + A * np.sin(w * t)
         F = res.F
