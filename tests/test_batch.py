@@ -131,6 +131,34 @@ def test_light_step_ends_give_the_same_force_on_every_template(name):
     assert np.array_equal(full.oil_mass, few.oil_mass) and full.stats["n_steps"] == few.stats["n_steps"]
 
 
+@pytest.mark.parametrize(
+    "name, overrides",
+    [
+        ("damper_a", {}),
+        ("damper_b", {}),
+        ("monotube_generic", {}),
+        ("ttx25", {}),
+        # self-heating: the temperature state needs the dissipated power whatever is kept
+        ("damper_b", {"thermal.heat_capacity_J_per_K": 50.0, "thermal.heat_transfer_W_per_K": 0.5}),
+    ],
+)
+def test_force_alone_skips_the_dissipated_power_and_keeps_every_force(name, overrides):
+    """Source: the same run with every output kept, every sample bit for bit.  A run that
+    keeps neither E_diss nor P_diss forms no dissipated power in its BDF evaluations
+    (dl_solver.nopower); nothing else may change: not the force, the pressures or the
+    steps, and with self-heating not the temperature either."""
+    d = Damper.load(name, overrides)
+    s = signals.sine(8, 10, 2)
+    full = d.simulate(s.t, s.x, s.v)
+    for keep in (("F",), ("F", "p", "T")):
+        few = d.simulate(s.t, s.x, s.v, outputs=keep)
+        assert np.array_equal(full.F, few.F), keep
+        assert full.stats["n_steps"] == few.stats["n_steps"] and full.stats["n_rhs"] == few.stats["n_rhs"]
+        if "p" in keep:
+            assert all(np.array_equal(full.pressure[n], few.pressure[n]) for n in full.pressure)
+            assert np.array_equal(full.T, few.T)
+
+
 def test_output_bytes_closed_form(damper_b):
     nn, ne = len(damper_b.network_template.nodes), len(damper_b.element_names)
     assert damper_b.output_bytes() == 8 * (1 + nn + 2 * ne + 7) + 1  # F, p, lift, flow, 7 scalars, the flag

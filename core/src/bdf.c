@@ -269,7 +269,7 @@ static int bdf_matrix(dl_solver *S, double x1, double v1, double a, const double
   int rc = 0;
   *freshj = 0;
   if (!S->bjvalid || S->bnj >= 20) {
-    rc = dl_model_eval(P, x1, v1, a, y1, F1, o1, S->bJ, NULL, NULL, dpdm1);
+    rc = dl_model_eval_power(P, x1, v1, a, y1, F1, o1, S->bJ, NULL, NULL, dpdm1, !S->nopower);
     S->n_rhs++;
     S->n_jac++;
     if (!rc) {
@@ -304,7 +304,7 @@ static int bdf_newton(dl_solver *S, double x1, double v1, double a, double gamma
   for (m = 0; m < 3; ++m) {
     double c = 2.0 / (1.0 + gamma / S->bgm);
     if (!(m == 0 && freshj)) {
-      rc = dl_model_eval(P, x1, v1, a, y1, F1, o1, NULL, NULL, NULL, dpdm1);
+      rc = dl_model_eval_power(P, x1, v1, a, y1, F1, o1, NULL, NULL, NULL, dpdm1, !S->nopower);
       S->n_rhs++;
       if (rc) break;
     }
@@ -385,7 +385,7 @@ static int bdf_accept(dl_solver *S, const double *l, const double *e, int q, dou
       rc = dl_model_point(P, x1, v1, a, S->y, o1);
       S->last_light = 1;
     } else {
-      rc = dl_model_eval(P, x1, v1, a, S->y, F1, o1, NULL, NULL, NULL, NULL);
+      rc = dl_model_eval_power(P, x1, v1, a, S->y, F1, o1, NULL, NULL, NULL, NULL, !S->nopower);
     }
     S->n_rhs++;
     if (rc) return rc;

@@ -143,4 +143,10 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
                   double *dpdm_out);
 int dl_model_point(const dl_params *P, double x, double v, double a, const double *y,
                    dl_point *out);
+/* dl_model_eval with the dissipated power formed only when power = 1 (else
+ * out->P_diss is NaN unless the self-heating model needs it): the BDF's
+ * evaluations in a run that keeps neither E_diss nor P_diss (dl_solver.nopower) */
+int dl_model_eval_power(const dl_params *P, double x, double v, double a, const double *y,
+                        double *ydot, dl_point *out, double *J, double *fx, double *fv,
+                        double *dpdm_out, int power);
 #endif

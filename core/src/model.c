@@ -248,6 +248,12 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
   return model_eval(P, x, v, a, y, ydot, out, J, fx, fv, dpdm_out, 1, 0);
 }
 
+int dl_model_eval_power(const dl_params *P, double x, double v, double a, const double *y,
+                        double *ydot, dl_point *out, double *J, double *fx, double *fv,
+                        double *dpdm_out, int power) {
+  return model_eval(P, x, v, a, y, ydot, out, J, fx, fv, dpdm_out, power, 0);
+}
+
 /* The outputs the force needs at (x, v, a, y), without the flows of the
  * elements that exert no force (see model_eval, light): out->F, p, V_gas, z,
  * F_friction, oil_mass, T, p_min and cavitation are those of dl_model_eval,

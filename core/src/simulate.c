@@ -95,7 +95,8 @@ int dl_simulate(const dl_params *P, int n, const double *t, const double *x, con
   /* with a measured temperature the run starts at rest at its first sample:
    * dl_solver_init's equilibrium is taken at T_ambient = T_in[0] (the fill's
    * oil mass, expanded to that temperature; a lag's state starts there too) */
-  S.light = dl_outputs_light(out); /* the step ends form only what out keeps */
+  S.light = dl_outputs_light(out);          /* the step ends form only what out keeps */
+  S.nopower = !out->E_diss && !out->P_diss; /* nor the dissipated power, if it is not kept */
   for (k = 0; k < n; ++k) {
     dl_point o;
     if (k > 0 && T_in) drive_temperature(&Pl, &S, lag_target(T_in[k - 1], T_in[k], t[k] - t[k - 1], tau));

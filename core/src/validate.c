@@ -117,7 +117,7 @@ int dl_solver_validate(const dl_solver *S, const dl_params *P, char *msg, size_t
   }
   if (!flag(S->cavitated) || !flag(S->cvalid) || !flag(S->have_step) || !flag(S->have_dv_prev) ||
       !flag(S->bjvalid) || !flag(S->bep_ok) || !flag(S->last.cavitation) || !flag(S->light) ||
-      !flag(S->last_light))
+      !flag(S->last_light) || !flag(S->nopower))
     return bad(msg, len, "solver: a flag is neither 0 nor 1");
   if (S->bq < 0 || S->bq > DL_BDF_QMAX) {
     snprintf(buf, sizeof buf, "solver: BDF order %d outside 0..%d", S->bq, DL_BDF_QMAX);

@@ -542,7 +542,10 @@ class Damper:
             ``"cavitation"``); default all of them.  Memory is
             :meth:`output_bytes` per sample besides the inputs (24 bytes for t, x, v):
             for ``damper_b`` (3 nodes, 5 elements) 169 bytes with all outputs, 8 with
-            ``("F",)``, 32 with ``("F", "p")``.
+            ``("F",)``, 32 with ``("F", "p")``.  Fewer outputs are also faster: without
+            ``"lift"``, ``"flow"`` and ``"P_diss"`` a BDF run's step ends form only what
+            the force needs, and without ``"E_diss"`` and ``"P_diss"`` its evaluations skip
+            the dissipated power.  The kept outputs are the same bits either way.
 
         Returns
         -------

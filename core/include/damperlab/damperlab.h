@@ -249,6 +249,11 @@ typedef struct {
    * last.P_diss are NaN and f holds the last Newton iterate's rates; last_light
    * says that last is such a point.  dl_solver_output completes it. */
   int light, last_light;
+  /* No dissipated power (BDF): with nopower = 1 the model evaluations skip the
+   * pressure potentials (a log per node), so P_last, E_diss and last.P_diss are
+   * NaN.  dl_simulate sets it for a run whose outputs keep neither E_diss nor
+   * P_diss; the self-heating model forms its power whatever it says. */
+  int nopower;
 } dl_solver;
 
 /* Outputs of a bulk run: caller-owned arrays of n samples (any may be NULL). */
