@@ -52,7 +52,7 @@ from bench_validate import campaign_text  # noqa: E402
 from _paths import ttx_runs  # noqa: E402
 from damperlab import compare as cmp  # noqa: E402
 from damperlab.fvc import read_campaign  # noqa: E402
-from damperlab.io.measured import read_measurement  # noqa: E402
+from damperlab.io.measured import per_cycle, read_measurement  # noqa: E402
 from damperlab.model import Damper  # noqa: E402
 
 UNIT = ROOT / "dampers" / "ttx25.toml"
@@ -62,7 +62,7 @@ NU40, NU100 = "oil.viscosity_40degC_cSt", "oil.viscosity_100degC_cSt"
 
 def cycle_extremes(F, bounds):
     """Each whole cycle's maximum and minimum force (N), shape ``(n_cycles, 2)``."""
-    return np.array([(F[a:b].max(), F[a:b].min()) for a, b in zip(bounds[:-1], bounds[1:])])
+    return np.column_stack([per_cycle(F, bounds, np.max), per_cycle(F, bounds, np.min)])
 
 
 def temperature_slope(y, Tc):
@@ -90,7 +90,7 @@ class WarmRun:
         self.settings = settings
         self.bounds = cmp.measured_cycles(self.meas)
         T = self.meas.temperature - 273.15
-        self.Tc = np.array([T[a:b].mean() for a, b in zip(self.bounds[:-1], self.bounds[1:])])
+        self.Tc = per_cycle(T, self.bounds, np.mean)
         self.ext_data = cycle_extremes(self.meas.F, self.bounds)
         self.data = [temperature_slope(self.ext_data[:, j], self.Tc) for j in (0, 1)]
 

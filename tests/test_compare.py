@@ -278,10 +278,9 @@ def test_real_clipped_looking_run_is_not_saturated():
     if run is None:
         pytest.skip("shared TTX25 dyno data not found")
     m = read_measurement(run)
-    from damperlab.io.measured import cycle_bounds
+    from damperlab.io.measured import cycle_bounds, per_cycle
 
-    c = cycle_bounds(m.x)
-    peaks = np.array([m.F[a:b].max() for a, b in zip(c[:-1], c[1:])])
+    peaks = per_cycle(m.F, cycle_bounds(m.x), np.max)
     assert np.ptp(peaks) > 2 * m.meta["clipped"]["noise_N"]  # measured 2.25 N vs 2 x 0.91 N
     assert m.meta["clipped"]["rows"] == [] and m.valid.all()
 

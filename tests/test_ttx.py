@@ -15,6 +15,7 @@ import pytest
 from _paths import shared_file
 from damperlab import Damper, DefinitionError, compare, dyno, templates
 from damperlab.definition import Definition
+from damperlab.io.measured import per_cycle
 from damperlab.model import P_ATM
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -378,8 +379,7 @@ def cycle_peak(m, F, direction):
 
 def _cycle_extremes(m, F, peak):
     """``peak`` (np.max or np.min) of ``F`` over each whole cycle of run ``m`` (N)."""
-    c = compare.measured_cycles(m)
-    return np.array([peak(F[a:b]) for a, b in zip(c[:-1], c[1:])])
+    return per_cycle(F, compare.measured_cycles(m), peak)
 
 
 @pytest.mark.parametrize(

@@ -37,7 +37,7 @@ int dl_oil_properties(const dl_params *P, double T, double *rho0, double *beta, 
   if (!P || !P->finalized || !rho0 || !beta || !nu) return DL_ERR_ARG;
   if (!dl_T_ok(T)) return DL_ERR_ARG;
   dl_oil_props(P, T, rho0, beta, nu);
-  return 0;
+  return DL_SUCCESS;
 }
 
 /* The property set of the model at oil temperature T (dl_oil):

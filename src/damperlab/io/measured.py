@@ -33,6 +33,7 @@ __all__ = [
     "write_run_csv",
     "parse_columns",
     "clipped_samples",
+    "per_cycle",
     "noise_sd",
     "OWN_HEADER",
     "GAP_FACTOR",
@@ -797,6 +798,13 @@ CLIP_MIN_CYCLE_FRACTION = 0.5
 CLIP_NOISE_FACTOR = 0.5
 #: ... but never closer than this fraction of the force range.
 CLIP_MIN_REL_TOL = 1e-4
+
+
+def per_cycle(y, bounds, stat):
+    """``stat`` (``np.max``, ``np.min``, ``np.mean``, ...) of ``y`` over each whole cycle:
+    ``[stat(y[b_k:b_k+1]) for k]`` with ``bounds`` from :func:`cycle_bounds`."""
+    y = np.asarray(y, float)
+    return np.array([stat(y[a:b]) for a, b in zip(bounds[:-1], bounds[1:])])
 
 
 def noise_sd(F):
