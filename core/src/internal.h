@@ -116,6 +116,16 @@ static inline double dl_ramp_c1(double u, double eps, double top, double *dr) {
 /* half-width (Pa) of the C1 corner of max(p - p_atm, 0) in the pressure-loaded seal friction (model.c) */
 #define DL_FRICTION_P_CORNER 1.0e4
 
+/* A static function the compiler must inline into each caller, so that every
+ * caller's constant arguments specialize it (model_eval) */
+#if defined(__GNUC__) || defined(__clang__)
+#define DL_ALWAYS_INLINE static inline __attribute__((always_inline))
+#elif defined(_MSC_VER)
+#define DL_ALWAYS_INLINE static __forceinline
+#else
+#define DL_ALWAYS_INLINE static inline
+#endif
+
 /* ---- integrators (lu.c, rosenbrock.c, bdf.c) ---- */
 /* Input polynomial p(tau) = c0 + c1 tau + c2 tau^2 + c3 tau^3 and p'(tau). */
 static inline double dl_poly(const double c[4], double tau) { return c[0] + tau * (c[1] + tau * (c[2] + tau * c[3])); }

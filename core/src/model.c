@@ -63,10 +63,10 @@ int dl_element_flow(const dl_params *P, int k, double p_from, double p_to, doubl
  * flows are skipped, so ydot is not formed and out->lift, out->flow and
  * out->P_diss are NaN.
  * Returns DL_SUCCESS or DL_ERR_INPUT. */
-static inline int model_eval(const dl_params *P, double x, double v, double a, const double *y,
-                             double *ydot, dl_point *out, double *J, double *fx, double *fv,
-                             double *dpdm_out, int power, int light) {
-  const int N = P->n_nodes, n = dl_state_count(P);
+DL_ALWAYS_INLINE int model_eval(const dl_params *P, double x, double v, double a, const double *y,
+                                double *ydot, dl_point *out, double *J, double *fx, double *fv,
+                                double *dpdm_out, int power, int light) {
+  const int N = P->n_nodes, n = N + 1 + (P->thermal ? 1 : 0); /* dl_state_count */
   double p[DL_MAX_NODES], dpdm[DL_MAX_NODES], dpdx[DL_MAX_NODES], rho[DL_MAX_NODES],
       drho[DL_MAX_NODES], G[DL_MAX_NODES];
   double pa = P->s[DL_p_atm];
@@ -78,7 +78,7 @@ static inline int model_eval(const dl_params *P, double x, double v, double a, c
   const int dnode = deriv || dpdm_out; /* dp/dm of the nodes alone is cheap */
   const int want_G = !light && ((out && power) || P->T_mode == 1);
   const dl_kind *const *kinds = dl_kind_table(); /* flow laws by tag (elements.c) */
-  int i, k;
+  int i, j, k;
 
   if (!(isfinite(x) && isfinite(v) && isfinite(a))) return DL_ERR_INPUT;
   for (i = 0; i < n; ++i) {
@@ -117,15 +117,18 @@ static inline int model_eval(const dl_params *P, double x, double v, double a, c
     F -= (p[i] - pa) * P->nodes[i].dVdx;
   }
 
-  for (k = 0; k < P->n_elems; ++k) {
-    const dl_elem *e = &P->elems[k];
-    int fi = e->from, ti = e->to;
+  /* every element, or light only those that exert a force */
+  if (light && out)
+    for (k = 0; k < P->n_elems; ++k) out->lift[k] = out->flow[k] = NAN;
+  for (j = 0; j < (light ? P->n_force : P->n_elems); ++j) {
+    const dl_elem *e;
+    int fi, ti;
     double mdot, dm_ddp = 0.0, dm_drho = 0.0, dm_dv = 0.0, lift = 0.0, Fg = 0.0;
     double rb;
-    if (light && !kinds[e->kind - 1]->exerts_force) {
-      if (out) out->lift[k] = out->flow[k] = NAN;
-      continue;
-    }
+    k = light ? P->force_elems[j] : j;
+    e = &P->elems[k];
+    fi = e->from;
+    ti = e->to;
     rb = 0.5 * (rho[fi] + rho[ti]);
     /* the kind's flow law (elements/<kind>.c), through the kind table */
     mdot = kinds[e->kind - 1]->flow(P, o, e, p[fi] - p[ti], rb, v, deriv ? &dm_ddp : NULL,
@@ -251,6 +254,7 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
 int dl_model_eval_power(const dl_params *P, double x, double v, double a, const double *y,
                         double *ydot, dl_point *out, double *J, double *fx, double *fv,
                         double *dpdm_out, int power) {
+  if (!J && !fx && !fv) return model_eval(P, x, v, a, y, ydot, out, NULL, NULL, NULL, dpdm_out, power, 0);
   return model_eval(P, x, v, a, y, ydot, out, J, fx, fv, dpdm_out, power, 0);
 }
 

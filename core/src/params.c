@@ -247,6 +247,9 @@ int dl_params_finalize(dl_params *P, char *msg, size_t len) {
     }
     if (dl_kind_at(e->kind)->check(P, e, k, buf, sizeof buf)) return fail(msg, len, buf);
   }
+  P->n_force = 0;
+  for (k = 0; k < P->n_elems; ++k)
+    if (dl_kind_at(P->elems[k].kind)->exerts_force) P->force_elems[P->n_force++] = k;
   P->finalized = 1;
   P->serial++;
   if (msg && len) msg[0] = 0;

@@ -173,15 +173,17 @@ typedef struct {
   dl_elem elems[DL_MAX_ELEMS];
   /* derived by dl_params_finalize (do not set) */
   int finalized;
-  unsigned long serial;       /* bumped by each finalize: solvers drop cached Jacobians */
-  double rho0, beta, mu, nu;  /* oil at T_oil */
-  double rho_st, nu_st;       /* oil at T_stated (T_oil when it is 0): the blend pressures' reference */
-  dl_oil oil;                 /* the same as a property set */
-  int thermal;                /* 1: the oil temperature is a state (self-heating, or measured with a lag) */
-  int T_mode;                 /* 0 fixed, 1 self-heating, 2 measured with lag, 3 measured without lag */
-  int fric_node;              /* node loading the seal friction, -1: the Coulomb level is constant */
-  double gas_C[DL_MAX_NODES]; /* p * V^n constant of each gas node at T_oil */
-  double m_ref[DL_MAX_NODES]; /* oil mass of each node at x = 0, equilibrium */
+  unsigned long serial;          /* bumped by each finalize: solvers drop cached Jacobians */
+  double rho0, beta, mu, nu;     /* oil at T_oil */
+  double rho_st, nu_st;          /* oil at T_stated (T_oil when it is 0): the blend pressures' reference */
+  dl_oil oil;                    /* the same as a property set */
+  int n_force;                   /* elements whose kind exerts a force on the rod ... */
+  int force_elems[DL_MAX_ELEMS]; /* ... and their indices (a light point's flows) */
+  int thermal;                   /* 1: the oil temperature is a state (self-heating, or measured with a lag) */
+  int T_mode;                    /* 0 fixed, 1 self-heating, 2 measured with lag, 3 measured without lag */
+  int fric_node;                 /* node loading the seal friction, -1: the Coulomb level is constant */
+  double gas_C[DL_MAX_NODES];    /* p * V^n constant of each gas node at T_oil */
+  double m_ref[DL_MAX_NODES];    /* oil mass of each node at x = 0, equilibrium */
   double m_total;
 } dl_params;
 
