@@ -98,7 +98,6 @@ int dl_simulate(const dl_params *P, int n, const double *t, const double *x, con
   S.light = dl_outputs_light(out);          /* the step ends form only what out keeps */
   S.nopower = !out->E_diss && !out->P_diss; /* nor the dissipated power, if it is not kept */
   for (k = 0; k < n; ++k) {
-    dl_point o;
     if (k > 0 && T_in) drive_temperature(&Pl, &S, lag_target(T_in[k - 1], T_in[k], t[k] - t[k - 1], tau));
     if (k > 0) {
       double dt = t[k] - t[k - 1];
@@ -125,8 +124,7 @@ int dl_simulate(const dl_params *P, int n, const double *t, const double *x, con
       dl_model_eval(Pu, x[0], v[0], a[0], S.y, fd, &o0, NULL, NULL, NULL, NULL);
       S.last = o0;
     }
-    o = S.last;
-    dl_outputs_store(P, out, (size_t)k, &o, S.E_diss);
+    dl_outputs_store(P, out, (size_t)k, &S.last, S.E_diss);
   }
   out->p_min = S.p_min;
   out->n_steps = S.n_steps;
