@@ -53,6 +53,10 @@ int dl_element_flow(const dl_params *P, int k, double p_from, double p_to, doubl
   return DL_SUCCESS;
 }
 
+/* States: node masses, the friction state, and the oil temperature when the
+ * self-heating model is on (dl_state_count; inline for model_eval's callers). */
+static inline int states_of(const dl_params *P) { return P->n_nodes + 1 + (P->thermal ? 1 : 0); }
+
 /* One model evaluation.  Fills ydot, the outputs, and when requested the
  * Jacobian J = df/dy (row-major n x n) and the input sensitivities
  * fx = df/dx, fv = df/dv.  With power = 0 the outputs leave out the
@@ -66,7 +70,7 @@ int dl_element_flow(const dl_params *P, int k, double p_from, double p_to, doubl
 DL_ALWAYS_INLINE int model_eval(const dl_params *P, double x, double v, double a, const double *y,
                                 double *ydot, dl_point *out, double *J, double *fx, double *fv,
                                 double *dpdm_out, int power, int light) {
-  const int N = P->n_nodes, n = N + 1 + (P->thermal ? 1 : 0); /* dl_state_count */
+  const int N = P->n_nodes, n = states_of(P);
   double p[DL_MAX_NODES], dpdm[DL_MAX_NODES], dpdx[DL_MAX_NODES], rho[DL_MAX_NODES],
       drho[DL_MAX_NODES], G[DL_MAX_NODES];
   double pa = P->s[DL_p_atm];
@@ -268,9 +272,7 @@ int dl_model_point(const dl_params *P, double x, double v, double a, const doubl
   return model_eval(P, x, v, a, y, ydot, out, NULL, NULL, NULL, NULL, 0, 1);
 }
 
-/* States: node masses, the friction state, and the oil temperature when the
- * self-heating model is on. */
-int dl_state_count(const dl_params *P) { return P ? P->n_nodes + 1 + (P->thermal ? 1 : 0) : 0; }
+int dl_state_count(const dl_params *P) { return P ? states_of(P) : 0; }
 
 int dl_model_rhs(const dl_params *P, double x, double v, double a, const double *y,
                  double *ydot, dl_point *out) {
