@@ -258,6 +258,8 @@ int dl_model_eval(const dl_params *P, double x, double v, double a, const double
 int dl_model_eval_power(const dl_params *P, double x, double v, double a, const double *y,
                         double *ydot, dl_point *out, double *J, double *fx, double *fv,
                         double *dpdm_out, int power) {
+  /* the same call with the derivatives spelled NULL: the Newton's Jacobian-free
+   * evaluation gets its own inlined copy, without the derivative branches */
   if (!J && !fx && !fv) return model_eval(P, x, v, a, y, ydot, out, NULL, NULL, NULL, dpdm_out, power, 0);
   return model_eval(P, x, v, a, y, ydot, out, J, fx, fv, dpdm_out, power, 0);
 }

@@ -802,7 +802,7 @@ CLIP_MIN_REL_TOL = 1e-4
 
 def per_cycle(y, bounds, stat):
     """``stat`` (``np.max``, ``np.min``, ``np.mean``, ...) of ``y`` over each whole cycle:
-    ``[stat(y[b_k:b_k+1]) for k]`` with ``bounds`` from :func:`cycle_bounds`."""
+    ``[stat(y[b_k:b_(k+1)]) for k]`` with ``bounds`` from :func:`cycle_bounds`."""
     y = np.asarray(y, float)
     return np.array([stat(y[a:b]) for a, b in zip(bounds[:-1], bounds[1:])])
 
